@@ -110,3 +110,46 @@ def terms(K, a1, a2, z0, z1, z2, z3):
         (x18, x18, -x56, -x57, x58, k45, x59, x60),
         (k46*x38 + k47*x32*z1 - x28*x60 - x30*x59 - x50, k48*x32*z0 + k48*x32*z1 - x28*x57 - x30*x56),
     )
+
+
+def plant_terms(K, a1, a2, z0, z1, z2, z3):
+    """``terms`` without ``Jdot zdot``: what the plant needs at every RK4 stage."""
+    (b, d, r, L_a, L1, L2, Lcm1, Lcm2, m_c, I_c, m_w, I_w, m1, m2, I1, I2, c_R, c_L, c1, c2, x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x13, x16, x17, x18, x19, x24, x25, x27, k19, k20, x36, x37, x39, x41, x42, x45, k27, k28, k29, k30, x48, k32, x52, x58, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48,) = K
+    x11 = sin(a1)
+    x12 = cos(a1)
+    x14 = x12*x13
+    x15 = L_a*x14 + d*x14
+    x20 = sin(a2)
+    x21 = cos(a2)
+    x22 = x13*x21
+    x23 = L_a*x22 + d*x22
+    x26 = a1 - a2
+    x28 = z3**2
+    x29 = x24*x28
+    x30 = z2**2
+    x31 = x17*x30
+    x32 = z0 - z1
+    x33 = x32**2*x6
+    x34 = k20*(k19*x33 + 4*x12*x31 + 4*x21*x29)
+    x35 = x32*z1
+    x38 = x32*z0
+    x40 = x20*x29
+    x43 = c1*x32
+    x44 = x11*x31
+    x46 = k29*(k27*x43 + k28*z2 + x40*x41 + x41*x44) + k30*(x40 + x44)
+    x47 = c2*z3
+    x49 = x27*sin(x26)
+    x50 = k32*x33
+    x51 = x11*x45
+    x53 = x38*x52
+    x54 = x35*x52
+    x55 = x20*x45
+    x56 = L1*x11
+    x57 = L2*x20
+    x59 = L1*x12
+    x60 = L2*x21
+    return (
+        (x10, k35, x19*(-x11 + x15), x25*(-x20 + x23), x10, k36*(x11 + x15), k37*(x20 + x23), k38, x27*cos(x26), k39),
+        (c_R*z0 - x34 + x35*x37 + x38*x39 + x46, c_L*z1 + k40*x35 + k41*x38 - x34 - x46, k42*z2 + k43*x43 + x11*x17*x50 + x17*x53*(x12 + x51) + x17*x54*(x12 - x51) + x28*x49 - x47, k44*z2 + x20*x24*x50 + x24*x53*(x21 + x55) + x24*x54*(x21 - x55) - x30*x49 + x47),
+        (x18, x18, -x56, -x57, x58, k45, x59, x60),
+    )

@@ -137,6 +137,30 @@ def _hoist(sp, exprs, param_syms):
     return consts, body, [hoist(e) for e in red]
 
 
+def _function(sp, name, doc, names, body, red, groups):
+    """Source lines of one generated function returning ``red`` in tuples of ``groups``."""
+    pr = sp.printing.pycode
+    lines = ["", "", f"def {name}(K, a1, a2, z0, z1, z2, z3):", *doc,
+             "    (" + ", ".join(names) + ",) = K"]
+    # keep only the body lines this function's outputs need (transitively)
+    need = {str(s) for e in red for s in e.free_symbols}
+    keep = []
+    for sym, expr in reversed(body):
+        if str(sym) in need:
+            keep.append((sym, expr))
+            need |= {str(s) for s in expr.free_symbols}
+    for sym, expr in reversed(keep):
+        lines.append(f"    {sym} = {pr(expr, fully_qualified_modules=False)}")
+    exprs = [pr(e, fully_qualified_modules=False) for e in red]
+    lines.append("    return (")
+    i = 0
+    for n in groups:
+        lines.append("        (" + ", ".join(exprs[i:i + n]) + "),")
+        i += n
+    lines.append("    )")
+    return lines
+
+
 def generate() -> str:
     """The source text of ``robot/_terms.py``."""
     sp, args, outs = _build()
@@ -161,10 +185,7 @@ def generate() -> str:
     for sym, expr in consts:
         lines.append(f"    {sym} = {pr(expr, fully_qualified_modules=False)}")
     lines.append("    return (" + ", ".join(names) + ",)")
-    lines += [
-        "",
-        "",
-        "def terms(K, a1, a2, z0, z1, z2, z3):",
+    doc = [
         '    """Reduced-dynamics terms of one WMM in its base frame, as flat tuples.',
         "",
         "    ``K`` is ``constants(P)``; ``a1, a2`` are the link angles relative to the heading",
@@ -173,17 +194,12 @@ def generate() -> str:
         "    Jdot zdot (2))``; ``H`` and ``h`` do not depend on the heading, ``J`` and",
         "    ``Jdot zdot`` are in the base frame (rotate them by ``phi``).",
         '    """',
-        "    (" + ", ".join(names) + ",) = K",
     ]
-    for sym, expr in body:
-        lines.append(f"    {sym} = {pr(expr, fully_qualified_modules=False)}")
-    exprs = [pr(e, fully_qualified_modules=False) for e in red]
-    lines.append("    return (")
-    lines.append("        (" + ", ".join(exprs[:10]) + "),")
-    lines.append("        (" + ", ".join(exprs[10:14]) + "),")
-    lines.append("        (" + ", ".join(exprs[14:22]) + "),")
-    lines.append("        (" + ", ".join(exprs[22:24]) + "),")
-    lines.append("    )")
+    lines += _function(sp, "terms", doc, names, body, red, (10, 4, 8, 2))
+    doc = [
+        '    """``terms`` without ``Jdot zdot``: what the plant needs at every RK4 stage."""',
+    ]
+    lines += _function(sp, "plant_terms", doc, names, body, red[:22], (10, 4, 8))
     return "\n".join(lines) + "\n"
 
 

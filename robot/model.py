@@ -309,7 +309,7 @@ class WMM:
         return H, C, g
 
     def StE(self) -> np.ndarray:
-        """``S^T E`` (4x4): motor torques to independent generalized forces, ``tau = S^T E tau_m``."""
+        """``S^T E`` (4x4): motor torques to generalized forces, ``tau = S^T E tau_m``."""
         # S^T E does not depend on q: only the phi row of S (constant c, -c) meets E's reaction
         # of motor 1 on the base.
         return self.S(np.zeros(7)).T @ self.E()

@@ -1,0 +1,175 @@
+"""Dynamic redundancy resolution (Section 4 of the paper), with the corrections of
+``docs/paper-errata.md``.
+
+Task space: the end-effector position ``x`` (2). With the dynamically consistent pseudoinverse
+``Jbar = H^-1 J^T W``, ``W = (J H^-1 J^T)^-1`` (Eq. 13) and ``Nbar = I - Jbar J``, the
+decoupling law (Eq. 16, corrected) is::
+
+    tau = J^T W (u - Jdot zdot) + Nbar^T H v + C zdot + g + J^T F_E
+
+where ``F_E = -F`` is the force the end-effector exerts ON the environment (``F``, the force on
+the robot, is what the wrist sensor reads). It gives ``xddot = u`` exactly (Eq. 17) whatever
+``v``. Because ``Nbar^T H v = H v - J^T W J v``, it is evaluated as::
+
+    tau = H v + C zdot + g + J^T (W (u - Jdot zdot - J v) - F)
+
+which needs only ``H^-1 J^T`` (two Cholesky solves). The task law is the impedance law of
+Eq. 18, ``u = xdd_d + k_v edot + k_p e + k_f (F_d - F_E)``, and ``v`` comes from the base
+tracking law (:mod:`robot.base_tracking`). Motor torques follow from ``tau = S^T E tau_m``.
+
+The controller holds its own model parameters (its belief), separate from the plant's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from robot.base_tracking import unicycle_setpoints, wheel_rate_loop
+from robot.dynamics import FastDynamics, cholesky4, solve4
+from robot.model import WMMParams
+from robot.trajectory import Unicycle
+
+__all__ = ["Gains", "Reference", "ControlOutput", "RedundancyController"]
+
+Vec = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Controller gains (Table 3 of the paper; the defaults are its Fig. 6 row).
+
+    ``kv`` (1/s), ``kp`` (1/s^2), ``kf`` (m/(N s^2)): task-space impedance (Eq. 18);
+    ``k2`` (the paper's ``b``, 1/m^2) and ``xi`` (damping ratio): unicycle tracking (Eq. 21);
+    ``kpv``, ``kpw`` (1/s): wheel-rate loop (Eq. 23); ``k5`` (1/s), ``k6``: point stabilisation
+    (Eq. 22).
+    """
+
+    kv: float = 10.0
+    kp: float = 25.0
+    kf: float = 10.0
+    k2: float = 5.0
+    xi: float = 2.0
+    kpv: float = 4.0
+    kpw: float = 8.0
+    k5: float = 0.0
+    k6: float = 0.0
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The desired task at one instant: end-effector position, velocity, acceleration (m, m/s,
+    m/s^2), desired force ``F_d`` exerted on the environment (N), and the base unicycle
+    reference (axle midpoint)."""
+
+    x_d: Vec
+    xd_d: Vec
+    xdd_d: Vec
+    F_d: Vec
+    base: Unicycle
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Motor torques ``tau_m = [tau_R, tau_L, tau_1, tau_2]`` (N m, after limits), the task
+    acceleration ``u`` (m/s^2), the null-space acceleration ``v`` (rad/s^2) and whether a
+    torque limit clipped the command."""
+
+    tau_m: tuple[float, float, float, float]
+    u: Vec
+    v: tuple[float, float, float, float]
+    saturated: bool
+
+
+class RedundancyController:
+    """One robot's decentralized controller: sees only its own state and measured force."""
+
+    def __init__(
+        self,
+        params: WMMParams | None = None,
+        gains: Gains | None = None,
+        torque_limits: Sequence[float] | None = None,
+    ) -> None:
+        self.params = params if params is not None else WMMParams()
+        self.gains = gains if gains is not None else Gains()
+        self.torque_limits = tuple(float(x) for x in torque_limits) if torque_limits else None
+        if self.torque_limits is not None and len(self.torque_limits) != 4:
+            raise ValueError("torque_limits must have 4 entries [tau_R, tau_L, tau_1, tau_2]")
+        self.dyn = FastDynamics(self.params)
+
+    def task_law(self, x: Vec, xd: Vec, ref: Reference, F: Vec) -> Vec:
+        """Eq. 18 with ``F_E = -F``: ``u = xdd_d + kv edot + kp e + kf (F_d + F)``."""
+        g = self.gains
+        return (
+            ref.xdd_d[0] + g.kv * (ref.xd_d[0] - xd[0]) + g.kp * (ref.x_d[0] - x[0])
+            + g.kf * (ref.F_d[0] + F[0]),
+            ref.xdd_d[1] + g.kv * (ref.xd_d[1] - xd[1]) + g.kp * (ref.x_d[1] - x[1])
+            + g.kf * (ref.F_d[1] + F[1]),
+        )
+
+    def null_law(self, t: float, q: Sequence[float], zd: Sequence[float], base: Unicycle
+                 ) -> tuple[float, float, float, float]:
+        """Eqs. 20-23: the null-space acceleration ``v`` from the axle-midpoint tracking."""
+        p, g = self.params, self.gains
+        phi = q[2]
+        ax = q[0] - p.d * math.cos(phi)
+        ay = q[1] - p.d * math.sin(phi)
+        v = 0.5 * p.r * (zd[0] + zd[1])
+        w = p.r / (2.0 * p.b) * (zd[0] - zd[1])
+        v_s, w_s = unicycle_setpoints(ax, ay, phi, base, t, g.k2, g.xi, g.k5, g.k6)
+        vR, vL = wheel_rate_loop(v_s, w_s, v, w, g.kpv, g.kpw, p.r, p.b)
+        return (vR, vL, 0.0, 0.0)
+
+    def compute(self, t: float, q: Sequence[float], zd: Sequence[float], ref: Reference,
+                F: Vec = (0.0, 0.0)) -> ControlOutput:
+        """Motor torques at time ``t`` (s) for state ``(q, zd)`` and the measured end-effector
+        force ``F`` (N, acting on the robot)."""
+        q = q.tolist() if hasattr(q, "tolist") else q
+        zd = zd.tolist() if hasattr(zd, "tolist") else zd
+        tm = self.dyn.terms(q, zd)
+        u = self.task_law(tm.ee, tm.ee_vel, ref, F)
+        v = self.null_law(t, q, zd, ref.base)
+        tau = self.decouple(tm, u, v, F)
+        tau_m = self.dyn.StE_solve(tau)
+        saturated = False
+        if self.torque_limits is not None:
+            clipped = tuple(max(-m, min(m, x)) for x, m in zip(tau_m, self.torque_limits))
+            saturated = clipped != tuple(tau_m)
+            tau_m = clipped
+        return ControlOutput(tau_m, u, v, saturated)  # type: ignore[arg-type]
+
+    @staticmethod
+    def decouple(tm, u: Vec, v: Sequence[float], F: Vec) -> tuple[float, float, float, float]:
+        """Eq. 16 (corrected): generalized forces ``tau`` giving ``xddot = u`` and null-space
+        acceleration ``Nbar v``, for the reduced-dynamics terms ``tm`` at the current state."""
+        H, h, J, Jdz = tm.H, tm.h, tm.J, tm.Jdz
+        L = cholesky4(H)
+        a = solve4(L, J[0], J[1], J[2], J[3])  # H^-1 J^T, first column
+        b = solve4(L, J[4], J[5], J[6], J[7])  # second column
+        # Lambda = J H^-1 J^T (2x2, symmetric) and W = Lambda^-1
+        l00 = J[0] * a[0] + J[1] * a[1] + J[2] * a[2] + J[3] * a[3]
+        l01 = J[0] * b[0] + J[1] * b[1] + J[2] * b[2] + J[3] * b[3]
+        l11 = J[4] * b[0] + J[5] * b[1] + J[6] * b[2] + J[7] * b[3]
+        det = l00 * l11 - l01 * l01
+        w00, w01, w11 = l11 / det, -l01 / det, l00 / det
+        v0, v1, v2, v3 = v
+        Jv0 = J[0] * v0 + J[1] * v1 + J[2] * v2 + J[3] * v3
+        Jv1 = J[4] * v0 + J[5] * v1 + J[6] * v2 + J[7] * v3
+        r0 = u[0] - Jdz[0] - Jv0
+        r1 = u[1] - Jdz[1] - Jv1
+        f0 = w00 * r0 + w01 * r1 - F[0]
+        f1 = w01 * r0 + w11 * r1 - F[1]
+        h00, h01, h02, h03, h11, h12, h13, h22, h23, h33 = H
+        Hv = (
+            h00 * v0 + h01 * v1 + h02 * v2 + h03 * v3,
+            h01 * v0 + h11 * v1 + h12 * v2 + h13 * v3,
+            h02 * v0 + h12 * v1 + h22 * v2 + h23 * v3,
+            h03 * v0 + h13 * v1 + h23 * v2 + h33 * v3,
+        )
+        return (
+            Hv[0] + h[0] + J[0] * f0 + J[4] * f1,
+            Hv[1] + h[1] + J[1] * f0 + J[5] * f1,
+            Hv[2] + h[2] + J[2] * f0 + J[6] * f1,
+            Hv[3] + h[3] + J[3] * f0 + J[7] * f1,
+        )

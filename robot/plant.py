@@ -1,0 +1,305 @@
+"""The simulated robot: reduced dynamics (Eq. 10) stepped with RK4, and its environment.
+
+The plant integrates the independent velocities ``zdot`` and the extended coordinates ``q``
+through ``qdot = S(q) zdot``, so the nonholonomic constraints hold by construction. Motor torques
+are held over a step (zero-order hold, as from a digital controller). Forces at the end-effector
+come from compliant walls, from scripted disturbances and from an optional external force
+(a pin joint to a payload); walls and disturbances are re-evaluated at every RK4 stage because
+they depend on the end-effector's motion.
+
+Everything is pure: :meth:`Plant.step` returns a new :class:`PlantState`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from robot import _terms
+from robot.dynamics import FastDynamics, cholesky4, solve4
+from robot.model import WMMParams
+from robot.registry import Registry
+
+__all__ = [
+    "PlantState",
+    "Plant",
+    "Wall",
+    "Disturbance",
+    "ConstantForce",
+    "TimeSineForce",
+    "PositionSineForce",
+    "DISTURBANCES",
+    "make_disturbance",
+    "EEForces",
+]
+
+Vec = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """State of one robot at time ``t`` (s): ``q`` (7,) and ``zd`` (4,), numpy arrays."""
+
+    t: float
+    q: np.ndarray
+    zd: np.ndarray
+
+    @staticmethod
+    def at_rest(q: Sequence[float], t: float = 0.0) -> PlantState:
+        return PlantState(float(t), np.asarray(q, float).copy(), np.zeros(4))
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A compliant wall: the half-plane behind the line through ``point`` with unit ``normal``
+    pointing into free space. Penetration ``delta`` (m) gives the force
+    ``(stiffness delta + damping * max(0, -v.n)) n`` on the end-effector (pushing only)."""
+
+    point: Vec
+    normal: Vec
+    stiffness: float = 1000.0  # N/m
+    damping: float = 0.0  # N s/m
+    measured: bool = True
+    name: str = "wall"
+
+    def __post_init__(self) -> None:
+        n = math.hypot(*self.normal)
+        if n == 0.0:
+            raise ValueError(f"wall {self.name!r}: normal must be nonzero")
+        object.__setattr__(self, "normal", (self.normal[0] / n, self.normal[1] / n))
+
+    def force(self, x: float, y: float, vx: float, vy: float) -> tuple[float, float, float]:
+        """``(Fx, Fy, penetration)`` on a point at ``(x, y)`` moving with ``(vx, vy)``."""
+        nx, ny = self.normal
+        pen = (self.point[0] - x) * nx + (self.point[1] - y) * ny
+        if pen <= 0.0:
+            return 0.0, 0.0, 0.0
+        vn = vx * nx + vy * ny
+        f = self.stiffness * pen - self.damping * vn
+        if f < 0.0:  # a wall pulls nothing
+            f = 0.0
+        return f * nx, f * ny, pen
+
+
+class Disturbance:
+    """An unmeasured force on the end-effector, a function of time and end-effector motion."""
+
+    start: float = 0.0
+    stop: float | None = None
+
+    def active(self, t: float) -> bool:
+        return t >= self.start and (self.stop is None or t < self.stop)
+
+    def force(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
+        raise NotImplementedError
+
+
+DISTURBANCES: Registry[type[Disturbance]] = Registry("disturbance kind")
+
+
+@DISTURBANCES.register("constant")
+@dataclass(frozen=True)
+class ConstantForce(Disturbance):
+    """``F = force`` (N) while active."""
+
+    force_: Vec = (0.0, 0.0)
+    start: float = 0.0
+    stop: float | None = None
+
+    def force(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
+        return self.force_ if self.active(t) else (0.0, 0.0)
+
+
+@DISTURBANCES.register("time_sine")
+@dataclass(frozen=True)
+class TimeSineForce(Disturbance):
+    """``F = amplitude sin(frequency t + phase)`` (N; frequency in rad/s)."""
+
+    amplitude: Vec = (0.0, 0.0)
+    frequency: float = 1.0
+    phase: float = 0.0
+    start: float = 0.0
+    stop: float | None = None
+
+    def force(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
+        if not self.active(t):
+            return (0.0, 0.0)
+        s = math.sin(self.frequency * t + self.phase)
+        return (self.amplitude[0] * s, self.amplitude[1] * s)
+
+
+@DISTURBANCES.register("position_sine")
+@dataclass(frozen=True)
+class PositionSineForce(Disturbance):
+    """``F = amplitude sin(wavenumber * ee[axis] + phase)`` (N; wavenumber in rad/m): the
+    paper's test 3 uses ``F_y = 10 sin(4 x_EE)``."""
+
+    amplitude: Vec = (0.0, 0.0)
+    wavenumber: float = 1.0
+    axis: str = "x"
+    phase: float = 0.0
+    start: float = 0.0
+    stop: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.axis not in ("x", "y"):
+            raise ValueError(f"position_sine axis must be 'x' or 'y', got {self.axis!r}")
+
+    def force(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
+        if not self.active(t):
+            return (0.0, 0.0)
+        s = math.sin(self.wavenumber * ee[0 if self.axis == "x" else 1] + self.phase)
+        return (self.amplitude[0] * s, self.amplitude[1] * s)
+
+
+def make_disturbance(kind: str, **params: object) -> Disturbance:
+    """Build a disturbance of a registered kind (``force`` is the constant kind's vector)."""
+    cls = DISTURBANCES[kind]
+    conv = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
+    if cls is ConstantForce and "force" in conv:
+        conv["force_"] = conv.pop("force")
+    return cls(**conv)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class EEForces:
+    """Forces on the end-effector at one state (N, world frame, acting on the robot).
+
+    ``measured``: what the wrist sensor reads (measured walls); ``unmeasured``: disturbances and
+    unmeasured walls; ``walls``: per wall ``(Fx, Fy)``; ``penetration``: per wall (m).
+    """
+
+    measured: Vec
+    unmeasured: Vec
+    walls: tuple[Vec, ...] = field(default=())
+    penetration: tuple[float, ...] = field(default=())
+
+
+class Plant:
+    """One simulated WMM with its true parameters, walls and disturbances."""
+
+    def __init__(
+        self,
+        params: WMMParams | None = None,
+        walls: Sequence[Wall] = (),
+        disturbances: Sequence[Disturbance] = (),
+    ) -> None:
+        self.params = params if params is not None else WMMParams()
+        self.dyn = FastDynamics(self.params)
+        self._K = self.dyn.constants
+        self._c = self.params.r / (2.0 * self.params.b)
+        self._cb = 0.5 * self.params.r
+        self.walls = tuple(walls)
+        self.disturbances = tuple(disturbances)
+        self._has_env = bool(self.walls or self.disturbances)
+
+    # ------------------------------------------------------------------ forces
+    def _ee_force(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
+        fx = fy = 0.0
+        for w in self.walls:
+            wx, wy, _ = w.force(ee[0], ee[1], ee_vel[0], ee_vel[1])
+            fx += wx
+            fy += wy
+        for d in self.disturbances:
+            dx, dy = d.force(t, ee, ee_vel)
+            fx += dx
+            fy += dy
+        return fx, fy
+
+    def ee_forces(self, state: PlantState) -> EEForces:
+        """The end-effector forces at ``state``, split into what the robot measures and not."""
+        tm = self.dyn.terms(state.q.tolist(), state.zd.tolist())
+        ee, v = tm.ee, tm.ee_vel
+        mx = my = ux = uy = 0.0
+        walls, pens = [], []
+        for w in self.walls:
+            wx, wy, pen = w.force(ee[0], ee[1], v[0], v[1])
+            walls.append((wx, wy))
+            pens.append(pen)
+            if w.measured:
+                mx, my = mx + wx, my + wy
+            else:
+                ux, uy = ux + wx, uy + wy
+        for d in self.disturbances:
+            dx, dy = d.force(state.t, ee, v)
+            ux, uy = ux + dx, uy + dy
+        return EEForces((mx, my), (ux, uy), tuple(walls), tuple(pens))
+
+    # ------------------------------------------------------------------ dynamics
+    def derivatives(
+        self, t: float, q: Sequence[float], zd: Sequence[float],
+        tau: Sequence[float], F_ext: Vec = (0.0, 0.0),
+    ) -> tuple[tuple[float, ...], tuple[float, float, float, float]]:
+        """``(qdot, zddot)`` at one state under generalized forces ``tau = S^T E tau_m`` and an
+        extra end-effector force ``F_ext`` (on the robot), walls and disturbances included."""
+        p = self.params
+        phi = q[2]
+        c, s = math.cos(phi), math.sin(phi)
+        z0, z1, z2, z3 = zd
+        H, h, Jb = _terms.plant_terms(self._K, q[5] - phi, q[6] - phi, z0, z1, z2, z3)
+        fx, fy = F_ext
+        if self._has_env:
+            ee = (
+                q[0] + p.L_a * c + p.L1 * math.cos(q[5]) + p.L2 * math.cos(q[6]),
+                q[1] + p.L_a * s + p.L1 * math.sin(q[5]) + p.L2 * math.sin(q[6]),
+            )
+            vbx = Jb[0] * z0 + Jb[1] * z1 + Jb[2] * z2 + Jb[3] * z3
+            vby = Jb[4] * z0 + Jb[5] * z1 + Jb[6] * z2 + Jb[7] * z3
+            ex, ey = self._ee_force(t, ee, (c * vbx - s * vby, s * vbx + c * vby))
+            fx += ex
+            fy += ey
+        # J^T F = Jb^T (R^T F): rotate the force into the base frame instead of J
+        fbx = c * fx + s * fy
+        fby = c * fy - s * fx
+        zdd = solve4(
+            cholesky4(H),
+            tau[0] + Jb[0] * fbx + Jb[4] * fby - h[0],
+            tau[1] + Jb[1] * fbx + Jb[5] * fby - h[1],
+            tau[2] + Jb[2] * fbx + Jb[6] * fby - h[2],
+            tau[3] + Jb[3] * fbx + Jb[7] * fby - h[3],
+        )
+        v = self._cb * (z0 + z1)
+        w = self._c * (z0 - z1)
+        dw = p.d * w
+        return (v * c - dw * s, v * s + dw * c, w, z0, z1, z2, z3), zdd
+
+    def step(self, state: PlantState, tau_m: Sequence[float], dt: float,
+             F_ext: Vec = (0.0, 0.0)) -> PlantState:
+        """Advance one step of ``dt`` (s) with RK4, motor torques ``tau_m`` (N m) and
+        ``F_ext`` (N, on the end-effector) held constant."""
+        t0 = state.t
+        qn, zn = self.step_lists(t0, state.q.tolist(), state.zd.tolist(), tau_m, dt, F_ext)
+        return PlantState(t0 + dt, np.array(qn), np.array(zn))
+
+    def step_lists(self, t0: float, q0: list[float], z0: list[float], tau_m: Sequence[float],
+                   dt: float, F_ext: Vec = (0.0, 0.0)) -> tuple[list[float], list[float]]:
+        """:meth:`step` on plain lists ``q`` (7) and ``zd`` (4), for hot loops."""
+        tau = self.dyn.StE_apply(tuple(tau_m))
+        f = self.derivatives
+        h2 = 0.5 * dt
+        k1q, k1z = f(t0, q0, z0, tau, F_ext)
+        k2q, k2z = f(t0 + h2, [a + h2 * b for a, b in zip(q0, k1q)],
+                     [a + h2 * b for a, b in zip(z0, k1z)], tau, F_ext)
+        k3q, k3z = f(t0 + h2, [a + h2 * b for a, b in zip(q0, k2q)],
+                     [a + h2 * b for a, b in zip(z0, k2z)], tau, F_ext)
+        k4q, k4z = f(t0 + dt, [a + dt * b for a, b in zip(q0, k3q)],
+                     [a + dt * b for a, b in zip(z0, k3z)], tau, F_ext)
+        w = dt / 6.0
+        qn = [a + w * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(q0, k1q, k2q, k3q, k4q)]
+        zn = [a + w * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(z0, k1z, k2z, k3z, k4z)]
+        return qn, zn
+
+    def energy(self, state: PlantState) -> float:
+        """Kinetic energy of the robot plus the elastic energy stored in its walls (J)."""
+        ke = self.dyn.kinetic_energy(state.q.tolist(), state.zd.tolist())
+        if not self.walls:
+            return ke
+        ee = self.dyn.terms(state.q.tolist(), state.zd.tolist()).ee
+        for w in self.walls:
+            pen = (w.point[0] - ee[0]) * w.normal[0] + (w.point[1] - ee[1]) * w.normal[1]
+            if pen > 0.0:
+                ke += 0.5 * w.stiffness * pen * pen
+        return ke

@@ -1,0 +1,134 @@
+"""Desired paths of a point in the floor plane (end-effector or base axle midpoint).
+
+Each kind is analytic: ``sample(t)`` returns the position, velocity and acceleration (m, m/s,
+m/s^2, world frame) as tuples, cheap enough to call every control tick. ``unicycle(t)`` turns a
+path into the reference of a virtual unicycle (pose, forward speed, yaw rate), the input of the
+base tracking law (Eqs. 20-22 of the paper).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from robot.registry import Registry
+
+__all__ = ["TRAJECTORIES", "Path", "Hold", "Line", "Sine", "Circle", "make_path", "Unicycle"]
+
+Vec = tuple[float, float]
+Sample = tuple[Vec, Vec, Vec]
+
+TRAJECTORIES: Registry[type[Path]] = Registry("trajectory kind")
+
+
+@dataclass(frozen=True)
+class Unicycle:
+    """Reference of a virtual unicycle: pose ``(x, y, phi)``, speed ``v`` (m/s), yaw rate ``w``
+    (rad/s)."""
+
+    x: float
+    y: float
+    phi: float
+    v: float
+    w: float
+
+
+class Path:
+    """A planar path ``p(t)`` with two analytic derivatives."""
+
+    heading0: float = 0.0  # rad, reference heading while the path does not move
+
+    def sample(self, t: float) -> Sample:
+        raise NotImplementedError
+
+    def unicycle(self, t: float) -> Unicycle:
+        (x, y), (vx, vy), (ax, ay) = self.sample(t)
+        v2 = vx * vx + vy * vy
+        if v2 < 1e-18:
+            return Unicycle(x, y, self.heading0, 0.0, 0.0)
+        return Unicycle(x, y, math.atan2(vy, vx), math.sqrt(v2), (vx * ay - vy * ax) / v2)
+
+
+@TRAJECTORIES.register("hold")
+@dataclass(frozen=True)
+class Hold(Path):
+    """Stand still at ``point`` (m) with reference ``heading`` (rad)."""
+
+    point: Vec = (0.0, 0.0)
+    heading: float = 0.0
+
+    @property
+    def heading0(self) -> float:  # type: ignore[override]
+        return self.heading
+
+    def sample(self, t: float) -> Sample:
+        return (self.point[0], self.point[1]), (0.0, 0.0), (0.0, 0.0)
+
+
+@TRAJECTORIES.register("line")
+@dataclass(frozen=True)
+class Line(Path):
+    """Constant velocity from ``start`` (m): ``p = start + velocity t``."""
+
+    start: Vec = (0.0, 0.0)
+    velocity: Vec = (1.0, 0.0)
+
+    @property
+    def heading0(self) -> float:  # type: ignore[override]
+        vx, vy = self.velocity
+        return math.atan2(vy, vx) if (vx or vy) else 0.0
+
+    def sample(self, t: float) -> Sample:
+        vx, vy = self.velocity
+        return (self.start[0] + vx * t, self.start[1] + vy * t), (vx, vy), (0.0, 0.0)
+
+
+@TRAJECTORIES.register("sine")
+@dataclass(frozen=True)
+class Sine(Path):
+    """``x = x0 + speed t``, ``y = y0 + amplitude sin(wavenumber (x - x0) + phase)``."""
+
+    start: Vec = (0.0, 0.0)
+    speed: float = 1.0
+    amplitude: float = 0.25
+    wavenumber: float = 1.0
+    phase: float = 0.0
+
+    def sample(self, t: float) -> Sample:
+        s, A, k = self.speed, self.amplitude, self.wavenumber
+        arg = k * s * t + self.phase
+        sn, cs = math.sin(arg), math.cos(arg)
+        return (
+            (self.start[0] + s * t, self.start[1] + A * sn),
+            (s, A * k * s * cs),
+            (0.0, -A * (k * s) ** 2 * sn),
+        )
+
+
+@TRAJECTORIES.register("circle")
+@dataclass(frozen=True)
+class Circle(Path):
+    """``p = center + radius (cos(w t + phase), sin(w t + phase))`` with ``w`` the angular
+    velocity (rad/s)."""
+
+    center: Vec = (0.0, 0.0)
+    radius: float = 1.0
+    angular_velocity: float = 0.5
+    phase: float = 0.0
+
+    def sample(self, t: float) -> Sample:
+        R, w = self.radius, self.angular_velocity
+        a = w * t + self.phase
+        c, s = math.cos(a), math.sin(a)
+        return (
+            (self.center[0] + R * c, self.center[1] + R * s),
+            (-R * w * s, R * w * c),
+            (-R * w * w * c, -R * w * w * s),
+        )
+
+
+def make_path(kind: str, **params: object) -> Path:
+    """Build a path of a registered kind; tuples are accepted as lists."""
+    cls = TRAJECTORIES[kind]
+    conv = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
+    return cls(**conv)  # type: ignore[arg-type]
