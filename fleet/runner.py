@@ -11,8 +11,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from fleet.node import RobotNode
 from fleet.progress import Progress
 from fleet.recording import Recorder, load
@@ -47,34 +45,6 @@ def build_nodes(scenario: Scenario) -> dict[str, RobotNode]:
     return nodes
 
 
-def _record_tick(rec: Recorder, world: World, name: str, forces, out) -> None:
-    plant = world.plants[name]
-    plan = world.plans[name]
-    t = world.t
-    q, zd = world._q[name], world._zd[name]
-    tm = plant.dyn.terms(q, zd)
-    (xd, vd, _), axle_des = plan.ee.sample(t), plan.base.sample(t)[0]
-    p = plant.params
-    phi = q[2]
-    axle = (q[0] - p.d * np.cos(phi), q[1] - p.d * np.sin(phi))
-    rec.robot_tick(name, t, {
-        "q": np.array(q),
-        "zd": np.array(zd),
-        "ee": np.array(tm.ee),
-        "ee_vel": np.array(tm.ee_vel),
-        "ee_des": np.array(xd),
-        "ee_vel_des": np.array(vd),
-        "axle": np.array(axle),
-        "axle_des": np.array(axle_des),
-        "tau": np.array(out.tau_m),
-        "F_meas": np.array(forces.measured),
-        "F_dist": np.array(forces.unmeasured),
-        "F_des": np.array(plan.force),
-        "wall_force": np.array(forces.walls, float).reshape(-1),
-        "wall_pen": np.array(forces.penetration, float),
-    })
-
-
 def run(scenario: Scenario, out_dir: str | Path, progress: bool = True) -> RunResult:
     """Run ``scenario`` in process and write ``out_dir``; Ctrl-C stops it cleanly (the
     recording and summary are written up to that point and ``complete`` is False)."""
@@ -90,13 +60,11 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True) -> RunRe
         rec.event(0.0, "started", mode="inprocess", robots=world.names)
         try:
             for _ in range(world.n_ticks):
+                readings = world.readings()
                 commands = {}
-                for name in world.names:
-                    forces = world.forces(name)
-                    r = world.reading(name, forces)
-                    outp = nodes[name].command(r.t, r.q, r.zd, r.F)
-                    commands[name] = outp.tau_m
-                    _record_tick(rec, world, name, forces, outp)
+                for name, r in readings.items():
+                    commands[name] = nodes[name].command(r.t, r.q, r.zd, r.F).tau_m
+                world.record(rec, commands)
                 world.advance(commands)
                 bar.update(world.t)
             complete = True

@@ -110,6 +110,38 @@ class World:
         return Reading(self.tick, self.t, tuple(self._q[name]), tuple(self._zd[name]),
                        f.measured)
 
+    def readings(self) -> dict[str, Reading]:
+        """Every robot's reading at the current tick (kept for the recording of this tick)."""
+        self._forces = {name: self.forces(name) for name in self.names}
+        return {name: self.reading(name, self._forces[name]) for name in self.names}
+
+    def record(self, rec, commands: dict[str, tuple[float, ...]]) -> None:
+        """Write the current tick of every robot: state, references, command, forces."""
+        t = self.t
+        forces = self._forces
+        for name in self.names:
+            plant, plan = self.plants[name], self.plans[name]
+            q, zd = self._q[name], self._zd[name]
+            tm = plant.dyn.terms(q, zd)
+            (xd, vd, _), axle_des = plan.ee.sample(t), plan.base.sample(t)[0]
+            f = forces[name]
+            rec.robot_tick(name, t, {
+                "q": np.array(q),
+                "zd": np.array(zd),
+                "ee": np.array(tm.ee),
+                "ee_vel": np.array(tm.ee_vel),
+                "ee_des": np.array(xd),
+                "ee_vel_des": np.array(vd),
+                "axle": np.array(plant.axle_midpoint(q)),
+                "axle_des": np.array(axle_des),
+                "tau": np.array(commands[name]),
+                "F_meas": np.array(f.measured),
+                "F_dist": np.array(f.unmeasured),
+                "F_des": np.array(plan.force),
+                "wall_force": np.array(f.walls, float).reshape(-1),
+                "wall_pen": np.array(f.penetration, float),
+            })
+
     def advance(self, commands: dict[str, tuple[float, ...]]) -> None:
         """One control period with each robot's motor torques held (zero-order hold)."""
         t0 = self.t

@@ -292,6 +292,11 @@ class Plant:
         zn = [a + w * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(z0, k1z, k2z, k3z, k4z)]
         return qn, zn
 
+    def axle_midpoint(self, q: Sequence[float]) -> Vec:
+        """Axle midpoint (m) of the extended coordinates ``q``."""
+        d = self.params.d
+        return (q[0] - d * math.cos(q[2]), q[1] - d * math.sin(q[2]))
+
     def energy(self, state: PlantState) -> float:
         """Kinetic energy of the robot plus the elastic energy stored in its walls (J)."""
         ke = self.dyn.kinetic_energy(state.q.tolist(), state.zd.tolist())
