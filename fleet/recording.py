@@ -1,0 +1,744 @@
+"""Recording of a run: every tick of every robot and the run's events, in one MCAP file.
+
+A run folder holds ``recording.mcap`` and ``scenario.yaml`` (the resolved scenario). The
+world loop writes through :class:`Recorder`; :func:`load` reads a folder back into numpy arrays.
+
+File layout (MCAP, https://mcap.dev; opens in Foxglove):
+
+- one channel per robot, ``/robot/<name>/state``, ROS 1 encoding (schema encoding ``ros1msg``):
+  a message is ``float64 t`` followed by the tick's fields in first-tick order, each a fixed
+  array ``float64[N] <key>`` (arrays flattened row-major, scalars as ``float64 <key>``). ROS 1
+  serialization of fixed float64 arrays is the raw little-endian bytes, so a message is the
+  concatenation of the arrays' buffers: cheap to write and bit-exact. The channel metadata key
+  ``fleet.fields`` holds the JSON list of ``[key, shape]`` that :func:`load` reshapes with;
+  zero-size fields (e.g. ``wall_pen`` with no walls) are listed there but not in the schema;
+- one ``/events`` channel, JSON with a ``jsonschema`` schema: ``{"t", "kind", **data}``;
+- a ``fleet`` metadata record at the start of the file: robot and wall names and the scenario,
+  so a file cut short before its summary still says what it is.
+
+Log and publish times are simulation time in ns. The exact float ``t`` is in every message,
+because ``round(t * 1e9)`` does not round-trip every float.
+
+Chunks are closed every ``chunk_interval`` seconds of simulation time (and when they reach
+``chunk_size`` bytes) and handed to the OS at once, so a killed writer loses at most the open
+chunk. :func:`load` reads such a file up to its last complete chunk.
+
+The message hot path bypasses ``mcap.writer.Writer`` (about 9 us per message, against a budget
+of a few us per robot tick); the rare records (schemas, channels, indexes, summary, footer) are
+written with ``mcap.records`` and the files are checked against ``mcap``'s own reader in the
+tests.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import os
+import re
+import struct
+import sys
+import zlib
+from collections import defaultdict
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from io import BytesIO
+from operator import itemgetter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from mcap.data_stream import ReadDataStream, RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Channel,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+
+__all__ = ["Recorder", "Recording", "RobotTrack", "load", "RECORDING_FILE", "SCENARIO_FILE"]
+
+RECORDING_FILE = "recording.mcap"
+SCENARIO_FILE = "scenario.yaml"
+FORMAT = "fleet.recording/1"
+EVENTS_TOPIC = "/events"
+FLUSH_EVENT_KINDS = frozenset({"fault", "finished"})  # written to the OS at once
+
+_MAGIC = b"\x89MCAP0\r\n"
+# A message record: opcode, record length, channel id, sequence | log time, publish time | data.
+# A robot's data starts with the float64 t, packed with the times.
+_MSG_PREFIX = struct.Struct("<BQHI")
+_MSG_TIMES = struct.Struct("<QQ")
+_MSG_TIMES_T = struct.Struct("<QQd")
+_MSG_FIXED = 2 + 4 + 8 + 8  # channel id .. publish time, the record bytes before the data
+_REC_HEAD = struct.Struct("<BQ")
+_CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompressed size, crc
+_FIELD_NAME = re.compile(r"^[a-zA-Z](?:_?[a-zA-Z0-9]+)*$")  # what Foxglove's ros1msg parser takes
+_F64 = np.dtype(np.float64)
+_LITTLE = sys.byteorder == "little"
+
+_EVENT_SCHEMA = json.dumps(
+    {
+        "title": "fleet.Event",
+        "description": "A run event; any further keys are the event's data.",
+        "type": "object",
+        "properties": {
+            "t": {"type": "number", "description": "simulation time (s)"},
+            "kind": {"type": "string", "description": "started, finished, fault, collision..."},
+        },
+        "required": ["t", "kind"],
+    }
+).encode()
+
+
+def _did_you_mean(name: str, known: Iterable[str]) -> str:
+    known = list(known)
+    close = difflib.get_close_matches(name, known, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return f"known: {', '.join(map(repr, known)) or '(none)'}{hint}"
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"event data of type {type(obj).__name__} is not JSON-able")
+
+
+def _plain(obj: Any) -> Any:
+    """Scenario data as YAML-safe builtins: tuples as lists, numpy values as Python ones."""
+    if isinstance(obj, Mapping):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def _record(rec: Any) -> bytes:
+    builder = RecordBuilder()
+    rec.write(builder)
+    return builder.end()
+
+
+def _time_ns(t: float) -> int:
+    ns = round(t * 1e9)
+    if ns < 0:
+        raise ValueError(f"simulation time must be >= 0, got {t!r}")
+    return ns
+
+
+class _RobotChannel:
+    """A robot's channel and record layout, fixed by its first tick."""
+
+    __slots__ = ("id", "prefix", "getter", "nkeys", "size")
+
+    def __init__(self, channel_id: int, keys: tuple[str, ...], nkeys: int, data_len: int) -> None:
+        self.id = channel_id
+        record_len = _MSG_FIXED + data_len
+        # Opcode, record length, channel id and sequence (0: unused) are the same every tick.
+        self.prefix = _MSG_PREFIX.pack(Opcode.MESSAGE, record_len, channel_id, 0)
+        # The arrays to write, in schema order (zero-size fields left out), in one C call.
+        if len(keys) == 1:
+            self.getter = lambda fields, _k=keys[0]: (fields[_k],)
+        else:
+            self.getter = itemgetter(*keys) if keys else (lambda fields: ())
+        self.nkeys = nkeys  # keys every tick has, zero-size ones included
+        self.size = 9 + record_len  # bytes of the whole record
+
+
+class Recorder:
+    """Writes a run's recording to ``out_dir`` as the run goes.
+
+    ``scenario`` is the resolved scenario (plain, YAML-able data), ``robots`` and ``walls`` the
+    names in scenario order. Call :meth:`robot_tick` at every tick of every robot,
+    :meth:`event` for run events, and :meth:`close` at the end, also when the run fails (or use
+    the recorder as a context manager). Not thread-safe.
+
+    ``chunk_interval`` (s of simulation time) and ``chunk_size`` (bytes, uncompressed) bound what
+    a killed writer loses; ``compression`` is ``"zstd"``, ``"lz4"`` or ``""``; ``fsync`` also
+    asks the OS to put every chunk on disk (survives a power cut, costs a disk round-trip).
+    """
+
+    def __init__(
+        self,
+        out_dir: str | os.PathLike[str],
+        scenario: Mapping[str, Any],
+        robots: Sequence[str],
+        walls: Sequence[str] = (),
+        *,
+        chunk_interval: float = 0.5,
+        chunk_size: int = 1 << 20,
+        compression: str = "zstd",
+        compression_level: int = 1,
+        fsync: bool = False,
+    ) -> None:
+        if not _LITTLE:
+            raise RuntimeError("recording needs a little-endian machine (ROS 1 byte order)")
+        robots, walls = [str(r) for r in robots], [str(w) for w in walls]
+        for kind, names in (("robot", robots), ("wall", walls)):
+            dupes = sorted({n for n in names if names.count(n) > 1})
+            if dupes:
+                raise ValueError(f"duplicate {kind} names: {dupes}")
+        if not chunk_interval > 0:
+            raise ValueError(f"chunk_interval must be > 0 s, got {chunk_interval!r}")
+        if compression == "zstd":
+            import zstandard
+
+            self._compress = zstandard.ZstdCompressor(level=compression_level).compress
+        elif compression == "lz4":
+            import lz4.frame
+
+            self._compress = lz4.frame.compress
+        elif compression == "":
+            self._compress = None
+        else:
+            raise ValueError(f"unknown compression {compression!r}; known: 'zstd', 'lz4', ''")
+
+        self.out_dir = Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.robot_names = tuple(robots)
+        self.wall_names = tuple(walls)
+        self._compression = compression
+        self._interval_ns = max(1, round(chunk_interval * 1e9))
+        self._chunk_size = int(chunk_size)
+        self._fsync = fsync
+        self._closed = False
+
+        scenario_yaml = yaml.safe_dump(_plain(scenario), sort_keys=False, allow_unicode=True)
+        (self.out_dir / SCENARIO_FILE).write_text(scenario_yaml, encoding="utf-8")
+
+        # The open chunk: record bytes, their total length, and the time that closes it.
+        self._parts: list[bytes] = []
+        self._pos = 0
+        self._deadline = 0  # the first message opens the chunk and sets the real deadline
+        self._robots: dict[str, _RobotChannel | None] = dict.fromkeys(robots)
+        self._layouts: dict[str, list[tuple[str, tuple[int, ...]]]] = {}
+        self._schemas: dict[int, Schema] = {}
+        self._schema_ids: dict[bytes, int] = {}
+        self._channels: dict[int, Channel] = {}
+        self._channel_counts: dict[int, int] = defaultdict(int)
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._message_count = 0
+        self._start_ns: int | None = None
+        self._end_ns = 0
+
+        self._file = open(self.out_dir / RECORDING_FILE, "wb")  # closed by close()
+        try:
+            self._file.write(_MAGIC)
+            self._file.write(_record(Header(profile="", library="fleet")))
+            meta = Metadata(
+                name="fleet",
+                metadata={
+                    "format": FORMAT,
+                    "robots": json.dumps(robots),
+                    "walls": json.dumps(walls),
+                    "scenario": scenario_yaml,
+                },
+            )
+            data = _record(meta)
+            self._metadata_indexes.append(
+                MetadataIndex(offset=self._file.tell(), length=len(data), name=meta.name)
+            )
+            self._file.write(data)
+            schema_id = self._schema("fleet.Event", "jsonschema", _EVENT_SCHEMA)
+            self._events_id = self._channel(EVENTS_TOPIC, "json", schema_id, {})
+            self._sync()
+        except BaseException:
+            self._file.close()
+            raise
+
+    # -- the hot path ---------------------------------------------------------------------
+
+    def robot_tick(self, name: str, t: float, fields: Mapping[str, Any]) -> None:
+        """Record one tick of robot ``name`` at simulation time ``t`` (s).
+
+        ``fields`` maps names to float64 numpy arrays (or Python floats, which are slower); the
+        first tick of a robot fixes its keys and shapes, later ticks must have the same. For
+        speed, later ticks' arrays of the right byte size are written as they are, unchecked:
+        keep them float64 (and C-contiguous, or they take the slow path).
+        """
+        ch = self._robots.get(name)
+        if ch is None:
+            ch = self._open_robot(name, fields)
+        t = float(t)
+        log_ns = round(t * 1e9)
+        if log_ns >= self._deadline or self._pos >= self._chunk_size:
+            self._roll(log_ns)
+        try:
+            rec = ch.prefix + _MSG_TIMES_T.pack(log_ns, log_ns, t) + b"".join(ch.getter(fields))
+        except (TypeError, BufferError, KeyError, struct.error):
+            rec = self._slow_record(name, ch, t, log_ns, fields)
+        # Catches a wrong shape or dtype size, a missing (zero-size) or an extra key.
+        if len(rec) != ch.size or len(fields) != ch.nkeys:
+            rec = self._slow_record(name, ch, t, log_ns, fields)
+        self._parts.append(rec)
+        self._pos += ch.size
+
+    def _slow_record(
+        self, name: str, ch: _RobotChannel, t: float, log_ns: int, fields: Mapping[str, Any]
+    ) -> bytes:
+        """Validate and convert a tick the fast path could not take as it is; raise if wrong."""
+        if self._closed:
+            raise RuntimeError("the recorder is closed")
+        _time_ns(t)
+        layout = self._layouts[name]
+        if set(fields) != {k for k, _ in layout}:
+            raise ValueError(
+                f"robot {name!r} at t={t}: keys {sorted(fields)} differ from the first tick's "
+                f"{sorted(k for k, _ in layout)}"
+            )
+        parts = [ch.prefix, _MSG_TIMES_T.pack(log_ns, log_ns, t)]
+        for key, shape in layout:
+            value = np.asarray(fields[key], dtype=np.float64)
+            if value.shape != shape:
+                raise ValueError(
+                    f"robot {name!r} at t={t}: field {key!r} has shape {value.shape}, "
+                    f"the first tick's was {shape}"
+                )
+            if value.size:
+                parts.append(np.ascontiguousarray(value).tobytes())
+        return b"".join(parts)
+
+    def _open_robot(self, name: str, fields: Mapping[str, Any]) -> _RobotChannel:
+        if self._closed:
+            raise RuntimeError("the recorder is closed")
+        if name not in self._robots:
+            raise ValueError(f"unknown robot {name!r}; {_did_you_mean(name, self._robots)}")
+        layout: list[tuple[str, tuple[int, ...]]] = []
+        lines = ["# fleet robot state, one message per tick; SI units, world frame", "float64 t"]
+        for key, value in fields.items():
+            if not isinstance(key, str) or not _FIELD_NAME.match(key) or key == "t":
+                raise ValueError(
+                    f"robot {name!r}: field name {key!r} must match {_FIELD_NAME.pattern} "
+                    "and not be 't'"
+                )
+            # The fast path copies array buffers as they are, so a numpy value must be float64
+            # (an int64 array of the right size would be written as garbage); Python numbers
+            # and lists go through the converting slow path.
+            if isinstance(value, np.ndarray | np.generic) and value.dtype != _F64:
+                raise ValueError(
+                    f"robot {name!r}: field {key!r} has dtype {value.dtype}; pass float64"
+                )
+            arr = np.asarray(value, dtype=np.float64)
+            layout.append((key, arr.shape))
+            if arr.size == 0:
+                continue
+            lines.append(f"float64 {key}" if arr.ndim == 0 else f"float64[{arr.size}] {key}")
+        schema_text = ("\n".join(lines) + "\n").encode()
+        schema_id = self._schema("fleet/RobotState", "ros1msg", schema_text)
+        meta = {
+            "fleet.robot": name,
+            "fleet.fields": json.dumps([[k, list(s)] for k, s in layout]),
+        }
+        channel_id = self._channel(f"/robot/{name}/state", "ros1", schema_id, meta)
+        keys = tuple(k for k, s in layout if math.prod(s) > 0)
+        data_len = 8 * (1 + sum(math.prod(s) for _, s in layout))
+        ch = _RobotChannel(channel_id, keys, len(layout), data_len)
+        self._robots[name] = ch
+        self._layouts[name] = layout
+        return ch
+
+    # -- events ---------------------------------------------------------------------------
+
+    def event(self, t: float, kind: str, **data: Any) -> None:
+        """Record a run event at simulation time ``t`` (s); ``data`` must be JSON-able.
+
+        ``fault`` and ``finished`` events close the open chunk, so they reach the OS at once.
+        """
+        if self._closed:
+            raise RuntimeError("the recorder is closed")
+        t = float(t)
+        log_ns = _time_ns(t)
+        payload = json.dumps({"t": t, "kind": str(kind), **data}, default=_json_default).encode()
+        if log_ns >= self._deadline or self._pos >= self._chunk_size:
+            self._roll(log_ns)
+        prefix = _MSG_PREFIX.pack(Opcode.MESSAGE, _MSG_FIXED + len(payload), self._events_id, 0)
+        self._add(prefix + _MSG_TIMES.pack(log_ns, log_ns) + payload)
+        if kind in FLUSH_EVENT_KINDS:
+            self.flush()
+
+    # -- chunks ---------------------------------------------------------------------------
+
+    def _schema(self, name: str, encoding: str, data: bytes) -> int:
+        schema_id = self._schema_ids.get(data)
+        if schema_id is None:
+            schema_id = len(self._schemas) + 1
+            schema = Schema(id=schema_id, name=name, encoding=encoding, data=data)
+            self._schemas[schema_id] = schema
+            self._schema_ids[data] = schema_id
+            self._add(_record(schema))
+        return schema_id
+
+    def _channel(self, topic: str, encoding: str, schema_id: int, meta: dict[str, str]) -> int:
+        channel_id = len(self._channels) + 1
+        channel = Channel(
+            id=channel_id,
+            topic=topic,
+            message_encoding=encoding,
+            schema_id=schema_id,
+            metadata=meta,
+        )
+        self._channels[channel_id] = channel
+        self._add(_record(channel))
+        return channel_id
+
+    def _add(self, rec: bytes) -> None:
+        self._parts.append(rec)
+        self._pos += len(rec)
+
+    def _roll(self, log_ns: int) -> None:
+        """Close the open chunk if it has messages; the next one closes ``interval`` later."""
+        if self._closed:
+            raise RuntimeError("the recorder is closed")
+        self._finish_chunk()
+        self._deadline = log_ns + self._interval_ns
+
+    def _finish_chunk(self) -> None:
+        parts = self._parts
+        lengths = np.fromiter(map(len, parts), dtype=np.int64, count=len(parts))
+        offsets = np.zeros(len(parts), dtype=np.int64)
+        np.cumsum(lengths[:-1], out=offsets[1:])
+        data = b"".join(parts)
+        # The message index, read back from the record headers at once rather than kept tick by
+        # tick: the hot path only appends bytes.
+        raw = np.frombuffer(data, dtype=np.uint8)
+        offsets = offsets[raw[offsets] == Opcode.MESSAGE]
+        if not len(offsets):
+            return  # schema and channel records wait for the first message
+        channel_ids = raw[(offsets + 9)[:, None] + np.arange(2)].view("<u2")[:, 0]
+        times = raw[(offsets + 15)[:, None] + np.arange(8)].view("<u8")[:, 0]
+        start, end = int(times.min()), int(times.max())
+        compressed = self._compress(data) if self._compress else data
+        comp = self._compression.encode()
+        body_len = 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + len(compressed)
+        head = (
+            _CHUNK_HEAD.pack(Opcode.CHUNK, body_len, start, end, len(data), zlib.crc32(data))
+            + struct.pack("<I", len(comp))
+            + comp
+            + struct.pack("<Q", len(compressed))
+        )
+        chunk_offset = self._file.tell()
+        self._file.write(head)
+        self._file.write(compressed)
+        index_start = chunk_offset + 9 + body_len
+        index_offsets: dict[int, int] = {}
+        pos = index_start
+        for channel_id in np.unique(channel_ids).tolist():
+            mine = channel_ids == channel_id
+            entries = np.empty((int(mine.sum()), 2), dtype="<u8")
+            entries[:, 0] = times[mine]
+            entries[:, 1] = offsets[mine]
+            body = entries.tobytes()
+            rec = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + len(body), channel_id, len(body))
+            self._file.write(rec)
+            self._file.write(body)
+            index_offsets[channel_id] = pos
+            pos += len(rec) + len(body)
+            self._channel_counts[channel_id] += len(entries)
+            self._message_count += len(entries)
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=start,
+                message_end_time=end,
+                chunk_start_offset=chunk_offset,
+                chunk_length=9 + body_len,
+                message_index_offsets=index_offsets,
+                message_index_length=pos - index_start,
+                compression=self._compression,
+                compressed_size=len(compressed),
+                uncompressed_size=len(data),
+            )
+        )
+        self._start_ns = start if self._start_ns is None else min(self._start_ns, start)
+        self._end_ns = max(self._end_ns, end)
+        self._parts = []
+        self._pos = 0
+        self._sync()
+
+    def _sync(self) -> None:
+        self._file.flush()
+        if self._fsync:
+            os.fsync(self._file.fileno())
+
+    def flush(self) -> None:
+        """Close the open chunk and hand the file to the OS now."""
+        if self._closed:
+            return
+        self._finish_chunk()
+        self._deadline = 0
+        self._sync()
+
+    # -- the end --------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Write the last chunk, the summary and the footer; safe to call more than once."""
+        if self._closed:
+            return
+        self._closed = True
+        self._deadline = -1  # every later tick goes through _roll, which refuses
+        try:
+            self._finish_chunk()
+            self._write_summary()
+            self._sync()
+        finally:
+            self._file.close()
+
+    def _write_summary(self) -> None:
+        f = self._file
+        f.write(_record(DataEnd(data_section_crc=0)))
+        summary_start = f.tell()
+        builder = RecordBuilder()
+        offsets: list[SummaryOffset] = []
+
+        def group(opcode: int, records: Iterable[Any]) -> None:
+            start = builder.count
+            for rec in records:
+                rec.write(builder)
+            if builder.count > start:
+                offsets.append(SummaryOffset(opcode, summary_start + start, builder.count - start))
+
+        group(Opcode.SCHEMA, self._schemas.values())
+        group(Opcode.CHANNEL, self._channels.values())
+        stats = Statistics(
+            message_count=self._message_count,
+            schema_count=len(self._schemas),
+            channel_count=len(self._channels),
+            attachment_count=0,
+            metadata_count=len(self._metadata_indexes),
+            chunk_count=len(self._chunk_indexes),
+            message_start_time=self._start_ns or 0,
+            message_end_time=self._end_ns,
+            channel_message_counts=dict(self._channel_counts),
+        )
+        group(Opcode.STATISTICS, [stats])
+        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        group(Opcode.METADATA_INDEX, self._metadata_indexes)
+        offset_start = summary_start + builder.count
+        for off in offsets:
+            off.write(builder)
+        summary = builder.end()
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(
+            struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, offset_start), crc
+        )
+        f.write(summary)
+        f.write(_record(Footer(summary_start, offset_start, crc)))
+        f.write(_MAGIC)
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        self.close()
+
+
+# -- reading --------------------------------------------------------------------------------
+
+
+@dataclass(eq=False)
+class RobotTrack:
+    """One robot's recorded ticks: ``t`` (n,) s and every field as an (n, *shape) array.
+
+    Fields read as attributes (``track.q``) or items (``track["q"]``).
+    """
+
+    t: np.ndarray
+    fields: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        fields = self.__dict__.get("fields")
+        if fields is not None and name in fields:
+            return fields[name]
+        raise AttributeError(f"{type(self).__name__} has no field {name!r}")
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key == "t":
+            return self.t
+        try:
+            return self.fields[key]
+        except KeyError:
+            raise KeyError(f"no field {key!r}; {_did_you_mean(key, self.fields)}") from None
+
+    def __contains__(self, key: object) -> bool:
+        return key == "t" or key in self.fields
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def keys(self) -> list[str]:
+        return list(self.fields)
+
+    def __repr__(self) -> str:
+        shapes = ", ".join(f"{k}{v.shape[1:]}" for k, v in self.fields.items())
+        return f"RobotTrack(n={len(self.t)}, fields: {shapes or 'none'})"
+
+
+@dataclass(eq=False)
+class Recording:
+    """A run read back by :func:`load`.
+
+    ``complete`` is true when the file has its footer and the run a ``finished`` event; a
+    recording cut short holds everything up to its last complete chunk.
+    """
+
+    scenario: dict[str, Any]
+    robots: dict[str, RobotTrack]
+    events: list[dict[str, Any]]
+    complete: bool
+    robot_names: list[str]
+    wall_names: list[str]
+
+
+class _CorruptError(Exception):
+    pass
+
+
+def _parse_records(buf: memoryview, pos: int, end: int, sink: _Sink, top: bool) -> tuple[int, bool]:
+    """Walk the records in ``buf[pos:end]``; return where it stopped and whether a footer ended
+    it. Stops before the first record that is cut short."""
+    while pos + 9 <= end:
+        opcode, length = _REC_HEAD.unpack_from(buf, pos)
+        body, nxt = pos + 9, pos + 9 + length
+        if nxt > end:
+            break
+        if opcode == Opcode.MESSAGE:
+            (channel_id,) = struct.unpack_from("<H", buf, body)
+            sink.messages[channel_id].append(buf[body + _MSG_FIXED : nxt])
+        elif opcode == Opcode.CHUNK and top:
+            sink.chunk(buf[body:nxt])
+        elif opcode == Opcode.CHANNEL:
+            ch = Channel.read(ReadDataStream(BytesIO(buf[body:nxt])))
+            sink.channels[ch.id] = ch
+        elif opcode == Opcode.METADATA and top:
+            meta = Metadata.read(ReadDataStream(BytesIO(buf[body:nxt])))
+            sink.metadata.setdefault(meta.name, meta.metadata)
+        elif opcode == Opcode.FOOTER and top:
+            return nxt, bytes(buf[nxt : nxt + 8]) == _MAGIC
+        pos = nxt
+    return pos, False
+
+
+class _Sink:
+    def __init__(self) -> None:
+        self.messages: dict[int, list[memoryview]] = defaultdict(list)
+        self.channels: dict[int, Channel] = {}
+        self.metadata: dict[str, dict[str, str]] = {}
+
+    def chunk(self, body: memoryview) -> None:
+        _, _, size, crc, comp_len = struct.unpack_from("<QQQII", body, 0)
+        comp = bytes(body[32 : 32 + comp_len]).decode()
+        (data_len,) = struct.unpack_from("<Q", body, 32 + comp_len)
+        start = 32 + comp_len + 8
+        raw = body[start : start + data_len]
+        if len(raw) != data_len:
+            raise _CorruptError("chunk data runs past its record")
+        if comp == "zstd":
+            import zstandard
+
+            data = zstandard.ZstdDecompressor().decompress(raw, max_output_size=size)
+        elif comp == "lz4":
+            import lz4.frame
+
+            data = lz4.frame.decompress(raw)
+        elif comp == "":
+            data = bytes(raw)
+        else:
+            raise _CorruptError(f"unknown chunk compression {comp!r}")
+        if len(data) != size or (crc and zlib.crc32(data) != crc):
+            raise _CorruptError("chunk size or CRC mismatch")
+        # Parse into a scratch sink first so a bad chunk adds nothing.
+        scratch = _Sink()
+        scratch.channels = dict(self.channels)
+        view = memoryview(data)
+        stop, _ = _parse_records(view, 0, len(view), scratch, top=False)
+        if stop != len(view):
+            raise _CorruptError("chunk records cut short")
+        self.channels = scratch.channels
+        for channel_id, msgs in scratch.messages.items():
+            self.messages[channel_id].extend(msgs)
+
+
+def _robot_track(ch: Channel, msgs: list[memoryview]) -> RobotTrack:
+    layout = [(k, tuple(s)) for k, s in json.loads(ch.metadata["fleet.fields"])]
+    sizes = [math.prod(s) for _, s in layout]
+    width = 1 + sum(sizes)
+    msgs = [m for m in msgs if len(m) == 8 * width]  # a foreign layout would not reshape
+    n = len(msgs)
+    flat = np.frombuffer(b"".join(msgs), dtype="<f8").reshape(n, width)
+    fields: dict[str, np.ndarray] = {}
+    col = 1
+    for (key, shape), size in zip(layout, sizes, strict=True):
+        fields[key] = flat[:, col : col + size].copy().reshape((n, *shape))  # own, writable
+        col += size
+    return RobotTrack(t=flat[:, 0].copy(), fields=fields)
+
+
+def load(out_dir: str | os.PathLike[str]) -> Recording:
+    """Read the recording in ``out_dir``, up to its last complete chunk if it was cut short.
+
+    Raises ``FileNotFoundError`` if there is no recording; never for a truncated one.
+    """
+    out_dir = Path(out_dir)
+    raw = (out_dir / RECORDING_FILE).read_bytes()
+    buf = memoryview(raw)
+    sink = _Sink()
+    footer = False
+    if len(raw) >= len(_MAGIC):
+        if bytes(buf[:8]) != _MAGIC:
+            raise ValueError(f"{out_dir / RECORDING_FILE} is not an MCAP file")
+        try:
+            _, footer = _parse_records(buf, 8, len(buf), sink, top=True)
+        except Exception:  # a damaged tail ends a cut-short file like a missing one
+            footer = False
+
+    meta = sink.metadata.get("fleet", {})
+    scenario_path = out_dir / SCENARIO_FILE
+    if scenario_path.exists():
+        scenario = yaml.safe_load(scenario_path.read_text(encoding="utf-8")) or {}
+    else:
+        scenario = yaml.safe_load(meta.get("scenario", "")) or {}
+    robot_names = list(json.loads(meta["robots"])) if "robots" in meta else []
+    wall_names = list(json.loads(meta["walls"])) if "walls" in meta else []
+
+    robots: dict[str, RobotTrack] = {}
+    events: list[dict[str, Any]] = []
+    for channel_id, ch in sink.channels.items():
+        msgs = sink.messages.get(channel_id, [])
+        if ch.topic == EVENTS_TOPIC:
+            events = [json.loads(bytes(m)) for m in msgs]
+        elif "fleet.robot" in ch.metadata:
+            name = ch.metadata["fleet.robot"]
+            robots[name] = _robot_track(ch, msgs)
+            if name not in robot_names:
+                robot_names.append(name)
+    for name in robot_names:
+        robots.setdefault(name, RobotTrack(t=np.empty(0)))
+    robots = {name: robots[name] for name in robot_names}
+    events.sort(key=lambda e: e.get("t", 0.0))  # stable: same-time events keep file order
+    finished = any(e.get("kind") == "finished" for e in events)
+    return Recording(
+        scenario=scenario,
+        robots=robots,
+        events=events,
+        complete=footer and finished,
+        robot_names=robot_names,
+        wall_names=wall_names,
+    )

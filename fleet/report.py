@@ -1,0 +1,318 @@
+"""Report figures of a recorded run, after the paper's Figs. 6-9, as PNGs in ``out_dir/report/``.
+
+Per robot with recorded ticks:
+
+- ``<robot>_plane.png``: desired and actual end-effector and axle-midpoint paths in the plane,
+  the base outline at a few instants, and the walls (hatched on the wall side);
+- ``<robot>_errors.png``: end-effector and axle tracking errors over time (norm, x, y);
+- ``<robot>_forces.png``: measured, disturbance and desired end-effector forces, and wall
+  penetration;
+- ``<robot>_torques.png``: the four motor torques.
+
+With several robots, ``plane.png`` shows them all. Figures are drawn with matplotlib's Agg
+canvas directly (no pyplot, no global backend switch), so this runs headless and leaves an
+interactive session's backend alone. A cut-short recording is drawn as far as it goes.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
+
+from fleet.recording import Recording, RobotTrack, load
+
+__all__ = ["make_report", "REPORT_DIR"]
+
+REPORT_DIR = "report"
+# The base outline is for orientation only: a nominal footprint (m), centred on the base centre
+# of mass C = q[0:2] and turned by the heading phi = q[2].
+BASE_LENGTH = 0.5
+BASE_WIDTH = 0.4
+BASE_POSES = 6  # instants at which the base is drawn
+DPI = 100
+
+
+def _figure(rows: int, title: str, height: float = 2.3) -> tuple[Figure, list[Axes]]:
+    """A column of time plots sharing the time axis. Fixed margins: a layout engine would
+    measure every tick label of every figure and triple the drawing time."""
+    h = 0.9 + height * rows
+    fig = Figure(figsize=(8.0, h), dpi=DPI)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0].tolist()
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.5 / h, top=1 - 0.6 / h, hspace=0.35)
+    fig.suptitle(title)
+    return fig, axes
+
+
+def _title(rec: Recording, text: str) -> str:
+    return text if rec.complete else f"{text} (recording incomplete)"
+
+
+def _mark_events(ax: Axes, events: Iterable[Mapping[str, Any]], robot: str) -> None:
+    """Faults (of this robot or of the run) as red dashed lines: when something went wrong is
+    often the first question about a run."""
+    labelled = False
+    for e in events:
+        if e.get("kind") == "fault" and "t" in e and e.get("robot", robot) == robot:
+            label = None if labelled else "fault"
+            ax.axvline(float(e["t"]), color="tab:red", linestyle="--", lw=0.8, label=label)
+            labelled = True
+
+
+def _walls(scenario: Any, names: list[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Wall lines ``name -> (point, unit normal into free space)`` found in the scenario.
+
+    The scenario schema is not this module's: any mapping with a 2-vector ``point`` and
+    ``normal`` is a wall (as :class:`robot.plant.Wall`), named by its ``name`` key, by the key
+    it sits under, or else by the recording's wall names in order.
+    """
+    found: list[tuple[str | None, np.ndarray, np.ndarray]] = []
+
+    def walk(node: Any, key: str | None) -> None:
+        if isinstance(node, Mapping):
+            point, normal = node.get("point"), node.get("normal")
+            try:
+                p = np.asarray(point, dtype=float).reshape(2)
+                n = np.asarray(normal, dtype=float).reshape(2)
+            except (TypeError, ValueError):
+                p = n = None
+            if p is not None and n is not None and np.all(np.isfinite(n)) and np.hypot(*n) > 0:
+                found.append((node.get("name", key), p, n / np.hypot(*n)))
+                return
+            for k, v in node.items():
+                walk(v, str(k))
+        elif isinstance(node, list | tuple):
+            for v in node:
+                walk(v, None)
+
+    walk(scenario, None)
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    unnamed = iter(n for n in names if n not in {f[0] for f in found})
+    for name, p, n in found:
+        if name is None or name not in names:
+            name = next(unnamed, name)
+        if name is not None:
+            out[str(name)] = (p, n)
+    return out
+
+
+def _draw_walls(ax: Axes, walls: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> None:
+    """Each wall as a line across the current view, hatched on its far (wall) side."""
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    span = math.hypot(x1 - x0, y1 - y0)
+    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+    depth = 0.03 * span
+    for i, (name, (p, n)) in enumerate(walls.items()):
+        along = np.array([-n[1], n[0]])
+        # The point of the line nearest the view centre, and the line across the whole view.
+        foot = p + along * float(np.dot(centre - p, along))
+        a, b = foot - along * span, foot + along * span
+        label = name if "wall" in name.lower() else f"wall {name}"
+        ax.plot(*np.c_[a, b], color="0.2", linewidth=1.5, label=label if i < 4 else None)
+        band = np.array([a, b, b - n * depth, a - n * depth])
+        ax.add_patch(Polygon(band, closed=True, fill=False, hatch="///", edgecolor="0.45", lw=0))
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+
+
+def _draw_bases(ax: Axes, track: RobotTrack, color: str, label: str | None) -> None:
+    n = len(track)
+    corners = 0.5 * np.array(
+        [[BASE_LENGTH, BASE_WIDTH], [-BASE_LENGTH, BASE_WIDTH], [-BASE_LENGTH, -BASE_WIDTH],
+         [BASE_LENGTH, -BASE_WIDTH]]
+    )  # fmt: skip
+    for j, k in enumerate(np.unique(np.linspace(0, n - 1, BASE_POSES).round().astype(int))):
+        x, y, phi = track.q[k, :3]
+        rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
+        outline = corners @ rot.T + [x, y]
+        ax.add_patch(
+            Polygon(
+                outline, closed=True, fill=False, edgecolor=color, alpha=0.6, lw=1.0,
+                label=label if j == 0 else None,
+            )
+        )  # fmt: skip
+        nose = np.array([x, y]) + rot @ [0.5 * BASE_LENGTH, 0.0]
+        ax.plot([x, nose[0]], [y, nose[1]], color=color, alpha=0.6, lw=1.0)  # heading
+        if "ee" in track:
+            ax.plot(*track.ee[k], marker="o", ms=3, color=color, alpha=0.8)
+
+
+def _plane(
+    rec: Recording, names: list[str], path: Path, title: str, walls: Mapping[str, Any]
+) -> Path:
+    # Size the figure to the paths, so that equal axes do not leave it mostly empty.
+    points = [
+        rec.robots[name][key].reshape(-1, 2)
+        for name in names
+        for key in ("ee", "ee_des", "axle", "axle_des")
+        if key in rec.robots[name]
+    ]
+    points += [rec.robots[name].q[:, :2] for name in names if "q" in rec.robots[name]]
+    finite = np.concatenate(points) if points else np.zeros((1, 2))
+    finite = finite[np.all(np.isfinite(finite), axis=1)]
+    span = np.ptp(finite, axis=0) + 2 * max(BASE_LENGTH, BASE_WIDTH) if len(finite) else [1, 1]
+    single = len(names) == 1
+    legend_in = 0.6 if single else 0.25 * math.ceil((len(names) + 6) / 4) + 0.3
+    height = float(np.clip(6.6 * span[1] / span[0], 2.2, 6.6)) + 1.0 + legend_in
+    fig = Figure(figsize=(8.0, height), dpi=DPI)
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    fig.subplots_adjust(
+        left=0.1, right=0.97, bottom=(0.55 + legend_in) / height, top=1 - 0.45 / height
+    )
+    # One robot: every line labelled. Several: a colour per robot and a key to the line styles.
+    styles = {
+        "ee_des": ("--", 1.0, 1.0, "end-effector, desired"),
+        "ee": ("-", 1.6, 1.0, "end-effector"),
+        "axle_des": (":", 1.2, 1.0, "axle midpoint, desired"),
+        "axle": ("-", 0.8, 0.7, "axle midpoint"),
+    }
+    for i, name in enumerate(names):
+        track = rec.robots[name]
+        for key, (style, lw, alpha, label) in styles.items():
+            if key not in track:
+                continue
+            if single:
+                color = "tab:blue" if key.startswith("ee") else "tab:orange"
+            else:
+                color = f"C{i % 10}"
+                label = name if key == "ee" else None
+            ax.plot(*track[key].T, style, color=color, lw=lw, alpha=alpha, label=label)
+        if "q" in track:
+            _draw_bases(ax, track, "0.3" if single else f"C{i % 10}", "base" if i == 0 else None)
+    if not single:
+        for style, lw, _alpha, label in styles.values():
+            ax.plot([], [], style, color="0.3", lw=lw, label=label)
+    # Let equal axes widen the data limits to fill the box, then freeze them for the walls,
+    # which are drawn across the whole view.
+    ax.margins(0.08)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.apply_aspect()
+    xlim, ylim = ax.get_xlim(), ax.get_ylim()
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlim(xlim)
+    ax.set_ylim(ylim)
+    _draw_walls(ax, walls)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.55 / (height - legend_in - 1.0)),
+        ncols=3 if single else 4,
+        fontsize="small",
+        frameon=False,
+    )
+    fig.savefig(path)
+    return path
+
+
+def _save(fig: Figure, axes: list[Axes], rec: Recording, name: str, path: Path) -> Path:
+    """Grid, fault marks and legends on every time plot, then the file."""
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        _mark_events(ax, rec.events, name)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper right", fontsize="small")
+    axes[-1].set_xlabel("time [s]")
+    fig.savefig(path)
+    return path
+
+
+def _errors(rec: Recording, name: str, track: RobotTrack, path: Path) -> Path:
+    fig, axes = _figure(2, _title(rec, f"{name}: tracking errors"))
+    parts = (("end-effector", "ee", "ee_des"), ("axle midpoint", "axle", "axle_des"))
+    for ax, (label, actual, desired) in zip(axes, parts, strict=True):
+        if actual in track and desired in track:
+            err = (track[actual] - track[desired]).reshape(len(track), -1)
+            ax.plot(track.t, np.sqrt(np.sum(err**2, axis=1)), color="k", lw=1.2, label="|e|")
+            ax.plot(track.t, err[:, 0], color="tab:blue", lw=0.9, label="e_x")
+            ax.plot(track.t, err[:, 1], color="tab:orange", lw=0.9, label="e_y")
+        ax.set_title(f"{label} error (actual - desired)", fontsize="medium")
+        ax.set_ylabel("error [m]")
+    return _save(fig, axes, rec, name, path)
+
+
+def _forces(rec: Recording, name: str, track: RobotTrack, path: Path) -> Path:
+    fig, axes = _figure(3, _title(rec, f"{name}: end-effector forces (on the robot)"))
+    styles = (
+        ("F_meas", "measured", "tab:blue", "-"),
+        ("F_dist", "disturbance (unmeasured)", "tab:red", "-"),
+        ("F_des", "desired", "k", "--"),
+    )
+    for ax, (i, axis) in zip(axes[:2], enumerate("xy"), strict=True):
+        for key, label, color, style in styles:
+            if key in track:
+                ax.plot(track.t, track[key][:, i], style, color=color, lw=1.0, label=label)
+        ax.set_title(f"force along {axis}", fontsize="medium")
+        ax.set_ylabel(f"F_{axis} [N]")
+    ax = axes[2]
+    pen = track.fields.get("wall_pen")
+    if pen is not None and pen.ndim == 2 and pen.shape[1] > 0:
+        for j in range(pen.shape[1]):
+            wall = rec.wall_names[j] if j < len(rec.wall_names) else f"wall {j}"
+            ax.plot(track.t, 1e3 * pen[:, j], lw=1.0, label=wall)
+    else:
+        ax.text(0.5, 0.5, "no walls", transform=ax.transAxes, ha="center", va="center")
+    ax.set_title("wall penetration", fontsize="medium")
+    ax.set_ylabel("penetration [mm]")
+    return _save(fig, axes, rec, name, path)
+
+
+def _torques(rec: Recording, name: str, track: RobotTrack, path: Path) -> Path:
+    fig, axes = _figure(2, _title(rec, f"{name}: motor torques"))
+    groups = (("wheel", ((0, "tau_R, right wheel"), (1, "tau_L, left wheel"))),
+              ("arm", ((2, "tau_1, joint 1"), (3, "tau_2, joint 2"))))  # fmt: skip
+    for ax, (group, motors) in zip(axes, groups, strict=True):
+        if "tau" in track:
+            for col, label in motors:
+                ax.plot(track.t, track.tau[:, col], lw=1.0, label=label)
+        ax.set_title(f"{group} motors", fontsize="medium")
+        ax.set_ylabel("torque [N m]")
+    return _save(fig, axes, rec, name, path)
+
+
+def _file_name(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", name)
+
+
+def make_report(out_dir: str | os.PathLike[str]) -> list[Path]:
+    """Draw the report figures of the run in ``out_dir`` into ``out_dir/report/``.
+
+    Works on a cut-short recording too (its titles say so). Robots without recorded ticks get no
+    figures. Returns the files written.
+    """
+    out_dir = Path(out_dir)
+    rec = load(out_dir)
+    report = out_dir / REPORT_DIR
+    report.mkdir(parents=True, exist_ok=True)
+    walls = _walls(rec.scenario, rec.wall_names)
+    names = [name for name, track in rec.robots.items() if len(track)]
+    files: list[Path] = []
+    for name in names:
+        track = rec.robots[name]
+        stem = report / _file_name(name)
+        files.append(
+            _plane(rec, [name], Path(f"{stem}_plane.png"),
+                   _title(rec, f"{name}: end-effector and base in the plane"), walls)
+        )  # fmt: skip
+        files.append(_errors(rec, name, track, Path(f"{stem}_errors.png")))
+        files.append(_forces(rec, name, track, Path(f"{stem}_forces.png")))
+        files.append(_torques(rec, name, track, Path(f"{stem}_torques.png")))
+    if len(names) > 1:
+        files.append(
+            _plane(rec, names, report / "plane.png", _title(rec, "fleet in the plane"), walls)
+        )
+    return files
