@@ -3,7 +3,10 @@
 The simulation loop evaluates the reduced dynamics four times per RK4 step for every robot; in
 numpy the 7x7 products cost far more than the arithmetic. This module builds the same matrices
 as :class:`robot.model.WMM` symbolically (sympy), forms ``H = S^T Hu S``, ``h = C zdot + g``,
-``J = Jq S`` and ``Jdot zdot``, and writes common-subexpression-eliminated plain Python.
+``J = Jq S`` and ``Jdot zdot``, and writes common-subexpression-eliminated plain Python: one
+function, ``bind(P)``, that evaluates the parameter-only subexpressions of one robot once and
+returns closures over them for the hot loops (the plant's ``zddot`` with the Cholesky solve
+fused in, the controller's terms with ``W = (J H^-1 J^T)^-1``).
 
 Run ``python -m robot.codegen`` after changing the model; ``tests/test_dynamics_fast.py``
 checks that the committed file is what this module generates and that it equals the reference.
@@ -97,9 +100,91 @@ def _build():  # pragma: no cover - exercised through generate()
     return sp, (a1, a2, *zd), outs
 
 
-def _hoist(sp, exprs, param_syms):
-    """Split cse output into parameter-only constants and state-dependent expressions."""
-    repl, red = sp.cse(exprs, optimizations="basic")
+def _program(sp, outs):
+    """Straight-line code for every generated function, as ``(symbol, expression)`` pairs in
+    evaluation order, and the output symbols of each function.
+
+    The common subexpressions of the dynamics come first; then the named terms (``H`` upper
+    triangle ``Hij``, ``h``, base-frame ``J`` and ``Jdot zdot``); then the unrolled Cholesky
+    factorisation ``H = L L^T`` (with the reciprocals ``ijj = 1 / ljj`` of its diagonal), and
+    on it the plant's solve for ``zddot`` and the controller's ``W = (J H^-1 J^T)^-1``,
+    through ``Y = L^-1 J^T`` so that ``J H^-1 J^T = Y^T Y`` needs no back substitution.
+    Written symbolically, every entry of these that depends on the parameters alone (the wheel
+    block of ``H``, the wheel columns of ``L^-1 J^T``...) is hoisted by :func:`_hoist` out of
+    the per-call code.
+    """
+    S = sp.Symbol
+    repl, red = sp.cse(outs, optimizations="basic")
+    prog = list(repl)
+    idx = [(i, j) for i in range(4) for j in range(i, 4)]
+    H = {}
+    for (i, j), e in zip(idx, red[:10]):
+        H[i, j] = H[j, i] = S(f"H{i}{j}")
+        prog.append((H[i, j], e))
+    h = [S(f"h{i}") for i in range(4)]
+    J = [[S(f"J{i}{j}") for j in range(4)] for i in range(2)]
+    Jd = [S(f"Jd{i}") for i in range(2)]
+    prog += list(zip(h, red[10:14]))
+    prog += list(zip([s for row in J for s in row], red[14:22]))
+    prog += list(zip(Jd, red[22:24]))
+
+    L = {}
+    inv = []
+    for j in range(4):
+        d = H[j, j] - sum((L[j, k] ** 2 for k in range(j)), sp.S.Zero)
+        L[j, j] = S(f"l{j}{j}")
+        inv.append(S(f"i{j}{j}"))
+        prog += [(L[j, j], sp.sqrt(d)), (inv[j], 1 / L[j, j])]
+        for i in range(j + 1, 4):
+            L[i, j] = S(f"l{i}{j}")
+            prog.append((L[i, j], (H[i, j] - sum((L[i, k] * L[j, k] for k in range(j)),
+                                                  sp.S.Zero)) * inv[j]))
+
+    def forward(name, b):
+        """``y = L^-1 b`` as new symbols ``name0..name3``."""
+        y = [S(f"{name}{i}") for i in range(4)]
+        for i in range(4):
+            prog.append((y[i], (b[i] - sum((L[i, k] * y[k] for k in range(i)), sp.S.Zero))
+                         * inv[i]))
+        return y
+
+    # plant: H zddot = tau + J^T f - h, with the end-effector force f in the base frame
+    tau = sp.symbols("tau0:4", real=True)
+    fx, fy = sp.symbols("fx fy", real=True)
+    rhs = [S(f"rhs{i}") for i in range(4)]
+    prog += [(rhs[i], tau[i] + J[0][i] * fx + J[1][i] * fy - h[i]) for i in range(4)]
+    y = forward("y", rhs)
+    zdd = [S(f"zdd{i}") for i in range(4)]
+    for i in reversed(range(4)):
+        prog.append((zdd[i], (y[i] - sum((L[k, i] * zdd[k] for k in range(i + 1, 4)),
+                                         sp.S.Zero)) * inv[i]))
+
+    # controller: Lambda = J H^-1 J^T = Y^T Y with Y = L^-1 J^T, and W = Lambda^-1
+    ya, yb = forward("ya", J[0]), forward("yb", J[1])
+    lam = [S("lam00"), S("lam01"), S("lam11")]
+    prog += [
+        (lam[0], sum((a * a for a in ya), sp.S.Zero)),
+        (lam[1], sum((a * b for a, b in zip(ya, yb)), sp.S.Zero)),
+        (lam[2], sum((b * b for b in yb), sp.S.Zero)),
+    ]
+    idet = S("idet")
+    W = [S("W00"), S("W01"), S("W11")]
+    prog += [(idet, 1 / (lam[0] * lam[2] - lam[1] ** 2)),
+             (W[0], lam[2] * idet), (W[1], -lam[1] * idet), (W[2], lam[0] * idet)]
+
+    H_up = [H[i, j] for i, j in idx]
+    J_flat = [s for row in J for s in row]
+    terms = [H_up, h, J_flat, Jd]
+    return prog, {
+        "terms": terms,
+        "control_terms": terms + [W],
+        "plant_accel": [zdd],
+    }, (tau, (fx, fy))
+
+
+def _hoist(sp, prog, param_syms):
+    """Split a program into parameter-only constants and state-dependent assignments, pulling
+    the parameter-only factors and summands out of the state-dependent expressions."""
     const_syms = set(param_syms)
     consts: list[tuple[object, object]] = []
     memo: dict[object, object] = {}
@@ -128,36 +213,70 @@ def _hoist(sp, exprs, param_syms):
         return e.func(*[hoist(a) for a in e.args])
 
     body = []
-    for sym, e in repl:
+    for sym, e in prog:
         if e.free_symbols <= const_syms:
             consts.append((sym, e))
             const_syms.add(sym)
         else:
             body.append((sym, hoist(e)))
-    return consts, body, [hoist(e) for e in red]
+    return consts, body
 
 
-def _function(sp, name, doc, names, body, red, groups):
-    """Source lines of one generated function returning ``red`` in tuples of ``groups``."""
-    pr = sp.printing.pycode
-    lines = ["", "", f"def {name}(K, a1, a2, z0, z1, z2, z3):", *doc,
-             "    (" + ", ".join(names) + ",) = K"]
+def _printer(sp):
+    from sympy.printing.precedence import precedence
+    from sympy.printing.pycode import PythonCodePrinter
+
+    class Printer(PythonCodePrinter):
+        """Plain-float Python: ``x*x`` for a squared symbol (float ``**`` calls ``pow``)."""
+
+        def _print_Pow(self, expr, rational=False):
+            if expr.exp == 2 and expr.base.is_Symbol:
+                b = self._print(expr.base)
+                return f"{b}*{b}"
+            return super()._print_Pow(expr, rational=rational)
+
+        def _print_Add(self, expr, order=None):
+            # a positive term first: ``c - a*b`` rather than ``-a*b + c`` (saves a negation)
+            terms = list(self._as_ordered_terms(expr, order=order))
+            first = next((t for t in terms if not t.could_extract_minus_sign()), None)
+            if first is not None:
+                terms.remove(first)
+                terms.insert(0, first)
+            prec = precedence(expr)
+            out = []
+            for term in terms:
+                t = self._print(term)
+                sign = "+"
+                if t.startswith("-"):
+                    sign, t = "-", t[1:]
+                if precedence(term) < prec:
+                    t = f"({t})"
+                out += [sign, t]
+            sign = out.pop(0)
+            return ("-" if sign == "-" else "") + " ".join(out)
+
+    return Printer({"fully_qualified_modules": False}).doprint
+
+
+def _function(pr, name, args, doc, body, groups, const_syms):
+    """Source lines of one closure returning the tuples of symbols ``groups``."""
+    lines = ["", f"    def {name}({', '.join(args)}):", *doc]
     # keep only the body lines this function's outputs need (transitively)
-    need = {str(s) for e in red for s in e.free_symbols}
+    need = {str(s) for g in groups for s in g}
     keep = []
     for sym, expr in reversed(body):
         if str(sym) in need:
             keep.append((sym, expr))
             need |= {str(s) for s in expr.free_symbols}
     for sym, expr in reversed(keep):
-        lines.append(f"    {sym} = {pr(expr, fully_qualified_modules=False)}")
-    exprs = [pr(e, fully_qualified_modules=False) for e in red]
-    lines.append("    return (")
-    i = 0
-    for n in groups:
-        lines.append("        (" + ", ".join(exprs[i:i + n]) + "),")
-        i += n
-    lines.append("    )")
+        lines.append(f"        {sym} = {pr(expr)}")
+    if len(groups) == 1:
+        lines.append("        return (" + ", ".join(str(s) for s in groups[0]) + ")")
+        return lines
+    lines.append("        return (")
+    for g in groups:
+        lines.append("            (" + ", ".join(str(s) for s in g) + ",),")
+    lines.append("        )")
     return lines
 
 
@@ -165,41 +284,49 @@ def generate() -> str:
     """The source text of ``robot/_terms.py``."""
     sp, args, outs = _build()
     param_syms = [sp.Symbol(n, real=True) for n in PARAMS]
-    consts, body, red = _hoist(sp, outs, param_syms)
-    pr = sp.printing.pycode
-    # terms() unpacks the parameters as well as the constants: some appear bare in its body
-    names = list(PARAMS) + [str(s) for s, _ in consts]
+    prog, groups, (tau, f) = _program(sp, outs)
+    consts, body = _hoist(sp, prog, param_syms)
+    pr = _printer(sp)
+    state = [str(a) for a in args]
     lines = [
         '"""Generated by ``python -m robot.codegen``; do not edit by hand."""',
         "",
-        "from math import cos, sin",
+        "from math import cos, sin, sqrt",
+        "from types import SimpleNamespace",
         "",
         "",
-        "def constants(P):",
-        '    """Parameter-only subexpressions, computed once per parameter set.',
+        "def bind(P):",
+        '    """The reduced-dynamics functions of one parameter set, as closures over its',
+        "    parameter-only subexpressions (computed here, once).",
         "",
-        "    ``P`` is the parameter tuple in the order of ``robot.codegen.PARAMS``.",
+        "    ``P`` is the parameter tuple in the order of ``robot.codegen.PARAMS``. Every",
+        "    function takes ``a1, a2``, the link angles relative to the heading",
+        "    (``theta_i - phi``), and ``z0..z3``, the independent velocities, and works in the",
+        "    base frame: ``H`` and ``h`` do not depend on the heading; ``J``, ``Jdot zdot`` and",
+        "    ``W`` are to be rotated by ``phi`` into the world frame.",
         '    """',
         "    " + ", ".join(PARAMS) + " = P",
     ]
     for sym, expr in consts:
-        lines.append(f"    {sym} = {pr(expr, fully_qualified_modules=False)}")
-    lines.append("    return (" + ", ".join(names) + ",)")
-    doc = [
-        '    """Reduced-dynamics terms of one WMM in its base frame, as flat tuples.',
+        lines.append(f"    {sym} = {pr(expr)}")
+    const_syms = {str(s) for s, _ in consts}
+    lines += _function(pr, "terms", state, [
+        '        """``(H (10: upper triangle, row-major), h = C zdot + g (4), J (8, row-major),',
+        '        Jdot zdot (2))``."""',
+    ], body, groups["terms"], const_syms)
+    lines += _function(pr, "control_terms", state, [
+        '        """``terms`` and ``(W00, W01, W11)``, the upper triangle of',
+        '        ``W = (J H^-1 J^T)^-1``."""',
+    ], body, groups["control_terms"], const_syms)
+    lines += _function(pr, "plant_accel", state + [str(t) for t in tau] + [str(s) for s in f], [
+        '        """``zddot`` (4) solving ``H zddot = tau + J^T f - h``; ``tau`` (4) are the',
+        '        generalized forces, ``f = (fx, fy)`` the end-effector force in the base frame."""',
+    ], body, groups["plant_accel"], const_syms)
+    lines += [
         "",
-        "    ``K`` is ``constants(P)``; ``a1, a2`` are the link angles relative to the heading",
-        "    (``theta_i - phi``) and ``z0..z3`` the independent velocities. Returns",
-        "    ``(H_upper (10, row-major upper triangle), h = C zdot + g (4), J (8, row-major),",
-        "    Jdot zdot (2))``; ``H`` and ``h`` do not depend on the heading, ``J`` and",
-        "    ``Jdot zdot`` are in the base frame (rotate them by ``phi``).",
-        '    """',
+        "    return SimpleNamespace(terms=terms, control_terms=control_terms, "
+        "plant_accel=plant_accel)",
     ]
-    lines += _function(sp, "terms", doc, names, body, red, (10, 4, 8, 2))
-    doc = [
-        '    """``terms`` without ``Jdot zdot``: what the plant needs at every RK4 stage."""',
-    ]
-    lines += _function(sp, "plant_terms", doc, names, body, red[:22], (10, 4, 8))
     return "\n".join(lines) + "\n"
 
 

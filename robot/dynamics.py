@@ -71,7 +71,9 @@ class FastDynamics:
 
     def __init__(self, params: WMMParams) -> None:
         self.params = params
-        self.constants = _terms.constants(tuple(float(getattr(params, n)) for n in PARAMS))
+        #: the generated base-frame functions of these parameters (:func:`robot._terms.bind`):
+        #: ``terms``, ``control_terms`` and ``plant_accel``
+        self.base_frame = _terms.bind(tuple(float(getattr(params, n)) for n in PARAMS))
         p = params
         self._c = p.r / (2.0 * p.b)
 
@@ -80,7 +82,7 @@ class FastDynamics:
         """All reduced-dynamics terms at ``(q, zdot)``."""
         phi, t1, t2 = q[2], q[5], q[6]
         z0, z1, z2, z3 = zd
-        H, h, Jb, Jdb = _terms.terms(self.constants, t1 - phi, t2 - phi, z0, z1, z2, z3)
+        H, h, Jb, Jdb = self.base_frame.terms(t1 - phi, t2 - phi, z0, z1, z2, z3)
         c, s = math.cos(phi), math.sin(phi)
         a0, a1, a2, a3, b0, b1, b2, b3 = Jb
         J = (

@@ -15,11 +15,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from math import cos, sin
 
 import numpy as np
 
-from robot import _terms
-from robot.dynamics import FastDynamics, cholesky4, solve4
+from robot.dynamics import FastDynamics
 from robot.model import WMMParams
 from robot.registry import Registry
 
@@ -189,7 +189,7 @@ class Plant:
     ) -> None:
         self.params = params if params is not None else WMMParams()
         self.dyn = FastDynamics(self.params)
-        self._K = self.dyn.constants
+        self._accel = self.dyn.base_frame.plant_accel
         self._c = self.params.r / (2.0 * self.params.b)
         self._cb = 0.5 * self.params.r
         self.walls = tuple(walls)
@@ -229,42 +229,41 @@ class Plant:
         return EEForces((mx, my), (ux, uy), tuple(walls), tuple(pens))
 
     # ------------------------------------------------------------------ dynamics
+    def _env_force(self, t: float, x: float, y: float, c: float, s: float, t1: float, t2: float,
+                   xd: float, yd: float, w: float, z2: float, z3: float) -> Vec:
+        """Wall and disturbance force (world frame) at one state, from the base pose
+        ``(x, y, phi)`` with ``c, s = cos, sin phi``, the link angles and the base and link
+        rates; the end-effector velocity is ``Jq qdot`` (Eq. 6)."""
+        p = self.params
+        la, l1, l2 = p.L_a, p.L1, p.L2
+        c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
+        ee = (x + la * c + l1 * c1 + l2 * c2, y + la * s + l1 * s1 + l2 * s2)
+        vel = (xd - la * s * w - l1 * s1 * z2 - l2 * s2 * z3,
+               yd + la * c * w + l1 * c1 * z2 + l2 * c2 * z3)
+        return self._ee_force(t, ee, vel)
+
     def derivatives(
         self, t: float, q: Sequence[float], zd: Sequence[float],
         tau: Sequence[float], F_ext: Vec = (0.0, 0.0),
     ) -> tuple[tuple[float, ...], tuple[float, float, float, float]]:
         """``(qdot, zddot)`` at one state under generalized forces ``tau = S^T E tau_m`` and an
         extra end-effector force ``F_ext`` (on the robot), walls and disturbances included."""
-        p = self.params
-        phi = q[2]
+        phi, t1, t2 = q[2], q[5], q[6]
         c, s = math.cos(phi), math.sin(phi)
         z0, z1, z2, z3 = zd
-        H, h, Jb = _terms.plant_terms(self._K, q[5] - phi, q[6] - phi, z0, z1, z2, z3)
-        fx, fy = F_ext
-        if self._has_env:
-            ee = (
-                q[0] + p.L_a * c + p.L1 * math.cos(q[5]) + p.L2 * math.cos(q[6]),
-                q[1] + p.L_a * s + p.L1 * math.sin(q[5]) + p.L2 * math.sin(q[6]),
-            )
-            vbx = Jb[0] * z0 + Jb[1] * z1 + Jb[2] * z2 + Jb[3] * z3
-            vby = Jb[4] * z0 + Jb[5] * z1 + Jb[6] * z2 + Jb[7] * z3
-            ex, ey = self._ee_force(t, ee, (c * vbx - s * vby, s * vbx + c * vby))
-            fx += ex
-            fy += ey
-        # J^T F = Jb^T (R^T F): rotate the force into the base frame instead of J
-        fbx = c * fx + s * fy
-        fby = c * fy - s * fx
-        zdd = solve4(
-            cholesky4(H),
-            tau[0] + Jb[0] * fbx + Jb[4] * fby - h[0],
-            tau[1] + Jb[1] * fbx + Jb[5] * fby - h[1],
-            tau[2] + Jb[2] * fbx + Jb[6] * fby - h[2],
-            tau[3] + Jb[3] * fbx + Jb[7] * fby - h[3],
-        )
         v = self._cb * (z0 + z1)
         w = self._c * (z0 - z1)
-        dw = p.d * w
-        return (v * c - dw * s, v * s + dw * c, w, z0, z1, z2, z3), zdd
+        dw = self.params.d * w
+        xd, yd = v * c - dw * s, v * s + dw * c
+        fx, fy = F_ext
+        if self._has_env:
+            ex, ey = self._env_force(t, q[0], q[1], c, s, t1, t2, xd, yd, w, z2, z3)
+            fx += ex
+            fy += ey
+        # J^T F = Jb^T (R^T F): the force goes into the base frame, J stays there
+        zdd = self._accel(t1 - phi, t2 - phi, z0, z1, z2, z3, tau[0], tau[1], tau[2], tau[3],
+                          c * fx + s * fy, c * fy - s * fx)
+        return (xd, yd, w, z0, z1, z2, z3), zdd
 
     def step(self, state: PlantState, tau_m: Sequence[float], dt: float,
              F_ext: Vec = (0.0, 0.0)) -> PlantState:
@@ -277,20 +276,52 @@ class Plant:
     def step_lists(self, t0: float, q0: list[float], z0: list[float], tau_m: Sequence[float],
                    dt: float, F_ext: Vec = (0.0, 0.0)) -> tuple[list[float], list[float]]:
         """:meth:`step` on plain lists ``q`` (7) and ``zd`` (4), for hot loops."""
-        tau = self.dyn.StE_apply(tuple(tau_m))
-        f = self.derivatives
+        # RK4 unrolled on scalars: the four stages of :meth:`derivatives` without building
+        # their state lists. Wheel angles do not enter the dynamics, so their stage values are
+        # never formed; only their slopes (the wheel rates) are summed.
+        X, Y, P, WR, WL, T1, T2 = q0
+        Z0, Z1, Z2, Z3 = z0
+        tR, tL, tm1, tm2 = tau_m
+        k = self._c
+        g0, g1, g2, g3 = tR - k * tm1, tL + k * tm1, tm1 - tm2, tm2  # S^T E tau_m
+        accel, env_force, env = self._accel, self._env_force, self._has_env
+        cb, cw, d = self._cb, self._c, self.params.d
+        fx0, fy0 = F_ext
+        fx, fy = fx0, fy0
         h2 = 0.5 * dt
-        k1q, k1z = f(t0, q0, z0, tau, F_ext)
-        k2q, k2z = f(t0 + h2, [a + h2 * b for a, b in zip(q0, k1q)],
-                     [a + h2 * b for a, b in zip(z0, k1z)], tau, F_ext)
-        k3q, k3z = f(t0 + h2, [a + h2 * b for a, b in zip(q0, k2q)],
-                     [a + h2 * b for a, b in zip(z0, k2z)], tau, F_ext)
-        k4q, k4z = f(t0 + dt, [a + dt * b for a, b in zip(q0, k3q)],
-                     [a + dt * b for a, b in zip(z0, k3z)], tau, F_ext)
-        w = dt / 6.0
-        qn = [a + w * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(q0, k1q, k2q, k3q, k4q)]
-        zn = [a + w * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(z0, k1z, k2z, k3z, k4z)]
-        return qn, zn
+        x, y, p, t1, t2 = X, Y, P, T1, T2
+        u0, u1, u2, u3 = Z0, Z1, Z2, Z3
+        sx = sy = sp = sR = sL = s1 = s2 = a0 = a1 = a2 = a3 = 0.0  # weighted sums of slopes
+        for t, wgt, ahead in ((t0, 1.0, h2), (t0 + h2, 2.0, h2), (t0 + h2, 2.0, dt),
+                             (t0 + dt, 1.0, 0.0)):
+            c, s = cos(p), sin(p)
+            v = cb * (u0 + u1)
+            w = cw * (u0 - u1)
+            dw = d * w
+            xd, yd = v * c - dw * s, v * s + dw * c
+            if env:
+                ex, ey = env_force(t, x, y, c, s, t1, t2, xd, yd, w, u2, u3)
+                fx, fy = fx0 + ex, fy0 + ey
+            d0, d1, d2, d3 = accel(t1 - p, t2 - p, u0, u1, u2, u3, g0, g1, g2, g3,
+                                   c * fx + s * fy, c * fy - s * fx)
+            sx += wgt * xd
+            sy += wgt * yd
+            sp += wgt * w
+            sR += wgt * u0
+            sL += wgt * u1
+            s1 += wgt * u2
+            s2 += wgt * u3
+            a0 += wgt * d0
+            a1 += wgt * d1
+            a2 += wgt * d2
+            a3 += wgt * d3
+            if ahead:  # the next stage's state
+                x, y, p = X + ahead * xd, Y + ahead * yd, P + ahead * w
+                t1, t2 = T1 + ahead * u2, T2 + ahead * u3
+                u0, u1, u2, u3 = Z0 + ahead * d0, Z1 + ahead * d1, Z2 + ahead * d2, Z3 + ahead * d3
+        k = dt / 6.0
+        return ([X + k * sx, Y + k * sy, P + k * sp, WR + k * sR, WL + k * sL, T1 + k * s1,
+                 T2 + k * s2], [Z0 + k * a0, Z1 + k * a1, Z2 + k * a2, Z3 + k * a3])
 
     def axle_midpoint(self, q: Sequence[float]) -> Vec:
         """Axle midpoint (m) of the extended coordinates ``q``."""
