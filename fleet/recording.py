@@ -149,13 +149,31 @@ class _RobotChannel:
 
     __slots__ = ("id", "prefix", "getter", "nkeys", "size")
 
-    def __init__(self, channel_id: int, keys: tuple[str, ...], nkeys: int, data_len: int) -> None:
+    def __init__(
+        self,
+        channel_id: int,
+        keys: tuple[str, ...],
+        convert: frozenset[str],
+        nkeys: int,
+        data_len: int,
+    ) -> None:
         self.id = channel_id
         record_len = _MSG_FIXED + data_len
         # Opcode, record length, channel id and sequence (0: unused) are the same every tick.
         self.prefix = _MSG_PREFIX.pack(Opcode.MESSAGE, record_len, channel_id, 0)
-        # The arrays to write, in schema order (zero-size fields left out), in one C call.
-        if len(keys) == 1:
+        # The values to write, in schema order (zero-size fields left out): float64 arrays as
+        # they are, in one C call; the keys whose first value was anything else (Python floats,
+        # lists, other dtypes) converted to float64 every tick.
+        if convert:
+
+            def getter(fields: Mapping[str, Any], _keys=keys, _conv=convert) -> tuple[Any, ...]:
+                return tuple(
+                    np.asarray(fields[k], dtype=np.float64) if k in _conv else fields[k]
+                    for k in _keys
+                )
+
+            self.getter = getter
+        elif len(keys) == 1:
             self.getter = lambda fields, _k=keys[0]: (fields[_k],)
         else:
             self.getter = itemgetter(*keys) if keys else (lambda fields: ())
@@ -270,10 +288,12 @@ class Recorder:
     def robot_tick(self, name: str, t: float, fields: Mapping[str, Any]) -> None:
         """Record one tick of robot ``name`` at simulation time ``t`` (s).
 
-        ``fields`` maps names to float64 numpy arrays (or Python floats, which are slower); the
-        first tick of a robot fixes its keys and shapes, later ticks must have the same. For
-        speed, later ticks' arrays of the right byte size are written as they are, unchecked:
-        keep them float64 (and C-contiguous, or they take the slow path).
+        ``fields`` maps names to float64 numpy arrays; the first tick of a robot fixes its keys
+        and shapes, later ticks must have the same (else ``ValueError``). A key whose first value
+        is not a float64 array (a Python float, a list, an int array) is converted at every
+        tick, which costs about a microsecond per key. A key whose first value is float64 is
+        written as its raw buffer, for speed, and later values are only checked for byte size:
+        keep them float64.
         """
         ch = self._robots.get(name)
         if ch is None:
@@ -323,6 +343,7 @@ class Recorder:
         if name not in self._robots:
             raise ValueError(f"unknown robot {name!r}; {_did_you_mean(name, self._robots)}")
         layout: list[tuple[str, tuple[int, ...]]] = []
+        convert: set[str] = set()
         lines = ["# fleet robot state, one message per tick; SI units, world frame", "float64 t"]
         for key, value in fields.items():
             if not isinstance(key, str) or not _FIELD_NAME.match(key) or key == "t":
@@ -330,17 +351,17 @@ class Recorder:
                     f"robot {name!r}: field name {key!r} must match {_FIELD_NAME.pattern} "
                     "and not be 't'"
                 )
-            # The fast path copies array buffers as they are, so a numpy value must be float64
-            # (an int64 array of the right size would be written as garbage); Python numbers
-            # and lists go through the converting slow path.
-            if isinstance(value, np.ndarray | np.generic) and value.dtype != _F64:
+            try:
+                arr = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError):
                 raise ValueError(
-                    f"robot {name!r}: field {key!r} has dtype {value.dtype}; pass float64"
-                )
-            arr = np.asarray(value, dtype=np.float64)
+                    f"robot {name!r}: field {key!r} is not numeric: {value!r:.80}"
+                ) from None
             layout.append((key, arr.shape))
             if arr.size == 0:
                 continue
+            if not (isinstance(value, np.ndarray | np.generic) and value.dtype == _F64):
+                convert.add(key)
             lines.append(f"float64 {key}" if arr.ndim == 0 else f"float64[{arr.size}] {key}")
         schema_text = ("\n".join(lines) + "\n").encode()
         schema_id = self._schema("fleet/RobotState", "ros1msg", schema_text)
@@ -351,7 +372,7 @@ class Recorder:
         channel_id = self._channel(f"/robot/{name}/state", "ros1", schema_id, meta)
         keys = tuple(k for k, s in layout if math.prod(s) > 0)
         data_len = 8 * (1 + sum(math.prod(s) for _, s in layout))
-        ch = _RobotChannel(channel_id, keys, len(layout), data_len)
+        ch = _RobotChannel(channel_id, keys, frozenset(convert), len(layout), data_len)
         self._robots[name] = ch
         self._layouts[name] = layout
         return ch

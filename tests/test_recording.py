@@ -345,7 +345,8 @@ def test_scalars_zero_size_fields_and_multi_dim_shapes(tmp_path):
                 "solo",
                 k * DT,
                 {
-                    "x": float(k),  # a Python float: the slow path, still exact
+                    "x": float(k),  # a Python float: converted at every tick, still exact
+                    "i": np.array([k, -k]),  # ints too (exactly, below 2**53)
                     "wall_force": np.zeros(0),
                     "wall_pen": np.zeros(0),
                     "m": np.arange(6.0).reshape(2, 3) * k,
@@ -360,6 +361,7 @@ def test_scalars_zero_size_fields_and_multi_dim_shapes(tmp_path):
         track.m[7], np.arange(6.0).reshape(2, 3) * 7
     )
     assert np.array_equal(track.s, -np.arange(50.0))
+    assert track.i.dtype == np.float64 and np.array_equal(track.i[:, 1], -np.arange(50.0))
     assert load(tmp_path).complete
 
 
@@ -368,8 +370,8 @@ def test_recorder_refuses_what_it_cannot_record_exactly(tmp_path):
     good = {"q": np.zeros(7), "tau": np.zeros(4)}
     with pytest.raises(ValueError, match="did you mean 'r1'"):
         rec.robot_tick("r11", 0.0, good)
-    with pytest.raises(ValueError, match="dtype int64"):
-        rec.robot_tick("r2", 0.0, {"q": np.zeros(7, dtype=np.int64)})
+    with pytest.raises(ValueError, match="not numeric"):
+        rec.robot_tick("r2", 0.0, {"q": "seven"})
     with pytest.raises(ValueError, match="field name"):
         rec.robot_tick("r2", 0.0, {"bad-name": np.zeros(1)})
     rec.robot_tick("r1", 0.0, good)
@@ -390,6 +392,7 @@ def test_recorder_refuses_what_it_cannot_record_exactly(tmp_path):
         rec.event(2 * DT, "late")
     track = load(tmp_path).robots["r1"]
     assert np.array_equal(track.q[1], np.arange(7.0)) and len(track) == 2
+    assert len(load(tmp_path).robots["r2"]) == 0  # the refused first ticks left no channel
     with pytest.raises(ValueError, match="duplicate robot"):
         Recorder(tmp_path / "dup", scenario={}, robots=["a", "a"])
 
