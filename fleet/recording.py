@@ -73,6 +73,7 @@ EVENTS_TOPIC = "/events"
 FLUSH_EVENT_KINDS = frozenset({"fault", "finished"})  # written to the OS at once
 
 _MAGIC = b"\x89MCAP0\r\n"
+_TRACK = "track:"  # key prefix of non-robot streams in the recorder's channel table
 # A message record: opcode, record length, channel id, sequence | log time, publish time | data.
 # A robot's data starts with the float64 t, packed with the times.
 _MSG_PREFIX = struct.Struct("<BQHI")
@@ -201,6 +202,7 @@ class Recorder:
         robots: Sequence[str],
         walls: Sequence[str] = (),
         *,
+        tracks: Sequence[str] = (),
         chunk_interval: float = 0.5,
         chunk_size: int = 1 << 20,
         compression: str = "zstd",
@@ -247,6 +249,10 @@ class Recorder:
         self._pos = 0
         self._deadline = 0  # the first message opens the chunk and sets the real deadline
         self._robots: dict[str, _RobotChannel | None] = dict.fromkeys(robots)
+        # other per-tick streams (e.g. the payload) share the robots' machinery under a key
+        # that no robot name can take (names never contain ':')
+        self.track_names = tuple(str(n) for n in tracks)
+        self._robots.update(dict.fromkeys(_TRACK + n for n in self.track_names))
         self._layouts: dict[str, list[tuple[str, tuple[int, ...]]]] = {}
         self._schemas: dict[int, Schema] = {}
         self._schema_ids: dict[bytes, int] = {}
@@ -267,6 +273,7 @@ class Recorder:
                 metadata={
                     "format": FORMAT,
                     "robots": json.dumps(robots),
+                    "tracks": json.dumps(list(self.track_names)),
                     "walls": json.dumps(walls),
                     "scenario": scenario_yaml,
                 },
@@ -311,6 +318,11 @@ class Recorder:
             rec = self._slow_record(name, ch, t, log_ns, fields)
         self._parts.append(rec)
         self._pos += ch.size
+
+    def track_tick(self, name: str, t: float, fields: Mapping[str, Any]) -> None:
+        """Record one tick of the non-robot stream ``name`` (declared in ``tracks``), e.g. the
+        payload; same rules as :meth:`robot_tick`. Read back in ``Recording.tracks``."""
+        self.robot_tick(_TRACK + name, t, fields)
 
     def _slow_record(
         self, name: str, ch: _RobotChannel, t: float, log_ns: int, fields: Mapping[str, Any]
@@ -364,12 +376,18 @@ class Recorder:
                 convert.add(key)
             lines.append(f"float64 {key}" if arr.ndim == 0 else f"float64[{arr.size}] {key}")
         schema_text = ("\n".join(lines) + "\n").encode()
-        schema_id = self._schema("fleet/RobotState", "ros1msg", schema_text)
-        meta = {
-            "fleet.robot": name,
-            "fleet.fields": json.dumps([[k, list(s)] for k, s in layout]),
-        }
-        channel_id = self._channel(f"/robot/{name}/state", "ros1", schema_id, meta)
+        if name.startswith(_TRACK):
+            track = name[len(_TRACK):]
+            schema_id = self._schema(f"fleet/{track.capitalize()}State", "ros1msg", schema_text)
+            meta = {"fleet.track": track,
+                    "fleet.fields": json.dumps([[k, list(s)] for k, s in layout])}
+            topic = f"/{track}/state"
+        else:
+            schema_id = self._schema("fleet/RobotState", "ros1msg", schema_text)
+            meta = {"fleet.robot": name,
+                    "fleet.fields": json.dumps([[k, list(s)] for k, s in layout])}
+            topic = f"/robot/{name}/state"
+        channel_id = self._channel(topic, "ros1", schema_id, meta)
         keys = tuple(k for k, s in layout if math.prod(s) > 0)
         data_len = 8 * (1 + sum(math.prod(s) for _, s in layout))
         ch = _RobotChannel(channel_id, keys, frozenset(convert), len(layout), data_len)
@@ -626,6 +644,7 @@ class Recording:
     complete: bool
     robot_names: list[str]
     wall_names: list[str]
+    tracks: dict[str, RobotTrack] = field(default_factory=dict)
 
 
 class _CorruptError(Exception):
@@ -740,6 +759,7 @@ def load(out_dir: str | os.PathLike[str]) -> Recording:
     wall_names = list(json.loads(meta["walls"])) if "walls" in meta else []
 
     robots: dict[str, RobotTrack] = {}
+    tracks: dict[str, RobotTrack] = {}
     events: list[dict[str, Any]] = []
     for channel_id, ch in sink.channels.items():
         msgs = sink.messages.get(channel_id, [])
@@ -750,6 +770,8 @@ def load(out_dir: str | os.PathLike[str]) -> Recording:
             robots[name] = _robot_track(ch, msgs)
             if name not in robot_names:
                 robot_names.append(name)
+        elif "fleet.track" in ch.metadata:
+            tracks[ch.metadata["fleet.track"]] = _robot_track(ch, msgs)
     for name in robot_names:
         robots.setdefault(name, RobotTrack(t=np.empty(0)))
     robots = {name: robots[name] for name in robot_names}
@@ -762,4 +784,5 @@ def load(out_dir: str | os.PathLike[str]) -> Recording:
         complete=footer and finished,
         robot_names=robot_names,
         wall_names=wall_names,
+        tracks=tracks,
     )

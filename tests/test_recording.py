@@ -412,3 +412,20 @@ def test_empty_recording(tmp_path):
     rec = load(tmp_path)
     assert rec.robot_names == ["r1"] and len(rec.robots["r1"]) == 0 and rec.events == []
     assert not rec.complete
+
+
+def test_extra_tracks_round_trip(tmp_path):
+    """Non-robot streams (the payload) are recorded per tick and read back bit for bit."""
+    rng = np.random.default_rng(3)
+    poses = rng.normal(size=(300, 3))
+    with Recorder(tmp_path, scenario={"name": "x"}, robots=["r1"], tracks=["payload"]) as rec:
+        for k in range(300):
+            rec.robot_tick("r1", k * 1e-3, {"q": rng.normal(size=7)})
+            rec.track_tick("payload", k * 1e-3, {"pose": poses[k]})
+        rec.event(0.3, "finished")
+    out = load(tmp_path)
+    assert list(out.tracks) == ["payload"]
+    assert np.array_equal(out.tracks["payload"].pose, poses)
+    assert out.robot_names == ["r1"]
+    with pytest.raises(ValueError, match="unknown robot"):
+        Recorder(tmp_path / "b", scenario={}, robots=["r1"]).track_tick("payload", 0.0, {})
