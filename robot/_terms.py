@@ -49,47 +49,52 @@ def bind(P):
     x48 = x13*x18
     k32 = L_a*x3
     x52 = x13*x3
-    x58 = x48*(L_a + d)
+    x58 = L_a + d
+    x59 = x48*x58
+    x62 = x13*x58
     H00 = x10
     H01 = x3*(x2 - x8 - x9)
     H11 = x10
-    k38 = -x19
-    k39 = -x25
+    k40 = -x19
+    k41 = -x25
     H22 = I1 + L1*L1*m2 + Lcm1*Lcm1*m1
     H33 = I2 + Lcm2*Lcm2*m2
-    k42 = -x39
-    k43 = -x37
-    k44 = c1 + c2
-    k45 = -x48
-    k46 = -c2
+    k44 = -x39
+    k45 = -x37
+    k46 = c1 + c2
+    k47 = -x48
+    k48 = -c2
     J00 = x18
     J01 = x18
-    J10 = x58
-    J11 = -x58
-    k51 = -x3*x7
-    k52 = (1/4)*d*x0*x6
-    k53 = (1/4)*x0*x13
+    J10 = x59
+    J11 = -x59
+    k53 = -x3*x7
+    k54 = (1/4)*d*x0*x6
+    k55 = (1/4)*x0*x13
+    k56 = (1/2)*r
+    k57 = x18*x62
+    k58 = -x18*x62
     l00 = sqrt(H00)
     i00 = 1/l00
     l10 = H01*i00
     l11 = sqrt(H11 - l10*l10)
     i11 = 1/l11
-    k59 = -l10
+    k64 = -l10
     ya0 = J00*i00
     ya1 = i11*(J01 - l10*ya0)
-    k62 = -ya0
-    k63 = -ya1
+    k67 = -ya0
+    k68 = -ya1
     yb0 = J10*i00
     yb1 = i11*(J11 - l10*yb0)
-    k66 = -yb0
-    k67 = -yb1
-    k68 = ya0*ya0 + ya1*ya1
-    k69 = ya0*yb0 + ya1*yb1
-    k70 = yb0*yb0 + yb1*yb1
+    k71 = -yb0
+    k72 = -yb1
+    k73 = ya0*ya0 + ya1*ya1
+    k74 = ya0*yb0 + ya1*yb1
+    k75 = yb0*yb0 + yb1*yb1
 
     def terms(a1, a2, z0, z1, z2, z3):
         """``(H (10: upper triangle, row-major), h = C zdot + g (4), J (8, row-major),
-        Jdot zdot (2))``."""
+        Jdot zdot (2), (ee - C (2), ee velocity J zdot (2)))``."""
         x11 = sin(a1)
         x12 = cos(a1)
         x14 = x12*x13
@@ -121,28 +126,33 @@ def bind(P):
         x55 = x20*x45
         x56 = L1*x11
         x57 = L2*x20
-        x59 = L1*x12
-        x60 = L2*x21
+        x60 = L1*x12
+        x61 = L2*x21
         H02 = x19*(x15 - x11)
         H03 = x25*(x23 - x20)
-        H12 = k38*(x11 + x15)
-        H13 = k39*(x20 + x23)
+        H12 = k40*(x11 + x15)
+        H13 = k41*(x20 + x23)
         H23 = x27*cos(x26)
         h0 = c_R*z0 - x34 + x35*x37 + x38*x39 + x46
-        h1 = c_L*z1 + k42*x35 + k43*x38 - x34 - x46
-        h2 = k44*z2 + k45*x43 + x11*x17*x50 + x17*x53*(x12 + x51) + x17*x54*(x12 - x51) + x28*x49 - x47
-        h3 = k46*z2 + x20*x24*x50 + x24*x53*(x21 + x55) + x24*x54*(x21 - x55) - x30*x49 + x47
+        h1 = c_L*z1 + k44*x35 + k45*x38 - x34 - x46
+        h2 = k46*z2 + k47*x43 + x11*x17*x50 + x17*x53*(x12 + x51) + x17*x54*(x12 - x51) + x28*x49 - x47
+        h3 = k48*z2 + x20*x24*x50 + x24*x53*(x21 + x55) + x24*x54*(x21 - x55) - x30*x49 + x47
         J02 = -x56
         J03 = -x57
-        J12 = x59
-        J13 = x60
-        Jd0 = k51*x38 + k52*x32*z1 - x28*x60 - x30*x59 - x50
-        Jd1 = k53*x32*z0 + k53*x32*z1 - x28*x57 - x30*x56
+        J12 = x60
+        J13 = x61
+        Jd0 = k53*x38 + k54*x32*z1 - x28*x61 - x30*x60 - x50
+        Jd1 = k55*x32*z0 + k55*x32*z1 - x28*x57 - x30*x56
+        ex = L_a + x60 + x61
+        ey = x56 + x57
+        evx = k56*z0 + k56*z1 - x56*z2 - x57*z3
+        evy = k57*z0 + k58*z1 + x60*z2 + x61*z3
         return (
             (H00, H01, H02, H03, H11, H12, H13, H22, H23, H33,),
             (h0, h1, h2, h3,),
             (J00, J01, J02, J03, J10, J11, J12, J13,),
             (Jd0, Jd1,),
+            (ex, ey, evx, evy,),
         )
 
     def control_terms(a1, a2, z0, z1, z2, z3):
@@ -179,39 +189,43 @@ def bind(P):
         x55 = x20*x45
         x56 = L1*x11
         x57 = L2*x20
-        x59 = L1*x12
-        x60 = L2*x21
+        x60 = L1*x12
+        x61 = L2*x21
         H02 = x19*(x15 - x11)
         H03 = x25*(x23 - x20)
-        H12 = k38*(x11 + x15)
-        H13 = k39*(x20 + x23)
+        H12 = k40*(x11 + x15)
+        H13 = k41*(x20 + x23)
         H23 = x27*cos(x26)
         h0 = c_R*z0 - x34 + x35*x37 + x38*x39 + x46
-        h1 = c_L*z1 + k42*x35 + k43*x38 - x34 - x46
-        h2 = k44*z2 + k45*x43 + x11*x17*x50 + x17*x53*(x12 + x51) + x17*x54*(x12 - x51) + x28*x49 - x47
-        h3 = k46*z2 + x20*x24*x50 + x24*x53*(x21 + x55) + x24*x54*(x21 - x55) - x30*x49 + x47
+        h1 = c_L*z1 + k44*x35 + k45*x38 - x34 - x46
+        h2 = k46*z2 + k47*x43 + x11*x17*x50 + x17*x53*(x12 + x51) + x17*x54*(x12 - x51) + x28*x49 - x47
+        h3 = k48*z2 + x20*x24*x50 + x24*x53*(x21 + x55) + x24*x54*(x21 - x55) - x30*x49 + x47
         J02 = -x56
         J03 = -x57
-        J12 = x59
-        J13 = x60
-        Jd0 = k51*x38 + k52*x32*z1 - x28*x60 - x30*x59 - x50
-        Jd1 = k53*x32*z0 + k53*x32*z1 - x28*x57 - x30*x56
+        J12 = x60
+        J13 = x61
+        Jd0 = k53*x38 + k54*x32*z1 - x28*x61 - x30*x60 - x50
+        Jd1 = k55*x32*z0 + k55*x32*z1 - x28*x57 - x30*x56
+        ex = L_a + x60 + x61
+        ey = x56 + x57
+        evx = k56*z0 + k56*z1 - x56*z2 - x57*z3
+        evy = k57*z0 + k58*z1 + x60*z2 + x61*z3
         l20 = H02*i00
         l30 = H03*i00
-        l21 = i11*(H12 + k59*l20)
-        l31 = i11*(H13 + k59*l30)
+        l21 = i11*(H12 + k64*l20)
+        l31 = i11*(H13 + k64*l30)
         l22 = sqrt(H22 - l20*l20 - l21*l21)
         i22 = 1/l22
         l32 = i22*(H23 - l20*l30 - l21*l31)
         l33 = sqrt(H33 - l30*l30 - l31*l31 - l32*l32)
         i33 = 1/l33
-        ya2 = i22*(J02 + k62*l20 + k63*l21)
-        ya3 = i33*(J03 + k62*l30 + k63*l31 - l32*ya2)
-        yb2 = i22*(J12 + k66*l20 + k67*l21)
-        yb3 = i33*(J13 + k66*l30 + k67*l31 - l32*yb2)
-        lam00 = k68 + ya2*ya2 + ya3*ya3
-        lam01 = k69 + ya2*yb2 + ya3*yb3
-        lam11 = k70 + yb2*yb2 + yb3*yb3
+        ya2 = i22*(J02 + k67*l20 + k68*l21)
+        ya3 = i33*(J03 + k67*l30 + k68*l31 - l32*ya2)
+        yb2 = i22*(J12 + k71*l20 + k72*l21)
+        yb3 = i33*(J13 + k71*l30 + k72*l31 - l32*yb2)
+        lam00 = k73 + ya2*ya2 + ya3*ya3
+        lam01 = k74 + ya2*yb2 + ya3*yb3
+        lam11 = k75 + yb2*yb2 + yb3*yb3
         idet = 1/(lam00*lam11 - lam01*lam01)
         W00 = idet*lam11
         W01 = -idet*lam01
@@ -221,6 +235,7 @@ def bind(P):
             (h0, h1, h2, h3,),
             (J00, J01, J02, J03, J10, J11, J12, J13,),
             (Jd0, Jd1,),
+            (ex, ey, evx, evy,),
             (W00, W01, W11,),
         )
 
@@ -258,25 +273,25 @@ def bind(P):
         x55 = x20*x45
         x56 = L1*x11
         x57 = L2*x20
-        x59 = L1*x12
-        x60 = L2*x21
+        x60 = L1*x12
+        x61 = L2*x21
         H02 = x19*(x15 - x11)
         H03 = x25*(x23 - x20)
-        H12 = k38*(x11 + x15)
-        H13 = k39*(x20 + x23)
+        H12 = k40*(x11 + x15)
+        H13 = k41*(x20 + x23)
         H23 = x27*cos(x26)
         h0 = c_R*z0 - x34 + x35*x37 + x38*x39 + x46
-        h1 = c_L*z1 + k42*x35 + k43*x38 - x34 - x46
-        h2 = k44*z2 + k45*x43 + x11*x17*x50 + x17*x53*(x12 + x51) + x17*x54*(x12 - x51) + x28*x49 - x47
-        h3 = k46*z2 + x20*x24*x50 + x24*x53*(x21 + x55) + x24*x54*(x21 - x55) - x30*x49 + x47
+        h1 = c_L*z1 + k44*x35 + k45*x38 - x34 - x46
+        h2 = k46*z2 + k47*x43 + x11*x17*x50 + x17*x53*(x12 + x51) + x17*x54*(x12 - x51) + x28*x49 - x47
+        h3 = k48*z2 + x20*x24*x50 + x24*x53*(x21 + x55) + x24*x54*(x21 - x55) - x30*x49 + x47
         J02 = -x56
         J03 = -x57
-        J12 = x59
-        J13 = x60
+        J12 = x60
+        J13 = x61
         l20 = H02*i00
         l30 = H03*i00
-        l21 = i11*(H12 + k59*l20)
-        l31 = i11*(H13 + k59*l30)
+        l21 = i11*(H12 + k64*l20)
+        l31 = i11*(H13 + k64*l30)
         l22 = sqrt(H22 - l20*l20 - l21*l21)
         i22 = 1/l22
         l32 = i22*(H23 - l20*l30 - l21*l31)
@@ -287,13 +302,13 @@ def bind(P):
         rhs2 = J02*fx + J12*fy - h2 + tau2
         rhs3 = J03*fx + J13*fy - h3 + tau3
         y0 = i00*rhs0
-        y1 = i11*(k59*y0 + rhs1)
+        y1 = i11*(k64*y0 + rhs1)
         y2 = i22*(rhs2 - l20*y0 - l21*y1)
         y3 = i33*(rhs3 - l30*y0 - l31*y1 - l32*y2)
         zdd3 = i33*y3
         zdd2 = i22*(y2 - l32*zdd3)
         zdd1 = i11*(y1 - l21*zdd2 - l31*zdd3)
-        zdd0 = i00*(k59*zdd1 - l20*zdd2 - l30*zdd3 + y0)
+        zdd0 = i00*(k64*zdd1 - l20*zdd2 - l30*zdd3 + y0)
         return (zdd0, zdd1, zdd2, zdd3)
 
     return SimpleNamespace(terms=terms, control_terms=control_terms, plant_accel=plant_accel)

@@ -93,8 +93,12 @@ def _build():  # pragma: no cover - exercised through generate()
     # The dynamics are invariant under a rotation of the whole robot, so everything is generated
     # in the base frame (phi = 0, link angles relative to the heading); the caller rotates J
     # and Jdot zdot into the world frame. This removes most of the trigonometry.
+    # the end-effector relative to C, and its velocity J zdot
+    ee = sp.Matrix([La * cphi + L1 * c1_ + L2 * c2_, La * sphi + L1 * s1 + L2 * s2])
+    ee_vel = J * z
     outs = [H[i, j] for i in range(4) for j in range(i, 4)]
     outs += list(h) + [J[i, j] for i in range(2) for j in range(4)] + list(Jdz)
+    outs += list(ee) + list(ee_vel)
     a1, a2 = sp.symbols("a1 a2", real=True)
     outs = [o.subs({t1: a1, t2: a2}).subs(phi, 0) for o in outs]
     return sp, (a1, a2, *zd), outs
@@ -127,6 +131,8 @@ def _program(sp, outs):
     prog += list(zip(h, red[10:14]))
     prog += list(zip([s for row in J for s in row], red[14:22]))
     prog += list(zip(Jd, red[22:24]))
+    ee = [S("ex"), S("ey"), S("evx"), S("evy")]
+    prog += list(zip(ee, red[24:28]))
 
     L = {}
     inv = []
@@ -174,7 +180,7 @@ def _program(sp, outs):
 
     H_up = [H[i, j] for i, j in idx]
     J_flat = [s for row in J for s in row]
-    terms = [H_up, h, J_flat, Jd]
+    terms = [H_up, h, J_flat, Jd, ee]
     return prog, {
         "terms": terms,
         "control_terms": terms + [W],
@@ -312,7 +318,7 @@ def generate() -> str:
     const_syms = {str(s) for s, _ in consts}
     lines += _function(pr, "terms", state, [
         '        """``(H (10: upper triangle, row-major), h = C zdot + g (4), J (8, row-major),',
-        '        Jdot zdot (2))``."""',
+        '        Jdot zdot (2), (ee - C (2), ee velocity J zdot (2)))``."""',
     ], body, groups["terms"], const_syms)
     lines += _function(pr, "control_terms", state, [
         '        """``terms`` and ``(W00, W01, W11)``, the upper triangle of',

@@ -127,10 +127,19 @@ class RedundancyController:
         force ``F`` (N, acting on the robot)."""
         q = q.tolist() if hasattr(q, "tolist") else q
         zd = zd.tolist() if hasattr(zd, "tolist") else zd
-        tm = self.dyn.terms(q, zd)
-        u = self.task_law(tm.ee, tm.ee_vel, ref, F)
+        phi, t1, t2 = q[2], q[5], q[6]
+        z0, z1, z2, z3 = zd
+        # Eq. 16 is evaluated in the base frame, where the generated terms are: with J = R Jb,
+        # W = R Wb R^T and Jdot zdot = R (Jbdot zdot), only u and F need rotating into it.
+        H, h, Jb, Jdb, (ex, ey, vx, vy), W = self.dyn.base_frame.control_terms(
+            t1 - phi, t2 - phi, z0, z1, z2, z3)
+        c, s = math.cos(phi), math.sin(phi)
+        u = self.task_law((q[0] + c * ex - s * ey, q[1] + s * ex + c * ey),
+                          (c * vx - s * vy, s * vx + c * vy), ref, F)
         v = self.null_law(t, q, zd, ref.base)
-        tau = self.decouple(tm, u, v, F)
+        (ux, uy), (fx, fy) = u, F
+        tau = _eq16(H, h, Jb, Jdb, W, c * ux + s * uy, c * uy - s * ux, v,
+                    c * fx + s * fy, c * fy - s * fx)
         tau_m = self.dyn.StE_solve(tau)
         saturated = False
         if self.torque_limits is not None:
@@ -143,7 +152,7 @@ class RedundancyController:
     def decouple(tm, u: Vec, v: Sequence[float], F: Vec) -> tuple[float, float, float, float]:
         """Eq. 16 (corrected): generalized forces ``tau`` giving ``xddot = u`` and null-space
         acceleration ``Nbar v``, for the reduced-dynamics terms ``tm`` at the current state."""
-        H, h, J, Jdz = tm.H, tm.h, tm.J, tm.Jdz
+        H, J = tm.H, tm.J
         L = cholesky4(H)
         a = solve4(L, J[0], J[1], J[2], J[3])  # H^-1 J^T, first column
         b = solve4(L, J[4], J[5], J[6], J[7])  # second column
@@ -152,24 +161,26 @@ class RedundancyController:
         l01 = J[0] * b[0] + J[1] * b[1] + J[2] * b[2] + J[3] * b[3]
         l11 = J[4] * b[0] + J[5] * b[1] + J[6] * b[2] + J[7] * b[3]
         det = l00 * l11 - l01 * l01
-        w00, w01, w11 = l11 / det, -l01 / det, l00 / det
-        v0, v1, v2, v3 = v
-        Jv0 = J[0] * v0 + J[1] * v1 + J[2] * v2 + J[3] * v3
-        Jv1 = J[4] * v0 + J[5] * v1 + J[6] * v2 + J[7] * v3
-        r0 = u[0] - Jdz[0] - Jv0
-        r1 = u[1] - Jdz[1] - Jv1
-        f0 = w00 * r0 + w01 * r1 - F[0]
-        f1 = w01 * r0 + w11 * r1 - F[1]
-        h00, h01, h02, h03, h11, h12, h13, h22, h23, h33 = H
-        Hv = (
-            h00 * v0 + h01 * v1 + h02 * v2 + h03 * v3,
-            h01 * v0 + h11 * v1 + h12 * v2 + h13 * v3,
-            h02 * v0 + h12 * v1 + h22 * v2 + h23 * v3,
-            h03 * v0 + h13 * v1 + h23 * v2 + h33 * v3,
-        )
-        return (
-            Hv[0] + h[0] + J[0] * f0 + J[4] * f1,
-            Hv[1] + h[1] + J[1] * f0 + J[5] * f1,
-            Hv[2] + h[2] + J[2] * f0 + J[6] * f1,
-            Hv[3] + h[3] + J[3] * f0 + J[7] * f1,
-        )
+        W = (l11 / det, -l01 / det, l00 / det)
+        return _eq16(H, tm.h, J, tm.Jdz, W, u[0], u[1], v, F[0], F[1])
+
+
+def _eq16(H: Sequence[float], h: Sequence[float], J: Sequence[float], Jdz: Sequence[float],
+          W: Sequence[float], u0: float, u1: float, v: Sequence[float], F0: float, F1: float
+          ) -> tuple[float, float, float, float]:
+    """``tau = H v + h + J^T (W (u - Jdot zdot - J v) - F)``, with every vector and ``J`` in
+    one frame (world or base: ``tau`` is the same), ``W`` as its upper triangle."""
+    w00, w01, w11 = W
+    j0, j1, j2, j3, j4, j5, j6, j7 = J
+    v0, v1, v2, v3 = v
+    r0 = u0 - Jdz[0] - (j0 * v0 + j1 * v1 + j2 * v2 + j3 * v3)
+    r1 = u1 - Jdz[1] - (j4 * v0 + j5 * v1 + j6 * v2 + j7 * v3)
+    f0 = w00 * r0 + w01 * r1 - F0
+    f1 = w01 * r0 + w11 * r1 - F1
+    h00, h01, h02, h03, h11, h12, h13, h22, h23, h33 = H
+    return (
+        h00 * v0 + h01 * v1 + h02 * v2 + h03 * v3 + h[0] + j0 * f0 + j4 * f1,
+        h01 * v0 + h11 * v1 + h12 * v2 + h13 * v3 + h[1] + j1 * f0 + j5 * f1,
+        h02 * v0 + h12 * v1 + h22 * v2 + h23 * v3 + h[2] + j2 * f0 + j6 * f1,
+        h03 * v0 + h13 * v1 + h23 * v2 + h33 * v3 + h[3] + j3 * f0 + j7 * f1,
+    )

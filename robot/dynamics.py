@@ -82,7 +82,8 @@ class FastDynamics:
         """All reduced-dynamics terms at ``(q, zdot)``."""
         phi, t1, t2 = q[2], q[5], q[6]
         z0, z1, z2, z3 = zd
-        H, h, Jb, Jdb = self.base_frame.terms(t1 - phi, t2 - phi, z0, z1, z2, z3)
+        H, h, Jb, Jdb, (ex, ey, vx, vy) = self.base_frame.terms(t1 - phi, t2 - phi,
+                                                                z0, z1, z2, z3)
         c, s = math.cos(phi), math.sin(phi)
         a0, a1, a2, a3, b0, b1, b2, b3 = Jb
         J = (
@@ -90,16 +91,8 @@ class FastDynamics:
             s * a0 + c * b0, s * a1 + c * b1, s * a2 + c * b2, s * a3 + c * b3,
         )
         Jdz = (c * Jdb[0] - s * Jdb[1], s * Jdb[0] + c * Jdb[1])
-        p = self.params
-        la = p.L_a
-        ee = (
-            q[0] + la * c + p.L1 * math.cos(t1) + p.L2 * math.cos(t2),
-            q[1] + la * s + p.L1 * math.sin(t1) + p.L2 * math.sin(t2),
-        )
-        ee_vel = (
-            J[0] * z0 + J[1] * z1 + J[2] * z2 + J[3] * z3,
-            J[4] * z0 + J[5] * z1 + J[6] * z2 + J[7] * z3,
-        )
+        ee = (q[0] + c * ex - s * ey, q[1] + s * ex + c * ey)
+        ee_vel = (c * vx - s * vy, s * vx + c * vy)
         return Terms(H, h, J, Jdz, ee, ee_vel)
 
     def qdot(self, q: tuple[float, ...] | list[float], zd: tuple[float, ...] | list[float]
