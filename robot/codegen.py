@@ -104,7 +104,33 @@ def _build():  # pragma: no cover - exercised through generate()
     return sp, (a1, a2, *zd), outs
 
 
-def _program(sp, outs):
+def _velocity_form(sp, e, vel, basis, monomials):
+    """``e``, a polynomial in the velocities ``vel`` whose coefficients are linear in the
+    functions ``basis`` of the angles, as ``sum_monomial monomial * sum_basis k * basis``
+    with parameter-only ``k``: each coefficient then costs one product per basis function.
+    Monomials of degree 2 become symbols (named after their factors), recorded in
+    ``monomials``, so each is computed once."""
+    e = sp.expand(e)
+    if e == 0:
+        return e
+    out = sp.S.Zero
+    for powers, coeff in sp.Poly(e, *vel).terms():
+        parts = sp.collect(sp.expand(coeff), basis, evaluate=False)
+        lin = sp.S.Zero
+        for f, k in parts.items():
+            assert f == 1 or f in basis, f"not linear in the basis: {f}"
+            assert not (k.free_symbols & set(vel)) and not k.has(*basis), k
+            lin += sp.factor(k) * f
+        mono = sp.Mul(*[v**n for v, n in zip(vel, powers)])
+        if sum(powers) == 2:
+            name = "".join(str(v) * n for v, n in zip(vel, powers))
+            monomials.setdefault(sp.Symbol(name, real=True), mono)
+            mono = sp.Symbol(name, real=True)
+        out += lin * mono
+    return out
+
+
+def _program(sp, args, outs):
     """Straight-line code for every generated function, as ``(symbol, expression)`` pairs in
     evaluation order, and the output symbols of each function.
 
@@ -116,23 +142,43 @@ def _program(sp, outs):
     Written symbolically, every entry of these that depends on the parameters alone (the wheel
     block of ``H``, the wheel columns of ``L^-1 J^T``...) is hoisted by :func:`_hoist` out of
     the per-call code.
+
+    Before the common-subexpression pass the terms are rewritten in the base's own velocity
+    coordinates, the sum ``zp = z0 + z1`` and difference ``zm = z0 - z1`` of the wheel rates
+    (forward speed and yaw rate up to constants), in which the velocity products of ``h`` are
+    few; and the wheel rows of ``h`` and ``H`` are formed as half-sum and half-difference,
+    which share most of their terms.
     """
     S = sp.Symbol
-    repl, red = sp.cse(outs, optimizations="basic")
-    prog = list(repl)
+    a1, a2, z0, z1, z2, z3 = args
     idx = [(i, j) for i in range(4) for j in range(i, 4)]
+    names = ([f"H{i}{j}" for i, j in idx] + [f"h{k}" for k in range(4)]
+             + [f"J{i}{j}" for i in range(2) for j in range(4)]
+             + ["Jd0", "Jd1", "ex", "ey", "evx", "evy"])  # the order of _build's outputs
+    zp, zm = sp.symbols("zp zm", real=True)
+    basis = [sp.sin(a1), sp.cos(a1), sp.sin(a2), sp.cos(a2), sp.sin(a1 - a2), sp.cos(a1 - a2)]
+    outs = [o.subs({z0: (zp + zm) / 2, z1: (zp - zm) / 2}, simultaneous=True) for o in outs]
+    pairs = [(names.index(a), names.index(b)) for a, b in (("H02", "H12"), ("H03", "H13"),
+                                                            ("h0", "h1"))]
+    for i, j in pairs:
+        outs[i], outs[j] = (outs[i] + outs[j]) / 2, (outs[i] - outs[j]) / 2
+    monomials: dict[object, object] = {}
+    outs = [_velocity_form(sp, o, (zp, zm, z2, z3), basis, monomials) for o in outs]
+    repl, red = sp.cse(outs, optimizations="basic")
+    prog = [(zp, z0 + z1), (zm, z0 - z1), *monomials.items(), *repl]
+    for i, j in pairs:
+        hs, hd = S(f"{names[i]}_{names[j]}_s"), S(f"{names[i]}_{names[j]}_d")
+        prog += [(hs, red[i]), (hd, red[j])]
+        red[i], red[j] = hs + hd, hs - hd
+    named = {n: S(n) for n in names}
+    prog += [(named[n], e) for n, e in zip(names, red)]
     H = {}
-    for (i, j), e in zip(idx, red[:10]):
-        H[i, j] = H[j, i] = S(f"H{i}{j}")
-        prog.append((H[i, j], e))
-    h = [S(f"h{i}") for i in range(4)]
-    J = [[S(f"J{i}{j}") for j in range(4)] for i in range(2)]
-    Jd = [S(f"Jd{i}") for i in range(2)]
-    prog += list(zip(h, red[10:14]))
-    prog += list(zip([s for row in J for s in row], red[14:22]))
-    prog += list(zip(Jd, red[22:24]))
-    ee = [S("ex"), S("ey"), S("evx"), S("evy")]
-    prog += list(zip(ee, red[24:28]))
+    for i, j in idx:
+        H[i, j] = H[j, i] = named[f"H{i}{j}"]
+    h = [named[f"h{k}"] for k in range(4)]
+    J = [[named[f"J{i}{j}"] for j in range(4)] for i in range(2)]
+    Jd = [named["Jd0"], named["Jd1"]]
+    ee = [named[n] for n in ("ex", "ey", "evx", "evy")]
 
     L = {}
     inv = []
@@ -290,7 +336,7 @@ def generate() -> str:
     """The source text of ``robot/_terms.py``."""
     sp, args, outs = _build()
     param_syms = [sp.Symbol(n, real=True) for n in PARAMS]
-    prog, groups, (tau, f) = _program(sp, outs)
+    prog, groups, (tau, f) = _program(sp, args, outs)
     consts, body = _hoist(sp, prog, param_syms)
     pr = _printer(sp)
     state = [str(a) for a in args]
