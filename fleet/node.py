@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 from robot.controller import ControlOutput, RedundancyController
 from robot.plan import TaskPlan
+from robot.sharing import Strategy
 
-__all__ = ["RobotNode"]
+__all__ = ["RobotNode", "TransportNode"]
 
 
 @dataclass
@@ -28,3 +29,19 @@ class RobotNode:
         """Motor torques for the reading at time ``t`` (s): joint state ``q`` (7), ``zd`` (4)
         and the wrist force ``F`` (N, acting on the robot)."""
         return self.controller.compute(t, q, zd, self.plan.reference(t), F)
+
+
+@dataclass
+class TransportNode:
+    """A robot of a cooperative transport: its force-sharing strategy turns the shared plan and
+    its own measurements into its reference."""
+
+    name: str
+    controller: RedundancyController
+    strategy: Strategy
+
+    def command(self, t: float, q: Sequence[float], zd: Sequence[float],
+                F: tuple[float, float]) -> ControlOutput:
+        """Motor torques for the reading at time ``t`` (s); ``F`` is the wrist (pin) force."""
+        ee, ee_vel = self.controller.ee_state(q, zd)
+        return self.controller.compute(t, q, zd, self.strategy.reference(t, ee, ee_vel, F), F)

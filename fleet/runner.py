@@ -11,9 +11,9 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fleet.node import RobotNode
+from fleet.node import RobotNode, TransportNode
 from fleet.progress import Progress
-from fleet.recording import Recorder, load
+from fleet.recording import load
 from fleet.scenario import Scenario
 from fleet.summary import compute_summary, write_summary
 from fleet.world import World
@@ -32,16 +32,27 @@ class RunResult:
     events: list = field(default_factory=list)
 
 
-def build_nodes(scenario: Scenario) -> dict[str, RobotNode]:
+def build_nodes(scenario: Scenario) -> dict[str, RobotNode | TransportNode]:
     """One controller node per robot, each with its own belief of its parameters."""
     from fleet.world import build_plan
 
-    nodes = {}
-    for spec in scenario.robots:
+    transport = scenario.payload is not None
+    if transport:
+        from fleet import assembly
+
+        plan = assembly.build_plan(scenario)
+    nodes: dict[str, RobotNode | TransportNode] = {}
+    for i, spec in enumerate(scenario.robots):
         c = spec.controller
         gains = Gains(**c.gains.model_dump())
-        ctrl = RedundancyController(spec.model_params(), gains, c.torque_limits)
-        nodes[spec.name] = RobotNode(spec.name, ctrl, build_plan(spec))
+        if transport:
+            strategy = assembly.build_strategy(scenario, i, plan)
+            ctrl = RedundancyController(spec.model_params(), strategy.gains(gains),
+                                        c.torque_limits)
+            nodes[spec.name] = TransportNode(spec.name, ctrl, strategy)
+        else:
+            ctrl = RedundancyController(spec.model_params(), gains, c.torque_limits)
+            nodes[spec.name] = RobotNode(spec.name, ctrl, build_plan(spec))
     return nodes
 
 
@@ -55,8 +66,7 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True) -> RunRe
     bar = Progress(scenario.duration, scenario.name, enabled=progress)
     complete = False
     wall0 = time.perf_counter()
-    with Recorder(out, scenario=scenario.to_dict(), robots=world.names,
-                  walls=[w.name for w in world.walls]) as rec:
+    with world.open_recorder(out) as rec:
         rec.event(0.0, "started", mode="inprocess", robots=world.names)
         try:
             for _ in range(world.n_ticks):
@@ -66,6 +76,8 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True) -> RunRe
                     commands[name] = nodes[name].command(r.t, r.q, r.zd, r.F).tau_m
                 world.record(rec, commands)
                 world.advance(commands)
+                for kind, data in world.pop_events():
+                    rec.event(world.t, kind, **data)
                 bar.update(world.t)
             complete = True
             rec.event(world.t, "finished")

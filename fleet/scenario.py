@@ -471,6 +471,223 @@ ControllerSpec = Annotated[
 _DEFAULT_CONTROLLER = "redundancy_resolution"
 
 
+# --------------------------------------------------------------------------- payload transport
+Pose3 = tuple[Float, Float, Float]
+
+
+class HoldPlan(_Tagged):
+    """The payload stays at ``pose``."""
+
+    kind: Literal["hold"] = "hold"
+    pose: Pose3 = Field(description="Pose [x, y, theta] (m, m, rad).")
+
+    def initial_pose(self) -> tuple[float, float, float]:
+        return tuple(map(float, self.pose))  # type: ignore[return-value]
+
+
+class LinePlan(_Tagged):
+    """The payload moves from ``start`` at ``velocity`` (and ``angular_velocity``), reached
+    from rest along a smoothstep over ``ramp`` s."""
+
+    kind: Literal["line"] = "line"
+    start: Pose3 = Field(description="Pose [x, y, theta] (m, m, rad) at t = 0.")
+    velocity: Vec2 = Field(description="Velocity [vx, vy] (m/s) after the ramp.")
+    angular_velocity: Float = Field(0.0, description="Turn rate (rad/s) after the ramp.")
+    ramp: NonNegativeFloat = Field(1.0, description="Time (s) to reach the velocity from rest.")
+
+    def initial_pose(self) -> tuple[float, float, float]:
+        return tuple(map(float, self.start))  # type: ignore[return-value]
+
+
+class ArcPlan(_Tagged):
+    """The payload's frame origin travels on a circle around ``center``, from the polar angle
+    ``start_angle`` at ``angular_speed`` after a ``ramp``; with ``rotate`` its heading turns
+    with the arc."""
+
+    kind: Literal["arc"] = "arc"
+    center: Vec2 = Field(description="Centre [x, y] (m).")
+    radius: PositiveFloat = Field(description="Radius (m).")
+    start_angle: Float = Field(description="Polar angle (rad) of the start point about the "
+                               "centre.")
+    angular_speed: Float = Field(description="Angular speed (rad/s) after the ramp; > 0 is "
+                                 "counter-clockwise.")
+    heading: Float = Field(0.0, description="Payload heading (rad) at t = 0.")
+    rotate: Annotated[bool, Strict()] = Field(True, description="Turn the payload with the arc.")
+    ramp: NonNegativeFloat = Field(1.0, description="Time (s) to reach the speed from rest.")
+
+    def initial_pose(self) -> tuple[float, float, float]:
+        c = self.center
+        return (c[0] + self.radius * math.cos(self.start_angle),
+                c[1] + self.radius * math.sin(self.start_angle), float(self.heading))
+
+
+class WaypointsPlan(_Tagged):
+    """A smooth path through ``poses`` (a clamped cubic spline in time, at rest at both ends),
+    timed so that the speed stays within ``max_speed`` and the turn rate within
+    ``max_turn_rate``."""
+
+    kind: Literal["waypoints"] = "waypoints"
+    poses: tuple[Pose3, ...] = Field(min_length=2, description="Poses [x, y, theta] (m, m, "
+                                     "rad) to pass through, the first at t = 0.")
+    max_speed: PositiveFloat = Field(0.5, description="Speed limit (m/s).")
+    max_turn_rate: PositiveFloat = Field(0.5, description="Turn-rate limit (rad/s).")
+
+    def initial_pose(self) -> tuple[float, float, float]:
+        return tuple(map(float, self.poses[0]))  # type: ignore[return-value]
+
+
+PlanSpec = Annotated[
+    Union[HoldPlan, LinePlan, ArcPlan, WaypointsPlan],  # noqa: UP007 - a tagged union of models
+    Field(discriminator="kind"),
+]
+"""The shared plan: the desired payload trajectory, tagged by ``kind``."""
+
+
+class BoxShape(_Tagged):
+    """A rectangle ``size`` = [length, width] (m) centred on the payload frame's origin."""
+
+    kind: Literal["box"] = "box"
+    size: tuple[PositiveFloat, PositiveFloat] = Field(description="[length, width] (m).")
+
+    def vertices(self) -> tuple[tuple[float, float], ...]:
+        a, b = self.size[0] / 2, self.size[1] / 2
+        return ((-a, -b), (a, -b), (a, b), (-a, b))
+
+
+class PolygonShape(_Tagged):
+    """A convex polygon, ``vertices`` in the payload frame (m), counter-clockwise."""
+
+    kind: Literal["polygon"] = "polygon"
+    vertices: tuple[Vec2, ...] = Field(min_length=3, description="Vertices [x, y] (m).")
+
+    @field_validator("vertices")
+    @classmethod
+    def _convex(cls, v: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...]:
+        n = len(v)
+        cross = [(v[(i + 1) % n][0] - v[i][0]) * (v[(i + 2) % n][1] - v[(i + 1) % n][1])
+                 - (v[(i + 1) % n][1] - v[i][1]) * (v[(i + 2) % n][0] - v[(i + 1) % n][0])
+                 for i in range(n)]
+        if not all(c > 0 for c in cross):
+            raise ValueError("must be a convex polygon listed counter-clockwise")
+        return v
+
+
+class CircleShape(_Tagged):
+    """A disc of ``radius`` (m) centred on the payload frame's origin."""
+
+    kind: Literal["circle"] = "circle"
+    radius: PositiveFloat = Field(description="Radius (m).")
+
+
+ShapeSpec = Annotated[
+    Union[BoxShape, PolygonShape, CircleShape],  # noqa: UP007 - a tagged union of models
+    Field(discriminator="kind"),
+]
+
+
+class FrictionSpec(_Spec):
+    """Floor friction on the payload."""
+
+    mu: NonNegativeFloat = Field(0.0, description="Coulomb coefficient (1) against sliding.")
+    viscous: NonNegativeFloat = Field(0.0, description="Viscous coefficient (N s/m).")
+    radius: NonNegativeFloat | None = Field(
+        None, description="Lever arm (m) of the rotational friction; null: 2/3 of the shape's "
+        "mean radius.")
+    g: PositiveFloat = Field(9.81, description="Gravity (m/s^2) pressing it on the floor.")
+
+
+class BeliefSpec(_Spec):
+    """What the robots believe of the payload where it differs from the truth (null: exact)."""
+
+    mass: PositiveFloat | None = Field(None, description="Mass (kg).")
+    inertia: PositiveFloat | None = Field(None, description="Inertia about the centre of mass "
+                                          "(kg m^2).")
+    com: Vec2 | None = Field(None, description="Centre of mass [x, y] (m), payload frame.")
+    mu: NonNegativeFloat | None = Field(None, description="Floor friction coefficient (1).")
+
+
+class PayloadSpec(_Spec):
+    """The rigid payload the robots carry (a pymunk body in the floor plane)."""
+
+    shape: ShapeSpec = Field(description="Its outline, in its own frame.")
+    mass: PositiveFloat = Field(description="Mass (kg).")
+    inertia: PositiveFloat | None = Field(
+        None, description="Inertia about the centre of mass (kg m^2); null: uniform density.")
+    com: Vec2 = Field((0.0, 0.0), description="True centre of mass [x, y] (m), payload frame.")
+    friction: FrictionSpec = Field(default_factory=FrictionSpec, description="Floor friction.")
+    belief: BeliefSpec = Field(default_factory=BeliefSpec,
+                               description="The robots' nominal payload, if not the truth.")
+
+    def vertices(self) -> tuple[tuple[float, float], ...]:
+        """Outline vertices (m, payload frame); empty for a circle."""
+        sh = self.shape
+        if isinstance(sh, BoxShape):
+            return sh.vertices()
+        if isinstance(sh, PolygonShape):
+            return tuple(sh.vertices)
+        return ()
+
+    def mean_radius(self) -> float:
+        sh = self.shape
+        if isinstance(sh, CircleShape):
+            return sh.radius
+        return sum(math.hypot(*v) for v in self.vertices()) / len(self.vertices())
+
+
+class PinSpec(_Spec):
+    """The compliant pin joint between the end-effector and its anchor."""
+
+    stiffness: PositiveFloat = Field(5.0e4, description="Spring stiffness (N/m).")
+    damping: NonNegativeFloat = Field(100.0, description="Damping (N s/m).")
+
+
+class MotionStrategy(_Tagged):
+    """Impedance tracking of its own anchor trajectory, no force term."""
+
+    kind: Literal["motion"] = "motion"
+
+
+class EqualShareStrategy(_Tagged):
+    """Feedforward of its part of the minimum-norm wrench distribution, with force feedback
+    (controller gain kf)."""
+
+    kind: Literal["equal_share"] = "equal_share"
+
+
+class LeaderFollowerStrategy(_Tagged):
+    """The leader follows the plan; a follower knows no plan and moves with what it feels,
+    as the admittance ``mass xdd + damping xd = F``."""
+
+    kind: Literal["leader_follower"] = "leader_follower"
+    role: Literal["leader", "follower"] = Field(description="leader or follower.")
+    mass: PositiveFloat = Field(2.0, description="Follower admittance mass (kg).")
+    damping: NonNegativeFloat = Field(10.0, description="Follower admittance damping (N s/m).")
+
+
+class SqueezeStrategy(_Tagged):
+    """equal_share plus a commanded internal (grip) force."""
+
+    kind: Literal["squeeze"] = "squeeze"
+    internal_force: NonNegativeFloat = Field(
+        20.0, description="Norm of the internal force vector of all robots (N).")
+    ramp: NonNegativeFloat = Field(2.0, description="Smoothstep ramp to the setpoint (s).")
+
+
+StrategySpec = Annotated[
+    Union[MotionStrategy, EqualShareStrategy, LeaderFollowerStrategy,  # noqa: UP007
+          SqueezeStrategy],
+    Field(discriminator="kind"),
+]
+"""A force-sharing strategy, tagged by ``kind``."""
+
+
+class FootprintSpec(_Spec):
+    """The base's outline for collision checks: a rectangle centred on C, along the heading."""
+
+    length: PositiveFloat = Field(0.5, description="Along the heading (m).")
+    width: PositiveFloat = Field(0.44, description="Across the heading (m).")
+
+
 # ------------------------------------------------------------------------------------ robots
 class TaskSpec(_Spec):
     """What the robot is asked to do."""
@@ -502,7 +719,20 @@ class RobotSpec(_Spec):
     controller: ControllerSpec = Field(
         default_factory=RedundancyResolutionController, description="The robot's controller."
     )
-    task: TaskSpec = Field(description="Desired paths and force.")
+    task: TaskSpec | None = Field(None, description="Desired paths and force (single-robot "
+                                  "tasks; with a payload the plan sets them).")
+    slot: Pose3 | None = Field(None, description="With a payload: the axle-midpoint pose [x, "
+                               "y, heading] (m, m, rad) in the payload frame.")
+    anchor: Vec2 | None = Field(None, description="With a payload: the grasp point [x, y] (m) "
+                                "in the payload frame.")
+    anchor_belief: Vec2 | None = Field(
+        None, description="Where the robot believes its anchor is, if not where it is (a grasp "
+        "error; m, payload frame).")
+    pin: PinSpec = Field(default_factory=PinSpec, description="With a payload: the pin joint.")
+    strategy: StrategySpec = Field(default_factory=EqualShareStrategy,
+                                   description="With a payload: the force-sharing strategy.")
+    footprint: FootprintSpec = Field(default_factory=FootprintSpec,
+                                     description="The base outline for collision checks.")
     initial: InitialSpec = Field(default_factory=InitialSpec, description="Initial configuration.")
     disturbances: tuple[DisturbanceSpec, ...] = Field(
         (), description="Unmeasured forces on the end-effector."
@@ -527,6 +757,8 @@ class RobotSpec(_Spec):
         """Base heading phi0 (rad) at t = 0: ``initial.phi``, else the base path's heading."""
         if self.initial.phi is not None:
             return self.initial.phi
+        if self.task is None:
+            raise ValueError("a robot of a transport scenario takes its heading from its slot")
         return self.task.base.initial_heading()
 
     def initial_mount(self) -> tuple[float, float]:
@@ -541,7 +773,8 @@ class RobotSpec(_Spec):
             _wmm_params(self.controller.model.changes(), self.plant_params())
         except ValueError as e:
             raise _PathError(("controller", "model"), str(e)) from None
-        self._check_reach()
+        if self.task is not None:
+            self._check_reach()
         return self
 
     def _check_reach(self) -> None:
@@ -592,16 +825,67 @@ class Wall(_Spec):
         return (nx / norm, ny / norm)
 
 
+class BoxObstacle(_Tagged):
+    """A static rectangle: ``size`` [length, width] (m) at ``center``, turned by ``angle``."""
+
+    kind: Literal["box"] = "box"
+    name: Name = Field(description="Unique obstacle name.")
+    center: Vec2 = Field(description="Centre [x, y] (m).")
+    size: tuple[PositiveFloat, PositiveFloat] = Field(description="[length, width] (m).")
+    angle: Float = Field(0.0, description="Rotation (rad).")
+
+    def vertices(self) -> tuple[tuple[float, float], ...]:
+        a, b = self.size[0] / 2, self.size[1] / 2
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        return tuple((self.center[0] + c * x - s * y, self.center[1] + s * x + c * y)
+                     for x, y in ((-a, -b), (a, -b), (a, b), (-a, b)))
+
+
+class PolygonObstacle(_Tagged):
+    """A static convex polygon, ``vertices`` in the world frame (m), counter-clockwise."""
+
+    kind: Literal["polygon"] = "polygon"
+    name: Name = Field(description="Unique obstacle name.")
+    vertices: tuple[Vec2, ...] = Field(min_length=3, description="Vertices [x, y] (m).")
+
+    _convex = field_validator("vertices")(PolygonShape._convex.__func__)  # type: ignore[attr-defined]
+
+
+class SegmentObstacle(_Tagged):
+    """A static segment from ``a`` to ``b`` (m) of half-thickness ``radius`` (m): a thin wall."""
+
+    kind: Literal["segment"] = "segment"
+    name: Name = Field(description="Unique obstacle name.")
+    a: Vec2 = Field(description="One end [x, y] (m).")
+    b: Vec2 = Field(description="The other end [x, y] (m).")
+    radius: NonNegativeFloat = Field(0.05, description="Half-thickness (m).")
+
+
+ObstacleSpec = Annotated[
+    Union[BoxObstacle, PolygonObstacle, SegmentObstacle],  # noqa: UP007
+    Field(discriminator="kind"),
+]
+
+
 class EnvironmentSpec(_Spec):
     """What the robots meet in the world."""
 
     walls: tuple[Wall, ...] = Field((), description="Compliant walls acting on end-effectors.")
+    obstacles: tuple[ObstacleSpec, ...] = Field(
+        (), description="Static obstacles the payload collides with and the robots' bases must "
+        "not touch.")
 
     @field_validator("walls")
     @classmethod
     def _unique(cls, walls: tuple[Wall, ...]) -> tuple[Wall, ...]:
         _check_unique([w.name for w in walls], "wall")
         return walls
+
+    @field_validator("obstacles")
+    @classmethod
+    def _unique_obstacles(cls, obs: tuple[Any, ...]) -> tuple[Any, ...]:
+        _check_unique([o.name for o in obs], "obstacle")
+        return obs
 
 
 def _check_unique(names: Sequence[str], what: str) -> None:
@@ -676,6 +960,11 @@ class Scenario(_Spec):
     environment: EnvironmentSpec = Field(
         default_factory=EnvironmentSpec, description="The world around the robots."
     )
+    payload: PayloadSpec | None = Field(
+        None, description="The payload the robots carry together (null: each robot has its "
+        "own task).")
+    plan: PlanSpec | None = Field(None, description="With a payload: its desired trajectory, "
+                                  "shared by every robot.")
 
     @field_validator("robots")
     @classmethod
@@ -695,6 +984,7 @@ class Scenario(_Spec):
                 ("time", "physics_dt"),
                 f"must be <= duration ({self.duration!r} s), got {self.time.physics_dt!r}",
             )
+        _check_transport(self)
         return self
 
     @property
@@ -719,6 +1009,37 @@ class Scenario(_Spec):
         back to an equal Scenario. ``controller.model`` keeps only the given changes, since its
         meaning is relative to ``params``."""
         return self.model_dump(mode="json")
+
+
+# --------------------------------------------------------------------------- transport checks
+def _check_transport(sc: Scenario) -> None:
+    """Cross-checks of a transport scenario: every robot on a slot with an anchor it can reach,
+    no task of its own, bases clear of each other and of obstacles, gains the pins allow."""
+    if sc.payload is None:
+        if sc.plan is not None:
+            raise _PathError(("plan",), "a plan needs a payload (add a payload block)")
+        for i, r in enumerate(sc.robots):
+            if r.task is None:
+                raise _PathError(("robots", i, "task"), "required when there is no payload")
+            for key in ("slot", "anchor", "anchor_belief"):
+                if getattr(r, key) is not None:
+                    raise _PathError(("robots", i, key), "only meaningful with a payload")
+        return
+    if sc.plan is None:
+        raise _PathError(("plan",), "required with a payload: the desired payload trajectory")
+    for i, r in enumerate(sc.robots):
+        if r.task is not None:
+            raise _PathError(("robots", i, "task"), "with a payload the plan sets every robot's "
+                             "task; remove it and give slot and anchor")
+        for key in ("slot", "anchor"):
+            if getattr(r, key) is None:
+                raise _PathError(("robots", i, key), "required with a payload")
+    from fleet.assembly import AssemblyError, check_assembly
+
+    try:
+        check_assembly(sc)
+    except AssemblyError as e:
+        raise _PathError(e.path, e.message) from None
 
 
 # ---------------------------------------------------------------------------------- public API

@@ -105,10 +105,21 @@ def compute_summary(rec: Recording, settle_time: float) -> dict[str, Any]:
     largest norm of the wall's force on an end-effector), over all robots. Top level:
     ``duration_s`` (the last simulated time), ``ticks`` (of the robot with the most),
     ``complete``, ``events`` (``[{t, kind}]``), ``faults`` (the ``fault`` events in full).
+    With a payload (:mod:`payload.metrics`): ``payload`` tracking errors, ``internal_force_rms``
+    and ``_max`` (N), ``collisions``, and per robot ``wrist_force_rms``/``_max``,
+    ``load_share_mean``, ``force_error_rms``.
     """
     robots = {name: _robot_summary(track, settle_time) for name, track in rec.robots.items()}
     last_times = [float(track.t[-1]) for track in rec.robots.values() if len(track)]
     last_times += [float(e["t"]) for e in rec.events if "t" in e]
+    transport: dict[str, Any] = {}
+    if "payload" in rec.tracks and len(rec.tracks["payload"]):
+        from payload.metrics import transport_metrics, transport_summary
+
+        transport = transport_summary(transport_metrics(rec))
+        for name, extra in transport.pop("robots").items():
+            robots[name].update(extra)
+        transport["collisions"] = [dict(e) for e in rec.events if e.get("kind") == "collision"]
     return {
         "duration_s": max(last_times, default=0.0),
         "ticks": max((len(track) for track in rec.robots.values()), default=0),
@@ -118,6 +129,7 @@ def compute_summary(rec: Recording, settle_time: float) -> dict[str, Any]:
         "walls": _wall_summary(rec),
         "events": [{"t": e.get("t"), "kind": e.get("kind")} for e in rec.events],
         "faults": [dict(e) for e in rec.events if e.get("kind") == "fault"],
+        **transport,
     }
 
 

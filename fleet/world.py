@@ -69,8 +69,31 @@ def initial_state(spec: RobotSpec, plan: TaskPlan) -> PlantState:
     return PlantState.at_rest(q0)
 
 
+class _TaskRefs:
+    """The world's copy of each robot's references, for the recording only (the controllers
+    compute their own): ``(x_d, xd_d, F_d, axle_des)`` at time ``t``."""
+
+    def __init__(self, plan: TaskPlan) -> None:
+        self.plan = plan
+
+    def at(self, t: float, ee, ee_vel, F):
+        (xd, vd, _), axle = self.plan.ee.sample(t), self.plan.base.sample(t)[0]
+        return xd, vd, self.plan.force, axle
+
+
+class _StrategyRefs:
+    def __init__(self, strategy) -> None:
+        self.strategy = strategy
+
+    def at(self, t: float, ee, ee_vel, F):
+        ref = self.strategy.reference(t, ee, ee_vel, F)
+        return ref.x_d, ref.xd_d, ref.F_d, (ref.base.x, ref.base.y)
+
+
 class World:
-    """Physics of all robots of a scenario."""
+    """Physics of all robots of a scenario, and of their payload when there is one."""
+
+    COLLISION_EVERY = 10  # control ticks between footprint collision checks
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
@@ -81,29 +104,62 @@ class World:
         self.walls = build_walls(scenario)
         self.names = [r.name for r in scenario.robots]
         self.plants: dict[str, Plant] = {}
-        self.plans: dict[str, TaskPlan] = {}
+        self._refs: dict[str, _TaskRefs | _StrategyRefs] = {}
         self._q: dict[str, list[float]] = {}
         self._zd: dict[str, list[float]] = {}
-        for spec in scenario.robots:
-            plan = build_plan(spec)
+        self.payload = None
+        self.tracks: list[str] = []
+        transport = scenario.payload is not None
+        if transport:
+            from fleet import assembly
+
+            self.plan = assembly.build_plan(scenario)
+            self.payload = assembly.build_payload_world(scenario)
+            self.tracks = ["payload"]
+            self._obstacles = assembly.obstacles(scenario)
+        for i, spec in enumerate(scenario.robots):
             dist = [make_disturbance(d.kind, **_fields(d)) for d in spec.disturbances]
             self.plants[spec.name] = Plant(spec.plant_params(), self.walls, dist)
-            self.plans[spec.name] = plan
-            s0 = initial_state(spec, plan)
-            self._q[spec.name] = s0.q.tolist()
-            self._zd[spec.name] = s0.zd.tolist()
+            if transport:
+                q0 = assembly.robot_start(scenario, i)
+                self._refs[spec.name] = _StrategyRefs(assembly.build_strategy(scenario, i,
+                                                                              self.plan))
+            else:
+                plan = build_plan(spec)
+                self._refs[spec.name] = _TaskRefs(plan)
+                q0 = initial_state(spec, plan).q
+            self._q[spec.name] = [float(x) for x in q0]
+            self._zd[spec.name] = [0.0, 0.0, 0.0, 0.0]
         self.tick = 0
+        self._forces: dict[str, EEForces] = {}
+        if transport:
+            self._pin = self._pin_forces()
+            self._impulse = [0.0] * 9  # pins, friction, contact: (Fx, Fy, Mz) averaged per tick
+            self._collisions: set[tuple[str, str]] = set()
 
     @property
     def t(self) -> float:
         """Simulation time (s) of the current tick, computed from the tick count (no drift)."""
         return self.tick * self.control_period
 
+    def open_recorder(self, out_dir):
+        """The run's recorder, with this world's robots, walls and tracks."""
+        from fleet.recording import Recorder
+
+        return Recorder(out_dir, scenario=self.scenario.to_dict(), robots=self.names,
+                        walls=[w.name for w in self.walls], tracks=self.tracks)
+
     def state(self, name: str) -> PlantState:
         return PlantState(self.t, np.array(self._q[name]), np.array(self._zd[name]))
 
     def forces(self, name: str) -> EEForces:
-        return self.plants[name].ee_forces(self.state(name))
+        """Every force on robot ``name``'s end-effector; the pin's is measured (wrist sensor)."""
+        f = self.plants[name].ee_forces(self.state(name))
+        if self.payload is not None:
+            px, py = self._pin[self.names.index(name)]
+            f = EEForces((f.measured[0] + px, f.measured[1] + py), f.unmeasured, f.walls,
+                         f.penetration)
+        return f
 
     def reading(self, name: str, forces: EEForces | None = None) -> Reading:
         f = forces if forces is not None else self.forces(name)
@@ -116,20 +172,21 @@ class World:
         return {name: self.reading(name, self._forces[name]) for name in self.names}
 
     def record(self, rec, commands: dict[str, tuple[float, ...]]) -> None:
-        """Write the current tick of every robot: state, references, command, forces."""
+        """Write the current tick of every robot (state, references, command, forces) and of
+        the payload."""
         t = self.t
         forces = self._forces
-        for name in self.names:
-            plant, plan = self.plants[name], self.plans[name]
+        for i, name in enumerate(self.names):
+            plant = self.plants[name]
             q, zd = self._q[name], self._zd[name]
-            tm = plant.dyn.terms(q, zd)
-            (xd, vd, _), axle_des = plan.ee.sample(t), plan.base.sample(t)[0]
+            ee, ee_vel = plant.ee_state(q, zd)
             f = forces[name]
-            rec.robot_tick(name, t, {
+            xd, vd, F_d, axle_des = self._refs[name].at(t, ee, ee_vel, f.measured)
+            fields = {
                 "q": np.array(q),
                 "zd": np.array(zd),
-                "ee": np.array(tm.ee),
-                "ee_vel": np.array(tm.ee_vel),
+                "ee": np.array(ee),
+                "ee_vel": np.array(ee_vel),
                 "ee_des": np.array(xd),
                 "ee_vel_des": np.array(vd),
                 "axle": np.array(plant.axle_midpoint(q)),
@@ -137,13 +194,34 @@ class World:
                 "tau": np.array(commands[name]),
                 "F_meas": np.array(f.measured),
                 "F_dist": np.array(f.unmeasured),
-                "F_des": np.array(plan.force),
+                "F_des": np.array(F_d),
                 "wall_force": np.array(f.walls, float).reshape(-1),
                 "wall_pen": np.array(f.penetration, float),
+            }
+            if self.payload is not None:
+                fields["F_pin"] = np.array(self._pin[i])
+            rec.robot_tick(name, t, fields)
+        if self.payload is not None:
+            pw = self.payload
+            (cx, cy), (vx, vy), w = pw.com_state()
+            pose_des = self.plan.sample(t)[0]
+            anchors = [a for a, _ in pw.anchors()]
+            rec.track_tick("payload", t, {
+                "pose": np.array(pw.pose()),
+                "pose_des": np.array(pose_des),
+                "com": np.array((cx, cy)),
+                "vel": np.array((vx, vy, w)),
+                "anchors": np.array(anchors).reshape(-1),
+                "pin_wrench": np.array(self._impulse[0:3]),
+                "friction": np.array(self._impulse[3:6]),
+                "contact": np.array(self._impulse[6:9]),
             })
 
     def advance(self, commands: dict[str, tuple[float, ...]]) -> None:
         """One control period with each robot's motor torques held (zero-order hold)."""
+        if self.payload is not None:
+            self._advance_transport(commands)
+            return
         t0 = self.t
         dt = self.dt
         for name in self.names:
@@ -154,3 +232,90 @@ class World:
                 q, zd = plant.step_lists(t0 + k * dt, q, zd, tau, dt)
             self._q[name], self._zd[name] = q, zd
         self.tick += 1
+
+    # ------------------------------------------------------------------ transport
+    def _pin_forces(self) -> list[tuple[float, float]]:
+        ees, vels = [], []
+        for name in self.names:
+            e, v = self.plants[name].ee_state(self._q[name], self._zd[name])
+            ees.append(e)
+            vels.append(v)
+        return self.payload.pin_forces(ees, vels)
+
+    def _kick(self, F: list[tuple[float, float]], h: float) -> None:
+        for name, f in zip(self.names, F):
+            self._zd[name] = self.plants[name].kick(self._q[name], self._zd[name], f, h)
+        self.payload.kick(F, h)
+
+    def _pin_wrench(self, F: list[tuple[float, float]]) -> tuple[float, float, float]:
+        """Net force and moment (about the centre of mass) of the pins on the payload."""
+        pw = self.payload
+        (cx, cy), _, _ = pw.com_state()
+        fx = fy = mz = 0.0
+        for (a, _), f in zip(pw.anchors(), F):
+            fx -= f[0]
+            fy -= f[1]
+            mz -= (a[0] - cx) * f[1] - (a[1] - cy) * f[0]
+        return fx, fy, mz
+
+    def _advance_transport(self, commands: dict[str, tuple[float, ...]]) -> None:
+        """Kick-drift-kick of the pin springs around the robots' RK4 and the payload's drift
+        (see :mod:`payload.world`); forces on the payload averaged over the tick for the
+        recording."""
+        t0, h, pw = self.t, self.dt, self.payload
+        F = self._pin
+        acc = [0.0] * 9
+        half = 0.5 * h
+        for k in range(self.substeps):
+            wr = self._pin_wrench(F)
+            self._kick(F, half)
+            fx, fy = pw.apply_friction(h)
+            for name in self.names:
+                self._q[name], self._zd[name] = self.plants[name].step_lists(
+                    t0 + k * h, self._q[name], self._zd[name], commands[name], h)
+            pw.drift(h)
+            F = self._pin_forces()
+            wr2 = self._pin_wrench(F)
+            self._kick(F, half)
+            fr, ct = pw.last_friction, pw.last_contact
+            for j in range(3):
+                acc[j] += 0.5 * (wr[j] + wr2[j])
+                acc[3 + j] += fr[j]
+                acc[6 + j] += ct[j]
+        self._pin = F
+        self._impulse = [a / self.substeps for a in acc]
+        self.tick += 1
+        if self.tick % self.COLLISION_EVERY == 0:
+            self._check_collisions()
+
+    def _check_collisions(self) -> None:
+        """Robot footprints against each other and the static obstacles; a new contact is a
+        ``collision`` event, its end a ``collision_end``."""
+        from fleet.assembly import footprint_vertices
+        from payload.geometry import convex_overlap, shape_overlap
+
+        feet = [footprint_vertices(spec, self._q[spec.name]) for spec in self.scenario.robots]
+        now: set[tuple[str, str]] = set()
+        names = self.names
+        for i, a in enumerate(names):
+            for j in range(i + 1, len(names)):
+                if convex_overlap(feet[i], feet[j]):
+                    now.add((a, names[j]))
+            for ob in self._obstacles:
+                if shape_overlap(feet[i], ob.vertices, ob.radius, ob.segment):
+                    now.add((a, ob.name))
+        self._new_collisions = sorted(now - self._collisions)
+        self._ended_collisions = sorted(self._collisions - now)
+        self._collisions = now
+
+    def pop_events(self) -> list[tuple[str, dict]]:
+        """Events the physics produced since the last call (collisions), for the recording."""
+        out: list[tuple[str, dict]] = []
+        if self.payload is None:
+            return out
+        for a, b in getattr(self, "_new_collisions", []):
+            out.append(("collision", {"a": a, "b": b}))
+        for a, b in getattr(self, "_ended_collisions", []):
+            out.append(("collision_end", {"a": a, "b": b}))
+        self._new_collisions, self._ended_collisions = [], []
+        return out

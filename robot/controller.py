@@ -98,6 +98,10 @@ class RedundancyController:
             raise ValueError("torque_limits must have 4 entries [tau_R, tau_L, tau_1, tau_2]")
         self.dyn = FastDynamics(self.params)
 
+    def ee_state(self, q: Sequence[float], zd: Sequence[float]) -> tuple[Vec, Vec]:
+        """End-effector position and velocity as this controller's model sees them."""
+        return self.dyn.ee_state(q, zd)
+
     def task_law(self, x: Vec, xd: Vec, ref: Reference, F: Vec) -> Vec:
         """Eq. 18 with ``F_E = -F``: ``u = xdd_d + kv edot + kp e + kf (F_d + F)``."""
         g = self.gains

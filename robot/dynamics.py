@@ -95,6 +95,22 @@ class FastDynamics:
         ee_vel = (c * vx - s * vy, s * vx + c * vy)
         return Terms(H, h, J, Jdz, ee, ee_vel)
 
+    def ee_state(self, q: tuple[float, ...] | list[float], zd: tuple[float, ...] | list[float]
+                 ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """End-effector position (m) and velocity ``Jq S zdot`` (m/s), world frame, without the
+        dynamics terms."""
+        p = self.params
+        phi, t1, t2 = q[2], q[5], q[6]
+        c, s = math.cos(phi), math.sin(phi)
+        c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
+        v = 0.5 * p.r * (zd[0] + zd[1])
+        w = self._c * (zd[0] - zd[1])
+        dw = p.d * w
+        la, l1, l2 = p.L_a, p.L1, p.L2
+        return ((q[0] + la * c + l1 * c1 + l2 * c2, q[1] + la * s + l1 * s1 + l2 * s2),
+                (v * c - dw * s - la * s * w - l1 * s1 * zd[2] - l2 * s2 * zd[3],
+                 v * s + dw * c + la * c * w + l1 * c1 * zd[2] + l2 * c2 * zd[3]))
+
     def qdot(self, q: tuple[float, ...] | list[float], zd: tuple[float, ...] | list[float]
              ) -> tuple[float, ...]:
         """Extended velocities ``qdot = S(q) zdot`` (7)."""

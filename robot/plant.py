@@ -323,6 +323,22 @@ class Plant:
         return ([X + k * sx, Y + k * sy, P + k * sp, WR + k * sR, WL + k * sL, T1 + k * s1,
                  T2 + k * s2], [Z0 + k * a0, Z1 + k * a1, Z2 + k * a2, Z3 + k * a3])
 
+    def kick(self, q: Sequence[float], zd: Sequence[float], F: Vec, dt: float) -> list[float]:
+        """Independent velocities after the impulse ``F dt`` (N s) at the end-effector, the
+        configuration held: ``zd + dt H^-1 J^T F`` (the exact flow of a force that depends on
+        positions only, as a pin spring's does)."""
+        phi = q[2]
+        c, s = cos(phi), sin(phi)
+        fx, fy = F
+        # H^-1 J^T F is the acceleration the force alone gives from rest (no velocity terms)
+        d0, d1, d2, d3 = self._accel(q[5] - phi, q[6] - phi, 0.0, 0.0, 0.0, 0.0,
+                                     0.0, 0.0, 0.0, 0.0, c * fx + s * fy, c * fy - s * fx)
+        return [zd[0] + dt * d0, zd[1] + dt * d1, zd[2] + dt * d2, zd[3] + dt * d3]
+
+    def ee_state(self, q: Sequence[float], zd: Sequence[float]) -> tuple[Vec, Vec]:
+        """End-effector position (m) and velocity (m/s), world frame."""
+        return self.dyn.ee_state(q, zd)
+
     def axle_midpoint(self, q: Sequence[float]) -> Vec:
         """Axle midpoint (m) of the extended coordinates ``q``."""
         d = self.params.d

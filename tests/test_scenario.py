@@ -112,7 +112,8 @@ def test_defaults_are_filled_in():
     assert r["task"]["force"] == [0.0, 0.0]
     assert r["task"]["ee"] == {"kind": "hold", "point": [0.7, 0.0], "heading": 0.0}
     assert r["initial"] == {"phi": None, "elbow": "positive"}
-    assert r["disturbances"] == [] and d["environment"] == {"walls": []}
+    assert r["disturbances"] == [] and d["environment"] == {"walls": [], "obstacles": []}
+    assert d["payload"] is None and d["plan"] is None and r["slot"] is None
     assert s.n_steps == 10_000 and s.control_every == 1
 
 
@@ -418,7 +419,7 @@ def test_good_overrides():
         ("robots.name=x", "robots is a list"),
         ("duration.x=1", "duration is not a mapping"),
         ("seed.0=1", "seed is not a list"),
-        ("payload.0.mass=1", "payload is not in the scenario"),
+        ("cargo.0.mass=1", "cargo is not in the scenario"),
     ],
 )
 def test_bad_overrides(override, words):
@@ -427,8 +428,8 @@ def test_bad_overrides(override, words):
 
 
 def test_override_of_unknown_top_level_block_is_caught_by_validation():
-    issue = only_issue(error_of(overrides=("payload.mass=1",)))
-    assert issue.path == "payload" and "unknown key" in issue.message
+    issue = only_issue(error_of(overrides=("cargo.mass=1",)))
+    assert issue.path == "cargo" and "unknown key" in issue.message
 
 
 def test_load_overrides(tmp_path):

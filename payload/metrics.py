@@ -1,0 +1,101 @@
+"""How a transport shared its load: grasp-matrix decomposition of the pin forces, load shares,
+force-tracking and payload-tracking errors, vectorized over a whole recording.
+
+For N pins the forces on the payload ``f`` (2N, at the anchors) give the net wrench
+``w = G f``; ``G+ G f`` is the manipulating part (fixed by ``w`` alone, whatever the strategy)
+and ``(I - G+ G) f`` the internal part (squeeze), which is where strategies differ. The
+internal part does not depend on the point moments are taken about.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot.sharing import grasp_matrix
+
+__all__ = ["TransportMetrics", "transport_metrics", "transport_summary"]
+
+
+@dataclass(frozen=True)
+class TransportMetrics:
+    """Per-tick metrics (arrays over ticks ``t``; N robots in ``names`` order). Forces in N on
+    the payload, world frame."""
+
+    t: np.ndarray  # (n,)
+    names: list[str]
+    forces: np.ndarray  # (n, N, 2) pin forces on the payload
+    net_wrench: np.ndarray  # (n, 3) of the pins, about the centre of mass
+    manipulating: np.ndarray  # (n, N, 2)
+    internal: np.ndarray  # (n, N, 2)
+    internal_norm: np.ndarray  # (n,)
+    load_share: np.ndarray  # (n, N), sums to 1; NaN at ticks where no pin carries force
+    force_error: np.ndarray  # (n, N) |f_i - F_d,i|
+    position_error: np.ndarray  # (n,) m, payload frame origin against the plan
+    heading_error: np.ndarray  # (n,) rad, wrapped
+
+
+def transport_metrics(rec) -> TransportMetrics:
+    """Metrics of a recorded transport run (:func:`fleet.recording.load`)."""
+    pay = rec.tracks["payload"]
+    names = list(rec.robot_names)
+    n = len(pay.t)
+    N = len(names)
+    # robot and payload tracks are written at the same ticks; a cut-short file may end early
+    m = min([n] + [len(rec.robots[k].t) for k in names])
+    F = np.stack([-rec.robots[k].F_pin[:m] for k in names], axis=1)  # on the payload
+    Fd = np.stack([rec.robots[k].F_des[:m] for k in names], axis=1)
+    anchors = pay.anchors[:m].reshape(m, N, 2)
+    rel = anchors - pay.com[:m, None, :]
+    G = grasp_matrix(rel)
+    f = F.reshape(m, 2 * N)
+    w = np.einsum("nij,nj->ni", G, f)
+    Gp = np.linalg.pinv(G)
+    manip = np.einsum("nij,nj->ni", Gp, w).reshape(m, N, 2)
+    internal = F - manip
+    mag = np.linalg.norm(F, axis=2)
+    tot = mag.sum(axis=1, keepdims=True)
+    share = np.divide(mag, tot, out=np.full_like(mag, np.nan), where=tot > 0)
+    pos_err = np.linalg.norm(pay.pose[:m, :2] - pay.pose_des[:m, :2], axis=1)
+    dth = pay.pose[:m, 2] - pay.pose_des[:m, 2]
+    head_err = np.abs((dth + np.pi) % (2 * np.pi) - np.pi)
+    return TransportMetrics(
+        t=pay.t[:m], names=names, forces=F, net_wrench=w, manipulating=manip,
+        internal=internal, internal_norm=np.linalg.norm(internal.reshape(m, -1), axis=1),
+        load_share=share, force_error=np.linalg.norm(F - Fd, axis=2),
+        position_error=pos_err, heading_error=head_err,
+    )
+
+
+def _rms(x: np.ndarray) -> float | None:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else None
+
+
+def _max(x: np.ndarray) -> float | None:
+    return float(np.max(x)) if x.size else None
+
+
+def transport_summary(tm: TransportMetrics) -> dict:
+    """The transport part of ``summary.json``."""
+    out = {
+        "payload": {
+            "position_error_rms": _rms(tm.position_error),
+            "position_error_max": _max(tm.position_error),
+            "heading_error_rms": _rms(tm.heading_error),
+            "heading_error_max": _max(tm.heading_error),
+        },
+        "internal_force_rms": _rms(tm.internal_norm),
+        "internal_force_max": _max(tm.internal_norm),
+        "robots": {},
+    }
+    mag = np.linalg.norm(tm.forces, axis=2)
+    for i, name in enumerate(tm.names):
+        out["robots"][name] = {
+            "wrist_force_rms": _rms(mag[:, i]),
+            "wrist_force_max": _max(mag[:, i]),
+            "load_share_mean": (float(np.nanmean(tm.load_share[:, i]))
+                                if np.isfinite(tm.load_share[:, i]).any() else None),
+            "force_error_rms": _rms(tm.force_error[:, i]),
+        }
+    return out

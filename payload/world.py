@@ -1,0 +1,282 @@
+"""The payload world: a rigid payload in pymunk, held by compliant pin joints at the robots'
+end-effectors, sliding on a floor with friction among static walls and obstacles.
+
+Coupling scheme (one physics step ``h``, robots and payload together)::
+
+    kick  h/2 : pin impulses on the payload and on every robot (exact flow of the pin springs)
+    friction  : floor friction as a bounded impulse (Coulomb never reverses a velocity)
+    drift h   : robots RK4 without pin force; payload ``space.step`` (collisions)
+    forces    : pin forces at the new positions
+    kick  h/2 : pin impulses again
+
+The pin springs form a potential of positions only, so kick-drift-kick (Strang splitting) is
+symplectic in them: a stiff undamped pin keeps its energy bounded. (pymunk alone moves positions
+before it updates velocities, so a pin force held through its step is forward Euler on the
+payload and gains energy without bound.) The pin force is computed by the project, exactly:
+pymunk's own constraints give only impulse magnitudes, and over-constrained rigid pins split
+the load arbitrarily.
+
+Pure: no processes, no files. Forces in N, world frame; a pin force ``F_i`` acts on robot
+``i``'s end-effector, ``-F_i`` on the payload at its anchor.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import pymunk
+
+__all__ = ["PinJoint", "Friction", "Obstacle", "PayloadBody", "PayloadWorld"]
+
+Vec = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class PinJoint:
+    """A compliant pin: an isotropic spring-damper between an end-effector and an anchor
+    (payload frame, m). It transmits force, no moment."""
+
+    anchor: Vec
+    stiffness: float = 5.0e4  # N/m
+    damping: float = 100.0  # N s/m
+
+    def force(self, ee: Vec, ee_vel: Vec, a: Vec, a_vel: Vec) -> Vec:
+        """Force on the end-effector (N): ``k (a - ee) + c (a_vel - ee_vel)``."""
+        k, c = self.stiffness, self.damping
+        return (k * (a[0] - ee[0]) + c * (a_vel[0] - ee_vel[0]),
+                k * (a[1] - ee[1]) + c * (a_vel[1] - ee_vel[1]))
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Floor friction on the payload: Coulomb ``mu m g`` against the sliding velocity (and
+    ``mu m g radius`` against the spin), plus a viscous part ``viscous`` (N s/m, and
+    ``viscous radius^2`` N m s against the spin). ``radius`` (m) is the lever arm of the
+    rotational friction (for a uniform disc of radius R it is 2R/3)."""
+
+    mu: float = 0.0
+    viscous: float = 0.0
+    radius: float = 0.0
+    g: float = 9.81
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A static obstacle: a polygon (``vertices``, m, world frame, convex) or a segment from
+    ``vertices[0]`` to ``vertices[1]`` with ``radius`` (m)."""
+
+    vertices: tuple[Vec, ...]
+    radius: float = 0.0
+    name: str = "obstacle"
+    segment: bool = False
+
+
+@dataclass(frozen=True)
+class PayloadBody:
+    """The payload: convex ``vertices`` in its own frame (m) or a circle of ``radius``,
+    ``mass`` (kg), ``inertia`` about its centre of mass (kg m^2; None: uniform over the shape),
+    centre of mass ``com`` in its frame (m)."""
+
+    mass: float
+    vertices: tuple[Vec, ...] = ()
+    radius: float = 0.0
+    inertia: float | None = None
+    com: Vec = (0.0, 0.0)
+
+    def moment(self) -> float:
+        if self.inertia is not None:
+            return self.inertia
+        if self.vertices:
+            # uniform polygon about its centroid
+            return pymunk.moment_for_poly(self.mass, self.vertices, offset=_centroid_offset(
+                self.vertices))
+        return pymunk.moment_for_circle(self.mass, 0.0, self.radius)
+
+
+def _centroid_offset(verts: Sequence[Vec]) -> Vec:
+    # moment_for_poly is about the frame origin; shift so it is about the centroid
+    a = cx = cy = 0.0
+    n = len(verts)
+    for i in range(n):
+        x0, y0 = verts[i]
+        x1, y1 = verts[(i + 1) % n]
+        cr = x0 * y1 - x1 * y0
+        a += cr
+        cx += (x0 + x1) * cr
+        cy += (y0 + y1) * cr
+    a *= 0.5
+    if a == 0:
+        return (0.0, 0.0)
+    return (-cx / (6 * a), -cy / (6 * a))
+
+
+class PayloadWorld:
+    """The pymunk space with the payload, its pins and the static environment."""
+
+    def __init__(
+        self,
+        body: PayloadBody,
+        pose: tuple[float, float, float],
+        pins: Sequence[PinJoint],
+        friction: Friction = Friction(),
+        obstacles: Sequence[Obstacle] = (),
+    ) -> None:
+        self.spec = body
+        self.pins = tuple(pins)
+        self.friction = friction
+        self.space = pymunk.Space()
+        self.space.gravity = (0.0, 0.0)
+        self.space.damping = 1.0
+        b = pymunk.Body(body.mass, body.moment())
+        b.center_of_gravity = body.com  # before the position: the position is the frame origin
+        b.position = (pose[0], pose[1])
+        b.angle = pose[2]
+        if body.vertices:
+            shape = pymunk.Poly(b, body.vertices)
+        else:
+            shape = pymunk.Circle(b, body.radius)
+        shape.friction = 0.0  # the floor friction is the project's; contacts are frictionless
+        shape.elasticity = 0.0
+        self.space.add(b, shape)
+        self.body, self.shape = b, shape
+        self.static: list[pymunk.Shape] = []
+        for ob in obstacles:
+            sb = self.space.static_body
+            if ob.segment:
+                s = pymunk.Segment(sb, ob.vertices[0], ob.vertices[1], ob.radius)
+            else:
+                s = pymunk.Poly(sb, ob.vertices, radius=ob.radius)
+            s.friction = 0.0
+            s.elasticity = 0.0
+            self.space.add(s)
+            self.static.append(s)
+        self._contact = [0.0, 0.0, 0.0]
+        self._fric = [0.0, 0.0, 0.0]
+
+    # ---------------------------------------------------------------- state
+    def pose(self) -> tuple[float, float, float]:
+        """Pose of the payload frame ``(x, y, theta)``."""
+        p = self.body.position
+        return (p.x, p.y, self.body.angle)
+
+    def com_state(self) -> tuple[Vec, Vec, float]:
+        """Centre-of-mass position, its velocity, and the angular velocity."""
+        b = self.body
+        c = b.local_to_world(b.center_of_gravity)
+        return (c.x, c.y), (b.velocity.x, b.velocity.y), b.angular_velocity
+
+    def anchors(self) -> list[tuple[Vec, Vec]]:
+        """World position and velocity of every pin anchor."""
+        b = self.body
+        x, y = b.position
+        th = b.angle
+        c, s = math.cos(th), math.sin(th)
+        cg = b.center_of_gravity
+        gx, gy = x + c * cg.x - s * cg.y, y + s * cg.x + c * cg.y
+        vx, vy = b.velocity
+        w = b.angular_velocity
+        out = []
+        for pin in self.pins:
+            ax = x + c * pin.anchor[0] - s * pin.anchor[1]
+            ay = y + s * pin.anchor[0] + c * pin.anchor[1]
+            out.append(((ax, ay), (vx - w * (ay - gy), vy + w * (ax - gx))))
+        return out
+
+    def pin_forces(self, ees: Sequence[Vec], ee_vels: Sequence[Vec]) -> list[Vec]:
+        """Force on each robot's end-effector (N) from its pin."""
+        return [pin.force(e, v, a, av)
+                for pin, e, v, (a, av) in zip(self.pins, ees, ee_vels, self.anchors())]
+
+    # ---------------------------------------------------------------- stepping
+    def kick(self, forces: Sequence[Vec], h: float) -> None:
+        """Apply the pins' impulses ``-F_i h`` to the payload at the anchors."""
+        b = self.body
+        for (ax, ay), f in zip((a for a, _ in self.anchors()), forces):
+            b.apply_impulse_at_world_point((-f[0] * h, -f[1] * h), (ax, ay))
+
+    def apply_friction(self, h: float) -> Vec:
+        """Floor friction over ``h`` as an impulse that can stop, never reverse, the motion.
+        Returns the friction force (impulse / h) at the centre of mass; the torque is kept in
+        :attr:`last_friction`."""
+        fr = self.friction
+        b = self.body
+        m = b.mass
+        vx, vy = b.velocity
+        w = b.angular_velocity
+        fx = fy = tz = 0.0
+        if fr.viscous > 0.0:  # implicit: exact decay of a linear damper over h
+            k = 1.0 / (1.0 + fr.viscous * h / m)
+            nvx, nvy = vx * k, vy * k
+            fx, fy = m * (nvx - vx) / h, m * (nvy - vy) / h
+            vx, vy = nvx, nvy
+            if fr.radius > 0.0:
+                I = b.moment
+                kw = 1.0 / (1.0 + fr.viscous * fr.radius**2 * h / I)
+                tz = I * (w * kw - w) / h
+                w = w * kw
+        if fr.mu > 0.0:
+            jmax = fr.mu * m * fr.g * h
+            sp = math.hypot(vx, vy)
+            if sp > 0.0:
+                j = min(jmax, m * sp)
+                fx -= j * vx / sp / h
+                fy -= j * vy / sp / h
+                vx -= j * vx / sp / m
+                vy -= j * vy / sp / m
+            if fr.radius > 0.0 and w != 0.0:
+                I = b.moment
+                jw = min(jmax * fr.radius, I * abs(w))
+                tz -= math.copysign(jw, w) / h
+                w -= math.copysign(jw, w) / I
+        b.velocity = (vx, vy)
+        b.angular_velocity = w
+        self._fric = [fx, fy, tz]
+        return (fx, fy)
+
+    def drift(self, h: float) -> None:
+        """Move the payload over ``h`` with no applied force; contacts resolved by pymunk.
+
+        The contact force is the sum of pymunk's contact impulses (its arbiters) over ``h``;
+        the contact torque about the centre of mass is the angular-momentum change of the step
+        (pymunk does not report per-point impulses, and nothing else acts during a drift).
+        """
+        b = self.body
+        w0 = b.angular_velocity
+        self.space.step(h)
+        jx = jy = 0.0
+
+        def collect(arb: pymunk.Arbiter) -> None:
+            nonlocal jx, jy
+            # total_impulse is the impulse on the arbiter's first shape; make it the payload's
+            sign = 1.0 if arb.shapes[0] is self.shape else -1.0
+            ix, iy = arb.total_impulse
+            jx += sign * ix
+            jy += sign * iy
+
+        b.each_arbiter(collect)
+        self._contact = [jx / h, jy / h, b.moment * (b.angular_velocity - w0) / h]
+
+    @property
+    def last_contact(self) -> tuple[float, float, float]:
+        """Contact force and torque (about the centre of mass) of the last drift (N, N m)."""
+        return tuple(self._contact)  # type: ignore[return-value]
+
+    @property
+    def last_friction(self) -> tuple[float, float, float]:
+        """Friction force and torque of the last :meth:`apply_friction` (N, N m)."""
+        return tuple(self._fric)  # type: ignore[return-value]
+
+    def kinetic_energy(self) -> float:
+        b = self.body
+        v = b.velocity
+        return 0.5 * b.mass * (v.x * v.x + v.y * v.y) + 0.5 * b.moment * b.angular_velocity**2
+
+    def pin_energy(self, ees: Sequence[Vec]) -> float:
+        """Elastic energy stored in the pins (J)."""
+        e = 0.0
+        for pin, ee, (a, _) in zip(self.pins, ees, self.anchors()):
+            dx, dy = a[0] - ee[0], a[1] - ee[1]
+            e += 0.5 * pin.stiffness * (dx * dx + dy * dy)
+        return e

@@ -1,0 +1,188 @@
+"""Desired trajectories of a rigid body's pose ``(x, y, theta)`` in the floor plane: the shared
+plan of a cooperative transport.
+
+Each kind is analytic in time: :meth:`PosePath.sample` gives the pose, its rate and its second
+rate (m, rad; m/s, rad/s; m/s^2, rad/s^2; world frame). Moving kinds start from rest and reach
+their speed over ``ramp`` seconds along a smoothstep profile (continuous acceleration), so the
+robots, which start at rest, are not asked for an impossible jump.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from robot.registry import Registry
+
+__all__ = ["POSE_PATHS", "PosePath", "HoldPose", "LinePose", "ArcPose", "WaypointsPose",
+           "make_pose_path", "point_on_body"]
+
+Pose = tuple[float, float, float]
+PoseSample = tuple[Pose, Pose, Pose]
+
+POSE_PATHS: Registry[type[PosePath]] = Registry("payload trajectory kind")
+
+
+def _ramp(t: float, T: float) -> tuple[float, float, float]:
+    """Path fraction of a unit-speed motion that ramps up over ``T`` s: ``(s, sdot, sddot)``
+    with ``sdot`` rising from 0 to 1 along the smoothstep ``3u^2 - 2u^3``."""
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    if T <= 0.0:
+        return t, 1.0, 0.0
+    if t >= T:
+        return t - 0.5 * T, 1.0, 0.0
+    u = t / T
+    return T * (u**3 - 0.5 * u**4), 3 * u * u - 2 * u**3, (6 * u - 6 * u * u) / T
+
+
+class PosePath:
+    """A trajectory of a body pose with two analytic derivatives."""
+
+    def sample(self, t: float) -> PoseSample:
+        raise NotImplementedError
+
+
+@POSE_PATHS.register("hold")
+@dataclass(frozen=True)
+class HoldPose(PosePath):
+    """Stay at ``pose``."""
+
+    pose: Pose = (0.0, 0.0, 0.0)
+
+    def sample(self, t: float) -> PoseSample:
+        return tuple(self.pose), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # type: ignore[return-value]
+
+
+@POSE_PATHS.register("line")
+@dataclass(frozen=True)
+class LinePose(PosePath):
+    """From ``start`` at ``velocity`` (m/s) and ``angular_velocity`` (rad/s), reached over
+    ``ramp`` s."""
+
+    start: Pose = (0.0, 0.0, 0.0)
+    velocity: tuple[float, float] = (0.5, 0.0)
+    angular_velocity: float = 0.0
+    ramp: float = 1.0
+
+    def sample(self, t: float) -> PoseSample:
+        s, sd, sdd = _ramp(t, self.ramp)
+        vx, vy = self.velocity
+        w = self.angular_velocity
+        x0, y0, th0 = self.start
+        return ((x0 + vx * s, y0 + vy * s, th0 + w * s),
+                (vx * sd, vy * sd, w * sd),
+                (vx * sdd, vy * sdd, w * sdd))
+
+
+@POSE_PATHS.register("arc")
+@dataclass(frozen=True)
+class ArcPose(PosePath):
+    """Around ``center`` at ``radius``: the body's reference point starts at polar angle
+    ``start_angle`` and turns at ``angular_speed`` (rad/s, sign = direction) after a ``ramp``;
+    with ``rotate`` the body turns with the arc (its heading keeps its angle to the tangent),
+    otherwise it keeps ``heading``."""
+
+    center: tuple[float, float] = (0.0, 0.0)
+    radius: float = 2.0
+    start_angle: float = -math.pi / 2
+    angular_speed: float = 0.25
+    heading: float = 0.0
+    rotate: bool = True
+    ramp: float = 1.0
+
+    def sample(self, t: float) -> PoseSample:
+        s, sd, sdd = _ramp(t, self.ramp)
+        w = self.angular_speed
+        a = self.start_angle + w * s
+        ad, add = w * sd, w * sdd
+        R = self.radius
+        c, sn = math.cos(a), math.sin(a)
+        x = (self.center[0] + R * c, self.center[1] + R * sn)
+        v = (-R * sn * ad, R * c * ad)
+        acc = (-R * c * ad * ad - R * sn * add, -R * sn * ad * ad + R * c * add)
+        if self.rotate:
+            th, thd, thdd = self.heading + w * s, ad, add
+        else:
+            th, thd, thdd = self.heading, 0.0, 0.0
+        return (x[0], x[1], th), (v[0], v[1], thd), (acc[0], acc[1], thdd)
+
+
+@POSE_PATHS.register("waypoints")
+@dataclass(frozen=True)
+class WaypointsPose(PosePath):
+    """A smooth path through ``poses`` (``[x, y, theta]`` each): a clamped cubic spline in
+    time (at rest at both ends) whose segment durations are scaled until the speed never
+    exceeds ``max_speed`` (m/s) nor the turn rate ``max_turn_rate`` (rad/s)."""
+
+    poses: tuple[Pose, ...] = ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    max_speed: float = 0.5
+    max_turn_rate: float = 0.5
+    _spline: object = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        from scipy.interpolate import CubicSpline
+
+        P = np.array(self.poses, float)
+        if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2:
+            raise ValueError("waypoints needs at least two poses [x, y, theta]")
+        P[:, 2] = np.unwrap(P[:, 2])
+        seg = np.hypot(*np.diff(P[:, :2], axis=0).T)
+        turn = np.abs(np.diff(P[:, 2]))
+        if np.any((seg == 0) & (turn == 0)):
+            raise ValueError("waypoints: two consecutive poses are equal")
+        # a clamped cubic from rest to rest peaks at 1.5x the mean speed of its segment
+        dt = np.maximum(1.5 * seg / self.max_speed, 1.5 * turn / self.max_turn_rate)
+        for _ in range(50):
+            t = np.concatenate([[0.0], np.cumsum(dt)])
+            sp = CubicSpline(t, P, bc_type="clamped")
+            tt = np.linspace(0, t[-1], 50 * len(dt) + 1)
+            v = sp(tt, 1)
+            over = max(np.hypot(v[:, 0], v[:, 1]).max() / self.max_speed,
+                       np.abs(v[:, 2]).max() / self.max_turn_rate)
+            if over <= 1.0 + 1e-9:
+                break
+            dt = dt * over
+        object.__setattr__(self, "_spline", sp)
+        object.__setattr__(self, "_t_end", float(t[-1]))
+        object.__setattr__(self, "_last", tuple(P[-1]))
+
+    @property
+    def duration(self) -> float:
+        """Time (s) at which the path reaches its last pose."""
+        return self._t_end  # type: ignore[attr-defined]
+
+    def sample(self, t: float) -> PoseSample:
+        if t >= self._t_end:  # type: ignore[attr-defined]
+            return self._last, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # type: ignore[attr-defined]
+        t = max(t, 0.0)
+        sp = self._spline
+        p, v, a = sp(t), sp(t, 1), sp(t, 2)  # type: ignore[operator]
+        return (tuple(map(float, p)), tuple(map(float, v)),  # type: ignore[return-value]
+                tuple(map(float, a)))
+
+
+def make_pose_path(kind: str, **params: object) -> PosePath:
+    """Build a payload trajectory of a registered kind (lists accepted for tuples)."""
+    cls = POSE_PATHS[kind]
+    conv: dict[str, object] = {}
+    for k, v in params.items():
+        if isinstance(v, list):
+            v = tuple(tuple(x) if isinstance(x, list) else x for x in v)
+        conv[k] = v
+    return cls(**conv)  # type: ignore[arg-type]
+
+
+def point_on_body(sample: PoseSample, p: Sequence[float]
+                  ) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+    """Position, velocity and acceleration of the body-frame point ``p`` (m) for a pose
+    sample."""
+    (x, y, th), (vx, vy, w), (ax, ay, al) = sample
+    c, s = math.cos(th), math.sin(th)
+    rx, ry = c * p[0] - s * p[1], s * p[0] + c * p[1]
+    return ((x + rx, y + ry),
+            (vx - w * ry, vy + w * rx),
+            (ax - al * ry - w * w * rx, ay + al * rx - w * w * ry))
