@@ -9,7 +9,20 @@ Per robot with recorded ticks:
   penetration;
 - ``<robot>_torques.png``: the four motor torques.
 
-With several robots, ``plane.png`` shows them all. Figures are drawn with matplotlib's Agg
+With several robots, ``plane.png`` shows them all. A transport run (a ``payload`` track) adds:
+
+- ``payload_path.png``: the payload's frame origin against the plan, its outline (and the
+  planned one) at a few instants, the anchors, the robots' axle paths and bases, obstacles and
+  walls;
+- ``payload_wrist.png``: each robot's wrist (pin) force magnitude against the desired one, and
+  the force-tracking error;
+- ``payload_shares.png``: each robot's load share, and the total pin force it is a share of;
+- ``payload_internal.png``: the internal (squeeze) and manipulating parts of the pin forces,
+  with the setpoint of ``squeeze`` robots;
+- ``payload_tracking.png``: payload position and heading errors against the plan.
+
+(Their names end in none of the per-robot kinds, so no robot name can collide with them.)
+Figures are drawn with matplotlib's Agg
 canvas directly (no pyplot, no global backend switch), so this runs headless and leaves an
 interactive session's backend alone. A cut-short recording is drawn as far as it goes.
 """
@@ -58,12 +71,14 @@ def _title(rec: Recording, text: str) -> str:
     return text if rec.complete else f"{text} (recording incomplete)"
 
 
-def _mark_events(ax: Axes, events: Iterable[Mapping[str, Any]], robot: str) -> None:
-    """Faults (of this robot or of the run) as red dashed lines: when something went wrong is
-    often the first question about a run."""
+def _mark_events(ax: Axes, events: Iterable[Mapping[str, Any]], robot: str | None) -> None:
+    """Faults (of this robot or of the run; of any robot for ``None``) as red dashed lines:
+    when something went wrong is often the first question about a run."""
     labelled = False
     for e in events:
-        if e.get("kind") == "fault" and "t" in e and e.get("robot", robot) == robot:
+        if e.get("kind") == "fault" and "t" in e and (
+            robot is None or e.get("robot", robot) == robot
+        ):
             label = None if labelled else "fault"
             ax.axvline(float(e["t"]), color="tab:red", linestyle="--", lw=0.8, label=label)
             labelled = True
@@ -148,22 +163,13 @@ def _draw_bases(ax: Axes, track: RobotTrack, color: str, label: str | None) -> N
             ax.plot(*track.ee[k], marker="o", ms=3, color=color, alpha=0.8)
 
 
-def _plane(
-    rec: Recording, names: list[str], path: Path, title: str, walls: Mapping[str, Any]
-) -> Path:
+def _plane_figure(points: list[np.ndarray], legend_in: float) -> tuple[Figure, Axes, float]:
+    """A figure for a plane view of ``points`` (each (k, 2), m) with ``legend_in`` inches below
+    the axes for the legend; returns it, its axes and its height (in)."""
     # Size the figure to the paths, so that equal axes do not leave it mostly empty.
-    points = [
-        rec.robots[name][key].reshape(-1, 2)
-        for name in names
-        for key in ("ee", "ee_des", "axle", "axle_des")
-        if key in rec.robots[name]
-    ]
-    points += [rec.robots[name].q[:, :2] for name in names if "q" in rec.robots[name]]
     finite = np.concatenate(points) if points else np.zeros((1, 2))
     finite = finite[np.all(np.isfinite(finite), axis=1)]
     span = np.ptp(finite, axis=0) + 2 * max(BASE_LENGTH, BASE_WIDTH) if len(finite) else [1, 1]
-    single = len(names) == 1
-    legend_in = 0.6 if single else 0.25 * math.ceil((len(names) + 6) / 4) + 0.3
     height = float(np.clip(6.6 * span[1] / span[0], 2.2, 6.6)) + 1.0 + legend_in
     fig = Figure(figsize=(8.0, height), dpi=DPI)
     FigureCanvasAgg(fig)
@@ -171,6 +177,50 @@ def _plane(
     fig.subplots_adjust(
         left=0.1, right=0.97, bottom=(0.55 + legend_in) / height, top=1 - 0.45 / height
     )
+    return fig, ax, height
+
+
+def _plane_finish(fig: Figure, ax: Axes, height: float, legend_in: float,
+                  walls: Mapping[str, Any], title: str, ncols: int, path: Path) -> Path:
+    """Equal axes, walls across the view, labels, the legend below; then the file."""
+    # Let equal axes widen the data limits to fill the box, then freeze them for the walls,
+    # which are drawn across the whole view.
+    ax.margins(0.08)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.apply_aspect()
+    xlim, ylim = ax.get_xlim(), ax.get_ylim()
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlim(xlim)
+    ax.set_ylim(ylim)
+    _draw_walls(ax, walls)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.55 / (height - legend_in - 1.0)),
+        ncols=ncols,
+        fontsize="small",
+        frameon=False,
+    )
+    fig.savefig(path)
+    return path
+
+
+def _plane(
+    rec: Recording, names: list[str], path: Path, title: str, walls: Mapping[str, Any]
+) -> Path:
+    points = [
+        rec.robots[name][key].reshape(-1, 2)
+        for name in names
+        for key in ("ee", "ee_des", "axle", "axle_des")
+        if key in rec.robots[name]
+    ]
+    points += [rec.robots[name].q[:, :2] for name in names if "q" in rec.robots[name]]
+    single = len(names) == 1
+    legend_in = 0.6 if single else 0.25 * math.ceil((len(names) + 6) / 4) + 0.3
+    fig, ax, height = _plane_figure(points, legend_in)
     # One robot: every line labelled. Several: a colour per robot and a key to the line styles.
     styles = {
         "ee_des": ("--", 1.0, 1.0, "end-effector, desired"),
@@ -194,29 +244,7 @@ def _plane(
     if not single:
         for style, lw, _alpha, label in styles.values():
             ax.plot([], [], style, color="0.3", lw=lw, label=label)
-    # Let equal axes widen the data limits to fill the box, then freeze them for the walls,
-    # which are drawn across the whole view.
-    ax.margins(0.08)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.apply_aspect()
-    xlim, ylim = ax.get_xlim(), ax.get_ylim()
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlim(xlim)
-    ax.set_ylim(ylim)
-    _draw_walls(ax, walls)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(
-        loc="upper center",
-        bbox_to_anchor=(0.5, -0.55 / (height - legend_in - 1.0)),
-        ncols=3 if single else 4,
-        fontsize="small",
-        frameon=False,
-    )
-    fig.savefig(path)
-    return path
+    return _plane_finish(fig, ax, height, legend_in, walls, title, 3 if single else 4, path)
 
 
 def _save(fig: Figure, axes: list[Axes], rec: Recording, name: str, path: Path) -> Path:
