@@ -68,12 +68,30 @@ def cmd_schema(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    from fleet.compare import compare, format_table
+
+    try:
+        rows = compare(args.files, args.out or Path("runs") / "compare", args.set or [])
+    except ValueError as e:  # not a transport scenario
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(format_table(rows))
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from fleet.report import make_report
 
     for f in make_report(Path(args.dir)):
         print(f)
     return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from web.replay import main as view_main
+
+    return view_main(args.dir, port=args.port)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -104,9 +122,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="write to this file instead of standard output")
     s.set_defaults(func=cmd_schema)
 
+    cp = sub.add_parser("compare", help="run transport scenarios and tabulate internal "
+                        "force, load shares and force errors")
+    cp.add_argument("files", nargs="+", help="transport scenario files")
+    cp.add_argument("--out", help="folder for the runs (default: runs/compare)")
+    cp.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                    help="override applied to every scenario")
+    cp.set_defaults(func=cmd_compare)
+
     rp = sub.add_parser("report", help="draw the figures of a recorded run")
     rp.add_argument("dir", help="run folder")
     rp.set_defaults(func=cmd_report)
+
+    v = sub.add_parser("view", help="replay a recorded run in the browser")
+    v.add_argument("dir", help="run folder")
+    v.add_argument("--port", type=int, help="port on 127.0.0.1 (default 8080, or the next free)")
+    v.set_defaults(func=cmd_view)
     return p
 
 
