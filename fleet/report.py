@@ -141,13 +141,18 @@ def _draw_walls(ax: Axes, walls: Mapping[str, tuple[np.ndarray, np.ndarray]]) ->
     ax.set_ylim(y0, y1)
 
 
-def _draw_bases(ax: Axes, track: RobotTrack, color: str, label: str | None) -> None:
+def _draw_bases(ax: Axes, track: RobotTrack, color: str, label: str | None,
+                instants: np.ndarray | None = None) -> None:
+    """The base outline, heading and end-effector at ``instants`` (tick indices; default
+    :data:`BASE_POSES` evenly spread)."""
     n = len(track)
+    if instants is None:
+        instants = np.unique(np.linspace(0, n - 1, BASE_POSES).round().astype(int))
     corners = 0.5 * np.array(
         [[BASE_LENGTH, BASE_WIDTH], [-BASE_LENGTH, BASE_WIDTH], [-BASE_LENGTH, -BASE_WIDTH],
          [BASE_LENGTH, -BASE_WIDTH]]
     )  # fmt: skip
-    for j, k in enumerate(np.unique(np.linspace(0, n - 1, BASE_POSES).round().astype(int))):
+    for j, k in enumerate(instants[instants < n]):
         x, y, phi = track.q[k, :3]
         rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
         outline = corners @ rot.T + [x, y]
@@ -247,13 +252,14 @@ def _plane(
     return _plane_finish(fig, ax, height, legend_in, walls, title, 3 if single else 4, path)
 
 
-def _save(fig: Figure, axes: list[Axes], rec: Recording, name: str, path: Path) -> Path:
+def _save(fig: Figure, axes: list[Axes], rec: Recording, name: str | None, path: Path,
+          legend_loc: str = "upper right") -> Path:
     """Grid, fault marks and legends on every time plot, then the file."""
     for ax in axes:
         ax.grid(True, alpha=0.3)
         _mark_events(ax, rec.events, name)
         if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper right", fontsize="small")
+            ax.legend(loc=legend_loc, fontsize="small")
     axes[-1].set_xlabel("time [s]")
     fig.savefig(path)
     return path
@@ -312,6 +318,221 @@ def _torques(rec: Recording, name: str, track: RobotTrack, path: Path) -> Path:
     return _save(fig, axes, rec, name, path)
 
 
+# ---------------------------------------------------------------------------- transport
+PAYLOAD_POSES = 4  # instants at which the payload outline and the bases are drawn
+CIRCLE_SIDES = 48  # a circular payload or segment cap is drawn as a polygon
+SHARE_FLOOR = 0.01  # load shares are drawn where the total pin force exceeds this x its peak
+
+
+def _payload_outline(scenario: Any) -> np.ndarray | None:
+    """The payload outline (k, 2) in its own frame (m), from ``scenario["payload"]["shape"]``:
+    a box ``size`` [L, W] centred on the frame origin, a polygon's ``vertices``, or a circle's
+    ``radius``. None if the scenario does not say."""
+    try:
+        shape = scenario["payload"]["shape"]
+        kind = shape["kind"]
+        if kind == "box":
+            length, width = (float(v) for v in shape["size"])
+            return 0.5 * np.array([[-length, -width], [length, -width], [length, width],
+                                   [-length, width]])  # fmt: skip
+        if kind == "polygon":
+            return np.asarray(shape["vertices"], dtype=float).reshape(-1, 2)
+        if kind == "circle":
+            a = np.linspace(0.0, 2 * math.pi, CIRCLE_SIDES, endpoint=False)
+            return float(shape["radius"]) * np.c_[np.cos(a), np.sin(a)]
+    except (KeyError, TypeError, ValueError):
+        pass
+    return None
+
+
+def _capsule(a: np.ndarray, b: np.ndarray, radius: float) -> np.ndarray:
+    """Outline of the segment ``ab`` thickened by ``radius`` (round caps)."""
+    d = b - a
+    ang = math.atan2(d[1], d[0])
+    half = np.linspace(-math.pi / 2, math.pi / 2, CIRCLE_SIDES // 2 + 1)
+    cap_b = b + radius * np.c_[np.cos(ang + half), np.sin(ang + half)]
+    cap_a = a + radius * np.c_[np.cos(ang + math.pi + half), np.sin(ang + math.pi + half)]
+    return np.concatenate([cap_b, cap_a])
+
+
+def _obstacles(scenario: Any) -> list[tuple[str, np.ndarray]]:
+    """``(name, outline (k, 2), world frame, m)`` of each of the scenario's
+    ``environment.obstacles``: a box (``center``, ``size``, ``angle``), a polygon
+    (``vertices``) or a segment (``a``, ``b``, ``radius``). Entries it cannot read are
+    skipped: the report draws what it can."""
+    env = scenario.get("environment") if isinstance(scenario, Mapping) else None
+    obs = env.get("obstacles") if isinstance(env, Mapping) else None
+    out: list[tuple[str, np.ndarray]] = []
+    for i, ob in enumerate(obs or []):
+        try:
+            kind, name = ob.get("kind"), str(ob.get("name", f"obstacle {i}"))
+            if kind == "box":
+                length, width = (float(v) for v in ob["size"])
+                c, s = math.cos(float(ob.get("angle", 0.0))), math.sin(float(ob.get("angle", 0.0)))
+                corners = 0.5 * np.array([[-length, -width], [length, -width], [length, width],
+                                          [-length, width]])  # fmt: skip
+                outline = corners @ np.array([[c, s], [-s, c]]) + np.asarray(ob["center"], float)
+            elif kind == "polygon":
+                outline = np.asarray(ob["vertices"], dtype=float).reshape(-1, 2)
+            elif kind == "segment":
+                outline = _capsule(np.asarray(ob["a"], float), np.asarray(ob["b"], float),
+                                   float(ob.get("radius", 0.0)))
+            else:
+                continue
+        except (KeyError, TypeError, ValueError, AttributeError):
+            continue
+        out.append((name, outline))
+    return out
+
+
+def _on_body(pose: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """Points ``local`` (k, 2) of a body frame at ``pose`` (x, y, theta), in the world."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return local @ np.array([[c, s], [-s, c]]) + pose[:2]
+
+
+def _payload_plane(rec: Recording, names: list[str], path: Path,
+                   walls: Mapping[str, Any]) -> Path:
+    pay = rec.tracks["payload"]
+    n = len(pay)
+    outline = _payload_outline(rec.scenario)
+    obstacles = _obstacles(rec.scenario)
+    instants = np.unique(np.linspace(0, n - 1, PAYLOAD_POSES).round().astype(int))
+    points = [pay.pose[:, :2], pay.pose_des[:, :2]]
+    if outline is not None:
+        points += [_on_body(pay.pose[k], outline) for k in instants]
+    points += [rec.robots[name].axle for name in names if "axle" in rec.robots[name]]
+    points += [rec.robots[name].q[:, :2] for name in names if "q" in rec.robots[name]]
+    points += [o for _, o in obstacles]
+    has_q = any("q" in rec.robots[name] for name in names)
+    labels = (4 if outline is not None else 2) + has_q + 1 + len(names) + bool(obstacles) + min(
+        len(walls), 4)
+    legend_in = 0.22 * math.ceil(labels / 3) + 0.15
+    fig, ax, height = _plane_figure(points, legend_in)
+    for j, (name, o) in enumerate(obstacles):
+        ax.add_patch(Polygon(o, closed=True, facecolor="0.75", edgecolor="0.35", hatch="xx",
+                             lw=1.0, label="obstacle" if j == 0 else None))
+        ax.annotate(name, o.mean(axis=0), ha="center", va="center", fontsize="x-small",
+                    color="0.2")
+    ax.plot(*pay.pose_des[:, :2].T, "--", color="k", lw=1.0, label="plan (payload frame)")
+    ax.plot(*pay.pose[:, :2].T, "-", color="tab:brown", lw=1.6, label="payload frame origin")
+    if outline is not None:
+        # a disc's turning shows only through a radius drawn on it
+        round_shape = rec.scenario["payload"]["shape"]["kind"] == "circle"
+        reach = float(np.max(np.hypot(*outline.T)))
+        for j, k in enumerate(instants):
+            ax.add_patch(Polygon(_on_body(pay.pose_des[k], outline), closed=True, fill=False,
+                                 edgecolor="0.5", linestyle="--", lw=0.8,
+                                 label="planned outline" if j == 0 else None))
+            ax.add_patch(Polygon(_on_body(pay.pose[k], outline), closed=True, fill=False,
+                                 edgecolor="tab:brown", lw=1.2,
+                                 label="payload outline" if j == 0 else None))
+            if round_shape:
+                tick = _on_body(pay.pose[k], np.array([[0.0, 0.0], [reach, 0.0]]))
+                ax.plot(*tick.T, color="tab:brown", lw=1.0)
+    anchors = pay.anchors.reshape(n, -1, 2)
+    for i, name in enumerate(names):
+        track = rec.robots[name]
+        color = f"C{i % 10}"
+        if "axle" in track:
+            ax.plot(*track.axle.T, "-", color=color, lw=0.9, label=f"{name}: axle midpoint")
+        if "q" in track:
+            _draw_bases(ax, track, color, "bases" if i == 0 else None, instants)
+        if i < anchors.shape[1]:
+            ax.plot(*anchors[instants, i].T, "x", color=color, ms=6, mew=1.4,
+                    label="anchors" if i == 0 else None)
+    title = _title(rec, "payload in the plane: path against the plan")
+    return _plane_finish(fig, ax, height, legend_in, walls, title, 3, path)
+
+
+def _transport_time_figures(rec: Recording, names: list[str], report: Path) -> list[Path]:
+    """The transport figures over time, from :func:`payload.metrics.transport_metrics`."""
+    from payload.metrics import transport_metrics
+    from robot.sharing import squeeze_setpoint
+
+    tm = transport_metrics(rec)
+    t = tm.t
+    N = len(tm.names)
+    colors = {name: f"C{names.index(name) % 10}" if name in names else "0.3" for name in tm.names}
+    mag = np.linalg.norm(tm.forces, axis=2)
+    files = []
+
+    # wrist forces
+    fig, axes = _figure(2, _title(rec, "wrist (pin) forces, each robot on the payload"))
+    for i, name in enumerate(tm.names):
+        f_des = np.linalg.norm(rec.robots[name].F_des[: len(t)], axis=1)
+        axes[0].plot(t, mag[:, i], color=colors[name], lw=1.2, label=f"{name}")
+        axes[0].plot(t, f_des, "--", color=colors[name], lw=0.9, label=f"{name}, desired")
+        axes[1].plot(t, tm.force_error[:, i], color=colors[name], lw=1.0, label=name)
+    axes[0].set_title("pin force magnitude |F_i| (solid) and desired |F_d,i| (dashed)",
+                      fontsize="medium")
+    axes[0].set_ylabel("|F| [N]")
+    axes[1].set_title("force-tracking error |F_i - F_d,i|", fontsize="medium")
+    axes[1].set_ylabel("error [N]")
+    files.append(_save(fig, axes, rec, None, report / "payload_wrist.png"))
+
+    # load shares
+    # Where the pins carry next to nothing a share is the ratio of two noises: leave it out.
+    total = mag.sum(axis=1)
+    floor = SHARE_FLOOR * (float(np.max(total)) if len(total) else 0.0)
+    shown = np.where((total > floor)[:, None], tm.load_share, np.nan)
+    fig, axes = _figure(2, _title(rec, "load shares"))
+    for i, name in enumerate(tm.names):
+        axes[0].plot(t, shown[:, i], color=colors[name], lw=1.0, label=name)
+    if N:
+        axes[0].axhline(1.0 / N, color="k", linestyle="--", lw=0.8, label=f"1/N = {1 / N:.3g}")
+    axes[0].set_ylim(-0.03, 1.03)
+    axes[0].set_title(f"load share |F_i| / sum_j |F_j| (where the total exceeds "
+                      f"{SHARE_FLOOR:.0%} of its peak)", fontsize="medium")
+    axes[0].set_ylabel("share [-]")
+    axes[1].plot(t, total, color="k", lw=1.0, label="sum_j |F_j|")
+    if floor > 0:
+        axes[1].axhline(floor, color="0.5", linestyle=":", lw=0.8,
+                        label=f"{SHARE_FLOOR:.0%} of the peak")
+    axes[1].set_title("total pin force", fontsize="medium")
+    axes[1].set_ylabel("force [N]")
+    files.append(_save(fig, axes, rec, None, report / "payload_shares.png"))
+
+    # internal force
+    fig, axes = _figure(1, _title(rec, "internal (squeeze) force on the payload"), height=3.2)
+    ax = axes[0]
+    ax.plot(t, tm.internal_norm, color="tab:purple", lw=1.3, label="internal |(I - G+ G) f|")
+    ax.plot(t, np.linalg.norm(tm.manipulating.reshape(len(t), -1), axis=1), color="0.5",
+            lw=0.9, label="manipulating |G+ G f|")
+    robots = rec.scenario.get("robots") if isinstance(rec.scenario, Mapping) else None
+    setpoints: dict[tuple[float, float], list[str]] = {}
+    for i, spec in enumerate(robots or []):
+        strat = spec.get("strategy") if isinstance(spec, Mapping) else None
+        if isinstance(strat, Mapping) and strat.get("kind") == "squeeze":
+            key = (float(strat.get("internal_force", 20.0)), float(strat.get("ramp", 2.0)))
+            setpoints.setdefault(key, []).append(str(spec.get("name", f"robot {i}")))
+    for (force, ramp), who in setpoints.items():
+        ax.plot(t, [squeeze_setpoint(float(x), force, ramp) for x in t], "--", color="k",
+                lw=1.0, label=f"squeeze setpoint ({', '.join(who)})")
+    ax.set_title("norm of the internal and manipulating parts of the pin forces f (2N)",
+                 fontsize="medium")
+    ax.set_ylabel("force [N]")
+    # a squeeze setpoint ramps up toward the upper right
+    files.append(_save(fig, axes, rec, None, report / "payload_internal.png", "lower right"))
+
+    # payload tracking
+    pay = rec.tracks["payload"]
+    m = len(t)
+    fig, axes = _figure(2, _title(rec, "payload tracking errors (actual - plan)"))
+    e = pay.pose[:m, :2] - pay.pose_des[:m, :2]
+    axes[0].plot(t, 1e3 * tm.position_error, color="k", lw=1.2, label="|e|")
+    axes[0].plot(t, 1e3 * e[:, 0], color="tab:blue", lw=0.9, label="e_x")
+    axes[0].plot(t, 1e3 * e[:, 1], color="tab:orange", lw=0.9, label="e_y")
+    axes[0].set_title("position error of the payload frame origin", fontsize="medium")
+    axes[0].set_ylabel("error [mm]")
+    dth = (pay.pose[:m, 2] - pay.pose_des[:m, 2] + math.pi) % (2 * math.pi) - math.pi
+    axes[1].plot(t, np.degrees(dth), color="k", lw=1.0, label="e_theta (wrapped)")
+    axes[1].set_title("heading error", fontsize="medium")
+    axes[1].set_ylabel("error [deg]")
+    files.append(_save(fig, axes, rec, None, report / "payload_tracking.png"))
+    return files
+
+
 def _file_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]", "_", name)
 
@@ -343,4 +564,8 @@ def make_report(out_dir: str | os.PathLike[str]) -> list[Path]:
         files.append(
             _plane(rec, names, report / "plane.png", _title(rec, "fleet in the plane"), walls)
         )
+    payload = rec.tracks.get("payload")
+    if payload is not None and len(payload) and names:
+        files.append(_payload_plane(rec, names, report / "payload_path.png", walls))
+        files.extend(_transport_time_figures(rec, names, report))
     return files

@@ -33,6 +33,7 @@ __all__ = [
     "STRATEGIES",
     "make_strategy",
     "slot_reference",
+    "squeeze_setpoint",
 ]
 
 Vec = tuple[float, float]
@@ -199,6 +200,14 @@ class EqualShare(Strategy):
         return (c * f0 - s * f1, s * f0 + c * f1)
 
 
+def squeeze_setpoint(t: float, internal_force: float, ramp: float) -> float:
+    """The internal-force norm (N) a ``squeeze`` strategy commands at time ``t`` (s): from 0 to
+    ``internal_force`` along a smoothstep over ``ramp`` s (a report draws it from the scenario
+    alone)."""
+    u = 1.0 if ramp <= 0 else min(max(t / ramp, 0.0), 1.0)
+    return internal_force * (3 * u * u - 2 * u**3)
+
+
 @STRATEGIES.register("squeeze")
 class Squeeze(EqualShare):
     """``equal_share`` plus a commanded internal force of magnitude ``internal_force`` (N,
@@ -215,8 +224,7 @@ class Squeeze(EqualShare):
         self._dir = (float(d[2 * ctx.index]), float(d[2 * ctx.index + 1]))
 
     def setpoint(self, t: float) -> float:
-        u = 1.0 if self.ramp <= 0 else min(max(t / self.ramp, 0.0), 1.0)
-        return self.internal_force * (3 * u * u - 2 * u**3)
+        return squeeze_setpoint(t, self.internal_force, self.ramp)
 
     def desired_force(self, t: float) -> Vec:
         fx, fy = super().desired_force(t)

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import math
 import shutil
+from pathlib import Path
 
 import numpy as np
 
 from fleet.recording import RECORDING_FILE, SCENARIO_FILE, Recorder, load
-from fleet.report import REPORT_DIR, _walls, make_report
+from fleet.report import REPORT_DIR, _obstacles, _payload_outline, _walls, make_report
+from fleet.runner import run
+from fleet.scenario import load as load_scenario
 
 PNG = b"\x89PNG\r\n\x1a\n"
 SCENARIO = {
@@ -91,3 +95,60 @@ def test_walls_found_in_the_scenario():
     assert list(walls) == ["north"] and np.allclose(walls["north"][1], [0, -1])
     walls = _walls({"env": [{"point": [0, 1], "normal": [1, 0]}]}, ["w1"])  # unnamed: in order
     assert list(walls) == ["w1"]
+
+
+TRANSPORT_KINDS = ("path", "wrist", "shares", "internal", "tracking")
+BEAM_LINE = Path(__file__).parent.parent / "scenarios" / "transport" / "beam_line.yaml"
+
+
+def test_transport_report(tmp_path):
+    """A short run of the beam scenario (squeeze, obstacles of every kind out of its way): the
+    per-robot figures, the fleet plane and the five transport figures."""
+    path = BEAM_LINE
+    squeeze = "{kind: squeeze, internal_force: 5.0, ramp: 0.5}"
+    obstacles = ("[{kind: box, name: block, center: [1.5, 0.8], size: [0.4, 0.3], angle: 0.3},"
+                 " {kind: polygon, name: tri, vertices: [[-0.5, 0.6], [0.0, 0.6], [-0.2, 1.0]]},"
+                 " {kind: segment, name: kerb, a: [-1.0, -1.1], b: [2.0, -1.1], radius: 0.03}]")
+    scenario = load_scenario(path, overrides=[
+        "duration=1.0", "metrics.settle_time=0.5", f"robots.0.strategy={squeeze}",
+        f"robots.1.strategy={squeeze}", f"environment.obstacles={obstacles}"])
+    assert run(scenario, tmp_path, progress=False).complete
+    files = make_report(tmp_path)
+    per_robot = [f"{r}_{k}.png" for r in ("left", "right")
+                 for k in ("plane", "errors", "forces", "torques")]
+    check_pngs(files, per_robot + ["plane.png"] + [f"payload_{k}.png" for k in TRANSPORT_KINDS])
+
+
+def test_transport_report_of_a_cut_short_recording(tmp_path):
+    path = BEAM_LINE
+    scenario = load_scenario(path, overrides=["duration=1.0", "metrics.settle_time=0.5"])
+    run(scenario, tmp_path / "full", progress=False)
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    shutil.copy(tmp_path / "full" / SCENARIO_FILE, cut / SCENARIO_FILE)
+    raw = (tmp_path / "full" / RECORDING_FILE).read_bytes()
+    (cut / RECORDING_FILE).write_bytes(raw[: len(raw) // 2])
+    assert 0 < len(load(cut).tracks["payload"]) < 1000
+    names = {f.name for f in make_report(cut)}
+    assert {f"payload_{k}.png" for k in TRANSPORT_KINDS} <= names
+
+
+def test_payload_outline_and_obstacles_from_the_scenario():
+    box = _payload_outline({"payload": {"shape": {"kind": "box", "size": [2.0, 1.0]}}})
+    np.testing.assert_allclose(box, [[-1, -0.5], [1, -0.5], [1, 0.5], [-1, 0.5]])
+    disc = _payload_outline({"payload": {"shape": {"kind": "circle", "radius": 0.5}}})
+    np.testing.assert_allclose(np.hypot(*disc.T), 0.5)
+    tri = [[0, 0], [1, 0], [0, 1]]
+    assert _payload_outline({"payload": {"shape": {"kind": "polygon", "vertices": tri}}}).shape \
+        == (3, 2)
+    assert _payload_outline({}) is None
+    obs = dict(_obstacles({"environment": {"obstacles": [
+        {"kind": "box", "name": "b", "center": [1, 2], "size": [2, 1], "angle": math.pi / 2},
+        {"kind": "polygon", "name": "p", "vertices": tri},
+        {"kind": "segment", "name": "s", "a": [0, 0], "b": [2, 0], "radius": 0.1},
+        {"kind": "unknown", "name": "u"}]}}))
+    assert list(obs) == ["b", "p", "s"]
+    # the box turned a quarter: its length lies along y
+    np.testing.assert_allclose(np.ptp(obs["b"], axis=0), [1, 2], atol=1e-12)
+    np.testing.assert_allclose(obs["b"].mean(axis=0), [1, 2], atol=1e-12)
+    np.testing.assert_allclose(np.ptp(obs["s"], axis=0), [2.2, 0.2], atol=1e-12)
