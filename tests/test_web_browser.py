@@ -1,0 +1,171 @@
+"""The replay view in a real browser: headless Debian chromium driven by Playwright.
+
+Moving the timeline slider in the page shows the poses recorded at the time it shows: the
+robots' colours are on the canvas where the recording puts their bodies and end-effectors,
+seen by a fixed camera straight above, and gone from where they were before.
+Screenshots are kept in the test's temporary folder.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from fleet.recording import load
+from fleet.runner import run
+from fleet.scenario import loads
+from web._browser import Browser, TopCamera, chromium_missing, hue_distance, hue_of
+from web.replay import ReplayViewer
+from web.scene import ARM_Z, BODY_TOP, EE_RADIUS, LINK_H
+from web.server import start_server, url
+
+_missing = chromium_missing()
+pytestmark = pytest.mark.skipif(_missing is not None, reason=f"no browser: {_missing}")
+
+SCENARIO = """
+name: web-replay
+duration: 4.0
+metrics: {settle_time: 1.0}
+robots:
+  - name: r1
+    controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}
+    task:
+      ee: {kind: line, start: [0.5, 0.3], velocity: [0.4, 0.0]}
+      base: {kind: line, start: [0.0, 0.0], velocity: [0.4, 0.0]}
+  - name: r2
+    controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}
+    task:
+      ee: {kind: sine, start: [0.4, 1.5], speed: 0.4, amplitude: 0.2}
+      base: {kind: line, start: [0.0, 1.5], velocity: [0.4, 0.0]}
+"""
+CAMERA = TopCamera(x=1.0, y=0.8, height=3.5, fov=0.9)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    b = Browser(width=960, height=640)
+    yield b
+    b.close()  # raises if a chromium process outlived it
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    out = tmp_path_factory.mktemp("replay") / "run"
+    run(loads(SCENARIO), out, progress=False)
+    return load(out)
+
+
+def _robot_hues(viewer) -> np.ndarray:
+    return hue_of(viewer.scene.colors)[0]
+
+
+def _body_points(frame, i: int) -> np.ndarray:
+    """Floor points on robot i's body top, clear of the arm and the heading mark."""
+    c, phi = frame.q[i, :2], frame.q[i, 2]
+    h = np.array([np.cos(phi), np.sin(phi)])
+    n = np.array([-h[1], h[0]])
+    return np.array([c - 0.19 * h + 0.07 * n, c - 0.19 * h - 0.07 * n, c - 0.15 * h + 0.1 * n])
+
+
+def _matches(img: np.ndarray, px: np.ndarray, hue: float, tol: float = 25.0) -> np.ndarray:
+    """For each pixel position, whether most of its 5x5 patch has the robot's hue."""
+    out = []
+    h, w = img.shape[:2]
+    for col, row in np.round(px).astype(int):
+        if not (2 <= col < w - 2 and 2 <= row < h - 2):
+            out.append(False)
+            continue
+        patch = img[row - 2: row + 3, col - 2: col + 3].reshape(-1, 3)
+        hh, ss = hue_of(patch)
+        ok = (hue_distance(hh, hue) < tol) & (ss > 0.3)
+        out.append(ok.mean() > 0.5)
+    return np.array(out)
+
+
+def _check_poses(img, viewer, frame) -> list[str]:
+    """What does not match at the frame's poses (empty if all does)."""
+    hues = _robot_hues(viewer)
+    h, w = img.shape[:2]
+    problems = []
+    for i, name in enumerate(viewer.names):
+        body = _body_points(frame, i)
+        tr = viewer.recording.robots[name]  # the recorded end-effector, not recomputed
+        k = int(np.clip(np.searchsorted(tr.t, frame.t, side="right") - 1, 0, len(tr) - 1))
+        ee = tr.ee[k].reshape(1, 2)
+        got_body = _matches(img, CAMERA.project(body, BODY_TOP, w, h), hues[i])
+        got_ee = _matches(img, CAMERA.project(ee, ARM_Z + LINK_H + EE_RADIUS, w, h), hues[i])
+        if not got_body.all():
+            problems.append(f"{name} body at t={frame.t:.3f}: {got_body}")
+        if not got_ee.all():
+            problems.append(f"{name} end-effector at t={frame.t:.3f}")
+    return problems
+
+
+def _absent(img, viewer, frame) -> list[str]:
+    """The robots' body colours are gone from where the frame had them."""
+    hues = _robot_hues(viewer)
+    h, w = img.shape[:2]
+    problems = []
+    for i, name in enumerate(viewer.names):
+        body = _body_points(frame, i)
+        got = _matches(img, CAMERA.project(body, BODY_TOP, w, h), hues[i])
+        if got.any():
+            problems.append(f"{name} still shown at its t={frame.t:.3f} pose: {got}")
+    return problems
+
+
+def _wait_for(check, timeout: float = 30.0):
+    deadline = time.monotonic() + timeout
+    while True:
+        problems = check()
+        if not problems or time.monotonic() > deadline:
+            return problems
+        time.sleep(0.3)
+
+
+def test_timeline_slider_shows_the_recorded_poses(browser, recording, tmp_path):
+    server = start_server(0)
+    viewer = ReplayViewer(server, recording).start()
+    try:
+        page = browser.open(url(server) + CAMERA.query())
+        assert "replay" in page.content()
+        shots = []
+
+        def shot_and(check, frame):
+            def run_check():
+                path = tmp_path / f"replay-{len(shots):02d}.png"
+                img = browser.canvas(path)
+                shots.append(path)
+                return check(img, viewer, frame)
+            return run_check
+
+        previous = None
+        for fraction in (0.2, 0.85):
+            t = browser.drag_slider_to("time (s)", fraction)
+            assert abs(t - (viewer.frames.t_start + fraction * viewer.frames.duration)) < 0.3
+            deadline = time.monotonic() + 10
+            while abs(viewer.t - t) > 1e-9 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert viewer.t == pytest.approx(t), "the server never heard the slider"
+            frame = viewer.frames.frame(t)
+            problems = _wait_for(shot_and(_check_poses, frame))
+            assert not problems, f"{problems}; see {shots[-1]}"
+            page.get_by_text(f"t = {t:.3f} s").wait_for(timeout=10_000)
+            if previous is not None:
+                moved = np.hypot(*(frame.q[:, :2] - previous.q[:, :2]).T)
+                assert (moved > 0.5).all()
+                problems = _absent(browser.canvas(tmp_path / "replay-after.png"), viewer,
+                                   previous)
+                assert not problems, problems
+            previous = frame
+        assert not browser.errors, browser.errors
+    finally:
+        viewer.stop()
+    # the server is gone: nothing listens on its port any more
+    import socket
+
+    with socket.socket() as s:
+        assert s.connect_ex(("127.0.0.1", int(url(server).rsplit(":", 1)[1].strip("/")))) != 0
+    assert viewer.server is None

@@ -1,0 +1,191 @@
+"""Headless Chromium driven by Playwright, for the browser tests and the benchmark.
+
+Debian's chromium (``/usr/bin/chromium``) with software WebGL (SwiftShader), never a browser
+that Playwright downloads. Each :class:`Browser` has a fresh profile folder, and closing it
+checks that no process of that profile is left (and kills any straggler, by pid).
+
+Also the camera arithmetic of a straight-down view, so that a test knows which pixel shows a
+given floor point.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import signal
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlencode
+
+import numpy as np
+
+__all__ = ["CHROMIUM", "Browser", "TopCamera", "chromium_missing", "hue_distance", "hue_of"]
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader", "--no-first-run", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync",
+]
+
+
+def chromium_missing() -> str | None:
+    """Why the browser tests cannot run here, or None when they can."""
+    if not os.access(CHROMIUM, os.X_OK):
+        return f"{CHROMIUM} is not installed (apt-get install chromium; .ci/run does)"
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "the playwright package is not installed (pip install -e '.[test]')"
+    return None
+
+
+def _profile_pids(profile: str) -> list[int]:
+    """Processes whose command line names the profile folder (this browser's, and only it)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if profile.encode() in cmd:
+            pids.append(int(d.name))
+    return pids
+
+
+@dataclass(frozen=True)
+class TopCamera:
+    """A camera straight above ``(x, y)`` at ``height`` (m), image up = world +y, vertical
+    field of view ``fov`` (rad)."""
+
+    x: float
+    y: float
+    height: float
+    fov: float = 0.9
+
+    def query(self) -> str:
+        """The URL query that puts a fresh viser page at this camera."""
+        return "?" + urlencode({
+            "initialCameraPosition": f"{self.x},{self.y},{self.height}",
+            "initialCameraLookAt": f"{self.x},{self.y},0",
+            "initialCameraUp": "0,1,0",
+            "initialCameraFov": f"{self.fov}",
+        }, safe=",")
+
+    def project(self, xy: np.ndarray, z: float, width: int, height: int) -> np.ndarray:
+        """Pixel (column, row) of floor-plane points ``xy`` (M, 2) at height ``z`` in a
+        ``width`` x ``height`` canvas."""
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        f = (height / 2) / math.tan(self.fov / 2)
+        k = f / (self.height - z)
+        col = width / 2 + k * (xy[:, 0] - self.x)
+        row = height / 2 - k * (xy[:, 1] - self.y)
+        return np.column_stack([col, row])
+
+
+def hue_of(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Hue (degrees) and saturation of RGB pixels (..., 3) in 0..255."""
+    c = np.asarray(rgb, float) / 255.0
+    mx, mn = c.max(axis=-1), c.min(axis=-1)
+    delta = mx - mn
+    sat = np.where(mx > 0, delta / np.maximum(mx, 1e-9), 0.0)
+    r, g, b = c[..., 0], c[..., 1], c[..., 2]
+    d = np.maximum(delta, 1e-9)
+    h = np.where(mx == r, ((g - b) / d) % 6, np.where(mx == g, (b - r) / d + 2, (r - g) / d + 4))
+    return 60.0 * h, sat
+
+
+def hue_distance(a: np.ndarray, b: float) -> np.ndarray:
+    d = np.abs(np.asarray(a, float) - b) % 360.0
+    return np.minimum(d, 360.0 - d)
+
+
+class Browser:
+    """One headless Chromium with a fresh profile and one page."""
+
+    def __init__(self, width: int = 960, height: int = 640) -> None:
+        from playwright.sync_api import sync_playwright
+
+        self.profile = tempfile.mkdtemp(prefix="fleet-chromium-")
+        self._pw = sync_playwright().start()
+        try:
+            self.context = self._pw.chromium.launch_persistent_context(
+                self.profile, executable_path=CHROMIUM, headless=True, args=ARGS,
+                viewport={"width": width, "height": height},
+            )
+        except BaseException:
+            self._pw.stop()
+            shutil.rmtree(self.profile, ignore_errors=True)
+            raise
+        self.page = self.context.pages[0] if self.context.pages else self.context.new_page()
+        self.errors: list[str] = []
+        self.page.on("pageerror", lambda e: self.errors.append(str(e)))
+
+    def open(self, url: str, timeout: float = 60.0) -> Any:
+        """Load the viser page at ``url``, wait for its canvas and its panel, and close the
+        "software WebGL" notice that would cover the canvas."""
+        page = self.page
+        page.goto(url, timeout=timeout * 1000)
+        page.wait_for_selector("canvas", timeout=timeout * 1000)
+        # The notice may come at any time after the first frame: hide notices for good.
+        page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
+        page.get_by_text("Plots").first.wait_for(timeout=timeout * 1000)
+        return page
+
+    def canvas(self, path: str | os.PathLike[str]) -> np.ndarray:
+        """Screenshot of the 3-D canvas to ``path`` (PNG); its pixels (H, W, 3) uint8."""
+        from PIL import Image
+
+        # A page screenshot clipped to the canvas: an element screenshot waits for the element
+        # to hold still, which a canvas redrawn by a software renderer can take long to do.
+        box = self.page.locator("canvas").first.bounding_box()
+        assert box is not None, "no canvas on the page"
+        self.page.screenshot(path=str(path), clip=box)
+        with Image.open(path) as im:
+            return np.asarray(im.convert("RGB"))
+
+    def slider(self, label: str) -> Any:
+        """The thumb (role=slider) of the viser slider labelled ``label``."""
+        target = self.page.locator("label", has_text=label).first.get_attribute("for")
+        return self.page.locator(f"[id='{target}'] [role=slider]")
+
+    def drag_slider_to(self, label: str, fraction: float) -> float:
+        """Click the slider ``label``'s track at ``fraction`` of its length, as a user would;
+        the value it then shows."""
+        target = self.page.locator("label", has_text=label).first.get_attribute("for")
+        track = self.page.locator(f"[id='{target}'] .mantine-Slider-track")
+        box = track.bounding_box()
+        assert box is not None
+        self.page.mouse.click(box["x"] + fraction * box["width"], box["y"] + box["height"] / 2)
+        return float(self.slider(label).get_attribute("aria-valuenow"))
+
+    def close(self) -> None:
+        """Close the browser and make sure none of its processes is left."""
+        try:
+            self.context.close()
+        finally:
+            self._pw.stop()
+            deadline = time.monotonic() + 10
+            while _profile_pids(self.profile) and time.monotonic() < deadline:
+                time.sleep(0.1)
+            left = _profile_pids(self.profile)
+            for pid in left:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            shutil.rmtree(self.profile, ignore_errors=True)
+        if left:
+            raise RuntimeError(f"chromium processes {left} outlived the browser; killed")
+
+    def __enter__(self) -> Browser:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

@@ -1,0 +1,173 @@
+"""Replay of a recorded run in the browser: ``fleet view DIR``.
+
+The timeline (play, pause, speed, a time slider) drives the same scene and plots as the live
+view; the plots show the window that ends at the cursor. A run cut short replays up to the
+end of its recording.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from web.frame import Frame, RecordingFrames
+from web.server import start_server, url
+from web.viewer import Viewer
+
+__all__ = ["ReplayViewer", "open_replay", "main"]
+
+SPEEDS = ("0.1", "0.25", "0.5", "1", "2", "5", "10")
+
+
+def _robot_params(scenario: Mapping[str, Any], names: list[str]) -> list[dict[str, Any]]:
+    by_name = {r.get("name"): r for r in scenario.get("robots", []) or []}
+    return [dict(by_name.get(n, {}).get("params", {}) or {}) for n in names]
+
+
+class ReplayViewer(Viewer):
+    """A recorded run (:func:`fleet.recording.load` output) on ``server``."""
+
+    def __init__(self, server: Any, recording: Any, title: str | None = None) -> None:
+        self.frames = RecordingFrames(recording)
+        self.recording = recording
+        scenario = recording.scenario or {}
+        names = self.frames.names
+        f = self.frames
+        plans = dict(zip(names, zip(f.path("ee_des", f.t_start, f.t_end, 2000),
+                                    f.path("axle_des", f.t_start, f.t_end, 2000))))
+        walls = (scenario.get("environment") or {}).get("walls") or []
+        self._t = f.t_start
+        self._playing = False
+        self._speed = 1.0
+        self._seek: float | None = None
+        self._wall_prev = time.perf_counter()
+        self._frame_lock = threading.Lock()
+        self._frame_cache: tuple[float, Frame] | None = None
+        super().__init__(server, names, _robot_params(scenario, names), walls, plans,
+                         title=title or f"replay: {scenario.get('name', 'run')}")
+
+    # -- panel -------------------------------------------------------------------------------
+
+    def _build_controls(self) -> None:
+        gui = self.server.gui
+        f = self.frames
+        with gui.add_folder("Timeline"):
+            self._play = gui.add_button("Play", icon=None)
+            self._pause = gui.add_button("Pause")
+            self._speed_dd = gui.add_dropdown("speed (x)", SPEEDS, initial_value="1")
+            step = 0.001 if f.duration <= 2 else 0.01
+            self._slider = gui.add_slider("time (s)", min=round(f.t_start, 3),
+                                          max=round(f.t_end, 3), step=step,
+                                          initial_value=round(f.t_start, 3))
+        ended = "" if self.recording.complete else " (cut short: replay ends where it does)"
+        self._time_text = gui.add_html("")
+        self._ended = ended
+        self._play.on_click(lambda _: self.play())
+        self._pause.on_click(lambda _: self.pause())
+        self._speed_dd.on_update(lambda e: setattr(self, "_speed", float(e.target.value)))
+
+        def on_slider(event: Any) -> None:
+            if event.client is not None:  # moved in a browser, not by the draw loop
+                self.seek(float(event.target.value))
+
+        self._slider.on_update(on_slider)
+
+    # -- control, from Python or the panel ---------------------------------------------------
+
+    @property
+    def t(self) -> float:
+        """The cursor (s of simulation time)."""
+        return self._t
+
+    @property
+    def playing(self) -> bool:
+        return self._playing
+
+    def play(self) -> None:
+        if self._t >= self.frames.t_end:
+            self._seek = self.frames.t_start
+        self._wall_prev = time.perf_counter()
+        self._playing = True
+
+    def pause(self) -> None:
+        self._playing = False
+
+    def seek(self, t: float) -> None:
+        """Move the cursor to ``t`` (s), clamped to the recording."""
+        self._seek = float(np.clip(t, self.frames.t_start, self.frames.t_end))
+        self._redraw()
+
+    # -- what the draw loop asks -------------------------------------------------------------
+
+    def current_frame(self) -> Frame:
+        now = time.perf_counter()
+        dt_wall, self._wall_prev = now - self._wall_prev, now
+        if self._seek is not None:
+            self._t, self._seek = self._seek, None
+        elif self._playing:
+            self._t = min(self._t + dt_wall * self._speed, self.frames.t_end)
+            if self._t >= self.frames.t_end:
+                self._playing = False
+        t = self._t
+        if self._frame_cache is None or self._frame_cache[0] != t:
+            self._frame_cache = (t, self.frames.frame(t))
+            if self.server is not None:
+                self._slider.value = round(t, 3)
+                self._time_text.content = (
+                    f"t = {t:.3f} s of {self.frames.t_end:.3f} s{self._ended}")
+        return self._frame_cache[1]
+
+    def plot_window(self, key: str, span: float) -> tuple[np.ndarray, list[np.ndarray]]:
+        return self.frames.window(key, self._t, span)
+
+    def trace_paths(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        f = self.frames
+        return f.path("ee", f.t_start, self._t), f.path("axle", f.t_start, self._t)
+
+    def status_html(self, frame: Frame) -> str:
+        faults = [e for e in self.recording.events
+                  if e.get("kind") == "fault" and e.get("t", 0.0) <= frame.t]
+        if not faults:
+            return ""
+        last = faults[-1]
+        return f"<b>fault</b> at {last.get('t', 0.0):.3f} s: {last.get('reason', '')}<br>"
+
+
+def open_replay(run_dir: str | os.PathLike[str], port: int | None = None,
+                host: str = "127.0.0.1") -> ReplayViewer:
+    """Load the run in ``run_dir``, serve it and start drawing; the caller stops it."""
+    from fleet.recording import load
+
+    recording = load(run_dir)
+    server = start_server(port, host=host)
+    try:
+        viewer = ReplayViewer(server, recording, title=f"replay: {Path(run_dir).name}")
+    except BaseException:
+        server.stop()
+        raise
+    return viewer.start()
+
+
+def main(run_dir: str | os.PathLike[str], port: int | None = None) -> int:
+    """``fleet view``: serve the replay until Ctrl-C."""
+    viewer = open_replay(run_dir, port)
+    print(f"replay of {run_dir} at {url(viewer.server)} (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1]))

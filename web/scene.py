@@ -1,0 +1,450 @@
+"""The 3-D scene of a run in viser: robots, walls, plans, traces, force arrows, payload.
+
+Everything is created once; a frame only moves what exists. Parts of one shape are batched
+across all robots into one instanced mesh (boxes, spheres, cylinders, cones), so a frame is a
+handful of messages whatever the number of robots, and unchanged arrays are not sent at all.
+
+World frame, metres; the floor is z = 0.
+"""
+
+from __future__ import annotations
+
+import colorsys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from web import _meshes
+from web.frame import Frame, PayloadFrame
+from web.pose import BodyParams, poses, yaw_quaternions
+
+__all__ = ["FleetScene", "robot_colors", "WALL_FORCE_COLOR"]
+
+# Heights (m) of the drawn parts above the floor.
+BODY_Z, BODY_H = 0.085, 0.09
+BODY_TOP = BODY_Z + BODY_H / 2
+ARM_Z = 0.20
+LINK_W, LINK_H = 0.05, 0.035
+EE_RADIUS = 0.05
+WHEEL_W = 0.04
+MATERIAL = "toon3"
+
+WALL_FORCE_COLOR = (170, 20, 20)
+_WHEEL_COLOR = (45, 45, 45)
+_SPOKE_COLOR = (235, 235, 235)
+_JOINT_COLOR = (60, 60, 60)
+_MARK_COLOR = (255, 255, 255)
+_WALL_COLOR = (150, 150, 160)
+# Tableau's ten without its red (wall forces) and grey (wheels); then golden-angle hues.
+_PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75),
+            (227, 119, 194), (188, 189, 34), (23, 190, 207)]
+
+
+def robot_colors(n: int) -> np.ndarray:
+    """``n`` distinct RGB colours (uint8, (n, 3)), the same for the same ``n``."""
+    out = list(_PALETTE[:n])
+    k = 0
+    while len(out) < n:
+        h = (0.61 + 0.618034 * k) % 1.0
+        k += 1
+        r, g, b = colorsys.hsv_to_rgb(h, 0.75, 0.85)
+        out.append((round(255 * r), round(255 * g), round(255 * b)))
+    return np.array(out, dtype=np.uint8)
+
+
+def _lighter(colors: np.ndarray, amount: float) -> np.ndarray:
+    c = colors.astype(float)
+    return np.round(c + (255.0 - c) * amount).astype(np.uint8)
+
+
+def _wire(colors: np.ndarray) -> np.ndarray:
+    """sRGB colours as viser's instanced meshes and lines take them (linear): so that a robot
+    looks the colour it is given, whatever the renderer's sRGB output conversion."""
+    c = np.asarray(colors, float) / 255.0
+    return np.round(255.0 * c**2.2).astype(np.uint8)
+
+
+def _share_colors(shares: np.ndarray) -> np.ndarray:
+    """Load share 0 -> blue, equal -> yellow-ish, 1 -> red (uint8, (A, 3))."""
+    s = np.clip(np.nan_to_num(np.asarray(shares, float)), 0.0, 1.0)
+    r = np.clip(2.0 * s, 0, 1)
+    b = np.clip(1.0 - 2.0 * s, 0, 1)
+    g = 1.0 - np.abs(2.0 * s - 1.0)
+    return np.round(255 * np.column_stack([r, 0.8 * g, b])).astype(np.uint8)
+
+
+class _Batch:
+    """One instanced mesh: per-instance position, orientation, scale and colour arrays that
+    are sent only when they changed."""
+
+    def __init__(self, scene: Any, name: str, mesh: tuple[np.ndarray, np.ndarray], n: int,
+                 colors: np.ndarray, scales: np.ndarray | None = None,
+                 opacity: float | None = None) -> None:
+        self.n = n
+        self.pos = np.zeros((n, 3), np.float32)
+        self.quat = np.tile(np.array([1, 0, 0, 0], np.float32), (n, 1))
+        self.scale = (np.ones((n, 3), np.float32) if scales is None
+                      else np.asarray(scales, np.float32).reshape(n, 3).copy())
+        self.colors = np.asarray(colors, np.uint8).reshape(n, 3).copy()  # sRGB
+        self._sent_colors = self.colors.copy()
+        v, f = mesh
+        self.handle = scene.add_batched_meshes_simple(
+            name, v, f, batched_wxyzs=self.quat, batched_positions=self.pos,
+            batched_scales=self.scale, batched_colors=_wire(self.colors), lod="off",
+            cast_shadow=False, receive_shadow=False, opacity=opacity, material=MATERIAL,
+        )
+
+    def send(self) -> None:
+        # viser compares each array with what it sent last and skips unchanged ones.
+        h = self.handle
+        h.batched_positions = self.pos
+        h.batched_wxyzs = self.quat
+        h.batched_scales = self.scale
+        if not np.array_equal(self.colors, self._sent_colors):
+            self._sent_colors = self.colors.copy()
+            h.batched_colors = _wire(self.colors)
+
+
+@dataclass
+class _Slots:
+    """Instance ranges of one kind of part in a batch."""
+
+    start: int
+    count: int
+
+    @property
+    def sl(self) -> slice:
+        return slice(self.start, self.start + self.count)
+
+
+class _Allocator:
+    def __init__(self) -> None:
+        self.n = 0
+        self.colors: list[np.ndarray] = []
+        self.scales: list[np.ndarray] = []
+
+    def take(self, colors: np.ndarray, scales: np.ndarray) -> _Slots:
+        colors = np.asarray(colors, np.uint8).reshape(-1, 3)
+        scales = np.broadcast_to(np.asarray(scales, np.float32), (len(colors), 3))
+        s = _Slots(self.n, len(colors))
+        self.n += len(colors)
+        self.colors.append(colors)
+        self.scales.append(scales)
+        return s
+
+    def batch(self, scene: Any, name: str, mesh: tuple[np.ndarray, np.ndarray],
+              opacity: float | None = None) -> _Batch:
+        return _Batch(scene, name, mesh, self.n, np.concatenate(self.colors),
+                      np.concatenate(self.scales), opacity=opacity)
+
+
+def _segments(paths: Sequence[np.ndarray], colors: np.ndarray, z: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Line segments (S, 2, 3) and their colours (S, 2, 3) joining each path's points."""
+    pts, cols = [], []
+    for xy, c in zip(paths, colors):
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        if len(xy) < 2:
+            continue
+        p = np.column_stack([xy, np.full(len(xy), z)])
+        pts.append(np.stack([p[:-1], p[1:]], axis=1))
+        cols.append(np.broadcast_to(_wire(c), (len(xy) - 1, 2, 3)))
+    if not pts:  # viser needs at least one segment: a degenerate one, invisible
+        return np.zeros((1, 2, 3), np.float32), np.zeros((1, 2, 3), np.uint8)
+    return np.concatenate(pts).astype(np.float32), np.concatenate(cols)
+
+
+class FleetScene:
+    """The scene of one run on a viser server.
+
+    ``names`` and ``params`` (each robot's ``params`` mapping of the resolved scenario) fix
+    the robots and their order; ``walls`` are the scenario's wall mappings (``point``,
+    ``normal``, ``name``); ``plans`` maps each robot to its desired ``(ee, base)`` paths as
+    (K, 2) arrays. ``root`` prefixes every node name.
+    """
+
+    def __init__(self, server: Any, names: Sequence[str], params: Sequence[Mapping[str, Any]],
+                 walls: Sequence[Mapping[str, Any]] = (),
+                 plans: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+                 root: str = "/fleet") -> None:
+        self.server = server
+        self.scene = server.scene
+        self.names = list(names)
+        self.n = n = len(self.names)
+        self.body = BodyParams.from_params(params)
+        self.colors = robot_colors(n)
+        self.walls = [dict(w) for w in walls]
+        self.root = root
+        self.force_scale = 0.005  # m of arrow per N
+        self.plans = plans or {}
+        self._payload: _PayloadLayer | None = None
+        self._extent = self._compute_extent()
+
+        b = self.body
+        d, La, r = b.d, b.L_a, b.r
+        rear, front = -(d + 0.10), La + 0.06
+        body_len = front - rear
+        body_w = np.maximum(2 * b.b - 2 * WHEEL_W, 0.1)
+        self._body_offset = (front + rear) / 2  # along the heading, from C
+
+        boxes = _Allocator()
+        self.s_body = boxes.take(self.colors, np.column_stack(
+            [body_len, body_w, np.full(n, BODY_H)]))
+        self.s_spoke = boxes.take(np.tile(_SPOKE_COLOR, (4 * n, 1)), np.column_stack(
+            [np.repeat(1.7 * r, 4), np.full(4 * n, WHEEL_W + 0.004), np.full(4 * n, 0.012)]))
+        link_colors = np.repeat(_lighter(self.colors, 0.25), 2, axis=0)
+        lengths = np.column_stack([b.L1, b.L2]).reshape(-1)
+        self.s_link = boxes.take(link_colors, np.column_stack(
+            [lengths, np.full(2 * n, LINK_W), np.full(2 * n, LINK_H)]))
+        self.boxes = boxes.batch(self.scene, f"{root}/robots/boxes", _meshes.box())
+
+        cones = _Allocator()  # the heading marks, then the arrow heads
+        self.s_mark = cones.take(np.tile(_MARK_COLOR, (n, 1)), (0.12, 0.16, 0.004))
+        n_walls = len(self.walls)
+        self._n_arrows = n * (1 + n_walls)
+        arrow_colors = np.concatenate([
+            (self.colors * 0.6).astype(np.uint8),  # wrist forces: a darker robot colour
+            np.tile(WALL_FORCE_COLOR, (n * n_walls, 1)),
+        ]).astype(np.uint8)
+        self.s_head = cones.take(arrow_colors, 0.0)
+        self.cones = cones.batch(self.scene, f"{root}/robots/cones", _meshes.cone())
+
+        cyl_x = _Allocator()  # arrow shafts, along x
+        self.s_shaft = cyl_x.take(arrow_colors, 0.0)
+        self.shafts = cyl_x.batch(self.scene, f"{root}/forces/shafts", _meshes.cylinder(axis=0))
+
+        cyl_y = _Allocator()  # wheels, axle along y
+        self.s_wheel = cyl_y.take(np.tile(_WHEEL_COLOR, (2 * n, 1)), np.column_stack(
+            [np.repeat(2 * r, 2), np.full(2 * n, WHEEL_W), np.repeat(2 * r, 2)]))
+        self.wheels = cyl_y.batch(self.scene, f"{root}/robots/wheels", _meshes.cylinder(axis=1))
+
+        cyl_z = _Allocator()  # the arm's mount posts
+        self.s_post = cyl_z.take(np.tile(_JOINT_COLOR, (n, 1)),
+                                 (0.06, 0.06, ARM_Z - BODY_TOP))
+        self.posts = cyl_z.batch(self.scene, f"{root}/robots/posts", _meshes.cylinder(axis=2))
+
+        spheres = _Allocator()
+        self.s_joint = spheres.take(np.tile(_JOINT_COLOR, (2 * n, 1)), 0.06)
+        self.s_ee = spheres.take(self.colors, 2 * EE_RADIUS)
+        self.spheres = spheres.batch(self.scene, f"{root}/robots/spheres", _meshes.sphere())
+
+        self._add_static()
+        self.plan_visible = True
+        self.traces_visible = True
+        self._trace_ee = self.scene.add_line_segments(
+            f"{root}/traces/ee", *_segments([], self.colors, ARM_Z), thickness=0.012)
+        self._trace_base = self.scene.add_line_segments(
+            f"{root}/traces/base", *_segments([], self.colors, 0.005), thickness=0.012)
+
+    # -- static parts -----------------------------------------------------------------------
+
+    def _compute_extent(self) -> tuple[float, float, float, float]:
+        pts = [np.zeros((1, 2))]
+        for ee, base in self.plans.values():
+            pts += [np.asarray(ee).reshape(-1, 2), np.asarray(base).reshape(-1, 2)]
+        for w in self.walls:
+            pts.append(np.asarray(w["point"], float).reshape(1, 2))
+        p = np.concatenate(pts)
+        lo, hi = p.min(axis=0) - 1.0, p.max(axis=0) + 1.0
+        return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(x_min, x_max, y_min, y_max)`` (m) of the plans and walls, with a 1 m margin."""
+        return self._extent
+
+    def _add_static(self) -> None:
+        x0, x1, y0, y1 = self._extent
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        size = max(x1 - x0, y1 - y0)
+        self.scene.add_grid(f"{self.root}/floor", width=x1 - x0 + 2, height=y1 - y0 + 2,
+                            position=(round(cx), round(cy), 0.0), cell_size=0.5,
+                            section_size=1.0, plane="xy")
+        for w in self.walls:
+            p = np.asarray(w["point"], float)
+            nrm = np.asarray(w["normal"], float)
+            nrm = nrm / np.linalg.norm(nrm)
+            along = np.array([-nrm[1], nrm[0]])
+            # The wall is the half-plane behind its surface (against the normal).
+            c = p - 0.03 * nrm + along * float(np.dot(np.array([cx, cy]) - p, along))
+            yaw = float(np.arctan2(along[1], along[0]))
+            self.scene.add_box(
+                f"{self.root}/walls/{w.get('name', 'wall')}", color=_WALL_COLOR,
+                dimensions=(2 * size, 0.06, 0.3), position=(c[0], c[1], 0.15),
+                wxyz=tuple(yaw_quaternions(np.array([yaw]))[0]), opacity=0.7,
+                cast_shadow=False, receive_shadow=False,
+            )
+        ee_paths = [self.plans.get(nm, (np.empty((0, 2)),) * 2)[0] for nm in self.names]
+        base_paths = [self.plans.get(nm, (np.empty((0, 2)),) * 2)[1] for nm in self.names]
+        pale = _lighter(self.colors, 0.55)
+        self._plan_ee = self.scene.add_line_segments(
+            f"{self.root}/plan/ee", *_segments(ee_paths, pale, ARM_Z - 0.01), thickness=0.008)
+        self._plan_base = self.scene.add_line_segments(
+            f"{self.root}/plan/base", *_segments(base_paths, pale, 0.003), thickness=0.008)
+
+    def set_plan_visible(self, visible: bool) -> None:
+        self._plan_ee.visible = self._plan_base.visible = bool(visible)
+
+    def set_traces_visible(self, visible: bool) -> None:
+        self.traces_visible = bool(visible)
+        self._trace_ee.visible = self._trace_base.visible = bool(visible)
+
+    def set_traces(self, ee: Sequence[np.ndarray], base: Sequence[np.ndarray]) -> None:
+        """The travelled end-effector and axle paths, (K, 2) per robot."""
+        self._trace_ee.points, self._trace_ee.colors = _segments(ee, self.colors, ARM_Z)
+        self._trace_base.points, self._trace_base.colors = _segments(base, self.colors, 0.006)
+
+    # -- one frame ---------------------------------------------------------------------------
+
+    def update(self, frame: Frame) -> None:
+        """Move every part to ``frame``; nothing is created or removed."""
+        n = self.n
+        p = poses(frame.q, self.body)
+        phi = p.phi
+        h = np.column_stack([np.cos(phi), np.sin(phi)])
+        q_yaw = yaw_quaternions(phi)
+
+        B = self.boxes
+        sl = self.s_body.sl
+        B.pos[sl, :2] = p.centre + self._body_offset[:, None] * h
+        B.pos[sl, 2] = BODY_Z
+        B.quat[sl] = q_yaw
+        # Two crossed spokes per wheel: right wheel, left wheel, each at theta and theta + 90 deg.
+        r = self.body.r
+        wheel_xy = np.stack([p.wheel_right, p.wheel_left], axis=1)  # (n, 2, 2)
+        wheel_th = np.column_stack([p.theta_right, p.theta_left])  # (n, 2)
+        sl = self.s_spoke.sl
+        spoke_xy = np.repeat(wheel_xy, 2, axis=1).reshape(-1, 2)
+        side = np.tile([-1.0, -1.0, 1.0, 1.0], n)  # outside face of each wheel
+        nrm = np.repeat(np.column_stack([-np.sin(phi), np.cos(phi)]), 4, axis=0)
+        B.pos[sl, :2] = spoke_xy + (side * (0.002))[:, None] * nrm
+        B.pos[sl, 2] = np.repeat(r, 4)
+        spoke_th = np.repeat(wheel_th, 2, axis=1).reshape(-1) + np.tile([0, np.pi / 2], 2 * n)
+        B.quat[sl] = yaw_quaternions(np.repeat(phi, 4), spoke_th)
+        sl = self.s_link.sl
+        mids = np.stack([(p.mount + p.elbow) / 2, (p.elbow + p.ee) / 2], axis=1).reshape(-1, 2)
+        B.pos[sl, :2] = mids
+        B.pos[sl, 2] = np.tile([ARM_Z, ARM_Z + LINK_H], n)
+        B.quat[sl] = yaw_quaternions(np.column_stack([p.theta1, p.theta2]).reshape(-1))
+        B.send()
+
+        W = self.wheels
+        sl = self.s_wheel.sl
+        W.pos[sl, :2] = wheel_xy.reshape(-1, 2)
+        W.pos[sl, 2] = np.repeat(r, 2)
+        W.quat[sl] = yaw_quaternions(np.repeat(phi, 2), wheel_th.reshape(-1))
+        W.send()
+
+        P = self.posts
+        P.pos[:, :2] = p.mount
+        P.pos[:, 2] = (BODY_TOP + ARM_Z) / 2
+        P.send()
+
+        S = self.spheres
+        sl = self.s_joint.sl
+        S.pos[sl, :2] = np.stack([p.mount, p.elbow], axis=1).reshape(-1, 2)
+        S.pos[sl, 2] = np.tile([ARM_Z, ARM_Z + LINK_H / 2], n)
+        sl = self.s_ee.sl
+        S.pos[sl, :2] = p.ee
+        S.pos[sl, 2] = ARM_Z + LINK_H
+        S.send()
+
+        C = self.cones
+        sl = self.s_mark.sl
+        C.pos[sl, :2] = p.centre - 0.10 * h  # a flat white arrow on the body, pointing ahead
+        C.pos[sl, 2] = BODY_TOP + 0.003
+        C.quat[sl] = q_yaw
+        self._update_arrows(p.ee, frame)
+        C.send()
+        self.shafts.send()
+
+        if frame.payload is not None:
+            if self._payload is None:
+                self._payload = _PayloadLayer(self.scene, f"{self.root}/payload", frame.payload)
+            self._payload.update(frame.payload, self.force_scale)
+
+    def _update_arrows(self, ee: np.ndarray, frame: Frame) -> None:
+        n = self.n
+        starts = np.repeat(ee, 1 + len(self.walls), axis=0).reshape(n, -1, 2)
+        vec = np.zeros_like(starts)
+        if frame.wrist is not None:
+            vec[:, 0] = frame.wrist
+        if frame.wall is not None and len(self.walls):
+            vec[:, 1:] = np.asarray(frame.wall).reshape(n, len(self.walls), 2)
+        # Order: all wrist arrows, then all wall arrows (as the colours were allocated).
+        starts = np.concatenate([starts[:, 0], starts[:, 1:].reshape(-1, 2)])
+        vec = np.concatenate([vec[:, 0], vec[:, 1:].reshape(-1, 2)])
+        _place_arrows(self.shafts, self.s_shaft.sl, self.cones, self.s_head.sl,
+                      starts, vec * self.force_scale, ARM_Z + LINK_H)
+
+
+def _place_arrows(shafts: _Batch, s_sl: slice, heads: _Batch, h_sl: slice,
+                  starts: np.ndarray, vec: np.ndarray, z: float) -> None:
+    """Arrows from ``starts`` (M, 2) along ``vec`` (M, 2) (m) at height ``z``; a zero arrow
+    gets zero scale and so disappears."""
+    length = np.hypot(vec[:, 0], vec[:, 1])
+    yaw = np.arctan2(vec[:, 1], vec[:, 0])
+    head = np.minimum(0.35 * length, 0.08)
+    shaft = length - head
+    u = np.column_stack([np.cos(yaw), np.sin(yaw)])
+    q = yaw_quaternions(yaw)
+    radius = np.where(length > 1e-4, 0.012, 0.0)
+    shafts.pos[s_sl, :2] = starts + u * (shaft / 2)[:, None]
+    shafts.pos[s_sl, 2] = z
+    shafts.quat[s_sl] = q
+    shafts.scale[s_sl] = np.column_stack([shaft, 2 * radius, 2 * radius])
+    heads.pos[h_sl, :2] = starts + u * shaft[:, None]
+    heads.pos[h_sl, 2] = z
+    heads.quat[h_sl] = q
+    heads.scale[h_sl] = np.column_stack([head, 5 * radius, 5 * radius])
+
+
+class _PayloadLayer:
+    """The payload: outline (a node moved as a whole), anchors, pin joints and pin forces
+    coloured by load share. Created at the first frame that has a payload."""
+
+    def __init__(self, scene: Any, root: str, pf: PayloadFrame) -> None:
+        outline = np.asarray(pf.outline, float).reshape(-1, 2)
+        closed = np.concatenate([outline, outline[:1]])
+        pts, cols = _segments([closed], np.array([[90, 90, 90]], np.uint8), 0.0)
+        self.outline = scene.add_line_segments(f"{root}/outline", pts, cols, thickness=0.025)
+        a = len(np.asarray(pf.anchors).reshape(-1, 2))
+        self.n = a
+        spheres = _Allocator()
+        self.s_anchor = spheres.take(np.tile((90, 90, 90), (a, 1)), 0.05)
+        self.spheres = spheres.batch(scene, f"{root}/anchors", _meshes.sphere())
+        pins = _Allocator()  # pin joints: short boxes from anchor to end-effector
+        self.s_pin = pins.take(np.tile((30, 30, 30), (a, 1)), (0.0, 0.015, 0.015))
+        self.pins = pins.batch(scene, f"{root}/pins", _meshes.box())
+        cyl = _Allocator()
+        self.s_shaft = cyl.take(np.tile((0, 0, 0), (a, 1)), 0.0)
+        self.shafts = cyl.batch(scene, f"{root}/force_shafts", _meshes.cylinder(axis=0))
+        cones = _Allocator()
+        self.s_head = cones.take(np.tile((0, 0, 0), (a, 1)), 0.0)
+        self.heads = cones.batch(scene, f"{root}/force_heads", _meshes.cone())
+
+    def update(self, pf: PayloadFrame, force_scale: float) -> None:
+        x, y, th = (float(v) for v in np.asarray(pf.pose).reshape(3))
+        z = ARM_Z + LINK_H
+        self.outline.position = (x, y, z)
+        self.outline.wxyz = tuple(float(v) for v in yaw_quaternions(np.array([th]))[0])
+        anchors = np.asarray(pf.anchors, float).reshape(-1, 2)
+        self.spheres.pos[:, :2] = anchors
+        self.spheres.pos[:, 2] = z
+        self.spheres.send()
+        pins = np.asarray(pf.pins, float).reshape(-1, 2)
+        d = pins - anchors
+        self.pins.pos[:, :2] = (pins + anchors) / 2
+        self.pins.pos[:, 2] = z
+        self.pins.quat[:] = yaw_quaternions(np.arctan2(d[:, 1], d[:, 0]))
+        self.pins.scale[:, 0] = np.hypot(d[:, 0], d[:, 1])
+        self.pins.send()
+        colors = _share_colors(pf.shares)
+        self.shafts.colors[:] = colors
+        self.heads.colors[:] = colors
+        _place_arrows(self.shafts, slice(None), self.heads, slice(None), anchors,
+                      np.asarray(pf.forces, float).reshape(-1, 2) * force_scale, z + 0.02)
+        self.shafts.send()
+        self.heads.send()
