@@ -101,7 +101,9 @@ def _build():  # pragma: no cover - exercised through generate()
     outs += list(ee) + list(ee_vel)
     a1, a2 = sp.symbols("a1 a2", real=True)
     outs = [o.subs({t1: a1, t2: a2}).subs(phi, 0) for o in outs]
-    return sp, (a1, a2, *zd), outs
+    # the base's world-frame velocity (x_c, y_c, phi rates), for the integrator
+    base_rates = [qd[i].subs({t1: a1, t2: a2}) for i in range(3)]
+    return sp, (a1, a2, *zd), outs, (phi, base_rates)
 
 
 def _velocity_form(sp, e, vel, basis, monomials):
@@ -234,9 +236,90 @@ def _program(sp, args, outs):
     }, (tau, (fx, fy))
 
 
-def _hoist(sp, prog, param_syms):
-    """Split a program into parameter-only constants and state-dependent assignments, pulling
-    the parameter-only factors and summands out of the state-dependent expressions."""
+def _rk4(sp, prog, args, zdd, tau, f, phi, base_rates):
+    """A program of one classical RK4 step of the reduced dynamics, unrolled: four copies of
+    the plant's ``zddot`` code (its state-dependent lines in ``prog``) with the stage states
+    and the base kinematics ``qdot = S(q) zdot`` between them.
+
+    Inputs: the extended coordinates ``xc, yc, phi, thR, thL, th1, th2`` (absolute link
+    angles), the velocities ``u0..u3``, the generalized forces ``tau``, a
+    world-frame end-effector force ``(Fx, Fy)`` held over the step and the step ``dt``.
+    Wheel angles and ``x_c, y_c`` do not enter the dynamics, so only their slopes are summed.
+    Returns the program, the input names and the output symbols (the new coordinates, then
+    velocities).
+
+    A stage's own lines reuse the names of ``prog``, so that the previous stage's values are
+    freed as they are overwritten: hundreds of live floats would outgrow CPython's float free
+    list and cost more than the saved calls. Only what later stages and the final sums read
+    is named per stage.
+    """
+    S = sp.Symbol
+    a1, a2, z0, z1, z2, z3 = args
+    fx, fy = f
+    zp, zm = sp.Symbol("zp", real=True), sp.Symbol("zm", real=True)
+    q_in = sp.symbols("xc yc phi thR thL th1 th2", real=True)
+    P, T1, T2 = q_in[2], q_in[5], q_in[6]
+    Z = sp.symbols("u0:4", real=True)
+    Fx, Fy, dt = sp.symbols("Fx Fy dt", real=True)
+    inputs = {a1, a2, z0, z1, z2, z3, *tau, fx, fy}
+    # the plant's lines that depend on the state (the others are the robot's constants)
+    dep = set(inputs)
+    for sym, e in prog:
+        if e.free_symbols & dep:
+            dep.add(sym)
+    need = set(zdd)
+    lines = []
+    for sym, e in reversed(prog):
+        if sym in need and sym in dep:
+            lines.append((sym, e))
+            need |= e.free_symbols
+    lines.reverse()
+    c_phi, s_phi = sp.cos(phi), sp.sin(phi)
+    monomials: dict[object, object] = {}
+    rates = [_velocity_form(sp, r.subs({z0: (zp + zm) / 2, z1: (zp - zm) / 2},
+                                       simultaneous=True), (zp, zm, z2, z3), [s_phi, c_phi],
+                            monomials) for r in base_rates]
+    assert not monomials  # the kinematics are linear in the velocities
+
+    rk = []
+    h2 = S("dt2")
+    rk.append((h2, dt / 2))
+    slopes = []  # per stage: rates of (X, Y, P, WR, WL, T1, T2), and zddot
+    for k, ahead in enumerate((None, h2, h2, dt), start=1):
+        if ahead is None:
+            p, t1, t2, u = P, T1, T2, list(Z)
+        else:
+            (_, _, w, *uq), dz = slopes[-1]
+            p, t1, t2 = S(f"phi_{k}"), S(f"th1_{k}"), S(f"th2_{k}")
+            u = [S(f"u{j}_{k}") for j in range(4)]
+            rk += [(p, P + ahead * w), (t1, T1 + ahead * uq[2]), (t2, T2 + ahead * uq[3])]
+            rk += [(u[j], Z[j] + ahead * dz[j]) for j in range(4)]
+        c, s = S("cph"), S("sph")
+        ren = {sym: S(f"{sym}_{k}") if sym in zdd else sym for sym, _ in lines}
+        ren.update({a1: a1, a2: a2, fx: fx, fy: fy, z0: u[0], z1: u[1], z2: u[2], z3: u[3]})
+        rk += [(c, sp.cos(p)), (s, sp.sin(p)), (a1, t1 - p), (a2, t2 - p),
+               (fx, c * Fx + s * Fy), (fy, c * Fy - s * Fx)]
+        rk += [(ren[sym], e.xreplace(ren)) for sym, e in lines]
+        kin = {zp: ren[zp], zm: ren[zm], z2: u[2], z3: u[3], c_phi: c, s_phi: s}
+        v = [S(f"{n}_{k}") for n in ("xd", "yd", "phid")]
+        rk += [(v[i], rates[i].xreplace(kin)) for i in range(3)]
+        slopes.append(((*v, *u), [ren[z] for z in zdd]))
+
+    dt6 = S("dt6")
+    rk.append((dt6, dt / 6))
+    outs = []
+    for i, (y0, name) in enumerate(zip((*q_in, *Z), (*map(str, q_in), *map(str, Z)))):
+        ks = [st[0][i] if i < 7 else st[1][i - 7] for st in slopes]
+        mid, new = S(f"{name}_23"), S(f"{name}_new")
+        rk += [(mid, ks[1] + ks[2]), (new, y0 + dt6 * (ks[0] + 2 * mid + ks[3]))]
+        outs.append(new)
+    return rk, [*map(str, q_in), *map(str, Z), *map(str, tau), "Fx", "Fy", "dt"], outs
+
+
+def _hoist(sp, progs, param_syms):
+    """Split programs into their shared parameter-only constants and their state-dependent
+    assignments, pulling the parameter-only factors and summands out of the state-dependent
+    expressions."""
     const_syms = set(param_syms)
     consts: list[tuple[object, object]] = []
     memo: dict[object, object] = {}
@@ -264,14 +347,17 @@ def _hoist(sp, prog, param_syms):
             return e.func(*cs, *vs, evaluate=False)
         return e.func(*[hoist(a) for a in e.args])
 
-    body = []
-    for sym, e in prog:
-        if e.free_symbols <= const_syms:
-            consts.append((sym, e))
-            const_syms.add(sym)
-        else:
-            body.append((sym, hoist(e)))
-    return consts, body
+    bodies = []
+    for prog in progs:
+        body = []
+        for sym, e in prog:
+            if e.free_symbols <= const_syms:
+                consts.append((sym, e))
+                const_syms.add(sym)
+            else:
+                body.append((sym, hoist(e)))
+        bodies.append(body)
+    return consts, bodies
 
 
 def _printer(sp):
@@ -310,9 +396,9 @@ def _printer(sp):
     return Printer({"fully_qualified_modules": False}).doprint
 
 
-def _function(pr, name, args, doc, body, groups, const_syms):
-    """Source lines of one closure returning the tuples of symbols ``groups``."""
-    lines = ["", f"    def {name}({', '.join(args)}):", *doc]
+def _function(pr, name, args, doc, body, groups, prologue=(), as_lists=False):
+    """Source lines of one closure returning the tuples (or lists) of symbols ``groups``."""
+    lines = ["", f"    def {name}({', '.join(args)}):", *doc, *(f"        {p}" for p in prologue)]
     # keep only the body lines this function's outputs need (transitively)
     need = {str(s) for g in groups for s in g}
     keep = []
@@ -322,6 +408,12 @@ def _function(pr, name, args, doc, body, groups, const_syms):
             need |= {str(s) for s in expr.free_symbols}
     for sym, expr in reversed(keep):
         lines.append(f"        {sym} = {pr(expr)}")
+    if as_lists:
+        lines.append("        return (")
+        for g in groups:
+            lines.append("            [" + ", ".join(str(s) for s in g) + "],")
+        lines.append("        )")
+        return lines
     if len(groups) == 1:
         lines.append("        return (" + ", ".join(str(s) for s in groups[0]) + ")")
         return lines
@@ -334,10 +426,12 @@ def _function(pr, name, args, doc, body, groups, const_syms):
 
 def generate() -> str:
     """The source text of ``robot/_terms.py``."""
-    sp, args, outs = _build()
+    sp, args, outs, (phi, base_rates) = _build()
     param_syms = [sp.Symbol(n, real=True) for n in PARAMS]
     prog, groups, (tau, f) = _program(sp, args, outs)
-    consts, body = _hoist(sp, prog, param_syms)
+    rk4_prog, rk4_args, rk4_out = _rk4(sp, prog, args, groups["plant_accel"][0], tau, f, phi,
+                                       base_rates)
+    consts, (body, rk4_body) = _hoist(sp, [prog, rk4_prog], param_syms)
     pr = _printer(sp)
     state = [str(a) for a in args]
     lines = [
@@ -361,23 +455,30 @@ def generate() -> str:
     ]
     for sym, expr in consts:
         lines.append(f"    {sym} = {pr(expr)}")
-    const_syms = {str(s) for s, _ in consts}
     lines += _function(pr, "terms", state, [
         '        """``(H (10: upper triangle, row-major), h = C zdot + g (4), J (8, row-major),',
         '        Jdot zdot (2), (ee - C (2), ee velocity J zdot (2)))``."""',
-    ], body, groups["terms"], const_syms)
+    ], body, groups["terms"])
     lines += _function(pr, "control_terms", state, [
         '        """``terms`` and ``(W00, W01, W11)``, the upper triangle of',
         '        ``W = (J H^-1 J^T)^-1``."""',
-    ], body, groups["control_terms"], const_syms)
+    ], body, groups["control_terms"])
     lines += _function(pr, "plant_accel", state + [str(t) for t in tau] + [str(s) for s in f], [
         '        """``zddot`` (4) solving ``H zddot = tau + J^T f - h``; ``tau`` (4) are the',
         '        generalized forces, ``f = (fx, fy)`` the end-effector force in the base frame."""',
-    ], body, groups["plant_accel"], const_syms)
+    ], body, groups["plant_accel"])
+    q_names, rest = rk4_args[:7], rk4_args[7:]
+    lines += _function(pr, "rk4_step", ["q", "z", *rest[4:]], [
+        '        """One classical Runge-Kutta step of ``dt`` (s) from the extended coordinates',
+        '        ``q`` (7) and velocities ``z`` (4) under the generalized forces ``tau`` and the',
+        '        world-frame end-effector force ``(Fx, Fy)``, both held; returns the new ``q`` and',
+        '        ``z`` as lists. The four stages are ``plant_accel`` inlined."""',
+    ], rk4_body, [rk4_out[:7], rk4_out[7:]],
+        prologue=[", ".join(q_names) + " = q", ", ".join(rest[:4]) + " = z"], as_lists=True)
     lines += [
         "",
         "    return SimpleNamespace(terms=terms, control_terms=control_terms, "
-        "plant_accel=plant_accel)",
+        "plant_accel=plant_accel, rk4_step=rk4_step)",
     ]
     return "\n".join(lines) + "\n"
 

@@ -190,6 +190,7 @@ class Plant:
         self.params = params if params is not None else WMMParams()
         self.dyn = FastDynamics(self.params)
         self._accel = self.dyn.base_frame.plant_accel
+        self._rk4 = self.dyn.base_frame.rk4_step
         self._c = self.params.r / (2.0 * self.params.b)
         self._cb = 0.5 * self.params.r
         self.walls = tuple(walls)
@@ -276,18 +277,20 @@ class Plant:
     def step_lists(self, t0: float, q0: list[float], z0: list[float], tau_m: Sequence[float],
                    dt: float, F_ext: Vec = (0.0, 0.0)) -> tuple[list[float], list[float]]:
         """:meth:`step` on plain lists ``q`` (7) and ``zd`` (4), for hot loops."""
-        # RK4 unrolled on scalars: the four stages of :meth:`derivatives` without building
-        # their state lists. Wheel angles do not enter the dynamics, so their stage values are
-        # never formed; only their slopes (the wheel rates) are summed.
-        X, Y, P, WR, WL, T1, T2 = q0
-        Z0, Z1, Z2, Z3 = z0
         tR, tL, tm1, tm2 = tau_m
         k = self._c
         g0, g1, g2, g3 = tR - k * tm1, tL + k * tm1, tm1 - tm2, tm2  # S^T E tau_m
-        accel, env_force, env = self._accel, self._env_force, self._has_env
+        if not self._has_env:  # the force is F_ext alone: the whole step is generated code
+            return self._rk4(q0, z0, g0, g1, g2, g3, F_ext[0], F_ext[1], dt)
+        # Walls and disturbances are Python objects evaluated at every stage: RK4 unrolled on
+        # scalars, the four stages of :meth:`derivatives` without building their state lists.
+        # Wheel angles do not enter the dynamics, so their stage values are never formed;
+        # only their slopes (the wheel rates) are summed.
+        X, Y, P, WR, WL, T1, T2 = q0
+        Z0, Z1, Z2, Z3 = z0
+        accel, env_force = self._accel, self._env_force
         cb, cw, d = self._cb, self._c, self.params.d
         fx0, fy0 = F_ext
-        fx, fy = fx0, fy0
         h2 = 0.5 * dt
         x, y, p, t1, t2 = X, Y, P, T1, T2
         u0, u1, u2, u3 = Z0, Z1, Z2, Z3
@@ -299,9 +302,8 @@ class Plant:
             w = cw * (u0 - u1)
             dw = d * w
             xd, yd = v * c - dw * s, v * s + dw * c
-            if env:
-                ex, ey = env_force(t, x, y, c, s, t1, t2, xd, yd, w, u2, u3)
-                fx, fy = fx0 + ex, fy0 + ey
+            ex, ey = env_force(t, x, y, c, s, t1, t2, xd, yd, w, u2, u3)
+            fx, fy = fx0 + ex, fy0 + ey
             d0, d1, d2, d3 = accel(t1 - p, t2 - p, u0, u1, u2, u3, g0, g1, g2, g3,
                                    c * fx + s * fy, c * fy - s * fx)
             sx += wgt * xd
