@@ -230,3 +230,36 @@ def test_fleet_view_of_a_missing_folder_is_a_clear_error(tmp_path):
     r = subprocess.run([sys.executable, "-m", "fleet.cli", "view", str(tmp_path / "nope")],
                        cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "recording.mcap" in r.stderr
+
+
+@pytest.fixture(scope="module")
+def beam_run(tmp_path_factory):
+    from fleet.scenario import load as load_scenario
+
+    out = tmp_path_factory.mktemp("web-beam") / "run"
+    sc = load_scenario(ROOT / "scenarios" / "transport" / "beam_line.yaml",
+                       ["duration=1.5", "metrics.settle_time=0.5"])
+    run(sc, out, progress=False)
+    return out
+
+
+def test_replay_of_a_transport_draws_the_payload_and_plots_its_sharing(server, beam_run):
+    rec = load(beam_run)
+    v = ReplayViewer(server, rec)
+    assert v.has_payload and "payload" in v._follow_dd.options
+    assert {"share", "internal"} <= set(v._plots)
+    v.seek(1.0)
+    assert v.draw_once(force=True)
+    fr = v.current_frame()
+    pay = rec.tracks["payload"]
+    k = int(np.searchsorted(pay.t, 1.0, side="right") - 1)
+    np.testing.assert_array_equal(fr.payload.pose, pay.pose[k])
+    layer = v.scene._payload
+    np.testing.assert_allclose(layer.slab.position[:2], pay.pose[k, :2])
+    np.testing.assert_allclose(layer.anchors.pos[:, :2], pay.anchors[k].reshape(-1, 2),
+                               atol=1e-6)
+    # pin forces on the payload are the opposite of the robots' pin forces
+    np.testing.assert_allclose(fr.payload.forces[0], -rec.robots["left"].F_pin[k])
+    assert np.nansum(fr.payload.shares) == pytest.approx(1.0)
+    v._follow = "payload"
+    assert v.follow_target(fr) == pytest.approx(tuple(pay.pose[k, :2]))

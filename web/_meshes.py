@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["box", "cone", "cylinder", "sphere"]
+__all__ = ["box", "cone", "cylinder", "prism", "sphere"]
 
 
 def _mesh(vertices: list | np.ndarray, faces: list | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -100,6 +100,28 @@ def sphere(subdivisions: int = 1) -> tuple[np.ndarray, np.ndarray]:
             nf += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
         f = nf
     return _mesh(0.5 * np.asarray(verts), f)
+
+
+def prism(outline: np.ndarray, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """A convex polygon ``outline`` (K, 2), counter-clockwise, extruded over
+    ``[-height / 2, height / 2]`` in z, capped; each face with its own vertices."""
+    xy = np.asarray(outline, float).reshape(-1, 2)
+    k = len(xy)
+    lo, hi = -height / 2, height / 2
+    verts = [np.column_stack([xy, np.full(k, lo)]), np.column_stack([xy, np.full(k, hi)])]
+    faces = []
+    for i in range(1, k - 1):  # caps: fans (convex)
+        faces += [[0, i + 1, i], [k, k + i, k + i + 1]]
+    base = 2 * k
+    side = []
+    for i in range(k):
+        j = (i + 1) % k
+        quad = [[*xy[i], lo], [*xy[j], lo], [*xy[j], hi], [*xy[i], hi]]
+        side.append(quad)
+        b = base + 4 * i
+        faces += [[b, b + 1, b + 2], [b, b + 2, b + 3]]
+    v = np.concatenate([*verts, np.asarray(side, float).reshape(-1, 3)])
+    return _mesh(v, faces)
 
 
 def _to_axis(v: np.ndarray, axis: int) -> np.ndarray:

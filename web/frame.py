@@ -7,33 +7,75 @@ recorded run at any time, and the time-series windows the plots show.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Frame", "PayloadFrame", "RecordingFrames", "SERIES"]
+__all__ = ["Frame", "PayloadFrame", "RecordingFrames", "SERIES", "TRANSPORT_SERIES",
+           "obstacle_outlines", "payload_outline"]
 
-# The plotted time series: key -> (title, unit).
+# The plotted time series, one line per robot: key -> (title, unit).
 SERIES: dict[str, tuple[str, str]] = {
     "force": ("wrist force |F|", "N"),
     "ee_error": ("end-effector error", "m"),
     "axle_error": ("base (axle) error", "m"),
 }
+# With a payload: each robot's share of the load, and the internal (squeeze) force, one line.
+TRANSPORT_SERIES: dict[str, tuple[str, str]] = {
+    "share": ("load share", "-"),
+    "internal": ("internal force", "N"),
+}
+
+
+def payload_outline(spec: Mapping[str, Any]) -> np.ndarray:
+    """The outline (K, 2) of a scenario's ``payload`` block in the payload frame (m)."""
+    shape = spec.get("shape") or {}
+    kind = shape.get("kind")
+    if kind == "box":
+        a, b = (float(v) / 2 for v in shape["size"])
+        return np.array([(-a, -b), (a, -b), (a, b), (-a, b)])
+    if kind == "polygon":
+        return np.asarray(shape["vertices"], float).reshape(-1, 2)
+    if kind == "circle":
+        th = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+        return float(shape["radius"]) * np.column_stack([np.cos(th), np.sin(th)])
+    raise ValueError(f"unknown payload shape kind {kind!r}; known: 'box', 'polygon', 'circle'")
+
+
+def obstacle_outlines(env: Mapping[str, Any]) -> list[tuple[str, np.ndarray]]:
+    """``(name, outline (K, 2))`` in the world frame (m) of a scenario's obstacles; a segment
+    is the rectangle of its thickness."""
+    out = []
+    for ob in env.get("obstacles") or []:
+        kind = ob.get("kind")
+        if kind == "box":
+            a, b = (float(v) / 2 for v in ob["size"])
+            c, s = np.cos(ob.get("angle", 0.0)), np.sin(ob.get("angle", 0.0))
+            local = np.array([(-a, -b), (a, -b), (a, b), (-a, b)])
+            pts = np.asarray(ob["center"], float) + local @ np.array([[c, s], [-s, c]])
+        elif kind == "polygon":
+            pts = np.asarray(ob["vertices"], float).reshape(-1, 2)
+        elif kind == "segment":
+            a, b = np.asarray(ob["a"], float), np.asarray(ob["b"], float)
+            u = (b - a) / max(float(np.linalg.norm(b - a)), 1e-12)
+            n = np.array([-u[1], u[0]]) * max(float(ob.get("radius", 0.05)), 0.01)
+            pts = np.array([a - n, b - n, b + n, a + n])
+        else:
+            continue
+        out.append((str(ob.get("name", kind)), pts))
+    return out
 
 
 @dataclass
 class PayloadFrame:
-    """The payload at one instant: its pose ``(x, y, theta)`` (m, rad), the outline of its
-    shape in its own frame (K, 2), the anchors (A, 2) in the world frame, the end-effector each
-    anchor is pinned to (A, 2), the pin forces acting on the payload (A, 2, N) and each pin's
-    share of the load (A,), in [0, 1]."""
+    """The payload at one instant: its pose ``(x, y, theta)`` (m, rad) and, one row per robot
+    in scene order, the anchors (N, 2) in the world frame, the pin forces acting on the
+    payload (N, 2) (N) and each pin's share of the load (N,), in [0, 1] (NaN: no load)."""
 
     pose: np.ndarray
-    outline: np.ndarray
     anchors: np.ndarray
-    pins: np.ndarray
     forces: np.ndarray
     shares: np.ndarray
 
@@ -76,15 +118,29 @@ class RecordingFrames:
         self.t_start = min(float(tr.t[0]) for tr in tracks)
         self.t_end = max(float(tr.t[-1]) for tr in tracks)
         self._walls = len(recording.wall_names)
-        # The plotted series, computed once: norms over each tick.
-        self._series = []
-        for tr in tracks:
-            s = {
-                "force": np.hypot(*tr.F_meas.T) if "F_meas" in tr else np.zeros(len(tr)),
-                "ee_error": _dist(tr, "ee", "ee_des"),
-                "axle_error": _dist(tr, "axle", "axle_des"),
-            }
-            self._series.append(s)
+        # The plotted series, computed once: (times, values) per line.
+        self._series: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        for key, f in (("force", lambda tr: _norm(tr, "F_meas")),
+                       ("ee_error", lambda tr: _dist(tr, "ee", "ee_des")),
+                       ("axle_error", lambda tr: _dist(tr, "axle", "axle_des"))):
+            self._series[key] = [(tr.t, f(tr)) for tr in tracks]
+        self.series: dict[str, tuple[str, str]] = dict(SERIES)
+        self.series_labels: dict[str, list[str]] = dict.fromkeys(SERIES, self.names)
+        tracks_ = getattr(recording, "tracks", {}) or {}
+        self.payload = tracks_.get("payload")
+        self.payload_spec = (recording.scenario or {}).get("payload")
+        self._tm = None
+        if self.payload is not None and len(self.payload) and self.names == list(
+                recording.robot_names) and all("F_pin" in tr for tr in tracks):
+            from payload.metrics import transport_metrics
+
+            tm = transport_metrics(recording)
+            self._tm = tm
+            self._series["share"] = [(tm.t, tm.load_share[:, i]) for i in range(len(tracks))]
+            self._series["internal"] = [(tm.t, tm.internal_norm)]
+            self.series.update(TRANSPORT_SERIES)
+            self.series_labels["share"] = self.names
+            self.series_labels["internal"] = ["internal"]
 
     @property
     def duration(self) -> float:
@@ -108,6 +164,16 @@ class RecordingFrames:
 
         status = ["ok" if t <= tr.t[-1] else "ended" for tr in tracks]
         wall = stack("wall_force", (-1, 2)) if self._walls else None
+        payload = None
+        if self._tm is not None:
+            tm = self._tm
+            k = int(np.clip(np.searchsorted(tm.t, t, side="right") - 1, 0, len(tm.t) - 1))
+            payload = PayloadFrame(
+                pose=self.payload.pose[k].copy(),
+                anchors=self.payload.anchors[k].reshape(-1, 2).copy(),
+                forces=tm.forces[k].copy(),
+                shares=tm.load_share[k].copy(),
+            )
         return Frame(
             t=float(t),
             q=stack("q", (7,)),
@@ -116,20 +182,36 @@ class RecordingFrames:
             ee_des=stack("ee_des", (2,)),
             axle_des=stack("axle_des", (2,)),
             status=status,
+            payload=payload,
         )
 
     def window(self, key: str, t: float, span: float, points: int = 200
                ) -> tuple[np.ndarray, list[np.ndarray]]:
-        """The series ``key`` (see :data:`SERIES`) of every robot over ``[t - span, t]`` on a
-        common time grid of at most ``points`` samples: ``(times, [values per robot])``."""
+        """The series ``key`` (a key of :attr:`series`) over ``[t - span, t]`` on a common
+        time grid of at most ``points`` samples: ``(times, [values per line])``, one line per
+        robot (or one, for the internal force)."""
         lo = max(self.t_start, t - span)
         grid = np.linspace(lo, max(lo, t), points)
         ys = []
-        for tr, s in zip(self._tracks, self._series):
-            y = np.interp(grid, tr.t, s[key])
-            y[grid > tr.t[-1]] = np.nan  # a track cut short draws nothing after its end
+        for tt, v in self._series[key]:
+            y = np.interp(grid, tt, v) if len(tt) else np.full(points, np.nan)
+            if len(tt):
+                y[grid > tt[-1]] = np.nan  # a track cut short draws nothing after its end
             ys.append(y)
         return grid, ys
+
+    def payload_path(self, key: str, t0: float, t1: float, points: int = 400) -> np.ndarray:
+        """The payload's recorded ``pose`` or ``pose_des`` positions (K, 2) in [t0, t1]."""
+        if self.payload is None or key not in self.payload:
+            return np.empty((0, 2))
+        tt = self.payload.t
+        i0 = int(np.searchsorted(tt, t0, side="left"))
+        i1 = int(np.searchsorted(tt, t1, side="right"))
+        xy = self.payload[key][i0:i1, :2]
+        if len(xy) > points:
+            step = int(np.ceil(len(xy) / points))
+            xy = np.concatenate([xy[::step], xy[-1:]])
+        return np.asarray(xy, dtype=float)
 
     def path(self, key: str, t0: float, t1: float, points: int = 400) -> list[np.ndarray]:
         """Every robot's recorded 2-D field ``key`` (e.g. ``ee``, ``axle_des``) between times
@@ -147,6 +229,10 @@ class RecordingFrames:
                 xy = np.concatenate([xy[::step], xy[-1:]])
             out.append(np.asarray(xy, dtype=float))
         return out
+
+
+def _norm(tr: Any, a: str) -> np.ndarray:
+    return np.hypot(*tr[a].T) if a in tr else np.zeros(len(tr))
 
 
 def _dist(tr: Any, a: str, b: str) -> np.ndarray:

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from web.frame import Frame, RecordingFrames
+from web.frame import Frame, RecordingFrames, obstacle_outlines, payload_outline
 from web.server import start_server, url
 from web.viewer import Viewer
 
@@ -42,7 +42,11 @@ class ReplayViewer(Viewer):
         f = self.frames
         plans = dict(zip(names, zip(f.path("ee_des", f.t_start, f.t_end, 2000),
                                     f.path("axle_des", f.t_start, f.t_end, 2000))))
-        walls = (scenario.get("environment") or {}).get("walls") or []
+        env = scenario.get("environment") or {}
+        walls = env.get("walls") or []
+        outline = None
+        if f.payload is not None and f.payload_spec:
+            outline = payload_outline(f.payload_spec)
         self._t = f.t_start
         self._playing = False
         self._speed = 1.0
@@ -51,7 +55,10 @@ class ReplayViewer(Viewer):
         self._frame_lock = threading.Lock()
         self._frame_cache: tuple[float, Frame] | None = None
         super().__init__(server, names, _robot_params(scenario, names), walls, plans,
-                         title=title or f"replay: {scenario.get('name', 'run')}")
+                         title=title or f"replay: {scenario.get('name', 'run')}",
+                         series=f.series, series_labels=f.series_labels, payload=outline,
+                         payload_plan=f.payload_path("pose_des", f.t_start, f.t_end, 2000),
+                         obstacles=obstacle_outlines(env))
 
     # -- panel -------------------------------------------------------------------------------
 
@@ -127,9 +134,10 @@ class ReplayViewer(Viewer):
     def plot_window(self, key: str, span: float) -> tuple[np.ndarray, list[np.ndarray]]:
         return self.frames.window(key, self._t, span)
 
-    def trace_paths(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    def trace_paths(self) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
         f = self.frames
-        return f.path("ee", f.t_start, self._t), f.path("axle", f.t_start, self._t)
+        return (f.path("ee", f.t_start, self._t), f.path("axle", f.t_start, self._t),
+                f.payload_path("pose", f.t_start, self._t))
 
     def status_html(self, frame: Frame) -> str:
         faults = [e for e in self.recording.events

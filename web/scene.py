@@ -37,6 +37,10 @@ _SPOKE_COLOR = (235, 235, 235)
 _JOINT_COLOR = (60, 60, 60)
 _MARK_COLOR = (255, 255, 255)
 _WALL_COLOR = (150, 150, 160)
+_OBSTACLE_COLOR = (120, 120, 130)
+_PAYLOAD_COLOR = (205, 170, 110)
+_PAYLOAD_PLAN_COLOR = (150, 150, 150)
+_PAYLOAD_TRACE_COLOR = (110, 80, 40)
 # Tableau's ten without its red (wall forces) and grey (wheels); then golden-angle hues.
 _PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75),
             (227, 119, 194), (188, 189, 34), (23, 190, 207)]
@@ -67,8 +71,10 @@ def _wire(colors: np.ndarray) -> np.ndarray:
 
 
 def _share_colors(shares: np.ndarray) -> np.ndarray:
-    """Load share 0 -> blue, equal -> yellow-ish, 1 -> red (uint8, (A, 3))."""
-    s = np.clip(np.nan_to_num(np.asarray(shares, float)), 0.0, 1.0)
+    """Colours (uint8, (N, 3)) of N load shares: none blue, an equal share (1/N) yellow,
+    twice that or more red."""
+    shares = np.asarray(shares, float).reshape(-1)
+    s = np.clip(np.nan_to_num(shares) * len(shares) / 2.0, 0.0, 1.0)
     r = np.clip(2.0 * s, 0, 1)
     b = np.clip(1.0 - 2.0 * s, 0, 1)
     g = 1.0 - np.abs(2.0 * s - 1.0)
@@ -168,7 +174,9 @@ class FleetScene:
     def __init__(self, server: Any, names: Sequence[str], params: Sequence[Mapping[str, Any]],
                  walls: Sequence[Mapping[str, Any]] = (),
                  plans: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
-                 root: str = "/fleet") -> None:
+                 root: str = "/fleet", payload: np.ndarray | None = None,
+                 payload_plan: np.ndarray | None = None,
+                 obstacles: Sequence[tuple[str, np.ndarray]] = ()) -> None:
         self.server = server
         self.scene = server.scene
         self.names = list(names)
@@ -179,7 +187,9 @@ class FleetScene:
         self.root = root
         self.force_scale = 0.005  # m of arrow per N
         self.plans = plans or {}
-        self._payload: _PayloadLayer | None = None
+        self.obstacles = [(name, np.asarray(pts, float)) for name, pts in obstacles]
+        self.payload_plan = (np.empty((0, 2)) if payload_plan is None
+                             else np.asarray(payload_plan, float).reshape(-1, 2))
         self._extent = self._compute_extent()
 
         b = self.body
@@ -237,6 +247,13 @@ class FleetScene:
             f"{root}/traces/ee", *_segments([], self.colors, ARM_Z), thickness=0.012)
         self._trace_base = self.scene.add_line_segments(
             f"{root}/traces/base", *_segments([], self.colors, 0.005), thickness=0.012)
+        self._payload: _PayloadLayer | None = None
+        self._trace_payload = None
+        if payload is not None:
+            self._payload = _PayloadLayer(self.scene, f"{root}/payload", payload, n)
+            self._trace_payload = self.scene.add_line_segments(
+                f"{root}/traces/payload", *_segments([], _PAYLOAD_TRACE_COLOR, 0.004),
+                thickness=0.015)
 
     # -- static parts -----------------------------------------------------------------------
 
@@ -246,6 +263,7 @@ class FleetScene:
             pts += [np.asarray(ee).reshape(-1, 2), np.asarray(base).reshape(-1, 2)]
         for w in self.walls:
             pts.append(np.asarray(w["point"], float).reshape(1, 2))
+        pts += [o for _, o in self.obstacles] + [self.payload_plan]
         p = np.concatenate(pts)
         lo, hi = p.min(axis=0) - 1.0, p.max(axis=0) + 1.0
         return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
@@ -276,6 +294,16 @@ class FleetScene:
                 wxyz=tuple(yaw_quaternions(np.array([yaw]))[0]), opacity=0.7,
                 cast_shadow=False, receive_shadow=False,
             )
+        for name, outline in self.obstacles:
+            v, f = _meshes.prism(_ccw(outline), 0.25)
+            self.scene.add_mesh_simple(
+                f"{self.root}/obstacles/{name}", v, f, color=_OBSTACLE_COLOR,
+                material=MATERIAL, flat_shading=True, position=(0.0, 0.0, 0.125),
+                cast_shadow=False, receive_shadow=False)
+        self._plan_payload = self.scene.add_line_segments(
+            f"{self.root}/plan/payload",
+            *_segments([self.payload_plan], np.array([_PAYLOAD_PLAN_COLOR]), 0.002),
+            thickness=0.012)
         ee_paths = [self.plans.get(nm, (np.empty((0, 2)),) * 2)[0] for nm in self.names]
         base_paths = [self.plans.get(nm, (np.empty((0, 2)),) * 2)[1] for nm in self.names]
         pale = _lighter(self.colors, 0.55)
@@ -285,16 +313,23 @@ class FleetScene:
             f"{self.root}/plan/base", *_segments(base_paths, pale, 0.003), thickness=0.008)
 
     def set_plan_visible(self, visible: bool) -> None:
-        self._plan_ee.visible = self._plan_base.visible = bool(visible)
+        v = bool(visible)
+        self._plan_ee.visible = self._plan_base.visible = self._plan_payload.visible = v
 
     def set_traces_visible(self, visible: bool) -> None:
-        self.traces_visible = bool(visible)
-        self._trace_ee.visible = self._trace_base.visible = bool(visible)
+        self.traces_visible = v = bool(visible)
+        self._trace_ee.visible = self._trace_base.visible = v
+        if self._trace_payload is not None:
+            self._trace_payload.visible = v
 
-    def set_traces(self, ee: Sequence[np.ndarray], base: Sequence[np.ndarray]) -> None:
-        """The travelled end-effector and axle paths, (K, 2) per robot."""
+    def set_traces(self, ee: Sequence[np.ndarray], base: Sequence[np.ndarray],
+                   payload: np.ndarray | None = None) -> None:
+        """The travelled end-effector and axle paths, (K, 2) per robot, and the payload's."""
         self._trace_ee.points, self._trace_ee.colors = _segments(ee, self.colors, ARM_Z)
         self._trace_base.points, self._trace_base.colors = _segments(base, self.colors, 0.006)
+        if payload is not None and self._trace_payload is not None:
+            tp = self._trace_payload
+            tp.points, tp.colors = _segments([payload], np.array([_PAYLOAD_TRACE_COLOR]), 0.004)
 
     # -- one frame ---------------------------------------------------------------------------
 
@@ -360,9 +395,7 @@ class FleetScene:
         C.send()
         self.shafts.send()
 
-        if frame.payload is not None:
-            if self._payload is None:
-                self._payload = _PayloadLayer(self.scene, f"{self.root}/payload", frame.payload)
+        if frame.payload is not None and self._payload is not None:
             self._payload.update(frame.payload, self.force_scale)
 
     def _update_arrows(self, ee: np.ndarray, frame: Frame) -> None:
@@ -378,6 +411,13 @@ class FleetScene:
         vec = np.concatenate([vec[:, 0], vec[:, 1:].reshape(-1, 2)])
         _place_arrows(self.shafts, self.s_shaft.sl, self.cones, self.s_head.sl,
                       starts, vec * self.force_scale, ARM_Z + LINK_H)
+
+
+def _ccw(outline: np.ndarray) -> np.ndarray:
+    xy = np.asarray(outline, float).reshape(-1, 2)
+    x, y = xy[:, 0], xy[:, 1]
+    area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    return xy if area >= 0 else xy[::-1]
 
 
 def _place_arrows(shafts: _Batch, s_sl: slice, heads: _Batch, h_sl: slice,
@@ -402,49 +442,50 @@ def _place_arrows(shafts: _Batch, s_sl: slice, heads: _Batch, h_sl: slice,
 
 
 class _PayloadLayer:
-    """The payload: outline (a node moved as a whole), anchors, pin joints and pin forces
-    coloured by load share. Created at the first frame that has a payload."""
+    """The payload: a slab of its shape at arm height (one node, moved as a whole), the
+    anchors, the pin joints (short vertical pins) and the pin forces on the payload, coloured
+    by load share (blue: none, yellow: an equal share of two, red: all of it)."""
 
-    def __init__(self, scene: Any, root: str, pf: PayloadFrame) -> None:
-        outline = np.asarray(pf.outline, float).reshape(-1, 2)
-        closed = np.concatenate([outline, outline[:1]])
-        pts, cols = _segments([closed], np.array([[90, 90, 90]], np.uint8), 0.0)
-        self.outline = scene.add_line_segments(f"{root}/outline", pts, cols, thickness=0.025)
-        a = len(np.asarray(pf.anchors).reshape(-1, 2))
-        self.n = a
+    THICKNESS = 0.03
+
+    def __init__(self, scene: Any, root: str, outline: np.ndarray, n: int) -> None:
+        self.z = ARM_Z + LINK_H - 0.01
+        v, f = _meshes.prism(_ccw(outline), self.THICKNESS)
+        self.slab = scene.add_mesh_simple(
+            f"{root}/body", v, f, color=_PAYLOAD_COLOR, material=MATERIAL, opacity=0.85,
+            flat_shading=True, cast_shadow=False, receive_shadow=False,
+            position=(0.0, 0.0, self.z),
+        )
+        self.n = n
         spheres = _Allocator()
-        self.s_anchor = spheres.take(np.tile((90, 90, 90), (a, 1)), 0.05)
-        self.spheres = spheres.batch(scene, f"{root}/anchors", _meshes.sphere())
-        pins = _Allocator()  # pin joints: short boxes from anchor to end-effector
-        self.s_pin = pins.take(np.tile((30, 30, 30), (a, 1)), (0.0, 0.015, 0.015))
-        self.pins = pins.batch(scene, f"{root}/pins", _meshes.box())
+        self.s_anchor = spheres.take(np.tile(_JOINT_COLOR, (n, 1)), 0.035)
+        self.anchors = spheres.batch(scene, f"{root}/anchors", _meshes.sphere())
+        pins = _Allocator()
+        self.s_pin = pins.take(np.tile((25, 25, 25), (n, 1)), (0.025, 0.025, 0.09))
+        self.pins = pins.batch(scene, f"{root}/pins", _meshes.cylinder(axis=2))
         cyl = _Allocator()
-        self.s_shaft = cyl.take(np.tile((0, 0, 0), (a, 1)), 0.0)
+        self.s_shaft = cyl.take(np.tile((0, 0, 0), (n, 1)), 0.0)
         self.shafts = cyl.batch(scene, f"{root}/force_shafts", _meshes.cylinder(axis=0))
         cones = _Allocator()
-        self.s_head = cones.take(np.tile((0, 0, 0), (a, 1)), 0.0)
+        self.s_head = cones.take(np.tile((0, 0, 0), (n, 1)), 0.0)
         self.heads = cones.batch(scene, f"{root}/force_heads", _meshes.cone())
 
     def update(self, pf: PayloadFrame, force_scale: float) -> None:
-        x, y, th = (float(v) for v in np.asarray(pf.pose).reshape(3))
-        z = ARM_Z + LINK_H
-        self.outline.position = (x, y, z)
-        self.outline.wxyz = tuple(float(v) for v in yaw_quaternions(np.array([th]))[0])
+        x, y, th = (float(v) for v in np.asarray(pf.pose, float).reshape(3))
+        self.slab.position = (x, y, self.z)
+        self.slab.wxyz = tuple(float(v) for v in yaw_quaternions(np.array([th]))[0])
         anchors = np.asarray(pf.anchors, float).reshape(-1, 2)
-        self.spheres.pos[:, :2] = anchors
-        self.spheres.pos[:, 2] = z
-        self.spheres.send()
-        pins = np.asarray(pf.pins, float).reshape(-1, 2)
-        d = pins - anchors
-        self.pins.pos[:, :2] = (pins + anchors) / 2
-        self.pins.pos[:, 2] = z
-        self.pins.quat[:] = yaw_quaternions(np.arctan2(d[:, 1], d[:, 0]))
-        self.pins.scale[:, 0] = np.hypot(d[:, 0], d[:, 1])
+        self.anchors.pos[:, :2] = anchors
+        self.anchors.pos[:, 2] = self.z + self.THICKNESS / 2 + 0.01
+        self.anchors.send()
+        self.pins.pos[:, :2] = anchors
+        self.pins.pos[:, 2] = self.z
         self.pins.send()
         colors = _share_colors(pf.shares)
         self.shafts.colors[:] = colors
         self.heads.colors[:] = colors
         _place_arrows(self.shafts, slice(None), self.heads, slice(None), anchors,
-                      np.asarray(pf.forces, float).reshape(-1, 2) * force_scale, z + 0.02)
+                      np.asarray(pf.forces, float).reshape(-1, 2) * force_scale,
+                      self.z + self.THICKNESS / 2 + 0.03)
         self.shafts.send()
         self.heads.send()

@@ -42,7 +42,10 @@ class Viewer:
     def __init__(self, server: Any, names: Sequence[str], params: Sequence[Mapping[str, Any]],
                  walls: Sequence[Mapping[str, Any]] = (),
                  plans: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
-                 title: str = "fleet") -> None:
+                 title: str = "fleet", series: Mapping[str, tuple[str, str]] | None = None,
+                 series_labels: Mapping[str, Sequence[str]] | None = None,
+                 payload: np.ndarray | None = None, payload_plan: np.ndarray | None = None,
+                 obstacles: Sequence[tuple[str, np.ndarray]] = ()) -> None:
         self.server = server
         self.names = list(names)
         self.title = title
@@ -53,7 +56,9 @@ class Viewer:
         # 30x in frame rate; the flat "toon" materials of the scene need neither.
         server.scene.configure_default_lights(True, cast_shadow=False)
         server.scene.configure_environment_map(None)
-        self.scene = FleetScene(server, self.names, params, walls, plans)
+        self.has_payload = payload is not None
+        self.scene = FleetScene(server, self.names, params, walls, plans, payload=payload,
+                                payload_plan=payload_plan, obstacles=obstacles)
         self._set_initial_camera()
         self._follow = "none"
         self._stop = threading.Event()
@@ -81,9 +86,12 @@ class Viewer:
         self._status_text = ""
         self._plots = {}
         self._plot_data: dict[str, tuple[np.ndarray, ...]] = {}
+        series = dict(series if series is not None else SERIES)
+        labels = dict(series_labels or {})
         with gui.add_folder("Plots"):
-            for key, (label, unit) in SERIES.items():
-                self._plots[key] = self._add_plot(f"{label} ({unit})")
+            for key, (label, unit) in series.items():
+                title_ = f"{label} ({unit})" if unit != "-" else label
+                self._plots[key] = self._add_plot(title_, labels.get(key, self.names))
         server.on_client_connect(lambda _client: self._redraw())
 
     # -- for subclasses ----------------------------------------------------------------------
@@ -99,8 +107,9 @@ class Viewer:
         """The plotted series ``key`` over the last ``span`` s: ``(times, per robot)``."""
         return None
 
-    def trace_paths(self) -> tuple[list[np.ndarray], list[np.ndarray]] | None:
-        """The travelled ``(ee, axle)`` paths, (K, 2) per robot, or None."""
+    def trace_paths(self) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray | None] | None:
+        """The travelled ``(ee, axle, payload)`` paths, (K, 2) per robot (and one for the
+        payload, or None), or None."""
         return None
 
     def status_html(self, frame: Frame) -> str:
@@ -108,7 +117,7 @@ class Viewer:
         return ""
 
     def _follow_options(self) -> list[str]:
-        return ["none", *self.names]
+        return ["none", *(["payload"] if self.has_payload else []), *self.names]
 
     # -- the draw loop -----------------------------------------------------------------------
 
@@ -250,14 +259,16 @@ class Viewer:
         cam.position = (cx, cy - 0.75 * size, 0.6 * size)
         cam.up = (0.0, 0.0, 1.0)
 
-    def _add_plot(self, title: str) -> Any:
+    def _add_plot(self, title: str, labels: Sequence[str]) -> Any:
         from viser import uplot
 
-        n = len(self.names)
+        n = len(labels)
         x = np.array([0.0, 1e-3])
         data = (x, *(np.full(2, np.nan) for _ in range(n)))
         series = [uplot.Series(label="t (s)")]
-        for name, c in zip(self.names, self.scene.colors):
+        colors = dict(zip(self.names, self.scene.colors))
+        for name in labels:
+            c = colors.get(name, (60, 60, 60))
             series.append(uplot.Series(label=name, stroke=_hex(c), width=1.5))
         return self.server.gui.add_uplot(
             data, tuple(series), title=title, height=140,
