@@ -13,7 +13,9 @@ the robot, is what the wrist sensor reads). It gives ``xddot = u`` exactly (Eq. 
 
     tau = H v + C zdot + g + J^T (W (u - Jdot zdot - J v) - F)
 
-which needs only ``H^-1 J^T`` (two Cholesky solves). The task law is the impedance law of
+which needs only ``W``: with ``H = L L^T`` and ``Y = L^-1 J^T``, ``J H^-1 J^T = Y^T Y`` (one
+forward substitution per row of ``J``). :meth:`RedundancyController.compute` evaluates it in the
+base frame, on the generated terms of :mod:`robot._terms`. The task law is the impedance law of
 Eq. 18, ``u = xdd_d + k_v edot + k_p e + k_f (F_d - F_E)``, and ``v`` comes from the base
 tracking law (:mod:`robot.base_tracking`). Motor torques follow from ``tau = S^T E tau_m``.
 
