@@ -1,0 +1,414 @@
+"""The live view of a running scenario: telemetry from the bus, control back to the world.
+
+The viewer subscribes to ``fleet/<run>/telemetry`` and ``fleet/<run>/events`` and publishes
+:class:`fleet.messages.Control` on ``fleet/<run>/control`` (pause, resume, stop). The world
+never waits for it: a telemetry sample only replaces the newest one kept (a viewer that falls
+behind draws the newest and skips the rest), and the subscription callback does nothing but
+decode and append. Browsers may come and go; the run does not notice.
+
+The references drawn and used for the error plots come from the scenario itself (the plan of
+each robot, or the payload plan with each robot's slot and anchor on it).
+
+Run as its own process (``python -m web.live``) or inside another (:class:`LiveViewer`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from web.frame import (
+    SERIES,
+    TRANSPORT_SERIES,
+    Frame,
+    PayloadFrame,
+    obstacle_outlines,
+    payload_outline,
+)
+from web.pose import BodyParams, poses
+from web.server import start_server, url
+from web.viewer import Viewer
+
+__all__ = ["LiveViewer", "Plan", "main", "open_live"]
+
+STALE_AFTER = 2.0  # s of wall time without telemetry before the view says so
+
+
+def _on_body(pose: Sequence[float], p: Sequence[float]) -> np.ndarray:
+    x, y, th = pose
+    c, s = math.cos(th), math.sin(th)
+    return np.array([x + c * p[0] - s * p[1], y + s * p[0] + c * p[1]])
+
+
+class Plan:
+    """What each robot of ``scenario`` (a :class:`fleet.scenario.Scenario`) is meant to do:
+    desired end-effector and axle positions at time ``t``, and the payload's pose."""
+
+    def __init__(self, scenario: Any) -> None:
+        self.scenario = scenario
+        self.names = [r.name for r in scenario.robots]
+        self.transport = getattr(scenario, "payload", None) is not None
+        if self.transport:
+            from fleet import assembly
+
+            self.pose_path = assembly.build_plan(scenario)
+            self.slots = [tuple(r.slot) for r in scenario.robots]
+            self.anchors = [tuple(r.anchor) for r in scenario.robots]
+        else:
+            from fleet.world import build_plan
+
+            self.plans = [build_plan(r) for r in scenario.robots]
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``(ee_des (N, 2), axle_des (N, 2), payload pose_des (3,) or None)`` at ``t`` (s)."""
+        if self.transport:
+            pose = self.pose_path.sample(t)[0]
+            ee = np.array([_on_body(pose, a) for a in self.anchors])
+            axle = np.array([_on_body(pose, s[:2]) for s in self.slots])
+            return ee, axle, np.asarray(pose, float)
+        ee = np.array([p.ee.sample(t)[0] for p in self.plans], float)
+        axle = np.array([p.base.sample(t)[0] for p in self.plans], float)
+        return ee, axle, None
+
+    def paths(self, duration: float, points: int = 1500
+              ) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], np.ndarray | None]:
+        """Every robot's desired ``(ee, axle)`` path over the run, and the payload's."""
+        ts = np.linspace(0.0, duration, points)
+        samples = [self.at(float(t)) for t in ts]
+        ee = np.stack([s[0] for s in samples], axis=1)  # (N, points, 2)
+        axle = np.stack([s[1] for s in samples], axis=1)
+        plans = {n: (ee[i], axle[i]) for i, n in enumerate(self.names)}
+        pay = np.array([s[2][:2] for s in samples]) if self.transport else None
+        return plans, pay
+
+
+class _History:
+    """Telemetry samples kept for the plots (a sliding window) and the traces (all, thinned)."""
+
+    def __init__(self, n_lines: dict[str, int], window: int = 4000, trace: int = 4000) -> None:
+        self.lock = threading.Lock()
+        self.t: deque[float] = deque(maxlen=window)
+        self.series = {k: deque(maxlen=window) for k in n_lines}
+        self.trace_max = trace
+        self.trace_stride = 1
+        self._trace_count = 0
+        self.ee: list[np.ndarray] = []
+        self.axle: list[np.ndarray] = []
+        self.payload: list[np.ndarray] = []
+
+    def add(self, t: float, values: dict[str, np.ndarray], ee: np.ndarray, axle: np.ndarray,
+            payload: np.ndarray | None) -> None:
+        with self.lock:
+            if self.t and t < self.t[-1]:  # a new run on the same key: start again
+                self.t.clear()
+                for d in self.series.values():
+                    d.clear()
+                self.ee, self.axle, self.payload = [], [], []
+                self._trace_count = 0
+            self.t.append(t)
+            for k, v in values.items():
+                self.series[k].append(v)
+            self._trace_count += 1
+            if self._trace_count % self.trace_stride == 0:
+                self.ee.append(ee)
+                self.axle.append(axle)
+                if payload is not None:
+                    self.payload.append(payload)
+                if len(self.ee) >= self.trace_max:  # keep every other one: still the whole run
+                    self.ee, self.axle = self.ee[::2], self.axle[::2]
+                    self.payload = self.payload[::2]
+                    self.trace_stride *= 2
+
+    def window(self, key: str, t_end: float, span: float, points: int = 200
+               ) -> tuple[np.ndarray, list[np.ndarray]] | None:
+        with self.lock:
+            if not self.t:
+                return None
+            t = np.fromiter(self.t, float, len(self.t))
+            v = np.array(self.series[key])
+        keep = t >= t_end - span
+        t, v = t[keep], v[keep]
+        if len(t) > points:
+            idx = np.linspace(0, len(t) - 1, points).round().astype(int)
+            t, v = t[idx], v[idx]
+        if len(t) < 2:
+            return None
+        return t, [v[:, i] for i in range(v.shape[1])]
+
+    def traces(self) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray | None] | None:
+        with self.lock:
+            if not self.ee:
+                return None
+            ee, axle = np.array(self.ee), np.array(self.axle)
+            pay = np.array(self.payload) if self.payload else None
+        return ([ee[:, i] for i in range(ee.shape[1])], [axle[:, i] for i in range(ee.shape[1])],
+                pay)
+
+
+class LiveViewer(Viewer):
+    """The live view of run ``run_id`` of ``scenario`` (a :class:`fleet.scenario.Scenario`),
+    on ``server``, through ``bus`` (a :class:`fleet.bus.Bus` session the viewer may use
+    alone or share)."""
+
+    def __init__(self, server: Any, scenario: Any, bus: Any, run_id: str,
+                 title: str | None = None) -> None:
+        from fleet.bus import Keys
+
+        self.keys = Keys(run_id)
+        self.bus = bus
+        self.scenario_model = scenario
+        self.plan = Plan(scenario)
+        names = self.plan.names
+        self._index = {n: i for i, n in enumerate(names)}
+        data = scenario.to_dict()
+        params = [asdict(r.plant_params()) for r in scenario.robots]
+        self.body = BodyParams.from_params(params)
+        env = data.get("environment") or {}
+        plans, pay_plan = self.plan.paths(scenario.duration)
+        outline = payload_outline(data["payload"]) if self.plan.transport else None
+        self._com = (np.asarray(data["payload"].get("com") or (0.0, 0.0), float)
+                     if self.plan.transport else None)
+        series = dict(SERIES)
+        labels: dict[str, list[str]] = dict.fromkeys(SERIES, names)
+        if self.plan.transport:
+            series.update(TRANSPORT_SERIES)
+            labels.update({"share": names, "internal": ["internal"]})
+        self.history = _History({k: len(v) for k, v in labels.items()})
+        self._latest: Frame | None = None
+        self._latest_wall = 0.0
+        self._telemetry = None
+        self.samples = 0
+        self.events: list[dict[str, Any]] = []
+        self._faults: dict[str, str] = {}
+        self.finished = threading.Event()
+        super().__init__(server, names, params, env.get("walls") or [], plans,
+                         title=title or f"live: {scenario.name} (run {run_id})",
+                         series=series, series_labels=labels, payload=outline,
+                         payload_plan=pay_plan, obstacles=obstacle_outlines(env))
+        self._control = bus.publisher(self.keys.control)
+        self._subs = [
+            bus.subscribe_callback(self.keys.telemetry, self._on_telemetry),
+            bus.subscribe_callback(self.keys.events, self._on_event),
+        ]
+
+    # -- panel -------------------------------------------------------------------------------
+
+    def _build_controls(self) -> None:
+        gui = self.server.gui
+        with gui.add_folder("Run"):
+            self._time = gui.add_html("waiting for the world...")
+            self._pause_btn = gui.add_button("Pause")
+            self._resume_btn = gui.add_button("Resume")
+            self._stop_btn = gui.add_button("Stop", color="red")
+        self._pause_btn.on_click(lambda _: self.send_control("pause"))
+        self._resume_btn.on_click(lambda _: self.send_control("resume"))
+        self._stop_btn.on_click(lambda _: self.send_control("stop"))
+
+    def send_control(self, action: str) -> None:
+        """Ask the world to ``pause``, ``resume`` or ``stop``."""
+        from fleet.messages import Control, ControlAction
+
+        tick = self._telemetry.tick if self._telemetry is not None else 0
+        self._control.put(Control(tick=tick, action=ControlAction[action.upper()]).encode())
+
+    # -- from the bus (a bus thread: quick, no drawing) --------------------------------------
+
+    def _on_telemetry(self, key: str, payload: bytes) -> None:
+        from fleet.messages import MessageError, Telemetry
+
+        try:
+            msg = Telemetry.decode(payload)
+        except MessageError:
+            return
+        n = len(self.names)
+        q = np.zeros((n, 7))
+        ee = np.zeros((n, 2))
+        status = ["ok"] * n
+        seen = np.zeros(n, bool)
+        for r in msg.robots:
+            i = self._index.get(r.name)
+            if i is None:
+                continue
+            q[i], ee[i], seen[i] = r.q, r.ee, True
+            if r.faulted:
+                status[i] = "fault"
+        if not seen.all():
+            return  # another scenario on this key, or a partial sample: not ours to draw
+        extra = msg.extra
+        ee_des, axle_des, pose_des = self.plan.at(msg.t)
+        axle = poses(q, self.body).axle
+        wrist = np.full((n, 2), np.nan)
+        for i, name in enumerate(self.names):
+            for k in (f"wrist.{name}", f"pin.{name}"):
+                if k in extra and len(extra[k]) == 2:
+                    wrist[i] = extra[k]
+                    break
+        values = {
+            "force": np.hypot(wrist[:, 0], wrist[:, 1]),
+            "ee_error": np.hypot(*(ee - ee_des).T),
+            "axle_error": np.hypot(*(axle - axle_des).T),
+        }
+        payload = None
+        pay_xy = None
+        if self.plan.transport and "payload.pose" in extra:
+            pose = np.asarray(extra["payload.pose"], float)
+            anchors = np.array([_on_body(pose, a) for a in self.plan.anchors])
+            # pins measured on the robots; the payload feels the opposite
+            forces = -np.nan_to_num(wrist)
+            mag = np.hypot(forces[:, 0], forces[:, 1])
+            tot = mag.sum()
+            shares = mag / tot if tot > 0 else np.full(n, np.nan)
+            payload = PayloadFrame(pose=pose, anchors=anchors, forces=forces, shares=shares)
+            values["share"] = shares
+            values["internal"] = np.array([_internal(anchors, forces, pose, self._com)])
+            pay_xy = pose[:2]
+        elif self.plan.transport:
+            values["share"] = np.full(n, np.nan)
+            values["internal"] = np.array([np.nan])
+        for i, st in enumerate(status):
+            if st == "ok" and self.names[i] in self._faults:
+                status[i] = "fault"
+        frame = Frame(t=msg.t, q=q, wrist=np.nan_to_num(wrist), ee_des=ee_des,
+                      axle_des=axle_des, status=status, payload=payload,
+                      extra={"tick": msg.tick, "rtf": msg.rtf, "paused": msg.paused,
+                             "pose_des": pose_des})
+        self.history.add(msg.t, values, ee, axle, pay_xy)
+        self._telemetry = msg
+        self._latest = frame  # one assignment: the draw thread sees the old or the new
+        self._latest_wall = time.monotonic()
+        self.samples += 1
+
+    def _on_event(self, key: str, payload: bytes) -> None:
+        from fleet.messages import Event, MessageError
+
+        try:
+            ev = Event.decode(payload)
+        except MessageError:
+            return
+        try:
+            data = json.loads(ev.data) if ev.data else {}
+        except ValueError:
+            data = {}
+        entry = {"t": ev.t, "kind": ev.kind, **(data if isinstance(data, dict) else {})}
+        self.events.append(entry)
+        if ev.kind == "fault":
+            robot = entry.get("robot") or entry.get("name")
+            if robot:
+                self._faults[str(robot)] = str(entry.get("reason", "fault"))
+        if ev.kind in ("finished", "interrupted", "stopped"):
+            self.finished.set()
+        self._redraw()
+
+    # -- what the draw loop asks -------------------------------------------------------------
+
+    def current_frame(self) -> Frame | None:
+        return self._latest
+
+    def plot_window(self, key: str, span: float) -> tuple[np.ndarray, list[np.ndarray]] | None:
+        frame = self._latest
+        if frame is None:
+            return None
+        return self.history.window(key, frame.t, span)
+
+    def trace_paths(self) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray | None] | None:
+        return self.history.traces()
+
+    def status_html(self, frame: Frame) -> str:
+        ex = frame.extra
+        state = "paused" if ex.get("paused") else "running"
+        if self.finished.is_set():
+            state = "ended"
+        if time.monotonic() - self._latest_wall > STALE_AFTER and not self.finished.is_set():
+            state += ", <b>no telemetry</b>"
+        text = (f"sim time {frame.t:.3f} s of {self.scenario_model.duration:g} s<br>"
+                f"real-time factor {ex.get('rtf', 0.0):.2f}<br>{state}")
+        self._time.content = text
+        faults = "".join(f"{n}: {r}<br>" for n, r in self._faults.items())
+        return faults
+
+    def stop(self) -> None:
+        for s in getattr(self, "_subs", []):
+            try:
+                s.undeclare()
+            except Exception:
+                pass
+        self._subs = []
+        super().stop()
+
+
+def _internal(anchors: np.ndarray, forces: np.ndarray, pose: np.ndarray,
+              com_body: np.ndarray | None) -> float:
+    """Norm of the internal (squeeze) part of the pin forces on the payload (N)."""
+    from robot.sharing import grasp_matrix
+
+    com = _on_body(pose, com_body if com_body is not None else (0.0, 0.0))
+    G = grasp_matrix(anchors - com)
+    f = forces.reshape(-1)
+    manip = np.linalg.pinv(G) @ (G @ f)
+    return float(np.linalg.norm(f - manip))
+
+
+def open_live(scenario: Any, bus: Any, run_id: str, port: int | None = None,
+              host: str = "127.0.0.1") -> LiveViewer:
+    """Serve the live view of run ``run_id`` and start drawing; the caller stops it."""
+    server = start_server(port, host=host)
+    try:
+        viewer = LiveViewer(server, scenario, bus, run_id)
+    except BaseException:
+        server.stop()
+        raise
+    return viewer.start()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m web.live SCENARIO --run-id ID [--connect ENDPOINT ...] [--port P]``: the
+    viewer process of a run; prints its URL, serves until Ctrl-C, SIGTERM or the run's end
+    (with ``--exit-with-run``)."""
+    import signal
+
+    from fleet.bus import Endpoints, ZenohBus
+    from fleet.scenario import load
+
+    p = argparse.ArgumentParser(prog="python -m web.live", description=main.__doc__)
+    p.add_argument("scenario", help="the run's (resolved) scenario file")
+    p.add_argument("--run-id", required=True)
+    p.add_argument("--connect", action="append", default=[], help="Zenoh endpoint")
+    p.add_argument("--mode", default="peer", choices=["peer", "client"])
+    p.add_argument("--port", type=int)
+    p.add_argument("--exit-with-run", action="store_true",
+                   help="exit a few seconds after the run's finished event")
+    args = p.parse_args(argv)
+    scenario = load(args.scenario)
+    bus = ZenohBus(Endpoints(mode=args.mode, connect=tuple(args.connect)))
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        viewer = open_live(scenario, bus, args.run_id, port=args.port)
+        try:
+            print(f"live view at {url(viewer.server)}", flush=True)
+            while not stop.is_set():
+                if args.exit_with_run and viewer.finished.wait(0.5):
+                    stop.wait(3.0)
+                    break
+                stop.wait(0.5)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            viewer.stop()
+    finally:
+        bus.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
