@@ -11,8 +11,12 @@ Layout (SI units, world frame; see :func:`json_schema` for the full schema)::
 
     name: paper-test1          # required
     duration: 10.0             # s
-    time: {physics_dt: 0.001, control_period: 0.001, mode: inprocess}
+    time: {physics_dt: 0.001, control_period: 0.001, mode: inprocess, deadline: 1.0,
+           actuation_delay: 0}
     metrics: {settle_time: 2.0}
+    faults: {policy: zero_torque, on_fault: continue, brake_gain: 2.0}
+    zenoh: {mode: peer, listen: [], connect: [], lowlatency: true}
+    telemetry: {rate: 30.0}   # Hz of wall time
     robots:
       - name: r1
         params: {}             # the simulated plant: robot.model.WMMParams fields
@@ -47,7 +51,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import yaml
-from annotated_types import Ge, Gt
+from annotated_types import Ge, Gt, Le
 from pydantic import (
     AllowInfNan,
     BaseModel,
@@ -75,6 +79,7 @@ __all__ = [
     "ControllerSpec",
     "DisturbanceSpec",
     "EnvironmentSpec",
+    "FaultsSpec",
     "Gains",
     "HoldPath",
     "InitialSpec",
@@ -90,10 +95,12 @@ __all__ = [
     "ScenarioError",
     "SinePath",
     "TaskSpec",
+    "TelemetrySpec",
     "TimeSineDisturbance",
     "TimeSpec",
     "TrajectorySpec",
     "Wall",
+    "ZenohSpec",
     "from_dict",
     "json_schema",
     "load",
@@ -911,6 +918,17 @@ class TimeSpec(_Spec):
         description="inprocess: one process; lockstep: distributed, each step waits for every "
         "controller; realtime: distributed against the wall clock.",
     )
+    deadline: PositiveFloat = Field(
+        1.0, description="Wall time (s) a controller has to answer: in lockstep, the world "
+        "waits this long for a tick's command; in realtime, a command older than this is "
+        "stale. Then the robot is faulted (see faults).",
+    )
+    actuation_delay: Annotated[int, Strict(), Ge(0), Le(1)] = Field(
+        0, description="Control ticks (0 or 1) between the sensor reading a command is "
+        "computed from and the period it is applied in; 1 is a real digital controller's "
+        "one-sample delay and lets the world step the physics while the controllers compute. "
+        "Deterministic in every mode.",
+    )
 
     @field_validator("control_period")
     @classmethod
@@ -941,6 +959,61 @@ class MetricsSpec(_Spec):
     )
 
 
+class FaultsSpec(_Spec):
+    """What the world does with a robot whose controller dies (its liveliness token goes away),
+    misses its deadline or reports an error: the robot is faulted for the rest of the run."""
+
+    policy: Literal["zero_torque", "brake", "hold_last"] = Field(
+        "zero_torque", description="The faulted robot's motor torques: zero_torque: all zero; "
+        "brake: viscous braking of every motor, -brake_gain times its rate; hold_last: the last "
+        "command received, held.")
+    on_fault: Literal["continue", "stop"] = Field(
+        "continue", description="continue: the run goes on; stop: the run ends at the fault "
+        "(not complete).")
+    brake_gain: PositiveFloat = Field(
+        2.0, description="Motor braking gain (N m s/rad) of the brake policy.")
+
+
+_Locator = Annotated[str, Strict(), StringConstraints(pattern=r"^[a-z][a-z0-9-]*/\S+$")]
+
+
+class ZenohSpec(_Spec):
+    """Zenoh endpoints of the distributed modes (locators such as ``tcp/127.0.0.1:7447``).
+
+    The world process listens on ``listen`` (default: tcp on 127.0.0.1, a free port) and
+    connects to ``connect``; each robot's controller connects to ``connect`` when given (e.g. a
+    ``zenohd`` router) or else to where the world listens. Multicast and gossip scouting are
+    off: only the endpoints given are used."""
+
+    mode: Literal["peer", "client"] = Field(
+        "peer", description="peer: processes connect to each other directly; client: through "
+        "the routers in connect.")
+    listen: tuple[_Locator, ...] = Field(
+        (), description="Where the world listens ([]: tcp/127.0.0.1 on a free port; peer only).")
+    connect: tuple[_Locator, ...] = Field(
+        (), description="Where every process connects (a router, or another host's world).")
+    lowlatency: Annotated[bool, Strict()] = Field(
+        True, description="Zenoh's low-latency transport (no QoS priorities): shorter round "
+        "trips; a peer or router without it still connects.")
+
+    @model_validator(mode="after")
+    def _check(self) -> ZenohSpec:
+        if self.mode == "client" and self.listen:
+            raise _PathError(("listen",), "a client does not listen; use mode: peer, or "
+                             "give only connect")
+        if self.mode == "client" and not self.connect:
+            raise _PathError(("connect",), "a client needs a router to connect to, e.g. "
+                             "[tcp/127.0.0.1:7447]")
+        return self
+
+
+class TelemetrySpec(_Spec):
+    """The downsampled live stream on ``fleet/<run>/telemetry`` (distributed modes)."""
+
+    rate: Annotated[float, Strict(), AllowInfNan(False), Gt(0), Le(60)] = Field(
+        30.0, description="Messages per second of wall time (Hz), at most 60.")
+
+
 class Scenario(_Spec):
     """A complete scenario file: what to simulate, for how long, and how to score it."""
 
@@ -954,6 +1027,12 @@ class Scenario(_Spec):
     seed: Annotated[int, Strict(), Ge(0)] = Field(0, description="Random seed (integer >= 0).")
     time: TimeSpec = Field(default_factory=TimeSpec, description="Time stepping.")
     metrics: MetricsSpec = Field(default_factory=MetricsSpec, description="Scoring.")
+    faults: FaultsSpec = Field(default_factory=FaultsSpec,
+                               description="What happens to a robot whose controller fails.")
+    zenoh: ZenohSpec = Field(default_factory=ZenohSpec,
+                             description="Zenoh endpoints of the distributed modes.")
+    telemetry: TelemetrySpec = Field(default_factory=TelemetrySpec,
+                                     description="The live telemetry stream.")
     robots: tuple[RobotSpec, ...] = Field(
         min_length=1, description="The robots (at least one; unique names)."
     )

@@ -1,0 +1,527 @@
+"""The bus between the world and the robots' controllers: Zenoh, or an in-memory double.
+
+Key expressions of one run (``<run>`` is the run id, so two runs never hear each other)::
+
+    fleet/<run>/robot/<name>/sensors    world -> robot   messages.Sensors, messages.Shutdown
+    fleet/<run>/robot/<name>/command    robot -> world   messages.Command
+    fleet/<run>/robot/<name>/ready      queryable of the robot, answered with messages.Ready
+    fleet/<run>/alive/<name>            liveliness token of robot <name>'s controller
+    fleet/<run>/world/alive             liveliness token of the world
+    fleet/<run>/telemetry               world -> anyone  messages.Telemetry (<= 60 Hz wall time)
+    fleet/<run>/events                  world -> anyone  messages.Event
+    fleet/<run>/control                 anyone -> world  messages.Control
+
+:class:`ZenohBus` opens one Zenoh session: peer mode on loopback by default, multicast and
+gossip scouting off, the low-latency transport on (see :class:`Endpoints`). :class:`MemoryBus`
+implements the same interface in one process (sessions on a shared :class:`MemoryNetwork`), so
+the world loop and the controllers are tested without a network; closing a memory session drops
+its liveliness tokens, as a dead process's session does.
+
+Payloads are bytes (the codecs are in :mod:`fleet.messages`); the bus does not look inside.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import queue
+import re
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+__all__ = [
+    "Bus",
+    "Endpoints",
+    "Inbox",
+    "Keys",
+    "MemoryBus",
+    "MemoryNetwork",
+    "Publisher",
+    "ZenohBus",
+    "free_tcp_port",
+    "key_matches",
+    "loopback_endpoints",
+    "robot_digest",
+]
+
+_RUN_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+
+
+class Keys:
+    """The key expressions of run ``run_id`` ([A-Za-z0-9_-], at most 64 characters)."""
+
+    def __init__(self, run_id: str) -> None:
+        if not _RUN_ID.match(run_id):
+            raise ValueError(f"run id {run_id!r} must match {_RUN_ID.pattern}")
+        self.run_id = run_id
+        self.root = f"fleet/{run_id}"
+        self.commands = f"{self.root}/robot/*/command"
+        self.alive_all = f"{self.root}/alive/*"
+        self.world_alive = f"{self.root}/world/alive"
+        self.telemetry = f"{self.root}/telemetry"
+        self.events = f"{self.root}/events"
+        self.control = f"{self.root}/control"
+
+    def sensors(self, name: str) -> str:
+        return f"{self.root}/robot/{name}/sensors"
+
+    def command(self, name: str) -> str:
+        return f"{self.root}/robot/{name}/command"
+
+    def ready(self, name: str) -> str:
+        return f"{self.root}/robot/{name}/ready"
+
+    def alive(self, name: str) -> str:
+        return f"{self.root}/alive/{name}"
+
+    def robot_of(self, key: str) -> str:
+        """The robot name in a ``.../robot/<name>/...`` or ``.../alive/<name>`` key."""
+        parts = key.split("/")
+        return parts[3]
+
+
+def robot_digest(scenario: Any, name: str) -> str:
+    """What a controller's commands depend on, hashed: its robot's scenario entry and the time
+    settings. The world refuses a controller whose digest differs (another scenario file)."""
+    spec = scenario.robot(name).model_dump(mode="json")
+    t = scenario.time
+    data = {"robot": spec, "physics_dt": t.physics_dt, "control_period": t.control_period,
+            "duration": scenario.duration}
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def key_matches(expr: str, key: str) -> bool:
+    """Whether the key expression ``expr`` (chunks ``*``: one chunk, ``**``: any number)
+    matches the concrete key ``key``."""
+    return _match(expr.split("/"), key.split("/"))
+
+
+def _match(e: list[str], k: list[str]) -> bool:
+    if not e:
+        return not k
+    if e[0] == "**":
+        return any(_match(e[1:], k[i:]) for i in range(len(k) + 1))
+    if not k:
+        return False
+    if e[0] == "*" or e[0] == k[0]:
+        return _match(e[1:], k[1:])
+    return False
+
+
+# ------------------------------------------------------------------------------- interface
+class Handle(Protocol):
+    def undeclare(self) -> None: ...
+
+
+class Inbox(Protocol):
+    """A subscription's queue of ``(key, payload)``."""
+
+    def recv(self) -> tuple[str, bytes]:
+        """The next sample, waiting for it (signals are still handled while waiting)."""
+        ...
+
+    def try_recv(self) -> tuple[str, bytes] | None:
+        """The next sample if one is there."""
+        ...
+
+
+class Publisher(Protocol):
+    def put(self, data: bytes) -> None: ...
+
+    def wait_matching(self, timeout: float) -> bool:
+        """Wait until a subscriber for this key is known (True) or ``timeout`` s pass."""
+        ...
+
+
+class Bus(Protocol):
+    """A session on the bus; see the module docstring for the keys of a run."""
+
+    def publisher(self, key: str, *, drop: bool = False) -> Publisher:
+        """A publisher on ``key``: express (no batching); reliable and blocking unless
+        ``drop`` (then samples may be dropped under congestion: telemetry)."""
+        ...
+
+    def put(self, key: str, data: bytes, *, local: bool = False) -> None:
+        """One sample on ``key``; ``local``: only to this session's own subscribers."""
+        ...
+
+    def subscribe(self, key_expr: str) -> Inbox: ...
+
+    def subscribe_callback(self, key_expr: str, fn: Callable[[str, bytes], None]) -> Handle:
+        """``fn(key, payload)`` for every sample, on a bus thread."""
+        ...
+
+    def declare_token(self, key: str) -> Handle: ...
+
+    def watch_tokens(self, key_expr: str, fn: Callable[[str, bool], None]) -> Handle:
+        """``fn(key, alive)`` when a matching liveliness token appears (also for those already
+        there) or goes away (undeclared, or its session closed or died)."""
+        ...
+
+    def queryable(self, key: str, fn: Callable[[bytes], bytes]) -> Handle:
+        """Answer queries on ``key`` with ``fn(payload)``."""
+        ...
+
+    def query(self, key: str, payload: bytes = b"", timeout: float = 1.0) -> list[bytes]:
+        """The replies of every queryable on ``key`` within ``timeout`` s."""
+        ...
+
+    def close(self) -> None: ...
+
+
+# ----------------------------------------------------------------------------------- Zenoh
+@dataclass(frozen=True)
+class Endpoints:
+    """Where a Zenoh session listens and connects (Zenoh locators such as
+    ``tcp/127.0.0.1:7447``), in ``mode`` ``peer`` or ``client``; ``lowlatency`` selects
+    Zenoh's low-latency transport (no QoS priorities; both ends negotiate it, a peer without
+    it still connects)."""
+
+    mode: str = "peer"
+    listen: tuple[str, ...] = ()
+    connect: tuple[str, ...] = ()
+    lowlatency: bool = True
+
+    def to_config(self) -> Any:
+        import zenoh
+
+        c = zenoh.Config()
+        c.insert_json5("mode", json.dumps(self.mode))
+        if self.mode != "client":
+            c.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        c.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        # Retry a connection that fails (the other end not up yet) soon, not after seconds.
+        c.insert_json5("connect/retry", json.dumps(
+            {"period_init_ms": 50, "period_max_ms": 1000, "period_increase_factor": 2}))
+        c.insert_json5("scouting/multicast/enabled", "false")
+        c.insert_json5("scouting/gossip/enabled", "false")
+        if self.lowlatency:
+            c.insert_json5("transport/unicast/lowlatency", "true")
+            c.insert_json5("transport/unicast/qos/enabled", "false")
+        return c
+
+
+class _ZInbox:
+    __slots__ = ("_sub", "_recv", "_try")
+
+    def __init__(self, sub: Any) -> None:
+        self._sub = sub
+        self._recv = sub.recv
+        self._try = sub.try_recv
+
+    def recv(self) -> tuple[str, bytes]:
+        s = self._recv()
+        return str(s.key_expr), s.payload.to_bytes()
+
+    def try_recv(self) -> tuple[str, bytes] | None:
+        s = self._try()
+        if s is None:
+            return None
+        return str(s.key_expr), s.payload.to_bytes()
+
+    def undeclare(self) -> None:
+        self._sub.undeclare()
+
+
+class _ZPublisher:
+    __slots__ = ("_pub", "put", "_listener", "_matched")
+
+    def __init__(self, pub: Any) -> None:
+        self._pub = pub
+        self.put = pub.put
+        self._matched = threading.Event()
+        self._listener: Any = None
+
+    def wait_matching(self, timeout: float) -> bool:
+        if self._pub.matching_status.matching:
+            return True
+        if self._listener is None:
+            self._listener = self._pub.declare_matching_listener(
+                lambda st: self._matched.set() if st.matching else None)
+        # the listener reports changes only: check again after declaring it
+        if self._pub.matching_status.matching:
+            return True
+        return self._matched.wait(timeout)
+
+    def undeclare(self) -> None:
+        self._pub.undeclare()
+
+
+class ZenohBus:
+    """A Zenoh session configured by ``endpoints``."""
+
+    def __init__(self, endpoints: Endpoints) -> None:
+        import zenoh
+
+        self._z = zenoh
+        self.endpoints = endpoints
+        self.session = zenoh.open(endpoints.to_config())
+        self._keep: list[Any] = []
+
+    def publisher(self, key: str, *, drop: bool = False) -> _ZPublisher:
+        z = self._z
+        cc = z.CongestionControl.DROP if drop else z.CongestionControl.BLOCK
+        return _ZPublisher(self.session.declare_publisher(
+            key, express=True, congestion_control=cc))
+
+    def put(self, key: str, data: bytes, *, local: bool = False) -> None:
+        if local:
+            self.session.put(key, data, allowed_destination=self._z.Locality.SESSION_LOCAL)
+        else:
+            self.session.put(key, data, express=True,
+                             congestion_control=self._z.CongestionControl.BLOCK)
+
+    def subscribe(self, key_expr: str) -> _ZInbox:
+        return _ZInbox(self.session.declare_subscriber(key_expr))
+
+    def subscribe_callback(self, key_expr: str, fn: Callable[[str, bytes], None]) -> Any:
+        return self.session.declare_subscriber(
+            key_expr, lambda s: fn(str(s.key_expr), s.payload.to_bytes()))
+
+    def declare_token(self, key: str) -> Any:
+        return self.session.liveliness().declare_token(key)
+
+    def watch_tokens(self, key_expr: str, fn: Callable[[str, bool], None]) -> Any:
+        put = self._z.SampleKind.PUT
+        return self.session.liveliness().declare_subscriber(
+            key_expr, lambda s: fn(str(s.key_expr), s.kind == put), history=True)
+
+    def queryable(self, key: str, fn: Callable[[bytes], bytes]) -> Any:
+        def answer(query: Any) -> None:
+            payload = query.payload.to_bytes() if query.payload is not None else b""
+            query.reply(query.key_expr, fn(payload))
+
+        return self.session.declare_queryable(key, answer)
+
+    def query(self, key: str, payload: bytes = b"", timeout: float = 1.0) -> list[bytes]:
+        replies = self.session.get(key, payload=payload or None, timeout=timeout)
+        out = []
+        for reply in replies:
+            if reply.ok is not None:
+                out.append(reply.ok.payload.to_bytes())
+        return out
+
+    def close(self) -> None:
+        if not self.session.is_closed():
+            self.session.close()
+
+
+# ----------------------------------------------------------------------- in-memory double
+class MemoryNetwork:
+    """What several :class:`MemoryBus` sessions share: subscriptions, tokens, queryables."""
+
+    def __init__(self) -> None:
+        self.lock = threading.RLock()
+        self.changed = threading.Condition(self.lock)
+        self.subs: list[_MemSub] = []
+        self.tokens: dict[int, tuple[str, MemoryBus]] = {}
+        self.watchers: list[_MemWatch] = []
+        self.queryables: list[_MemQueryable] = []
+        self._ids = iter(range(1, 1 << 62))
+
+    def next_id(self) -> int:
+        return next(self._ids)
+
+
+@dataclass(eq=False)
+class _MemSub:
+    bus: MemoryBus
+    expr: str
+    inbox: queue.SimpleQueue | None = None
+    fn: Callable[[str, bytes], None] | None = None
+
+    def deliver(self, key: str, data: bytes) -> None:
+        if self.inbox is not None:
+            self.inbox.put((key, data))
+        elif self.fn is not None:
+            self.fn(key, data)
+
+    def undeclare(self) -> None:
+        net = self.bus.net
+        with net.lock:
+            if self in net.subs:
+                net.subs.remove(self)
+            net.changed.notify_all()
+
+    # Inbox
+    def recv(self) -> tuple[str, bytes]:
+        assert self.inbox is not None
+        return self.inbox.get()
+
+    def try_recv(self) -> tuple[str, bytes] | None:
+        assert self.inbox is not None
+        try:
+            return self.inbox.get_nowait()
+        except queue.Empty:
+            return None
+
+
+@dataclass(eq=False)
+class _MemWatch:
+    bus: MemoryBus
+    expr: str
+    fn: Callable[[str, bool], None]
+
+    def undeclare(self) -> None:
+        net = self.bus.net
+        with net.lock:
+            if self in net.watchers:
+                net.watchers.remove(self)
+
+
+@dataclass(eq=False)
+class _MemToken:
+    bus: MemoryBus
+    id: int
+
+    def undeclare(self) -> None:
+        self.bus._drop_token(self.id)
+
+
+@dataclass(eq=False)
+class _MemQueryable:
+    bus: MemoryBus
+    key: str
+    fn: Callable[[bytes], bytes]
+
+    def undeclare(self) -> None:
+        net = self.bus.net
+        with net.lock:
+            if self in net.queryables:
+                net.queryables.remove(self)
+
+
+@dataclass(eq=False)
+class _MemPublisher:
+    bus: MemoryBus
+    key: str
+    _subs: list = field(default_factory=list)
+
+    def put(self, data: bytes) -> None:
+        self.bus.put(self.key, data)
+
+    def wait_matching(self, timeout: float) -> bool:
+        net = self.bus.net
+        end = time.monotonic() + timeout
+        with net.changed:
+            while not any(key_matches(s.expr, self.key) for s in net.subs if s.bus.open):
+                left = end - time.monotonic()
+                if left <= 0:
+                    return False
+                net.changed.wait(left)
+        return True
+
+    def undeclare(self) -> None:
+        pass
+
+
+class MemoryBus:
+    """One session on a :class:`MemoryNetwork`; delivery is synchronous, in the publisher's
+    thread, to queues (``subscribe``) or callbacks (``subscribe_callback``)."""
+
+    def __init__(self, net: MemoryNetwork) -> None:
+        self.net = net
+        self.open = True
+        self._tokens: set[int] = set()
+
+    def publisher(self, key: str, *, drop: bool = False) -> _MemPublisher:
+        return _MemPublisher(self, key)
+
+    def put(self, key: str, data: bytes, *, local: bool = False) -> None:
+        if not self.open:
+            raise RuntimeError("the session is closed")
+        with self.net.lock:
+            targets = [s for s in self.net.subs if s.bus.open and key_matches(s.expr, key)
+                       and (not local or s.bus is self)]
+        for s in targets:
+            s.deliver(key, bytes(data))
+
+    def subscribe(self, key_expr: str) -> _MemSub:
+        return self._add_sub(_MemSub(self, key_expr, inbox=queue.SimpleQueue()))
+
+    def subscribe_callback(self, key_expr: str, fn: Callable[[str, bytes], None]) -> _MemSub:
+        return self._add_sub(_MemSub(self, key_expr, fn=fn))
+
+    def _add_sub(self, sub: _MemSub) -> _MemSub:
+        with self.net.lock:
+            self.net.subs.append(sub)
+            self.net.changed.notify_all()
+        return sub
+
+    def declare_token(self, key: str) -> _MemToken:
+        net = self.net
+        with net.lock:
+            tid = net.next_id()
+            net.tokens[tid] = (key, self)
+            self._tokens.add(tid)
+            watchers = [w for w in net.watchers if key_matches(w.expr, key)]
+        for w in watchers:
+            w.fn(key, True)
+        return _MemToken(self, tid)
+
+    def _drop_token(self, tid: int) -> None:
+        net = self.net
+        with net.lock:
+            entry = net.tokens.pop(tid, None)
+            self._tokens.discard(tid)
+            watchers = [w for w in net.watchers if entry and key_matches(w.expr, entry[0])
+                        and w.bus.open]
+        for w in watchers:
+            w.fn(entry[0], False)  # type: ignore[index]
+
+    def watch_tokens(self, key_expr: str, fn: Callable[[str, bool], None]) -> _MemWatch:
+        w = _MemWatch(self, key_expr, fn)
+        with self.net.lock:
+            self.net.watchers.append(w)
+            present = [k for k, _ in self.net.tokens.values() if key_matches(key_expr, k)]
+        for k in present:
+            fn(k, True)
+        return w
+
+    def queryable(self, key: str, fn: Callable[[bytes], bytes]) -> _MemQueryable:
+        q = _MemQueryable(self, key, fn)
+        with self.net.lock:
+            self.net.queryables.append(q)
+        return q
+
+    def query(self, key: str, payload: bytes = b"", timeout: float = 1.0) -> list[bytes]:
+        with self.net.lock:
+            targets = [q for q in self.net.queryables if q.bus.open and key_matches(key, q.key)]
+        return [q.fn(payload) for q in targets]
+
+    def close(self) -> None:
+        """Close the session: its subscriptions stop and its tokens go away (as when the
+        process dies)."""
+        if not self.open:
+            return
+        for tid in list(self._tokens):
+            self._drop_token(tid)
+        with self.net.lock:
+            self.open = False
+            self.net.subs = [s for s in self.net.subs if s.bus is not self]
+            self.net.watchers = [w for w in self.net.watchers if w.bus is not self]
+            self.net.queryables = [q for q in self.net.queryables if q.bus is not self]
+            self.net.changed.notify_all()
+
+
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    """A TCP port that is free on ``host`` now (another process may still take it first)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def loopback_endpoints(listen: Sequence[str]) -> tuple[str, ...]:
+    """Endpoints to connect to for ``listen`` endpoints (``0.0.0.0`` / ``[::]`` -> loopback)."""
+    out = []
+    for ep in listen:
+        ep = ep.replace("/0.0.0.0:", "/127.0.0.1:").replace("/[::]:", "/[::1]:")
+        out.append(ep)
+    return tuple(out)
+

@@ -1,0 +1,482 @@
+"""Every message on the bus: one typed dataclass each, one binary codec for all.
+
+A message is a dataclass registered with :func:`message` under a one-byte tag. Its encoding is
+the tag followed by its fields in declaration order, little-endian:
+
+- ``int``: int64; ``float``: float64 (IEEE 754, so values round-trip bit for bit); ``bool``: one
+  byte; an :class:`enum.IntEnum`: one byte;
+- ``Floats[n]`` (a fixed-length tuple of floats, e.g. a joint state): ``n`` float64;
+- ``str``: uint32 byte length, then UTF-8;
+- ``tuple[M, ...]`` of a nested message-like dataclass ``M``: uint32 count, then each ``M``'s
+  fields (without a tag);
+- ``dict[str, tuple[float, ...]]`` (named float arrays, how :class:`Telemetry` grows): uint32
+  count, then per entry the name (as ``str``), a uint32 length and that many float64.
+
+Messages made only of fixed-size fields (:class:`Sensors`, :class:`Command`, ...) are one
+``struct`` format, packed and unpacked in one C call; their ``pack``/``unpack_fields`` class
+methods skip the dataclass for the world's hot loop and are the same codec.
+
+Every message carries a tick number: the control tick it belongs to (for run-level messages
+such as :class:`Control`, the newest tick the sender knows of, or 0).
+
+Units are SI, world frame: see each message.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import json
+import struct
+import typing
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, TypeVar
+
+__all__ = [
+    "MESSAGES",
+    "Command",
+    "CommandStatus",
+    "Control",
+    "ControlAction",
+    "Event",
+    "Floats",
+    "MessageError",
+    "Ready",
+    "RobotTelemetry",
+    "Sensors",
+    "Shutdown",
+    "Telemetry",
+    "Wake",
+    "decode",
+    "message",
+]
+
+
+class MessageError(ValueError):
+    """Bytes that are not a valid message (unknown tag, wrong length, bad field)."""
+
+
+class _FloatsMeta(type):
+    def __getitem__(cls, n: int) -> Any:
+        return typing.Annotated[tuple[float, ...], _Len(n)]
+
+
+@dataclass(frozen=True)
+class _Len:
+    n: int
+
+
+class Floats(metaclass=_FloatsMeta):
+    """``Floats[n]``: the type of a field holding exactly ``n`` float64 values (a tuple)."""
+
+
+class CommandStatus(enum.IntEnum):
+    """How a controller produced its command."""
+
+    OK = 0
+    SATURATED = 1  # a motor torque limit clipped the command
+    ERROR = 2  # the controller failed; the torques are not to be used
+
+
+class ControlAction(enum.IntEnum):
+    """What a viewer or the CLI asks of the world."""
+
+    PAUSE = 1
+    RESUME = 2
+    STOP = 3
+
+
+MESSAGES: dict[int, type] = {}
+"""Every message type by its tag (the meta-test round-trips each of them)."""
+
+_M = TypeVar("_M")
+_U32 = struct.Struct("<I")
+_TAG = struct.Struct("<B")
+
+
+# ----------------------------------------------------------------------------- field codecs
+class _Codec:
+    """Encodes and decodes one field; ``fmt`` is its struct format when of fixed size."""
+
+    fmt: str | None = None
+    width = 1  # values it takes in a fixed struct
+
+    def to_flat(self, value: Any) -> tuple[Any, ...]:
+        return (value,)
+
+    def from_flat(self, values: tuple[Any, ...], i: int) -> Any:
+        return values[i]
+
+    def write(self, out: list[bytes], value: Any) -> None:  # variable-size fields
+        raise NotImplementedError
+
+    def read(self, buf: memoryview, pos: int) -> tuple[Any, int]:
+        raise NotImplementedError
+
+
+class _Scalar(_Codec):
+    def __init__(self, fmt: str, convert: Callable[[Any], Any] | None = None) -> None:
+        self.fmt = fmt
+        self._s = struct.Struct("<" + fmt)
+        self._convert = convert
+
+    def from_flat(self, values: tuple[Any, ...], i: int) -> Any:
+        v = values[i]
+        return self._convert(v) if self._convert else v
+
+    def write(self, out: list[bytes], value: Any) -> None:
+        out.append(self._s.pack(value))
+
+    def read(self, buf: memoryview, pos: int) -> tuple[Any, int]:
+        (v,) = self._s.unpack_from(buf, pos)
+        return self.from_flat((v,), 0), pos + self._s.size
+
+
+class _FixedFloats(_Codec):
+    def __init__(self, n: int) -> None:
+        self.fmt = f"{n}d"
+        self.width = n
+        self._s = struct.Struct("<" + self.fmt)
+
+    def to_flat(self, value: Any) -> tuple[Any, ...]:
+        value = tuple(value)
+        if len(value) != self.width:
+            raise MessageError(f"expected {self.width} floats, got {len(value)}")
+        return value
+
+    def from_flat(self, values: tuple[Any, ...], i: int) -> Any:
+        return values[i : i + self.width]
+
+    def write(self, out: list[bytes], value: Any) -> None:
+        out.append(self._s.pack(*self.to_flat(value)))
+
+    def read(self, buf: memoryview, pos: int) -> tuple[Any, int]:
+        return self._s.unpack_from(buf, pos), pos + self._s.size
+
+
+class _Str(_Codec):
+    def write(self, out: list[bytes], value: Any) -> None:
+        data = str(value).encode("utf-8")
+        out.append(_U32.pack(len(data)))
+        out.append(data)
+
+    def read(self, buf: memoryview, pos: int) -> tuple[Any, int]:
+        (n,) = _U32.unpack_from(buf, pos)
+        pos += 4
+        if pos + n > len(buf):
+            raise MessageError("string runs past the end of the message")
+        try:
+            return bytes(buf[pos : pos + n]).decode("utf-8"), pos + n
+        except UnicodeDecodeError as e:
+            raise MessageError(f"bad UTF-8 in a string field: {e}") from None
+
+
+class _NamedArrays(_Codec):
+    def write(self, out: list[bytes], value: Any) -> None:
+        out.append(_U32.pack(len(value)))
+        for name, arr in value.items():
+            _STR.write(out, name)
+            arr = tuple(float(x) for x in arr)
+            out.append(_U32.pack(len(arr)))
+            out.append(struct.pack(f"<{len(arr)}d", *arr))
+
+    def read(self, buf: memoryview, pos: int) -> tuple[Any, int]:
+        (count,) = _U32.unpack_from(buf, pos)
+        pos += 4
+        out = {}
+        for _ in range(count):
+            name, pos = _STR.read(buf, pos)
+            (n,) = _U32.unpack_from(buf, pos)
+            pos += 4
+            out[name] = struct.unpack_from(f"<{n}d", buf, pos)
+            pos += 8 * n
+        return out, pos
+
+
+class _Nested(_Codec):
+    def __init__(self, cls: type) -> None:
+        self.cls = cls
+
+    def write(self, out: list[bytes], value: Any) -> None:
+        out.append(_U32.pack(len(value)))
+        layout: _Layout = self.cls._layout
+        for item in value:
+            layout.write_fields(out, item)
+
+    def read(self, buf: memoryview, pos: int) -> tuple[Any, int]:
+        (count,) = _U32.unpack_from(buf, pos)
+        pos += 4
+        layout: _Layout = self.cls._layout
+        items = []
+        for _ in range(count):
+            values, pos = layout.read_fields(buf, pos)
+            items.append(self.cls(*values))
+        return tuple(items), pos
+
+
+_STR = _Str()
+
+
+def _codec_for(tp: Any) -> _Codec:
+    if typing.get_origin(tp) is typing.Annotated:
+        base, *meta = typing.get_args(tp)
+        for m in meta:
+            if isinstance(m, _Len):
+                return _FixedFloats(m.n)
+        return _codec_for(base)
+    if tp is int:
+        return _Scalar("q")
+    if tp is float:
+        return _Scalar("d")
+    if tp is bool:
+        return _Scalar("?")
+    if tp is str:
+        return _STR
+    if isinstance(tp, type) and issubclass(tp, enum.IntEnum):
+        return _Scalar("B", tp)
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is dict and args[0] is str:
+        return _NamedArrays()
+    if origin is tuple and len(args) == 2 and args[1] is ... and dataclasses.is_dataclass(args[0]):
+        return _Nested(args[0])
+    raise TypeError(f"no wire codec for field type {tp!r}")
+
+
+class _Layout:
+    """The codecs of a dataclass's fields, and one struct when they all have a fixed size."""
+
+    def __init__(self, cls: type) -> None:
+        hints = typing.get_type_hints(cls, include_extras=True)
+        self.names = [f.name for f in dataclasses.fields(cls)]
+        self.codecs = [_codec_for(hints[n]) for n in self.names]
+        fixed = all(c.fmt is not None for c in self.codecs)
+        self.struct = struct.Struct("<" + "".join(c.fmt for c in self.codecs)) if fixed else None
+
+    def write_fields(self, out: list[bytes], obj: Any) -> None:
+        for name, codec in zip(self.names, self.codecs):
+            codec.write(out, getattr(obj, name))
+
+    def read_fields(self, buf: memoryview, pos: int) -> tuple[list[Any], int]:
+        values = []
+        for codec in self.codecs:
+            v, pos = codec.read(buf, pos)
+            values.append(v)
+        return values, pos
+
+
+def message(tag: int) -> Callable[[type[_M]], type[_M]]:
+    """Class decorator: make ``cls`` a frozen dataclass and a wire message with ``tag``."""
+
+    def deco(cls: type[_M]) -> type[_M]:
+        if tag in MESSAGES:
+            raise ValueError(f"message tag {tag} is already {MESSAGES[tag].__name__}")
+        if not 0 < tag < 256:
+            raise ValueError(f"message tag must be 1..255, got {tag}")
+        cls = dataclass(frozen=True)(cls)
+        layout = _Layout(cls)
+        cls.TAG = tag  # type: ignore[attr-defined]
+        cls._layout = layout  # type: ignore[attr-defined]
+        if layout.struct is not None:
+            cls._struct = struct.Struct("<B" + layout.struct.format[1:])  # type: ignore[attr-defined]
+        MESSAGES[tag] = cls
+        return cls
+
+    return deco
+
+
+def _nested(cls: type[_M]) -> type[_M]:
+    """A dataclass used inside messages (no tag of its own)."""
+    cls = dataclass(frozen=True)(cls)
+    cls._layout = _Layout(cls)  # type: ignore[attr-defined]
+    return cls
+
+
+class _Message:
+    """Methods of every message (mixed in by subclassing)."""
+
+    TAG: ClassVar[int]
+    _layout: ClassVar[_Layout]
+    _struct: ClassVar[struct.Struct]
+
+    def encode(self) -> bytes:
+        layout = self._layout
+        if layout.struct is not None:
+            flat: list[Any] = []
+            for name, codec in zip(layout.names, layout.codecs):
+                flat.extend(codec.to_flat(getattr(self, name)))
+            return self._struct.pack(self.TAG, *flat)
+        out = [_TAG.pack(self.TAG)]
+        layout.write_fields(out, self)
+        return b"".join(out)
+
+    @classmethod
+    def decode(cls: type[_M], data: bytes | bytearray | memoryview) -> _M:
+        """The message in ``data``; :class:`MessageError` if it is not one of this type."""
+        msg = decode(data)
+        if not isinstance(msg, cls):
+            raise MessageError(f"expected {cls.__name__}, got {type(msg).__name__}")
+        return msg
+
+
+def decode(data: bytes | bytearray | memoryview) -> Any:
+    """The message in ``data``, whatever its type; :class:`MessageError` if invalid."""
+    buf = memoryview(data)
+    if len(buf) < 1:
+        raise MessageError("empty message")
+    cls = MESSAGES.get(buf[0])
+    if cls is None:
+        raise MessageError(f"unknown message tag {buf[0]}")
+    layout: _Layout = cls._layout
+    try:
+        if layout.struct is not None:
+            s: struct.Struct = cls._struct
+            if len(buf) != s.size:
+                raise MessageError(f"{cls.__name__}: expected {s.size} bytes, got {len(buf)}")
+            flat = s.unpack(buf)
+            values = []
+            i = 1
+            for codec in layout.codecs:
+                values.append(codec.from_flat(flat, i))
+                i += codec.width
+            return cls(*values)
+        values, pos = layout.read_fields(buf, 1)
+    except (struct.error, ValueError) as e:  # ValueError: a bad enum value
+        if isinstance(e, MessageError):
+            raise
+        raise MessageError(f"{cls.__name__}: {e}") from None
+    if pos != len(buf):
+        raise MessageError(f"{cls.__name__}: {len(buf) - pos} trailing bytes")
+    return cls(*values)
+
+
+# ----------------------------------------------------------------------------- the messages
+@message(1)
+class Sensors(_Message):
+    """World -> robot ``name`` on ``fleet/<run>/robot/<name>/sensors``, every control tick: what
+    the robot's own sensors read at sim time ``t`` (s): joint state ``q`` =
+    ``[x_c, y_c, phi, theta_R, theta_L, theta_1, theta_2]`` (m, rad; base pose included),
+    ``zd`` = ``[thetadot_R, thetadot_L, thetadot_1, thetadot_2]`` (rad/s), and the wrist force
+    ``F`` (N, acting on the robot)."""
+
+    tick: int
+    t: float
+    q: Floats[7]
+    zd: Floats[4]
+    F: Floats[2]
+
+    @classmethod
+    def pack(cls, tick: int, t: float, q: Any, zd: Any, F: Any) -> bytes:
+        """Encode without building the dataclass (the world's hot path)."""
+        return cls._struct.pack(cls.TAG, tick, t, *q, *zd, *F)
+
+    @classmethod
+    def unpack_fields(cls, data: bytes) -> tuple[int, float, tuple, tuple, tuple]:
+        """``(tick, t, q, zd, F)`` of an encoded Sensors (``struct.error`` if malformed;
+        check the tag first)."""
+        v = cls._struct.unpack(data)
+        return v[1], v[2], v[3:10], v[10:14], v[14:16]
+
+
+@message(2)
+class Command(_Message):
+    """Robot -> world on ``fleet/<run>/robot/<name>/command``: the motor torques
+    ``tau = [tau_R, tau_L, tau_1, tau_2]`` (N m) computed from the sensors of ``tick``."""
+
+    tick: int
+    tau: Floats[4]
+    status: CommandStatus = CommandStatus.OK
+
+    @classmethod
+    def pack(cls, tick: int, tau: Any, status: int = 0) -> bytes:
+        return cls._struct.pack(cls.TAG, tick, *tau, status)
+
+    @classmethod
+    def unpack_fields(cls, data: bytes) -> tuple[int, tuple[float, ...], int]:
+        """``(tick, tau, status)`` (``struct.error`` if malformed; check the tag first)."""
+        v = cls._struct.unpack(data)
+        return v[1], v[2:6], v[6]
+
+
+@message(3)
+class Ready(_Message):
+    """Robot -> world, the reply to the world's query on ``fleet/<run>/robot/<name>/ready``:
+    the controller is subscribed to its sensors and can answer from ``tick`` on. ``digest``
+    identifies the scenario it was built from (see :func:`fleet.bus.robot_digest`), so a
+    controller started with another file is refused."""
+
+    tick: int
+    name: str
+    pid: int
+    host: str
+    digest: str
+
+
+@message(4)
+class Shutdown(_Message):
+    """World -> robot on its sensors key: the run is over at ``tick`` (``reason``: finished,
+    interrupted, stopped, fault); the controller exits. Also delivered locally when the world's
+    liveliness token goes away."""
+
+    tick: int
+    reason: str
+
+
+@_nested
+class RobotTelemetry:
+    """One robot in :class:`Telemetry`: joint state ``q`` (7), end-effector position ``ee``
+    (m), and whether its controller is ``faulted``."""
+
+    name: str
+    q: Floats[7]
+    ee: Floats[2]
+    faulted: bool
+
+
+@message(5)
+class Telemetry(_Message):
+    """World -> anyone on ``fleet/<run>/telemetry``, at most ``telemetry.rate`` times per
+    second of wall time: the newest tick, its sim time ``t`` (s), the real-time factor so far
+    (sim s per wall s), whether the run is paused, every robot, and ``extra`` named float
+    arrays (e.g. ``payload.pose`` = ``[x, y, theta]``, ``pin.<robot>`` = ``[Fx, Fy]``) that
+    parts of the world add without a change of format."""
+
+    tick: int
+    t: float
+    rtf: float
+    paused: bool
+    robots: tuple[RobotTelemetry, ...]
+    extra: dict[str, tuple[float, ...]] = field(default_factory=dict)
+
+
+@message(6)
+class Event(_Message):
+    """World -> anyone on ``fleet/<run>/events``: a run event (``started``, ``fault``,
+    ``paused``, ``finished``, ...) at ``tick`` / sim time ``t`` (s), with its data as a JSON
+    object (the same as recorded in the recording's ``/events`` channel)."""
+
+    tick: int
+    t: float
+    kind: str
+    data: str = "{}"
+
+    @property
+    def fields(self) -> dict[str, Any]:
+        """The event's data, parsed."""
+        return json.loads(self.data)
+
+
+@message(7)
+class Control(_Message):
+    """Viewer or CLI -> world on ``fleet/<run>/control``: pause, resume or stop the run."""
+
+    tick: int
+    action: ControlAction
+
+
+@message(8)
+class Wake(_Message):
+    """Delivered inside the world's own session (never on the network) to wake its loop when a
+    deadline passes or a controller's liveliness token goes away; carries no decision."""
+
+    tick: int
