@@ -236,17 +236,36 @@ def _program(sp, args, outs):
     }, (tau, (fx, fy))
 
 
-def _rk4(sp, prog, args, zdd, tau, f, phi, base_rates):
+class _Call:
+    """``a, b = fn(args)`` in generated code: a call of a function passed in at run time."""
+
+    def __init__(self, fn, args):
+        self.fn, self.args = fn, tuple(args)
+
+    @property
+    def free_symbols(self):
+        flat = [b for a in self.args for b in (a if isinstance(a, tuple) else (a,))]
+        return set().union(*(b.free_symbols for b in flat))
+
+    def source(self, pr):
+        args = [f"({', '.join(pr(b) for b in a)})" if isinstance(a, tuple) else pr(a)
+                for a in self.args]
+        return f"{self.fn}({', '.join(args)})"
+
+
+def _rk4(sp, prog, args, tau, f, phi, base_rates, env):
     """A program of one classical RK4 step of the reduced dynamics, unrolled: four copies of
     the plant's ``zddot`` code (its state-dependent lines in ``prog``) with the stage states
     and the base kinematics ``qdot = S(q) zdot`` between them.
 
     Inputs: the extended coordinates ``xc, yc, phi, thR, thL, th1, th2`` (absolute link
-    angles), the velocities ``u0..u3``, the generalized forces ``tau``, a
-    world-frame end-effector force ``(Fx, Fy)`` held over the step and the step ``dt``.
-    Wheel angles and ``x_c, y_c`` do not enter the dynamics, so only their slopes are summed.
-    Returns the program, the input names and the output symbols (the new coordinates, then
-    velocities).
+    angles), the velocities ``u0..u3``, the generalized forces ``tau``, a world-frame
+    end-effector force ``(Fx, Fy)`` held over the step and the step ``dt``; with ``env``,
+    also the time ``t0`` and ``force(t, (x, y), (vx, vy))``, a further world-frame
+    end-effector force of the end-effector's position and velocity, called at every stage.
+    Wheel angles (and, without ``env``, ``x_c, y_c``) do not enter the dynamics, so only
+    their slopes are summed. Returns the program, the input names and the output symbols
+    (the new coordinates, then velocities).
 
     A stage's own lines reuse the names of ``prog``, so that the previous stage's values are
     freed as they are overwritten: hundreds of live floats would outgrow CPython's float free
@@ -256,18 +275,23 @@ def _rk4(sp, prog, args, zdd, tau, f, phi, base_rates):
     S = sp.Symbol
     a1, a2, z0, z1, z2, z3 = args
     fx, fy = f
+    zdd = [S(f"zdd{i}") for i in range(4)]
+    ee_b = [S(n) for n in ("ex", "ey", "evx", "evy")]  # base frame, relative to C
     zp, zm = sp.Symbol("zp", real=True), sp.Symbol("zm", real=True)
     q_in = sp.symbols("xc yc phi thR thL th1 th2", real=True)
-    P, T1, T2 = q_in[2], q_in[5], q_in[6]
+    X, Y, P, T1, T2 = q_in[0], q_in[1], q_in[2], q_in[5], q_in[6]
     Z = sp.symbols("u0:4", real=True)
-    Fx, Fy, dt = sp.symbols("Fx Fy dt", real=True)
-    inputs = {a1, a2, z0, z1, z2, z3, *tau, fx, fy}
-    # the plant's lines that depend on the state (the others are the robot's constants)
-    dep = set(inputs)
+    Fx, Fy, dt, t0 = sp.symbols("Fx Fy dt t0", real=True)
+    # the plant's lines that depend on the state (the others are the robot's constants), and
+    # of those the ones before the end-effector force
+    dep = {a1, a2, z0, z1, z2, z3, *tau, fx, fy}
+    forced = {fx, fy}
     for sym, e in prog:
         if e.free_symbols & dep:
             dep.add(sym)
-    need = set(zdd)
+        if e.free_symbols & forced:
+            forced.add(sym)
+    need = set(zdd) | (set(ee_b) if env else set())
     lines = []
     for sym, e in reversed(prog):
         if sym in need and sym in dep:
@@ -284,22 +308,39 @@ def _rk4(sp, prog, args, zdd, tau, f, phi, base_rates):
     rk = []
     h2 = S("dt2")
     rk.append((h2, dt / 2))
+    if env:
+        t_half, t_end = S("t_half"), S("t_end")
+        rk += [(t_half, t0 + h2), (t_end, t0 + dt)]
     slopes = []  # per stage: rates of (X, Y, P, WR, WL, T1, T2), and zddot
-    for k, ahead in enumerate((None, h2, h2, dt), start=1):
+    for k, (ahead, t) in enumerate(((None, t0), (h2, S("t_half")), (h2, S("t_half")),
+                                    (dt, S("t_end"))), start=1):
         if ahead is None:
-            p, t1, t2, u = P, T1, T2, list(Z)
+            x, y, p, t1, t2, u = X, Y, P, T1, T2, list(Z)
         else:
-            (_, _, w, *uq), dz = slopes[-1]
+            (xd, yd, w, *uq), dz = slopes[-1]
+            x, y = S(f"xc_{k}"), S(f"yc_{k}")
             p, t1, t2 = S(f"phi_{k}"), S(f"th1_{k}"), S(f"th2_{k}")
             u = [S(f"u{j}_{k}") for j in range(4)]
+            if env:
+                rk += [(x, X + ahead * xd), (y, Y + ahead * yd)]
             rk += [(p, P + ahead * w), (t1, T1 + ahead * uq[2]), (t2, T2 + ahead * uq[3])]
             rk += [(u[j], Z[j] + ahead * dz[j]) for j in range(4)]
         c, s = S("cph"), S("sph")
         ren = {sym: S(f"{sym}_{k}") if sym in zdd else sym for sym, _ in lines}
         ren.update({a1: a1, a2: a2, fx: fx, fy: fy, z0: u[0], z1: u[1], z2: u[2], z3: u[3]})
-        rk += [(c, sp.cos(p)), (s, sp.sin(p)), (a1, t1 - p), (a2, t2 - p),
-               (fx, c * Fx + s * Fy), (fy, c * Fy - s * Fx)]
-        rk += [(ren[sym], e.xreplace(ren)) for sym, e in lines]
+        rk += [(c, sp.cos(p)), (s, sp.sin(p)), (a1, t1 - p), (a2, t2 - p)]
+        rk += [(ren[sym], e.xreplace(ren)) for sym, e in lines if sym not in forced]
+        fw = (Fx, Fy)
+        if env:
+            ex, ey, evx, evy = ee_b
+            pos = [S("eex"), S("eey"), S("eevx"), S("eevy")]
+            fe, fw = [S("fex"), S("fey")], [S("fwx"), S("fwy")]
+            rk += [(pos[0], x + c * ex - s * ey), (pos[1], y + s * ex + c * ey),
+                   (pos[2], c * evx - s * evy), (pos[3], s * evx + c * evy),
+                   (tuple(fe), _Call("force", (t, tuple(pos[:2]), tuple(pos[2:])))),
+                   (fw[0], Fx + fe[0]), (fw[1], Fy + fe[1])]
+        rk += [(fx, c * fw[0] + s * fw[1]), (fy, c * fw[1] - s * fw[0])]
+        rk += [(ren[sym], e.xreplace(ren)) for sym, e in lines if sym in forced]
         kin = {zp: ren[zp], zm: ren[zm], z2: u[2], z3: u[3], c_phi: c, s_phi: s}
         v = [S(f"{n}_{k}") for n in ("xd", "yd", "phid")]
         rk += [(v[i], rates[i].xreplace(kin)) for i in range(3)]
@@ -313,7 +354,8 @@ def _rk4(sp, prog, args, zdd, tau, f, phi, base_rates):
         mid, new = S(f"{name}_23"), S(f"{name}_new")
         rk += [(mid, ks[1] + ks[2]), (new, y0 + dt6 * (ks[0] + 2 * mid + ks[3]))]
         outs.append(new)
-    return rk, [*map(str, q_in), *map(str, Z), *map(str, tau), "Fx", "Fy", "dt"], outs
+    extra = ["t0", "force"] if env else []
+    return rk, [*map(str, q_in), *map(str, Z), *map(str, tau), "Fx", "Fy", "dt", *extra], outs
 
 
 def _hoist(sp, progs, param_syms):
@@ -351,7 +393,9 @@ def _hoist(sp, progs, param_syms):
     for prog in progs:
         body = []
         for sym, e in prog:
-            if e.free_symbols <= const_syms:
+            if isinstance(e, _Call):
+                body.append((sym, e))
+            elif e.free_symbols <= const_syms:
                 consts.append((sym, e))
                 const_syms.add(sym)
             else:
@@ -403,11 +447,15 @@ def _function(pr, name, args, doc, body, groups, prologue=(), as_lists=False):
     need = {str(s) for g in groups for s in g}
     keep = []
     for sym, expr in reversed(body):
-        if str(sym) in need:
+        targets = sym if isinstance(sym, tuple) else (sym,)
+        if any(str(s) in need for s in targets):
             keep.append((sym, expr))
             need |= {str(s) for s in expr.free_symbols}
     for sym, expr in reversed(keep):
-        lines.append(f"        {sym} = {pr(expr)}")
+        if isinstance(expr, _Call):
+            lines.append(f"        {', '.join(map(str, sym))} = {expr.source(pr)}")
+        else:
+            lines.append(f"        {sym} = {pr(expr)}")
     if as_lists:
         lines.append("        return (")
         for g in groups:
@@ -429,9 +477,8 @@ def generate() -> str:
     sp, args, outs, (phi, base_rates) = _build()
     param_syms = [sp.Symbol(n, real=True) for n in PARAMS]
     prog, groups, (tau, f) = _program(sp, args, outs)
-    rk4_prog, rk4_args, rk4_out = _rk4(sp, prog, args, groups["plant_accel"][0], tau, f, phi,
-                                       base_rates)
-    consts, (body, rk4_body) = _hoist(sp, [prog, rk4_prog], param_syms)
+    rk4 = [_rk4(sp, prog, args, tau, f, phi, base_rates, env) for env in (False, True)]
+    consts, (body, *rk4_bodies) = _hoist(sp, [prog, *(r[0] for r in rk4)], param_syms)
     pr = _printer(sp)
     state = [str(a) for a in args]
     lines = [
@@ -467,18 +514,33 @@ def generate() -> str:
         '        """``zddot`` (4) solving ``H zddot = tau + J^T f - h``; ``tau`` (4) are the',
         '        generalized forces, ``f = (fx, fy)`` the end-effector force in the base frame."""',
     ], body, groups["plant_accel"])
-    q_names, rest = rk4_args[:7], rk4_args[7:]
-    lines += _function(pr, "rk4_step", ["q", "z", *rest[4:]], [
-        '        """One classical Runge-Kutta step of ``dt`` (s) from the extended coordinates',
-        '        ``q`` (7) and velocities ``z`` (4) under the generalized forces ``tau`` and the',
-        '        world-frame end-effector force ``(Fx, Fy)``, both held; returns the new ``q`` and',
-        '        ``z`` as lists. The four stages are ``plant_accel`` inlined."""',
-    ], rk4_body, [rk4_out[:7], rk4_out[7:]],
-        prologue=[", ".join(q_names) + " = q", ", ".join(rest[:4]) + " = z"], as_lists=True)
+    for (_, rk_args, rk_out), rk_body, env in zip(rk4, rk4_bodies, (False, True)):
+        q_names, rest = rk_args[:7], rk_args[7:]
+        doc = [
+            '        """One classical Runge-Kutta step of ``dt`` (s) from the extended',
+            '        coordinates ``q`` (7) and velocities ``z`` (4) under the generalized forces',
+            '        ``tau`` and the world-frame end-effector force ``(Fx, Fy)``, both held;',
+            '        returns the new ``q`` and ``z`` as lists. The four stages are',
+            '        ``plant_accel`` inlined.',
+        ]
+        if env:
+            doc += [
+                "",
+                "        ``force(t, (x, y), (vx, vy)) -> (fx, fy)`` adds a world-frame",
+                "        end-effector force of the time and the end-effector position and",
+                "        velocity, evaluated at every stage (``t0``: the time at the start of the",
+                "        step).",
+            ]
+        doc[-1] += '"""'
+        lines += _function(pr, "rk4_step_env" if env else "rk4_step", ["q", "z", *rest[4:]],
+                           doc, rk_body, [rk_out[:7], rk_out[7:]],
+                           prologue=[", ".join(q_names) + " = q", ", ".join(rest[:4]) + " = z"],
+                           as_lists=True)
     lines += [
         "",
         "    return SimpleNamespace(terms=terms, control_terms=control_terms, "
-        "plant_accel=plant_accel, rk4_step=rk4_step)",
+        "plant_accel=plant_accel,",
+        "                           rk4_step=rk4_step, rk4_step_env=rk4_step_env)",
     ]
     return "\n".join(lines) + "\n"
 

@@ -191,6 +191,7 @@ class Plant:
         self.dyn = FastDynamics(self.params)
         self._accel = self.dyn.base_frame.plant_accel
         self._rk4 = self.dyn.base_frame.rk4_step
+        self._rk4_env = self.dyn.base_frame.rk4_step_env
         self._c = self.params.r / (2.0 * self.params.b)
         self._cb = 0.5 * self.params.r
         self.walls = tuple(walls)
@@ -280,50 +281,10 @@ class Plant:
         tR, tL, tm1, tm2 = tau_m
         k = self._c
         g0, g1, g2, g3 = tR - k * tm1, tL + k * tm1, tm1 - tm2, tm2  # S^T E tau_m
-        if not self._has_env:  # the force is F_ext alone: the whole step is generated code
+        if not self._has_env:  # the force is F_ext alone
             return self._rk4(q0, z0, g0, g1, g2, g3, F_ext[0], F_ext[1], dt)
-        # Walls and disturbances are Python objects evaluated at every stage: RK4 unrolled on
-        # scalars, the four stages of :meth:`derivatives` without building their state lists.
-        # Wheel angles do not enter the dynamics, so their stage values are never formed;
-        # only their slopes (the wheel rates) are summed.
-        X, Y, P, WR, WL, T1, T2 = q0
-        Z0, Z1, Z2, Z3 = z0
-        accel, env_force = self._accel, self._env_force
-        cb, cw, d = self._cb, self._c, self.params.d
-        fx0, fy0 = F_ext
-        h2 = 0.5 * dt
-        x, y, p, t1, t2 = X, Y, P, T1, T2
-        u0, u1, u2, u3 = Z0, Z1, Z2, Z3
-        sx = sy = sp = sR = sL = s1 = s2 = a0 = a1 = a2 = a3 = 0.0  # weighted sums of slopes
-        for t, wgt, ahead in ((t0, 1.0, h2), (t0 + h2, 2.0, h2), (t0 + h2, 2.0, dt),
-                             (t0 + dt, 1.0, 0.0)):
-            c, s = cos(p), sin(p)
-            v = cb * (u0 + u1)
-            w = cw * (u0 - u1)
-            dw = d * w
-            xd, yd = v * c - dw * s, v * s + dw * c
-            ex, ey = env_force(t, x, y, c, s, t1, t2, xd, yd, w, u2, u3)
-            fx, fy = fx0 + ex, fy0 + ey
-            d0, d1, d2, d3 = accel(t1 - p, t2 - p, u0, u1, u2, u3, g0, g1, g2, g3,
-                                   c * fx + s * fy, c * fy - s * fx)
-            sx += wgt * xd
-            sy += wgt * yd
-            sp += wgt * w
-            sR += wgt * u0
-            sL += wgt * u1
-            s1 += wgt * u2
-            s2 += wgt * u3
-            a0 += wgt * d0
-            a1 += wgt * d1
-            a2 += wgt * d2
-            a3 += wgt * d3
-            if ahead:  # the next stage's state
-                x, y, p = X + ahead * xd, Y + ahead * yd, P + ahead * w
-                t1, t2 = T1 + ahead * u2, T2 + ahead * u3
-                u0, u1, u2, u3 = Z0 + ahead * d0, Z1 + ahead * d1, Z2 + ahead * d2, Z3 + ahead * d3
-        k = dt / 6.0
-        return ([X + k * sx, Y + k * sy, P + k * sp, WR + k * sR, WL + k * sL, T1 + k * s1,
-                 T2 + k * s2], [Z0 + k * a0, Z1 + k * a1, Z2 + k * a2, Z3 + k * a3])
+        # walls and disturbances: Python objects, called back at every stage
+        return self._rk4_env(q0, z0, g0, g1, g2, g3, F_ext[0], F_ext[1], dt, t0, self._ee_force)
 
     def kick(self, q: Sequence[float], zd: Sequence[float], F: Vec, dt: float) -> list[float]:
         """Independent velocities after the impulse ``F dt`` (N s) at the end-effector, the
