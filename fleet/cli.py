@@ -16,34 +16,121 @@ def _default_out(name: str) -> Path:
     return Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
+def _zenoh_overrides(args: argparse.Namespace) -> list[str]:
+    """``--listen``, ``--connect``, ``--zenoh-mode`` as scenario overrides (validated there)."""
+    out = []
+    if getattr(args, "zenoh_mode", None):
+        out.append(f"zenoh.mode={args.zenoh_mode}")
+    if getattr(args, "listen", None):
+        out.append(f"zenoh.listen={json.dumps(args.listen)}")
+    if getattr(args, "connect", None):
+        out.append(f"zenoh.connect={json.dumps(args.connect)}")
+    return out
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    from fleet.runner import run
     from fleet.scenario import load
 
     overrides = list(args.set or [])
     if args.mode:
         overrides.append(f"time.mode={args.mode}")
+    overrides += _zenoh_overrides(args)
     scenario = load(args.file, overrides)
-    if scenario.time.mode != "inprocess":
-        print(f"note: mode {scenario.time.mode!r} is not available yet; running inprocess",
-              file=sys.stderr)
     if not args.headless:
         print("note: the live browser view is not available yet; running headless",
               file=sys.stderr)
+    if args.external and scenario.time.mode == "inprocess":
+        print("error: --external needs a distributed mode (lockstep or realtime)",
+              file=sys.stderr)
+        return 2
     out = Path(args.out) if args.out else _default_out(scenario.name)
-    result = run(scenario, out, progress=not args.quiet)
+    if scenario.time.mode == "inprocess":
+        from fleet.runner import run
+
+        result = run(scenario, out, progress=not args.quiet)
+        code = 0 if result.complete else 130
+    else:
+        from fleet.supervisor import run_distributed
+
+        try:
+            result = run_distributed(
+                scenario, out, run_id=args.run_id, external=args.external or (),
+                progress=not args.quiet, join_timeout=args.join_timeout, source=args.file,
+                overrides=list(args.set or []) + _zenoh_overrides(args))
+        except ValueError as e:  # e.g. --external names no robot
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        code = result.exit_code
+        if not result.summary:
+            print(f"error: the run did not start ({result.outcome}); nothing recorded",
+                  file=sys.stderr)
+            return code or 1
     print(f"wrote {out}/ (recording.mcap, scenario.yaml, summary.json)")
     for name, r in result.summary.get("robots", {}).items():
+        if r.get("ee_error_rms") is None:
+            continue
         print(f"  {name}: ee error rms {r['ee_error_rms']:.4g} m, max {r['ee_error_max']:.4g} m;"
               f" axle error rms {r['axle_error_rms']:.4g} m")
+    for f in result.summary.get("faults", []):
+        print(f"  fault: robot {f.get('robot')} ({f.get('reason')}) at t = {f.get('t'):.3f} s,"
+              f" policy {f.get('policy')}")
     if args.report:
         from fleet.report import make_report
 
         for f in make_report(out):
             print(f"  figure {f}")
-    if not result.complete:
+    if code == 130:
         print("run interrupted before the end", file=sys.stderr)
-        return 130
+    elif code != 0:
+        print("run stopped before the end" if result.summary else "run failed",
+              file=sys.stderr)
+    return code
+
+
+def cmd_robot(args: argparse.Namespace) -> int:
+    from fleet.bus import Endpoints, loopback_endpoints
+    from fleet.robot_process import RobotConfig
+    from fleet.robot_process import main as robot_main
+    from fleet.scenario import load
+
+    scenario = load(args.file, list(args.set or []) + _zenoh_overrides(args))
+    names = [r.name for r in scenario.robots]
+    if args.name not in names:
+        print(f"error: no robot {args.name!r} in {args.file} (robots: {', '.join(names)})",
+              file=sys.stderr)
+        return 2
+    z = scenario.zenoh
+    connect = tuple(z.connect) or loopback_endpoints(z.listen)
+    if not connect:
+        print("error: where is the world? give --connect ENDPOINT (fleet run --external "
+              "prints it) or zenoh.listen/connect in the scenario", file=sys.stderr)
+        return 2
+    cfg = RobotConfig(scenario.to_dict(), args.name, args.run_id,
+                      Endpoints(mode=z.mode, listen=(), connect=connect,
+                                lowlatency=z.lowlatency),
+                      join_timeout=args.join_timeout, verbose=not args.quiet)
+    from fleet import proc
+
+    proc.stop_on_sigterm()
+    return robot_main(cfg)
+
+
+def cmd_control(args: argparse.Namespace) -> int:
+    from fleet.bus import Endpoints, Keys, ZenohBus
+    from fleet.messages import Control, ControlAction
+
+    ep = Endpoints(mode=args.zenoh_mode or "peer", connect=tuple(args.connect))
+    bus = ZenohBus(ep)
+    try:
+        keys = Keys(args.run_id)
+        pub = bus.publisher(keys.control)
+        if not pub.wait_matching(args.timeout):
+            print(f"error: no world of run {args.run_id} at {', '.join(args.connect)}",
+                  file=sys.stderr)
+            return 2
+        pub.put(Control(0, ControlAction[args.action.upper()]).encode())
+    finally:
+        bus.close()
     return 0
 
 
@@ -94,6 +181,16 @@ def cmd_view(args: argparse.Namespace) -> int:
     return view_main(args.dir, port=args.port)
 
 
+def _zenoh_args(p: argparse.ArgumentParser, listen_help: str | None) -> None:
+    if listen_help:
+        p.add_argument("--listen", action="append", metavar="ENDPOINT",
+                       help=f"Zenoh endpoint {listen_help}; overrides zenoh.listen")
+    p.add_argument("--connect", action="append", metavar="ENDPOINT",
+                   help="Zenoh endpoint to connect to (a zenohd router, or where the world "
+                   "listens); overrides zenoh.connect")
+    p.add_argument("--zenoh-mode", choices=["peer", "client"], help="overrides zenoh.mode")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="fleet",
@@ -111,7 +208,37 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a scenario value, e.g. robots.0.controller.gains.kv=20")
     r.add_argument("--report", action="store_true", help="draw the report figures afterwards")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--run-id", help="the run's id on the bus (default: a new random one)")
+    r.add_argument("--external", action="append", metavar="ROBOT",
+                   help="leave this robot's controller to a 'fleet robot' command started "
+                   "elsewhere (repeatable)")
+    r.add_argument("--join-timeout", type=float, metavar="S",
+                   help="how long the world waits for the controllers to join (default 60 s, "
+                   "600 s with --external)")
+    _zenoh_args(r, "the world listens on (default: tcp/127.0.0.1 on a free port)")
     r.set_defaults(func=cmd_run)
+
+    rb = sub.add_parser("robot", help="run one robot's controller, joining a run started "
+                        "elsewhere (fleet run --external ROBOT)")
+    rb.add_argument("file", help="scenario YAML file (the same as the run's)")
+    rb.add_argument("--name", required=True, help="the robot")
+    rb.add_argument("--run-id", required=True, help="the run's id (fleet run prints it)")
+    rb.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                    help="the same overrides as the run's")
+    rb.add_argument("--join-timeout", type=float, default=600.0, metavar="S",
+                    help="how long to wait for the world (default 600 s)")
+    rb.add_argument("-q", "--quiet", action="store_true")
+    _zenoh_args(rb, None)
+    rb.set_defaults(func=cmd_robot)
+
+    ct = sub.add_parser("control", help="pause, resume or stop a distributed run")
+    ct.add_argument("run_id", help="the run's id")
+    ct.add_argument("action", choices=["pause", "resume", "stop"])
+    ct.add_argument("--connect", action="append", required=True, metavar="ENDPOINT",
+                    help="where the world listens, e.g. tcp/127.0.0.1:7447")
+    ct.add_argument("--zenoh-mode", choices=["peer", "client"])
+    ct.add_argument("--timeout", type=float, default=10.0, metavar="S")
+    ct.set_defaults(func=cmd_control)
 
     c = sub.add_parser("check", help="validate scenario files")
     c.add_argument("files", nargs="+")

@@ -1,0 +1,288 @@
+"""The world loop, the same in every time mode: readings out, commands in, record, advance.
+
+Each control tick ``k`` the loop takes every robot's reading, hands the readings to a
+:class:`Link` (the controllers called in process, or the bus), collects the commands, applies
+them (or a fault policy) for one control period and records the tick. The link is the only
+thing that differs between modes, so ``lockstep`` and ``inprocess`` runs of a scenario record
+the same bits.
+
+With ``time.actuation_delay: 1`` the command computed from the reading of tick ``k`` is applied
+in period ``k + 1`` (zero torque in period 0): the world sends the readings of tick ``k``,
+steps the physics of period ``k`` with the command it already has, and only then waits for the
+new commands, so physics and control computation overlap. It is as deterministic as no delay.
+
+Per robot and tick the loop adds two fields to the world's recording: ``cmd_age`` (s of
+simulation time between the reading a command was computed from and the tick it is applied
+at; NaN when no controller command is applied: before the first one, or a fault policy other
+than ``hold_last``) and ``cmd_status`` (:data:`STATUS_OK`, :data:`STATUS_SATURATED`,
+:data:`STATUS_FAULT`, :data:`STATUS_NONE`).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import traceback
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from fleet.faults import policy_torques
+from fleet.messages import CommandStatus
+from fleet.scenario import Scenario
+
+__all__ = [
+    "STATUS_FAULT",
+    "STATUS_NONE",
+    "STATUS_OK",
+    "STATUS_SATURATED",
+    "Answer",
+    "InProcessLink",
+    "Link",
+    "Monitor",
+    "WorldLoop",
+    "finish_run",
+]
+
+STATUS_OK = 0.0  # the controller's command, as computed
+STATUS_SATURATED = 1.0  # the controller's command, clipped by its torque limits
+STATUS_FAULT = 2.0  # the fault policy's torques (the controller failed)
+STATUS_NONE = 3.0  # no command yet: zero torque (first period with an actuation delay)
+
+Tau = tuple[float, float, float, float]
+ZERO: Tau = (0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Answer:
+    """A controller's command: computed from the reading of ``tick``, motor torques ``tau``
+    (N m), ``status`` a :class:`fleet.messages.CommandStatus`."""
+
+    tick: int
+    tau: Tau
+    status: int = 0
+
+
+class Link(Protocol):
+    """How the world reaches the controllers of the robots that are not faulted."""
+
+    def send(self, tick: int, readings: Mapping[str, Any], active: list[str]) -> None:
+        """Hand robot ``name`` its reading of ``tick``, for every name in ``active``."""
+        ...
+
+    def gather(self, tick: int, active: list[str]) -> tuple[dict[str, Answer], dict[str, str]]:
+        """The commands for ``tick`` (the newest ones, in realtime) and the robots found failed
+        meanwhile, with the reason (``liveliness``, ``deadline``, ``error``)."""
+        ...
+
+
+class Monitor(Protocol):
+    """Who watches a run from outside (telemetry, events, control); optional."""
+
+    def event(self, tick: int, t: float, kind: str, data: dict[str, Any]) -> None: ...
+
+    def poll(self, tick: int, faulted: Mapping[str, str]) -> str | None:
+        """Called every tick: ``"pause"``, ``"stop"`` or None."""
+        ...
+
+    def wait_resume(self) -> str:
+        """While paused: wait for ``"resume"`` or ``"stop"``."""
+        ...
+
+
+class InProcessLink:
+    """The controllers called directly, in robot order (``inprocess`` mode)."""
+
+    def __init__(self, nodes: Mapping[str, Any]) -> None:
+        self.nodes = nodes
+        self._answers: dict[str, Answer] = {}
+        self._faults: dict[str, str] = {}
+
+    def send(self, tick: int, readings: Mapping[str, Any], active: list[str]) -> None:
+        answers: dict[str, Answer] = {}
+        faults: dict[str, str] = {}
+        for name in active:
+            r = readings[name]
+            try:
+                out = self.nodes[name].command(r.t, r.q, r.zd, r.F)
+            except Exception:  # a failing controller is a fault of its robot, not of the run
+                print(f"controller {name} failed at tick {tick}:\n{traceback.format_exc()}",
+                      file=sys.stderr)
+                faults[name] = "error"
+                continue
+            status = CommandStatus.SATURATED if out.saturated else CommandStatus.OK
+            answers[name] = Answer(tick, tuple(out.tau_m), int(status))
+        self._answers, self._faults = answers, faults
+
+    def gather(self, tick: int, active: list[str]) -> tuple[dict[str, Answer], dict[str, str]]:
+        return self._answers, self._faults
+
+
+class WorldLoop:
+    """Runs ``world`` through its ticks with ``link``, recording into ``rec``.
+
+    ``progress`` (optional) has ``update(sim_t)``; ``monitor`` (optional) is told every event
+    and polled for pause and stop. :meth:`run` returns the outcome: ``finished``,
+    ``interrupted`` (KeyboardInterrupt: Ctrl-C or SIGTERM), or ``stopped`` (a fault with
+    ``faults.on_fault: stop``, or a stop request).
+    """
+
+    def __init__(self, world: Any, rec: Any, link: Link, scenario: Scenario, *,
+                 progress: Any = None, monitor: Monitor | None = None,
+                 pace: Callable[[int], None] | None = None) -> None:
+        self.world = world
+        self.rec = rec
+        self.link = link
+        self.scenario = scenario
+        self.progress = progress
+        self.monitor = monitor
+        self.pace = pace
+        self.delay = scenario.time.actuation_delay
+        self.period = world.control_period
+        f = scenario.faults
+        self.policy, self.on_fault, self.brake_gain = f.policy, f.on_fault, f.brake_gain
+        self.params = {spec.name: spec.plant_params() for spec in scenario.robots}
+        self.faulted: dict[str, str] = {}
+        self.active = list(world.names)
+        self.last: dict[str, Answer] = {}  # the newest good command of every robot
+        self.stop_reason: str | None = None
+        self.wall_time = 0.0
+
+    # -------------------------------------------------------------------------- events
+    def event(self, at: int, kind: str, **data: Any) -> None:
+        """Record (and announce) event ``kind`` at the start of tick ``at``."""
+        t = at * self.period
+        self.rec.event(t, kind, **data)
+        if self.monitor is not None:
+            self.monitor.event(at, t, kind, data)
+
+    def fault(self, tick: int, name: str, reason: str) -> None:
+        if name in self.faulted:
+            return
+        self.faulted[name] = reason
+        self.active = [n for n in self.active if n != name]
+        print(f"fault: robot {name} ({reason}) at tick {tick} (t = {tick * self.period:.3f} s);"
+              f" policy {self.policy}", file=sys.stderr)
+        self.event(tick, "fault", robot=name, reason=reason, policy=self.policy, tick=tick)
+        if self.on_fault == "stop":
+            self.stop_reason = "fault"
+
+    # ----------------------------------------------------------------------- commands
+    def applied(self, tick: int, answers: Mapping[str, Answer], readings: Mapping[str, Any]
+                ) -> tuple[dict[str, Tau], dict[str, dict[str, Any]]]:
+        """The torques applied in period ``tick`` and the recorded ``cmd_*`` fields."""
+        taus: dict[str, Tau] = {}
+        extra: dict[str, dict[str, Any]] = {}
+        period = self.period
+        for name in self.world.names:
+            a = answers.get(name)
+            if name in self.faulted:
+                last = self.last.get(name)
+                tau = policy_torques(self.policy, last.tau if last else ZERO,
+                                     readings[name].zd, self.params[name], self.brake_gain)
+                age = (tick - last.tick) * period if (last and self.policy == "hold_last") \
+                    else math.nan
+                status = STATUS_FAULT
+            elif a is None:
+                tau, age, status = ZERO, math.nan, STATUS_NONE
+            else:
+                tau, age = a.tau, (tick - a.tick) * period
+                status = STATUS_SATURATED if a.status == CommandStatus.SATURATED else STATUS_OK
+            taus[name] = tau
+            extra[name] = {"cmd_age": np.array(age), "cmd_status": np.array(status)}
+        return taus, extra
+
+    def _take(self, tick: int, answers: dict[str, Answer], faults: dict[str, str]) -> None:
+        for name, reason in faults.items():
+            self.fault(tick, name, reason)
+        for name, a in answers.items():
+            if a.status == CommandStatus.ERROR:
+                self.fault(tick, name, "error")
+            elif name not in self.faulted:
+                self.last[name] = a
+
+    # ---------------------------------------------------------------------------- run
+    def run(self) -> str:
+        world, link, rec = self.world, self.link, self.rec
+        self.event(0, "started", robots=list(world.names))
+        outcome = "finished"
+        wall0 = time.perf_counter()
+        pending: dict[str, Answer] = {}
+        try:
+            for k in range(world.n_ticks):
+                if self.monitor is not None:
+                    action = self.monitor.poll(k, self.faulted)
+                    if action == "pause":
+                        self.event(k, "paused")
+                        action = self.monitor.wait_resume()
+                        if action != "stop":
+                            self.event(k, "resumed")
+                    if action == "stop":
+                        self.stop_reason = "request"
+                if self.stop_reason is not None:
+                    break
+                readings = world.readings()
+                active = self.active
+                link.send(k, readings, active)
+                if self.delay:
+                    taus, extra = self.applied(k, pending, readings)
+                    world.record(rec, taus, extra)
+                    world.advance(taus)
+                    answers, faults = link.gather(k, active)
+                    self._take(k, answers, faults)
+                    pending = {n: a for n, a in answers.items() if n not in self.faulted}
+                else:
+                    answers, faults = link.gather(k, active)
+                    self._take(k, answers, faults)
+                    taus, extra = self.applied(k, answers, readings)
+                    world.record(rec, taus, extra)
+                    world.advance(taus)
+                for kind, data in world.pop_events():
+                    rec.event(world.t, kind, **data)
+                if self.progress is not None:
+                    self.progress.update(world.t)
+                if self.pace is not None:
+                    self.pace(k + 1)
+            if self.stop_reason is not None:
+                outcome = "stopped"
+                self.event(world.tick, "stopped", reason=self.stop_reason)
+            else:
+                self.event(world.tick, "finished")
+        except KeyboardInterrupt:
+            outcome = "interrupted"
+            self.event(world.tick, "interrupted")
+        finally:
+            self.wall_time = time.perf_counter() - wall0
+            if self.progress is not None:
+                self.progress.close(world.t)
+        return outcome
+
+
+def finish_run(out: str | Path, scenario: Scenario, mode: str, wall_time: float | None,
+               complete: bool, extra: Mapping[str, Any] | None = None
+               ) -> tuple[dict[str, Any], Any]:
+    """Read the run's recording back, compute its summary and write ``summary.json``: the
+    metrics plus ``scenario``, ``mode``, ``wall_time_s``, ``real_time_factor`` (simulated
+    seconds per wall second, over the world loop), ``complete`` and ``faults``. Returns the
+    summary and the :class:`fleet.recording.Recording`."""
+    from fleet.recording import load
+    from fleet.summary import compute_summary, write_summary
+
+    recording = load(out)
+    summary = compute_summary(recording, scenario.metrics.settle_time)
+    sim_t = summary.get("duration_s") or 0.0
+    summary.update({
+        "scenario": scenario.name,
+        "mode": mode,
+        "wall_time_s": wall_time,
+        "real_time_factor": sim_t / wall_time if wall_time else None,
+        "complete": bool(complete and recording.complete),
+    })
+    if extra:
+        summary.update(extra)
+    write_summary(out, summary)
+    return summary, recording

@@ -1,0 +1,160 @@
+"""One robot's controller process: its own sensors in, its motor torques out, over the bus.
+
+:func:`main` takes a :class:`RobotConfig` (``python -m fleet.robot_process`` reads it as JSON
+from standard input; ``fleet robot FILE --name R --run-id ID`` builds it from a scenario file).
+The controller builds its node from the scenario (its own robot's entry and the shared plan:
+nothing of the other robots), then, in this order so that the world can trust what it sees:
+
+1. subscribes to ``fleet/<run>/robot/<name>/sensors`` and declares its command publisher and
+   its ready queryable (the reply carries the scenario digest, so the world refuses a
+   controller built from another file);
+2. waits until the world's command subscriber is known (the world is up and connected);
+3. declares its liveliness token ``fleet/<run>/alive/<name>``: the world sees it, asks the
+   ready query, and starts once every robot has joined.
+
+Then for every :class:`fleet.messages.Sensors` it answers one :class:`fleet.messages.Command`
+with the same tick. It exits on :class:`fleet.messages.Shutdown`, when the world's token goes
+away, on SIGTERM/SIGINT, or when its parent dies (started by ``fleet run``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import sys
+import traceback
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from fleet.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
+from fleet.messages import Command, CommandStatus, Ready, Sensors, Shutdown
+
+__all__ = ["RobotConfig", "main"]
+
+EXIT_NO_WORLD = 2
+
+
+@dataclass
+class RobotConfig:
+    """The resolved scenario (``Scenario.to_dict()``), the robot's name, the run id, where to
+    connect, and how long (s) to wait for the world."""
+
+    scenario: dict[str, Any]
+    name: str
+    run_id: str
+    endpoints: Endpoints = field(default_factory=Endpoints)
+    join_timeout: float = 30.0
+    parent_pid: int | None = None
+    verbose: bool = False
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self))
+
+    @classmethod
+    def from_json(cls, text: str) -> RobotConfig:
+        d = json.loads(text)
+        ep = d.pop("endpoints")
+        return cls(endpoints=Endpoints(mode=ep["mode"], listen=tuple(ep["listen"]),
+                                       connect=tuple(ep["connect"]),
+                                       lowlatency=ep["lowlatency"]), **d)
+
+
+def build_node(scenario: Any, name: str) -> Any:
+    """Robot ``name``'s controller node, as the in-process runner builds it."""
+    from fleet.runner import build_nodes
+
+    return build_nodes(scenario)[name]
+
+
+def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
+    """Serve robot ``cfg.name``'s controller until the run ends; returns the exit code (0 the
+    run ended, 2 no world found within ``join_timeout``, 130 interrupted). ``bus`` and
+    ``node`` (default: a Zenoh session, the scenario's controller) are for tests."""
+    from fleet import proc
+    from fleet.scenario import from_dict
+
+    proc.adopt_parent(cfg.parent_pid)
+    scenario = from_dict(cfg.scenario)
+    scenario.robot(cfg.name)  # KeyError with the known names
+    if node is None:
+        node = build_node(scenario, cfg.name)
+    digest = robot_digest(scenario, cfg.name)
+    keys = Keys(cfg.run_id)
+    own_bus = bus is None
+    if bus is None:
+        bus = ZenohBus(cfg.endpoints)
+    name = cfg.name
+    handles: list[Any] = []
+    try:
+        inbox = bus.subscribe(keys.sensors(name))
+        pub = bus.publisher(keys.command(name))
+        ready = Ready(0, name, os.getpid(), socket.gethostname(), digest).encode()
+        handles.append(bus.queryable(keys.ready(name), lambda _payload: ready))
+        seen_world = []
+
+        def on_world(key: str, alive: bool) -> None:
+            if alive:
+                seen_world.append(True)
+            elif seen_world:  # the world went away: stop as if told to
+                bus.put(keys.sensors(name), Shutdown(0, "world lost").encode(), local=True)
+
+        handles.append(bus.watch_tokens(keys.world_alive, on_world))
+        if not pub.wait_matching(cfg.join_timeout):
+            print(f"error: robot {name}: no world of run {cfg.run_id} found within "
+                  f"{cfg.join_timeout:g} s (endpoints {list(cfg.endpoints.connect)})",
+                  file=sys.stderr)
+            return EXIT_NO_WORLD
+        handles.append(bus.declare_token(keys.alive(name)))
+        if cfg.verbose:
+            print(f"robot {name}: joined run {cfg.run_id}", file=sys.stderr)
+        return _serve(node, inbox, pub, name)
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        for h in reversed(handles):
+            try:
+                h.undeclare()
+            except Exception:
+                pass
+        if own_bus:
+            bus.close()
+
+
+def _serve(node: Any, inbox: Any, pub: Any, name: str) -> int:
+    recv, put = inbox.recv, pub.put
+    s_tag, unpack = Sensors.TAG, Sensors._struct.unpack
+    pack = Command._struct.pack
+    c_tag = Command.TAG
+    ok, sat, err = int(CommandStatus.OK), int(CommandStatus.SATURATED), int(CommandStatus.ERROR)
+    failed = False
+    while True:
+        _key, data = recv()
+        if data[0] == s_tag:
+            v = unpack(data)
+            tick = v[1]
+            if failed:
+                put(pack(c_tag, tick, 0.0, 0.0, 0.0, 0.0, err))
+                continue
+            try:
+                out = node.command(v[2], v[3:10], v[10:14], v[14:16])
+            except Exception:
+                print(f"controller {name} failed at tick {tick}:\n{traceback.format_exc()}",
+                      file=sys.stderr)
+                failed = True
+                put(pack(c_tag, tick, 0.0, 0.0, 0.0, 0.0, err))
+                continue
+            put(pack(c_tag, tick, *out.tau_m, sat if out.saturated else ok))
+        elif data[0] == Shutdown.TAG:
+            return 0
+
+
+def _run_from_stdin() -> int:
+    from fleet import proc
+
+    proc.stop_on_sigterm()
+    return main(RobotConfig.from_json(sys.stdin.read()))
+
+
+if __name__ == "__main__":
+    sys.exit(_run_from_stdin())

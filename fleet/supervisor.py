@@ -1,0 +1,325 @@
+"""``fleet run`` in the distributed modes: start the world and the controllers, watch them,
+stop them, and leave no process behind.
+
+The supervisor (the ``fleet run`` process) starts the world process in a new process group and
+every controller process in that same group, apart from its own, so that Ctrl-C in the
+terminal reaches only the supervisor, which then decides: the first Ctrl-C or SIGTERM asks the
+world to stop (it records ``interrupted``, closes the recording, tells the controllers to shut
+down and writes the summary); a second one kills the group. Whatever happens, the supervisor
+kills the group before it returns (also from ``atexit``), and the children die with it if it
+is killed itself (:func:`fleet.proc.adopt_parent`).
+
+Start-up waits on events only: the world reports ``listening`` on its status pipe once its
+session is open, the controllers are started then, and the world starts the run once every
+robot has joined (liveliness token, ready reply, subscription seen).
+
+Faults are the world's business (it sees liveliness and deadlines); the supervisor only reaps.
+"""
+
+from __future__ import annotations
+
+import atexit
+import json
+import os
+import selectors
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from fleet import proc
+from fleet.bus import Endpoints, free_tcp_port, loopback_endpoints
+from fleet.robot_process import RobotConfig
+from fleet.runner import RunResult
+from fleet.scenario import Scenario
+from fleet.world_process import EXIT_BUS, WorldConfig
+
+__all__ = [
+    "DistributedRunResult",
+    "Supervisor",
+    "new_run_id",
+    "robot_endpoints",
+    "run_distributed",
+    "world_endpoints",
+]
+
+START_TIMEOUT = 60.0  # s for the world process to open its session
+GRACE = 5.0  # s the children get to exit on their own at the end
+
+
+def new_run_id() -> str:
+    return uuid.uuid4().hex[:12]
+
+
+def world_endpoints(scenario: Scenario) -> Endpoints:
+    """The world's endpoints: the scenario's, with a free loopback port if it gives no
+    ``listen`` (peer mode)."""
+    z = scenario.zenoh
+    listen = tuple(z.listen)
+    if z.mode == "peer" and not listen:
+        listen = (f"tcp/127.0.0.1:{free_tcp_port()}",)
+    return Endpoints(mode=z.mode, listen=listen, connect=tuple(z.connect),
+                     lowlatency=z.lowlatency)
+
+
+def robot_endpoints(scenario: Scenario, world: Endpoints) -> Endpoints:
+    """A controller's endpoints: connect to the scenario's ``connect`` (a router) if any, else
+    to where the world listens."""
+    z = scenario.zenoh
+    connect = tuple(z.connect) or loopback_endpoints(world.listen)
+    return Endpoints(mode=z.mode, listen=(), connect=connect, lowlatency=z.lowlatency)
+
+
+@dataclass
+class DistributedRunResult(RunResult):
+    """A :class:`fleet.runner.RunResult` with the exit code for ``fleet run``, the run id and
+    the outcome (finished, stopped, interrupted, error)."""
+
+    exit_code: int = 0
+    run_id: str = ""
+    outcome: str = ""
+
+
+@dataclass
+class RunOutcome:
+    """How a distributed run ended: ``outcome`` (finished, stopped, interrupted, error), the
+    exit code to give, and the world's status reports."""
+
+    outcome: str
+    exit_code: int
+    reports: list[dict[str, Any]] = field(default_factory=list)
+
+
+class Supervisor:
+    """Starts and supervises one distributed run (see the module docstring)."""
+
+    def __init__(self, scenario: Scenario, out_dir: str | Path, *, mode: str,
+                 run_id: str | None = None, external: Sequence[str] = (),
+                 progress: bool = True, join_timeout: float | None = None,
+                 source: str | None = None, overrides: Sequence[str] = ()) -> None:
+        names = [r.name for r in scenario.robots]
+        unknown = [n for n in external if n not in names]
+        if unknown:
+            raise ValueError(f"--external: no robot {', '.join(unknown)} in the scenario "
+                             f"(robots: {', '.join(names)})")
+        self.scenario = scenario
+        self.out = Path(out_dir)
+        self.mode = mode
+        self.run_id = run_id or new_run_id()
+        self.external = list(external)
+        self.progress = progress
+        self.join_timeout = join_timeout if join_timeout is not None else (
+            600.0 if external else 60.0)
+        self.source = source
+        self.overrides = list(overrides)
+        self.world: subprocess.Popen | None = None
+        self.robots: dict[str, subprocess.Popen] = {}
+        self.pgid: int | None = None
+        self.interrupted = False
+        self.reports: list[dict[str, Any]] = []
+
+    # -- processes --------------------------------------------------------------------
+    def _env(self) -> dict[str, str]:
+        env = dict(os.environ)
+        env[proc.PARENT_ENV] = str(os.getpid())
+        env.setdefault("PYTHONUNBUFFERED", "1")
+        return env
+
+    def _spawn(self, module: str, config: str, label: Sequence[str], **kw: Any
+               ) -> subprocess.Popen:
+        # ``label`` only names the process in ps and top; the configuration comes on stdin
+        p = subprocess.Popen([sys.executable, "-m", module, *label], stdin=subprocess.PIPE,
+                             env=self._env(), close_fds=True, **kw)
+        assert p.stdin is not None
+        p.stdin.write(config.encode())
+        p.stdin.close()
+        return p
+
+    def _start_world(self, endpoints: Endpoints) -> subprocess.Popen:
+        cfg = WorldConfig(self.scenario.to_dict(), str(self.out), self.run_id, self.mode,
+                          endpoints, self.join_timeout, self.progress, os.getpid())
+        w = self._spawn("fleet.world_process", cfg.to_json(), ["--run-id", self.run_id],
+                        stdout=subprocess.PIPE, process_group=0)
+        self.world = w
+        self.pgid = w.pid
+        return w
+
+    def _start_robot(self, name: str, endpoints: Endpoints) -> None:
+        cfg = RobotConfig(self.scenario.to_dict(), name, self.run_id, endpoints,
+                          self.join_timeout, os.getpid())
+        self.robots[name] = self._spawn(
+            "fleet.robot_process", cfg.to_json(), ["--name", name, "--run-id", self.run_id],
+            stdout=subprocess.DEVNULL, process_group=self.pgid)
+
+    def kill_all(self) -> None:
+        """SIGKILL the whole group and reap every child (idempotent)."""
+        if self.pgid is not None:
+            proc.kill_group(self.pgid, signal.SIGKILL)
+        for p in [self.world, *self.robots.values()]:
+            if p is not None and p.poll() is None:
+                try:
+                    p.kill()
+                except ProcessLookupError:
+                    pass
+            if p is not None:
+                try:
+                    p.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    pass
+
+    # -- the run ----------------------------------------------------------------------
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        if self.interrupted:  # the second one: no more waiting
+            self.kill_all()
+            return
+        self.interrupted = True
+        if self.world is not None and self.world.poll() is None:
+            try:
+                os.kill(self.world.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+
+    def _reports(self, sel: selectors.BaseSelector, timeout: float | None
+                 ) -> list[dict[str, Any]] | None:
+        """Status lines of the world that are ready within ``timeout``; None at its EOF."""
+        out: list[dict[str, Any]] = []
+        assert self.world is not None and self.world.stdout is not None
+        for _key, _ in sel.select(timeout):
+            line = self.world.stdout.readline()
+            if not line:
+                return None
+            try:
+                out.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+        self.reports.extend(out)
+        return out
+
+    def run(self) -> RunOutcome:
+        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        atexit.register(self.kill_all)
+        try:
+            return self._run()
+        finally:
+            try:
+                self._finish()
+            finally:
+                self.kill_all()
+                atexit.unregister(self.kill_all)
+                for s, h in old.items():
+                    signal.signal(s, h)
+
+    def _run(self) -> RunOutcome:
+        for _attempt in range(3):  # a free port can be taken before the world binds it
+            endpoints = world_endpoints(self.scenario)
+            world = self._start_world(endpoints)
+            # The controllers start at the same time (their sessions retry connecting until
+            # the world listens): the imports of both overlap.
+            r_ep = robot_endpoints(self.scenario, endpoints)
+            for spec in self.scenario.robots:
+                if spec.name not in self.external:
+                    self._start_robot(spec.name, r_ep)
+            sel = selectors.DefaultSelector()
+            assert world.stdout is not None
+            sel.register(world.stdout, selectors.EVENT_READ)
+            listening = self._wait_for(sel, "listening", START_TIMEOUT)
+            if listening is not None:
+                break
+            sel.close()
+            rc = world.wait()
+            self.kill_all()
+            self.robots.clear()
+            if rc != EXIT_BUS or self.scenario.zenoh.listen or self.interrupted:
+                return RunOutcome("error", 130 if self.interrupted else 1, self.reports)
+        else:
+            return RunOutcome("error", 1, self.reports)
+        if self.external:
+            self._print_join_hint(r_ep)
+        # until the world exits
+        while True:
+            got = self._reports(sel, 0.5)
+            if got is None:
+                break
+        sel.close()
+        rc = world.wait()
+        done = [r for r in self.reports if r.get("event") == "done"]
+        outcome = done[-1]["outcome"] if done else ("interrupted" if self.interrupted
+                                                    else "error")
+        if outcome == "error" and rc == 0:
+            rc = 1
+        if self.interrupted and rc == 0:
+            rc = 130
+        return RunOutcome(outcome, rc, self.reports)
+
+    def _wait_for(self, sel: selectors.BaseSelector, event: str, timeout: float
+                  ) -> dict[str, Any] | None:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            got = self._reports(sel, max(0.0, end - time.monotonic()))
+            if got is None:
+                return None
+            for r in got:
+                if r.get("event") == event:
+                    return r
+                if r.get("event") == "error":
+                    return None
+        return None
+
+    def _print_join_hint(self, ep: Endpoints) -> None:
+        src = self.source or "SCENARIO.yaml"
+        sets = "".join(f" --set {o}" for o in self.overrides)
+        conn = "".join(f" --connect {c}" for c in ep.connect)
+        for name in self.external:
+            print(f"waiting for robot {name}: start its controller with\n"
+                  f"  fleet robot {src} --name {name} --run-id {self.run_id}{conn}{sets}",
+                  file=sys.stderr)
+
+    def _finish(self) -> None:
+        """Give the children a grace period to exit by themselves, then the group is killed."""
+        end = time.monotonic() + GRACE
+        for p in [self.world, *self.robots.values()]:
+            if p is None:
+                continue
+            try:
+                p.wait(timeout=max(0.0, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+
+
+def run_distributed(scenario: Scenario, out_dir: str | Path, *, mode: str | None = None,
+                    run_id: str | None = None, external: Sequence[str] = (),
+                    progress: bool = True, join_timeout: float | None = None,
+                    source: str | None = None, overrides: Sequence[str] = ()
+                    ) -> DistributedRunResult:
+    """Run ``scenario`` with one world and one controller process per robot (``external``
+    robots are left to ``fleet robot`` commands started elsewhere); ``mode`` defaults to the
+    scenario's ``time.mode`` (lockstep or realtime)."""
+    from fleet.loop import finish_run
+    from fleet.recording import RECORDING_FILE, load
+    from fleet.summary import SUMMARY_FILE
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / SUMMARY_FILE).unlink(missing_ok=True)  # so that a summary there is this run's
+    mode = mode or scenario.time.mode
+    sup = Supervisor(scenario, out, mode=mode, run_id=run_id, external=external,
+                     progress=progress, join_timeout=join_timeout, source=source,
+                     overrides=overrides)
+    res = sup.run()
+    summary: dict[str, Any] = {}
+    events: list = []
+    if (out / SUMMARY_FILE).exists():
+        summary = json.loads((out / SUMMARY_FILE).read_text())
+        events = load(out).events
+    elif (out / RECORDING_FILE).exists():  # the world died before it wrote the summary
+        summary, rec = finish_run(out, scenario, mode, None, False, {
+            "run_id": sup.run_id, "error": f"the world process exited with {res.exit_code}"})
+        events = rec.events
+    complete = res.outcome == "finished" and res.exit_code == 0
+    return DistributedRunResult(out, summary, complete, events, exit_code=res.exit_code,
+                                run_id=sup.run_id, outcome=res.outcome)

@@ -1,0 +1,531 @@
+"""The world process of a distributed run: the physics, sim time and the recording, on the bus.
+
+:func:`main` takes a :class:`WorldConfig` (``python -m fleet.world_process`` reads it as JSON
+from standard input and writes status lines, JSON, to standard output for its supervisor). It
+
+1. opens its bus session, subscribes to every robot's commands and to liveliness tokens, and
+   declares its own token; then reports ``listening``;
+2. waits until every robot has joined: its liveliness token is there, it answers the ready
+   query with the digest of the same scenario, and a subscriber for its sensors is known. So
+   no message of tick 0 can be lost;
+3. runs the :class:`fleet.loop.WorldLoop` with a :class:`BusLink`:
+
+   - ``lockstep``: each tick, publish every robot's sensors, then gather every command of that
+     tick. A robot whose token goes away is faulted at once (the token watcher wakes the
+     loop); one that does not answer within ``time.deadline`` s of wall time is faulted then
+     (a watchdog thread wakes the loop). Deterministic: the recording equals ``inprocess``'s;
+   - ``realtime``: tick ``k`` is published at wall time ``T0 + k * control_period``; just before
+     ``T0 + (k + 1) * control_period`` the newest command each robot has sent is applied
+     (zero-order hold; ``cmd_age`` records how old it is); a robot silent for longer than
+     ``time.deadline`` is faulted;
+4. tells every controller to shut down, writes ``summary.json`` and reports ``done``.
+
+Telemetry goes out at ``telemetry.rate`` Hz of wall time, events as they happen, and
+``fleet/<run>/control`` is read at that rate (pause, resume, stop).
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import sys
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from fleet.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
+from fleet.loop import Answer, WorldLoop, finish_run
+from fleet.messages import (
+    Command,
+    Control,
+    ControlAction,
+    Event,
+    MessageError,
+    Ready,
+    RobotTelemetry,
+    Sensors,
+    Shutdown,
+    Telemetry,
+    Wake,
+)
+
+__all__ = ["BusLink", "BusMonitor", "JoinError", "RealtimeClock", "WorldConfig", "main"]
+
+EXIT_CODES = {"finished": 0, "stopped": 1, "interrupted": 130}
+EXIT_JOIN = 2  # a robot did not join, or joined with another scenario
+EXIT_BUS = 3  # the bus session could not be opened (e.g. the port is taken)
+
+
+class JoinError(RuntimeError):
+    """A robot did not join the run in time, or joined with another scenario."""
+
+
+@dataclass
+class WorldConfig:
+    """Everything the world process needs: the resolved scenario (``Scenario.to_dict()``),
+    where to write the run, the run id, the time mode (``lockstep`` or ``realtime``), its
+    Zenoh endpoints, how long to wait for the robots to join (s), and whether to draw the
+    progress bar."""
+
+    scenario: dict[str, Any]
+    out_dir: str
+    run_id: str
+    mode: str = "lockstep"
+    endpoints: Endpoints = field(default_factory=Endpoints)
+    join_timeout: float = 30.0
+    progress: bool = True
+    parent_pid: int | None = None
+
+    def to_json(self) -> str:
+        d = asdict(self)
+        return json.dumps(d)
+
+    @classmethod
+    def from_json(cls, text: str) -> WorldConfig:
+        d = json.loads(text)
+        ep = d.pop("endpoints")
+        return cls(endpoints=Endpoints(mode=ep["mode"], listen=tuple(ep["listen"]),
+                                       connect=tuple(ep["connect"]),
+                                       lowlatency=ep["lowlatency"]), **d)
+
+
+# ---------------------------------------------------------------------------------- link
+_CMD = Command.TAG
+_WAKE = Wake.TAG
+
+
+class BusLink:
+    """The world's side of the bus protocol (see the module docstring)."""
+
+    def __init__(self, bus: Bus, keys: Keys, names: list[str], *, mode: str, deadline: float,
+                 period: float) -> None:
+        if mode not in ("lockstep", "realtime"):
+            raise ValueError(f"unknown distributed mode {mode!r}; known: lockstep, realtime")
+        self.bus, self.keys, self.names = bus, keys, list(names)
+        self.mode, self.deadline, self.period = mode, deadline, period
+        self.inbox = bus.subscribe(keys.commands)
+        self.pubs = {n: bus.publisher(keys.sensors(n)) for n in names}
+        self.by_key = {keys.command(n): n for n in names}
+        self._cond = threading.Condition()
+        self.alive: set[str] = set()
+        self.dead: dict[str, str] = {}
+        self.joined: dict[str, Ready] = {}
+        self.started = False
+        self.newest: dict[str, Answer] = {}
+        self.bad_messages = 0
+        self._waiting: tuple[int, float] | None = None
+        self._woken = -1
+        self._closed = threading.Event()
+        self.clock: RealtimeClock | None = None
+        self._watch = bus.watch_tokens(keys.alive_all, self._on_token)
+        self._watchdog: threading.Thread | None = None
+        if mode == "lockstep":
+            self._watchdog = threading.Thread(target=self._watch_deadline, daemon=True,
+                                              name="fleet-deadline")
+            self._watchdog.start()
+
+    # -- liveliness and deadlines (bus and watchdog threads) ------------------------
+    def _on_token(self, key: str, alive: bool) -> None:
+        name = key.rsplit("/", 1)[-1]
+        if name not in self.pubs:
+            return
+        with self._cond:
+            if alive:
+                self.alive.add(name)
+            else:
+                self.alive.discard(name)
+                if self.started:
+                    self.dead.setdefault(name, "liveliness")
+                else:
+                    self.joined.pop(name, None)
+            self._cond.notify_all()
+        if not alive and self.started:
+            self._wake(name, 0)
+
+    def _wake(self, name: str, tick: int) -> None:
+        try:
+            self.bus.put(self.keys.command(name), Wake(tick).encode(), local=True)
+        except Exception:  # the session is closing
+            pass
+
+    def _watch_deadline(self) -> None:
+        interval = min(0.1, max(0.001, self.deadline / 10))
+        while not self._closed.wait(interval):
+            w = self._waiting
+            if w is not None and time.monotonic() >= w[1] and self._woken != w[0]:
+                self._woken = w[0]
+                self._wake(self.names[0], w[0])
+
+    # -- start-up -------------------------------------------------------------------
+    def join(self, timeout: float, digests: Mapping[str, str],
+             on_join: Callable[[str, Ready], None] | None = None) -> None:
+        """Wait until every robot has joined (see the module docstring); :class:`JoinError`
+        after ``timeout`` s, naming the robots still missing."""
+        end = time.monotonic() + timeout
+        while True:
+            with self._cond:
+                todo = [n for n in self.names if n in self.alive and n not in self.joined]
+                missing = [n for n in self.names if n not in self.joined]
+                if not missing:
+                    break
+                left = end - time.monotonic()
+                if left <= 0:
+                    raise JoinError(
+                        f"robot(s) {', '.join(missing)} did not join run {self.keys.run_id} "
+                        f"within {timeout:g} s")
+                if not todo:
+                    self._cond.wait(left)
+                    continue
+            retry = False
+            for name in todo:
+                left = max(0.01, end - time.monotonic())
+                ready = self._ask_ready(name, min(2.0, left))
+                if ready is None:
+                    retry = True
+                    continue
+                if ready.digest != digests[name]:
+                    raise JoinError(
+                        f"robot {name}'s controller (pid {ready.pid} on {ready.host}) was "
+                        "started from a different scenario (its robot entry or time settings "
+                        "differ); start it from the same file and --set overrides")
+                if not self.pubs[name].wait_matching(min(5.0, left)):
+                    retry = True
+                    continue
+                with self._cond:
+                    if name in self.alive:
+                        self.joined[name] = ready
+                if on_join is not None:
+                    on_join(name, ready)
+            if retry:
+                with self._cond:
+                    self._cond.wait(0.05)  # a reply or a declaration still on its way
+        with self._cond:
+            self.started = True
+
+    def _ask_ready(self, name: str, timeout: float) -> Ready | None:
+        for data in self.bus.query(self.keys.ready(name), timeout=timeout):
+            try:
+                return Ready.decode(data)
+            except MessageError:
+                self.bad_messages += 1
+        return None
+
+    # -- the tick protocol ----------------------------------------------------------
+    def send(self, tick: int, readings: Mapping[str, Any], active: list[str]) -> None:
+        if self.clock is not None:
+            self.clock.sleep_until(tick)
+        pack = _pack_sensors
+        pubs = self.pubs
+        for name in active:
+            r = readings[name]
+            pubs[name].put(pack(_SENSORS_TAG, tick, r.t, *r.q, *r.zd, *r.F))
+
+    def gather(self, tick: int, active: list[str]) -> tuple[dict[str, Answer], dict[str, str]]:
+        if self.mode == "lockstep":
+            return self._gather_lockstep(tick, active)
+        return self._gather_realtime(tick, active)
+
+    def _gather_lockstep(self, tick: int, active: list[str]
+                         ) -> tuple[dict[str, Answer], dict[str, str]]:
+        answers: dict[str, Answer] = {}
+        faults: dict[str, str] = {}
+        dead = self.dead
+        pending = set(active)
+        for name in active:
+            if name in dead:
+                faults[name] = dead[name]
+                pending.discard(name)
+        due = time.monotonic() + self.deadline
+        self._waiting = (tick, due)
+        recv, by_key, unpack = self.inbox.recv, self.by_key, _unpack_command
+        try:
+            while pending:
+                key, data = recv()
+                if data[0] == _CMD:
+                    name = by_key.get(key)
+                    if name in pending:
+                        try:
+                            v = unpack(data)
+                        except struct.error:
+                            self.bad_messages += 1
+                            continue
+                        if v[1] == tick:
+                            answers[name] = Answer(tick, v[2:6], v[6])
+                            pending.discard(name)
+                    continue
+                # a wake-up (or a stray message): look at deaths and the deadline
+                for name in list(pending):
+                    if name in dead:
+                        faults[name] = dead[name]
+                        pending.discard(name)
+                if pending and time.monotonic() >= due:
+                    for name in pending:
+                        faults[name] = "deadline"
+                    pending.clear()
+        finally:
+            self._waiting = None
+        return answers, faults
+
+    def _gather_realtime(self, tick: int, active: list[str]
+                         ) -> tuple[dict[str, Answer], dict[str, str]]:
+        assert self.clock is not None
+        self.clock.sleep_until_apply(tick)
+        newest, by_key = self.newest, self.by_key
+        try_recv = self.inbox.try_recv
+        while (item := try_recv()) is not None:
+            key, data = item
+            if data[0] != _CMD:
+                continue
+            name = by_key.get(key)
+            if name is None:
+                continue
+            try:
+                v = _unpack_command(data)
+            except struct.error:
+                self.bad_messages += 1
+                continue
+            a = newest.get(name)
+            if v[1] <= tick and (a is None or v[1] > a.tick):
+                newest[name] = Answer(v[1], v[2:6], v[6])
+        faults: dict[str, str] = {}
+        answers: dict[str, Answer] = {}
+        limit = self.deadline / self.period  # ticks of wall time at speed 1
+        for name in active:
+            if name in self.dead:
+                faults[name] = self.dead[name]
+                continue
+            a = newest.get(name)
+            if a is not None:
+                answers[name] = a
+            if tick - (a.tick if a is not None else 0) > limit:
+                faults[name] = "deadline"
+        return answers, faults
+
+    # -- the end --------------------------------------------------------------------
+    def shutdown(self, tick: int, reason: str) -> None:
+        """Tell every controller the run is over."""
+        data = Shutdown(tick, reason).encode()
+        for pub in self.pubs.values():
+            try:
+                pub.put(data)
+            except Exception:
+                pass
+
+    def close(self) -> None:
+        self._closed.set()
+        for h in (self._watch, self.inbox):
+            try:
+                h.undeclare()  # type: ignore[union-attr]
+            except Exception:
+                pass
+
+
+# the codecs of the hot loop, bound once
+_SENSORS_TAG = Sensors.TAG
+_pack_sensors = Sensors._struct.pack
+_unpack_command = Command._struct.unpack
+
+
+# --------------------------------------------------------------------------------- clock
+class RealtimeClock:
+    """Wall-clock pacing of the realtime mode: tick ``k`` starts at ``T0 + k * period`` (s);
+    its commands are taken ``margin`` s before the next tick starts, ``margin`` being 1.5 times
+    the world's own step time (measured) plus 100 us. A world that falls more than a period
+    behind re-anchors ``T0`` (the run slows down instead of catching up in a burst) and counts
+    an overrun."""
+
+    def __init__(self, period: float) -> None:
+        self.period = period
+        self.t0 = time.perf_counter()
+        self.work = 0.0  # EMA of the world's time from applying commands to the next send
+        self._applied_at = 0.0
+        self.overruns = 0
+
+    def start(self, tick: int = 0) -> None:
+        self.t0 = time.perf_counter() - tick * self.period
+
+    def _sleep_to(self, target: float) -> float:
+        now = time.perf_counter()
+        if target > now:
+            time.sleep(target - now)
+            now = time.perf_counter()
+        return now
+
+    def sleep_until(self, tick: int) -> None:
+        """Until tick ``tick`` starts (when its sensors go out)."""
+        target = self.t0 + tick * self.period
+        if self._applied_at:
+            work = time.perf_counter() - self._applied_at
+            self.work = work if not self.work else 0.9 * self.work + 0.1 * work
+        now = self._sleep_to(target)
+        if now - target > self.period:
+            self.overruns += 1
+            self.t0 = now - tick * self.period
+
+    def sleep_until_apply(self, tick: int) -> None:
+        """Until the commands for period ``tick`` must be taken."""
+        margin = min(self.period, 1.5 * self.work + 1e-4)
+        self._sleep_to(self.t0 + (tick + 1) * self.period - margin)
+        self._applied_at = time.perf_counter()
+
+
+# ------------------------------------------------------------------------------- monitor
+class BusMonitor:
+    """Telemetry out, events out, control in (see :class:`fleet.loop.Monitor`)."""
+
+    def __init__(self, bus: Bus, keys: Keys, world: Any, rate: float,
+                 clock: RealtimeClock | None = None) -> None:
+        self.world = world
+        self.events = bus.publisher(keys.events)
+        self.telemetry = bus.publisher(keys.telemetry, drop=True)
+        self.control = bus.subscribe(keys.control)
+        self.interval = 1.0 / rate
+        self.clock = clock
+        self._next = 0.0
+        self._start = time.perf_counter()
+        self._faulted: Mapping[str, str] = {}
+
+    def event(self, tick: int, t: float, kind: str, data: dict[str, Any]) -> None:
+        self.events.put(Event(tick, t, kind, json.dumps(data, default=str)).encode())
+
+    def publish(self, tick: int, paused: bool = False) -> None:
+        w = self.world
+        wall = time.perf_counter() - self._start
+        robots, extra = w.snapshot()
+        msg = Telemetry(
+            tick, w.t, w.t / wall if wall > 0 else 0.0, paused,
+            tuple(RobotTelemetry(n, tuple(q), tuple(ee), n in self._faulted)
+                  for n, (q, ee) in robots.items()),
+            extra)
+        self.telemetry.put(msg.encode())
+
+    def _actions(self, block: bool) -> str | None:
+        while True:
+            item = self.control.recv() if block else self.control.try_recv()
+            if item is None:
+                return None
+            try:
+                msg = Control.decode(item[1])
+            except MessageError:
+                continue
+            return {ControlAction.PAUSE: "pause", ControlAction.RESUME: "resume",
+                    ControlAction.STOP: "stop"}[msg.action]
+
+    def poll(self, tick: int, faulted: Mapping[str, str]) -> str | None:
+        now = time.perf_counter()
+        if now < self._next:
+            return None
+        self._next = now + self.interval
+        self._faulted = faulted
+        self.publish(tick)
+        action = self._actions(block=False)
+        return action if action in ("pause", "stop") else None
+
+    def wait_resume(self) -> str:
+        self.publish(self.world.tick, paused=True)
+        while True:
+            action = self._actions(block=True)
+            if action in ("resume", "stop"):
+                if self.clock is not None:
+                    self.clock.start(self.world.tick)
+                return action  # type: ignore[return-value]
+
+
+# ---------------------------------------------------------------------------------- main
+def _print_status(obj: dict[str, Any]) -> None:
+    sys.stdout.write(json.dumps(obj) + "\n")
+    sys.stdout.flush()
+
+
+def main(cfg: WorldConfig, bus: Bus | None = None,
+         status: Callable[[dict[str, Any]], None] = _print_status) -> int:
+    """Run the world of a distributed run; returns the process exit code (0 finished, 1
+    stopped, 2 a robot did not join, 3 no bus, 130 interrupted)."""
+    from fleet import proc
+    from fleet.progress import Progress
+    from fleet.scenario import from_dict
+    from fleet.world import World
+
+    proc.adopt_parent(cfg.parent_pid)
+    scenario = from_dict(cfg.scenario)
+    world = World(scenario)
+    own_bus = bus is None
+    if bus is None:
+        try:
+            bus = ZenohBus(cfg.endpoints)
+        except Exception as e:
+            status({"event": "error", "what": "bus", "message": str(e)})
+            print(f"error: cannot open the Zenoh session ({cfg.endpoints}): {e}",
+                  file=sys.stderr)
+            return EXIT_BUS
+    keys = Keys(cfg.run_id)
+    link: BusLink | None = None
+    token = None
+    try:
+        link = BusLink(bus, keys, world.names, mode=cfg.mode,
+                       deadline=scenario.time.deadline, period=world.control_period)
+        token = bus.declare_token(keys.world_alive)
+        status({"event": "listening", "endpoints": list(cfg.endpoints.listen),
+                "run_id": cfg.run_id})
+        digests = {n: robot_digest(scenario, n) for n in world.names}
+        try:
+            link.join(cfg.join_timeout, digests, on_join=lambda n, r: status(
+                {"event": "joined", "robot": n, "pid": r.pid, "host": r.host}))
+        except JoinError as e:
+            print(f"error: {e}", file=sys.stderr)
+            status({"event": "error", "what": "join", "message": str(e)})
+            link.shutdown(0, "error")
+            return EXIT_JOIN
+        clock = None
+        if cfg.mode == "realtime":
+            clock = link.clock = RealtimeClock(world.control_period)
+        monitor = BusMonitor(bus, keys, world, scenario.telemetry.rate, clock)
+        bar = Progress(scenario.duration, f"{scenario.name} [{cfg.mode}]",
+                       enabled=cfg.progress)
+        out = Path(cfg.out_dir)
+        with world.open_recorder(out) as rec:
+            loop = WorldLoop(world, rec, link, scenario, progress=bar, monitor=monitor)
+            if clock is not None:
+                clock.start(0)
+            status({"event": "started"})
+            outcome = loop.run()
+        link.shutdown(world.tick, outcome)
+        extra: dict[str, Any] = {"run_id": cfg.run_id,
+                                 "robots_joined": {n: {"pid": r.pid, "host": r.host}
+                                                   for n, r in link.joined.items()}}
+        if clock is not None:
+            extra["overruns"] = clock.overruns
+        finish_run(out, scenario, cfg.mode, loop.wall_time, outcome == "finished", extra)
+        status({"event": "done", "outcome": outcome})
+        return EXIT_CODES[outcome]
+    except KeyboardInterrupt:  # before the loop started (the loop handles its own)
+        if link is not None:
+            link.shutdown(world.tick, "interrupted")
+        status({"event": "done", "outcome": "interrupted"})
+        return EXIT_CODES["interrupted"]
+    finally:
+        if link is not None:
+            link.close()
+        if token is not None:
+            try:
+                token.undeclare()
+            except Exception:
+                pass
+        if own_bus:
+            bus.close()
+
+
+def _run_from_stdin() -> int:
+    from fleet import proc
+
+    proc.stop_on_sigterm()
+    cfg = WorldConfig.from_json(sys.stdin.read())
+    return main(cfg)
+
+
+if __name__ == "__main__":
+    sys.exit(_run_from_stdin())
+
