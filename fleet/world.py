@@ -90,6 +90,20 @@ class _StrategyRefs:
         return ref.x_d, ref.xd_d, ref.F_d, (ref.base.x, ref.base.y)
 
 
+def _bounding_box(points, pad: float = 0.0) -> tuple[float, float, float, float]:
+    """``(x_min, y_min, x_max, y_max)`` of ``points`` (m), grown by ``pad``."""
+    xs = [p[0] for p in points]
+    ys = [p[1] for p in points]
+    return (min(xs) - pad, min(ys) - pad, max(xs) + pad, max(ys) + pad)
+
+
+def _boxes_meet(a: tuple[float, ...], b: tuple[float, ...], margin: float = 1e-9) -> bool:
+    """Whether two bounding boxes come within ``margin`` (m) of each other: if not, the shapes
+    in them cannot touch, whatever the rounding of the exact test."""
+    return not (a[2] < b[0] - margin or b[2] < a[0] - margin
+                or a[3] < b[1] - margin or b[3] < a[1] - margin)
+
+
 class World:
     """Physics of all robots of a scenario, and of their payload when there is one."""
 
@@ -117,6 +131,8 @@ class World:
             self.payload = assembly.build_payload_world(scenario)
             self.tracks = ["payload"]
             self._obstacles = assembly.obstacles(scenario)
+            self._obstacle_boxes = [_bounding_box(ob.vertices, ob.radius)
+                                    for ob in self._obstacles]
         for i, spec in enumerate(scenario.robots):
             dist = [make_disturbance(d.kind, **_fields(d)) for d in spec.disturbances]
             self.plants[spec.name] = Plant(spec.plant_params(), self.walls, dist)
@@ -133,7 +149,14 @@ class World:
         self.tick = 0
         self._forces: dict[str, EEForces] = {}
         if transport:
+            self._ee_state = [self.plants[name].ee_state for name in self.names]
+            self._kick_rate = [self.plants[name].kick for name in self.names]
             self._pin = self._pin_forces()
+            # Kept from the end of one physics step for the start of the next, where the
+            # positions and the pin forces are the same: the pins' wrench on the payload, and
+            # each robot's kick rate H^-1 J^T F.
+            self._wrench = self.payload.pin_wrench(self._pin)
+            self._rates = self._kick_rates(self._pin)
             self._impulse = [0.0] * 9  # pins, friction, contact: (Fx, Fy, Mz) averaged per tick
             self._collisions: set[tuple[str, str]] = set()
 
@@ -235,74 +258,91 @@ class World:
 
     # ------------------------------------------------------------------ transport
     def _pin_forces(self) -> list[tuple[float, float]]:
+        q, zd = self._q, self._zd
         ees, vels = [], []
-        for name in self.names:
-            e, v = self.plants[name].ee_state(self._q[name], self._zd[name])
+        for name, ee_state in zip(self.names, self._ee_state):
+            e, v = ee_state(q[name], zd[name])
             ees.append(e)
             vels.append(v)
         return self.payload.pin_forces(ees, vels)
 
-    def _kick(self, F: list[tuple[float, float]], h: float) -> None:
-        for name, f in zip(self.names, F):
-            self._zd[name] = self.plants[name].kick(self._q[name], self._zd[name], f, h)
-        self.payload.kick(F, h)
+    def _kick_rates(self, F: list[tuple[float, float]]) -> list[list[float]]:
+        """Each robot's ``H^-1 J^T F`` at its configuration: :meth:`Plant.kick` from rest over
+        1 s (exactly the rate it would add, so a kick by ``h`` below is :meth:`Plant.kick`'s)."""
+        rest, q = (0.0, 0.0, 0.0, 0.0), self._q
+        return [kick(q[name], rest, f, 1.0)
+                for name, kick, f in zip(self.names, self._kick_rate, F)]
+
+    def _kick(self, rates: list[list[float]], h: float) -> None:
+        zd = self._zd
+        for name, d in zip(self.names, rates):
+            z = zd[name]
+            zd[name] = [z[0] + h * d[0], z[1] + h * d[1], z[2] + h * d[2], z[3] + h * d[3]]
 
     def _pin_wrench(self, F: list[tuple[float, float]]) -> tuple[float, float, float]:
         """Net force and moment (about the centre of mass) of the pins on the payload."""
-        pw = self.payload
-        (cx, cy), _, _ = pw.com_state()
-        fx = fy = mz = 0.0
-        for (a, _), f in zip(pw.anchors(), F):
-            fx -= f[0]
-            fy -= f[1]
-            mz -= (a[0] - cx) * f[1] - (a[1] - cy) * f[0]
-        return fx, fy, mz
+        return self.payload.pin_wrench(F)
 
     def _advance_transport(self, commands: dict[str, tuple[float, ...]]) -> None:
         """Kick-drift-kick of the pin springs around the robots' RK4 and the payload's drift
         (see :mod:`payload.world`); forces on the payload averaged over the tick for the
         recording."""
         t0, h, pw = self.t, self.dt, self.payload
-        F = self._pin
-        acc = [0.0] * 9
+        names, plants, q, zd = self.names, self.plants, self._q, self._zd
+        F, wr, rates = self._pin, self._wrench, self._rates
+        a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = a8 = 0.0
         half = 0.5 * h
         for k in range(self.substeps):
-            wr = self._pin_wrench(F)
-            self._kick(F, half)
-            fx, fy = pw.apply_friction(h)
-            for name in self.names:
-                self._q[name], self._zd[name] = self.plants[name].step_lists(
-                    t0 + k * h, self._q[name], self._zd[name], commands[name], h)
+            self._kick(rates, half)
+            pw.kick(F, half)
+            pw.apply_friction(h)
+            tk = t0 + k * h
+            for name in names:
+                q[name], zd[name] = plants[name].step_lists(tk, q[name], zd[name],
+                                                            commands[name], h)
             pw.drift(h)
             F = self._pin_forces()
-            wr2 = self._pin_wrench(F)
-            self._kick(F, half)
+            wr2 = pw.pin_wrench(F)
+            rates = self._kick_rates(F)
+            self._kick(rates, half)
+            pw.kick(F, half)
             fr, ct = pw.last_friction, pw.last_contact
-            for j in range(3):
-                acc[j] += 0.5 * (wr[j] + wr2[j])
-                acc[3 + j] += fr[j]
-                acc[6 + j] += ct[j]
-        self._pin = F
-        self._impulse = [a / self.substeps for a in acc]
+            a0 += 0.5 * (wr[0] + wr2[0])
+            a1 += 0.5 * (wr[1] + wr2[1])
+            a2 += 0.5 * (wr[2] + wr2[2])
+            a3 += fr[0]
+            a4 += fr[1]
+            a5 += fr[2]
+            a6 += ct[0]
+            a7 += ct[1]
+            a8 += ct[2]
+            wr = wr2
+        self._pin, self._wrench, self._rates = F, wr, rates
+        n = self.substeps
+        self._impulse = [a0 / n, a1 / n, a2 / n, a3 / n, a4 / n, a5 / n, a6 / n, a7 / n, a8 / n]
         self.tick += 1
         if self.tick % self.COLLISION_EVERY == 0:
             self._check_collisions()
 
     def _check_collisions(self) -> None:
         """Robot footprints against each other and the static obstacles; a new contact is a
-        ``collision`` event, its end a ``collision_end``."""
+        ``collision`` event, its end a ``collision_end``. Bounding boxes screen the pairs: the
+        exact tests, which cost far more, run only where the boxes come within 1 nm."""
         from fleet.assembly import footprint_vertices
         from payload.geometry import convex_overlap, shape_overlap
 
         feet = [footprint_vertices(spec, self._q[spec.name]) for spec in self.scenario.robots]
+        boxes = [_bounding_box(f) for f in feet]
         now: set[tuple[str, str]] = set()
         names = self.names
         for i, a in enumerate(names):
+            box = boxes[i]
             for j in range(i + 1, len(names)):
-                if convex_overlap(feet[i], feet[j]):
+                if _boxes_meet(box, boxes[j]) and convex_overlap(feet[i], feet[j]):
                     now.add((a, names[j]))
-            for ob in self._obstacles:
-                if shape_overlap(feet[i], ob.vertices, ob.radius, ob.segment):
+            for ob, ob_box in zip(self._obstacles, self._obstacle_boxes):
+                if _boxes_meet(box, ob_box) and shape_overlap(feet[i], ob.vertices, ob.radius,
+                                                              ob.segment):
                     now.add((a, ob.name))
         self._new_collisions = sorted(now - self._collisions)
         self._ended_collisions = sorted(self._collisions - now)

@@ -9,6 +9,10 @@ Coupling scheme (one physics step ``h``, robots and payload together)::
     forces    : pin forces at the new positions
     kick  h/2 : pin impulses again
 
+Positions change only in the drift, so the payload world computes what depends on them alone
+(the anchors' and the centre of mass's world positions) once per drift and keeps it; move the
+body by hand only through :meth:`PayloadWorld.sync`.
+
 The pin springs form a potential of positions only, so kick-drift-kick (Strang splitting) is
 symplectic in them: a stiff undamped pin keeps its energy bounded. (pymunk alone moves positions
 before it updates velocities, so a pin force held through its step is forward Euler on the
@@ -141,6 +145,12 @@ class PayloadWorld:
         shape.elasticity = 0.0
         self.space.add(b, shape)
         self.body, self.shape = b, shape
+        # constants of the hot loop, as pymunk stores them
+        self._mass, self._moment = b.mass, b.moment
+        self._cog = b.center_of_gravity
+        self._cog_zero = self._cog.x == 0.0 and self._cog.y == 0.0
+        self._anchor_local = tuple((p.anchor[0], p.anchor[1]) for p in self.pins)
+        self._pin_kc = tuple((p.stiffness, p.damping) for p in self.pins)
         self.static: list[pymunk.Shape] = []
         for ob in obstacles:
             sb = self.space.static_body
@@ -154,6 +164,25 @@ class PayloadWorld:
             self.static.append(s)
         self._contact = [0.0, 0.0, 0.0]
         self._fric = [0.0, 0.0, 0.0]
+        self._has_friction = friction.mu > 0.0 or friction.viscous > 0.0
+        self.sync()
+
+    def sync(self) -> None:
+        """Recompute what depends on the body's position alone: the anchors' and the centre of
+        mass's world positions. The drift calls it; call it after moving the body by hand."""
+        b = self.body
+        x, y = b.position
+        th = b.angle
+        c, s = math.cos(th), math.sin(th)
+        cgx, cgy = self._cog
+        self._g = (x + c * cgx - s * cgy, y + s * cgx + c * cgy)
+        if self._cog_zero:  # pymunk's position is its local_to_world((0, 0)), bit for bit
+            self._com = (x, y)
+        else:
+            com = b.local_to_world(self._cog)
+            self._com = (com.x, com.y)
+        self._anchor_pos = [(x + c * ax - s * ay, y + s * ax + c * ay)
+                            for ax, ay in self._anchor_local]
 
     # ---------------------------------------------------------------- state
     def pose(self) -> tuple[float, float, float]:
@@ -164,45 +193,59 @@ class PayloadWorld:
     def com_state(self) -> tuple[Vec, Vec, float]:
         """Centre-of-mass position, its velocity, and the angular velocity."""
         b = self.body
-        c = b.local_to_world(b.center_of_gravity)
-        return (c.x, c.y), (b.velocity.x, b.velocity.y), b.angular_velocity
+        v = b.velocity
+        return self._com, (v.x, v.y), b.angular_velocity
 
     def anchors(self) -> list[tuple[Vec, Vec]]:
         """World position and velocity of every pin anchor."""
         b = self.body
-        x, y = b.position
-        th = b.angle
-        c, s = math.cos(th), math.sin(th)
-        cg = b.center_of_gravity
-        gx, gy = x + c * cg.x - s * cg.y, y + s * cg.x + c * cg.y
         vx, vy = b.velocity
         w = b.angular_velocity
-        out = []
-        for pin in self.pins:
-            ax = x + c * pin.anchor[0] - s * pin.anchor[1]
-            ay = y + s * pin.anchor[0] + c * pin.anchor[1]
-            out.append(((ax, ay), (vx - w * (ay - gy), vy + w * (ax - gx))))
-        return out
+        gx, gy = self._g
+        return [((ax, ay), (vx - w * (ay - gy), vy + w * (ax - gx)))
+                for ax, ay in self._anchor_pos]
 
     def pin_forces(self, ees: Sequence[Vec], ee_vels: Sequence[Vec]) -> list[Vec]:
-        """Force on each robot's end-effector (N) from its pin."""
-        return [pin.force(e, v, a, av)
-                for pin, e, v, (a, av) in zip(self.pins, ees, ee_vels, self.anchors())]
+        """Force on each robot's end-effector (N) from its pin: :meth:`PinJoint.force`,
+        inlined (this runs every physics step)."""
+        b = self.body
+        vx, vy = b.velocity
+        w = b.angular_velocity
+        gx, gy = self._g
+        out = []
+        for (ax, ay), (k, c), e, v in zip(self._anchor_pos, self._pin_kc, ees, ee_vels):
+            out.append((k * (ax - e[0]) + c * (vx - w * (ay - gy) - v[0]),
+                        k * (ay - e[1]) + c * (vy + w * (ax - gx) - v[1])))
+        return out
+
+    def pin_wrench(self, forces: Sequence[Vec]) -> tuple[float, float, float]:
+        """Net force and moment (about the centre of mass) on the payload of the pin forces
+        ``forces`` (each on its robot; the payload feels the opposite), N and N m."""
+        cx, cy = self._com
+        fx = fy = mz = 0.0
+        for (ax, ay), f in zip(self._anchor_pos, forces):
+            fx -= f[0]
+            fy -= f[1]
+            mz -= (ax - cx) * f[1] - (ay - cy) * f[0]
+        return fx, fy, mz
 
     # ---------------------------------------------------------------- stepping
     def kick(self, forces: Sequence[Vec], h: float) -> None:
         """Apply the pins' impulses ``-F_i h`` to the payload at the anchors."""
-        b = self.body
-        for (ax, ay), f in zip((a for a, _ in self.anchors()), forces):
-            b.apply_impulse_at_world_point((-f[0] * h, -f[1] * h), (ax, ay))
+        apply = self.body.apply_impulse_at_world_point
+        for a, f in zip(self._anchor_pos, forces):
+            apply((-f[0] * h, -f[1] * h), a)
 
     def apply_friction(self, h: float) -> Vec:
         """Floor friction over ``h`` as an impulse that can stop, never reverse, the motion.
         Returns the friction force (impulse / h) at the centre of mass; the torque is kept in
         :attr:`last_friction`."""
+        if not self._has_friction:
+            self._fric = [0.0, 0.0, 0.0]
+            return (0.0, 0.0)
         fr = self.friction
         b = self.body
-        m = b.mass
+        m = self._mass
         vx, vy = b.velocity
         w = b.angular_velocity
         fx = fy = tz = 0.0
@@ -212,7 +255,7 @@ class PayloadWorld:
             fx, fy = m * (nvx - vx) / h, m * (nvy - vy) / h
             vx, vy = nvx, nvy
             if fr.radius > 0.0:
-                I = b.moment
+                I = self._moment
                 kw = 1.0 / (1.0 + fr.viscous * fr.radius**2 * h / I)
                 tz = I * (w * kw - w) / h
                 w = w * kw
@@ -226,7 +269,7 @@ class PayloadWorld:
                 vx -= j * vx / sp / m
                 vy -= j * vy / sp / m
             if fr.radius > 0.0 and w != 0.0:
-                I = b.moment
+                I = self._moment
                 jw = min(jmax * fr.radius, I * abs(w))
                 tz -= math.copysign(jw, w) / h
                 w -= math.copysign(jw, w) / I
@@ -255,8 +298,10 @@ class PayloadWorld:
             jx += sign * ix
             jy += sign * iy
 
-        b.each_arbiter(collect)
-        self._contact = [jx / h, jy / h, b.moment * (b.angular_velocity - w0) / h]
+        if self.static:  # with nothing to touch there is no arbiter
+            b.each_arbiter(collect)
+        self._contact = [jx / h, jy / h, self._moment * (b.angular_velocity - w0) / h]
+        self.sync()
 
     @property
     def last_contact(self) -> tuple[float, float, float]:
