@@ -414,22 +414,23 @@ def _payload_plane(rec: Recording, names: list[str], path: Path,
                              lw=1.0, label="obstacle" if j == 0 else None))
         ax.annotate(name, o.mean(axis=0), ha="center", va="center", fontsize="x-small",
                     color="0.2")
-    ax.plot(*pay.pose_des[:, :2].T, "--", color="k", lw=1.0, label="plan (payload frame)")
-    ax.plot(*pay.pose[:, :2].T, "-", color="tab:brown", lw=1.6, label="payload frame origin")
+    # The payload in black and the plan in dashed grey: the robots take the colour cycle.
+    ax.plot(*pay.pose[:, :2].T, "-", color="k", lw=1.8, label="payload frame origin")
+    ax.plot(*pay.pose_des[:, :2].T, "--", color="0.55", lw=1.0, label="plan (payload frame)")
     if outline is not None:
         # a disc's turning shows only through a radius drawn on it
         round_shape = rec.scenario["payload"]["shape"]["kind"] == "circle"
         reach = float(np.max(np.hypot(*outline.T)))
         for j, k in enumerate(instants):
-            ax.add_patch(Polygon(_on_body(pay.pose_des[k], outline), closed=True, fill=False,
-                                 edgecolor="0.5", linestyle="--", lw=0.8,
-                                 label="planned outline" if j == 0 else None))
             ax.add_patch(Polygon(_on_body(pay.pose[k], outline), closed=True, fill=False,
-                                 edgecolor="tab:brown", lw=1.2,
+                                 edgecolor="k", lw=1.2,
                                  label="payload outline" if j == 0 else None))
+            ax.add_patch(Polygon(_on_body(pay.pose_des[k], outline), closed=True, fill=False,
+                                 edgecolor="0.55", linestyle="--", lw=0.8,
+                                 label="planned outline" if j == 0 else None))
             if round_shape:
                 tick = _on_body(pay.pose[k], np.array([[0.0, 0.0], [reach, 0.0]]))
-                ax.plot(*tick.T, color="tab:brown", lw=1.0)
+                ax.plot(*tick.T, color="k", lw=1.0)
     anchors = pay.anchors.reshape(n, -1, 2)
     for i, name in enumerate(names):
         track = rec.robots[name]
