@@ -96,7 +96,7 @@ def test_telemetry_becomes_the_drawn_frame_and_the_newest_wins(recorded, net, se
     np.testing.assert_allclose(ys[0][-1], np.hypot(*(rec.robots["r1"].ee[990]
                                                      - rec.robots["r1"].ee_des[990])))
     ee, axle, pay = viewer.trace_paths()
-    assert pay is None and ee[0].shape == (100, 2)
+    assert pay is None and ee[0].shape == (100, 2)  # all 100 samples: fewer than 200
     np.testing.assert_allclose(axle[0][-1], rec.robots["r1"].axle[990], atol=1e-12)
     # a sample of another scenario on the key is ignored
     other = Telemetry(tick=5, t=9.0, rtf=1.0, paused=False, robots=(), extra={})

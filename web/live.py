@@ -80,7 +80,7 @@ class Plan:
         axle = np.array([p.base.sample(t)[0] for p in self.plans], float)
         return ee, axle, None
 
-    def paths(self, duration: float, points: int = 1500
+    def paths(self, duration: float, points: int = 200
               ) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], np.ndarray | None]:
         """Every robot's desired ``(ee, axle)`` path over the run, and the payload's."""
         ts = np.linspace(0.0, duration, points)
@@ -145,12 +145,20 @@ class _History:
             return None
         return t, [v[:, i] for i in range(v.shape[1])]
 
-    def traces(self) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray | None] | None:
+    def traces(self, points: int = 200
+               ) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray | None] | None:
+        """The travelled paths, at most ``points`` per path (the newest always kept)."""
         with self.lock:
             if not self.ee:
                 return None
-            ee, axle = np.array(self.ee), np.array(self.axle)
-            pay = np.array(self.payload) if self.payload else None
+            step = max(1, int(np.ceil(len(self.ee) / points)))
+            idx = list(range(0, len(self.ee) - 1, step)) + [len(self.ee) - 1]
+            ee = np.array([self.ee[i] for i in idx])
+            axle = np.array([self.axle[i] for i in idx])
+            pay = None
+            if self.payload:
+                k = list(range(0, len(self.payload) - 1, step)) + [len(self.payload) - 1]
+                pay = np.array([self.payload[i] for i in k])
         return ([ee[:, i] for i in range(ee.shape[1])], [axle[:, i] for i in range(ee.shape[1])],
                 pay)
 

@@ -40,8 +40,8 @@ class ReplayViewer(Viewer):
         scenario = recording.scenario or {}
         names = self.frames.names
         f = self.frames
-        plans = dict(zip(names, zip(f.path("ee_des", f.t_start, f.t_end, 2000),
-                                    f.path("axle_des", f.t_start, f.t_end, 2000))))
+        plans = dict(zip(names, zip(f.path("ee_des", f.t_start, f.t_end, 200),
+                                    f.path("axle_des", f.t_start, f.t_end, 200))))
         env = scenario.get("environment") or {}
         walls = env.get("walls") or []
         outline = None
@@ -54,10 +54,12 @@ class ReplayViewer(Viewer):
         self._wall_prev = time.perf_counter()
         self._frame_lock = threading.Lock()
         self._frame_cache: tuple[float, Frame] | None = None
+        self._ui_t: float | None = None
+        self._ui_wall = 0.0
         super().__init__(server, names, _robot_params(scenario, names), walls, plans,
                          title=title or f"replay: {scenario.get('name', 'run')}",
                          series=f.series, series_labels=f.series_labels, payload=outline,
-                         payload_plan=f.payload_path("pose_des", f.t_start, f.t_end, 2000),
+                         payload_plan=f.payload_path("pose_des", f.t_start, f.t_end, 200),
                          obstacles=obstacle_outlines(env))
 
     # -- panel -------------------------------------------------------------------------------
@@ -116,7 +118,8 @@ class ReplayViewer(Viewer):
     def current_frame(self) -> Frame:
         now = time.perf_counter()
         dt_wall, self._wall_prev = now - self._wall_prev, now
-        if self._seek is not None:
+        seeked = self._seek is not None
+        if seeked:
             self._t, self._seek = self._seek, None
         elif self._playing:
             self._t = min(self._t + dt_wall * self._speed, self.frames.t_end)
@@ -125,10 +128,12 @@ class ReplayViewer(Viewer):
         t = self._t
         if self._frame_cache is None or self._frame_cache[0] != t:
             self._frame_cache = (t, self.frames.frame(t))
-            if self.server is not None:
-                self._slider.value = round(t, 3)
-                self._time_text.content = (
-                    f"t = {t:.3f} s of {self.frames.t_end:.3f} s{self._ended}")
+        # The slider and the time text follow at 10 Hz while playing, at once otherwise.
+        if self.server is not None and t != self._ui_t and (
+                seeked or not self._playing or now - self._ui_wall >= 0.1):
+            self._ui_t, self._ui_wall = t, now
+            self._slider.value = round(t, 3)
+            self._time_text.content = f"t = {t:.3f} s of {self.frames.t_end:.3f} s{self._ended}"
         return self._frame_cache[1]
 
     def plot_window(self, key: str, span: float) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -136,8 +141,8 @@ class ReplayViewer(Viewer):
 
     def trace_paths(self) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
         f = self.frames
-        return (f.path("ee", f.t_start, self._t), f.path("axle", f.t_start, self._t),
-                f.payload_path("pose", f.t_start, self._t))
+        return (f.path("ee", f.t_start, self._t, 200), f.path("axle", f.t_start, self._t, 200),
+                f.payload_path("pose", f.t_start, self._t, 200))
 
     def status_html(self, frame: Frame) -> str:
         faults = [e for e in self.recording.events

@@ -31,6 +31,10 @@ EE_RADIUS = 0.05
 WHEEL_W = 0.04
 MATERIAL = "toon3"
 
+# Lines in pixels: world-thickness lines cost a software renderer about 4x more per segment.
+_TRACE = {"thickness": 2.5, "thickness_units": "screen"}
+_PLAN = {"thickness": 1.5, "thickness_units": "screen"}
+
 WALL_FORCE_COLOR = (170, 20, 20)
 _WHEEL_COLOR = (45, 45, 45)
 _SPOKE_COLOR = (235, 235, 235)
@@ -244,16 +248,16 @@ class FleetScene:
         self.plan_visible = True
         self.traces_visible = True
         self._trace_ee = self.scene.add_line_segments(
-            f"{root}/traces/ee", *_segments([], self.colors, ARM_Z), thickness=0.012)
+            f"{root}/traces/ee", *_segments([], self.colors, ARM_Z), **_TRACE)
         self._trace_base = self.scene.add_line_segments(
-            f"{root}/traces/base", *_segments([], self.colors, 0.005), thickness=0.012)
+            f"{root}/traces/base", *_segments([], self.colors, 0.005), **_TRACE)
         self._payload: _PayloadLayer | None = None
         self._trace_payload = None
         if payload is not None:
             self._payload = _PayloadLayer(self.scene, f"{root}/payload", payload, n)
             self._trace_payload = self.scene.add_line_segments(
                 f"{root}/traces/payload", *_segments([], _PAYLOAD_TRACE_COLOR, 0.004),
-                thickness=0.015)
+                **_TRACE)
 
     # -- static parts -----------------------------------------------------------------------
 
@@ -303,14 +307,14 @@ class FleetScene:
         self._plan_payload = self.scene.add_line_segments(
             f"{self.root}/plan/payload",
             *_segments([self.payload_plan], np.array([_PAYLOAD_PLAN_COLOR]), 0.002),
-            thickness=0.012)
+            **_PLAN)
         ee_paths = [self.plans.get(nm, (np.empty((0, 2)),) * 2)[0] for nm in self.names]
         base_paths = [self.plans.get(nm, (np.empty((0, 2)),) * 2)[1] for nm in self.names]
         pale = _lighter(self.colors, 0.55)
         self._plan_ee = self.scene.add_line_segments(
-            f"{self.root}/plan/ee", *_segments(ee_paths, pale, ARM_Z - 0.01), thickness=0.008)
+            f"{self.root}/plan/ee", *_segments(ee_paths, pale, ARM_Z - 0.01), **_PLAN)
         self._plan_base = self.scene.add_line_segments(
-            f"{self.root}/plan/base", *_segments(base_paths, pale, 0.003), thickness=0.008)
+            f"{self.root}/plan/base", *_segments(base_paths, pale, 0.003), **_PLAN)
 
     def set_plan_visible(self, visible: bool) -> None:
         v = bool(visible)

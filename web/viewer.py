@@ -36,7 +36,6 @@ class Viewer:
     """
 
     fps = 30.0
-    plot_rate = 8.0  # plot and trace refreshes per second
     plot_span = 5.0  # s of simulation time in the plots
 
     def __init__(self, server: Any, names: Sequence[str], params: Sequence[Mapping[str, Any]],
@@ -64,7 +63,7 @@ class Viewer:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._last_frame: Frame | None = None
-        self._last_slow = 0.0
+        self._slow_next = 0
         self._force_redraw = True
         self.frames_drawn = 0
         self.draw_seconds = 0.0  # time spent drawing, for the benchmark
@@ -167,7 +166,12 @@ class Viewer:
             self._stop.wait(max(delay, 0.0))
 
     def draw_once(self, force: bool = False) -> bool:
-        """Draw the current frame if a browser is connected (or ``force``); True if drawn."""
+        """Draw the current frame if a browser is connected (or ``force``); True if drawn.
+
+        Each frame moves the scene and does one of the slower refreshes (a plot, the traces,
+        the text) in turn, so that no frame does them all: with five plots each is refreshed
+        about four times a second at 30 fps. A forced redraw does everything.
+        """
         server = self.server
         if server is None:
             return False
@@ -183,32 +187,43 @@ class Viewer:
         with server.atomic():
             if redraw or frame is not self._last_frame:
                 self.scene.update(frame)
-            now = time.monotonic()
-            if redraw or now - self._last_slow >= 1.0 / self.plot_rate:
-                self._last_slow = now
-                self._draw_slow(frame)
+            tasks = self._slow_tasks()
+            if redraw:
+                for task in tasks:
+                    task(frame)
+            else:
+                self._slow_next = (self._slow_next + 1) % len(tasks)
+                tasks[self._slow_next](frame)
         self._follow_camera(frame)
         self._last_frame = frame
         self.frames_drawn += 1
         self.draw_seconds += time.perf_counter() - t0
         return True
 
-    def _draw_slow(self, frame: Frame) -> None:
-        for key, plot in self._plots.items():
-            win = self.plot_window(key, self.plot_span)
-            if win is not None:
-                x, ys = win
-                data = (np.asarray(x, float), *(np.asarray(y, float) for y in ys))
-                last = self._plot_data.get(key)
-                # viser cannot compare tuples of arrays, so it would send an unchanged plot
-                if last is None or not all(np.array_equal(a, b, equal_nan=True)
-                                           for a, b in zip(last, data)):
-                    plot.data = data
-                    self._plot_data[key] = data
+    def _slow_tasks(self) -> list:
+        tasks = [lambda f, k=key: self._draw_plot(k) for key in self._plots]
+        return [*tasks, self._draw_traces, self._draw_text]
+
+    def _draw_plot(self, key: str) -> None:
+        win = self.plot_window(key, self.plot_span)
+        if win is None:
+            return
+        x, ys = win
+        data = (np.asarray(x, float), *(np.asarray(y, float) for y in ys))
+        last = self._plot_data.get(key)
+        # viser cannot compare tuples of arrays, so it would send an unchanged plot again
+        if last is None or not all(np.array_equal(a, b, equal_nan=True)
+                                   for a, b in zip(last, data)):
+            self._plots[key].data = data
+            self._plot_data[key] = data
+
+    def _draw_traces(self, frame: Frame) -> None:
         if self.scene.traces_visible:
             paths = self.trace_paths()
             if paths is not None:
                 self.scene.set_traces(*paths)
+
+    def _draw_text(self, frame: Frame) -> None:
         text = self._status_block(frame)
         if text != self._status_text:
             self._status_text = text

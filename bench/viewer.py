@@ -1,0 +1,278 @@
+"""Benchmark of the browser view: can it draw 16 robots at 30 frames per second, and what
+does it cost the world?
+
+Not a test. Three parts (``--part``; all by default):
+
+``draw``  The per-frame update cost of the scene with 16 robots (one wall, so every arrow kind
+          is drawn): a 16-robot run is recorded, replayed at 1x with the draw loop at 30 fps
+          and one websocket client draining every message viser sends (what a browser tab
+          costs the server, without the rendering), and timed frame by frame. Then the same
+          for the live view, fed 60 telemetry samples per second on the in-memory bus.
+``browser`` The same replay with a real headless chromium connected (software WebGL): the
+          frames the page itself renders per second (a browser on a GPU does better).
+``world`` ``fleet run`` of the 16-robot scenario with its viewer against ``--headless``, in
+          the same command line otherwise: the world's real-time factor in each (median of
+          ``--repeats`` interleaved pairs), and the cost of the viewer in per cent.
+
+    /root/venv/bin/python bench/viewer.py [--part draw|browser|world] [--robots 16]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def scenario_yaml(n: int, duration: float, mode: str | None = None) -> str:
+    """``n`` robots on a grid, each on a line with its end-effector on a sine, and a wall that
+    the first row's end-effectors touch."""
+    lines = [f"name: bench-viewer-{n}", f"duration: {duration}",
+             f"metrics: {{settle_time: {duration / 2}}}"]
+    if mode:
+        lines.append(f"time: {{mode: {mode}}}")
+    lines.append("robots:")
+    cols = int(np.ceil(np.sqrt(n)))
+    for i in range(n):
+        x0, y0 = 2.5 * (i % cols), 1.6 * (i // cols)
+        lines += [
+            f"  - name: r{i}",
+            "    controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}",
+            "    task:",
+            f"      ee: {{kind: sine, start: [{x0 + 0.4}, {y0 + 0.3}], speed: 0.3,"
+            " amplitude: 0.15}",
+            f"      base: {{kind: line, start: [{x0}, {y0}], velocity: [0.3, 0.0]}}",
+        ]
+    lines += ["environment:", "  walls:",
+              "    - {name: wall, point: [0.0, 0.42], normal: [0.0, -1.0], stiffness: 1000.0}"]
+    return "\n".join(lines) + "\n"
+
+
+class DrainClient:
+    """A websocket client that reads and discards everything the viser server sends, as a
+    browser tab would receive it."""
+
+    def __init__(self, port: int) -> None:
+        import msgspec
+        import viser
+        from websockets.sync.client import connect
+
+        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"],
+                          max_size=None, compression=None)
+        # viser counts a client as connected once it reports its camera, as a page does
+        self.ws.send(msgspec.msgpack.encode({
+            "type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0],
+            "position": [0.0, -5.0, 5.0], "fov": 1.0, "near": 0.01, "far": 1000.0,
+            "image_height": 800, "image_width": 1280, "look_at": [0.0, 0.0, 0.0],
+            "up_direction": [0.0, 0.0, 1.0]}))
+        self.bytes = 0
+        self.messages = 0
+        self._stop = False
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while not self._stop:
+            try:
+                data = self.ws.recv(timeout=0.5)
+            except TimeoutError:
+                continue
+            except Exception:
+                return
+            self.bytes += len(data)
+            self.messages += 1
+
+    def close(self) -> None:
+        self._stop = True
+        self.ws.close()
+        self.thread.join(timeout=5)
+
+
+def _timed_draws(viewer, seconds: float) -> dict:
+    """Run the viewer's own draw loop for ``seconds`` and time every frame it draws."""
+    times: list[float] = []
+    orig = viewer.draw_once
+
+    def timed(force: bool = False) -> bool:
+        t0 = time.perf_counter()
+        drawn = orig(force)
+        if drawn:
+            times.append(time.perf_counter() - t0)
+        return drawn
+
+    viewer.draw_once = timed
+    wall0 = time.perf_counter()
+    viewer.start()
+    time.sleep(seconds)
+    wall = time.perf_counter() - wall0
+    viewer._stop.set()
+    viewer._thread.join()
+    viewer._thread = None
+    ms = np.array(times) * 1e3
+    return {"frames": len(times), "fps": len(times) / wall,
+            "ms_median": float(np.median(ms)), "ms_p95": float(np.percentile(ms, 95)),
+            "ms_max": float(ms.max()), "budget_ms": 1000 / viewer.fps}
+
+
+def record(n: int, duration: float, out: Path) -> Path:
+    from fleet.runner import run
+    from fleet.scenario import loads
+
+    run(loads(scenario_yaml(n, duration)), out, progress=False)
+    return out
+
+
+def part_draw(n: int, seconds: float, run_dir: Path) -> dict:
+    from fleet.bus import Keys, MemoryBus, MemoryNetwork
+    from fleet.messages import RobotTelemetry, Telemetry
+    from fleet.recording import load
+    from fleet.scenario import loads
+    from web.live import LiveViewer
+    from web.replay import ReplayViewer
+    from web.server import start_server
+
+    rec = load(run_dir)
+    out = {}
+    server = start_server(0)
+    viewer = ReplayViewer(server, rec)
+    client = DrainClient(server.get_port())
+    try:
+        while not server.get_clients():
+            time.sleep(0.01)
+        viewer.play()
+        res = _timed_draws(viewer, seconds)
+        res["MB_per_s"] = client.bytes / seconds / 1e6
+        out["replay"] = res
+    finally:
+        client.close()
+        viewer.stop()
+
+    # live: a fake world publishes 60 telemetry samples per second from the recording
+    sc = loads(scenario_yaml(n, 2.0))
+    net = MemoryNetwork()
+    world = MemoryBus(net)
+    server = start_server(0)
+    viewer = LiveViewer(server, sc, MemoryBus(net), "bench")
+    client = DrainClient(server.get_port())
+    stop = threading.Event()
+    decode_cost: list[float] = []
+
+    def publish() -> None:
+        keys = Keys("bench")
+        tracks = [rec.robots[nm] for nm in rec.robot_names]
+        k = 0
+        while not stop.is_set():
+            k = (k + 16) % len(tracks[0].t)
+            msg = Telemetry(tick=k, t=float(tracks[0].t[k]), rtf=1.0, paused=False, robots=tuple(
+                RobotTelemetry(name=nm, q=tuple(tr.q[k]), ee=tuple(tr.ee[k]), faulted=False)
+                for nm, tr in zip(rec.robot_names, tracks)), extra={})
+            t0 = time.perf_counter()
+            world.put(keys.telemetry, msg.encode())  # delivered synchronously: decode included
+            decode_cost.append(time.perf_counter() - t0)
+            stop.wait(1 / 60)
+
+    pub = threading.Thread(target=publish, daemon=True)
+    try:
+        while not server.get_clients():
+            time.sleep(0.01)
+        pub.start()
+        res = _timed_draws(viewer, seconds)
+        res["MB_per_s"] = client.bytes / seconds / 1e6
+        res["telemetry_ms_median"] = float(np.median(decode_cost) * 1e3)
+        out["live"] = res
+    finally:
+        stop.set()
+        pub.join()
+        client.close()
+        viewer.stop()
+    return out
+
+
+def part_browser(seconds: float, run_dir: Path) -> dict:
+    from fleet.recording import load
+    from web._browser import Browser, chromium_missing
+    from web.replay import ReplayViewer
+    from web.server import start_server, url
+
+    why = chromium_missing()
+    if why:
+        return {"skipped": why}
+    server = start_server(0)
+    viewer = ReplayViewer(server, load(run_dir)).start()
+    browser = Browser(1280, 800)
+    ms = int(seconds * 1000)
+    js = ("() => new Promise(r => { let n = 0; const t0 = performance.now(); function f() "
+          f"{{ n++; if (performance.now() - t0 < {ms}) requestAnimationFrame(f); else "
+          "r(n / ((performance.now() - t0) / 1000)); } requestAnimationFrame(f); })")
+    try:
+        browser.open(url(server))
+        viewer.play()
+        n0, t0 = viewer.frames_drawn, time.perf_counter()
+        fps = browser.page.evaluate(js)
+        server_fps = (viewer.frames_drawn - n0) / (time.perf_counter() - t0)
+        return {"page_fps": fps, "server_fps": server_fps}
+    finally:
+        browser.close()
+        viewer.stop()
+
+
+def _fleet_run(args: list[str], out: Path) -> float:
+    r = subprocess.run([sys.executable, "-m", "fleet.cli", "run", *args, "--out", str(out), "-q"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=3600,
+                       start_new_session=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"fleet run failed ({r.returncode}):\n{r.stderr[-2000:]}")
+    return float(json.loads((out / "summary.json").read_text())["real_time_factor"])
+
+
+def part_world(n: int, duration: float, repeats: int, mode: str | None) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        sc = tmp / "scenario.yaml"
+        sc.write_text(scenario_yaml(n, duration, mode))
+        headless, viewer = [], []
+        for k in range(repeats):  # interleaved, so that a slow spell hits both alike
+            headless.append(_fleet_run([str(sc), "--headless"], tmp / f"h{k}"))
+            viewer.append(_fleet_run([str(sc), "--port", "0"], tmp / f"v{k}"))
+    h, v = statistics.median(headless), statistics.median(viewer)
+    return {"rtf_headless": h, "rtf_viewer": v, "cost_percent": 100 * (1 - v / h),
+            "runs": {"headless": headless, "viewer": viewer}}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--part", choices=["draw", "browser", "world", "all"], default="all")
+    p.add_argument("--robots", type=int, default=16)
+    p.add_argument("--seconds", type=float, default=10.0, help="of drawing, per measurement")
+    p.add_argument("--duration", type=float, default=4.0, help="simulated s of the world runs")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--mode", help="time mode of the world runs (default: the scenario's)")
+    args = p.parse_args()
+    results: dict = {"robots": args.robots, "cpus": os.cpu_count()}
+    with tempfile.TemporaryDirectory() as tmp:
+        run_dir = None
+        if args.part in ("draw", "browser", "all"):
+            run_dir = record(args.robots, 3.0, Path(tmp) / "run")
+        if args.part in ("draw", "all"):
+            results["draw"] = part_draw(args.robots, args.seconds, run_dir)
+        if args.part in ("browser", "all"):
+            results["browser"] = part_browser(args.seconds, run_dir)
+    if args.part in ("world", "all"):
+        results["world"] = part_world(args.robots, args.duration, args.repeats, args.mode)
+    print(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
