@@ -133,6 +133,9 @@ class RedundancyController:
         force ``F`` (N, acting on the robot)."""
         q = q.tolist() if hasattr(q, "tolist") else q
         zd = zd.tolist() if hasattr(zd, "tolist") else zd
+        if not (type(q[0]) is type(zd[0]) is type(F[0]) is float):
+            # numpy scalars: the same numbers, several times slower (see Plant.step_lists)
+            q, zd, F = [float(x) for x in q], [float(x) for x in zd], (float(F[0]), float(F[1]))
         phi, t1, t2 = q[2], q[5], q[6]
         z0, z1, z2, z3 = zd
         # Eq. 16 is evaluated in the base frame, where the generated terms are: with J = R Jb,

@@ -279,12 +279,18 @@ class Plant:
                    dt: float, F_ext: Vec = (0.0, 0.0)) -> tuple[list[float], list[float]]:
         """:meth:`step` on plain lists ``q`` (7) and ``zd`` (4), for hot loops."""
         tR, tL, tm1, tm2 = tau_m
+        fx, fy = F_ext
+        if not (type(q0[0]) is type(z0[0]) is type(tR) is type(fx) is float):
+            # numpy scalars (np.float64) give the same numbers, but every operation on them is
+            # a numpy call, several times slower than on floats: the step runs on floats
+            q0, z0 = [float(x) for x in q0], [float(x) for x in z0]
+            tR, tL, tm1, tm2, fx, fy = map(float, (tR, tL, tm1, tm2, fx, fy))
         k = self._c
         g0, g1, g2, g3 = tR - k * tm1, tL + k * tm1, tm1 - tm2, tm2  # S^T E tau_m
         if not self._has_env:  # the force is F_ext alone
-            return self._rk4(q0, z0, g0, g1, g2, g3, F_ext[0], F_ext[1], dt)
+            return self._rk4(q0, z0, g0, g1, g2, g3, fx, fy, dt)
         # walls and disturbances: Python objects, called back at every stage
-        return self._rk4_env(q0, z0, g0, g1, g2, g3, F_ext[0], F_ext[1], dt, t0, self._ee_force)
+        return self._rk4_env(q0, z0, g0, g1, g2, g3, fx, fy, dt, t0, self._ee_force)
 
     def kick(self, q: Sequence[float], zd: Sequence[float], F: Vec, dt: float) -> list[float]:
         """Independent velocities after the impulse ``F dt`` (N s) at the end-effector, the
