@@ -36,14 +36,22 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides.append(f"time.mode={args.mode}")
     overrides += _zenoh_overrides(args)
     scenario = load(args.file, overrides)
-    if not args.headless:
-        print("note: the live browser view is not available yet; running headless",
-              file=sys.stderr)
     if args.external and scenario.time.mode == "inprocess":
         print("error: --external needs a distributed mode (lockstep or realtime)",
               file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else _default_out(scenario.name)
+    view = None  # the live view: a viewer process on the run's bus (web.launch)
+    if not args.headless and scenario.time.mode == "inprocess":
+        print("note: the live view needs a distributed mode for now (--mode lockstep or "
+              "realtime); running without it; `fleet view` replays the run afterwards",
+              file=sys.stderr)
+    elif not args.headless:
+        from fleet.supervisor import new_run_id
+        from web import launch
+
+        args.run_id = args.run_id or new_run_id()
+        scenario, view = launch.start(scenario, args.run_id, args.port, out)
     if scenario.time.mode == "inprocess":
         from fleet.runner import run
 
@@ -84,6 +92,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     elif code != 0:
         print("run stopped before the end" if result.summary else "run failed",
               file=sys.stderr)
+    if view is not None:
+        from web import launch
+
+        launch.finish(view, code == 0)
     return code
 
 
@@ -202,6 +214,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("file", help="scenario YAML file")
     r.add_argument("--out", help="output folder (default: runs/<name>-<time>)")
     r.add_argument("--headless", action="store_true", help="no browser view")
+    r.add_argument("--port", type=int,
+                   help="port of the live view on 127.0.0.1 (default 8080, or the next free)")
     r.add_argument("--mode", choices=["inprocess", "lockstep", "realtime"],
                    help="time mode (overrides time.mode)")
     r.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",

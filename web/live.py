@@ -380,42 +380,68 @@ def open_live(scenario: Any, bus: Any, run_id: str, port: int | None = None,
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m web.live SCENARIO --run-id ID [--connect ENDPOINT ...] [--port P]``: the
-    viewer process of a run; prints its URL, serves until Ctrl-C, SIGTERM or the run's end
-    (with ``--exit-with-run``)."""
+    viewer process of a run (SCENARIO ``-``: the resolved scenario as YAML on standard input).
+    Prints ``live view at URL``, then serves until SIGTERM or Ctrl-C; SIGUSR1 turns the view
+    into the replay of ``--replay-dir``."""
     import signal
 
+    from fleet import proc
     from fleet.bus import Endpoints, ZenohBus
-    from fleet.scenario import load
+    from fleet.scenario import load, loads
 
     p = argparse.ArgumentParser(prog="python -m web.live", description=main.__doc__)
-    p.add_argument("scenario", help="the run's (resolved) scenario file")
+    p.add_argument("scenario", help="the run's resolved scenario file, or - for stdin")
     p.add_argument("--run-id", required=True)
     p.add_argument("--connect", action="append", default=[], help="Zenoh endpoint")
     p.add_argument("--mode", default="peer", choices=["peer", "client"])
     p.add_argument("--port", type=int)
-    p.add_argument("--exit-with-run", action="store_true",
-                   help="exit a few seconds after the run's finished event")
+    p.add_argument("--replay-dir", help="the run's folder, replayed on SIGUSR1")
     args = p.parse_args(argv)
-    scenario = load(args.scenario)
-    bus = ZenohBus(Endpoints(mode=args.mode, connect=tuple(args.connect)))
+    proc.adopt_parent()
+    if args.scenario == "-":
+        scenario = loads(sys.stdin.read(), source="<stdin>")
+    else:
+        scenario = load(args.scenario)
     stop = threading.Event()
+    to_replay = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGUSR1, lambda *_: (to_replay.set(), stop.set()))
+    bus = ZenohBus(Endpoints(mode=args.mode, connect=tuple(args.connect)))
+    viewer: Viewer | None = None
     try:
         viewer = open_live(scenario, bus, args.run_id, port=args.port)
-        try:
-            print(f"live view at {url(viewer.server)}", flush=True)
-            while not stop.is_set():
-                if args.exit_with_run and viewer.finished.wait(0.5):
-                    stop.wait(3.0)
-                    break
-                stop.wait(0.5)
-        except KeyboardInterrupt:
+        print(f"live view at {url(viewer.server)}", flush=True)
+        while not stop.wait(0.5):
             pass
-        finally:
-            viewer.stop()
+        if to_replay.is_set() and args.replay_dir:
+            viewer = _to_replay(viewer, args.replay_dir)
+            stop.clear()
+            while not stop.wait(0.5):
+                pass
+    except KeyboardInterrupt:
+        pass
     finally:
+        if viewer is not None:
+            viewer.stop()
         bus.close()
     return 0
+
+
+def _to_replay(live: LiveViewer, run_dir: str) -> Viewer:
+    """The same server, now replaying the recording in ``run_dir``."""
+    from fleet.recording import load
+    from web.replay import ReplayViewer
+
+    server = live.server
+    live.stop_drawing()
+    for s in live._subs:
+        s.undeclare()
+    live._subs = []
+    server.gui.reset()
+    server.scene.reset()
+    replay = ReplayViewer(server, load(run_dir))
+    replay.seek(replay.frames.t_end)
+    return replay.start()
 
 
 if __name__ == "__main__":

@@ -130,12 +130,16 @@ class Viewer:
             self._thread.start()
         return self
 
-    def stop(self) -> None:
-        """Stop drawing and stop the server; safe to call more than once."""
+    def stop_drawing(self) -> None:
+        """Stop the draw thread; the server goes on (e.g. for another view on it)."""
         self._stop.set()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=5)
         self._thread = None
+
+    def stop(self) -> None:
+        """Stop drawing and stop the server; safe to call more than once."""
+        self.stop_drawing()
         if self.server is not None:
             stop_server(self.server)
             self.server = None

@@ -1,0 +1,143 @@
+"""How ``fleet run`` starts its live view: a viewer process beside the run.
+
+The viewer runs in its own process (``python -m web.live``), so drawing never competes with
+the world for the Python interpreter, and it only listens: the world publishes telemetry
+whether or not anyone watches, and the viewer process dying or lagging changes nothing for the
+run. It joins the run's Zenoh network on loopback: where the world listens (a free port fixed
+here when the scenario names none) or the router the scenario connects to.
+
+When the run is over, the view turns into the replay of the run's recording on the same page
+(:meth:`ViewProcess.replay`); ``fleet run`` keeps it open in an interactive terminal until
+Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import selectors
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+__all__ = ["ViewProcess", "joinable"]
+
+
+def joinable(scenario: Any) -> tuple[Any, tuple[str, ...]]:
+    """``scenario`` made joinable by a viewer, and the Zenoh endpoints a viewer connects to:
+    the scenario's router (``zenoh.connect``), or where the world listens, given a fixed free
+    loopback port when the scenario leaves it to the world."""
+    from fleet.bus import free_tcp_port, loopback_endpoints
+    from fleet.scenario import from_dict
+
+    z = scenario.zenoh
+    if z.connect:
+        return scenario, tuple(z.connect)
+    if z.listen:
+        return scenario, loopback_endpoints(z.listen)
+    ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+    return from_dict(scenario.to_dict(), overrides=[f"zenoh.listen={json.dumps([ep])}"]), (ep,)
+
+
+class ViewProcess:
+    """The viewer process of run ``run_id`` of ``scenario`` (a Scenario), serving on 127.0.0.1
+    at ``port`` (default 8080, or the next free one), joining ``connect``; ``out_dir`` is the
+    run's folder, replayed once the run is over."""
+
+    def __init__(self, scenario: Any, run_id: str, connect: tuple[str, ...],
+                 port: int | None, out_dir: str | os.PathLike[str]) -> None:
+        from fleet import proc
+
+        args = [sys.executable, "-m", "web.live", "-", "--run-id", run_id,
+                "--replay-dir", str(out_dir), "--mode", scenario.zenoh.mode]
+        for ep in connect:
+            args += ["--connect", ep]
+        if port is not None:
+            args += ["--port", str(port)]
+        env = dict(os.environ)
+        env[proc.PARENT_ENV] = str(os.getpid())  # it dies with us
+        env.setdefault("PYTHONUNBUFFERED", "1")
+        self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=None, text=True, env=env, start_new_session=True)
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
+        self.proc.stdin.close()
+        self.url: str | None = None
+
+    def wait_url(self, timeout: float = 60.0) -> str | None:
+        """The page's address, once the viewer serves it (None if it failed to start)."""
+        assert self.proc.stdout is not None
+        sel = selectors.DefaultSelector()
+        sel.register(self.proc.stdout, selectors.EVENT_READ)
+        end = time.monotonic() + timeout
+        try:
+            while time.monotonic() < end:
+                if not sel.select(max(0.0, end - time.monotonic())):
+                    break
+                line = self.proc.stdout.readline()
+                if not line:
+                    return None
+                if line.startswith("live view at "):
+                    self.url = line.split(" at ", 1)[1].strip()
+                    return self.url
+        finally:
+            sel.close()
+        return None
+
+    def replay(self) -> None:
+        """Turn the view into the replay of the finished run."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGUSR1)
+
+    def close(self) -> None:
+        """Stop the viewer (SIGTERM, then SIGKILL of its group) and reap it."""
+        from fleet import proc
+
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
+        proc.kill_group(self.proc.pid)
+        if self.proc.poll() is None:
+            self.proc.wait(timeout=5)
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
+
+
+def start(scenario: Any, run_id: str, port: int | None, out_dir: str | os.PathLike[str]
+          ) -> tuple[Any, ViewProcess | None]:
+    """For ``fleet run``: make the scenario joinable, start its viewer and print the page's
+    address; ``(scenario to run, viewer or None if it could not start)``."""
+    scenario, connect = joinable(scenario)
+    view = ViewProcess(scenario, run_id, connect, port, Path(out_dir))
+    url = view.wait_url()
+    if url is None:
+        view.close()
+        print("warning: the live view did not start; running without it", file=sys.stderr)
+        return scenario, None
+    print(f"live view: {url}  (--headless runs without it)", flush=True)
+    return scenario, view
+
+
+def finish(view: ViewProcess | None, complete: bool) -> None:
+    """For ``fleet run`` at the end of the run: in an interactive terminal, the view turns
+    into the replay of the run and stays until Ctrl-C; otherwise it closes."""
+    if view is None:
+        return
+    try:
+        if sys.stdin.isatty() and sys.stdout.isatty():
+            view.replay()
+            print(f"the run is over; {view.url} now replays it (Ctrl-C to close)", flush=True)
+            try:
+                view.proc.wait()
+            except KeyboardInterrupt:
+                pass
+    finally:
+        view.close()
