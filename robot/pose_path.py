@@ -111,6 +111,28 @@ class ArcPose(PosePath):
         return (x[0], x[1], th), (v[0], v[1], thd), (acc[0], acc[1], thdd)
 
 
+def _peak_rates(sp) -> tuple[float, float]:
+    """Exact peak speed (m/s) and turn rate (rad/s) of a cubic spline of poses: at a knot, or
+    inside a segment where the speed (``v . a = 0``) or the turn rate (``alpha = 0``) is
+    stationary. (A sampled maximum misses the peaks between the samples.)"""
+    best_v = best_w = 0.0
+    for i in range(len(sp.x) - 1):
+        h = sp.x[i + 1] - sp.x[i]
+        vel = [np.polyder(sp.c[:, i, k]) for k in range(3)]  # in the segment's local time
+        acc = [np.polyder(v) for v in vel]
+        stationary = np.concatenate([
+            np.roots(np.polyadd(np.polymul(vel[0], acc[0]), np.polymul(vel[1], acc[1]))),
+            np.roots(acc[2]),
+        ])
+        inside = stationary[(np.abs(stationary.imag) < 1e-12) & (stationary.real > 0)
+                            & (stationary.real < h)].real
+        for tau in (0.0, h, *inside):
+            vx, vy, w = (np.polyval(v, tau) for v in vel)
+            best_v = max(best_v, math.hypot(vx, vy))
+            best_w = max(best_w, abs(w))
+    return best_v, best_w
+
+
 @POSE_PATHS.register("waypoints")
 @dataclass(frozen=True)
 class WaypointsPose(PosePath):
@@ -139,10 +161,8 @@ class WaypointsPose(PosePath):
         for _ in range(50):
             t = np.concatenate([[0.0], np.cumsum(dt)])
             sp = CubicSpline(t, P, bc_type="clamped")
-            tt = np.linspace(0, t[-1], 50 * len(dt) + 1)
-            v = sp(tt, 1)
-            over = max(np.hypot(v[:, 0], v[:, 1]).max() / self.max_speed,
-                       np.abs(v[:, 2]).max() / self.max_turn_rate)
+            speed, turn_rate = _peak_rates(sp)
+            over = max(speed / self.max_speed, turn_rate / self.max_turn_rate)
             if over <= 1.0 + 1e-9:
                 break
             dt = dt * over
@@ -158,8 +178,9 @@ class WaypointsPose(PosePath):
     def sample(self, t: float) -> PoseSample:
         if t >= self._t_end:  # type: ignore[attr-defined]
             return self._last, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # type: ignore[attr-defined]
-        t = max(t, 0.0)
         sp = self._spline
+        if t < 0.0:  # at rest on the first pose until the plan starts
+            return tuple(map(float, sp(0.0))), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # type: ignore[operator]
         p, v, a = sp(t), sp(t, 1), sp(t, 2)  # type: ignore[operator]
         return (tuple(map(float, p)), tuple(map(float, v)),  # type: ignore[return-value]
                 tuple(map(float, a)))
