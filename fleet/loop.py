@@ -151,6 +151,9 @@ class WorldLoop:
         self.last: dict[str, Answer] = {}  # the newest good command of every robot
         self.stop_reason: str | None = None
         self.wall_time = 0.0
+        # wall time (s, perf_counter) at the end of every tick, for the step-time statistics
+        self.tick_ends = np.zeros(world.n_ticks + 1)
+        self.ticks_done = 0
 
     # -------------------------------------------------------------------------- events
     def event(self, at: int, kind: str, **data: Any) -> None:
@@ -193,7 +196,7 @@ class WorldLoop:
                 tau, age = a.tau, (tick - a.tick) * period
                 status = STATUS_SATURATED if a.status == CommandStatus.SATURATED else STATUS_OK
             taus[name] = tau
-            extra[name] = {"cmd_age": np.array(age), "cmd_status": np.array(status)}
+            extra[name] = {"cmd_age": age, "cmd_status": status}
         return taus, extra
 
     def _take(self, tick: int, answers: dict[str, Answer], faults: dict[str, str]) -> None:
@@ -211,6 +214,8 @@ class WorldLoop:
         self.event(0, "started", robots=list(world.names))
         outcome = "finished"
         wall0 = time.perf_counter()
+        ends = self.tick_ends
+        ends[0] = wall0
         pending: dict[str, Answer] = {}
         try:
             for k in range(world.n_ticks):
@@ -247,6 +252,8 @@ class WorldLoop:
                     self.progress.update(world.t)
                 if self.pace is not None:
                     self.pace(k + 1)
+                ends[k + 1] = time.perf_counter()
+                self.ticks_done = k + 1
             if self.stop_reason is not None:
                 outcome = "stopped"
                 self.event(world.tick, "stopped", reason=self.stop_reason)
@@ -260,6 +267,16 @@ class WorldLoop:
             if self.progress is not None:
                 self.progress.close(world.t)
         return outcome
+
+
+    def step_times(self) -> dict[str, float | None]:
+        """Wall time per tick (s): ``step_median_s``, ``step_p99_s``, ``step_max_s`` (pauses
+        included)."""
+        d = np.diff(self.tick_ends[: self.ticks_done + 1])
+        if d.size == 0:
+            return {"step_median_s": None, "step_p99_s": None, "step_max_s": None}
+        return {"step_median_s": float(np.median(d)), "step_p99_s": float(np.quantile(d, 0.99)),
+                "step_max_s": float(d.max())}
 
 
 def finish_run(out: str | Path, scenario: Scenario, mode: str, wall_time: float | None,

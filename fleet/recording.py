@@ -40,7 +40,7 @@ import struct
 import sys
 import zlib
 from collections import defaultdict
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from io import BytesIO
 from operator import itemgetter
@@ -84,6 +84,7 @@ _REC_HEAD = struct.Struct("<BQ")
 _CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompressed size, crc
 _FIELD_NAME = re.compile(r"^[a-zA-Z](?:_?[a-zA-Z0-9]+)*$")  # what Foxglove's ros1msg parser takes
 _F64 = np.dtype(np.float64)
+_F64_1 = struct.Struct("<d")
 _LITTLE = sys.byteorder == "little"
 
 _EVENT_SCHEMA = json.dumps(
@@ -145,6 +146,38 @@ def _time_ns(t: float) -> int:
     return ns
 
 
+def _packer(value: Any, arr: np.ndarray) -> tuple[str, Callable[[Any], Any]]:
+    """How to turn later values of a field whose first value was ``value`` (not a float64
+    array) into its float64 bytes: ``("scalar" | "seq" | "numpy", function)``. A precompiled
+    struct for Python numbers and flat sequences of them (a wrong count raises
+    ``struct.error``), numpy conversion for anything else."""
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        return "scalar", _F64_1.pack
+    if (isinstance(value, list | tuple) and arr.ndim == 1
+            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in value)):
+        return "seq", struct.Struct(f"<{arr.size}d").pack
+    return "numpy", lambda v: np.asarray(v, dtype=np.float64)
+
+
+def _make_getter(keys: tuple[str, ...], convert: Mapping[str, tuple[str, Callable[[Any], Any]]]
+                 ) -> Callable[[Mapping[str, Any]], tuple[Any, ...]]:
+    """``fields -> (buffer, ...)`` in schema order, generated as one expression so that a tick
+    costs one call per field and nothing else (a generator over the keys cost more than the
+    packing itself)."""
+    ns: dict[str, Any] = {}
+    parts = []
+    for i, k in enumerate(keys):
+        kind, fn = convert.get(k, ("raw", None))
+        if kind == "raw":
+            parts.append(f"f[{k!r}]")
+        else:
+            ns[f"p{i}"] = fn
+            parts.append(f"p{i}(*f[{k!r}])" if kind == "seq" else f"p{i}(f[{k!r}])")
+    src = f"def getter(f):\n    return ({', '.join(parts)},)\n"
+    exec(compile(src, "<fleet.recording getter>", "exec"), ns)  # keys are checked field names
+    return ns["getter"]
+
+
 class _RobotChannel:
     """A robot's channel and record layout, fixed by its first tick."""
 
@@ -154,7 +187,7 @@ class _RobotChannel:
         self,
         channel_id: int,
         keys: tuple[str, ...],
-        convert: frozenset[str],
+        convert: Mapping[str, tuple[str, Callable[[Any], Any]]],
         nkeys: int,
         data_len: int,
     ) -> None:
@@ -163,17 +196,10 @@ class _RobotChannel:
         # Opcode, record length, channel id and sequence (0: unused) are the same every tick.
         self.prefix = _MSG_PREFIX.pack(Opcode.MESSAGE, record_len, channel_id, 0)
         # The values to write, in schema order (zero-size fields left out): float64 arrays as
-        # they are, in one C call; the keys whose first value was anything else (Python floats,
-        # lists, other dtypes) converted to float64 every tick.
+        # they are, in one C call; the keys whose first value was anything else (Python floats
+        # and sequences, other dtypes) through their converter (``_packer``) every tick.
         if convert:
-
-            def getter(fields: Mapping[str, Any], _keys=keys, _conv=convert) -> tuple[Any, ...]:
-                return tuple(
-                    np.asarray(fields[k], dtype=np.float64) if k in _conv else fields[k]
-                    for k in _keys
-                )
-
-            self.getter = getter
+            self.getter = _make_getter(keys, convert)
         elif len(keys) == 1:
             self.getter = lambda fields, _k=keys[0]: (fields[_k],)
         else:
@@ -295,12 +321,14 @@ class Recorder:
     def robot_tick(self, name: str, t: float, fields: Mapping[str, Any]) -> None:
         """Record one tick of robot ``name`` at simulation time ``t`` (s).
 
-        ``fields`` maps names to float64 numpy arrays; the first tick of a robot fixes its keys
-        and shapes, later ticks must have the same (else ``ValueError``). A key whose first value
-        is not a float64 array (a Python float, a list, an int array) is converted at every
-        tick, which costs about a microsecond per key. A key whose first value is float64 is
-        written as its raw buffer, for speed, and later values are only checked for byte size:
-        keep them float64.
+        ``fields`` maps names to float64 numpy arrays or Python numbers and flat sequences of
+        them; the first tick of a robot fixes its keys and shapes, later ticks must have the
+        same (else ``ValueError``). A key whose first value is a Python number or a flat
+        list/tuple of them is packed with a precompiled struct at every tick (a fraction of a
+        microsecond: the cheapest way to hand over values the caller has as Python floats);
+        any other non-float64 value (an int array, nested lists) is converted by numpy, about a
+        microsecond. A key whose first value is a float64 array is written as its raw buffer,
+        and later values are only checked for byte size: keep them float64.
         """
         ch = self._robots.get(name)
         if ch is None:
@@ -355,7 +383,7 @@ class Recorder:
         if name not in self._robots:
             raise ValueError(f"unknown robot {name!r}; {_did_you_mean(name, self._robots)}")
         layout: list[tuple[str, tuple[int, ...]]] = []
-        convert: set[str] = set()
+        convert: dict[str, tuple[str, Callable[[Any], Any]]] = {}
         lines = ["# fleet robot state, one message per tick; SI units, world frame", "float64 t"]
         for key, value in fields.items():
             if not isinstance(key, str) or not _FIELD_NAME.match(key) or key == "t":
@@ -373,7 +401,7 @@ class Recorder:
             if arr.size == 0:
                 continue
             if not (isinstance(value, np.ndarray | np.generic) and value.dtype == _F64):
-                convert.add(key)
+                convert[key] = _packer(value, arr)
             lines.append(f"float64 {key}" if arr.ndim == 0 else f"float64[{arr.size}] {key}")
         schema_text = ("\n".join(lines) + "\n").encode()
         if name.startswith(_TRACK):
@@ -390,7 +418,7 @@ class Recorder:
         channel_id = self._channel(topic, "ros1", schema_id, meta)
         keys = tuple(k for k, s in layout if math.prod(s) > 0)
         data_len = 8 * (1 + sum(math.prod(s) for _, s in layout))
-        ch = _RobotChannel(channel_id, keys, frozenset(convert), len(layout), data_len)
+        ch = _RobotChannel(channel_id, keys, convert, len(layout), data_len)
         self._robots[name] = ch
         self._layouts[name] = layout
         return ch

@@ -7,15 +7,13 @@ distributed modes use.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from fleet.loop import InProcessLink, WorldLoop, finish_run
 from fleet.node import RobotNode, TransportNode
 from fleet.progress import Progress
-from fleet.recording import load
 from fleet.scenario import Scenario
-from fleet.summary import compute_summary, write_summary
 from fleet.world import World
 from robot.controller import Gains, RedundancyController
 
@@ -64,36 +62,10 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True) -> RunRe
     world = World(scenario)
     nodes = build_nodes(scenario)
     bar = Progress(scenario.duration, scenario.name, enabled=progress)
-    complete = False
-    wall0 = time.perf_counter()
     with world.open_recorder(out) as rec:
-        rec.event(0.0, "started", mode="inprocess", robots=world.names)
-        try:
-            for _ in range(world.n_ticks):
-                readings = world.readings()
-                commands = {}
-                for name, r in readings.items():
-                    commands[name] = nodes[name].command(r.t, r.q, r.zd, r.F).tau_m
-                world.record(rec, commands)
-                world.advance(commands)
-                for kind, data in world.pop_events():
-                    rec.event(world.t, kind, **data)
-                bar.update(world.t)
-            complete = True
-            rec.event(world.t, "finished")
-        except KeyboardInterrupt:
-            rec.event(world.t, "interrupted")
-        finally:
-            bar.close(world.t)
-    wall = time.perf_counter() - wall0
-    recording = load(out)
-    summary = compute_summary(recording, scenario.metrics.settle_time)
-    summary.update({
-        "scenario": scenario.name,
-        "mode": "inprocess",
-        "wall_time_s": wall,
-        "real_time_factor": world.t / wall if wall > 0 else None,
-        "complete": complete,
-    })
-    write_summary(out, summary)
+        loop = WorldLoop(world, rec, InProcessLink(nodes), scenario, progress=bar)
+        outcome = loop.run()
+    complete = outcome == "finished"
+    summary, recording = finish_run(out, scenario, "inprocess", loop.wall_time, complete,
+                                    loop.step_times())
     return RunResult(out, summary, complete, recording.events)

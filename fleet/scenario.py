@@ -11,7 +11,7 @@ Layout (SI units, world frame; see :func:`json_schema` for the full schema)::
 
     name: paper-test1          # required
     duration: 10.0             # s
-    time: {physics_dt: 0.001, control_period: 0.001, mode: inprocess, deadline: 1.0,
+    time: {physics_dt: 0.001, control_period: 0.001, mode: lockstep, deadline: 1.0,
            actuation_delay: 0}
     metrics: {settle_time: 2.0}
     faults: {policy: zero_torque, on_fault: continue, brake_gain: 2.0}
@@ -914,9 +914,11 @@ class TimeSpec(_Spec):
         0.001, description="Controller period (s), an integer multiple of physics_dt."
     )
     mode: Literal["inprocess", "lockstep", "realtime"] = Field(
-        "inprocess",
-        description="inprocess: one process; lockstep: distributed, each step waits for every "
-        "controller; realtime: distributed against the wall clock.",
+        "lockstep",
+        description="lockstep: a world process and one controller process per robot over "
+        "Zenoh, each tick waits for every controller (deterministic: records what inprocess "
+        "records); inprocess: one process, the controllers called directly; realtime: "
+        "distributed, paced to the wall clock, the newest command applied.",
     )
     deadline: PositiveFloat = Field(
         1.0, description="Wall time (s) a controller has to answer: in lockstep, the world "

@@ -69,6 +69,9 @@ def initial_state(spec: RobotSpec, plan: TaskPlan) -> PlantState:
     return PlantState.at_rest(q0)
 
 
+_NO_FORCES = EEForces((0.0, 0.0), (0.0, 0.0), (), ())
+
+
 class _TaskRefs:
     """The world's copy of each robot's references, for the recording only (the controllers
     compute their own): ``(x_d, xd_d, F_d, axle_des)`` at time ``t``."""
@@ -177,7 +180,11 @@ class World:
 
     def forces(self, name: str) -> EEForces:
         """Every force on robot ``name``'s end-effector; the pin's is measured (wrist sensor)."""
-        f = self.plants[name].ee_forces(self.state(name))
+        plant = self.plants[name]
+        if plant.walls or plant.disturbances:
+            f = plant.ee_forces(self.state(name))
+        else:  # nothing acts but the pin, if any: skip the dynamics terms
+            f = _NO_FORCES
         if self.payload is not None:
             px, py = self._pin[self.names.index(name)]
             f = EEForces((f.measured[0] + px, f.measured[1] + py), f.unmeasured, f.walls,
@@ -194,9 +201,11 @@ class World:
         self._forces = {name: self.forces(name) for name in self.names}
         return {name: self.reading(name, self._forces[name]) for name in self.names}
 
-    def record(self, rec, commands: dict[str, tuple[float, ...]]) -> None:
+    def record(self, rec, commands: dict[str, tuple[float, ...]],
+               extra: dict[str, dict] | None = None) -> None:
         """Write the current tick of every robot (state, references, command, forces) and of
-        the payload."""
+        the payload; ``extra`` adds fields per robot (the runtime's ``cmd_age``,
+        ``cmd_status``)."""
         t = self.t
         forces = self._forces
         for i, name in enumerate(self.names):
@@ -205,24 +214,28 @@ class World:
             ee, ee_vel = plant.ee_state(q, zd)
             f = forces[name]
             xd, vd, F_d, axle_des = self._refs[name].at(t, ee, ee_vel, f.measured)
+            # Python floats as they are: the recorder packs them with one precompiled struct
+            # per field, several times cheaper than making numpy arrays of them first.
             fields = {
-                "q": np.array(q),
-                "zd": np.array(zd),
-                "ee": np.array(ee),
-                "ee_vel": np.array(ee_vel),
-                "ee_des": np.array(xd),
-                "ee_vel_des": np.array(vd),
-                "axle": np.array(plant.axle_midpoint(q)),
-                "axle_des": np.array(axle_des),
-                "tau": np.array(commands[name]),
-                "F_meas": np.array(f.measured),
-                "F_dist": np.array(f.unmeasured),
-                "F_des": np.array(F_d),
-                "wall_force": np.array(f.walls, float).reshape(-1),
-                "wall_pen": np.array(f.penetration, float),
+                "q": q,
+                "zd": zd,
+                "ee": ee,
+                "ee_vel": ee_vel,
+                "ee_des": xd,
+                "ee_vel_des": vd,
+                "axle": plant.axle_midpoint(q),
+                "axle_des": axle_des,
+                "tau": commands[name],
+                "F_meas": f.measured,
+                "F_dist": f.unmeasured,
+                "F_des": F_d,
+                "wall_force": [c for w in f.walls for c in w],
+                "wall_pen": f.penetration,
             }
             if self.payload is not None:
-                fields["F_pin"] = np.array(self._pin[i])
+                fields["F_pin"] = self._pin[i]
+            if extra is not None:
+                fields.update(extra[name])
             rec.robot_tick(name, t, fields)
         if self.payload is not None:
             pw = self.payload
@@ -347,6 +360,21 @@ class World:
         self._new_collisions = sorted(now - self._collisions)
         self._ended_collisions = sorted(self._collisions - now)
         self._collisions = now
+
+    def snapshot(self) -> tuple[dict[str, tuple[list[float], tuple[float, float]]],
+                                dict[str, tuple[float, ...]]]:
+        """For live telemetry: every robot's ``(q, ee)`` now, and named extras (the payload's
+        ``payload.pose`` ``[x, y, theta]`` and each robot's pin force ``pin.<name>``, N)."""
+        robots = {}
+        for name in self.names:
+            q = self._q[name]
+            robots[name] = (q, self.plants[name].ee_state(q, self._zd[name])[0])
+        extra: dict[str, tuple[float, ...]] = {}
+        if self.payload is not None:
+            extra["payload.pose"] = tuple(self.payload.pose())
+            for name, f in zip(self.names, self._pin):
+                extra[f"pin.{name}"] = tuple(f)
+        return robots, extra
 
     def pop_events(self) -> list[tuple[str, dict]]:
         """Events the physics produced since the last call (collisions), for the recording."""

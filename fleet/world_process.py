@@ -498,6 +498,7 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
                                                    for n, r in link.joined.items()}}
         if clock is not None:
             extra["overruns"] = clock.overruns
+        extra.update(loop.step_times())
         finish_run(out, scenario, cfg.mode, loop.wall_time, outcome == "finished", extra)
         status({"event": "done", "outcome": outcome})
         return EXIT_CODES[outcome]
