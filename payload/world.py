@@ -10,8 +10,9 @@ Coupling scheme (one physics step ``h``, robots and payload together)::
     kick  h/2 : pin impulses again
 
 Positions change only in the drift, so the payload world computes what depends on them alone
-(the anchors' and the centre of mass's world positions) once per drift and keeps it; move the
-body by hand only through :meth:`PayloadWorld.sync`.
+(the anchors' and the centre of mass's world positions) once per drift and keeps it; the
+friction and the drift also keep the velocities they leave, until the next kick. After moving
+the body or changing its velocity by hand, call :meth:`PayloadWorld.sync`.
 
 The pin springs form a potential of positions only, so kick-drift-kick (Strang splitting) is
 symplectic in them: a stiff undamped pin keeps its energy bounded. (pymunk alone moves positions
@@ -168,8 +169,10 @@ class PayloadWorld:
         self.sync()
 
     def sync(self) -> None:
-        """Recompute what depends on the body's position alone: the anchors' and the centre of
-        mass's world positions. The drift calls it; call it after moving the body by hand."""
+        """Recompute what depends on the body's position alone (the anchors' and the centre of
+        mass's world positions) and forget the velocities kept. The drift calls it; call it
+        after moving the body or changing its velocity by hand."""
+        self._vel: tuple[float, float, float] | None = None
         b = self.body
         x, y = b.position
         th = b.angle
@@ -190,17 +193,23 @@ class PayloadWorld:
         p = self.body.position
         return (p.x, p.y, self.body.angle)
 
+    def _velocity(self) -> tuple[float, float, float]:
+        """``(vx, vy, omega)`` of the centre of mass: as kept by the friction or the drift
+        (until the next kick), else read from the body."""
+        if self._vel is not None:
+            return self._vel
+        b = self.body
+        vx, vy = b.velocity
+        return (vx, vy, b.angular_velocity)
+
     def com_state(self) -> tuple[Vec, Vec, float]:
         """Centre-of-mass position, its velocity, and the angular velocity."""
-        b = self.body
-        v = b.velocity
-        return self._com, (v.x, v.y), b.angular_velocity
+        vx, vy, w = self._velocity()
+        return self._com, (vx, vy), w
 
     def anchors(self) -> list[tuple[Vec, Vec]]:
         """World position and velocity of every pin anchor."""
-        b = self.body
-        vx, vy = b.velocity
-        w = b.angular_velocity
+        vx, vy, w = self._velocity()
         gx, gy = self._g
         return [((ax, ay), (vx - w * (ay - gy), vy + w * (ax - gx)))
                 for ax, ay in self._anchor_pos]
@@ -208,9 +217,7 @@ class PayloadWorld:
     def pin_forces(self, ees: Sequence[Vec], ee_vels: Sequence[Vec]) -> list[Vec]:
         """Force on each robot's end-effector (N) from its pin: :meth:`PinJoint.force`,
         inlined (this runs every physics step)."""
-        b = self.body
-        vx, vy = b.velocity
-        w = b.angular_velocity
+        vx, vy, w = self._velocity()
         gx, gy = self._g
         out = []
         for (ax, ay), (k, c), e, v in zip(self._anchor_pos, self._pin_kc, ees, ee_vels):
@@ -235,6 +242,7 @@ class PayloadWorld:
         apply = self.body.apply_impulse_at_world_point
         for a, f in zip(self._anchor_pos, forces):
             apply((-f[0] * h, -f[1] * h), a)
+        self._vel = None
 
     def apply_friction(self, h: float) -> Vec:
         """Floor friction over ``h`` as an impulse that can stop, never reverse, the motion.
@@ -246,8 +254,7 @@ class PayloadWorld:
         fr = self.friction
         b = self.body
         m = self._mass
-        vx, vy = b.velocity
-        w = b.angular_velocity
+        vx, vy, w = self._velocity()
         fx = fy = tz = 0.0
         if fr.viscous > 0.0:  # implicit: exact decay of a linear damper over h
             k = 1.0 / (1.0 + fr.viscous * h / m)
@@ -275,6 +282,7 @@ class PayloadWorld:
                 w -= math.copysign(jw, w) / I
         b.velocity = (vx, vy)
         b.angular_velocity = w
+        self._vel = (vx, vy, w)  # pymunk keeps these very numbers
         self._fric = [fx, fy, tz]
         return (fx, fy)
 
@@ -286,7 +294,7 @@ class PayloadWorld:
         (pymunk does not report per-point impulses, and nothing else acts during a drift).
         """
         b = self.body
-        w0 = b.angular_velocity
+        w0 = self._velocity()[2]
         self.space.step(h)
         jx = jy = 0.0
 
@@ -300,8 +308,9 @@ class PayloadWorld:
 
         if self.static:  # with nothing to touch there is no arbiter
             b.each_arbiter(collect)
-        self._contact = [jx / h, jy / h, self._moment * (b.angular_velocity - w0) / h]
         self.sync()
+        self._vel = vel = self._velocity()  # for the pin forces, until the kick
+        self._contact = [jx / h, jy / h, self._moment * (vel[2] - w0) / h]
 
     @property
     def last_contact(self) -> tuple[float, float, float]:
