@@ -227,13 +227,60 @@ def part_browser(seconds: float, run_dir: Path) -> dict:
         viewer.stop()
 
 
-def _fleet_run(args: list[str], out: Path) -> float:
-    r = subprocess.run([sys.executable, "-m", "fleet.cli", "run", *args, "--out", str(out), "-q"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=3600,
-                       start_new_session=True)
-    if r.returncode != 0:
-        raise RuntimeError(f"fleet run failed ({r.returncode}):\n{r.stderr[-2000:]}")
-    return float(json.loads((out / "summary.json").read_text())["real_time_factor"])
+def _cpu_seconds(tag: str) -> dict[str, float]:
+    """CPU time (user + system, s) of the live processes whose command line holds ``tag``,
+    by kind: the viewer (``web.live``) and the rest of the run."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out = {"viewer": 0.0, "run": 0.0}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes()
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        if tag.encode() not in cmd:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        cpu = (int(fields[11]) + int(fields[12])) / tick
+        out["viewer" if b"web.live" in cmd else "run"] += cpu
+    return out
+
+
+def _fleet_run(args: list[str], out: Path, tag: str, watch: bool = False
+               ) -> tuple[float, dict[str, float]]:
+    """The world's real-time factor in one ``fleet run`` (run id ``tag``) and the CPU seconds
+    its processes used (the last reading before they ended); with ``watch``, a websocket
+    client (a browser tab without the rendering) is connected to the live view as soon as it
+    is up, so that the viewer draws every frame."""
+    cmd = [sys.executable, "-m", "fleet.cli", "run", *args, "--out", str(out), "-q",
+           "--run-id", tag]
+    p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, start_new_session=True)
+    client = None
+    cpu = {"viewer": 0.0, "run": 0.0}
+    try:
+        if watch:
+            line = p.stdout.readline()
+            if not line.startswith("live view: "):
+                raise RuntimeError(f"no live view: {line!r} {p.stderr.read()[-2000:]}")
+            port = int(line.split()[2].rstrip("/").rsplit(":", 1)[1])
+            client = DrainClient(port)
+        while p.poll() is None:
+            now = _cpu_seconds(tag)
+            cpu = {k: max(cpu[k], now[k]) for k in cpu}
+            time.sleep(0.2)
+        err = p.stderr.read()
+    finally:
+        if client is not None:
+            client.close()
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    if p.returncode != 0:
+        raise RuntimeError(f"fleet run failed ({p.returncode}):\n{err[-2000:]}")
+    return float(json.loads((out / "summary.json").read_text())["real_time_factor"]), cpu
 
 
 def part_world(n: int, duration: float, repeats: int, mode: str | None) -> dict:
@@ -241,13 +288,20 @@ def part_world(n: int, duration: float, repeats: int, mode: str | None) -> dict:
         tmp = Path(tmp)
         sc = tmp / "scenario.yaml"
         sc.write_text(scenario_yaml(n, duration, mode))
-        headless, viewer = [], []
-        for k in range(repeats):  # interleaved, so that a slow spell hits both alike
-            headless.append(_fleet_run([str(sc), "--headless"], tmp / f"h{k}"))
-            viewer.append(_fleet_run([str(sc), "--port", "0"], tmp / f"v{k}"))
-    h, v = statistics.median(headless), statistics.median(viewer)
-    return {"rtf_headless": h, "rtf_viewer": v, "cost_percent": 100 * (1 - v / h),
-            "runs": {"headless": headless, "viewer": viewer}}
+        headless, viewer, ratios, shares = [], [], [], []
+        for k in range(repeats):  # interleaved pairs, so that a slow spell hits both alike
+            h, _ = _fleet_run([str(sc), "--headless"], tmp / f"h{k}", f"benchh{k}")
+            v, cpu = _fleet_run([str(sc), "--port", "0"], tmp / f"v{k}", f"benchv{k}",
+                                watch=True)
+            headless.append(h)
+            viewer.append(v)
+            ratios.append(v / h)
+            shares.append(100 * cpu["viewer"] / max(cpu["viewer"] + cpu["run"], 1e-9))
+    return {"rtf_headless_median": statistics.median(headless),
+            "rtf_viewer_median": statistics.median(viewer),
+            "cost_percent_median_of_pairs": 100 * (1 - statistics.median(ratios)),
+            "viewer_cpu_share_percent_median": statistics.median(shares),
+            "runs": {"headless": headless, "viewer": viewer, "viewer_cpu_share": shares}}
 
 
 def main() -> int:
@@ -257,7 +311,8 @@ def main() -> int:
     p.add_argument("--seconds", type=float, default=10.0, help="of drawing, per measurement")
     p.add_argument("--duration", type=float, default=4.0, help="simulated s of the world runs")
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--mode", help="time mode of the world runs (default: the scenario's)")
+    p.add_argument("--mode", default="lockstep",
+                   help="time mode of the world runs (the live view needs a distributed one)")
     args = p.parse_args()
     results: dict = {"robots": args.robots, "cpus": os.cpu_count()}
     with tempfile.TemporaryDirectory() as tmp:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import threading
 import time
@@ -398,6 +399,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--replay-dir", help="the run's folder, replayed on SIGUSR1")
     args = p.parse_args(argv)
     proc.adopt_parent()
+    # Below the world and the controllers: on a busy machine the view skips frames rather
+    # than take CPU time from the run (it still draws every frame on an idle one).
+    try:
+        os.nice(10)
+    except OSError:
+        pass
     if args.scenario == "-":
         scenario = loads(sys.stdin.read(), source="<stdin>")
     else:

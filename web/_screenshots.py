@@ -1,0 +1,98 @@
+"""The README's screenshots: ``python -m web._screenshots [--out docs]``.
+
+``replay.png``: ``fleet view`` of the box-corridor transport (four robots, a box, obstacles)
+halfway through. ``live.png``: the live view of the same scenario run in lockstep mode, a few
+seconds in, then stopped from the page. Both in headless chromium (software WebGL).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "transport" / "box_corridor.yaml"
+CAMERA = "?initialCameraPosition=1.8,-4.6,4.2&initialCameraLookAt=2.3,0.4,0"
+
+
+def replay_shot(path: Path, tmp: Path) -> None:
+    from fleet.recording import load
+    from fleet.runner import run
+    from fleet.scenario import load as load_scenario
+    from web._browser import Browser
+    from web.replay import ReplayViewer
+    from web.server import start_server, url
+
+    out = tmp / "replay"
+    run(load_scenario(SCENARIO, ["duration=16", "metrics.settle_time=2"]), out, progress=False)
+    server = start_server(0)
+    viewer = ReplayViewer(server, load(out)).start()
+    viewer.seek(12.0)
+    browser = Browser(1400, 820)
+    try:
+        browser.open(url(server) + CAMERA)
+        time.sleep(3)
+        browser.page.screenshot(path=str(path))
+    finally:
+        browser.close()
+        viewer.stop()
+
+
+def live_shot(path: Path, tmp: Path) -> None:
+    from web._browser import Browser
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fleet.cli", "run", str(SCENARIO), "--mode", "lockstep",
+         "--port", "0", "--out", str(tmp / "live"), "-q"], cwd=ROOT, stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE, text=True, start_new_session=True)
+    browser = None
+    try:
+        line = proc.stdout.readline()
+        url = line.split()[2]
+        browser = Browser(1400, 820)
+        page = browser.open(url + CAMERA, timeout=120)
+        sim = re.compile(r"sim time ([0-9.]+) s")
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline:
+            m = sim.search(page.locator("body").inner_text())
+            if m and float(m.group(1)) > 6.0:
+                break
+            time.sleep(0.5)
+        time.sleep(1.0)
+        page.screenshot(path=str(path))
+        page.get_by_role("button", name="Stop").click()
+        proc.wait(timeout=60)
+    finally:
+        if browser is not None:
+            browser.close()
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--out", default=str(ROOT / "docs"))
+    p.add_argument("--only", choices=["replay", "live"])
+    args = p.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.only in (None, "replay"):
+            replay_shot(out / "replay.png", Path(tmp))
+            print(out / "replay.png")
+        if args.only in (None, "live"):
+            live_shot(out / "live.png", Path(tmp))
+            print(out / "live.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
