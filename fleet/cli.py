@@ -42,11 +42,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 2
     out = Path(args.out) if args.out else _default_out(scenario.name)
     view = None  # the live view: a viewer process on the run's bus (web.launch)
-    if not args.headless and scenario.time.mode == "inprocess":
-        print("note: the live view needs a distributed mode for now (--mode lockstep or "
-              "realtime); running without it; `fleet view` replays the run afterwards",
-              file=sys.stderr)
-    elif not args.headless:
+    if not args.headless:
         from fleet.supervisor import new_run_id
         from web import launch
 
@@ -54,8 +50,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         scenario, view = launch.start(scenario, args.run_id, args.port, out)
     if scenario.time.mode == "inprocess":
         from fleet.runner import run
+        from web.launch import monitor
 
-        result = run(scenario, out, progress=not args.quiet)
+        with monitor(view, scenario, args.run_id) as monitor_for:
+            result = run(scenario, out, progress=not args.quiet, monitor_for=monitor_for)
         code = 0 if result.complete else 130
     else:
         from fleet.supervisor import run_distributed

@@ -7,10 +7,11 @@ distributed modes use.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fleet.loop import InProcessLink, WorldLoop, finish_run
+from fleet.loop import InProcessLink, Monitor, WorldLoop, finish_run
 from fleet.node import RobotNode, TransportNode
 from fleet.progress import Progress
 from fleet.scenario import Scenario
@@ -54,16 +55,21 @@ def build_nodes(scenario: Scenario) -> dict[str, RobotNode | TransportNode]:
     return nodes
 
 
-def run(scenario: Scenario, out_dir: str | Path, progress: bool = True) -> RunResult:
+def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
+        monitor_for: Callable[[World], Monitor] | None = None) -> RunResult:
     """Run ``scenario`` in process and write ``out_dir``; Ctrl-C stops it cleanly (the
-    recording and summary are written up to that point and ``complete`` is False)."""
+    recording and summary are written up to that point and ``complete`` is False).
+    ``monitor_for(world)``, if given, makes the run's :class:`fleet.loop.Monitor` (telemetry,
+    events, pause/resume/stop: the live view's link)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     world = World(scenario)
     nodes = build_nodes(scenario)
     bar = Progress(scenario.duration, scenario.name, enabled=progress)
     with world.open_recorder(out) as rec:
-        loop = WorldLoop(world, rec, InProcessLink(nodes), scenario, progress=bar)
+        monitor = monitor_for(world) if monitor_for is not None else None
+        loop = WorldLoop(world, rec, InProcessLink(nodes), scenario, progress=bar,
+                         monitor=monitor)
         outcome = loop.run()
     complete = outcome == "finished"
     summary, recording = finish_run(out, scenario, "inprocess", loop.wall_time, complete,

@@ -1,6 +1,7 @@
 """The live view of a real distributed run in a real browser (headless Debian chromium).
 
-``fleet run`` (lockstep, two controller processes) serves its live view; the page connects,
+``fleet run`` (lockstep: two controller processes; inprocess: one process) serves its live
+view; the page connects,
 its canvas shows the robots where the recording has them at the time the page shows, that
 time advances; Pause stops the world's simulation time (the page's time holds still, and the
 recording's ``paused``/``resumed`` events are at one simulation time), Resume goes on, a
@@ -32,19 +33,18 @@ SCENARIO = """
 name: web-live-browser
 duration: 300.0
 metrics: {settle_time: 1.0}
-time: {mode: lockstep}
 telemetry: {rate: 20.0}
 robots:
   - name: r1
     controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}
     task:
-      ee: {kind: line, start: [0.5, 0.3], velocity: [0.05, 0.0]}
-      base: {kind: line, start: [0.0, 0.0], velocity: [0.05, 0.0]}
+      ee: {kind: line, start: [0.5, 0.3], velocity: [0.01, 0.0]}
+      base: {kind: line, start: [0.0, 0.0], velocity: [0.01, 0.0]}
   - name: r2
     controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}
     task:
-      ee: {kind: line, start: [0.5, 1.8], velocity: [0.05, 0.0]}
-      base: {kind: line, start: [0.0, 1.5], velocity: [0.05, 0.0]}
+      ee: {kind: line, start: [0.5, 1.8], velocity: [0.01, 0.0]}
+      base: {kind: line, start: [0.0, 1.5], velocity: [0.01, 0.0]}
 """
 CAMERA = TopCamera(x=0.4, y=0.75, height=3.2, fov=0.9)
 _SIM = re.compile(r"sim time ([0-9.]+) s")
@@ -65,13 +65,14 @@ def _wait(pred, timeout: float, what: str):
     raise AssertionError(f"timed out waiting for {what}")
 
 
-def test_live_run_in_the_browser_pause_resume_stop(tmp_path):
+@pytest.mark.parametrize("mode", ["lockstep", "inprocess"])
+def test_live_run_in_the_browser_pause_resume_stop(tmp_path, mode):
     sc = tmp_path / "live.yaml"
     sc.write_text(SCENARIO)
     out = tmp_path / "run"
     proc = subprocess.Popen(
         [sys.executable, "-m", "fleet.cli", "run", str(sc), "--port", "0", "--out", str(out),
-         "-q"], cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+         "--mode", mode, "-q"], cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True, start_new_session=True)
     browser = None
     try:

@@ -13,6 +13,7 @@ Ctrl-C.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import selectors
@@ -20,12 +21,13 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-__all__ = ["ViewProcess", "joinable"]
+__all__ = ["ViewProcess", "finish", "joinable", "monitor", "start"]
 
 
 def joinable(scenario: Any) -> tuple[Any, tuple[str, ...]]:
@@ -141,3 +143,24 @@ def finish(view: ViewProcess | None, complete: bool) -> None:
                 pass
     finally:
         view.close()
+
+
+@contextlib.contextmanager
+def monitor(view: ViewProcess | None, scenario: Any, run_id: str | None
+            ) -> Iterator[Callable[[Any], Any] | None]:
+    """For an ``inprocess`` run with a live view: a Zenoh session of the ``fleet run``
+    process, where the scenario says the world listens, and the factory of the world loop's
+    monitor on it (telemetry out, events out, control in); None without a view."""
+    if view is None or run_id is None:
+        yield None
+        return
+    from fleet.bus import Endpoints, Keys, ZenohBus
+    from fleet.world_process import BusMonitor
+
+    z = scenario.zenoh
+    bus = ZenohBus(Endpoints(mode=z.mode, listen=tuple(z.listen), connect=tuple(z.connect),
+                             lowlatency=z.lowlatency))
+    try:
+        yield lambda world: BusMonitor(bus, Keys(run_id), world, scenario.telemetry.rate)
+    finally:
+        bus.close()
