@@ -121,6 +121,7 @@ class Supervisor:
         self.robots: dict[str, subprocess.Popen] = {}
         self.pgid: int | None = None
         self.interrupted = False
+        self.failed = False  # a controller failed to start
         self.reports: list[dict[str, Any]] = []
 
     # -- processes --------------------------------------------------------------------
@@ -240,16 +241,29 @@ class Supervisor:
             return RunOutcome("error", 1, self.reports)
         if self.external:
             self._print_join_hint(r_ep)
-        # until the world exits
+        # until the world exits; a controller that exits before the run started (it failed
+        # to start) would keep the world waiting for the join timeout: stop the world then
+        started = False
         while True:
             got = self._reports(sel, 0.5)
             if got is None:
                 break
+            started = started or any(r.get("event") == "started" for r in got)
+            if not started and not self.interrupted:
+                dead = [n for n, p in self.robots.items() if p.poll() is not None]
+                if dead:
+                    print(f"error: the controller of {', '.join(dead)} exited before the run "
+                          f"started (exit code {self.robots[dead[0]].returncode})",
+                          file=sys.stderr)
+                    self.failed = True
+                    self._on_signal(signal.SIGTERM, None)
         sel.close()
         rc = world.wait()
         done = [r for r in self.reports if r.get("event") == "done"]
         outcome = done[-1]["outcome"] if done else ("interrupted" if self.interrupted
                                                     else "error")
+        if self.failed:
+            outcome, rc = "error", 1
         if outcome == "error" and rc == 0:
             rc = 1
         if self.interrupted and rc == 0:

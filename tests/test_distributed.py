@@ -289,3 +289,20 @@ def test_realtime_run_over_zenoh(procs, tmp_path):
     assert summary["mode"] == "realtime" and 0.5 < summary["real_time_factor"] < 1.05
     tr = load_recording(tmp_path).robots["wmm"]
     assert len(tr) == 500 and (tr.cmd_age[50:] >= 0).all()
+
+
+def test_fleet_control_pauses_resumes_and_stops_a_run(procs, tmp_path):
+    port = free_tcp_port()
+    run_id = f"ctl{os.getpid()}"
+    ep = f"tcp/127.0.0.1:{port}"
+    p = procs.start("run", TEST4, "--headless", "--mode", "lockstep", "--out", str(tmp_path),
+                    "--run-id", run_id, "--listen", ep, *sets(30.0))
+    wait_line(p.stderr, "real time")
+    for action in ("pause", "resume", "stop"):
+        r = procs.run("control", run_id, action, "--connect", ep, timeout=60)
+        assert r.returncode == 0, r.stderr
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 1, err  # stopped before the end
+    kinds = [e["kind"] for e in load_recording(tmp_path).events]
+    assert kinds[0] == "started" and kinds[-1] == "stopped"
+    assert "paused" in kinds and "resumed" in kinds
