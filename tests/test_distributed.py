@@ -131,6 +131,10 @@ def same_bits(a, b) -> None:
         assert ta.t.tobytes() == tb.t.tobytes()
         for k in ta.keys():
             assert ta[k].tobytes() == tb[k].tobytes(), (name, k)
+    assert list(a.tracks) == list(b.tracks)
+    for name in a.tracks:  # the payload
+        for k in a.tracks[name].keys():
+            assert a.tracks[name][k].tobytes() == b.tracks[name][k].tobytes(), (name, k)
     assert a.events == b.events
 
 

@@ -29,6 +29,7 @@ from robot.model import WMMParams
 ROOT = Path(__file__).resolve().parents[1]
 TEST4 = ROOT / "scenarios" / "paper" / "test4.yaml"
 THREE = ROOT / "scenarios" / "multi" / "three_lines.yaml"
+TRIANGLE = ROOT / "scenarios" / "transport" / "triangle_arc.yaml"
 SHORT = ["duration=0.3", "metrics.settle_time=0.1"]
 RUN = "t"
 
@@ -46,6 +47,10 @@ def same_bits(a, b) -> None:
         assert ta.t.tobytes() == tb.t.tobytes()
         for k in ta.keys():
             assert ta[k].tobytes() == tb[k].tobytes(), (name, k)
+    assert list(a.tracks) == list(b.tracks)
+    for name in a.tracks:  # the payload
+        for k in a.tracks[name].keys():
+            assert a.tracks[name][k].tobytes() == b.tracks[name][k].tobytes(), (name, k)
     assert a.events == b.events
 
 
@@ -92,6 +97,7 @@ def run_memory(sc, out, mode="lockstep", nodes=None, buses=None, status=None, ne
     (TEST4, ()),
     (TEST4, ("time.actuation_delay=1",)),
     (THREE, ("time.physics_dt=0.0005",)),  # two physics steps per control period
+    (TRIANGLE, ()),  # three robots carrying a payload
 ])
 def test_lockstep_records_exactly_what_inprocess_records(tmp_path, path, sets):
     sc = scenario(path, *sets)
