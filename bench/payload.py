@@ -1,0 +1,332 @@
+"""Benchmark: the per-tick cost of the payload world, next to the robots' own steps.
+
+Not a test. A transport tick of the world (``World.advance``, i.e. ``_advance_transport``) is
+the robots' ``Plant.step_lists`` plus the payload world around them: pin forces, the two half
+kicks of the pin impulses on every robot and on the payload, floor friction, pymunk's drift
+(collisions included), the pin wrench and the force averages the recording keeps. This script
+times, in one process, for 3 robots around a triangular payload and for 8 around an octagonal
+one (both on a rough floor between walls, carried along a line by ``equal_share``):
+
+- ``tick``: ``World.advance`` of a closed-loop run from the start (the controllers run between
+  the timed calls, as in the in-process runner);
+- ``robot steps, in situ``: the robots' ``Plant.step_lists`` calls inside ``World.advance``,
+  each timed where it runs (a second closed-loop run, its ``step_lists`` wrapped in a clock);
+- ``robot steps, replayed``: the same calls alone in a tight loop, with the very inputs the
+  world gave them (captured once, in a warm-up run). They run faster there than in situ (warm
+  caches), so this bounds the robots' part from below;
+- ``closed-loop tick``: ``World.readings`` + every controller + ``World.advance``, the whole
+  in-process tick without the recording;
+- ``run tick``: the closed-loop tick plus the recording, as ``fleet run`` does it in process;
+- ``collision checks``: the footprint checks ``World.advance`` runs every tenth tick, as a mean
+  per tick (a median of the ticks would not see them).
+
+``payload + pins = tick - robot steps (in situ)`` is the payload world's overhead; the target is
+that it stays under 25 % of a tick. The measurements are interleaved: every round times each
+kind once for each fleet, in an order that rotates from round to round, so a burst of load on
+the machine hits all kinds alike; the table shows medians over the rounds of the per-round
+medians.
+
+    /root/venv/bin/python bench/payload.py [--rounds 10] [--ticks 1000] [--profile]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import math
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+
+# Run as a script, this file's folder comes first on sys.path, and this file would shadow the
+# ``payload`` package that the world imports.
+if sys.path and os.path.abspath(sys.path[0] or ".") == os.path.dirname(os.path.abspath(__file__)):
+    del sys.path[0]
+
+import numpy as np  # noqa: E402 - after the sys.path fix above
+import pymunk  # noqa: E402
+
+from fleet.runner import build_nodes  # noqa: E402
+from fleet.scenario import Scenario, from_dict  # noqa: E402
+from fleet.world import World  # noqa: E402
+from robot.plant import Plant  # noqa: E402
+
+TARGET = 0.25  # payload + pins, as a fraction of a tick
+IN_SITU = {"in situ": "step_lists", "kick": "kick", "ee": "ee_state"}  # timed Plant methods
+GAINS = {"kv": 20, "kp": 100, "kf": 0.2}
+ARM_OUT = 0.55  # m, from the anchor out to the arm mount
+MOUNT = 0.216  # m, axle midpoint to arm mount along the heading (d + L_a of the defaults)
+
+
+def fleet_scenario(n: int, duration: float = 1.0) -> dict:
+    """``n`` robots (3 or 8) around a regular polygonal payload, all heading along +x, each
+    arm reaching in to an anchor near a vertex (3) or an edge (8); the plan is a line at
+    0.3 m/s on a floor with Coulomb friction, between two walls and past a crate."""
+    if n == 3:  # the paper's Fig. 1: a triangle
+        R, anchor_r, phase = 0.8, 0.62, math.pi / 2
+    elif n == 8:
+        R, anchor_r, phase = 1.0, 0.85, 0.0
+    else:
+        raise ValueError("the benchmark fleets have 3 or 8 robots")
+    vertex = math.pi / n if n == 8 else 0.0  # octagon: anchors on the edge midpoints' rays
+    verts = [[round(R * math.cos(phase + vertex + 2 * math.pi * k / n), 9),
+              round(R * math.sin(phase + vertex + 2 * math.pi * k / n), 9)] for k in range(n)]
+    robots = []
+    for k in range(n):
+        a = phase + 2 * math.pi * k / n
+        ax, ay = anchor_r * math.cos(a), anchor_r * math.sin(a)
+        slot = [ax + ARM_OUT * math.cos(a) - MOUNT, ay + ARM_OUT * math.sin(a), 0.0]
+        robots.append({"name": f"r{k}", "slot": slot, "anchor": [ax, ay],
+                       "strategy": {"kind": "equal_share"}, "controller": {"gains": GAINS}})
+    return {
+        "name": f"bench-payload-{n}",
+        "duration": duration,
+        "metrics": {"settle_time": 0.5 * duration},
+        "payload": {"shape": {"kind": "polygon", "vertices": verts}, "mass": 4.0 * n,
+                    "friction": {"mu": 0.2}},
+        "plan": {"kind": "line", "start": [0.0, 0.0, 0.0], "velocity": [0.3, 0.0],
+                 "ramp": 0.5 * duration},
+        "environment": {"obstacles": [
+            {"kind": "segment", "name": "north", "a": [-4.0, 3.0], "b": [8.0, 3.0]},
+            {"kind": "segment", "name": "south", "a": [-4.0, -3.0], "b": [8.0, -3.0]},
+            {"kind": "box", "name": "crate", "center": [5.0, 2.2], "size": [0.6, 0.6]},
+        ]},
+        "robots": robots,
+    }
+
+
+class Fleet:
+    """One benchmark fleet: its scenario, and the ``step_lists`` inputs of a warm-up run."""
+
+    def __init__(self, n: int, ticks: int) -> None:
+        self.n = n
+        self.scenario: Scenario = from_dict(fleet_scenario(n, duration=ticks * 1e-3))
+        self.calls: list[list[tuple[Callable, tuple]]] = []  # per tick: (step_lists, args)
+        world, nodes = self._build()
+        self.ticks = world.n_ticks
+        current: list[tuple[Callable, tuple]] = []
+        for plant in world.plants.values():
+            step = plant.step_lists
+
+            def capture(*args, _step=step):
+                current.append((_step, args))
+                return _step(*args)
+
+            plant.step_lists = capture  # type: ignore[method-assign]
+        for _ in range(self.ticks):
+            commands = self._commands(world, nodes)
+            world.advance(commands)
+            self.calls.append(current[:])
+            current.clear()
+        self.final = self._state(world)
+
+    def _build(self) -> tuple[World, dict]:
+        return World(self.scenario), build_nodes(self.scenario)
+
+    @staticmethod
+    def _commands(world: World, nodes: dict) -> dict:
+        return {name: nodes[name].command(r.t, r.q, r.zd, r.F).tau_m
+                for name, r in world.readings().items()}
+
+    @staticmethod
+    def _state(world: World) -> tuple:
+        return (world.payload.pose(), tuple(tuple(world._q[n]) for n in world.names))
+
+    def time_ticks(self) -> tuple[list[int], list[int]]:
+        """A closed-loop run from the start: per tick, ns of ``World.advance`` and of the whole
+        tick (readings, controllers, advance)."""
+        world, nodes = self._build()
+        clock = time.perf_counter_ns
+        advance, command = world.advance, self._commands
+        t_adv, t_tick = [], []
+        for _ in range(self.ticks):
+            t0 = clock()
+            commands = command(world, nodes)
+            t1 = clock()
+            advance(commands)
+            t2 = clock()
+            t_adv.append(t2 - t1)
+            t_tick.append(t2 - t0)
+        assert self._state(world) == self.final, "the run is not deterministic"
+        return t_adv, t_tick
+
+    def time_run(self) -> list[int]:
+        """The in-process runner's loop (readings, controllers, recording, advance, events),
+        recording into a temporary folder: ns per tick."""
+        world, nodes = self._build()
+        clock = time.perf_counter_ns
+        out = []
+        with tempfile.TemporaryDirectory() as tmp, world.open_recorder(tmp) as rec:
+            for _ in range(self.ticks):
+                t0 = clock()
+                commands = self._commands(world, nodes)
+                world.record(rec, commands)
+                world.advance(commands)
+                for kind, data in world.pop_events():
+                    rec.event(world.t, kind, **data)
+                out.append(clock() - t0)
+        return out
+
+    def time_steps_in_situ(self) -> dict[str, list[int]]:
+        """A closed-loop run from the start with ``Plant.step_lists``, ``Plant.kick`` and
+        ``Plant.ee_state`` wrapped in a clock: per tick, ns spent inside each during
+        ``World.advance`` (the last two are the robots' side of the pin coupling: the kick rate
+        ``H^-1 J^T F`` and the end-effector state for the pin force, once per robot and physics
+        step)."""
+        clock = time.perf_counter_ns
+        spent = dict.fromkeys([*IN_SITU, "collisions"], 0)
+        originals = {key: getattr(Plant, attr) for key, attr in IN_SITU.items()}
+
+        def timed(key: str, method: Callable) -> Callable:
+            def wrapper(*args):
+                t0 = clock()
+                out = method(*args)
+                spent[key] += clock() - t0
+                return out
+            return wrapper
+
+        out: dict[str, list[int]] = {key: [] for key in spent}
+        try:
+            for key, attr in IN_SITU.items():
+                setattr(Plant, attr, timed(key, originals[key]))
+            world, nodes = self._build()
+            check = world._check_collisions  # every COLLISION_EVERY ticks: medians miss it
+            world._check_collisions = timed("collisions", check)  # type: ignore[method-assign]
+            for _ in range(self.ticks):
+                commands = self._commands(world, nodes)
+                for key in spent:
+                    spent[key] = 0
+                world.advance(commands)
+                for key, ns in spent.items():
+                    out[key].append(ns)
+        finally:
+            for key, attr in IN_SITU.items():
+                setattr(Plant, attr, originals[key])
+        assert self._state(world) == self.final, "the run is not deterministic"
+        return out
+
+    def time_steps(self) -> list[int]:
+        """Per tick, ns of the robots' ``Plant.step_lists`` calls alone, on the inputs the
+        world gave them."""
+        clock = time.perf_counter_ns
+        out = []
+        for calls in self.calls:
+            t0 = clock()
+            for step, args in calls:
+                step(*args)
+            out.append(clock() - t0)
+        return out
+
+
+def profile(fleet: Fleet, top: int = 18) -> None:
+    """cProfile of ``World.advance`` over a closed-loop run (the controllers not profiled)."""
+    import cProfile
+    import pstats
+
+    world, nodes = fleet._build()
+    prof = cProfile.Profile()
+    for _ in range(fleet.ticks):
+        commands = fleet._commands(world, nodes)
+        prof.enable()
+        world.advance(commands)
+        prof.disable()
+    print(f"--- profile of World.advance, {fleet.n} robots, {fleet.ticks} ticks "
+          "(cProfile inflates Python call overhead)")
+    pstats.Stats(prof).sort_stats("tottime").print_stats(top)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=10, help="interleaved rounds")
+    parser.add_argument("--ticks", type=int, default=1000, help="control ticks (1 ms) per run")
+    parser.add_argument("--profile", action="store_true", help="also print a cProfile")
+    args = parser.parse_args()
+
+    fleets = [Fleet(3, args.ticks), Fleet(8, args.ticks)]
+    kinds = ("tick", "steps", "closed", "run", "collisions", *IN_SITU)
+    per_round: dict[tuple[int, str], list[float]] = {(f.n, k): [] for f in fleets for k in kinds}
+
+    def ticks(f: Fleet) -> Callable[[], None]:
+        def job() -> None:
+            adv, whole = f.time_ticks()
+            per_round[f.n, "tick"].append(statistics.median(adv) / 1e3)
+            per_round[f.n, "closed"].append(statistics.median(whole) / 1e3)
+        return job
+
+    def in_situ(f: Fleet) -> Callable[[], None]:
+        def job() -> None:
+            for key, ns in f.time_steps_in_situ().items():
+                stat = statistics.mean if key == "collisions" else statistics.median
+                per_round[f.n, key].append(stat(ns) / 1e3)
+        return job
+
+    def steps(f: Fleet) -> Callable[[], None]:
+        def job() -> None:
+            per_round[f.n, "steps"].append(statistics.median(f.time_steps()) / 1e3)
+        return job
+
+    def run(f: Fleet) -> Callable[[], None]:
+        def job() -> None:
+            per_round[f.n, "run"].append(statistics.median(f.time_run()) / 1e3)
+        return job
+
+    jobs = [make(f) for f in fleets for make in (ticks, in_situ, steps, run)]
+    for r in range(args.rounds):
+        k = r % len(jobs)
+        for job in jobs[k:] + jobs[:k]:
+            job()
+
+    def med(n: int, kind: str) -> float:
+        return statistics.median(per_round[n, kind])
+
+    now = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
+    print(f"payload benchmark, {now}, Python {platform.python_version()}, numpy "
+          f"{np.__version__}, pymunk {pymunk.version}, {args.rounds} rounds x {args.ticks} "
+          "ticks, physics and control 1 ms")
+    print()
+    w = 40
+
+    def row(label: str, a: float, b: float, unit: str = "") -> None:
+        print(f"{label:<{w}}{a:8.1f}{unit:<2} {b:8.1f}{unit}")
+
+    print(f"{'median us per tick':<{w}}3 robots    8 robots")
+    row("World.advance (tick)", med(3, "tick"), med(8, "tick"))
+    row("  robots' Plant.step_lists, in situ", med(3, "in situ"), med(8, "in situ"))
+    over = {f.n: med(f.n, "tick") - med(f.n, "in situ") for f in fleets}
+    row("  payload + pins", over[3], over[8])
+    share = {n: over[n] / med(n, "tick") for n in over}
+    row("  payload + pins, % of the tick", 100 * share[3], 100 * share[8], " %")
+    row("    of which robots' kick rate H^-1 J^T F", med(3, "kick"), med(8, "kick"))
+    row("    of which robots' ee_state", med(3, "ee"), med(8, "ee"))
+    rest = {n: over[n] - med(n, "kick") - med(n, "ee") for n in over}
+    row("    of which the rest (pymunk, pins)", rest[3], rest[8])
+    row(f"collision checks (1 tick in {World.COLLISION_EVERY}), mean", med(3, "collisions"),
+        med(8, "collisions"))
+    row("robots' Plant.step_lists, replayed", med(3, "steps"), med(8, "steps"))
+    upper = {n: 1 - med(n, "steps") / med(n, "tick") for n in over}
+    row("  tick - replayed, % of the tick", 100 * upper[3], 100 * upper[8], " %")
+    row("closed-loop tick (with controllers)", med(3, "closed"), med(8, "closed"))
+    closed = {n: over[n] / med(n, "closed") for n in over}
+    row("  payload + pins, % of it", 100 * closed[3], 100 * closed[8], " %")
+    row("run tick (closed loop + recording)", med(3, "run"), med(8, "run"))
+    runs = {n: over[n] / med(n, "run") for n in over}
+    row("  payload + pins, % of it", 100 * runs[3], 100 * runs[8], " %")
+    print()
+    for n in over:
+        spread = per_round[n, "tick"]
+        verdict = "meets" if share[n] < TARGET else "misses"
+        print(f"{n} robots: payload + pins {100 * share[n]:.1f} % of a world tick {verdict} the "
+              f"{100 * TARGET:.0f} % target ({100 * closed[n]:.1f} % of a closed-loop tick, "
+              f"{100 * runs[n]:.1f} % of a recorded run's); "
+              f"tick round medians {min(spread):.1f}..{max(spread):.1f} us")
+    if args.profile:
+        for f in fleets:
+            profile(f)
+
+
+if __name__ == "__main__":
+    main()
