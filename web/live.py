@@ -192,7 +192,9 @@ class LiveViewer(Viewer):
         if self.plan.transport:
             series.update(TRANSPORT_SERIES)
             labels.update({"share": names, "internal": ["internal"]})
-        self.history = _History({k: len(v) for k, v in labels.items()})
+        # A plot window's worth of samples, twice over (at the scenario's telemetry rate).
+        keep = int(max(200, 2 * self.plot_span * float(scenario.telemetry.rate)))
+        self.history = _History({k: len(v) for k, v in labels.items()}, window=keep)
         self._latest: Frame | None = None
         self._latest_wall = 0.0
         self._telemetry = None

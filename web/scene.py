@@ -189,7 +189,7 @@ class FleetScene:
         self.colors = robot_colors(n)
         self.walls = [dict(w) for w in walls]
         self.root = root
-        self.force_scale = 0.005  # m of arrow per N
+        self.force_scale = 0.02  # m of arrow per N
         self.plans = plans or {}
         self.obstacles = [(name, np.asarray(pts, float)) for name, pts in obstacles]
         self.payload_plan = (np.empty((0, 2)) if payload_plan is None
@@ -406,7 +406,8 @@ class FleetScene:
         n = self.n
         starts = np.repeat(ee, 1 + len(self.walls), axis=0).reshape(n, -1, 2)
         vec = np.zeros_like(starts)
-        if frame.wrist is not None:
+        if frame.wrist is not None and self._payload is None:
+            # with a payload the pin arrows (on the payload, by load share) tell the same
             vec[:, 0] = frame.wrist
         if frame.wall is not None and len(self.walls):
             vec[:, 1:] = np.asarray(frame.wall).reshape(n, len(self.walls), 2)
@@ -430,11 +431,11 @@ def _place_arrows(shafts: _Batch, s_sl: slice, heads: _Batch, h_sl: slice,
     gets zero scale and so disappears."""
     length = np.hypot(vec[:, 0], vec[:, 1])
     yaw = np.arctan2(vec[:, 1], vec[:, 0])
-    head = np.minimum(0.35 * length, 0.08)
+    head = np.minimum(0.35 * length, 0.1)
     shaft = length - head
     u = np.column_stack([np.cos(yaw), np.sin(yaw)])
     q = yaw_quaternions(yaw)
-    radius = np.where(length > 1e-4, 0.012, 0.0)
+    radius = np.where(length > 1e-4, 0.018, 0.0)
     shafts.pos[s_sl, :2] = starts + u * (shaft / 2)[:, None]
     shafts.pos[s_sl, 2] = z
     shafts.quat[s_sl] = q
@@ -442,7 +443,7 @@ def _place_arrows(shafts: _Batch, s_sl: slice, heads: _Batch, h_sl: slice,
     heads.pos[h_sl, :2] = starts + u * shaft[:, None]
     heads.pos[h_sl, 2] = z
     heads.quat[h_sl] = q
-    heads.scale[h_sl] = np.column_stack([head, 5 * radius, 5 * radius])
+    heads.scale[h_sl] = np.column_stack([head, 4 * radius, 4 * radius])
 
 
 class _PayloadLayer:
