@@ -168,7 +168,7 @@ class WaypointsPose(PosePath):
             dt = dt * over
         object.__setattr__(self, "_spline", sp)
         object.__setattr__(self, "_t_end", float(t[-1]))
-        object.__setattr__(self, "_last", tuple(P[-1]))
+        object.__setattr__(self, "_last", tuple(float(x) for x in P[-1]))
 
     @property
     def duration(self) -> float:
