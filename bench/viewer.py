@@ -267,6 +267,9 @@ def _fleet_run(args: list[str], out: Path, tag: str, watch: bool = False
                 raise RuntimeError(f"no live view: {line!r} {p.stderr.read()[-2000:]}")
             port = int(line.split()[2].rstrip("/").rsplit(":", 1)[1])
             client = DrainClient(port)
+            base = _cpu_seconds(tag)["viewer"]  # its start-up, before the run: not counted
+        else:
+            base = 0.0
         while p.poll() is None:
             now = _cpu_seconds(tag)
             cpu = {k: max(cpu[k], now[k]) for k in cpu}
@@ -280,6 +283,7 @@ def _fleet_run(args: list[str], out: Path, tag: str, watch: bool = False
             p.wait()
     if p.returncode != 0:
         raise RuntimeError(f"fleet run failed ({p.returncode}):\n{err[-2000:]}")
+    cpu["viewer"] -= base
     return float(json.loads((out / "summary.json").read_text())["real_time_factor"]), cpu
 
 

@@ -420,6 +420,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         viewer = open_live(scenario, bus, args.run_id, port=args.port)
         print(f"live view at {url(viewer.server)}", flush=True)
+        # nobody reads our standard output after that line: say anything else on stderr
+        sys.stdout = sys.stderr
         while not stop.wait(0.5):
             pass
         if to_replay.is_set() and args.replay_dir:

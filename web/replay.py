@@ -170,7 +170,11 @@ def open_replay(run_dir: str | os.PathLike[str], port: int | None = None,
 
 def main(run_dir: str | os.PathLike[str], port: int | None = None) -> int:
     """``fleet view``: serve the replay until Ctrl-C."""
-    viewer = open_replay(run_dir, port)
+    try:
+        viewer = open_replay(run_dir, port)
+    except ValueError as e:  # e.g. a recording without a single tick
+        print(f"error: {run_dir}: {e}", file=sys.stderr)
+        return 2
     print(f"replay of {run_dir} at {url(viewer.server)} (Ctrl-C to stop)", flush=True)
     try:
         while True:

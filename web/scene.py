@@ -99,6 +99,8 @@ class _Batch:
                       else np.asarray(scales, np.float32).reshape(n, 3).copy())
         self.colors = np.asarray(colors, np.uint8).reshape(n, 3).copy()  # sRGB
         self._sent_colors = self.colors.copy()
+        self._sent = {"batched_positions": self.pos.copy(), "batched_wxyzs": self.quat.copy(),
+                      "batched_scales": self.scale.copy()}
         v, f = mesh
         self.handle = scene.add_batched_meshes_simple(
             name, v, f, batched_wxyzs=self.quat, batched_positions=self.pos,
@@ -107,11 +109,15 @@ class _Batch:
         )
 
     def send(self) -> None:
-        # viser compares each array with what it sent last and skips unchanged ones.
+        """Send the arrays that changed since the last send (compared here: cheaper than
+        viser's own check, which casts and inspects types first)."""
         h = self.handle
-        h.batched_positions = self.pos
-        h.batched_wxyzs = self.quat
-        h.batched_scales = self.scale
+        sent = self._sent
+        for name, arr in (("batched_positions", self.pos), ("batched_wxyzs", self.quat),
+                          ("batched_scales", self.scale)):
+            if not np.array_equal(arr, sent[name]):
+                sent[name] = arr.copy()
+                setattr(h, name, arr)
         if not np.array_equal(self.colors, self._sent_colors):
             self._sent_colors = self.colors.copy()
             h.batched_colors = _wire(self.colors)
