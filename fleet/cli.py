@@ -47,7 +47,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         from web import launch
 
         args.run_id = args.run_id or new_run_id()
-        scenario, view = launch.start(scenario, args.run_id, args.port, out)
+        port = args.port if args.port is not None else scenario.viewer.port
+        scenario, view = launch.start(scenario, args.run_id, port, out)
     if scenario.time.mode == "inprocess":
         from fleet.runner import run
         from web.launch import monitor
@@ -213,7 +214,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="output folder (default: runs/<name>-<time>)")
     r.add_argument("--headless", action="store_true", help="no browser view")
     r.add_argument("--port", type=int,
-                   help="port of the live view on 127.0.0.1 (default 8080, or the next free)")
+                   help="port of the live view on 127.0.0.1 (default: viewer.port of the "
+                   "scenario, else 8080 or the next free)")
     r.add_argument("--mode", choices=["inprocess", "lockstep", "realtime"],
                    help="time mode (overrides time.mode)")
     r.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",

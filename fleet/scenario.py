@@ -1016,6 +1016,14 @@ class TelemetrySpec(_Spec):
         30.0, description="Messages per second of wall time (Hz), at most 60.")
 
 
+class ViewerSpec(_Spec):
+    """The live browser view that ``fleet run`` starts unless ``--headless``."""
+
+    port: Annotated[int, Strict(), Ge(0), Le(65535)] | None = Field(
+        None, description="Port on 127.0.0.1 (0: any free one; null: 8080, or the next free); "
+        "--port overrides it.")
+
+
 class Scenario(_Spec):
     """A complete scenario file: what to simulate, for how long, and how to score it."""
 
@@ -1035,6 +1043,7 @@ class Scenario(_Spec):
                              description="Zenoh endpoints of the distributed modes.")
     telemetry: TelemetrySpec = Field(default_factory=TelemetrySpec,
                                      description="The live telemetry stream.")
+    viewer: ViewerSpec = Field(default_factory=ViewerSpec, description="The live browser view.")
     robots: tuple[RobotSpec, ...] = Field(
         min_length=1, description="The robots (at least one; unique names)."
     )
