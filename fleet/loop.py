@@ -151,6 +151,7 @@ class WorldLoop:
         self.last: dict[str, Answer] = {}  # the newest good command of every robot
         self.stop_reason: str | None = None
         self.wall_time = 0.0
+        self.cpu_time = 0.0  # CPU time (s) of this process over the loop, all its threads
         # wall time (s, perf_counter) at the end of every tick, for the step-time statistics
         self.tick_ends = np.zeros(world.n_ticks + 1)
         self.ticks_done = 0
@@ -214,6 +215,7 @@ class WorldLoop:
         self.event(0, "started", robots=list(world.names))
         outcome = "finished"
         wall0 = time.perf_counter()
+        cpu0 = time.process_time()
         ends = self.tick_ends
         ends[0] = wall0
         pending: dict[str, Answer] = {}
@@ -264,6 +266,7 @@ class WorldLoop:
             self.event(world.tick, "interrupted")
         finally:
             self.wall_time = time.perf_counter() - wall0
+            self.cpu_time = time.process_time() - cpu0
             if self.progress is not None:
                 self.progress.close(world.t)
         return outcome
@@ -271,12 +274,14 @@ class WorldLoop:
 
     def step_times(self) -> dict[str, float | None]:
         """Wall time per tick (s): ``step_median_s``, ``step_p99_s``, ``step_max_s`` (pauses
-        included)."""
+        included); ``loop_cpu_s``, the CPU time of the process running the loop (all its
+        threads: in the distributed modes, the bus's too)."""
         d = np.diff(self.tick_ends[: self.ticks_done + 1])
         if d.size == 0:
-            return {"step_median_s": None, "step_p99_s": None, "step_max_s": None}
+            return {"step_median_s": None, "step_p99_s": None, "step_max_s": None,
+                    "loop_cpu_s": self.cpu_time}
         return {"step_median_s": float(np.median(d)), "step_p99_s": float(np.quantile(d, 0.99)),
-                "step_max_s": float(d.max())}
+                "step_max_s": float(d.max()), "loop_cpu_s": self.cpu_time}
 
 
 def finish_run(out: str | Path, scenario: Scenario, mode: str, wall_time: float | None,
