@@ -23,7 +23,10 @@ THREE = str(ROOT / "scenarios" / "multi" / "three_lines.yaml")
 
 
 def sets(duration: float, *more: str) -> list[str]:
-    out = ["--set", f"duration={duration}", "--set", f"metrics.settle_time={duration / 2}"]
+    # A generous deadline: on a loaded machine a healthy controller must never be faulted
+    # (the tests that want a deadline set their own, later overrides win).
+    out = ["--set", f"duration={duration}", "--set", f"metrics.settle_time={duration / 2}",
+           "--set", "time.deadline=30"]
     for m in more:
         out += ["--set", m]
     return out

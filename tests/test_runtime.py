@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 TEST4 = ROOT / "scenarios" / "paper" / "test4.yaml"
 THREE = ROOT / "scenarios" / "multi" / "three_lines.yaml"
 TRIANGLE = ROOT / "scenarios" / "transport" / "triangle_arc.yaml"
-SHORT = ["duration=0.3", "metrics.settle_time=0.1"]
+SHORT = ["duration=0.3", "metrics.settle_time=0.1", "time.deadline=30"]  # none by accident
 RUN = "t"
 
 
