@@ -57,6 +57,11 @@ def _poll_parent(parent_pid: int, sig: int) -> None:
 
 
 def _raise_interrupt(signum: int, frame: Any) -> None:
+    # One stop is enough: a dying parent can deliver its death signal more than once (once per
+    # thread the child is re-parented to as the parent's threads exit), and a second
+    # KeyboardInterrupt would abort the clean stop the first one started (the recording's
+    # last chunk, the summary). The supervisor escalates with SIGKILL, not a second SIGTERM.
+    signal.signal(signum, signal.SIG_IGN)
     raise KeyboardInterrupt(f"signal {signum}")
 
 

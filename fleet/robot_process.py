@@ -97,7 +97,10 @@ def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
             if alive:
                 seen_world.append(True)
             elif seen_world:  # the world went away: stop as if told to
-                bus.put(keys.sensors(name), Shutdown(0, "world lost").encode(), local=True)
+                try:
+                    bus.put(keys.sensors(name), Shutdown(0, "world lost").encode(), local=True)
+                except Exception:  # this process is closing its session already
+                    pass
 
         handles.append(bus.watch_tokens(keys.world_alive, on_world))
         if not pub.wait_matching(cfg.join_timeout):

@@ -436,8 +436,11 @@ class BusMonitor:
 
 # ---------------------------------------------------------------------------------- main
 def _print_status(obj: dict[str, Any]) -> None:
-    sys.stdout.write(json.dumps(obj) + "\n")
-    sys.stdout.flush()
+    try:
+        sys.stdout.write(json.dumps(obj) + "\n")
+        sys.stdout.flush()
+    except (BrokenPipeError, ValueError):  # the supervisor is gone: nobody reads the status
+        pass
 
 
 def main(cfg: WorldConfig, bus: Bus | None = None,
