@@ -64,7 +64,8 @@ from mcap.records import (
     SummaryOffset,
 )
 
-__all__ = ["Recorder", "Recording", "RobotTrack", "load", "RECORDING_FILE", "SCENARIO_FILE"]
+__all__ = ["Recorder", "Recording", "RobotTrack", "load", "differences", "RECORDING_FILE",
+           "SCENARIO_FILE"]
 
 RECORDING_FILE = "recording.mcap"
 SCENARIO_FILE = "scenario.yaml"
@@ -814,3 +815,27 @@ def load(out_dir: str | os.PathLike[str]) -> Recording:
         wall_names=wall_names,
         tracks=tracks,
     )
+
+
+def differences(a: Recording, b: Recording) -> list[str]:
+    """What differs between two recordings, bit for bit: robot and track names, every tick's
+    time and fields, and the events (empty when they are the same run). For determinism
+    checks: the same scenario in two modes, or twice."""
+    out: list[str] = []
+    if a.robot_names != b.robot_names:
+        out.append(f"robots {a.robot_names} != {b.robot_names}")
+    if list(a.tracks) != list(b.tracks):
+        out.append(f"tracks {list(a.tracks)} != {list(b.tracks)}")
+    pairs = [(f"robot {n}", a.robots[n], b.robots[n]) for n in a.robot_names if n in b.robots]
+    pairs += [(f"track {n}", a.tracks[n], b.tracks[n]) for n in a.tracks if n in b.tracks]
+    for what, ta, tb in pairs:
+        if ta.keys() != tb.keys():
+            out.append(f"{what}: fields {ta.keys()} != {tb.keys()}")
+            continue
+        if ta.t.tobytes() != tb.t.tobytes():
+            out.append(f"{what}: tick times differ")
+        out += [f"{what}: field {k!r} differs" for k in ta.keys()
+                if ta[k].tobytes() != tb[k].tobytes()]
+    if a.events != b.events:
+        out.append("events differ")
+    return out

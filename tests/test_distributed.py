@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from fleet.bus import free_tcp_port
+from fleet.recording import differences
 from fleet.recording import load as load_recording
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -127,18 +128,9 @@ def wait_line(stream, needle: str, timeout: float = 60.0) -> str:
 
 
 def same_bits(a, b) -> None:
-    assert a.robot_names == b.robot_names
-    for name in a.robot_names:
-        ta, tb = a.robots[name], b.robots[name]
-        assert ta.keys() == tb.keys() and len(ta) > 0
-        assert ta.t.tobytes() == tb.t.tobytes()
-        for k in ta.keys():
-            assert ta[k].tobytes() == tb[k].tobytes(), (name, k)
-    assert list(a.tracks) == list(b.tracks)
-    for name in a.tracks:  # the payload
-        for k in a.tracks[name].keys():
-            assert a.tracks[name][k].tobytes() == b.tracks[name][k].tobytes(), (name, k)
-    assert a.events == b.events
+    """Two recordings hold the same ticks, bit for bit, and the same events."""
+    assert not differences(a, b)
+    assert all(len(a.robots[n]) > 0 for n in a.robot_names)
 
 
 def robot_pid(sid: int, name: str) -> int:

@@ -21,7 +21,7 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from fleet.recording import RECORDING_FILE, SCENARIO_FILE, Recorder, load
+from fleet.recording import RECORDING_FILE, SCENARIO_FILE, Recorder, differences, load
 
 REPO = Path(__file__).resolve().parents[1]
 DT = 1e-3
@@ -429,3 +429,24 @@ def test_extra_tracks_round_trip(tmp_path):
     assert out.robot_names == ["r1"]
     with pytest.raises(ValueError, match="unknown robot"):
         Recorder(tmp_path / "b", scenario={}, robots=["r1"]).track_tick("payload", 0.0, {})
+
+
+def test_differences_finds_one_changed_bit(tmp_path):
+    """The determinism check itself: equal runs give nothing, one flipped bit is named."""
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=(50, 7))
+
+    def write(d, q):
+        with Recorder(d, scenario={"name": "x"}, robots=["r1"], tracks=["payload"]) as rec:
+            for k in range(50):
+                rec.robot_tick("r1", k * 1e-3, {"q": q[k]})
+                rec.track_tick("payload", k * 1e-3, {"pose": q[k, :3]})
+            rec.event(0.05, "finished")
+        return load(d)
+
+    a, b = write(tmp_path / "a", q), write(tmp_path / "b", q)
+    assert differences(a, b) == []
+    q2 = q.copy()
+    q2[17, 4] = np.nextafter(q2[17, 4], np.inf)
+    c = write(tmp_path / "c", q2)
+    assert differences(a, c) == ["robot r1: field 'q' differs"]

@@ -17,6 +17,7 @@ from fleet.bus import Keys, MemoryBus, MemoryNetwork
 from fleet.faults import motor_rates, policy_torques
 from fleet.loop import STATUS_FAULT, STATUS_NONE, STATUS_OK
 from fleet.messages import Control, ControlAction, Telemetry
+from fleet.recording import differences
 from fleet.recording import load as load_recording
 from fleet.robot_process import RobotConfig, build_node
 from fleet.robot_process import main as robot_main
@@ -40,18 +41,7 @@ def scenario(path=TEST4, *sets):
 
 def same_bits(a, b) -> None:
     """Two recordings hold the same ticks, bit for bit, and the same events."""
-    assert a.robot_names == b.robot_names
-    for name in a.robot_names:
-        ta, tb = a.robots[name], b.robots[name]
-        assert ta.keys() == tb.keys()
-        assert ta.t.tobytes() == tb.t.tobytes()
-        for k in ta.keys():
-            assert ta[k].tobytes() == tb[k].tobytes(), (name, k)
-    assert list(a.tracks) == list(b.tracks)
-    for name in a.tracks:  # the payload
-        for k in a.tracks[name].keys():
-            assert a.tracks[name][k].tobytes() == b.tracks[name][k].tobytes(), (name, k)
-    assert a.events == b.events
+    assert not differences(a, b)
 
 
 class Misbehaving:
