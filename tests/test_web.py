@@ -14,7 +14,7 @@ import pytest
 
 from fleet.recording import load
 from fleet.runner import run
-from fleet.scenario import loads
+from fleet.scenario import load as load_scenario
 from web import _meshes
 from web.frame import RecordingFrames
 from web.pose import BodyParams, poses, yaw_quaternions
@@ -24,31 +24,16 @@ from web.server import start_server, stop_server
 
 ROOT = Path(__file__).resolve().parents[1]
 
-TWO_ROBOTS = """
-name: web-two
-duration: 2.0
-metrics: {settle_time: 1.0}
-robots:
-  - name: r1
-    controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}
-    task:
-      ee: {kind: line, start: [0.5, 0.3], velocity: [0.4, 0.0]}
-      base: {kind: line, start: [0.0, 0.0], velocity: [0.4, 0.0]}
-  - name: r2
-    controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}
-    task:
-      ee: {kind: sine, start: [0.4, 1.5], speed: 0.4, amplitude: 0.2}
-      base: {kind: line, start: [0.0, 1.5], velocity: [0.4, 0.0]}
-environment:
-  walls:
-    - {name: wall, point: [0.0, 0.45], normal: [0.0, -1.0], stiffness: 1000.0}
-"""
+TWO_ROBOTS = ROOT / "scenarios" / "multi" / "two_robots.yaml"
+TWO_ROBOTS_SETS = ["name=web-two", "duration=2.0",
+                   "environment.walls=[{name: wall, point: [0.0, 0.45], normal: [0.0, -1.0], "
+                   "stiffness: 1000.0}]"]
 
 
 @pytest.fixture(scope="module")
 def two_robot_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("web") / "run"
-    run(loads(TWO_ROBOTS), out, progress=False)
+    run(load_scenario(TWO_ROBOTS, TWO_ROBOTS_SETS), out, progress=False)
     return out
 
 

@@ -9,13 +9,14 @@ Screenshots are kept in the test's temporary folder.
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from fleet.recording import load
 from fleet.runner import run
-from fleet.scenario import loads
+from fleet.scenario import load as load_scenario
 from web._browser import Browser, TopCamera, chromium_missing, hue_distance, hue_of
 from web.replay import ReplayViewer
 from web.scene import ARM_Z, BODY_TOP, EE_RADIUS, LINK_H
@@ -24,22 +25,8 @@ from web.server import start_server, url
 _missing = chromium_missing()
 pytestmark = pytest.mark.skipif(_missing is not None, reason=f"no browser: {_missing}")
 
-SCENARIO = """
-name: web-replay
-duration: 4.0
-metrics: {settle_time: 1.0}
-robots:
-  - name: r1
-    controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}
-    task:
-      ee: {kind: line, start: [0.5, 0.3], velocity: [0.4, 0.0]}
-      base: {kind: line, start: [0.0, 0.0], velocity: [0.4, 0.0]}
-  - name: r2
-    controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}
-    task:
-      ee: {kind: sine, start: [0.4, 1.5], speed: 0.4, amplitude: 0.2}
-      base: {kind: line, start: [0.0, 1.5], velocity: [0.4, 0.0]}
-"""
+SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "multi" / "two_robots.yaml"
+SCENARIO_SETS = ["name=web-replay"]
 CAMERA = TopCamera(x=1.0, y=0.8, height=3.5, fov=0.9)
 
 
@@ -53,7 +40,7 @@ def browser():
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory):
     out = tmp_path_factory.mktemp("replay") / "run"
-    run(loads(SCENARIO), out, progress=False)
+    run(load_scenario(SCENARIO, SCENARIO_SETS), out, progress=False)
     return load(out)
 
 

@@ -13,27 +13,12 @@ from fleet.messages import Control, ControlAction, Event, RobotTelemetry, Teleme
 from fleet.recording import load
 from fleet.runner import run
 from fleet.scenario import load as load_scenario
-from fleet.scenario import loads
 from web.live import LiveViewer, Plan
 from web.server import start_server, stop_server
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIO = """
-name: web-live
-duration: 2.0
-metrics: {settle_time: 1.0}
-robots:
-  - name: r1
-    controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}
-    task:
-      ee: {kind: line, start: [0.5, 0.3], velocity: [0.4, 0.0]}
-      base: {kind: line, start: [0.0, 0.0], velocity: [0.4, 0.0]}
-  - name: r2
-    controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}
-    task:
-      ee: {kind: sine, start: [0.4, 1.5], speed: 0.4, amplitude: 0.2}
-      base: {kind: line, start: [0.0, 1.5], velocity: [0.4, 0.0]}
-"""
+SCENARIO = ROOT / "scenarios" / "multi" / "two_robots.yaml"
+SCENARIO_SETS = ["name=web-live", "duration=2.0"]
 
 
 def telemetry_from(rec, k: int, extra: dict | None = None, paused: bool = False) -> Telemetry:
@@ -47,7 +32,7 @@ def telemetry_from(rec, k: int, extra: dict | None = None, paused: bool = False)
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
-    sc = loads(SCENARIO)
+    sc = load_scenario(SCENARIO, SCENARIO_SETS)
     out = tmp_path_factory.mktemp("live") / "run"
     run(sc, out, progress=False)
     return sc, load(out)
