@@ -186,6 +186,12 @@ class Endpoints:
     connect: tuple[str, ...] = ()
     lowlatency: bool = True
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Endpoints:
+        """The inverse of ``dataclasses.asdict`` (JSON lists back to tuples)."""
+        return cls(mode=d["mode"], listen=tuple(d["listen"]), connect=tuple(d["connect"]),
+                   lowlatency=d["lowlatency"])
+
     def to_config(self) -> Any:
         import zenoh
 

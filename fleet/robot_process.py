@@ -54,10 +54,7 @@ class RobotConfig:
     @classmethod
     def from_json(cls, text: str) -> RobotConfig:
         d = json.loads(text)
-        ep = d.pop("endpoints")
-        return cls(endpoints=Endpoints(mode=ep["mode"], listen=tuple(ep["listen"]),
-                                       connect=tuple(ep["connect"]),
-                                       lowlatency=ep["lowlatency"]), **d)
+        return cls(endpoints=Endpoints.from_dict(d.pop("endpoints")), **d)
 
 
 def build_node(scenario: Any, name: str) -> Any:

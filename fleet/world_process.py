@@ -86,10 +86,7 @@ class WorldConfig:
     @classmethod
     def from_json(cls, text: str) -> WorldConfig:
         d = json.loads(text)
-        ep = d.pop("endpoints")
-        return cls(endpoints=Endpoints(mode=ep["mode"], listen=tuple(ep["listen"]),
-                                       connect=tuple(ep["connect"]),
-                                       lowlatency=ep["lowlatency"]), **d)
+        return cls(endpoints=Endpoints.from_dict(d.pop("endpoints")), **d)
 
 
 # ---------------------------------------------------------------------------------- link

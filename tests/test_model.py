@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from sampling import random_params
 
 from robot.model import WMM, WMMParams
 
@@ -23,16 +24,6 @@ FD_STEP = 1e-5
 
 
 # --------------------------------------------------------------------------- sampling
-def random_params(rng: np.random.Generator) -> WMMParams:
-    base = WMMParams().as_dict()
-    vals = {k: v * rng.uniform(0.3, 3.0) for k, v in base.items()}
-    if rng.uniform() < 0.2:
-        vals["d"] = 0.0
-    if rng.uniform() < 0.2:
-        vals["L_a"] = 0.0
-    return WMMParams(**vals)
-
-
 _rng = np.random.default_rng(7)
 PARAM_SETS = [WMMParams()] + [random_params(_rng) for _ in range(6)]
 PARAM_IDS = ["default"] + [f"random{i}" for i in range(6)]

@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+from sampling import random_params
 
 from robot.model import WMM, WMMParams
 
@@ -198,18 +199,6 @@ def deriv() -> Derivation:
 
 
 # --------------------------------------------------------------------------- sampling
-def random_params(rng: np.random.Generator) -> WMMParams:
-    """A random, valid parameter set: every default scaled by a factor in [0.3, 3]."""
-    base = WMMParams().as_dict()
-    vals = {k: v * rng.uniform(0.3, 3.0) for k, v in base.items()}
-    # exercise the degenerate-but-allowed geometry of a centred axle or a mount at C
-    if rng.uniform() < 0.2:
-        vals["d"] = 0.0
-    if rng.uniform() < 0.2:
-        vals["L_a"] = 0.0
-    return WMMParams(**vals)
-
-
 def param_vector(p: WMMParams) -> list[float]:
     return [getattr(p, n) for n in PARAM_NAMES]
 
