@@ -50,9 +50,9 @@ if sys.path and os.path.abspath(sys.path[0] or ".") == os.path.dirname(os.path.a
 import numpy as np  # noqa: E402 - after the sys.path fix above
 import pymunk  # noqa: E402
 
-from fleet.runner import build_nodes  # noqa: E402
 from fleet.scenario import Scenario, from_dict  # noqa: E402
-from fleet.world import World  # noqa: E402
+from fleet.sim.runner import build_nodes  # noqa: E402
+from fleet.sim.world import World  # noqa: E402
 from robot.plant import Plant  # noqa: E402
 
 TARGET = 0.25  # payload + pins, as a fraction of a tick

@@ -32,9 +32,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fleet.runner import run  # noqa: E402
+from fleet.runtime.supervisor import run_distributed  # noqa: E402
 from fleet.scenario import Scenario, from_dict  # noqa: E402
-from fleet.supervisor import run_distributed  # noqa: E402
+from fleet.sim.runner import run  # noqa: E402
 
 TARGETS = {("lockstep", 3): 2.0, ("inprocess", 3): 20.0}  # real-time factor
 

@@ -126,17 +126,17 @@ def _timed_draws(viewer, seconds: float) -> dict:
 
 
 def record(n: int, duration: float, out: Path) -> Path:
-    from fleet.runner import run
     from fleet.scenario import loads
+    from fleet.sim.runner import run
 
     run(loads(scenario_yaml(n, duration)), out, progress=False)
     return out
 
 
 def part_draw(n: int, seconds: float, run_dir: Path) -> dict:
-    from fleet.bus import Keys, MemoryBus, MemoryNetwork
-    from fleet.messages import RobotTelemetry, Telemetry
     from fleet.recording import load
+    from fleet.runtime.bus import Keys, MemoryBus, MemoryNetwork
+    from fleet.runtime.messages import RobotTelemetry, Telemetry
     from fleet.scenario import loads
     from web.live import LiveViewer
     from web.replay import ReplayViewer

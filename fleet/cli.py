@@ -41,23 +41,23 @@ def cmd_run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else _default_out(scenario.name)
-    view = None  # the live view: a viewer process on the run's bus (web.launch)
+    view = None  # the live view: a viewer process on the run's bus (fleet.runtime.view_process)
     if not args.headless:
-        from fleet.supervisor import new_run_id
-        from web import launch
+        from fleet.runtime import view_process as launch
+        from fleet.runtime.supervisor import new_run_id
 
         args.run_id = args.run_id or new_run_id()
         port = args.port if args.port is not None else scenario.viewer.port
         scenario, view = launch.start(scenario, args.run_id, port, out)
     if scenario.time.mode == "inprocess":
-        from fleet.runner import run
-        from web.launch import monitor
+        from fleet.runtime.view_process import monitor
+        from fleet.sim.runner import run
 
         with monitor(view, scenario, args.run_id) as monitor_for:
             result = run(scenario, out, progress=not args.quiet, monitor_for=monitor_for)
         code = 0 if result.complete else 130
     else:
-        from fleet.supervisor import run_distributed
+        from fleet.runtime.supervisor import run_distributed
 
         try:
             result = run_distributed(
@@ -82,7 +82,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"  fault: robot {f.get('robot')} ({f.get('reason')}) at t = {f.get('t'):.3f} s,"
               f" policy {f.get('policy')}")
     if args.report:
-        from fleet.report import make_report
+        from fleet.output.report import make_report
 
         for f in make_report(out):
             print(f"  figure {f}")
@@ -92,16 +92,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         print("run stopped before the end" if result.summary else "run failed",
               file=sys.stderr)
     if view is not None:
-        from web import launch
+        from fleet.runtime import view_process as launch
 
         launch.finish(view, code == 0)
     return code
 
 
 def cmd_robot(args: argparse.Namespace) -> int:
-    from fleet.bus import Endpoints, loopback_endpoints
-    from fleet.robot_process import RobotConfig
-    from fleet.robot_process import main as robot_main
+    from fleet.runtime.bus import Endpoints, loopback_endpoints
+    from fleet.runtime.robot_process import RobotConfig
+    from fleet.runtime.robot_process import main as robot_main
     from fleet.scenario import load
 
     scenario = load(args.file, list(args.set or []) + _zenoh_overrides(args))
@@ -120,15 +120,15 @@ def cmd_robot(args: argparse.Namespace) -> int:
                       Endpoints(mode=z.mode, listen=(), connect=connect,
                                 lowlatency=z.lowlatency),
                       join_timeout=args.join_timeout, verbose=not args.quiet)
-    from fleet import proc
+    from fleet.runtime import proc
 
     proc.stop_on_sigterm()
     return robot_main(cfg)
 
 
 def cmd_control(args: argparse.Namespace) -> int:
-    from fleet.bus import Endpoints, Keys, ZenohBus
-    from fleet.messages import Control, ControlAction
+    from fleet.runtime.bus import Endpoints, Keys, ZenohBus
+    from fleet.runtime.messages import Control, ControlAction
 
     ep = Endpoints(mode=args.zenoh_mode or "peer", connect=tuple(args.connect))
     bus = ZenohBus(ep)
@@ -167,7 +167,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from fleet.compare import compare, format_table
+    from fleet.output.compare import compare, format_table
 
     try:
         rows = compare(args.files, args.out or Path("runs") / "compare", args.set or [])
@@ -179,7 +179,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from fleet.report import make_report
+    from fleet.output.report import make_report
 
     for f in make_report(Path(args.dir)):
         print(f)

@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from fleet.bus import (
+from fleet.runtime.bus import (
     Endpoints,
     Keys,
     MemoryBus,

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from fleet.cli import main
-from fleet.compare import compare, format_table
+from fleet.output.compare import compare, format_table
 
 ROOT = Path(__file__).resolve().parents[1]
 STRAT = ROOT / "scenarios" / "transport" / "strategies"

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from fleet.bus import free_tcp_port
 from fleet.recording import differences
 from fleet.recording import load as load_recording
+from fleet.runtime.bus import free_tcp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 TEST4 = str(ROOT / "scenarios" / "paper" / "test4.yaml")
@@ -135,7 +135,8 @@ def same_bits(a, b) -> None:
 
 def robot_pid(sid: int, name: str) -> int:
     for pid in session_pids(sid):
-        if "fleet.robot_process" in cmdline(pid) and f"--name {name} " in cmdline(pid) + " ":
+        line = cmdline(pid) + " "
+        if "fleet.runtime.robot_process" in line and f"--name {name} " in line:
             return pid
     raise AssertionError(f"no controller process of {name}")
 

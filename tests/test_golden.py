@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from golden.digests import FILE, key, run_digest, scenario_files
 
 GOLDEN = json.loads(FILE.read_text())

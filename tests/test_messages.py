@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fleet import messages as m
+from fleet.runtime import messages as m
 
 # Every float bit pattern a struct float64 can carry, NaN payloads and -0.0 included.
 any_float = st.integers(0, 2**64 - 1).map(lambda b: struct.unpack("<d", b.to_bytes(8, "little"))[0])

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from fleet.recording import load as load_recording
-from fleet.runner import run
 from fleet.scenario import load
+from fleet.sim.runner import run
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,4 +1,4 @@
-"""fleet.report: the figures are written, for a whole and for a cut-short recording."""
+"""fleet.output.report: the figures are written, for a whole and for a cut-short recording."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
+from fleet.output.report import REPORT_DIR, _obstacles, _payload_outline, _walls, make_report
 from fleet.recording import RECORDING_FILE, SCENARIO_FILE, Recorder, load
-from fleet.report import REPORT_DIR, _obstacles, _payload_outline, _walls, make_report
-from fleet.runner import run
 from fleet.scenario import load as load_scenario
+from fleet.sim.runner import run
 
 PNG = b"\x89PNG\r\n\x1a\n"
 SCENARIO = {

@@ -13,18 +13,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fleet.bus import Keys, MemoryBus, MemoryNetwork
-from fleet.faults import motor_rates, policy_torques
-from fleet.loop import STATUS_FAULT, STATUS_NONE, STATUS_OK
-from fleet.messages import Control, ControlAction, Telemetry
 from fleet.recording import differences
 from fleet.recording import load as load_recording
-from fleet.robot_process import RobotConfig, build_node
-from fleet.robot_process import main as robot_main
-from fleet.runner import run
+from fleet.runtime.bus import Keys, MemoryBus, MemoryNetwork
+from fleet.runtime.messages import Control, ControlAction, Telemetry
+from fleet.runtime.robot_process import RobotConfig, build_node
+from fleet.runtime.robot_process import main as robot_main
+from fleet.runtime.world_process import WorldConfig
+from fleet.runtime.world_process import main as world_main
 from fleet.scenario import load
-from fleet.world_process import WorldConfig
-from fleet.world_process import main as world_main
+from fleet.sim.faults import motor_rates, policy_torques
+from fleet.sim.loop import STATUS_FAULT, STATUS_NONE, STATUS_OK
+from fleet.sim.runner import run
 from robot.model import WMMParams
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -180,8 +180,8 @@ def test_a_controller_error_is_the_same_fault_in_every_mode(tmp_path):
 
     rc, _, _ = run_memory(sc, tmp_path / "lock", nodes={"wmm": node()})
     assert rc == 0
-    from fleet.loop import InProcessLink, WorldLoop
-    from fleet.world import World
+    from fleet.sim.loop import InProcessLink, WorldLoop
+    from fleet.sim.world import World
 
     world = World(sc)
     with world.open_recorder(tmp_path / "inp") as rec:

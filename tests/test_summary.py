@@ -1,4 +1,4 @@
-"""fleet.summary: metrics against hand-computed values on small synthetic tracks."""
+"""fleet.recording.summary: metrics against hand-computed values on small synthetic tracks."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from fleet.recording import Recorder, Recording, RobotTrack, load
-from fleet.summary import SUMMARY_FILE, compute_summary, write_summary
+from fleet.recording.summary import SUMMARY_FILE, compute_summary, write_summary
 
 DT = 0.01
 N = 100  # t = 0.00 .. 0.99 s

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from fleet.recording import load as load_recording
-from fleet.runner import build_nodes, run
 from fleet.scenario import ScenarioError, from_dict
-from fleet.world import World
+from fleet.sim.runner import build_nodes, run
+from fleet.sim.world import World
 from payload.metrics import transport_metrics
 
 BEAM = {

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from fleet.recording import load
-from fleet.runner import run
 from fleet.scenario import load as load_scenario
+from fleet.sim.runner import run
 from web import _meshes
 from web.frame import RecordingFrames
 from web.pose import BodyParams, poses, yaw_quaternions

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from fleet.recording import load
-from fleet.runner import run
 from fleet.scenario import load as load_scenario
+from fleet.sim.runner import run
 from web._browser import Browser, TopCamera, chromium_missing, hue_distance, hue_of
 from web.replay import ReplayViewer
 from web.scene import ARM_Z, BODY_TOP, EE_RADIUS, LINK_H

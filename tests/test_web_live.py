@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fleet.bus import Keys, MemoryBus, MemoryNetwork
-from fleet.messages import Control, ControlAction, Event, RobotTelemetry, Telemetry
 from fleet.recording import load
-from fleet.runner import run
+from fleet.runtime.bus import Keys, MemoryBus, MemoryNetwork
+from fleet.runtime.messages import Control, ControlAction, Event, RobotTelemetry, Telemetry
 from fleet.scenario import load as load_scenario
+from fleet.sim.runner import run
 from web.live import LiveViewer, Plan
 from web.server import start_server, stop_server
 

@@ -24,8 +24,8 @@ CAMERA = "?initialCameraPosition=1.8,-4.6,4.2&initialCameraLookAt=2.3,0.4,0"
 
 def replay_shot(path: Path, tmp: Path) -> None:
     from fleet.recording import load
-    from fleet.runner import run
     from fleet.scenario import load as load_scenario
+    from fleet.sim.runner import run
     from web._browser import Browser
     from web.replay import ReplayViewer
     from web.server import start_server, url

@@ -1,7 +1,7 @@
 """The live view of a running scenario: telemetry from the bus, control back to the world.
 
 The viewer subscribes to ``fleet/<run>/telemetry`` and ``fleet/<run>/events`` and publishes
-:class:`fleet.messages.Control` on ``fleet/<run>/control`` (pause, resume, stop). The world
+:class:`fleet.runtime.messages.Control` on ``fleet/<run>/control`` (pause, resume, stop). The world
 never waits for it: a telemetry sample only replaces the newest one kept (a viewer that falls
 behind draws the newest and skips the rest), and the subscription callback does nothing but
 decode and append. Browsers may come and go; the run does not notice.
@@ -60,13 +60,13 @@ class Plan:
         self.names = [r.name for r in scenario.robots]
         self.transport = getattr(scenario, "payload", None) is not None
         if self.transport:
-            from fleet import assembly
+            from fleet.scenario import assembly
 
             self.pose_path = assembly.build_plan(scenario)
             self.slots = [tuple(r.slot) for r in scenario.robots]
             self.anchors = [tuple(r.anchor) for r in scenario.robots]
         else:
-            from fleet.world import build_plan
+            from fleet.sim.world import build_plan
 
             self.plans = [build_plan(r) for r in scenario.robots]
 
@@ -166,12 +166,12 @@ class _History:
 
 class LiveViewer(Viewer):
     """The live view of run ``run_id`` of ``scenario`` (a :class:`fleet.scenario.Scenario`),
-    on ``server``, through ``bus`` (a :class:`fleet.bus.Bus` session the viewer may use
+    on ``server``, through ``bus`` (a :class:`fleet.runtime.bus.Bus` session the viewer may use
     alone or share)."""
 
     def __init__(self, server: Any, scenario: Any, bus: Any, run_id: str,
                  title: str | None = None) -> None:
-        from fleet.bus import Keys
+        from fleet.runtime.bus import Keys
 
         self.keys = Keys(run_id)
         self.bus = bus
@@ -227,7 +227,7 @@ class LiveViewer(Viewer):
 
     def send_control(self, action: str) -> None:
         """Ask the world to ``pause``, ``resume`` or ``stop``."""
-        from fleet.messages import Control, ControlAction
+        from fleet.runtime.messages import Control, ControlAction
 
         tick = self._telemetry.tick if self._telemetry is not None else 0
         self._control.put(Control(tick=tick, action=ControlAction[action.upper()]).encode())
@@ -235,7 +235,7 @@ class LiveViewer(Viewer):
     # -- from the bus (a bus thread: quick, no drawing) --------------------------------------
 
     def _on_telemetry(self, key: str, payload: bytes) -> None:
-        from fleet.messages import MessageError, Telemetry
+        from fleet.runtime.messages import MessageError, Telemetry
 
         try:
             msg = Telemetry.decode(payload)
@@ -300,7 +300,7 @@ class LiveViewer(Viewer):
         self.samples += 1
 
     def _on_event(self, key: str, payload: bytes) -> None:
-        from fleet.messages import Event, MessageError
+        from fleet.runtime.messages import Event, MessageError
 
         try:
             ev = Event.decode(payload)
@@ -388,8 +388,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     into the replay of ``--replay-dir``."""
     import signal
 
-    from fleet import proc
-    from fleet.bus import Endpoints, ZenohBus
+    from fleet.runtime import proc
+    from fleet.runtime.bus import Endpoints, ZenohBus
     from fleet.scenario import load, loads
 
     p = argparse.ArgumentParser(prog="python -m web.live", description=main.__doc__)

@@ -43,8 +43,8 @@ def digest(recording) -> dict[str, str]:
 def run_digest(path: Path) -> dict[str, str]:
     """Run ``path`` in process for a short time and digest its recording."""
     from fleet.recording import load as load_recording
-    from fleet.runner import run
     from fleet.scenario import load
+    from fleet.sim.runner import run
 
     sc = load(path, OVERRIDES)
     with tempfile.TemporaryDirectory() as d:

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from fleet.recording import load as load_recording
-from fleet.runner import run
 from fleet.scenario import load
+from fleet.sim.runner import run
 
 __all__ = ["compare", "format_table"]
 

@@ -1,9 +1,9 @@
 """One robot's controller process: its own sensors in, its motor torques out, over the bus.
 
-:func:`main` takes a :class:`RobotConfig` (``python -m fleet.robot_process`` reads it as JSON
-from standard input; ``fleet robot FILE --name R --run-id ID`` builds it from a scenario file).
-The controller builds its node from the scenario (its own robot's entry and the shared plan:
-nothing of the other robots), then, in this order so that the world can trust what it sees:
+:func:`main` takes a :class:`RobotConfig` (``python -m fleet.runtime.robot_process`` reads it
+as JSON from standard input; ``fleet robot FILE --name R --run-id ID`` builds it from a
+scenario file). The controller builds its node from the scenario (its own robot's entry and
+the shared plan: nothing of the other robots), then, in this order so that the world can trust what it sees:
 
 1. subscribes to ``fleet/<run>/robot/<name>/sensors`` and declares its command publisher and
    its ready queryable (the reply carries the scenario digest, so the world refuses a
@@ -12,9 +12,10 @@ nothing of the other robots), then, in this order so that the world can trust wh
 3. declares its liveliness token ``fleet/<run>/alive/<name>``: the world sees it, asks the
    ready query, and starts once every robot has joined.
 
-Then for every :class:`fleet.messages.Sensors` it answers one :class:`fleet.messages.Command`
-with the same tick. It exits on :class:`fleet.messages.Shutdown`, when the world's token goes
-away, on SIGTERM/SIGINT, or when its parent dies (started by ``fleet run``).
+Then for every :class:`fleet.runtime.messages.Sensors` it answers one
+:class:`fleet.runtime.messages.Command` with the same tick. It exits on
+:class:`fleet.runtime.messages.Shutdown`, when the world's token goes away, on SIGTERM/SIGINT,
+or when its parent dies (started by ``fleet run``).
 """
 
 from __future__ import annotations
@@ -27,8 +28,8 @@ import traceback
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from fleet.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
-from fleet.messages import Command, CommandStatus, Ready, Sensors, Shutdown
+from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
+from fleet.runtime.messages import Command, CommandStatus, Ready, Sensors, Shutdown
 
 __all__ = ["RobotConfig", "main"]
 
@@ -59,7 +60,7 @@ class RobotConfig:
 
 def build_node(scenario: Any, name: str) -> Any:
     """Robot ``name``'s controller node, as the in-process runner builds it."""
-    from fleet.runner import build_nodes
+    from fleet.sim.runner import build_nodes
 
     return build_nodes(scenario)[name]
 
@@ -68,7 +69,7 @@ def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
     """Serve robot ``cfg.name``'s controller until the run ends; returns the exit code (0 the
     run ended, 2 no world found within ``join_timeout``, 130 interrupted). ``bus`` and
     ``node`` (default: a Zenoh session, the scenario's controller) are for tests."""
-    from fleet import proc
+    from fleet.runtime import proc
     from fleet.scenario import from_dict
 
     proc.adopt_parent(cfg.parent_pid)
@@ -150,7 +151,7 @@ def _serve(node: Any, inbox: Any, pub: Any, name: str) -> int:
 
 
 def _run_from_stdin() -> int:
-    from fleet import proc
+    from fleet.runtime import proc
 
     proc.stop_on_sigterm()
     return main(RobotConfig.from_json(sys.stdin.read()))

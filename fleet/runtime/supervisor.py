@@ -7,7 +7,7 @@ terminal reaches only the supervisor, which then decides: the first Ctrl-C or SI
 world to stop (it records ``interrupted``, closes the recording, tells the controllers to shut
 down and writes the summary); a second one kills the group. Whatever happens, the supervisor
 kills the group before it returns (also from ``atexit``), and the children die with it if it
-is killed itself (:func:`fleet.proc.adopt_parent`).
+is killed itself (:func:`fleet.runtime.proc.adopt_parent`).
 
 Start-up waits on events only: the world reports ``listening`` on its status pipe once its
 session is open, the controllers are started then, and the world starts the run once every
@@ -32,12 +32,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fleet import proc
-from fleet.bus import Endpoints, free_tcp_port, loopback_endpoints
-from fleet.robot_process import RobotConfig
-from fleet.runner import RunResult
+from fleet.runtime import proc
+from fleet.runtime.bus import Endpoints, free_tcp_port, loopback_endpoints
+from fleet.runtime.robot_process import RobotConfig
+from fleet.runtime.world_process import EXIT_BUS, WorldConfig
 from fleet.scenario import Scenario
-from fleet.world_process import EXIT_BUS, WorldConfig
+from fleet.sim.runner import RunResult
 
 __all__ = [
     "DistributedRunResult",
@@ -77,7 +77,7 @@ def robot_endpoints(scenario: Scenario, world: Endpoints) -> Endpoints:
 
 @dataclass
 class DistributedRunResult(RunResult):
-    """A :class:`fleet.runner.RunResult` with the exit code for ``fleet run``, the run id and
+    """A :class:`fleet.sim.runner.RunResult` with the exit code for ``fleet run``, the run id and
     the outcome (finished, stopped, interrupted, error)."""
 
     exit_code: int = 0
@@ -144,7 +144,7 @@ class Supervisor:
     def _start_world(self, endpoints: Endpoints) -> subprocess.Popen:
         cfg = WorldConfig(self.scenario.to_dict(), str(self.out), self.run_id, self.mode,
                           endpoints, self.join_timeout, self.progress, os.getpid())
-        w = self._spawn("fleet.world_process", cfg.to_json(), ["--run-id", self.run_id],
+        w = self._spawn("fleet.runtime.world_process", cfg.to_json(), ["--run-id", self.run_id],
                         stdout=subprocess.PIPE, process_group=0)
         self.world = w
         self.pgid = w.pid
@@ -154,7 +154,7 @@ class Supervisor:
         cfg = RobotConfig(self.scenario.to_dict(), name, self.run_id, endpoints,
                           self.join_timeout, os.getpid())
         self.robots[name] = self._spawn(
-            "fleet.robot_process", cfg.to_json(), ["--name", name, "--run-id", self.run_id],
+            "fleet.runtime.robot_process", cfg.to_json(), ["--name", name, "--run-id", self.run_id],
             stdout=subprocess.DEVNULL, process_group=self.pgid)
 
     def kill_all(self) -> None:
@@ -313,9 +313,9 @@ def run_distributed(scenario: Scenario, out_dir: str | Path, *, mode: str | None
     """Run ``scenario`` with one world and one controller process per robot (``external``
     robots are left to ``fleet robot`` commands started elsewhere); ``mode`` defaults to the
     scenario's ``time.mode`` (lockstep or realtime)."""
-    from fleet.loop import finish_run
     from fleet.recording import RECORDING_FILE, load
-    from fleet.summary import SUMMARY_FILE
+    from fleet.recording.summary import SUMMARY_FILE
+    from fleet.sim.loop import finish_run
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

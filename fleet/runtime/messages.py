@@ -33,6 +33,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, TypeVar
 
+from fleet.sim.status import CommandStatus
+
 __all__ = [
     "MESSAGES",
     "Command",
@@ -69,14 +71,6 @@ class _Len:
 
 class Floats(metaclass=_FloatsMeta):
     """``Floats[n]``: the type of a field holding exactly ``n`` float64 values (a tuple)."""
-
-
-class CommandStatus(enum.IntEnum):
-    """How a controller produced its command."""
-
-    OK = 0
-    SATURATED = 1  # a motor torque limit clipped the command
-    ERROR = 2  # the controller failed; the torques are not to be used
 
 
 class ControlAction(enum.IntEnum):
@@ -402,7 +396,7 @@ class Command(_Message):
 class Ready(_Message):
     """Robot -> world, the reply to the world's query on ``fleet/<run>/robot/<name>/ready``:
     the controller is subscribed to its sensors and can answer from ``tick`` on. ``digest``
-    identifies the scenario it was built from (see :func:`fleet.bus.robot_digest`), so a
+    identifies the scenario it was built from (see :func:`fleet.runtime.bus.robot_digest`), so a
     controller started with another file is refused."""
 
     tick: int

@@ -17,7 +17,7 @@ implements the same interface in one process (sessions on a shared :class:`Memor
 the world loop and the controllers are tested without a network; closing a memory session drops
 its liveliness tokens, as a dead process's session does.
 
-Payloads are bytes (the codecs are in :mod:`fleet.messages`); the bus does not look inside.
+Payloads are bytes (the codecs are in :mod:`fleet.runtime.messages`); the bus does not look inside.
 """
 
 from __future__ import annotations

@@ -1,14 +1,15 @@
 """The world process of a distributed run: the physics, sim time and the recording, on the bus.
 
-:func:`main` takes a :class:`WorldConfig` (``python -m fleet.world_process`` reads it as JSON
-from standard input and writes status lines, JSON, to standard output for its supervisor). It
+:func:`main` takes a :class:`WorldConfig` (``python -m fleet.runtime.world_process`` reads it
+as JSON from standard input and writes status lines, JSON, to standard output for its
+supervisor). It
 
 1. opens its bus session, subscribes to every robot's commands and to liveliness tokens, and
    declares its own token; then reports ``listening``;
 2. waits until every robot has joined: its liveliness token is there, it answers the ready
    query with the digest of the same scenario, and a subscriber for its sensors is known. So
    no message of tick 0 can be lost;
-3. runs the :class:`fleet.loop.WorldLoop` with a :class:`BusLink`:
+3. runs the :class:`fleet.sim.loop.WorldLoop` with a :class:`BusLink`:
 
    - ``lockstep``: each tick, publish every robot's sensors, then gather every command of that
      tick. A robot whose token goes away is faulted at once (the token watcher wakes the
@@ -36,9 +37,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fleet.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
-from fleet.loop import Answer, WorldLoop, finish_run
-from fleet.messages import (
+from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
+from fleet.runtime.messages import (
     Command,
     Control,
     ControlAction,
@@ -51,6 +51,7 @@ from fleet.messages import (
     Telemetry,
     Wake,
 )
+from fleet.sim.loop import Answer, WorldLoop, finish_run
 
 __all__ = ["BusLink", "BusMonitor", "JoinError", "RealtimeClock", "WorldConfig", "main"]
 
@@ -371,7 +372,7 @@ class RealtimeClock:
 
 # ------------------------------------------------------------------------------- monitor
 class BusMonitor:
-    """Telemetry out, events out, control in (see :class:`fleet.loop.Monitor`)."""
+    """Telemetry out, events out, control in (see :class:`fleet.sim.loop.Monitor`)."""
 
     def __init__(self, bus: Bus, keys: Keys, world: Any, rate: float,
                  clock: RealtimeClock | None = None) -> None:
@@ -444,10 +445,10 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
          status: Callable[[dict[str, Any]], None] = _print_status) -> int:
     """Run the world of a distributed run; returns the process exit code (0 finished, 1
     stopped, 2 a robot did not join, 3 no bus, 130 interrupted)."""
-    from fleet import proc
-    from fleet.progress import Progress
+    from fleet.runtime import proc
     from fleet.scenario import from_dict
-    from fleet.world import World
+    from fleet.sim.progress import Progress
+    from fleet.sim.world import World
 
     proc.adopt_parent(cfg.parent_pid)
     scenario = from_dict(cfg.scenario)
@@ -520,7 +521,7 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
 
 
 def _run_from_stdin() -> int:
-    from fleet import proc
+    from fleet.runtime import proc
 
     proc.stop_on_sigterm()
     cfg = WorldConfig.from_json(sys.stdin.read())

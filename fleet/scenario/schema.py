@@ -1124,7 +1124,7 @@ def _check_transport(sc: Scenario) -> None:
         for key in ("slot", "anchor"):
             if getattr(r, key) is None:
                 raise _PathError(("robots", i, key), "required with a payload")
-    from fleet.assembly import AssemblyError, check_assembly
+    from fleet.scenario.assembly import AssemblyError, check_assembly
 
     try:
         check_assembly(sc)

@@ -128,7 +128,7 @@ class World:
         self.tracks: list[str] = []
         transport = scenario.payload is not None
         if transport:
-            from fleet import assembly
+            from fleet.scenario import assembly
 
             self.plan = assembly.build_plan(scenario)
             self.payload = assembly.build_payload_world(scenario)
@@ -341,7 +341,7 @@ class World:
         """Robot footprints against each other and the static obstacles; a new contact is a
         ``collision`` event, its end a ``collision_end``. Bounding boxes screen the pairs: the
         exact tests, which cost far more, run only where the boxes come within 1 nm."""
-        from fleet.assembly import footprint_vertices
+        from fleet.scenario.assembly import footprint_vertices
         from payload.geometry import convex_overlap, shape_overlap
 
         feet = [footprint_vertices(spec, self._q[spec.name]) for spec in self.scenario.robots]

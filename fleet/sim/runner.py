@@ -11,11 +11,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fleet.loop import InProcessLink, Monitor, WorldLoop, finish_run
-from fleet.node import RobotNode, TransportNode
-from fleet.progress import Progress
 from fleet.scenario import Scenario
-from fleet.world import World
+from fleet.sim.loop import InProcessLink, Monitor, WorldLoop, finish_run
+from fleet.sim.node import RobotNode, TransportNode
+from fleet.sim.progress import Progress
+from fleet.sim.world import World
 from robot.controller import Gains, RedundancyController
 
 __all__ = ["RunResult", "build_nodes", "run"]
@@ -33,11 +33,11 @@ class RunResult:
 
 def build_nodes(scenario: Scenario) -> dict[str, RobotNode | TransportNode]:
     """One controller node per robot, each with its own belief of its parameters."""
-    from fleet.world import build_plan
+    from fleet.sim.world import build_plan
 
     transport = scenario.payload is not None
     if transport:
-        from fleet import assembly
+        from fleet.scenario import assembly
 
         plan = assembly.build_plan(scenario)
     nodes: dict[str, RobotNode | TransportNode] = {}
@@ -59,7 +59,7 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
         monitor_for: Callable[[World], Monitor] | None = None) -> RunResult:
     """Run ``scenario`` in process and write ``out_dir``; Ctrl-C stops it cleanly (the
     recording and summary are written up to that point and ``complete`` is False).
-    ``monitor_for(world)``, if given, makes the run's :class:`fleet.loop.Monitor` (telemetry,
+    ``monitor_for(world)``, if given, makes the run's :class:`fleet.sim.loop.Monitor` (telemetry,
     events, pause/resume/stop: the live view's link)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -34,7 +34,7 @@ def joinable(scenario: Any) -> tuple[Any, tuple[str, ...]]:
     """``scenario`` made joinable by a viewer, and the Zenoh endpoints a viewer connects to:
     the scenario's router (``zenoh.connect``), or where the world listens, given a fixed free
     loopback port when the scenario leaves it to the world."""
-    from fleet.bus import free_tcp_port, loopback_endpoints
+    from fleet.runtime.bus import free_tcp_port, loopback_endpoints
     from fleet.scenario import from_dict
 
     z = scenario.zenoh
@@ -53,7 +53,7 @@ class ViewProcess:
 
     def __init__(self, scenario: Any, run_id: str, connect: tuple[str, ...],
                  port: int | None, out_dir: str | os.PathLike[str]) -> None:
-        from fleet import proc
+        from fleet.runtime import proc
 
         args = [sys.executable, "-m", "web.live", "-", "--run-id", run_id,
                 "--replay-dir", str(out_dir), "--mode", scenario.zenoh.mode]
@@ -98,7 +98,7 @@ class ViewProcess:
 
     def close(self) -> None:
         """Stop the viewer (SIGTERM, then SIGKILL of its group) and reap it."""
-        from fleet import proc
+        from fleet.runtime import proc
 
         if self.proc.poll() is None:
             self.proc.terminate()
@@ -154,8 +154,8 @@ def monitor(view: ViewProcess | None, scenario: Any, run_id: str | None
     if view is None or run_id is None:
         yield None
         return
-    from fleet.bus import Endpoints, Keys, ZenohBus
-    from fleet.world_process import BusMonitor
+    from fleet.runtime.bus import Endpoints, Keys, ZenohBus
+    from fleet.runtime.world_process import BusMonitor
 
     z = scenario.zenoh
     bus = ZenohBus(Endpoints(mode=z.mode, listen=tuple(z.listen), connect=tuple(z.connect),

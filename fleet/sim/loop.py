@@ -31,9 +31,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from fleet.faults import policy_torques
-from fleet.messages import CommandStatus
 from fleet.scenario import Scenario
+from fleet.sim.faults import policy_torques
+from fleet.sim.status import CommandStatus
 
 __all__ = [
     "STATUS_FAULT",
@@ -60,7 +60,7 @@ ZERO: Tau = (0.0, 0.0, 0.0, 0.0)
 @dataclass(frozen=True, slots=True)
 class Answer:
     """A controller's command: computed from the reading of ``tick``, motor torques ``tau``
-    (N m), ``status`` a :class:`fleet.messages.CommandStatus`."""
+    (N m), ``status`` a :class:`fleet.runtime.messages.CommandStatus`."""
 
     tick: int
     tau: Tau
@@ -292,7 +292,7 @@ def finish_run(out: str | Path, scenario: Scenario, mode: str, wall_time: float 
     seconds per wall second, over the world loop), ``complete`` and ``faults``. Returns the
     summary and the :class:`fleet.recording.Recording`."""
     from fleet.recording import load
-    from fleet.summary import compute_summary, write_summary
+    from fleet.recording.summary import compute_summary, write_summary
 
     recording = load(out)
     summary = compute_summary(recording, scenario.metrics.settle_time)
