@@ -3,7 +3,8 @@
 :func:`main` takes a :class:`RobotConfig` (``python -m fleet.runtime.robot_process`` reads it
 as JSON from standard input; ``fleet robot FILE --name R --run-id ID`` builds it from a
 scenario file). The controller builds its node from the scenario (its own robot's entry and
-the shared plan: nothing of the other robots), then, in this order so that the world can trust what it sees:
+the shared plan: nothing of the other robots), then, in this order so that the world can
+trust what it sees:
 
 1. subscribes to ``fleet/<run>/robot/<name>/sensors`` and declares its command publisher and
    its ready queryable (the reply carries the scenario digest, so the world refuses a
