@@ -29,23 +29,27 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import pymunk
 
-__all__ = ["PinJoint", "Friction", "Obstacle", "PayloadBody", "PayloadWorld"]
+from payload.obstacles import Obstacle
+from payload.shape import Shape
+from robot.spec import NO_SCHEMA, param
+
+__all__ = ["PinJoint", "Friction", "PayloadBody", "PayloadWorld"]
 
 Vec = tuple[float, float]
 
 
 @dataclass(frozen=True)
 class PinJoint:
-    """A compliant pin: an isotropic spring-damper between an end-effector and an anchor
-    (payload frame, m). It transmits force, no moment."""
+    """The compliant pin joint between an end-effector and its anchor (payload frame, m): an
+    isotropic spring-damper. It transmits force, no moment."""
 
-    anchor: Vec
-    stiffness: float = 5.0e4  # N/m
-    damping: float = 100.0  # N s/m
+    anchor: Vec = field(default=(0.0, 0.0), metadata=NO_SCHEMA)  # the robot's ``anchor`` key
+    stiffness: float = param(5.0e4, gt=0, doc="Spring stiffness (N/m).")
+    damping: float = param(100.0, ge=0, doc="Damping (N s/m).")
 
     def force(self, ee: Vec, ee_vel: Vec, a: Vec, a_vel: Vec) -> Vec:
         """Force on the end-effector (N): ``k (a - ee) + c (a_vel - ee_vel)``."""
@@ -59,62 +63,35 @@ class Friction:
     """Floor friction on the payload: Coulomb ``mu m g`` against the sliding velocity (and
     ``mu m g radius`` against the spin), plus a viscous part ``viscous`` (N s/m, and
     ``viscous radius^2`` N m s against the spin). ``radius`` (m) is the lever arm of the
-    rotational friction (for a uniform disc of radius R it is 2R/3)."""
+    rotational friction (for a uniform disc of radius R it is 2R/3); None: 2/3 of the shape's
+    mean radius (:meth:`lever_arm`)."""
 
-    mu: float = 0.0
-    viscous: float = 0.0
-    radius: float = 0.0
-    g: float = 9.81
+    mu: float = param(0.0, ge=0, doc="Coulomb coefficient (1) against sliding.")
+    viscous: float = param(0.0, ge=0, doc="Viscous coefficient (N s/m).")
+    radius: float | None = param(None, ge=0, doc="Lever arm (m) of the rotational friction; "
+                                 "null: 2/3 of the shape's mean radius.")
+    g: float = param(9.81, gt=0, doc="Gravity (m/s^2) pressing it on the floor.")
 
-
-@dataclass(frozen=True)
-class Obstacle:
-    """A static obstacle: a polygon (``vertices``, m, world frame, convex) or a segment from
-    ``vertices[0]`` to ``vertices[1]`` with ``radius`` (m)."""
-
-    vertices: tuple[Vec, ...]
-    radius: float = 0.0
-    name: str = "obstacle"
-    segment: bool = False
+    def lever_arm(self, shape: Shape) -> float:
+        """The lever arm (m) of the rotational friction on ``shape``."""
+        return self.radius if self.radius is not None else 2.0 / 3.0 * shape.mean_radius()
 
 
 @dataclass(frozen=True)
 class PayloadBody:
-    """The payload: convex ``vertices`` in its own frame (m) or a circle of ``radius``,
-    ``mass`` (kg), ``inertia`` about its centre of mass (kg m^2; None: uniform over the shape),
-    centre of mass ``com`` in its frame (m)."""
+    """The rigid payload the robots carry (a pymunk body in the floor plane): its ``shape`` in
+    its own frame, ``mass`` (kg), ``inertia`` about its centre of mass (kg m^2; None: uniform
+    over the shape), centre of mass ``com`` in its frame (m)."""
 
-    mass: float
-    vertices: tuple[Vec, ...] = ()
-    radius: float = 0.0
-    inertia: float | None = None
-    com: Vec = (0.0, 0.0)
+    shape: Shape = param(doc="Its outline, in its own frame.")
+    mass: float = param(gt=0, doc="Mass (kg).")
+    inertia: float | None = param(None, gt=0, doc="Inertia about the centre of mass (kg m^2); "
+                                  "null: uniform density.")
+    com: Vec = param((0.0, 0.0), doc="True centre of mass [x, y] (m), payload frame.")
 
     def moment(self) -> float:
-        if self.inertia is not None:
-            return self.inertia
-        if self.vertices:
-            # uniform polygon about its centroid
-            return pymunk.moment_for_poly(self.mass, self.vertices, offset=_centroid_offset(
-                self.vertices))
-        return pymunk.moment_for_circle(self.mass, 0.0, self.radius)
-
-
-def _centroid_offset(verts: Sequence[Vec]) -> Vec:
-    # moment_for_poly is about the frame origin; shift so it is about the centroid
-    a = cx = cy = 0.0
-    n = len(verts)
-    for i in range(n):
-        x0, y0 = verts[i]
-        x1, y1 = verts[(i + 1) % n]
-        cr = x0 * y1 - x1 * y0
-        a += cr
-        cx += (x0 + x1) * cr
-        cy += (y0 + y1) * cr
-    a *= 0.5
-    if a == 0:
-        return (0.0, 0.0)
-    return (-cx / (6 * a), -cy / (6 * a))
+        """Inertia about the centre of mass (kg m^2)."""
+        return self.inertia if self.inertia is not None else self.shape.moment(self.mass)
 
 
 class PayloadWorld:
@@ -130,7 +107,8 @@ class PayloadWorld:
     ) -> None:
         self.spec = body
         self.pins = tuple(pins)
-        self.friction = friction
+        # the lever arm resolved for this shape, so that the hot loop reads a number
+        self.friction = friction = replace(friction, radius=friction.lever_arm(body.shape))
         self.space = pymunk.Space()
         self.space.gravity = (0.0, 0.0)
         self.space.damping = 1.0
@@ -138,14 +116,12 @@ class PayloadWorld:
         b.center_of_gravity = body.com  # before the position: the position is the frame origin
         b.position = (pose[0], pose[1])
         b.angle = pose[2]
-        if body.vertices:
-            shape = pymunk.Poly(b, body.vertices)
-        else:
-            shape = pymunk.Circle(b, body.radius)
-        shape.friction = 0.0  # the floor friction is the project's; contacts are frictionless
-        shape.elasticity = 0.0
-        self.space.add(b, shape)
-        self.body, self.shape = b, shape
+        shapes = body.shape.pymunk_shapes(b)
+        for shape in shapes:
+            shape.friction = 0.0  # the floor friction is the project's; contacts frictionless
+            shape.elasticity = 0.0
+        self.space.add(b, *shapes)
+        self.body, self.shapes = b, tuple(shapes)
         # constants of the hot loop, as pymunk stores them
         self._mass, self._moment = b.mass, b.moment
         self._cog = b.center_of_gravity
@@ -154,11 +130,7 @@ class PayloadWorld:
         self._pin_kc = tuple((p.stiffness, p.damping) for p in self.pins)
         self.static: list[pymunk.Shape] = []
         for ob in obstacles:
-            sb = self.space.static_body
-            if ob.segment:
-                s = pymunk.Segment(sb, ob.vertices[0], ob.vertices[1], ob.radius)
-            else:
-                s = pymunk.Poly(sb, ob.vertices, radius=ob.radius)
+            s = ob.pymunk_shape(self.space.static_body)
             s.friction = 0.0
             s.elasticity = 0.0
             self.space.add(s)
@@ -301,11 +273,12 @@ class PayloadWorld:
         def collect(arb: pymunk.Arbiter) -> None:
             nonlocal jx, jy
             # total_impulse is the impulse on the arbiter's first shape; make it the payload's
-            sign = 1.0 if arb.shapes[0] is self.shape else -1.0
+            sign = 1.0 if arb.shapes[0] in own else -1.0
             ix, iy = arb.total_impulse
             jx += sign * ix
             jy += sign * iy
 
+        own = self.shapes
         if self.static:  # with nothing to touch there is no arbiter
             b.each_arbiter(collect)
         self.sync()

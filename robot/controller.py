@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from robot.base_tracking import unicycle_setpoints, wheel_rate_loop
 from robot.dynamics import FastDynamics, cholesky4, solve4
 from robot.model import WMMParams
+from robot.spec import param
 from robot.trajectory import Unicycle
 
 __all__ = ["Gains", "Reference", "ControlOutput", "RedundancyController"]
@@ -48,15 +49,15 @@ class Gains:
     (Eq. 22).
     """
 
-    kv: float = 10.0
-    kp: float = 25.0
-    kf: float = 10.0
-    k2: float = 5.0
-    xi: float = 2.0
-    kpv: float = 4.0
-    kpw: float = 8.0
-    k5: float = 0.0
-    k6: float = 0.0
+    kv: float = param(10.0, ge=0, doc="Task-space velocity gain k_v (1/s), Eq. 18.")
+    kp: float = param(25.0, ge=0, doc="Task-space position gain k_p (1/s^2), Eq. 18.")
+    kf: float = param(10.0, ge=0, doc="Task-space force gain k_f (m/(N s^2)), Eq. 18.")
+    k2: float = param(5.0, gt=0, doc="Unicycle tracking gain (the paper's b, 1/m^2), Eq. 21.")
+    xi: float = param(2.0, gt=0, doc="Unicycle tracking damping ratio (1), Eq. 21.")
+    kpv: float = param(4.0, gt=0, doc="Wheel-rate loop forward-speed gain (1/s), Eq. 23.")
+    kpw: float = param(8.0, gt=0, doc="Wheel-rate loop yaw-rate gain (1/s), Eq. 23.")
+    k5: float = param(0.0, ge=0, doc="Point-stabilisation gain (1/s), Eq. 22.")
+    k6: float = param(0.0, ge=0, doc="Point-stabilisation gain (1), Eq. 22.")
 
 
 @dataclass(frozen=True)

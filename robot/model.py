@@ -23,6 +23,8 @@ from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
+from robot.spec import param
+
 __all__ = ["WMMParams", "WMM"]
 
 
@@ -34,26 +36,27 @@ class WMMParams:
     not given in the paper; 0.1 m is this project's default.
     """
 
-    b: float = 0.182  # m, half the distance between the drive wheels
-    d: float = 0.116  # m, from the wheel axle to the base centre of mass C
-    r: float = 0.0508  # m, wheel radius
-    L_a: float = 0.1  # m, from C to the arm mount P_a (project default, not in the paper)
-    L1: float = 0.514  # m, link 1 length
-    L2: float = 0.362  # m, link 2 length
-    Lcm1: float = 0.252  # m, joint 1 to link 1 centre of mass
-    Lcm2: float = 0.243  # m, joint 2 to link 2 centre of mass
-    m_c: float = 17.25  # kg, base mass
-    I_c: float = 0.297  # kg m^2, base inertia about C (vertical axis)
-    m_w: float = 0.159  # kg, wheel mass
-    I_w: float = 2.0e-4  # kg m^2, wheel inertia about its axle
-    m1: float = 2.56  # kg, link 1 mass
-    m2: float = 1.07  # kg, link 2 mass
-    I1: float = 0.148  # kg m^2, link 1 inertia about its centre of mass
-    I2: float = 0.0228  # kg m^2, link 2 inertia about its centre of mass
-    c_R: float = 0.1  # N m s/rad, right wheel damping
-    c_L: float = 0.1  # N m s/rad, left wheel damping
-    c1: float = 0.1  # N m s/rad, joint 1 damping (base to link 1, at P_a)
-    c2: float = 0.1  # N m s/rad, joint 2 damping (link 1 to link 2, at P_1)
+    b: float = param(0.182, doc="Half the distance between the drive wheels (m).")
+    d: float = param(0.116, doc="From the wheel axle to the base centre of mass C (m).")
+    r: float = param(0.0508, doc="Wheel radius (m).")
+    L_a: float = param(0.1, doc="From C to the arm mount P_a, along the heading (m; "
+                       "project default, not in the paper).")
+    L1: float = param(0.514, doc="Link 1 length (m).")
+    L2: float = param(0.362, doc="Link 2 length (m).")
+    Lcm1: float = param(0.252, doc="Joint 1 to the link 1 centre of mass (m).")
+    Lcm2: float = param(0.243, doc="Joint 2 to the link 2 centre of mass (m).")
+    m_c: float = param(17.25, doc="Base mass (kg).")
+    I_c: float = param(0.297, doc="Base inertia about C, vertical axis (kg m^2).")
+    m_w: float = param(0.159, doc="Wheel mass (kg).")
+    I_w: float = param(2.0e-4, doc="Wheel inertia about its axle (kg m^2).")
+    m1: float = param(2.56, doc="Link 1 mass (kg).")
+    m2: float = param(1.07, doc="Link 2 mass (kg).")
+    I1: float = param(0.148, doc="Link 1 inertia about its centre of mass (kg m^2).")
+    I2: float = param(0.0228, doc="Link 2 inertia about its centre of mass (kg m^2).")
+    c_R: float = param(0.1, doc="Right wheel damping (N m s/rad).")
+    c_L: float = param(0.1, doc="Left wheel damping (N m s/rad).")
+    c1: float = param(0.1, doc="Joint 1 damping, base to link 1 (N m s/rad).")
+    c2: float = param(0.1, doc="Joint 2 damping, link 1 to link 2 (N m s/rad).")
 
     def __post_init__(self) -> None:
         for f in fields(self):

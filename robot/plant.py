@@ -13,15 +13,18 @@ Everything is pure: :meth:`Plant.step` returns a new :class:`PlantState`.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from math import cos, sin
+from typing import Literal
 
 import numpy as np
 
 from robot.dynamics import FastDynamics
 from robot.model import WMMParams
 from robot.registry import Registry
+from robot.spec import SpecError, param
 
 __all__ = [
     "PlantState",
@@ -54,22 +57,35 @@ class PlantState:
 
 @dataclass(frozen=True)
 class Wall:
-    """A compliant wall: the half-plane behind the line through ``point`` with unit ``normal``
-    pointing into free space. Penetration ``delta`` (m) gives the force
-    ``(stiffness delta + damping * max(0, -v.n)) n`` on the end-effector (pushing only)."""
+    """A compliant planar wall acting on the end-effectors that press into it: the half-plane
+    behind the line through ``point`` with unit ``normal`` pointing into free space.
+    Penetration ``delta`` (m) gives the force ``(stiffness delta + damping * max(0, -v.n)) n``
+    on the end-effector (pushing only)."""
 
-    point: Vec
-    normal: Vec
-    stiffness: float = 1000.0  # N/m
-    damping: float = 0.0  # N s/m
-    measured: bool = True
-    name: str = "wall"
+    point: Vec = param(doc="A point [x, y] (m) on the wall surface.")
+    normal: Vec = param(doc="Normal [nx, ny] pointing into free space (normalized on load; "
+                        "nonzero).")
+    stiffness: float = param(1000.0, gt=0, doc="Contact stiffness (N/m).")
+    damping: float = param(0.0, ge=0, doc="Contact damping (N s/m).")
+    measured: bool = param(True, doc="Whether the robot's wrist sensor measures this wall's "
+                           "force.")
+    name: str = param("wall", required=True, pattern=r"^[A-Za-z0-9_-]+$",
+                      doc="Unique wall name.")
 
     def __post_init__(self) -> None:
-        n = math.hypot(*self.normal)
-        if n == 0.0:
-            raise ValueError(f"wall {self.name!r}: normal must be nonzero")
-        object.__setattr__(self, "normal", (self.normal[0] / n, self.normal[1] / n))
+        nx, ny = self.normal
+        scale = max(abs(nx), abs(ny))
+        if scale == 0:
+            raise SpecError("normal", "must be a nonzero vector, got [0, 0]")
+        # Two steps, as the scenario and the plant always did (the bits of every recording
+        # depend on them): scaled first so that hypot cannot overflow, unless already unit;
+        # then divided by its norm.
+        if abs(math.hypot(nx, ny) - 1.0) > 4 * sys.float_info.epsilon:
+            nx, ny = nx / scale, ny / scale
+            norm = math.hypot(nx, ny)
+            nx, ny = nx / norm, ny / norm
+        n = math.hypot(nx, ny)
+        object.__setattr__(self, "normal", (nx / n, ny / n))
 
     def force(self, x: float, y: float, vx: float, vy: float) -> tuple[float, float, float]:
         """``(Fx, Fy, penetration)`` on a point at ``(x, y)`` moving with ``(vx, vy)``."""
@@ -85,46 +101,61 @@ class Wall:
 
 
 class Disturbance:
-    """An unmeasured force on the end-effector, a function of time and end-effector motion."""
+    """An unmeasured force on the end-effector, a function of time and end-effector motion,
+    active for ``start <= t < stop``."""
 
     start: float = 0.0
     stop: float | None = None
 
+    def __post_init__(self) -> None:
+        if self.stop is not None and self.stop <= self.start:
+            raise SpecError("stop", f"must be > start ({self.start!r} s), got {self.stop!r}")
+
     def active(self, t: float) -> bool:
         return t >= self.start and (self.stop is None or t < self.stop)
 
-    def force(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
+    def at(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
+        """The force (N, world frame, on the end-effector) at time ``t`` (s)."""
         raise NotImplementedError
 
 
 DISTURBANCES: Registry[type[Disturbance]] = Registry("disturbance kind")
 
 
+
+def _start() -> float:
+    return param(0.0, ge=0, doc="Time (s) the force switches on.")  # type: ignore[no-any-return]
+
+
+def _stop() -> float | None:
+    return param(None, doc="Time (s) the force switches off; null: never.")  # type: ignore[no-any-return]
+
+
 @DISTURBANCES.register("constant")
 @dataclass(frozen=True)
 class ConstantForce(Disturbance):
-    """``F = force`` (N) while active."""
+    """A constant force ``F = force`` (N) while active."""
 
-    force_: Vec = (0.0, 0.0)
-    start: float = 0.0
-    stop: float | None = None
+    force: Vec = param(doc="Force [Fx, Fy] (N).")
+    start: float = _start()
+    stop: float | None = _stop()
 
-    def force(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
-        return self.force_ if self.active(t) else (0.0, 0.0)
+    def at(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
+        return self.force if self.active(t) else (0.0, 0.0)
 
 
 @DISTURBANCES.register("time_sine")
 @dataclass(frozen=True)
 class TimeSineForce(Disturbance):
-    """``F = amplitude sin(frequency t + phase)`` (N; frequency in rad/s)."""
+    """A force oscillating in time: ``F = amplitude sin(frequency t + phase)``."""
 
-    amplitude: Vec = (0.0, 0.0)
-    frequency: float = 1.0
-    phase: float = 0.0
-    start: float = 0.0
-    stop: float | None = None
+    amplitude: Vec = param(doc="Amplitude [Ax, Ay] (N).")
+    frequency: float = param(doc="Angular frequency (rad/s).")
+    phase: float = param(0.0, doc="Phase (rad) at t = 0.")
+    start: float = _start()
+    stop: float | None = _stop()
 
-    def force(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
+    def at(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
         if not self.active(t):
             return (0.0, 0.0)
         s = math.sin(self.frequency * t + self.phase)
@@ -134,21 +165,23 @@ class TimeSineForce(Disturbance):
 @DISTURBANCES.register("position_sine")
 @dataclass(frozen=True)
 class PositionSineForce(Disturbance):
-    """``F = amplitude sin(wavenumber * ee[axis] + phase)`` (N; wavenumber in rad/m): the
-    paper's test 3 uses ``F_y = 10 sin(4 x_EE)``."""
+    """A force that varies with the end-effector position:
+    ``F = amplitude sin(wavenumber * ee[axis] + phase)``; the paper's test 3 uses
+    ``F_y = 10 sin(4 x_EE)``."""
 
-    amplitude: Vec = (0.0, 0.0)
-    wavenumber: float = 1.0
-    axis: str = "x"
-    phase: float = 0.0
-    start: float = 0.0
-    stop: float | None = None
+    amplitude: Vec = param(doc="Amplitude [Ax, Ay] (N).")
+    wavenumber: float = param(doc="Spatial frequency (rad/m).")
+    axis: Literal["x", "y"] = param("x", doc="The end-effector coordinate it depends on.")
+    phase: float = param(0.0, doc="Phase (rad) at ee[axis] = 0.")
+    start: float = _start()
+    stop: float | None = _stop()
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.axis not in ("x", "y"):
-            raise ValueError(f"position_sine axis must be 'x' or 'y', got {self.axis!r}")
+            raise SpecError("axis", f"must be 'x' or 'y', got {self.axis!r}")
 
-    def force(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
+    def at(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
         if not self.active(t):
             return (0.0, 0.0)
         s = math.sin(self.wavenumber * ee[0 if self.axis == "x" else 1] + self.phase)
@@ -156,11 +189,9 @@ class PositionSineForce(Disturbance):
 
 
 def make_disturbance(kind: str, **params: object) -> Disturbance:
-    """Build a disturbance of a registered kind (``force`` is the constant kind's vector)."""
+    """Build a disturbance of a registered kind (lists accepted for tuples)."""
     cls = DISTURBANCES[kind]
     conv = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
-    if cls is ConstantForce and "force" in conv:
-        conv["force_"] = conv.pop("force")
     return cls(**conv)  # type: ignore[arg-type]
 
 
@@ -206,7 +237,7 @@ class Plant:
             fx += wx
             fy += wy
         for d in self.disturbances:
-            dx, dy = d.force(t, ee, ee_vel)
+            dx, dy = d.at(t, ee, ee_vel)
             fx += dx
             fy += dy
         return fx, fy
@@ -226,7 +257,7 @@ class Plant:
             else:
                 ux, uy = ux + wx, uy + wy
         for d in self.disturbances:
-            dx, dy = d.force(state.t, ee, v)
+            dx, dy = d.at(state.t, ee, v)
             ux, uy = ux + dx, uy + dy
         return EEForces((mx, my), (ux, uy), tuple(walls), tuple(pens))
 

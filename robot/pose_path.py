@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robot.registry import Registry
+from robot.spec import param
 
 __all__ = ["POSE_PATHS", "PosePath", "HoldPose", "LinePose", "ArcPose", "WaypointsPose",
            "make_pose_path", "point_on_body"]
@@ -45,13 +46,20 @@ class PosePath:
     def sample(self, t: float) -> PoseSample:
         raise NotImplementedError
 
+    def initial_pose(self) -> Pose:
+        """The pose ``(x, y, theta)`` at t = 0."""
+        raise NotImplementedError
+
 
 @POSE_PATHS.register("hold")
 @dataclass(frozen=True)
 class HoldPose(PosePath):
-    """Stay at ``pose``."""
+    """The payload stays at ``pose``."""
 
-    pose: Pose = (0.0, 0.0, 0.0)
+    pose: Pose = param(doc="Pose [x, y, theta] (m, m, rad).")
+
+    def initial_pose(self) -> Pose:
+        return tuple(map(float, self.pose))  # type: ignore[return-value]
 
     def sample(self, t: float) -> PoseSample:
         return tuple(self.pose), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # type: ignore[return-value]
@@ -60,13 +68,16 @@ class HoldPose(PosePath):
 @POSE_PATHS.register("line")
 @dataclass(frozen=True)
 class LinePose(PosePath):
-    """From ``start`` at ``velocity`` (m/s) and ``angular_velocity`` (rad/s), reached over
-    ``ramp`` s."""
+    """The payload moves from ``start`` at ``velocity`` (and ``angular_velocity``), reached
+    from rest along a smoothstep over ``ramp`` s."""
 
-    start: Pose = (0.0, 0.0, 0.0)
-    velocity: tuple[float, float] = (0.5, 0.0)
-    angular_velocity: float = 0.0
-    ramp: float = 1.0
+    start: Pose = param(doc="Pose [x, y, theta] (m, m, rad) at t = 0.")
+    velocity: tuple[float, float] = param(doc="Velocity [vx, vy] (m/s) after the ramp.")
+    angular_velocity: float = param(0.0, doc="Turn rate (rad/s) after the ramp.")
+    ramp: float = param(1.0, ge=0, doc="Time (s) to reach the velocity from rest.")
+
+    def initial_pose(self) -> Pose:
+        return tuple(map(float, self.start))  # type: ignore[return-value]
 
     def sample(self, t: float) -> PoseSample:
         s, sd, sdd = _ramp(t, self.ramp)
@@ -86,13 +97,19 @@ class ArcPose(PosePath):
     with ``rotate`` the body turns with the arc (its heading keeps its angle to the tangent),
     otherwise it keeps ``heading``."""
 
-    center: tuple[float, float] = (0.0, 0.0)
-    radius: float = 2.0
-    start_angle: float = -math.pi / 2
-    angular_speed: float = 0.25
-    heading: float = 0.0
-    rotate: bool = True
-    ramp: float = 1.0
+    center: tuple[float, float] = param(doc="Centre [x, y] (m).")
+    radius: float = param(gt=0, doc="Radius (m).")
+    start_angle: float = param(doc="Polar angle (rad) of the start point about the centre.")
+    angular_speed: float = param(doc="Angular speed (rad/s) after the ramp; > 0 is "
+                                 "counter-clockwise.")
+    heading: float = param(0.0, doc="Payload heading (rad) at t = 0.")
+    rotate: bool = param(True, doc="Turn the payload with the arc.")
+    ramp: float = param(1.0, ge=0, doc="Time (s) to reach the speed from rest.")
+
+    def initial_pose(self) -> Pose:
+        c = self.center
+        return (c[0] + self.radius * math.cos(self.start_angle),
+                c[1] + self.radius * math.sin(self.start_angle), float(self.heading))
 
     def sample(self, t: float) -> PoseSample:
         s, sd, sdd = _ramp(t, self.ramp)
@@ -140,9 +157,10 @@ class WaypointsPose(PosePath):
     time (at rest at both ends) whose segment durations are scaled until the speed never
     exceeds ``max_speed`` (m/s) nor the turn rate ``max_turn_rate`` (rad/s)."""
 
-    poses: tuple[Pose, ...] = ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
-    max_speed: float = 0.5
-    max_turn_rate: float = 0.5
+    poses: tuple[Pose, ...] = param(min_length=2, doc="Poses [x, y, theta] (m, m, rad) to pass "
+                                    "through, the first at t = 0.")
+    max_speed: float = param(0.5, gt=0, doc="Speed limit (m/s).")
+    max_turn_rate: float = param(0.5, gt=0, doc="Turn-rate limit (rad/s).")
     _spline: object = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -169,6 +187,9 @@ class WaypointsPose(PosePath):
         object.__setattr__(self, "_spline", sp)
         object.__setattr__(self, "_t_end", float(t[-1]))
         object.__setattr__(self, "_last", tuple(float(x) for x in P[-1]))
+
+    def initial_pose(self) -> Pose:
+        return tuple(map(float, self.poses[0]))  # type: ignore[return-value]
 
     @property
     def duration(self) -> float:

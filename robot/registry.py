@@ -32,6 +32,8 @@ class Registry(Generic[T]):
             if name in self._items:
                 raise ValueError(f"{self.what} {name!r} is already registered")
             self._items[name] = obj
+            if isinstance(obj, type):
+                obj.kind = name  # type: ignore[attr-defined]  # what a scenario calls it
             return obj
 
         return deco
@@ -56,3 +58,7 @@ class Registry(Generic[T]):
 
     def names(self) -> list[str]:
         return sorted(self._items)
+
+    def items(self) -> list[tuple[str, T]]:
+        """``(name, implementation)`` in registration order."""
+        return list(self._items.items())

@@ -7,22 +7,26 @@ the payload at its anchors ``r_i`` (relative to the centre of mass) to the net w
 ``(I - G+ G) f`` is internal (squeezes the payload, moves nothing). Both are computed once in
 the payload frame, where ``G`` is constant, and rotated each tick.
 
-Strategies register by name. Each turns the plan into the robot's :class:`Reference` (desired
-end-effector motion and force ``F_d``, which the end-effector exerts on the payload, and the
-base reference) and may adjust the controller gains.
+Strategies register by name, one file each in :mod:`robot.strategies`. A strategy is a
+dataclass of its parameters (its scenario keys, see :mod:`robot.spec`); :meth:`Strategy.bind`
+gives the copy that runs for one robot, which turns the plan into the robot's
+:class:`Reference` (desired end-effector motion and force ``F_d``, which the end-effector exerts
+on the payload, and the base reference) and may adjust the controller gains.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from robot.controller import Gains, Reference
 from robot.pose_path import PosePath, point_on_body
 from robot.registry import Registry
+from robot.spec import param
 from robot.trajectory import Unicycle
 
 __all__ = [
@@ -31,9 +35,7 @@ __all__ = [
     "SharingContext",
     "Strategy",
     "STRATEGIES",
-    "make_strategy",
     "slot_reference",
-    "squeeze_setpoint",
 ]
 
 Vec = tuple[float, float]
@@ -57,13 +59,13 @@ class PayloadBelief:
     (kg m^2), centre of mass in the payload frame (m), floor friction ``mu`` and its lever arm
     ``radius`` (m), viscous friction (N s/m), gravity (m/s^2)."""
 
-    mass: float
-    inertia: float
-    com: Vec = (0.0, 0.0)
-    mu: float = 0.0
-    radius: float = 0.0
-    viscous: float = 0.0
-    g: float = 9.81
+    mass: float = param(gt=0, doc="Mass (kg).")
+    inertia: float = param(gt=0, doc="Inertia about the centre of mass (kg m^2).")
+    com: Vec = param((0.0, 0.0), doc="Centre of mass [x, y] (m), payload frame.")
+    mu: float = param(0.0, ge=0, doc="Floor friction coefficient (1).")
+    radius: float = param(0.0, ge=0, doc="Lever arm (m) of the rotational friction.")
+    viscous: float = param(0.0, ge=0, doc="Viscous friction (N s/m).")
+    g: float = param(9.81, gt=0, doc="Gravity (m/s^2).")
 
     def wrench(self, plan: PosePath, t: float) -> tuple[float, float, float]:
         """Net wrench ``[F_x, F_y, M_z]`` (N, N m, world frame, about the centre of mass) the
@@ -144,12 +146,23 @@ def slot_reference(plan: PosePath, slot: tuple[float, float, float], t: float) -
 
 
 class Strategy:
-    """Base: tracks the robot's anchor on the planned payload, base on its slot."""
+    """Base: tracks the robot's anchor on the planned payload, base on its slot.
 
-    name = "?"
+    Subclasses are dataclasses of their parameters, registered in :data:`STRATEGIES`."""
 
-    def __init__(self, ctx: SharingContext) -> None:
-        self.ctx = ctx
+    kind: str  # set by the registry
+    ctx: SharingContext
+
+    def bind(self, ctx: SharingContext) -> Strategy:
+        """A copy of this strategy running for the robot of ``ctx`` (it may keep state from
+        tick to tick, so each robot's controller binds its own)."""
+        out = copy.copy(self)
+        out.ctx = ctx
+        out.start()
+        return out
+
+    def start(self) -> None:
+        """What a bound strategy computes once, before the first tick."""
 
     def gains(self, g: Gains) -> Gains:
         """The controller gains this strategy runs with, from the scenario's."""
@@ -158,6 +171,11 @@ class Strategy:
     def desired_force(self, t: float) -> Vec:
         return (0.0, 0.0)
 
+    def internal_setpoint(self, t: float) -> float | None:
+        """The internal (squeeze) force norm (N) this strategy commands at ``t`` (s), for the
+        report to draw; None if it commands none."""
+        return None
+
     def reference(self, t: float, ee: Vec, ee_vel: Vec, F: Vec) -> Reference:
         ctx = self.ctx
         x, v, a = point_on_body(ctx.plan.sample(t), ctx.anchor)
@@ -165,129 +183,7 @@ class Strategy:
 
 
 STRATEGIES: Registry[type[Strategy]] = Registry("force-sharing strategy")
-
-
-@STRATEGIES.register("motion")
-class Motion(Strategy):
-    """Impedance tracking of its own anchor trajectory, no force term (``k_f = 0``)."""
-
-    name = "motion"
-
-    def gains(self, g: Gains) -> Gains:
-        return replace(g, kf=0.0)
-
-
-@STRATEGIES.register("equal_share")
-class EqualShare(Strategy):
-    """Feedforward of its part of the minimum-norm distribution of the planned wrench
-    (``G+ w``), with force feedback ``k_f``."""
-
-    name = "equal_share"
-
-    def __init__(self, ctx: SharingContext) -> None:
-        super().__init__(ctx)
-        self._share = ctx.share_matrix()
-
-    def desired_force(self, t: float) -> Vec:
-        ctx = self.ctx
-        fx, fy, tz = ctx.belief.wrench(ctx.plan, t)
-        th = ctx.plan.sample(t)[0][2]
-        c, s = math.cos(th), math.sin(th)
-        bx, by = c * fx + s * fy, -s * fx + c * fy  # wrench in the payload frame
-        S = self._share
-        f0 = S[0, 0] * bx + S[0, 1] * by + S[0, 2] * tz
-        f1 = S[1, 0] * bx + S[1, 1] * by + S[1, 2] * tz
-        return (c * f0 - s * f1, s * f0 + c * f1)
-
-
-def squeeze_setpoint(t: float, internal_force: float, ramp: float) -> float:
-    """The internal-force norm (N) a ``squeeze`` strategy commands at time ``t`` (s): from 0 to
-    ``internal_force`` along a smoothstep over ``ramp`` s (a report draws it from the scenario
-    alone)."""
-    u = 1.0 if ramp <= 0 else min(max(t / ramp, 0.0), 1.0)
-    return internal_force * (3 * u * u - 2 * u**3)
-
-
-@STRATEGIES.register("squeeze")
-class Squeeze(EqualShare):
-    """``equal_share`` plus a commanded internal force of magnitude ``internal_force`` (N,
-    the norm of the whole internal force vector), reached along a smoothstep over ``ramp`` s."""
-
-    name = "squeeze"
-
-    def __init__(self, ctx: SharingContext, internal_force: float = 20.0,
-                 ramp: float = 2.0) -> None:
-        super().__init__(ctx)
-        self.internal_force = internal_force
-        self.ramp = ramp
-        d = ctx.internal_direction()
-        self._dir = (float(d[2 * ctx.index]), float(d[2 * ctx.index + 1]))
-
-    def setpoint(self, t: float) -> float:
-        return squeeze_setpoint(t, self.internal_force, self.ramp)
-
-    def desired_force(self, t: float) -> Vec:
-        fx, fy = super().desired_force(t)
-        s = self.setpoint(t)
-        th = self.ctx.plan.sample(t)[0][2]
-        c, sn = math.cos(th), math.sin(th)
-        dx, dy = self._dir
-        return (fx + s * (c * dx - sn * dy), fy + s * (sn * dx + c * dy))
-
-
-@STRATEGIES.register("leader_follower")
-class LeaderFollower(Strategy):
-    """``role: leader`` follows the plan as ``equal_share`` would with its whole share of the
-    motion; ``role: follower`` does not know the plan: an admittance ``mass xdd + damping xd = F``
-    (kg, N s/m) moves its end-effector with what it feels, and its base follows its
-    end-effector at the offset it started with."""
-
-    name = "leader_follower"
-
-    def __init__(self, ctx: SharingContext, role: str = "follower", mass: float = 2.0,
-                 damping: float = 10.0) -> None:
-        super().__init__(ctx)
-        if role not in ("leader", "follower"):
-            raise ValueError(f"leader_follower role must be 'leader' or 'follower', got {role!r}")
-        self.role = role
-        self.mass = mass
-        self.damping = damping
-        # the follower keeps its base where it started relative to its end-effector
-        x, _, _ = point_on_body(ctx.plan.sample(0.0), ctx.anchor)
-        ref0 = slot_reference(ctx.plan, ctx.slot, 0.0)
-        c, s = math.cos(ref0.phi), math.sin(ref0.phi)
-        dx, dy = ref0.x - x[0], ref0.y - x[1]
-        self._offset = (c * dx + s * dy, -s * dx + c * dy)  # in the base frame
-        self._heading = ref0.phi
-
-    def gains(self, g: Gains) -> Gains:
-        if self.role == "leader":
-            return replace(g, kf=0.0)
-        # u = (F_d + F)/mass - (damping/mass) xdot: the impedance law with kp = 0
-        return replace(g, kp=0.0, kv=self.damping / self.mass, kf=1.0 / self.mass)
-
-    def reference(self, t: float, ee: Vec, ee_vel: Vec, F: Vec) -> Reference:
-        if self.role == "leader":
-            return super().reference(t, ee, ee_vel, F)
-        sp = math.hypot(ee_vel[0], ee_vel[1])
-        if sp > 0.02:
-            phi = math.atan2(ee_vel[1], ee_vel[0])
-            v = sp
-            if math.cos(phi - self._heading) < 0.0:
-                phi += math.pi
-                v = -v
-            self._heading = phi
-        else:
-            v = 0.0
-        c, s = math.cos(self._heading), math.sin(self._heading)
-        ox, oy = self._offset
-        base = Unicycle(ee[0] + c * ox - s * oy, ee[1] + s * ox + c * oy, self._heading, v, 0.0)
-        return Reference(ee, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), base)
-
-
-def make_strategy(kind: str, ctx: SharingContext, **params: object) -> Strategy:
-    """A strategy of a registered kind for the robot of ``ctx``."""
-    return STRATEGIES[kind](ctx, **params)  # type: ignore[arg-type]
+"""Every strategy kind; :mod:`robot.strategies` registers them (one file each)."""
 
 
 def distribute(anchors: Sequence[Vec], wrench: Sequence[float]) -> np.ndarray:

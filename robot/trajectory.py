@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 
 from robot.registry import Registry
+from robot.spec import SpecError, param
 
 __all__ = ["TRAJECTORIES", "Path", "Hold", "Line", "Sine", "Circle", "make_path", "Unicycle"]
 
@@ -54,8 +55,8 @@ class Path:
 class Hold(Path):
     """Stand still at ``point`` (m) with reference ``heading`` (rad)."""
 
-    point: Vec = (0.0, 0.0)
-    heading: float = 0.0
+    point: Vec = param(doc="Position [x, y] (m).")
+    heading: float = param(0.0, doc="Reference heading (rad) while holding.")
 
     @property
     def heading0(self) -> float:  # type: ignore[override]
@@ -70,8 +71,8 @@ class Hold(Path):
 class Line(Path):
     """Constant velocity from ``start`` (m): ``p = start + velocity t``."""
 
-    start: Vec = (0.0, 0.0)
-    velocity: Vec = (1.0, 0.0)
+    start: Vec = param(doc="Position [x, y] (m) at t = 0.")
+    velocity: Vec = param(doc="Velocity [vx, vy] (m/s).")
 
     @property
     def heading0(self) -> float:  # type: ignore[override]
@@ -88,11 +89,11 @@ class Line(Path):
 class Sine(Path):
     """``x = x0 + speed t``, ``y = y0 + amplitude sin(wavenumber (x - x0) + phase)``."""
 
-    start: Vec = (0.0, 0.0)
-    speed: float = 1.0
-    amplitude: float = 0.25
-    wavenumber: float = 1.0
-    phase: float = 0.0
+    start: Vec = param(doc="[x0, y0] (m): x at t = 0 and the wave's mid-line y.")
+    speed: float = param(1.0, doc="Speed along x (m/s).")
+    amplitude: float = param(0.25, doc="Amplitude in y (m).")
+    wavenumber: float = param(1.0, doc="Spatial frequency along x (rad/m).")
+    phase: float = param(0.0, doc="Phase at x = x0 (rad).")
 
     def sample(self, t: float) -> Sample:
         s, A, k = self.speed, self.amplitude, self.wavenumber
@@ -111,10 +112,16 @@ class Circle(Path):
     """``p = center + radius (cos(w t + phase), sin(w t + phase))`` with ``w`` the angular
     velocity (rad/s)."""
 
-    center: Vec = (0.0, 0.0)
-    radius: float = 1.0
-    angular_velocity: float = 0.5
-    phase: float = 0.0
+    center: Vec = param(doc="Centre [x, y] (m).")
+    radius: float = param(gt=0, doc="Radius (m).")
+    angular_velocity: float = param(doc="Angular velocity w (rad/s), nonzero; > 0 is "
+                                    "counter-clockwise.")
+    phase: float = param(0.0, doc="Angle (rad) at t = 0.")
+
+    def __post_init__(self) -> None:
+        if self.angular_velocity == 0:
+            raise SpecError("angular_velocity", "must be nonzero (use kind: hold for a point at "
+                            "rest)")
 
     def sample(self, t: float) -> Sample:
         R, w = self.radius, self.angular_velocity

@@ -111,7 +111,8 @@ def test_two_coincident_anchors_cannot_resist_a_moment():
 
 def context(anchors: np.ndarray, index: int, com=(0.0, 0.0)) -> SharingContext:
     return SharingContext(
-        index=index, plan=HoldPose(), belief=PayloadBelief(mass=10.0, inertia=1.0, com=com),
+        index=index, plan=HoldPose((0.0, 0.0, 0.0)),
+        belief=PayloadBelief(mass=10.0, inertia=1.0, com=com),
         anchors=tuple(map(tuple, anchors)), slot=(0.0, -0.5, 0.0),
     )
 

@@ -9,7 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from payload.world import Friction, Obstacle, PayloadBody, PayloadWorld, PinJoint
+from payload.obstacles import SegmentObstacle
+from payload.shape import Box, Circle
+from payload.world import Friction, PayloadBody, PayloadWorld, PinJoint
 
 PINS = (PinJoint((-0.7, 0.05)), PinJoint((0.6, -0.1)), PinJoint((0.1, 0.3), 2.0e4, 50.0))
 
@@ -35,9 +37,8 @@ def fresh(pw: PayloadWorld):
 
 @pytest.mark.parametrize("com", [(0.0, 0.0), (0.12, -0.03)])
 def test_what_the_payload_world_keeps_is_what_pymunk_says(com):
-    body = PayloadBody(mass=8.0, vertices=((-0.8, -0.2), (0.8, -0.2), (0.8, 0.2), (-0.8, 0.2)),
-                       com=com)
-    wall = Obstacle(((1.2, -2.0), (1.2, 2.0)), radius=0.05, name="wall", segment=True)
+    body = PayloadBody(Box((1.6, 0.4)), mass=8.0, com=com)
+    wall = SegmentObstacle("wall", (1.2, -2.0), (1.2, 2.0), radius=0.05)
     pw = PayloadWorld(body, (0.1, -0.2, 0.3), PINS, Friction(mu=0.2, viscous=1.0, radius=0.4),
                       [wall])
     rng = np.random.default_rng(7)
@@ -69,7 +70,7 @@ def test_what_the_payload_world_keeps_is_what_pymunk_says(com):
 
 
 def test_sync_after_moving_the_body_by_hand():
-    body = PayloadBody(mass=2.0, radius=0.3)
+    body = PayloadBody(Circle(0.3), mass=2.0)
     pw = PayloadWorld(body, (0.0, 0.0, 0.0), PINS)
     pw.body.position = (1.0, 2.0)
     pw.body.angle = 0.5

@@ -119,12 +119,12 @@ def test_wall_force_is_measured_or_not():
 def test_disturbances_registry_and_forces():
     d = make_disturbance("position_sine", amplitude=[0.0, 10.0], wavenumber=4.0, axis="x")
     assert isinstance(d, PositionSineForce)
-    assert d.force(0.0, (0.3, 0.0), (0.0, 0.0))[1] == pytest.approx(10 * np.sin(1.2))
+    assert d.at(0.0, (0.3, 0.0), (0.0, 0.0))[1] == pytest.approx(10 * np.sin(1.2))
     c = make_disturbance("constant", force=[1.0, 2.0], start=1.0, stop=2.0)
-    assert c.force(0.5, (0, 0), (0, 0)) == (0.0, 0.0)
-    assert c.force(1.5, (0, 0), (0, 0)) == (1.0, 2.0)
+    assert c.at(0.5, (0, 0), (0, 0)) == (0.0, 0.0)
+    assert c.at(1.5, (0, 0), (0, 0)) == (1.0, 2.0)
     ts = make_disturbance("time_sine", amplitude=[2.0, 0.0], frequency=3.0)
-    assert ts.force(0.5, (0, 0), (0, 0))[0] == pytest.approx(2 * np.sin(1.5))
+    assert ts.at(0.5, (0, 0), (0, 0))[0] == pytest.approx(2 * np.sin(1.5))
     with pytest.raises(UnknownNameError, match="did you mean 'constant'"):
         DISTURBANCES["constnt"]
     with pytest.raises(ValueError, match="already registered"):

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fleet.output.report import REPORT_DIR, _obstacles, _payload_outline, _walls, make_report
+from fleet.output.report import REPORT_DIR, _walls, make_report
 from fleet.recording import RECORDING_FILE, SCENARIO_FILE, Recorder, load
 from fleet.scenario import load as load_scenario
 from fleet.sim.runner import run
@@ -131,24 +131,3 @@ def test_transport_report_of_a_cut_short_recording(tmp_path):
     assert 0 < len(load(cut).tracks["payload"]) < 1000
     names = {f.name for f in make_report(cut)}
     assert {f"payload_{k}.png" for k in TRANSPORT_KINDS} <= names
-
-
-def test_payload_outline_and_obstacles_from_the_scenario():
-    box = _payload_outline({"payload": {"shape": {"kind": "box", "size": [2.0, 1.0]}}})
-    np.testing.assert_allclose(box, [[-1, -0.5], [1, -0.5], [1, 0.5], [-1, 0.5]])
-    disc = _payload_outline({"payload": {"shape": {"kind": "circle", "radius": 0.5}}})
-    np.testing.assert_allclose(np.hypot(*disc.T), 0.5)
-    tri = [[0, 0], [1, 0], [0, 1]]
-    assert _payload_outline({"payload": {"shape": {"kind": "polygon", "vertices": tri}}}).shape \
-        == (3, 2)
-    assert _payload_outline({}) is None
-    obs = dict(_obstacles({"environment": {"obstacles": [
-        {"kind": "box", "name": "b", "center": [1, 2], "size": [2, 1], "angle": math.pi / 2},
-        {"kind": "polygon", "name": "p", "vertices": tri},
-        {"kind": "segment", "name": "s", "a": [0, 0], "b": [2, 0], "radius": 0.1},
-        {"kind": "unknown", "name": "u"}]}}))
-    assert list(obs) == ["b", "p", "s"]
-    # the box turned a quarter: its length lies along y
-    np.testing.assert_allclose(np.ptp(obs["b"], axis=0), [1, 2], atol=1e-12)
-    np.testing.assert_allclose(obs["b"].mean(axis=0), [1, 2], atol=1e-12)
-    np.testing.assert_allclose(np.ptp(obs["s"], axis=0), [2.2, 0.2], atol=1e-12)

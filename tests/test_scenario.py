@@ -17,6 +17,8 @@ from hypothesis import strategies as st
 from fleet import scenario as sc
 from fleet.scenario import ScenarioError
 from robot.model import WMMParams
+from robot.plant import ConstantForce, PositionSineForce, TimeSineForce
+from robot.trajectory import Circle, Hold, Line, Sine
 
 FULL = """\
 name: paper-test1
@@ -80,12 +82,13 @@ def test_full_scenario_loads_and_round_trips():
     assert s.name == "paper-test1" and s.seed == 3 and s.time.mode == "lockstep"
     assert s.n_steps == 5000 and s.control_every == 2
     r1, r2 = s.robots
-    assert isinstance(r1.task.ee, sc.SinePath) and isinstance(r2.task.base, sc.HoldPath)
-    assert [type(d) for d in r1.disturbances] == [
-        sc.ConstantDisturbance, sc.TimeSineDisturbance, sc.PositionSineDisturbance]
+    assert r1.task.ee.kind == "sine" and r2.task.base.kind == "hold"
+    assert isinstance(r1.task.build().ee, Sine) and isinstance(r2.task.build().base, Hold)
+    assert [type(d.build()) for d in r1.disturbances] == [
+        ConstantForce, TimeSineForce, PositionSineForce]
     assert r1.controller.gains.kv == 12.0 and r1.controller.gains.kf == 10.0
     assert r1.controller.torque_limits == (20.0, 20.0, 30.0, 15.0)
-    assert s.environment.walls[0].normal == (0.0, 1.0)
+    assert s.environment.walls[0].build().normal == (0.0, 1.0)
 
     d = s.to_dict()
     json.dumps(d)  # plain data
@@ -167,15 +170,18 @@ def test_kind_lists():
 
 
 def test_initial_positions_and_headings():
-    sine = sc.SinePath(start=(1, 2), amplitude=0.5, wavenumber=3, speed=2, phase=0.5)
-    assert sine.initial_position() == pytest.approx((1, 2 + 0.5 * math.sin(0.5)))
-    assert sine.initial_heading() == pytest.approx(math.atan2(0.5 * 3 * 2 * math.cos(0.5), 2))
-    circle = sc.CirclePath(center=(1, 1), radius=2, angular_velocity=-1, phase=math.pi / 2)
-    assert circle.initial_position() == pytest.approx((1, 3))
-    assert circle.initial_heading() == pytest.approx(0.0)  # clockwise at the top: +x
-    assert sc.LinePath(start=(0, 0), velocity=(0, 0)).initial_heading() == 0.0
-    assert sc.LinePath(start=(0, 0), velocity=(0, -1)).initial_heading() == -math.pi / 2
-    assert sc.HoldPath(point=(0, 0), heading=1.25).initial_heading() == 1.25
+    def start(path):  # where a robot on this path starts, and its heading
+        return path.sample(0.0)[0], path.unicycle(0.0).phi
+
+    pos, heading = start(Sine(start=(1, 2), amplitude=0.5, wavenumber=3, speed=2, phase=0.5))
+    assert pos == pytest.approx((1, 2 + 0.5 * math.sin(0.5)))
+    assert heading == pytest.approx(math.atan2(0.5 * 3 * 2 * math.cos(0.5), 2))
+    pos, heading = start(Circle(center=(1, 1), radius=2, angular_velocity=-1, phase=math.pi / 2))
+    assert pos == pytest.approx((1, 3))
+    assert heading == pytest.approx(0.0)  # clockwise at the top: +x
+    assert start(Line(start=(0, 0), velocity=(0, 0)))[1] == 0.0
+    assert start(Line(start=(0, 0), velocity=(0, -1)))[1] == -math.pi / 2
+    assert start(Hold(point=(0, 0), heading=1.25))[1] == 1.25
 
 
 # ------------------------------------------------------------------------- unknown keys
@@ -408,7 +414,7 @@ def test_good_overrides():
     assert s.robots[0].controller.gains.kv == 20.0
     assert s.robots[1].controller.gains.kp == 49.0
     assert s.robots[1].initial.phi == 0.1
-    assert isinstance(s.robots[1].task.base, sc.LinePath)
+    assert isinstance(s.robots[1].task.build().base, Line)
     assert s.description == "with = sign"
 
 
@@ -597,7 +603,7 @@ def test_random_valid_scenarios_round_trip(g, force, amp, base, heading, rho, an
     r = s.robots[0]
     assert r.controller.gains.model_dump() == g
     assert r.task.force == force and r.disturbances[0].amplitude == amp
-    assert math.hypot(*s.environment.walls[0].normal) == pytest.approx(1.0)
+    assert math.hypot(*s.environment.walls[0].build().normal) == pytest.approx(1.0)
     d = s.to_dict()
     assert sc.from_dict(d) == s
     assert sc.loads(yaml.safe_dump(d)) == s

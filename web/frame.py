@@ -29,43 +29,18 @@ TRANSPORT_SERIES: dict[str, tuple[str, str]] = {
 }
 
 
-def payload_outline(spec: Mapping[str, Any]) -> np.ndarray:
-    """The outline (K, 2) of a scenario's ``payload`` block in the payload frame (m)."""
-    shape = spec.get("shape") or {}
-    kind = shape.get("kind")
-    if kind == "box":
-        a, b = (float(v) / 2 for v in shape["size"])
-        return np.array([(-a, -b), (a, -b), (a, b), (-a, b)])
-    if kind == "polygon":
-        return np.asarray(shape["vertices"], float).reshape(-1, 2)
-    if kind == "circle":
-        th = np.linspace(0, 2 * np.pi, 40, endpoint=False)
-        return float(shape["radius"]) * np.column_stack([np.cos(th), np.sin(th)])
-    raise ValueError(f"unknown payload shape kind {kind!r}; known: 'box', 'polygon', 'circle'")
+def payload_outline(view: Mapping[str, Any] | None) -> np.ndarray | None:
+    """The payload's outline (K, 2) in its own frame (m), from a run's view data
+    (:meth:`fleet.scenario.Setup.view`); None without a payload."""
+    pay = (view or {}).get("payload")
+    return None if pay is None else np.asarray(pay["outline"], float).reshape(-1, 2)
 
 
-def obstacle_outlines(env: Mapping[str, Any]) -> list[tuple[str, np.ndarray]]:
-    """``(name, outline (K, 2))`` in the world frame (m) of a scenario's obstacles; a segment
-    is the rectangle of its thickness."""
-    out = []
-    for ob in env.get("obstacles") or []:
-        kind = ob.get("kind")
-        if kind == "box":
-            a, b = (float(v) / 2 for v in ob["size"])
-            c, s = np.cos(ob.get("angle", 0.0)), np.sin(ob.get("angle", 0.0))
-            local = np.array([(-a, -b), (a, -b), (a, b), (-a, b)])
-            pts = np.asarray(ob["center"], float) + local @ np.array([[c, s], [-s, c]])
-        elif kind == "polygon":
-            pts = np.asarray(ob["vertices"], float).reshape(-1, 2)
-        elif kind == "segment":
-            a, b = np.asarray(ob["a"], float), np.asarray(ob["b"], float)
-            u = (b - a) / max(float(np.linalg.norm(b - a)), 1e-12)
-            n = np.array([-u[1], u[0]]) * max(float(ob.get("radius", 0.05)), 0.01)
-            pts = np.array([a - n, b - n, b + n, a + n])
-        else:
-            continue
-        out.append((str(ob.get("name", kind)), pts))
-    return out
+def obstacle_outlines(view: Mapping[str, Any] | None) -> list[tuple[str, np.ndarray]]:
+    """``(name, outline (K, 2))`` in the world frame (m) of a run's obstacles, from its view
+    data."""
+    return [(str(o["name"]), np.asarray(o["outline"], float).reshape(-1, 2))
+            for o in (view or {}).get("obstacles", [])]
 
 
 @dataclass
@@ -128,7 +103,9 @@ class RecordingFrames:
         self.series_labels: dict[str, list[str]] = dict.fromkeys(SERIES, self.names)
         tracks_ = getattr(recording, "tracks", {}) or {}
         self.payload = tracks_.get("payload")
-        self.payload_spec = (recording.scenario or {}).get("payload")
+        from fleet.scenario import view_of
+
+        self.view = view_of(recording.scenario, getattr(recording, "view", None))
         self._tm = None
         if self.payload is not None and len(self.payload) and self.names == list(
                 recording.robot_names) and all("F_pin" in tr for tr in tracks):

@@ -52,45 +52,29 @@ def _on_body(pose: Sequence[float], p: Sequence[float]) -> np.ndarray:
 
 
 class Plan:
-    """What each robot of ``scenario`` (a :class:`fleet.scenario.Scenario`) is meant to do:
-    desired end-effector and axle positions at time ``t``, and the payload's pose."""
+    """What each robot of ``scenario`` (a :class:`fleet.scenario.Scenario`) is meant to do, from
+    its setup: desired end-effector and axle positions at time ``t``, and the payload's pose."""
 
     def __init__(self, scenario: Any) -> None:
-        self.scenario = scenario
-        self.names = [r.name for r in scenario.robots]
-        self.transport = getattr(scenario, "payload", None) is not None
-        if self.transport:
-            from fleet.scenario import assembly
-
-            self.pose_path = assembly.build_plan(scenario)
-            self.slots = [tuple(r.slot) for r in scenario.robots]
-            self.anchors = [tuple(r.anchor) for r in scenario.robots]
-        else:
-            from fleet.sim.world import build_plan
-
-            self.plans = [build_plan(r) for r in scenario.robots]
+        self.setup = setup = scenario.setup
+        self.names = setup.names
+        self.transport = setup.transport
+        self.anchors = [r.pin.anchor for r in setup.robots] if self.transport else []
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """``(ee_des (N, 2), axle_des (N, 2), payload pose_des (3,) or None)`` at ``t`` (s)."""
-        if self.transport:
-            pose = self.pose_path.sample(t)[0]
-            ee = np.array([_on_body(pose, a) for a in self.anchors])
-            axle = np.array([_on_body(pose, s[:2]) for s in self.slots])
-            return ee, axle, np.asarray(pose, float)
-        ee = np.array([p.ee.sample(t)[0] for p in self.plans], float)
-        axle = np.array([p.base.sample(t)[0] for p in self.plans], float)
-        return ee, axle, None
+        ee, axle, pose = self.setup.planned(t)
+        return (np.array(ee, float), np.array(axle, float),
+                None if pose is None else np.asarray(pose, float))
 
-    def paths(self, duration: float, points: int = 200
+    def paths(self, view: dict[str, Any]
               ) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], np.ndarray | None]:
-        """Every robot's desired ``(ee, axle)`` path over the run, and the payload's."""
-        ts = np.linspace(0.0, duration, points)
-        samples = [self.at(float(t)) for t in ts]
-        ee = np.stack([s[0] for s in samples], axis=1)  # (N, points, 2)
-        axle = np.stack([s[1] for s in samples], axis=1)
-        plans = {n: (ee[i], axle[i]) for i, n in enumerate(self.names)}
-        pay = np.array([s[2][:2] for s in samples]) if self.transport else None
-        return plans, pay
+        """Every robot's desired ``(ee, axle)`` path over the run, and the payload's, from the
+        setup's view data."""
+        plans = {n: (np.asarray(p["ee"], float), np.asarray(p["axle"], float))
+                 for n, p in view["plans"].items()}
+        pay = view.get("payload")
+        return plans, (np.asarray(pay["path"], float)[:, :2] if pay is not None else None)
 
 
 class _History:
@@ -183,9 +167,10 @@ class LiveViewer(Viewer):
         params = [asdict(r.plant_params()) for r in scenario.robots]
         self.body = BodyParams.from_params(params)
         env = data.get("environment") or {}
-        plans, pay_plan = self.plan.paths(scenario.duration)
-        outline = payload_outline(data["payload"]) if self.plan.transport else None
-        self._com = (np.asarray(data["payload"].get("com") or (0.0, 0.0), float)
+        view = scenario.setup.view()
+        plans, pay_plan = self.plan.paths(view)
+        outline = payload_outline(view)
+        self._com = (np.asarray(scenario.setup.payload.com, float)
                      if self.plan.transport else None)
         series = dict(SERIES)
         labels: dict[str, list[str]] = dict.fromkeys(SERIES, names)
@@ -205,7 +190,7 @@ class LiveViewer(Viewer):
         super().__init__(server, names, params, env.get("walls") or [], plans,
                          title=title or f"live: {scenario.name} (run {run_id})",
                          series=series, series_labels=labels, payload=outline,
-                         payload_plan=pay_plan, obstacles=obstacle_outlines(env))
+                         payload_plan=pay_plan, obstacles=obstacle_outlines(view))
         self._control = bus.publisher(self.keys.control)
         self._subs = [
             bus.subscribe_callback(self.keys.telemetry, self._on_telemetry),

@@ -44,9 +44,7 @@ class ReplayViewer(Viewer):
                                     f.path("axle_des", f.t_start, f.t_end, 200))))
         env = scenario.get("environment") or {}
         walls = env.get("walls") or []
-        outline = None
-        if f.payload is not None and f.payload_spec:
-            outline = payload_outline(f.payload_spec)
+        outline = payload_outline(f.view) if f.payload is not None else None
         self._t = f.t_start
         self._playing = False
         self._speed = 1.0
@@ -60,7 +58,7 @@ class ReplayViewer(Viewer):
                          title=title or f"replay: {scenario.get('name', 'run')}",
                          series=f.series, series_labels=f.series_labels, payload=outline,
                          payload_plan=f.payload_path("pose_des", f.t_start, f.t_end, 200),
-                         obstacles=obstacle_outlines(env))
+                         obstacles=obstacle_outlines(f.view))
 
     # -- panel -------------------------------------------------------------------------------
 

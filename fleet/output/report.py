@@ -320,69 +320,44 @@ def _torques(rec: Recording, name: str, track: RobotTrack, path: Path) -> Path:
 
 # ---------------------------------------------------------------------------- transport
 PAYLOAD_POSES = 4  # instants at which the payload outline and the bases are drawn
-CIRCLE_SIDES = 48  # a circular payload or segment cap is drawn as a polygon
 SHARE_FLOOR = 0.01  # load shares are drawn where the total pin force exceeds this x its peak
 
 
-def _payload_outline(scenario: Any) -> np.ndarray | None:
-    """The payload outline (k, 2) in its own frame (m), from ``scenario["payload"]["shape"]``:
-    a box ``size`` [L, W] centred on the frame origin, a polygon's ``vertices``, or a circle's
-    ``radius``. None if the scenario does not say."""
+def _view(rec: Recording) -> dict[str, Any]:
+    """What the run's world said to draw (its setup's view data), or {} if nothing."""
+    from fleet.scenario import view_of
+
+    return view_of(rec.scenario, rec.view) or {}
+
+
+def _payload_outline(view: Mapping[str, Any]) -> np.ndarray | None:
+    """The payload outline (k, 2) in its own frame (m); None without a payload."""
+    pay = view.get("payload")
+    return None if pay is None else np.asarray(pay["outline"], dtype=float).reshape(-1, 2)
+
+
+def _obstacles(view: Mapping[str, Any]) -> list[tuple[str, np.ndarray]]:
+    """``(name, outline (k, 2), world frame, m)`` of each obstacle."""
+    return [(str(o["name"]), np.asarray(o["outline"], dtype=float).reshape(-1, 2))
+            for o in view.get("obstacles", [])]
+
+
+def _setpoints(rec: Recording, t: np.ndarray) -> list[tuple[list[str], np.ndarray]]:
+    """The internal-force setpoints the robots' strategies command over ``t``: one curve per
+    group of robots that command the same, with their names."""
+    from fleet.scenario import from_dict
+
     try:
-        shape = scenario["payload"]["shape"]
-        kind = shape["kind"]
-        if kind == "box":
-            length, width = (float(v) for v in shape["size"])
-            return 0.5 * np.array([[-length, -width], [length, -width], [length, width],
-                                   [-length, width]])  # fmt: skip
-        if kind == "polygon":
-            return np.asarray(shape["vertices"], dtype=float).reshape(-1, 2)
-        if kind == "circle":
-            a = np.linspace(0.0, 2 * math.pi, CIRCLE_SIDES, endpoint=False)
-            return float(shape["radius"]) * np.c_[np.cos(a), np.sin(a)]
-    except (KeyError, TypeError, ValueError):
-        pass
-    return None
-
-
-def _capsule(a: np.ndarray, b: np.ndarray, radius: float) -> np.ndarray:
-    """Outline of the segment ``ab`` thickened by ``radius`` (round caps)."""
-    d = b - a
-    ang = math.atan2(d[1], d[0])
-    half = np.linspace(-math.pi / 2, math.pi / 2, CIRCLE_SIDES // 2 + 1)
-    cap_b = b + radius * np.c_[np.cos(ang + half), np.sin(ang + half)]
-    cap_a = a + radius * np.c_[np.cos(ang + math.pi + half), np.sin(ang + math.pi + half)]
-    return np.concatenate([cap_b, cap_a])
-
-
-def _obstacles(scenario: Any) -> list[tuple[str, np.ndarray]]:
-    """``(name, outline (k, 2), world frame, m)`` of each of the scenario's
-    ``environment.obstacles``: a box (``center``, ``size``, ``angle``), a polygon
-    (``vertices``) or a segment (``a``, ``b``, ``radius``). Entries it cannot read are
-    skipped: the report draws what it can."""
-    env = scenario.get("environment") if isinstance(scenario, Mapping) else None
-    obs = env.get("obstacles") if isinstance(env, Mapping) else None
-    out: list[tuple[str, np.ndarray]] = []
-    for i, ob in enumerate(obs or []):
-        try:
-            kind, name = ob.get("kind"), str(ob.get("name", f"obstacle {i}"))
-            if kind == "box":
-                length, width = (float(v) for v in ob["size"])
-                c, s = math.cos(float(ob.get("angle", 0.0))), math.sin(float(ob.get("angle", 0.0)))
-                corners = 0.5 * np.array([[-length, -width], [length, -width], [length, width],
-                                          [-length, width]])  # fmt: skip
-                outline = corners @ np.array([[c, s], [-s, c]]) + np.asarray(ob["center"], float)
-            elif kind == "polygon":
-                outline = np.asarray(ob["vertices"], dtype=float).reshape(-1, 2)
-            elif kind == "segment":
-                outline = _capsule(np.asarray(ob["a"], float), np.asarray(ob["b"], float),
-                                   float(ob.get("radius", 0.0)))
-            else:
-                continue
-        except (KeyError, TypeError, ValueError, AttributeError):
+        setup = from_dict(rec.scenario).setup
+    except Exception:  # a scenario this version cannot read: no setpoints to draw
+        return []
+    curves: dict[bytes, tuple[list[str], np.ndarray]] = {}
+    for r in setup.robots:
+        if r.strategy is None or r.strategy.internal_setpoint(0.0) is None:
             continue
-        out.append((name, outline))
-    return out
+        y = np.array([r.strategy.internal_setpoint(float(x)) for x in t], dtype=float)
+        curves.setdefault(y.tobytes(), ([], y))[0].append(r.name)
+    return list(curves.values())
 
 
 def _on_body(pose: np.ndarray, local: np.ndarray) -> np.ndarray:
@@ -395,8 +370,9 @@ def _payload_plane(rec: Recording, names: list[str], path: Path,
                    walls: Mapping[str, Any]) -> Path:
     pay = rec.tracks["payload"]
     n = len(pay)
-    outline = _payload_outline(rec.scenario)
-    obstacles = _obstacles(rec.scenario)
+    view = _view(rec)
+    outline = _payload_outline(view)
+    obstacles = _obstacles(view)
     instants = np.unique(np.linspace(0, n - 1, PAYLOAD_POSES).round().astype(int))
     points = [pay.pose[:, :2], pay.pose_des[:, :2]]
     if outline is not None:
@@ -419,7 +395,7 @@ def _payload_plane(rec: Recording, names: list[str], path: Path,
     ax.plot(*pay.pose_des[:, :2].T, "--", color="0.55", lw=1.0, label="plan (payload frame)")
     if outline is not None:
         # a disc's turning shows only through a radius drawn on it
-        round_shape = rec.scenario["payload"]["shape"]["kind"] == "circle"
+        round_shape = bool(view["payload"].get("round"))
         reach = float(np.max(np.hypot(*outline.T)))
         for j, k in enumerate(instants):
             ax.add_patch(Polygon(_on_body(pay.pose[k], outline), closed=True, fill=False,
@@ -449,7 +425,6 @@ def _payload_plane(rec: Recording, names: list[str], path: Path,
 def _transport_time_figures(rec: Recording, names: list[str], report: Path) -> list[Path]:
     """The transport figures over time, from :func:`payload.metrics.transport_metrics`."""
     from payload.metrics import transport_metrics
-    from robot.sharing import squeeze_setpoint
 
     tm = transport_metrics(rec)
     t = tm.t
@@ -500,16 +475,8 @@ def _transport_time_figures(rec: Recording, names: list[str], report: Path) -> l
     ax.plot(t, tm.internal_norm, color="tab:purple", lw=1.3, label="internal |(I - G+ G) f|")
     ax.plot(t, np.linalg.norm(tm.manipulating.reshape(len(t), -1), axis=1), color="0.5",
             lw=0.9, label="manipulating |G+ G f|")
-    robots = rec.scenario.get("robots") if isinstance(rec.scenario, Mapping) else None
-    setpoints: dict[tuple[float, float], list[str]] = {}
-    for i, spec in enumerate(robots or []):
-        strat = spec.get("strategy") if isinstance(spec, Mapping) else None
-        if isinstance(strat, Mapping) and strat.get("kind") == "squeeze":
-            key = (float(strat.get("internal_force", 20.0)), float(strat.get("ramp", 2.0)))
-            setpoints.setdefault(key, []).append(str(spec.get("name", f"robot {i}")))
-    for (force, ramp), who in setpoints.items():
-        ax.plot(t, [squeeze_setpoint(float(x), force, ramp) for x in t], "--", color="k",
-                lw=1.0, label=f"squeeze setpoint ({', '.join(who)})")
+    for who, y in _setpoints(rec, t):
+        ax.plot(t, y, "--", color="k", lw=1.0, label=f"squeeze setpoint ({', '.join(who)})")
     ax.set_title("norm of the internal and manipulating parts of the pin forces f (2N)",
                  fontsize="medium")
     ax.set_ylabel("force [N]")

@@ -213,9 +213,11 @@ class Recorder:
     """Writes a run's recording to ``out_dir`` as the run goes.
 
     ``scenario`` is the resolved scenario (plain, YAML-able data), ``robots`` and ``walls`` the
-    names in scenario order. Call :meth:`robot_tick` at every tick of every robot,
-    :meth:`event` for run events, and :meth:`close` at the end, also when the run fails (or use
-    the recorder as a context manager). Not thread-safe.
+    names in scenario order, ``view`` what a viewer draws besides the ticks (outlines, planned
+    paths: :meth:`fleet.scenario.Setup.view`), kept in the file's metadata. Call
+    :meth:`robot_tick` at every tick of every robot, :meth:`event` for run events, and
+    :meth:`close` at the end, also when the run fails (or use the recorder as a context
+    manager). Not thread-safe.
 
     ``chunk_interval`` (s of simulation time) and ``chunk_size`` (bytes, uncompressed) bound what
     a killed writer loses; ``compression`` is ``"zstd"``, ``"lz4"`` or ``""``; ``fsync`` also
@@ -230,6 +232,7 @@ class Recorder:
         walls: Sequence[str] = (),
         *,
         tracks: Sequence[str] = (),
+        view: Mapping[str, Any] | None = None,
         chunk_interval: float = 0.5,
         chunk_size: int = 1 << 20,
         compression: str = "zstd",
@@ -303,6 +306,7 @@ class Recorder:
                     "tracks": json.dumps(list(self.track_names)),
                     "walls": json.dumps(walls),
                     "scenario": scenario_yaml,
+                    **({"view": json.dumps(_plain(view))} if view is not None else {}),
                 },
             )
             data = _record(meta)
@@ -674,6 +678,7 @@ class Recording:
     robot_names: list[str]
     wall_names: list[str]
     tracks: dict[str, RobotTrack] = field(default_factory=dict)
+    view: dict[str, Any] | None = None
 
 
 class _CorruptError(Exception):
@@ -786,6 +791,7 @@ def load(out_dir: str | os.PathLike[str]) -> Recording:
         scenario = yaml.safe_load(meta.get("scenario", "")) or {}
     robot_names = list(json.loads(meta["robots"])) if "robots" in meta else []
     wall_names = list(json.loads(meta["walls"])) if "walls" in meta else []
+    view = json.loads(meta["view"]) if "view" in meta else None
 
     robots: dict[str, RobotTrack] = {}
     tracks: dict[str, RobotTrack] = {}
@@ -814,6 +820,7 @@ def load(out_dir: str | os.PathLike[str]) -> Recording:
         robot_names=robot_names,
         wall_names=wall_names,
         tracks=tracks,
+        view=view,
     )
 
 

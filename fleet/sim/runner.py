@@ -16,7 +16,6 @@ from fleet.sim.loop import InProcessLink, Monitor, WorldLoop, finish_run
 from fleet.sim.node import RobotNode, TransportNode
 from fleet.sim.progress import Progress
 from fleet.sim.world import World
-from robot.controller import Gains, RedundancyController
 
 __all__ = ["RunResult", "build_nodes", "run"]
 
@@ -33,25 +32,14 @@ class RunResult:
 
 def build_nodes(scenario: Scenario) -> dict[str, RobotNode | TransportNode]:
     """One controller node per robot, each with its own belief of its parameters."""
-    from fleet.sim.world import build_plan
-
-    transport = scenario.payload is not None
-    if transport:
-        from fleet.scenario import assembly
-
-        plan = assembly.build_plan(scenario)
+    setup = scenario.setup
     nodes: dict[str, RobotNode | TransportNode] = {}
-    for i, spec in enumerate(scenario.robots):
-        c = spec.controller
-        gains = Gains(**c.gains.model_dump())
-        if transport:
-            strategy = assembly.build_strategy(scenario, i, plan)
-            ctrl = RedundancyController(spec.model_params(), strategy.gains(gains),
-                                        c.torque_limits)
-            nodes[spec.name] = TransportNode(spec.name, ctrl, strategy)
+    for r in setup.robots:
+        if setup.transport:
+            nodes[r.name] = TransportNode(r.name, r.controller(), r.strategy_for())
         else:
-            ctrl = RedundancyController(spec.model_params(), gains, c.torque_limits)
-            nodes[spec.name] = RobotNode(spec.name, ctrl, build_plan(spec))
+            assert r.task is not None
+            nodes[r.name] = RobotNode(r.name, r.controller(), r.task)
     return nodes
 
 

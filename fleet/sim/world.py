@@ -12,13 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleet.scenario import RobotSpec, Scenario
-from robot.ik import initial_q
+from fleet.scenario import Scenario
 from robot.plan import TaskPlan
-from robot.plant import EEForces, Plant, PlantState, Wall, make_disturbance
-from robot.trajectory import make_path
+from robot.plant import EEForces, Plant, PlantState
 
-__all__ = ["Reading", "World", "build_plan", "build_walls"]
+__all__ = ["Reading", "World"]
 
 
 @dataclass(frozen=True)
@@ -31,42 +29,6 @@ class Reading:
     q: tuple[float, ...]
     zd: tuple[float, ...]
     F: tuple[float, float]
-
-
-def _fields(model) -> dict:
-    d = model.model_dump()
-    d.pop("kind", None)
-    return d
-
-
-def build_plan(spec: RobotSpec) -> TaskPlan:
-    """The task plan of one robot from its scenario entry."""
-    task = spec.task
-    return TaskPlan(
-        ee=make_path(task.ee.kind, **_fields(task.ee)),
-        base=make_path(task.base.kind, **_fields(task.base)),
-        force=(float(task.force[0]), float(task.force[1])),
-    )
-
-
-def build_walls(scenario: Scenario) -> tuple[Wall, ...]:
-    return tuple(
-        Wall(point=tuple(w.point), normal=tuple(w.normal), stiffness=w.stiffness,
-             damping=w.damping, measured=w.measured, name=w.name)
-        for w in scenario.environment.walls
-    )
-
-
-def initial_state(spec: RobotSpec, plan: TaskPlan) -> PlantState:
-    """At rest, axle midpoint on the base path's start, end-effector on its path's start."""
-    params = spec.plant_params()
-    axle = plan.base.sample(0.0)[0]
-    phi = spec.initial.phi
-    if phi is None:
-        phi = plan.base.unicycle(0.0).phi
-    elbow = 1 if spec.initial.elbow == "positive" else -1
-    q0 = initial_q(params, axle, float(phi), plan.ee.sample(0.0)[0], elbow)
-    return PlantState.at_rest(q0)
 
 
 _NO_FORCES = EEForces((0.0, 0.0), (0.0, 0.0), (), ())
@@ -118,37 +80,31 @@ class World:
         self.substeps = scenario.control_every
         self.control_period = self.dt * self.substeps
         self.n_ticks = scenario.n_steps // self.substeps
-        self.walls = build_walls(scenario)
-        self.names = [r.name for r in scenario.robots]
+        setup = scenario.setup
+        self.setup = setup
+        self.walls = setup.walls
+        self.names = setup.names
         self.plants: dict[str, Plant] = {}
         self._refs: dict[str, _TaskRefs | _StrategyRefs] = {}
         self._q: dict[str, list[float]] = {}
         self._zd: dict[str, list[float]] = {}
         self.payload = None
         self.tracks: list[str] = []
-        transport = scenario.payload is not None
+        transport = setup.transport
         if transport:
-            from fleet.scenario import assembly
-
-            self.plan = assembly.build_plan(scenario)
-            self.payload = assembly.build_payload_world(scenario)
+            self.plan = setup.plan
+            self.payload = setup.payload_world()
             self.tracks = ["payload"]
-            self._obstacles = assembly.obstacles(scenario)
-            self._obstacle_boxes = [_bounding_box(ob.vertices, ob.radius)
-                                    for ob in self._obstacles]
-        for i, spec in enumerate(scenario.robots):
-            dist = [make_disturbance(d.kind, **_fields(d)) for d in spec.disturbances]
-            self.plants[spec.name] = Plant(spec.plant_params(), self.walls, dist)
+            self._obstacles = list(setup.obstacles)
+            self._obstacle_boxes = [ob.bounding_box() for ob in self._obstacles]
+        for r in setup.robots:
+            self.plants[r.name] = r.plant(self.walls)
             if transport:
-                q0 = assembly.robot_start(scenario, i)
-                self._refs[spec.name] = _StrategyRefs(assembly.build_strategy(scenario, i,
-                                                                              self.plan))
+                self._refs[r.name] = _StrategyRefs(r.strategy_for())
             else:
-                plan = build_plan(spec)
-                self._refs[spec.name] = _TaskRefs(plan)
-                q0 = initial_state(spec, plan).q
-            self._q[spec.name] = [float(x) for x in q0]
-            self._zd[spec.name] = [0.0, 0.0, 0.0, 0.0]
+                self._refs[r.name] = _TaskRefs(r.task)
+            self._q[r.name] = list(r.q0)
+            self._zd[r.name] = [0.0, 0.0, 0.0, 0.0]
         self.tick = 0
         self._forces: dict[str, EEForces] = {}
         if transport:
@@ -173,7 +129,8 @@ class World:
         from fleet.recording import Recorder
 
         return Recorder(out_dir, scenario=self.scenario.to_dict(), robots=self.names,
-                        walls=[w.name for w in self.walls], tracks=self.tracks)
+                        walls=[w.name for w in self.walls], tracks=self.tracks,
+                        view=self.setup.view())
 
     def state(self, name: str) -> PlantState:
         return PlantState(self.t, np.array(self._q[name]), np.array(self._zd[name]))
@@ -341,10 +298,9 @@ class World:
         """Robot footprints against each other and the static obstacles; a new contact is a
         ``collision`` event, its end a ``collision_end``. Bounding boxes screen the pairs: the
         exact tests, which cost far more, run only where the boxes come within 1 nm."""
-        from fleet.scenario.assembly import footprint_vertices
-        from payload.geometry import convex_overlap, shape_overlap
+        from payload.geometry import convex_overlap
 
-        feet = [footprint_vertices(spec, self._q[spec.name]) for spec in self.scenario.robots]
+        feet = [r.footprint.vertices(self._q[r.name]) for r in self.setup.robots]
         boxes = [_bounding_box(f) for f in feet]
         now: set[tuple[str, str]] = set()
         names = self.names
@@ -354,8 +310,7 @@ class World:
                 if _boxes_meet(box, boxes[j]) and convex_overlap(feet[i], feet[j]):
                     now.add((a, names[j]))
             for ob, ob_box in zip(self._obstacles, self._obstacle_boxes):
-                if _boxes_meet(box, ob_box) and shape_overlap(feet[i], ob.vertices, ob.radius,
-                                                              ob.segment):
+                if _boxes_meet(box, ob_box) and ob.overlaps(feet[i]):
                     now.add((a, ob.name))
         self._new_collisions = sorted(now - self._collisions)
         self._ended_collisions = sorted(self._collisions - now)

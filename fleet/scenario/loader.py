@@ -1,0 +1,422 @@
+"""Reading scenario files: YAML with limits and line numbers, ``--set`` overrides, and the
+validation errors that name the file, the line, the key path and a fix.
+
+YAML is read with a subclass of ``yaml.SafeLoader`` (so no arbitrary objects) that also rejects
+duplicate keys and reads YAML 1.2 floats such as ``1e-3`` and ``1.0e3`` as numbers (plain
+PyYAML reads them as strings, which the strict models would then refuse).
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import re
+import types
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Annotated, Any, Union, get_args, get_origin
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from fleet.scenario.base import Issue, PathError, ScenarioError, format_path
+from fleet.scenario.models import FAMILIES
+from fleet.scenario.schema import Scenario
+
+__all__ = ["load", "loads", "from_dict", "json_schema", "parse_override", "apply_override"]
+
+
+# ---------------------------------------------------------------------------------- public API
+def load(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
+    """Read and validate the scenario file at ``path``.
+
+    ``overrides`` are ``KEY.PATH=VALUE`` strings applied to the file's data before validation:
+    the value is read as YAML (``20``, ``[1, 2]``, ``{kind: hold, point: [0, 1]}``), list
+    indices are numbers (``robots.0.controller.gains.kv=20``; ``robots[0]....`` also works).
+    Raises :class:`ScenarioError` for any problem.
+    """
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(source, [Issue("", "scenario file not found")]) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(source, [Issue("", f"cannot read the scenario file: {e}")]) from None
+    return loads(text, source=source, overrides=overrides)
+
+
+def loads(text: str, source: str = "<string>", overrides: Sequence[str] = ()) -> Scenario:
+    """Validate the scenario in the YAML ``text``; ``source`` names it in error messages."""
+    data, lines = _parse_yaml(text, source)
+    return _validate(data, source, overrides, lines)
+
+
+def from_dict(
+    data: Mapping[str, Any], source: str = "<dict>", overrides: Sequence[str] = ()
+) -> Scenario:
+    """Validate a scenario given as plain data (e.g. :meth:`Scenario.to_dict` output)."""
+    return _validate(copy.deepcopy(dict(data)), source, overrides, {})
+
+
+def json_schema() -> dict[str, Any]:
+    """JSON Schema (draft 2020-12) of a scenario file, with a description (and unit) on every
+    field, for editors to complete and check YAML. Checks that JSON Schema cannot express
+    (reach, finiteness, period multiples, unique names) are only done by :func:`load`."""
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            **Scenario.model_json_schema()}
+
+
+# ------------------------------------------------------------------------------------- YAML
+class _Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that rejects duplicate keys and reads YAML 1.2 floats (``1e-3``)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = seen.get(key)
+            except TypeError:  # unhashable key: the base constructor reports it
+                continue
+            if first is not None:
+                raise yaml.constructor.ConstructorError(
+                    "while constructing a mapping", node.start_mark,
+                    f"found duplicate key {key!r} (first given on line {first})",
+                    key_node.start_mark,
+                )
+            seen[key] = key_node.start_mark.line + 1
+        return super().construct_mapping(node, deep=deep)
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^(?:[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+|[-+]?\.[0-9_]+[eE][-+]?[0-9]+)$"),
+    list("-+0123456789."),
+)
+
+_Lines = dict[tuple[str | int, ...], int]
+
+
+def _parse_yaml(text: str, source: str) -> tuple[Any, _Lines]:
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()
+        data = loader.construct_document(node) if node is not None else None
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        what = e.problem or e.context or "invalid YAML"
+        if e.context and e.problem and e.problem.startswith("but "):
+            what = f"{e.context}, {e.problem}"  # "expected a single document, but found ..."
+        if mark is not None:
+            what += f" (column {mark.column + 1})"
+        if e.context and e.context_mark is not None and e.context.startswith("while "):
+            what += f", {e.context} that starts on line {e.context_mark.line + 1}"
+        line = mark.line + 1 if mark is not None else None
+        raise ScenarioError(source, [Issue("", f"YAML error: {what}", line)]) from None
+    except yaml.YAMLError as e:
+        raise ScenarioError(source, [Issue("", f"YAML error: {e}")]) from None
+    finally:
+        loader.dispose()
+    lines: _Lines = {}
+    if node is not None:
+        _line_map(node, (), lines, set())
+    return data, lines
+
+
+def _line_map(node: yaml.Node, path: tuple[str | int, ...], out: _Lines, active: set[int]) -> None:
+    """Record the 1-based line of every key and list item, by its key path."""
+    out.setdefault(path, node.start_mark.line + 1)
+    if id(node) in active:  # a recursive alias
+        return
+    active.add(id(node))
+    if isinstance(node, yaml.MappingNode):
+        for key_node, value_node in node.value:
+            if isinstance(key_node, yaml.ScalarNode):
+                out[path + (key_node.value,)] = key_node.start_mark.line + 1
+                _line_map(value_node, path + (key_node.value,), out, active)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            _line_map(item, path + (i,), out, active)
+    active.discard(id(node))
+
+
+# -------------------------------------------------------------------------------- overrides
+_SEGMENT = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*|[0-9]+")
+
+
+def parse_override(text: str) -> tuple[tuple[str | int, ...], Any]:
+    """``"robots.0.controller.gains.kv=20"`` -> ``(("robots", 0, ...), 20)``."""
+    key, eq, raw = text.partition("=")
+    if not eq:
+        raise ValueError("expected KEY.PATH=VALUE")
+    dotted = re.sub(r"\[([0-9]+)\]", r".\1", key.strip())
+    segments = dotted.split(".")
+    if not all(_SEGMENT.fullmatch(s) for s in segments):
+        raise ValueError(
+            f"bad key path {key.strip()!r}: expected keys and list indices separated by dots, "
+            "e.g. robots.0.controller.gains.kv"
+        )
+    try:
+        value = yaml.load(raw, Loader=_Loader)  # a SafeLoader subclass
+    except yaml.YAMLError as e:
+        raise ValueError(f"the value {raw!r} is not valid YAML: {e}") from None
+    return tuple(int(s) if s.isdigit() else s for s in segments), value
+
+
+def apply_override(data: Any, path: tuple[str | int, ...], value: Any) -> None:
+    node = data
+    for i, part in enumerate(path):
+        here = format_path(path[:i]) or "the top level"
+        last = i == len(path) - 1
+        if isinstance(part, int):
+            if not isinstance(node, list):
+                raise ValueError(f"{here} is not a list, so it has no item [{part}]")
+            if part >= len(node):
+                raise ValueError(f"{here} has {len(node)} item(s), so it has no item [{part}]")
+            if last:
+                node[part] = value
+            else:
+                node = node[part]
+        else:
+            if not isinstance(node, dict):
+                kind = "a list (use an index)" if isinstance(node, list) else "not a mapping"
+                raise ValueError(f"{here} is {kind}, so it has no key {part!r}")
+            if last:
+                node[part] = value
+            else:
+                if part not in node:
+                    if isinstance(path[i + 1], int):
+                        raise ValueError(f"{format_path(path[:i + 1])} is not in the scenario, "
+                                         f"so it has no item [{path[i + 1]}]")
+                    node[part] = {}  # a block left out of the file: validation checks its keys
+                node = node[part]
+
+
+# --------------------------------------------------------------------------------- validation
+def _validate(data: Any, source: str, overrides: Sequence[str], lines: _Lines) -> Scenario:
+    if isinstance(overrides, str):
+        raise TypeError("overrides must be a sequence of 'KEY.PATH=VALUE' strings, not one string")
+    if data is None:
+        raise ScenarioError(source, [Issue("", "the scenario is empty")])
+    if not isinstance(data, dict):
+        raise ScenarioError(source, [Issue(
+            "", f"the scenario must be a mapping of keys (name, robots, ...), got "
+            f"{_describe(data)}", 1 if lines else None)])
+    applied: list[tuple[tuple[str | int, ...], str]] = []
+    problems = []
+    for text in overrides:
+        try:
+            path, value = parse_override(text)
+            apply_override(data, path, value)
+        except ValueError as e:
+            problems.append(Issue("", f"override {text!r}: {e}"))
+            continue
+        applied.append((path, text))
+    if problems:
+        raise ScenarioError(source, problems)
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as e:
+        errors = e.errors()
+        # A list whose items failed also reports "too short" (no valid items); drop that echo.
+        nested = {tuple(err["loc"][:n]) for err in errors for n in range(len(err["loc"]))}
+        errors = [err for err in errors
+                  if not (err["type"] == "too_short" and tuple(err["loc"]) in nested)]
+        issues = list(dict.fromkeys(_issue(err, lines, applied) for err in errors))
+        issues.sort(key=lambda i: math.inf if i.line is None else i.line)
+        raise ScenarioError(source, issues) from None
+
+
+def _issue(err: Any, lines: _Lines, applied: list[tuple[tuple[str | int, ...], str]]) -> Issue:
+    loc = tuple(err["loc"])
+    kind = err["type"]
+    ctx = err.get("ctx") or {}
+    cause = ctx.get("error")
+    if isinstance(cause, PathError):
+        loc += cause.subpath
+    if kind == "missing" and loc and isinstance(loc[-1], int):
+        loc, kind = loc[:-1], "too_short"  # a fixed-length vector with items missing
+    path, tp = _walk(loc)
+    message = _message(kind, err, ctx, loc, tp)
+    if kind == "union_tag_invalid":
+        path = path + ("kind",)
+    for opath, text in applied:
+        # the override set this value or a block holding it, or the value holds the override
+        if path[: len(opath)] == opath or (path and opath[: len(path)] == path):
+            message += f" (set by override {text!r})"
+            break
+    return Issue(format_path(path), message, _line(lines, path))
+
+
+def _message(kind: str, err: Any, ctx: Mapping[str, Any], loc: tuple[str | int, ...],
+             tp: Any) -> str:
+    """What is wrong, in the file's terms; ``loc`` is pydantic's location, ``tp`` the type
+    there."""
+    given = f", got {_describe(err['input'])}"
+    if kind == "extra_forbidden":
+        parent = _single(_walk(loc[:-1])[1])
+        return "unknown key" + _key_hint(str(loc[-1]), parent)
+    if kind == "missing":
+        return "required key missing"
+    if kind in ("union_tag_invalid", "union_tag_not_found"):
+        expected = re.findall(r"'([^']*)'", ctx.get("expected_tags", ""))
+        if not expected:
+            expected = [k for k in map(_kind_of, _union_members(_unwrap(tp))) if k]
+        family, known = FAMILIES.get(frozenset(expected), ("", tuple(expected)))
+        what = f"{family} kind" if family else "kind"
+        listing = f"known {what}s: {', '.join(known)}"
+        if kind == "union_tag_not_found":
+            return f"'kind' missing; {listing}"
+        tag = str(ctx.get("tag"))
+        return f"unknown {what} {tag!r}{_did_you_mean(tag, known)}; {listing}"
+    if kind in ("value_error", "assertion_error"):
+        cause = ctx.get("error")
+        return cause.message if isinstance(cause, PathError) else str(cause)
+    if kind == "literal_error":
+        options = re.findall(r"'([^']*)'", ctx.get("expected", ""))
+        value = err["input"]
+        hint = _did_you_mean(value, options) if isinstance(value, str) else ""
+        return f"expected one of {', '.join(options)}{given}{hint}"
+    if kind in ("too_short", "too_long"):
+        args = get_args(_single(tp)) if get_origin(_single(tp)) is tuple else ()
+        if args and ... not in args:  # a fixed-length vector
+            return f"expected exactly {len(args)} numbers{given}"
+        if kind == "too_short":
+            return f"expected at least {ctx.get('min_length')} item(s){given}"
+        return f"expected at most {ctx.get('max_length')} item(s){given}"
+    simple = {
+        "float_type": "expected a number",
+        "int_type": "expected an integer",
+        "string_type": "expected a string",
+        "bool_type": "expected true or false",
+        "tuple_type": "expected a list",
+        "list_type": "expected a list",
+        "model_type": "expected a mapping of keys",
+        "model_attributes_type": "expected a mapping of keys",
+        "dict_type": "expected a mapping of keys",
+        "finite_number": "expected a finite number",
+        "string_pattern_mismatch": f"must match {ctx.get('pattern')}",
+    }
+    if kind in simple:
+        return simple[kind] + given
+    bounds = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<",
+              "less_than_equal": "<="}
+    if kind in bounds:
+        limit = next(iter(ctx.values()))
+        return f"must be {bounds[kind]} {limit}{given}"
+    return f"{err['msg']}{given}"
+
+
+def _key_hint(key: str, parent: Any) -> str:
+    if not (isinstance(parent, type) and issubclass(parent, BaseModel)):
+        return ""
+    allowed = list(parent.model_fields)
+    close = _did_you_mean(key, allowed)
+    if not close:  # the key may belong one level down (``controller.kv`` for ``gains.kv``)
+        deeper = [f"{name}.{key}" for name, f in parent.model_fields.items()
+                  if _is_model(_unwrap(f.annotation)) and key in _unwrap(f.annotation).model_fields]
+        if deeper:
+            close = f" (did you mean {deeper[0]!r}?)"
+    return f"{close}; allowed keys: {', '.join(allowed)}" if allowed else close
+
+
+def _did_you_mean(word: str, options: Sequence[str]) -> str:
+    by_lower = {o.lower(): o for o in options}
+    close = difflib.get_close_matches(word.lower(), list(by_lower), n=1, cutoff=0.6)
+    return f" (did you mean {by_lower[close[0]]!r}?)" if close else ""
+
+
+def _describe(value: Any) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return f"the string {value!r}"
+    if isinstance(value, Mapping):
+        return "a mapping"
+    if isinstance(value, (list, tuple)):
+        return f"a list of {len(value)} item(s)"
+    return type(value).__name__
+
+
+def _line(lines: _Lines, path: tuple[str | int, ...]) -> int | None:
+    for n in range(len(path), -1, -1):
+        if path[:n] in lines:
+            return lines[path[:n]]
+    return None
+
+
+# ------------------------------------------------------------- walking the models along a path
+def _unwrap(tp: Any) -> Any:
+    while get_origin(tp) is Annotated:
+        tp = get_args(tp)[0]
+    return tp
+
+
+def _is_model(tp: Any) -> bool:
+    return isinstance(tp, type) and issubclass(tp, BaseModel)
+
+
+def _kind_of(tp: Any) -> str | None:
+    f = tp.model_fields.get("kind") if _is_model(tp) else None
+    args = get_args(f.annotation) if f is not None else ()
+    return args[0] if len(args) == 1 and isinstance(args[0], str) else None
+
+
+def _union_members(tp: Any) -> tuple[Any, ...]:
+    if get_origin(tp) in (Union, types.UnionType):
+        return tuple(_unwrap(a) for a in get_args(tp) if a is not type(None))
+    return ()
+
+
+def _step(tp: Any, part: str | int) -> tuple[Any, bool]:
+    """The type one key below ``tp``, and whether ``part`` was a union tag (pydantic puts the
+    ``kind`` of a tagged union member into its error locations)."""
+    tp = _unwrap(tp)
+    members = _union_members(tp)
+    if members:
+        for m in members:
+            if isinstance(part, str) and _kind_of(m) == part:
+                return m, True
+        return (_step(members[0], part) if len(members) == 1 else (None, False))
+    if _is_model(tp):
+        if part in tp.model_fields:
+            return tp.model_fields[part].annotation, False
+        if part == _kind_of(tp):
+            return tp, True
+        return None, False
+    args = get_args(tp)
+    if get_origin(tp) is tuple and isinstance(part, int):
+        if len(args) == 2 and args[1] is ...:
+            return args[0], False
+        return (args[part] if part < len(args) else None), False
+    if get_origin(tp) is list and isinstance(part, int):
+        return args[0], False
+    return None, False
+
+
+def _walk(loc: tuple[str | int, ...]) -> tuple[tuple[str | int, ...], Any]:
+    """The user-facing key path of a pydantic location (tags removed) and the type there."""
+    tp: Any = Scenario
+    path: list[str | int] = []
+    for part in loc:
+        if tp is None:
+            path.append(part)
+            continue
+        tp, was_tag = _step(tp, part)
+        if not was_tag:
+            path.append(part)
+    return tuple(path), tp
+
+
+def _single(tp: Any) -> Any:
+    """``tp`` without ``Annotated`` and, for a one-member union, its member."""
+    tp = _unwrap(tp)
+    members = _union_members(tp)
+    return members[0] if len(members) == 1 else tp

@@ -1,0 +1,142 @@
+"""The run settings of a scenario: time stepping, scoring, fault handling, the Zenoh endpoints,
+telemetry and the live view."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from annotated_types import Ge, Gt, Le
+from pydantic import (
+    AllowInfNan,
+    Field,
+    Strict,
+    StringConstraints,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+from fleet.scenario.base import NonNegativeFloat, PathError, PositiveFloat, Spec
+
+__all__ = ["FaultsSpec", "MetricsSpec", "TelemetrySpec", "TimeSpec", "ViewerSpec", "ZenohSpec"]
+
+_Spec = Spec
+_PathError = PathError
+
+
+class TimeSpec(_Spec):
+    """Time stepping."""
+
+    physics_dt: PositiveFloat = Field(0.001, description="Physics integration step (s).")
+    control_period: PositiveFloat = Field(
+        0.001, description="Controller period (s), an integer multiple of physics_dt."
+    )
+    mode: Literal["inprocess", "lockstep", "realtime"] = Field(
+        "lockstep",
+        description="lockstep: a world process and one controller process per robot over "
+        "Zenoh, each tick waits for every controller (deterministic: records what inprocess "
+        "records); inprocess: one process, the controllers called directly; realtime: "
+        "distributed, paced to the wall clock, the newest command applied.",
+    )
+    deadline: PositiveFloat = Field(
+        1.0, description="Wall time (s) a controller has to answer: in lockstep, the world "
+        "waits this long for a tick's command; in realtime, a command older than this is "
+        "stale. Then the robot is faulted (see faults).",
+    )
+    actuation_delay: Annotated[int, Strict(), Ge(0), Le(1)] = Field(
+        0, description="Control ticks (0 or 1) between the sensor reading a command is "
+        "computed from and the period it is applied in; 1 is a real digital controller's "
+        "one-sample delay and lets the world step the physics while the controllers compute. "
+        "Deterministic in every mode.",
+    )
+
+    @field_validator("control_period")
+    @classmethod
+    def _multiple(cls, period: float, info: ValidationInfo) -> float:
+        dt = info.data.get("physics_dt")
+        if dt is None:
+            return period
+        ratio = period / dt
+        n = round(ratio)
+        if n < 1 or abs(ratio - n) > 1e-9 * ratio:
+            raise ValueError(
+                f"must be an integer multiple of physics_dt ({dt!r} s), got {period!r} s "
+                f"({ratio:.6g} steps); e.g. {max(n, 1) * dt!r}"
+            )
+        return period
+
+    @property
+    def control_every(self) -> int:
+        """Physics steps per control tick."""
+        return max(1, round(self.control_period / self.physics_dt))
+
+
+class MetricsSpec(_Spec):
+    """How the run is scored."""
+
+    settle_time: NonNegativeFloat = Field(
+        2.0, description="Time (s) excluded from the steady-state metrics; < duration."
+    )
+
+
+class FaultsSpec(_Spec):
+    """What the world does with a robot whose controller dies (its liveliness token goes away),
+    misses its deadline or reports an error: the robot is faulted for the rest of the run."""
+
+    policy: Literal["zero_torque", "brake", "hold_last"] = Field(
+        "zero_torque", description="The faulted robot's motor torques: zero_torque: all zero; "
+        "brake: viscous braking of every motor, -brake_gain times its rate; hold_last: the last "
+        "command received, held.")
+    on_fault: Literal["continue", "stop"] = Field(
+        "continue", description="continue: the run goes on; stop: the run ends at the fault "
+        "(not complete).")
+    brake_gain: PositiveFloat = Field(
+        2.0, description="Motor braking gain (N m s/rad) of the brake policy.")
+
+
+_Locator = Annotated[str, Strict(), StringConstraints(pattern=r"^[a-z][a-z0-9-]*/\S+$")]
+
+
+class ZenohSpec(_Spec):
+    """Zenoh endpoints of the distributed modes (locators such as ``tcp/127.0.0.1:7447``).
+
+    The world process listens on ``listen`` (default: tcp on 127.0.0.1, a free port) and
+    connects to ``connect``; each robot's controller connects to ``connect`` when given (e.g. a
+    ``zenohd`` router) or else to where the world listens. Multicast and gossip scouting are
+    off: only the endpoints given are used."""
+
+    mode: Literal["peer", "client"] = Field(
+        "peer", description="peer: processes connect to each other directly; client: through "
+        "the routers in connect.")
+    listen: tuple[_Locator, ...] = Field(
+        (), description="Where the world listens ([]: tcp/127.0.0.1 on a free port; peer only).")
+    connect: tuple[_Locator, ...] = Field(
+        (), description="Where every process connects (a router, or another host's world).")
+    lowlatency: Annotated[bool, Strict()] = Field(
+        True, description="Zenoh's low-latency transport (no QoS priorities): shorter round "
+        "trips; a peer or router without it still connects.")
+
+    @model_validator(mode="after")
+    def _check(self) -> ZenohSpec:
+        if self.mode == "client" and self.listen:
+            raise _PathError(("listen",), "a client does not listen; use mode: peer, or "
+                             "give only connect")
+        if self.mode == "client" and not self.connect:
+            raise _PathError(("connect",), "a client needs a router to connect to, e.g. "
+                             "[tcp/127.0.0.1:7447]")
+        return self
+
+
+class TelemetrySpec(_Spec):
+    """The downsampled live stream on ``fleet/<run>/telemetry`` (distributed modes)."""
+
+    rate: Annotated[float, Strict(), AllowInfNan(False), Gt(0), Le(60)] = Field(
+        30.0, description="Messages per second of wall time (Hz), at most 60.")
+
+
+class ViewerSpec(_Spec):
+    """The live browser view that ``fleet run`` starts unless ``--headless``."""
+
+    port: Annotated[int, Strict(), Ge(0), Le(65535)] | None = Field(
+        None, description="Port on 127.0.0.1 (0: any free one; null: 8080, or the next free); "
+        "--port overrides it.")

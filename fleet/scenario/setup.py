@@ -1,0 +1,244 @@
+"""The setup: a scenario compiled once into the runtime objects every part of a run uses.
+
+Validation, the world, the controller nodes, the live view and the report all take the
+:class:`Setup` of a scenario (``scenario.setup``) instead of re-deriving plans, strategies,
+shapes and initial states from the scenario's blocks. It is computed once per process (a
+scenario's validation builds it for a transport, to check the assembly) and is read-only:
+what changes during a run (a payload world, a strategy with state) is made from it afresh by
+whoever runs it (:meth:`Setup.payload_world`, :meth:`RobotSetup.strategy_for`).
+
+:meth:`Setup.view` is what a viewer or a report needs to draw the run (outlines, plan paths),
+as plain data; it goes into the recording's metadata, so a recording says how to draw itself.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from payload.obstacles import Obstacle
+from payload.world import Friction, PayloadBody, PayloadWorld, PinJoint
+from robot.controller import Gains, RedundancyController
+from robot.footprint import Footprint
+from robot.ik import UnreachableError, initial_q
+from robot.model import WMMParams
+from robot.plan import TaskPlan
+from robot.plant import Disturbance, Plant, Wall
+from robot.pose_path import PosePath
+from robot.sharing import PayloadBelief, SharingContext, Strategy
+
+if TYPE_CHECKING:
+    from fleet.scenario.schema import RobotSpec, Scenario
+
+__all__ = ["AssemblyError", "RobotSetup", "Setup", "compile_setup", "on_body"]
+
+Vec = tuple[float, float]
+VIEW_PATH_POINTS = 200  # samples of each planned path in the view data
+
+
+class AssemblyError(ValueError):
+    """A scenario that cannot be assembled; ``path`` is the scenario key."""
+
+    def __init__(self, path: tuple[str | int, ...], message: str) -> None:
+        self.path = path
+        self.message = message
+        super().__init__(message)
+
+
+def on_body(pose: Sequence[float], p: Sequence[float]) -> Vec:
+    """World position of the body-frame point ``p`` for the body pose ``(x, y, theta)``."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return (pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1])
+
+
+@dataclass(frozen=True)
+class RobotSetup:
+    """One robot, compiled: its plant (``params``) and the controller's model of it
+    (``model``), the gains its controller runs with (after its strategy's changes), its start
+    ``q0`` (7), and either its own ``task`` or, in a transport, its ``strategy`` (unbound) and
+    what it knows (``context``), its true ``pin`` (with the true anchor)."""
+
+    index: int
+    name: str
+    params: WMMParams
+    model: WMMParams
+    gains: Gains
+    torque_limits: tuple[float, float, float, float] | None
+    q0: tuple[float, ...]
+    footprint: Footprint
+    disturbances: tuple[Disturbance, ...]
+    task: TaskPlan | None = None
+    strategy: Strategy | None = None
+    context: SharingContext | None = None
+    pin: PinJoint | None = None
+
+    def plant(self, walls: Sequence[Wall]) -> Plant:
+        """A fresh simulated plant of this robot."""
+        return Plant(self.params, walls, self.disturbances)
+
+    def controller(self) -> RedundancyController:
+        """A fresh controller with the robot's model, gains and limits."""
+        return RedundancyController(self.model, self.gains, self.torque_limits)
+
+    def strategy_for(self) -> Strategy:
+        """This robot's strategy, bound to what it knows (a new one each call: it may keep
+        state)."""
+        assert self.strategy is not None and self.context is not None, "not a transport"
+        return self.strategy.bind(self.context)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """A scenario compiled once (see the module docstring). ``plan``, ``payload``, ``friction``
+    (its lever arm resolved), ``belief`` and ``pose0`` are None without a payload."""
+
+    robots: tuple[RobotSetup, ...]
+    walls: tuple[Wall, ...]
+    obstacles: tuple[Obstacle, ...]
+    duration: float
+    plan: PosePath | None = None
+    payload: PayloadBody | None = None
+    friction: Friction | None = None
+    belief: PayloadBelief | None = None
+    pose0: tuple[float, float, float] | None = None
+
+    @property
+    def transport(self) -> bool:
+        return self.payload is not None
+
+    @property
+    def names(self) -> list[str]:
+        return [r.name for r in self.robots]
+
+    def payload_world(self) -> PayloadWorld:
+        """A fresh pymunk payload world with one pin per robot, at the plan's start pose."""
+        assert self.payload is not None and self.pose0 is not None, "no payload"
+        pins = [r.pin for r in self.robots if r.pin is not None]
+        return PayloadWorld(self.payload, self.pose0, pins,
+                            self.friction if self.friction is not None else Friction(),
+                            self.obstacles)
+
+    def payload_outline(self) -> tuple[Vec, ...]:
+        """The payload's outline in its own frame (m)."""
+        assert self.payload is not None, "no payload"
+        return self.payload.shape.outline()
+
+    def planned(self, t: float) -> tuple[list[Vec], list[Vec], tuple[float, float, float] | None]:
+        """Every robot's desired end-effector and axle positions at ``t`` (s), and the
+        payload's planned pose (None without a payload)."""
+        if self.plan is not None:
+            pose = self.plan.sample(t)[0]
+            ee = [on_body(pose, r.pin.anchor) for r in self.robots]  # type: ignore[union-attr]
+            axle = [on_body(pose, r.context.slot[:2]) for r in self.robots]  # type: ignore[union-attr]
+            return ee, axle, pose
+        ee = [r.task.ee.sample(t)[0] for r in self.robots]  # type: ignore[union-attr]
+        axle = [r.task.base.sample(t)[0] for r in self.robots]  # type: ignore[union-attr]
+        return ee, axle, None
+
+    def view(self, points: int = VIEW_PATH_POINTS) -> dict[str, Any]:
+        """What a view or a report draws, as plain data (m, world frame unless said): the
+        payload's outline in its own frame and whether it is round, the obstacles' outlines,
+        every robot's planned end-effector and axle paths and the payload's planned path, each
+        sampled at ``points`` times over the run."""
+        ts = np.linspace(0.0, self.duration, points)
+        samples = [self.planned(float(t)) for t in ts]
+        out: dict[str, Any] = {
+            "obstacles": [{"name": o.name, "outline": [list(p) for p in o.outline()]}
+                          for o in self.obstacles],
+            "plans": {r.name: {"ee": [list(s[0][i]) for s in samples],
+                               "axle": [list(s[1][i]) for s in samples]}
+                      for i, r in enumerate(self.robots)},
+            "t": ts.tolist(),
+        }
+        if self.payload is not None:
+            out["payload"] = {"outline": [list(p) for p in self.payload_outline()],
+                              "round": self.payload.shape.round,
+                              "path": [list(s[2]) for s in samples]}  # type: ignore[arg-type]
+        return out
+
+
+# -------------------------------------------------------------------------------- compiling
+def _robot_task_start(r: RobotSpec, task: TaskPlan) -> tuple[float, ...]:
+    """At rest, axle midpoint on the base path's start, end-effector on its path's start."""
+    params = r.plant_params()
+    axle = task.base.sample(0.0)[0]
+    phi = r.initial.phi
+    if phi is None:
+        phi = task.base.unicycle(0.0).phi
+    elbow = 1 if r.initial.elbow == "positive" else -1
+    return tuple(float(x) for x in initial_q(params, axle, float(phi), task.ee.sample(0.0)[0],
+                                             elbow))
+
+
+def _robot_slot_start(r: RobotSpec, i: int, pose: tuple[float, float, float]
+                      ) -> tuple[float, ...]:
+    """At rest, axle midpoint on its slot of the payload's start pose, end-effector on its
+    (true) anchor."""
+    axle = on_body(pose, r.slot[:2])  # type: ignore[index]
+    phi = r.initial.phi if r.initial.phi is not None else pose[2] + r.slot[2]  # type: ignore[index]
+    anchor = on_body(pose, r.anchor)  # type: ignore[arg-type]
+    elbow = 1 if r.initial.elbow == "positive" else -1
+    try:
+        q = initial_q(r.plant_params(), axle, phi, anchor, elbow)
+    except UnreachableError as e:
+        raise AssemblyError(("robots", i, "anchor"), f"out of reach from slot {tuple(r.slot)}: "
+                            f"{e}") from None
+    return tuple(float(x) for x in q)
+
+
+def _belief(sc: Scenario, body: PayloadBody, friction: Friction) -> PayloadBelief:
+    """The payload as the robots believe it (the truth where the scenario says nothing)."""
+    b = sc.payload.belief  # type: ignore[union-attr]
+    return PayloadBelief(
+        mass=b.mass if b.mass is not None else body.mass,
+        inertia=b.inertia if b.inertia is not None else body.moment(),
+        com=tuple(b.com) if b.com is not None else (0.0, 0.0),  # type: ignore[arg-type]
+        mu=b.mu if b.mu is not None else friction.mu,
+        radius=friction.radius,  # type: ignore[arg-type]
+        viscous=friction.viscous,
+        g=friction.g,
+    )
+
+
+def compile_setup(sc: Scenario) -> Setup:
+    """Compile a validated scenario; :class:`AssemblyError` if a robot cannot reach its
+    anchor."""
+    walls = tuple(w.build() for w in sc.environment.walls)
+    obstacles = tuple(o.build() for o in sc.environment.obstacles)
+    robots: list[RobotSetup] = []
+    if sc.payload is None:
+        for i, r in enumerate(sc.robots):
+            task = r.task.build()  # type: ignore[union-attr]
+            robots.append(RobotSetup(
+                index=i, name=r.name, params=r.plant_params(), model=r.model_params(),
+                gains=r.controller.gains.build(), torque_limits=r.controller.torque_limits,
+                q0=_robot_task_start(r, task), footprint=r.footprint.build(),
+                disturbances=tuple(d.build() for d in r.disturbances), task=task))
+        return Setup(tuple(robots), walls, obstacles, sc.duration)
+
+    plan: PosePath = sc.plan.build()  # type: ignore[union-attr]
+    pose0 = sc.plan.build().initial_pose()  # type: ignore[union-attr]
+    body: PayloadBody = sc.payload.build()
+    friction = sc.payload.friction.build()
+    friction = replace(friction, radius=friction.lever_arm(body.shape))
+    belief = _belief(sc, body, friction)
+    anchors = tuple(tuple(map(float, r.anchor_belief if r.anchor_belief is not None
+                              else r.anchor)) for r in sc.robots)  # type: ignore[arg-type]
+    for i, r in enumerate(sc.robots):
+        strategy: Strategy = r.strategy.build()
+        ctx = SharingContext(index=i, plan=plan, belief=belief,
+                             anchors=anchors,  # type: ignore[arg-type]
+                             slot=tuple(map(float, r.slot)))  # type: ignore[arg-type]
+        robots.append(RobotSetup(
+            index=i, name=r.name, params=r.plant_params(), model=r.model_params(),
+            gains=strategy.gains(r.controller.gains.build()),
+            torque_limits=r.controller.torque_limits, q0=_robot_slot_start(r, i, pose0),
+            footprint=r.footprint.build(), disturbances=tuple(d.build() for d in r.disturbances),
+            strategy=strategy, context=ctx,
+            pin=replace(r.pin.build(), anchor=tuple(r.anchor))))  # type: ignore[arg-type]
+    return Setup(tuple(robots), walls, obstacles, sc.duration, plan=plan, payload=body,
+                 friction=friction, belief=belief, pose0=pose0)
