@@ -10,6 +10,7 @@ internal part does not depend on the point moments are taken about.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -76,9 +77,10 @@ def _max(x: np.ndarray) -> float | None:
     return float(np.max(x)) if x.size else None
 
 
-def transport_summary(tm: TransportMetrics) -> dict:
+def transport_summary(tm: TransportMetrics) -> dict[str, Any]:
     """The transport part of ``summary.json``."""
-    out = {
+    robots: dict[str, dict[str, float | None]] = {}
+    out: dict[str, Any] = {
         "payload": {
             "position_error_rms": _rms(tm.position_error),
             "position_error_max": _max(tm.position_error),
@@ -87,11 +89,11 @@ def transport_summary(tm: TransportMetrics) -> dict:
         },
         "internal_force_rms": _rms(tm.internal_norm),
         "internal_force_max": _max(tm.internal_norm),
-        "robots": {},
+        "robots": robots,
     }
     mag = np.linalg.norm(tm.forces, axis=2)
     for i, name in enumerate(tm.names):
-        out["robots"][name] = {
+        robots[name] = {
             "wrist_force_rms": _rms(mag[:, i]),
             "wrist_force_max": _max(mag[:, i]),
             "load_share_mean": (float(np.nanmean(tm.load_share[:, i]))

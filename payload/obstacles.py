@@ -28,7 +28,7 @@ OBSTACLES: Registry[type[Obstacle]] = Registry("obstacle kind")
 
 
 def _name() -> str:
-    return param(required=True, pattern=r"^[A-Za-z0-9_-]+$",  # type: ignore[no-any-return]
+    return param(required=True, pattern=r"^[A-Za-z0-9_-]+$",
                  doc="Unique obstacle name.")
 
 

@@ -108,7 +108,8 @@ class PayloadWorld:
         self.spec = body
         self.pins = tuple(pins)
         # the lever arm resolved for this shape, so that the hot loop reads a number
-        self.friction = friction = replace(friction, radius=friction.lever_arm(body.shape))
+        self._radius = friction.lever_arm(body.shape)
+        self.friction = friction = replace(friction, radius=self._radius)
         self.space = pymunk.Space()
         self.space.gravity = (0.0, 0.0)
         self.space.damping = 1.0
@@ -226,6 +227,7 @@ class PayloadWorld:
         fr = self.friction
         b = self.body
         m = self._mass
+        radius = self._radius
         vx, vy, w = self._velocity()
         fx = fy = tz = 0.0
         if fr.viscous > 0.0:  # implicit: exact decay of a linear damper over h
@@ -233,9 +235,9 @@ class PayloadWorld:
             nvx, nvy = vx * k, vy * k
             fx, fy = m * (nvx - vx) / h, m * (nvy - vy) / h
             vx, vy = nvx, nvy
-            if fr.radius > 0.0:
+            if radius > 0.0:
                 I = self._moment
-                kw = 1.0 / (1.0 + fr.viscous * fr.radius**2 * h / I)
+                kw = 1.0 / (1.0 + fr.viscous * radius**2 * h / I)
                 tz = I * (w * kw - w) / h
                 w = w * kw
         if fr.mu > 0.0:
@@ -247,9 +249,9 @@ class PayloadWorld:
                 fy -= j * vy / sp / h
                 vx -= j * vx / sp / m
                 vy -= j * vy / sp / m
-            if fr.radius > 0.0 and w != 0.0:
+            if radius > 0.0 and w != 0.0:
                 I = self._moment
-                jw = min(jmax * fr.radius, I * abs(w))
+                jw = min(jmax * radius, I * abs(w))
                 tz -= math.copysign(jw, w) / h
                 w -= math.copysign(jw, w) / I
         b.velocity = (vx, vy)

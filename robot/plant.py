@@ -124,11 +124,11 @@ DISTURBANCES: Registry[type[Disturbance]] = Registry("disturbance kind")
 
 
 def _start() -> float:
-    return param(0.0, ge=0, doc="Time (s) the force switches on.")  # type: ignore[no-any-return]
+    return param(0.0, ge=0, doc="Time (s) the force switches on.")
 
 
 def _stop() -> float | None:
-    return param(None, doc="Time (s) the force switches off; null: never.")  # type: ignore[no-any-return]
+    return param(None, doc="Time (s) the force switches off; null: never.")
 
 
 @DISTURBANCES.register("constant")
@@ -192,7 +192,7 @@ def make_disturbance(kind: str, **params: object) -> Disturbance:
     """Build a disturbance of a registered kind (lists accepted for tuples)."""
     cls = DISTURBANCES[kind]
     conv = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
-    return cls(**conv)  # type: ignore[arg-type]
+    return cls(**conv)
 
 
 @dataclass(frozen=True)

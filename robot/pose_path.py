@@ -144,7 +144,7 @@ def _peak_rates(sp) -> tuple[float, float]:
         inside = stationary[(np.abs(stationary.imag) < 1e-12) & (stationary.real > 0)
                             & (stationary.real < h)].real
         for tau in (0.0, h, *inside):
-            vx, vy, w = (np.polyval(v, tau) for v in vel)
+            vx, vy, w = (float(np.polyval(v, tau)) for v in vel)
             best_v = max(best_v, math.hypot(vx, vy))
             best_w = max(best_w, abs(w))
     return best_v, best_w
@@ -201,7 +201,7 @@ class WaypointsPose(PosePath):
             return self._last, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # type: ignore[attr-defined]
         sp = self._spline
         if t < 0.0:  # at rest on the first pose until the plan starts
-            return tuple(map(float, sp(0.0))), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # type: ignore[operator]
+            return tuple(map(float, sp(0.0))), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # type: ignore[operator, return-value]
         p, v, a = sp(t), sp(t, 1), sp(t, 2)  # type: ignore[operator]
         return (tuple(map(float, p)), tuple(map(float, v)),  # type: ignore[return-value]
                 tuple(map(float, a)))
@@ -215,7 +215,7 @@ def make_pose_path(kind: str, **params: object) -> PosePath:
         if isinstance(v, list):
             v = tuple(tuple(x) if isinstance(x, list) else x for x in v)
         conv[k] = v
-    return cls(**conv)  # type: ignore[arg-type]
+    return cls(**conv)
 
 
 def point_on_body(sample: PoseSample, p: Sequence[float]

@@ -138,4 +138,4 @@ def make_path(kind: str, **params: object) -> Path:
     """Build a path of a registered kind; tuples are accepted as lists."""
     cls = TRAJECTORIES[kind]
     conv = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
-    return cls(**conv)  # type: ignore[arg-type]
+    return cls(**conv)

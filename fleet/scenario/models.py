@@ -19,7 +19,7 @@ import dataclasses
 import types
 import typing
 from collections.abc import Mapping
-from typing import Annotated, Any, ClassVar, Literal, Union, get_args, get_origin
+from typing import Annotated, Any, ClassVar, Literal, Union, cast, get_args, get_origin
 
 from annotated_types import Ge, Gt, Le, Lt
 from pydantic import (
@@ -153,12 +153,13 @@ def spec_model(cls: type, kind: str | None = None, name: str | None = None,
             fields[key] = (tp, Field(**info))
         elif f.default_factory is not dataclasses.MISSING:
             sub = hints[f.name]
-            factory = spec_model(sub) if dataclasses.is_dataclass(sub) else f.default_factory
+            factory = (spec_model(sub) if isinstance(sub, type) and dataclasses.is_dataclass(sub)
+                       else f.default_factory)
             fields[key] = (tp, Field(default_factory=factory, **info))
         else:
             fields[key] = (tp, Field(f.default, **info))
     fields.update(extra or {})
-    model = create_model(  # type: ignore[call-overload]
+    model: Any = cast(Any, create_model)(
         name or cls.__name__,
         __base__=_TaggedRuntime if kind is not None else Runtime,
         __doc__=cls.__doc__,
@@ -179,7 +180,7 @@ def tagged_union(registry: Registry[Any], base: type, family: str, suffix: str) 
     members = tuple(
         spec_model(cls, kind, "".join(w.title() for w in kind.split("_")) + suffix)
         for kind, cls in kinds)
-    union = Annotated[Union[members], Field(discriminator="kind")]  # noqa: UP007
+    union = Annotated[Union[members], Field(discriminator="kind")]  # type: ignore[valid-type]  # noqa: UP007
     _UNIONS[base] = union
     FAMILIES[frozenset(k for k, _ in kinds)] = (family, tuple(k for k, _ in kinds))
     return union

@@ -40,7 +40,7 @@ import dataclasses
 import math
 import re
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
+from typing import TYPE_CHECKING, Annotated, Any, Literal, TypeAlias, Union
 
 from annotated_types import Ge
 from pydantic import (
@@ -106,23 +106,34 @@ _Spec = Spec
 _PathError = PathError
 
 # ------------------------------------------------------------------- blocks from the runtime
-TrajectorySpec = tagged_union(TRAJECTORIES, Path, "trajectory", "Path")
-"""A planar path of a point (end-effector or base axle midpoint), tagged by ``kind``."""
-DisturbanceSpec = tagged_union(DISTURBANCES, Disturbance, "disturbance", "Disturbance")
-"""An unmeasured end-effector force, tagged by ``kind``."""
-PlanSpec = tagged_union(POSE_PATHS, PosePath, "plan", "Plan")
-"""The shared plan: the desired payload trajectory, tagged by ``kind``."""
-ShapeSpec = tagged_union(SHAPES, Shape, "payload shape", "Shape")
-StrategySpec = tagged_union(STRATEGIES, Strategy, "strategy", "Strategy")
-"""A force-sharing strategy, tagged by ``kind``."""
-ObstacleSpec = tagged_union(OBSTACLES, Obstacle, "obstacle", "Obstacle")
-
-GainsSpec = spec_model(Gains)
-TaskSpec = spec_model(TaskPlan, name="TaskSpec")
-WallSpec = spec_model(Wall)
-PinSpec = spec_model(PinJoint, name="PinSpec")
-FrictionSpec = spec_model(Friction, name="FrictionSpec")
-FootprintSpec = spec_model(Footprint, name="FootprintSpec")
+# Made at import from the runtime classes, so a type checker cannot see them: to it, each is
+# a model of any shape (Any), which is what it is until a registry is read.
+if TYPE_CHECKING:
+    TrajectorySpec: TypeAlias = Any
+    DisturbanceSpec: TypeAlias = Any
+    PlanSpec: TypeAlias = Any
+    ShapeSpec: TypeAlias = Any
+    StrategySpec: TypeAlias = Any
+    ObstacleSpec: TypeAlias = Any
+    GainsSpec: TypeAlias = Any
+    TaskSpec: TypeAlias = Any
+    WallSpec: TypeAlias = Any
+    PinSpec: TypeAlias = Any
+    FrictionSpec: TypeAlias = Any
+    FootprintSpec: TypeAlias = Any
+else:
+    TrajectorySpec = tagged_union(TRAJECTORIES, Path, "trajectory", "Path")
+    DisturbanceSpec = tagged_union(DISTURBANCES, Disturbance, "disturbance", "Disturbance")
+    PlanSpec = tagged_union(POSE_PATHS, PosePath, "plan", "Plan")
+    ShapeSpec = tagged_union(SHAPES, Shape, "payload shape", "Shape")
+    StrategySpec = tagged_union(STRATEGIES, Strategy, "strategy", "Strategy")
+    ObstacleSpec = tagged_union(OBSTACLES, Obstacle, "obstacle", "Obstacle")
+    GainsSpec = spec_model(Gains)
+    TaskSpec = spec_model(TaskPlan, name="TaskSpec")
+    WallSpec = spec_model(Wall)
+    PinSpec = spec_model(PinJoint, name="PinSpec")
+    FrictionSpec = spec_model(Friction, name="FrictionSpec")
+    FootprintSpec = spec_model(Footprint, name="FootprintSpec")
 _EQUAL_SHARE = spec_model(STRATEGIES["equal_share"], "equal_share")
 TRAJECTORY_KINDS: tuple[str, ...] = tuple(k for k, _ in TRAJECTORIES.items())
 DISTURBANCE_KINDS: tuple[str, ...] = tuple(k for k, _ in DISTURBANCES.items())
@@ -227,9 +238,9 @@ class RedundancyResolutionController(_Spec):
     base tracking its path in the null space."""
 
     kind: Literal["redundancy_resolution"] = "redundancy_resolution"
-    gains: GainsSpec = Field(default_factory=GainsSpec,  # type: ignore[valid-type]
+    gains: GainsSpec = Field(default_factory=GainsSpec,
                              description="Controller gains.")
-    model: ParamOverrides = Field(  # type: ignore[valid-type]
+    model: ParamOverrides = Field(
         default_factory=ParamOverrides,
         description="The controller's belief: WMMParams changes on top of the plant's params "
         "({} = the exact plant model).",
@@ -255,11 +266,16 @@ FAMILIES[frozenset(CONTROLLER_KINDS)] = ("controller", CONTROLLER_KINDS)
 # --------------------------------------------------------------------------- payload transport
 Pose3 = tuple[Float, Float, Float]
 
-PayloadSpec = spec_model(PayloadBody, name="PayloadSpec", extra={
-    "friction": (FrictionSpec, Field(default_factory=FrictionSpec, description="Floor friction.")),
-    "belief": (BeliefSpec, Field(default_factory=BeliefSpec,
-                                 description="The robots' nominal payload, if not the truth.")),
-})
+if TYPE_CHECKING:
+    PayloadSpec: TypeAlias = Any
+else:
+    PayloadSpec = spec_model(PayloadBody, name="PayloadSpec", extra={
+        "friction": (FrictionSpec, Field(default_factory=FrictionSpec,
+                                         description="Floor friction.")),
+        "belief": (BeliefSpec, Field(default_factory=BeliefSpec,
+                                     description="The robots' nominal payload, if not the "
+                                     "truth.")),
+    })
 PayloadSpec.__doc__ = "The rigid payload the robots carry (a pymunk body in the floor plane)."
 
 
@@ -278,7 +294,7 @@ class RobotSpec(_Spec):
     """One wheeled mobile manipulator: its plant, controller, task and start."""
 
     name: Name = Field(description="Unique robot name.")
-    params: PlantParams = Field(  # type: ignore[valid-type]
+    params: PlantParams = Field(
         default_factory=PlantParams,
         description="The simulated plant: WMMParams fields ({} = the defaults).",
     )
@@ -295,7 +311,7 @@ class RobotSpec(_Spec):
         None, description="Where the robot believes its anchor is, if not where it is (a grasp "
         "error; m, payload frame).")
     pin: PinSpec = Field(default_factory=PinSpec, description="With a payload: the pin joint.")
-    strategy: StrategySpec = Field(default_factory=_EQUAL_SHARE,  # type: ignore[valid-type]
+    strategy: StrategySpec = Field(default_factory=_EQUAL_SHARE,
                                    description="With a payload: the force-sharing strategy.")
     footprint: FootprintSpec = Field(default_factory=FootprintSpec,
                                      description="The base outline for collision checks.")
@@ -330,6 +346,7 @@ class RobotSpec(_Spec):
     def initial_mount(self) -> tuple[float, float]:
         """Arm mount P_a (m) at t = 0: ``d + L_a`` ahead of the base path's start."""
         p, phi = self.plant_params(), self.initial_heading()
+        assert self.task is not None, "a robot with its own task"
         ax, ay = self.task.build().base.sample(0.0)[0]
         return (ax + (p.d + p.L_a) * math.cos(phi), ay + (p.d + p.L_a) * math.sin(phi))
 
@@ -346,6 +363,7 @@ class RobotSpec(_Spec):
     def _check_reach(self) -> None:
         lo, hi = self.plant_params().reach
         px, py = self.initial_mount()
+        assert self.task is not None, "a robot with its own task"
         ex, ey = self.task.build().ee.sample(0.0)[0]
         dist = math.hypot(ex - px, ey - py)
         if lo < dist < hi:
@@ -368,7 +386,7 @@ class RobotSpec(_Spec):
 class EnvironmentSpec(_Spec):
     """What the robots meet in the world."""
 
-    walls: tuple[WallSpec, ...] = Field(  # type: ignore[valid-type]
+    walls: tuple[WallSpec, ...] = Field(
         (), description="Compliant walls acting on end-effectors.")
     obstacles: tuple[ObstacleSpec, ...] = Field(
         (), description="Static obstacles the payload collides with and the robots' bases must "

@@ -178,9 +178,10 @@ def _robot_slot_start(r: RobotSpec, i: int, pose: tuple[float, float, float]
                       ) -> tuple[float, ...]:
     """At rest, axle midpoint on its slot of the payload's start pose, end-effector on its
     (true) anchor."""
-    axle = on_body(pose, r.slot[:2])  # type: ignore[index]
-    phi = r.initial.phi if r.initial.phi is not None else pose[2] + r.slot[2]  # type: ignore[index]
-    anchor = on_body(pose, r.anchor)  # type: ignore[arg-type]
+    assert r.slot is not None and r.anchor is not None  # checked by the schema
+    axle = on_body(pose, r.slot[:2])
+    phi = r.initial.phi if r.initial.phi is not None else pose[2] + r.slot[2]
+    anchor = on_body(pose, r.anchor)
     elbow = 1 if r.initial.elbow == "positive" else -1
     try:
         q = initial_q(r.plant_params(), axle, phi, anchor, elbow)
@@ -196,7 +197,7 @@ def _belief(sc: Scenario, body: PayloadBody, friction: Friction) -> PayloadBelie
     return PayloadBelief(
         mass=b.mass if b.mass is not None else body.mass,
         inertia=b.inertia if b.inertia is not None else body.moment(),
-        com=tuple(b.com) if b.com is not None else (0.0, 0.0),  # type: ignore[arg-type]
+        com=tuple(b.com) if b.com is not None else (0.0, 0.0),
         mu=b.mu if b.mu is not None else friction.mu,
         radius=friction.radius,  # type: ignore[arg-type]
         viscous=friction.viscous,

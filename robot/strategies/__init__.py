@@ -16,4 +16,4 @@ __all__ = ["STRATEGIES", "EqualShare", "LeaderFollower", "Motion", "Squeeze", "m
 
 def make_strategy(kind: str, ctx: SharingContext, **params: object) -> Strategy:
     """A strategy of a registered kind with ``params``, bound to the robot of ``ctx``."""
-    return STRATEGIES[kind](**params).bind(ctx)  # type: ignore[arg-type]
+    return STRATEGIES[kind](**params).bind(ctx)
