@@ -1,17 +1,18 @@
-"""The force-sharing strategies, one file each; importing this package registers every kind in
-:data:`robot.sharing.STRATEGIES`. A new strategy is one file here (a registered dataclass of its
-parameters, subclassing :class:`robot.sharing.Strategy`) and its line below."""
+"""The force-sharing strategies, one file each; importing this package imports every module in
+it, which registers its kind in :data:`robot.sharing.STRATEGIES`. A new strategy is one new file
+here: a registered dataclass of its parameters, subclassing :class:`robot.sharing.Strategy`."""
 
 from __future__ import annotations
 
-from robot.sharing import STRATEGIES, SharingContext, Strategy
-from robot.strategies.equal_share import EqualShare
-from robot.strategies.leader_follower import LeaderFollower
-from robot.strategies.motion import Motion
-from robot.strategies.squeeze import Squeeze, squeeze_setpoint
+import importlib
+import pkgutil
 
-__all__ = ["STRATEGIES", "EqualShare", "LeaderFollower", "Motion", "Squeeze", "make_strategy",
-           "squeeze_setpoint"]
+from robot.sharing import STRATEGIES, SharingContext, Strategy
+
+__all__ = ["STRATEGIES", "make_strategy"]
+
+for _mod in sorted(m.name for m in pkgutil.iter_modules(__path__)):
+    importlib.import_module(f"{__name__}.{_mod}")
 
 
 def make_strategy(kind: str, ctx: SharingContext, **params: object) -> Strategy:
