@@ -28,6 +28,23 @@ def _zenoh_overrides(args: argparse.Namespace) -> list[str]:
     return out
 
 
+def _kernel_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--kernel", choices=["c", "python"],
+                   help="the robots' plant step and control law: the compiled kernel or the "
+                        "generated Python (the same bits; default: c where built; sets "
+                        "FLEET_KERNEL for the run's processes)")
+
+
+def _select_kernel(args: argparse.Namespace) -> None:
+    """``--kernel`` as ``FLEET_KERNEL``, which the run's own processes inherit."""
+    if getattr(args, "kernel", None):
+        import os
+
+        from robot.kernel import ENV
+
+        os.environ[ENV] = args.kernel
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from fleet.scenario import load
 
@@ -223,6 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--report", action="store_true", help="draw the report figures afterwards")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.add_argument("--run-id", help="the run's id on the bus (default: a new random one)")
+    _kernel_flag(r)
     r.add_argument("--external", action="append", metavar="ROBOT",
                    help="leave this robot's controller to a 'fleet robot' command started "
                    "elsewhere (repeatable)")
@@ -242,6 +260,7 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--join-timeout", type=float, default=600.0, metavar="S",
                     help="how long to wait for the world (default 600 s)")
     rb.add_argument("-q", "--quiet", action="store_true")
+    _kernel_flag(rb)
     _zenoh_args(rb, None)
     rb.set_defaults(func=cmd_robot)
 
@@ -286,6 +305,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from fleet.scenario import ScenarioError
 
     args = build_parser().parse_args(argv)
+    _select_kernel(args)
     try:
         return int(args.func(args) or 0)
     except ScenarioError as e:

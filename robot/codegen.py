@@ -8,8 +8,10 @@ function, ``bind(P)``, that evaluates the parameter-only subexpressions of one r
 returns closures over them for the hot loops (the plant's ``zddot`` with the Cholesky solve
 fused in, the controller's terms with ``W = (J H^-1 J^T)^-1``).
 
-Run ``python -m robot.codegen`` after changing the model; ``tests/test_dynamics_fast.py``
-checks that the committed file is what this module generates and that it equals the reference.
+Run ``python -m robot.codegen`` after changing the model: it also writes the compiled kernel's
+C twin of this file (``robot/csrc/fk_terms.h``, :mod:`robot.codegen_c`; rebuild it with
+``pip install -e .``). ``tests/test_dynamics_fast.py`` checks that the committed files are what
+this module generates and that they equal the reference.
 sympy is needed only here (a test dependency), never at run time.
 """
 
@@ -546,8 +548,13 @@ def generate() -> str:
 
 
 def main() -> int:
-    TARGET.write_text(generate())
+    from robot import codegen_c
+
+    source = generate()
+    TARGET.write_text(source)
     print(f"wrote {TARGET}")
+    codegen_c.TARGET.write_text(codegen_c.generate_c(source))
+    print(f"wrote {codegen_c.TARGET}")
     return 0
 
 

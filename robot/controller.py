@@ -27,9 +27,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
+from robot import kernel
 from robot.base_tracking import unicycle_setpoints, wheel_rate_loop
+from robot.codegen import PARAMS
 from robot.dynamics import FastDynamics, cholesky4, solve4
+from robot.kernel import ControllerKernel
 from robot.model import WMMParams
 from robot.trajectory import Unicycle
 
@@ -72,8 +76,7 @@ class Reference:
     base: Unicycle
 
 
-@dataclass(frozen=True)
-class ControlOutput:
+class ControlOutput(NamedTuple):
     """Motor torques ``tau_m = [tau_R, tau_L, tau_1, tau_2]`` (N m, after limits), the task
     acceleration ``u`` (m/s^2), the null-space acceleration ``v`` (rad/s^2) and whether a
     torque limit clipped the command."""
@@ -99,6 +102,16 @@ class RedundancyController:
         if self.torque_limits is not None and len(self.torque_limits) != 4:
             raise ValueError("torque_limits must have 4 entries [tau_R, tau_L, tau_1, tau_2]")
         self.dyn = FastDynamics(self.params)
+        # the compiled law, where it is built and chosen (robot.kernel), else None; point
+        # stabilisation (k5, k6) stays in Python: it needs math.hypot, CPython's own algorithm
+        g = self.gains
+        self._kernel = None
+        if kernel.mode() == "c" and not (g.k5 or g.k6):
+            self._kernel = ControllerKernel(
+                [getattr(self.params, n) for n in PARAMS],
+                (g.kv, g.kp, g.kf, g.k2, g.xi, g.kpv, g.kpw), self.torque_limits, ControlOutput)
+            # the compiled law in the method's place: one Python call less per tick
+            self.compute = self._kernel.computer(self._compute_python)  # type: ignore[method-assign]
 
     def ee_state(self, q: Sequence[float], zd: Sequence[float]) -> tuple[Vec, Vec]:
         """End-effector position and velocity as this controller's model sees them."""
@@ -130,7 +143,22 @@ class RedundancyController:
     def compute(self, t: float, q: Sequence[float], zd: Sequence[float], ref: Reference,
                 F: Vec = (0.0, 0.0)) -> ControlOutput:
         """Motor torques at time ``t`` (s) for state ``(q, zd)`` and the measured end-effector
-        force ``F`` (N, acting on the robot)."""
+        force ``F`` (N, acting on the robot). The compiled kernel's law where there is one
+        (the same bits), else the generated Python."""
+        return self._compute_python(t, q, zd, ref, F)  # (without a kernel)
+
+    def _compute_packed(self, t: float, q: Sequence[float], zd: Sequence[float],
+                        ref: Sequence[float], F: Vec) -> ControlOutput:
+        """:meth:`_compute_python` with the reference as :func:`robot.kernel.pack_reference`
+        packs it (13 numbers)."""
+        r = ref
+        return self._compute_python(t, q, zd, Reference(
+            (r[0], r[1]), (r[2], r[3]), (r[4], r[5]), (r[6], r[7]), Unicycle(*r[8:13])), F)
+
+    def _compute_python(self, t: float, q: Sequence[float], zd: Sequence[float],
+                        ref: Reference, F: Vec) -> ControlOutput:
+        """:meth:`compute` on the generated Python (the reference path), ``q`` and ``zd`` as
+        sequences of numbers."""
         q = q.tolist() if hasattr(q, "tolist") else q
         zd = zd.tolist() if hasattr(zd, "tolist") else zd
         if not (type(q[0]) is type(zd[0]) is type(F[0]) is float):

@@ -19,7 +19,10 @@ from math import cos, sin
 
 import numpy as np
 
+from robot import kernel
+from robot.codegen import PARAMS
 from robot.dynamics import FastDynamics
+from robot.kernel import PlantKernel
 from robot.model import WMMParams
 from robot.registry import Registry
 
@@ -197,6 +200,31 @@ class Plant:
         self.walls = tuple(walls)
         self.disturbances = tuple(disturbances)
         self._has_env = bool(self.walls or self.disturbances)
+        # the compiled step, where it is built and chosen (robot.kernel), else None
+        self._kernel = self._make_kernel()
+        if self._kernel is not None:
+            # the compiled step in the method's place: one Python call less per step
+            self.step_lists = self._kernel.stepper(self._step_python)  # type: ignore[method-assign]
+
+    def _make_kernel(self) -> PlantKernel | None:
+        """The compiled step of this plant, or None where the Python path runs: the kernel is
+        not chosen, or a wall or disturbance is of a kind the C does not know (a subclass may
+        compute its force otherwise)."""
+        if kernel.mode() != "c" or any(type(w) is not Wall for w in self.walls):
+            return None
+        walls = [(*w.point, *w.normal, w.stiffness, w.damping) for w in self.walls]
+        dist = []
+        for d in self.disturbances:
+            head = (0, d.start, 0.0) if d.stop is None else (1, d.start, d.stop)
+            if type(d) is ConstantForce:
+                dist.append((0, 0, *head, *d.force_, 0.0, 0.0))
+            elif type(d) is TimeSineForce:
+                dist.append((1, 0, *head, *d.amplitude, d.frequency, d.phase))
+            elif type(d) is PositionSineForce:
+                dist.append((2, "xy".index(d.axis), *head, *d.amplitude, d.wavenumber, d.phase))
+            else:
+                return None
+        return PlantKernel([getattr(self.params, n) for n in PARAMS], walls, dist)
 
     # ------------------------------------------------------------------ forces
     def _ee_force(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
@@ -277,7 +305,14 @@ class Plant:
 
     def step_lists(self, t0: float, q0: list[float], z0: list[float], tau_m: Sequence[float],
                    dt: float, F_ext: Vec = (0.0, 0.0)) -> tuple[list[float], list[float]]:
-        """:meth:`step` on plain lists ``q`` (7) and ``zd`` (4), for hot loops."""
+        """:meth:`step` on plain lists ``q`` (7) and ``zd`` (4), for hot loops: the compiled
+        kernel's step where there is one (the same bits), else the generated Python."""
+        return self._step_python(t0, q0, z0, tau_m, dt, F_ext)  # (without a kernel)
+
+    def _step_python(self, t0: float, q0: list[float], z0: list[float],
+                     tau_m: Sequence[float], dt: float, F_ext: Vec = (0.0, 0.0)
+                     ) -> tuple[list[float], list[float]]:
+        """:meth:`step_lists` on the generated Python (the reference path)."""
         tR, tL, tm1, tm2 = tau_m
         fx, fy = F_ext
         if not (type(q0[0]) is type(z0[0]) is type(tR) is type(fx) is float):

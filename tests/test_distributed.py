@@ -17,6 +17,7 @@ import pytest
 from fleet.recording import differences
 from fleet.recording import load as load_recording
 from fleet.runtime.bus import free_tcp_port
+from robot import kernel
 
 ROOT = Path(__file__).resolve().parents[1]
 TEST4 = str(ROOT / "scenarios" / "paper" / "test4.yaml")
@@ -169,6 +170,22 @@ def test_lockstep_over_zenoh_equals_inprocess_bit_for_bit(procs, reference, tmp_
     assert summary["mode"] == "lockstep" and summary["faults"] == []
     assert summary["wall_time_s"] > 0 and summary["real_time_factor"] > 0
     assert len(summary["robots_joined"]) == len(rec.robot_names)
+
+
+def test_lockstep_on_the_compiled_kernel_equals_inprocess_on_python(procs, tmp_path):
+    """Every process of a lockstep run on the compiled kernel (``--kernel c``, which the
+    supervisor's children inherit) against the reference Python path in process."""
+    if not kernel.available():
+        pytest.skip("compiled kernel not built")
+    runs = {}
+    for mode, k in (("inprocess", "python"), ("lockstep", "c")):
+        r = procs.run("run", TEST4, "--headless", "-q", "--mode", mode, "--kernel", k, "--out",
+                      str(tmp_path / k), *sets(1.0))
+        assert r.returncode == 0, r.stderr
+        runs[k] = load_recording(tmp_path / k)
+    assert runs["c"].complete
+    same_bits(runs["c"], runs["python"])
+    assert runs["c"].robots["wmm"]["wall_pen"].max() > 0  # the wall was touched
 
 
 def test_two_runs_at_once_record_what_each_records_alone(procs, reference, tmp_path):

@@ -1,0 +1,308 @@
+"""The compiled robot kernel: the plant's RK4 step and the controller's law in C, one robot or
+many per call, bit for bit the Python path's results.
+
+The C (``robot/csrc/``) is generated from the same program as :mod:`robot._terms` (see
+:mod:`robot.codegen_c`) and built with the package (``pip install -e .``, through cffi) into
+``robot._kernel_c``. :class:`robot.plant.Plant` and :class:`robot.controller.RedundancyController`
+use it by themselves when it is there; the batch entry points below serve callers that hold
+many robots (a robot bank, a controller host).
+
+Which path runs is chosen by the environment variable ``FLEET_KERNEL`` (read when a plant or
+controller is made): ``c`` (the compiled kernel; an error if it is not built), ``python`` (the
+generated Python, the reference), or unset / ``auto``: ``c`` when built, else ``python`` with a
+one-line notice on stderr. Both give the same bits; ``python`` is there for comparison.
+
+What stays in Python whatever the switch: a plant with a wall or a disturbance of a kind other
+than :class:`~robot.plant.Wall`, :class:`~robot.plant.ConstantForce`,
+:class:`~robot.plant.TimeSineForce`, :class:`~robot.plant.PositionSineForce` (the C knows no
+other), a controller with point stabilisation on (``k5`` or ``k6`` nonzero: Python's
+``math.hypot`` is CPython's own algorithm, not the C library's), and any call whose C result
+raised a floating-point exception or is not finite (repeated in Python, which then raises or
+returns exactly what it always did).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Sequence
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ENV", "mode", "available", "status", "PlantKernel", "ControllerKernel",
+           "PlantBatch", "ControllerBatch", "step_batch", "control_batch", "pack_reference",
+           "REF_SIZE", "OUT_SIZE"]
+
+ENV = "FLEET_KERNEL"
+REF_SIZE = 13  # x_d, xd_d, xdd_d, F_d (2 each), base x, y, phi, v, w
+OUT_SIZE = 9  # tau_m (4), u (2), v_R, v_L, saturated
+_CSRC = Path(__file__).with_name("csrc")
+
+
+@cache
+def _load():
+    """``(module, None)`` or ``(None, why the compiled kernel cannot be used)``."""
+    try:
+        from robot import _kernel_c
+    except ImportError as e:
+        return None, f"not built ({e})"
+    if (_CSRC / "fk_kernel.c").exists():  # a working tree: the build must match the sources
+        from robot._kernel_build import source_hash
+
+        built = _kernel_c.ffi.string(_kernel_c.lib.fk_source_hash()).decode()
+        if built != source_hash(_CSRC):
+            return None, "built from other sources than robot/csrc (reinstall: pip install -e .)"
+    return _kernel_c, None
+
+
+def available() -> bool:
+    """Whether the compiled kernel is built (and current)."""
+    return _load()[0] is not None
+
+
+def status() -> str:
+    """One line: which path runs and why."""
+    m = mode()
+    why = _load()[1]
+    return f"robot kernel: {m}" + (f" ({why})" if m == "python" and why else "")
+
+
+_noticed = False
+
+
+def mode() -> str:
+    """``"c"`` or ``"python"``: the path that plants and controllers made now will take."""
+    global _noticed
+    want = os.environ.get(ENV, "auto").strip().lower() or "auto"
+    if want not in ("auto", "c", "python"):
+        raise ValueError(f"{ENV}={want!r}: expected 'c', 'python' or 'auto'")
+    if want == "python":
+        return "python"
+    mod, why = _load()
+    if mod is not None:
+        return "c"
+    if want == "c":
+        raise RuntimeError(f"{ENV}=c but the compiled robot kernel is unavailable: {why}")
+    if not _noticed:
+        _noticed = True
+        print(f"fleet: compiled robot kernel unavailable, using the Python path: {why}",
+              file=sys.stderr)
+    return "python"
+
+
+def _lib():
+    mod = _load()[0]
+    return mod.ffi, mod.lib
+
+
+# ---------------------------------------------------------------- one robot
+class PlantKernel:
+    """One plant's C step, used by :meth:`Plant.step_lists`.
+
+    ``params``: the plant's parameters in the order of ``robot.codegen.PARAMS``; ``walls``:
+    per wall ``(px, py, nx, ny, stiffness, damping)`` (unit normal); ``disturbances``: per
+    disturbance ``(kind, axis, has_stop, start, stop, a0, a1, frequency, phase)`` as the C's
+    ``fk_dist`` (``robot/csrc/fk_kernel.cdef``)."""
+
+    def __init__(self, params: Sequence[float], walls: Sequence[Sequence[float]] = (),
+                 disturbances: Sequence[Sequence[float]] = ()) -> None:
+        ffi, lib = _lib()
+        self._walls = ffi.new("fk_wall[]", max(1, len(walls)))
+        for i, w in enumerate(walls):
+            self._walls[i] = [float(x) for x in w]
+        self._dist = ffi.new("fk_dist[]", max(1, len(disturbances)))
+        for i, d in enumerate(disturbances):
+            self._dist[i] = [int(x) for x in d[:3]] + [float(x) for x in d[3:]]
+        self.ptr = ffi.new("fk_plant *")
+        lib.fk_plant_init(self.ptr, ffi.new("double[]", [float(x) for x in params]),
+                          len(walls), self._walls, len(disturbances), self._dist)
+        self._out = ffi.new("double[11]")
+        self._values = memoryview(ffi.buffer(self._out)).cast("d").tolist
+        self._step1 = lib.fk_step1
+
+    def stepper(self, python):
+        """:meth:`Plant.step_lists` on this kernel, as one function: ``python`` (the same
+        signature) is called where the C reports the step."""
+        ptr, step1, out, values = self.ptr, self._step1, self._out, self._values
+
+        def step_lists(t0, q0, z0, tau_m, dt, F_ext=(0.0, 0.0)):
+            if step1(ptr, t0, dt, *q0, *z0, *tau_m, F_ext[0], F_ext[1], out):
+                return python(t0, q0, z0, tau_m, dt, F_ext)
+            o = values()
+            return o[:7], o[7:]
+
+        step_lists.__doc__ = python.__doc__
+        return step_lists
+
+
+class ControllerKernel:
+    """One controller's C law, used by :meth:`RedundancyController.compute`.
+
+    ``params``: its model's parameters (order of ``robot.codegen.PARAMS``); ``gains``:
+    ``kv, kp, kf, k2, xi, kpv, kpw`` (point stabilisation off); ``torque_limits``: 4 or None;
+    ``output``: the class of the result, made as ``output(tau_m, u, v, saturated)``."""
+
+    def __init__(self, params: Sequence[float], gains: Sequence[float],
+                 torque_limits: Sequence[float] | None, output) -> None:
+        ffi, lib = _lib()
+        self.ptr = ffi.new("fk_ctrl *")
+        lim = torque_limits
+        lib.fk_ctrl_init(self.ptr, ffi.new("double[]", [float(x) for x in params]),
+                         ffi.new("double[]", [float(x) for x in gains]), int(lim is not None),
+                         ffi.new("double[4]", [float(x) for x in lim] if lim else [0.0] * 4))
+        self._out = ffi.new("double[9]")
+        self._values = memoryview(ffi.buffer(self._out)).cast("d").tolist
+        self._control1 = lib.fk_control1
+        self._output = output
+
+    def computer(self, python):
+        """:meth:`RedundancyController.compute` on this kernel, as one function: ``python``
+        (the same signature) is called where the C reports the call."""
+        ptr, control1, out, values, output = (self.ptr, self._control1, self._out,
+                                               self._values, self._output)
+
+        def compute(t, q, zd, ref, F=(0.0, 0.0)):
+            (a, b), (c, d), (e, f), (g, h), u = ref.x_d, ref.xd_d, ref.xdd_d, ref.F_d, ref.base
+            if control1(ptr, t, *q, *zd, a, b, c, d, e, f, g, h, u.x, u.y, u.phi, u.v, u.w,
+                        F[0], F[1], out):
+                return python(t, q, zd, ref, F)
+            o = values()
+            return output((o[0], o[1], o[2], o[3]), (o[4], o[5]), (o[6], o[7], 0.0, 0.0),
+                          o[8] != 0.0)
+
+        compute.__doc__ = python.__doc__
+        return compute
+
+
+def pack_reference(ref) -> tuple[float, ...]:
+    """A :class:`robot.controller.Reference` as the kernel's 13 numbers: ``x_d, xd_d, xdd_d,
+    F_d`` (2 each), then the base unicycle's ``x, y, phi, v, w``."""
+    (a, b), (c, d), (e, f), (g, h), u = ref.x_d, ref.xd_d, ref.xdd_d, ref.F_d, ref.base
+    return (a, b, c, d, e, f, g, h, u.x, u.y, u.phi, u.v, u.w)
+
+
+# ---------------------------------------------------------------- many robots
+def _rows(x, n: int, m: int) -> np.ndarray:
+    a = np.ascontiguousarray(x, dtype=np.float64)
+    if a.shape != (n, m):
+        raise ValueError(f"expected an array of shape ({n}, {m}), got {a.shape}")
+    return a
+
+
+class PlantBatch:
+    """Many plants (different parameters, walls, disturbances) stepped in one C call.
+
+    Plants without a kernel (``FLEET_KERNEL=python``, an unsupported environment) and calls that
+    the C reports are stepped by their own Python path, so the result is always robot for robot
+    what ``Plant.step_lists`` gives."""
+
+    def __init__(self, plants: Sequence) -> None:
+        self.plants = list(plants)
+        self._c = [i for i, p in enumerate(self.plants) if p._kernel is not None]
+        if self._c:
+            ffi, lib = _lib()
+            self._ptrs = ffi.new("fk_plant *[]", [self.plants[i]._kernel.ptr for i in self._c])
+            self._flags = ffi.new("int[]", len(self._c))
+            self._ffi, self._lib = ffi, lib
+        self._idx = np.array(self._c, dtype=np.intp)
+
+    def step(self, t0: float, q, z, tau_m, dt: float, F=None, substeps: int = 1
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """``substeps`` RK4 steps of ``dt`` (s) of every robot from ``q`` (n, 7), ``z`` (n, 4)
+        at ``t0`` (the k-th at ``t0 + k dt``) with ``tau_m`` (n, 4, N m) and the end-effector
+        force ``F`` (n, 2, N, world frame; zero if None) held; returns the new ``q``, ``z``."""
+        n = len(self.plants)
+        q, z, tau_m = _rows(q, n, 7), _rows(z, n, 4), _rows(tau_m, n, 4)
+        F = np.zeros((n, 2)) if F is None else _rows(F, n, 2)
+        q_out, z_out = np.empty((n, 7)), np.empty((n, 4))
+        python = [i for i in range(n) if self.plants[i]._kernel is None]
+        if self._c:
+            idx = self._idx
+            sel = len(idx) != n
+            qc, zc, tc, Fc = ((a[idx] if sel else a) for a in (q, z, tau_m, F))
+            qo, zo = (np.empty_like(qc), np.empty_like(zc)) if sel else (q_out, z_out)
+            ffi = self._ffi
+            if self._lib.fk_step_batch(len(idx), self._ptrs, t0, dt, substeps,
+                                       ffi.from_buffer("double[]", qc),
+                                       ffi.from_buffer("double[]", zc),
+                                       ffi.from_buffer("double[]", tc),
+                                       ffi.from_buffer("double[]", Fc),
+                                       ffi.from_buffer("double[]", qo),
+                                       ffi.from_buffer("double[]", zo), self._flags):
+                python += [i for j, i in enumerate(self._c) if self._flags[j]]
+            if sel:
+                q_out[idx], z_out[idx] = qo, zo
+        for i in python:
+            plant, qi, zi = self.plants[i], q[i].tolist(), z[i].tolist()
+            ti, Fi = tau_m[i].tolist(), (float(F[i, 0]), float(F[i, 1]))
+            for k in range(substeps):
+                qi, zi = plant._step_python(t0 if k == 0 else t0 + k * dt, qi, zi, ti, dt, Fi)
+            q_out[i], z_out[i] = qi, zi
+        return q_out, z_out
+
+
+class ControllerBatch:
+    """Many controllers (different models, gains, limits) computed in one C call; as
+    :class:`PlantBatch`, those without a kernel and the calls the C reports run in Python."""
+
+    def __init__(self, controllers: Sequence) -> None:
+        self.controllers = list(controllers)
+        self._c = [i for i, c in enumerate(self.controllers) if c._kernel is not None]
+        if self._c:
+            ffi, lib = _lib()
+            self._ptrs = ffi.new("fk_ctrl *[]",
+                                 [self.controllers[i]._kernel.ptr for i in self._c])
+            self._flags = ffi.new("int[]", len(self._c))
+            self._ffi, self._lib = ffi, lib
+        self._idx = np.array(self._c, dtype=np.intp)
+
+    def compute(self, t: float, q, z, refs, F=None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every robot's law at time ``t`` (s) for ``q`` (n, 7), ``z`` (n, 4), references
+        ``refs`` (n, 13, as :func:`pack_reference`) and measured forces ``F`` (n, 2, N, on the
+        robot; zero if None): motor torques ``tau_m`` (n, 4), task accelerations ``u`` (n, 2),
+        null-space accelerations ``v`` (n, 4) and ``saturated`` (n,) booleans."""
+        n = len(self.controllers)
+        q, z, refs = _rows(q, n, 7), _rows(z, n, 4), _rows(refs, n, REF_SIZE)
+        F = np.zeros((n, 2)) if F is None else _rows(F, n, 2)
+        out = np.zeros((n, OUT_SIZE))
+        python = [i for i in range(n) if self.controllers[i]._kernel is None]
+        if self._c:
+            idx = self._idx
+            sel = len(idx) != n
+            qc, zc, rc, Fc = ((a[idx] if sel else a) for a in (q, z, refs, F))
+            oc = np.empty((len(idx), OUT_SIZE)) if sel else out
+            ffi = self._ffi
+            if self._lib.fk_control_batch(len(idx), self._ptrs, t,
+                                          ffi.from_buffer("double[]", qc),
+                                          ffi.from_buffer("double[]", zc),
+                                          ffi.from_buffer("double[]", rc),
+                                          ffi.from_buffer("double[]", Fc),
+                                          ffi.from_buffer("double[]", oc), self._flags):
+                python += [i for j, i in enumerate(self._c) if self._flags[j]]
+            if sel:
+                out[idx] = oc
+        for i in python:
+            o = self.controllers[i]._compute_packed(t, q[i].tolist(), z[i].tolist(),
+                                                    refs[i].tolist(),
+                                                    (float(F[i, 0]), float(F[i, 1])))
+            out[i, :8] = (*o.tau_m, *o.u, o.v[0], o.v[1])
+            out[i, 8] = float(o.saturated)
+        v = np.zeros((n, 4))
+        v[:, :2] = out[:, 6:8]
+        return out[:, :4].copy(), out[:, 4:6].copy(), v, out[:, 8] != 0.0
+
+
+def step_batch(plants: Sequence, t0: float, q, z, tau_m, dt: float, F=None,
+               substeps: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`PlantBatch.step` of ``plants`` (make a :class:`PlantBatch` once to call it
+    often)."""
+    return PlantBatch(plants).step(t0, q, z, tau_m, dt, F, substeps)
+
+
+def control_batch(controllers: Sequence, t: float, q, z, refs, F=None):
+    """:meth:`ControllerBatch.compute` of ``controllers`` (make a :class:`ControllerBatch`
+    once to call it often)."""
+    return ControllerBatch(controllers).compute(t, q, z, refs, F)
