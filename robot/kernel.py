@@ -162,6 +162,8 @@ class ControllerKernel:
         (the same signature) is called where the C reports the call."""
         ptr, control1, out, values, output = (self.ptr, self._control1, self._out,
                                                self._values, self._output)
+        # a NamedTuple made from its tuple directly, without its Python-level __new__
+        make = tuple.__new__
 
         def compute(t, q, zd, ref, F=(0.0, 0.0)):
             (a, b), (c, d), (e, f), (g, h), u = ref.x_d, ref.xd_d, ref.xdd_d, ref.F_d, ref.base
@@ -169,8 +171,8 @@ class ControllerKernel:
                         F[0], F[1], out):
                 return python(t, q, zd, ref, F)
             o = values()
-            return output((o[0], o[1], o[2], o[3]), (o[4], o[5]), (o[6], o[7], 0.0, 0.0),
-                          o[8] != 0.0)
+            return make(output, ((o[0], o[1], o[2], o[3]), (o[4], o[5]), (o[6], o[7], 0.0, 0.0),
+                                 o[8] != 0.0))
 
         compute.__doc__ = python.__doc__
         return compute
@@ -185,6 +187,9 @@ def pack_reference(ref) -> tuple[float, ...]:
 
 # ---------------------------------------------------------------- many robots
 def _rows(x, n: int, m: int) -> np.ndarray:
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous \
+            and x.shape == (n, m):
+        return x
     a = np.ascontiguousarray(x, dtype=np.float64)
     if a.shape != (n, m):
         raise ValueError(f"expected an array of shape ({n}, {m}), got {a.shape}")
@@ -201,6 +206,7 @@ class PlantBatch:
     def __init__(self, plants: Sequence) -> None:
         self.plants = list(plants)
         self._c = [i for i, p in enumerate(self.plants) if p._kernel is not None]
+        self._py = [i for i, p in enumerate(self.plants) if p._kernel is None]
         if self._c:
             ffi, lib = _lib()
             self._ptrs = ffi.new("fk_plant *[]", [self.plants[i]._kernel.ptr for i in self._c])
@@ -217,7 +223,7 @@ class PlantBatch:
         q, z, tau_m = _rows(q, n, 7), _rows(z, n, 4), _rows(tau_m, n, 4)
         F = np.zeros((n, 2)) if F is None else _rows(F, n, 2)
         q_out, z_out = np.empty((n, 7)), np.empty((n, 4))
-        python = [i for i in range(n) if self.plants[i]._kernel is None]
+        python = self._py
         if self._c:
             idx = self._idx
             sel = len(idx) != n
@@ -231,7 +237,7 @@ class PlantBatch:
                                        ffi.from_buffer("double[]", Fc),
                                        ffi.from_buffer("double[]", qo),
                                        ffi.from_buffer("double[]", zo), self._flags):
-                python += [i for j, i in enumerate(self._c) if self._flags[j]]
+                python = python + [i for j, i in enumerate(self._c) if self._flags[j]]
             if sel:
                 q_out[idx], z_out[idx] = qo, zo
         for i in python:
@@ -250,6 +256,7 @@ class ControllerBatch:
     def __init__(self, controllers: Sequence) -> None:
         self.controllers = list(controllers)
         self._c = [i for i, c in enumerate(self.controllers) if c._kernel is not None]
+        self._py = [i for i, c in enumerate(self.controllers) if c._kernel is None]
         if self._c:
             ffi, lib = _lib()
             self._ptrs = ffi.new("fk_ctrl *[]",
@@ -268,7 +275,7 @@ class ControllerBatch:
         q, z, refs = _rows(q, n, 7), _rows(z, n, 4), _rows(refs, n, REF_SIZE)
         F = np.zeros((n, 2)) if F is None else _rows(F, n, 2)
         out = np.zeros((n, OUT_SIZE))
-        python = [i for i in range(n) if self.controllers[i]._kernel is None]
+        python = self._py
         if self._c:
             idx = self._idx
             sel = len(idx) != n
@@ -281,7 +288,7 @@ class ControllerBatch:
                                           ffi.from_buffer("double[]", rc),
                                           ffi.from_buffer("double[]", Fc),
                                           ffi.from_buffer("double[]", oc), self._flags):
-                python += [i for j, i in enumerate(self._c) if self._flags[j]]
+                python = python + [i for j, i in enumerate(self._c) if self._flags[j]]
             if sel:
                 out[idx] = oc
         for i in python:
