@@ -1,7 +1,7 @@
-"""Every registered kind (trajectory, disturbance, plan, payload shape, strategy, obstacle) is one
-definition: its scenario schema comes from its runtime class (the same keys, defaults and
-descriptions), it appears in the published JSON Schema, and a scenario using it round-trips
-through the loader to the same runtime object."""
+"""Every registered kind (trajectory, disturbance, plan, payload shape, strategy, obstacle,
+sensor noise) is one definition: its scenario schema comes from its runtime class (the same
+keys, defaults and descriptions), it appears in the published JSON Schema, and a scenario using
+it round-trips through the loader to the same runtime object."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ from payload.obstacles import OBSTACLES
 from payload.shape import SHAPES
 from robot.plant import DISTURBANCES
 from robot.pose_path import POSE_PATHS
+from robot.sensors import SENSOR_NOISE
 from robot.sharing import STRATEGIES
 from robot.trajectory import TRAJECTORIES
 
@@ -66,6 +67,9 @@ EXAMPLES: dict[str, dict[str, tuple[str, Path, dict[str, Any]]]] = {
         "squeeze": ("robots.0.strategy", TRANSPORT, {"internal_force": 5.0, "ramp": 1.0}),
         "leader_follower": ("robots.0.strategy", TRANSPORT, {"role": "leader"}),
     },
+    "sensor noise": {
+        "wrist_noise": ("robots.0.sensors.0", SINGLE, {"std": [0.5, 0.25], "bias": [0.1, 0.0]}),
+    },
     "obstacle": {
         "box": ("environment.obstacles.0", TRANSPORT, {"name": "o", "center": [5.0, 5.0],
                                                        "size": [1.0, 0.5], "angle": 0.3}),
@@ -76,7 +80,8 @@ EXAMPLES: dict[str, dict[str, tuple[str, Path, dict[str, Any]]]] = {
     },
 }
 REGISTRIES = {"trajectory": TRAJECTORIES, "disturbance": DISTURBANCES, "plan": POSE_PATHS,
-              "payload shape": SHAPES, "strategy": STRATEGIES, "obstacle": OBSTACLES}
+              "payload shape": SHAPES, "strategy": STRATEGIES, "obstacle": OBSTACLES,
+              "sensor noise": SENSOR_NOISE}
 CASES = [(family, kind) for family, reg in REGISTRIES.items() for kind in reg.names()]
 
 

@@ -86,6 +86,7 @@ from robot.model import WMMParams
 from robot.plan import TaskPlan
 from robot.plant import DISTURBANCES, Disturbance, Wall
 from robot.pose_path import POSE_PATHS, PosePath
+from robot.sensors import SENSOR_NOISE, Noise
 from robot.sharing import STRATEGIES, PayloadBelief, Strategy
 from robot.trajectory import TRAJECTORIES, Path
 
@@ -121,6 +122,7 @@ if TYPE_CHECKING:
     PinSpec: TypeAlias = Any
     FrictionSpec: TypeAlias = Any
     FootprintSpec: TypeAlias = Any
+    NoiseSpec: TypeAlias = Any
 else:
     TrajectorySpec = tagged_union(TRAJECTORIES, Path, "trajectory", "Path")
     DisturbanceSpec = tagged_union(DISTURBANCES, Disturbance, "disturbance", "Disturbance")
@@ -128,6 +130,7 @@ else:
     ShapeSpec = tagged_union(SHAPES, Shape, "payload shape", "Shape")
     StrategySpec = tagged_union(STRATEGIES, Strategy, "strategy", "Strategy")
     ObstacleSpec = tagged_union(OBSTACLES, Obstacle, "obstacle", "Obstacle")
+    NoiseSpec = tagged_union(SENSOR_NOISE, Noise, "sensor noise", "Noise")
     GainsSpec = spec_model(Gains)
     TaskSpec = spec_model(TaskPlan, name="TaskSpec")
     WallSpec = spec_model(Wall)
@@ -319,6 +322,9 @@ class RobotSpec(_Spec):
     disturbances: tuple[DisturbanceSpec, ...] = Field(
         (), description="Unmeasured forces on the end-effector."
     )
+    sensors: tuple[NoiseSpec, ...] = Field(
+        (), description="The errors of the robot's sensors, applied in order ([]: it reads the "
+        "truth).")
 
     @field_validator("controller", mode="before")
     @classmethod

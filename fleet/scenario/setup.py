@@ -29,6 +29,7 @@ from robot.model import WMMParams
 from robot.plan import TaskPlan
 from robot.plant import Disturbance, Plant, Wall
 from robot.pose_path import PosePath
+from robot.sensors import Noise
 from robot.sharing import PayloadBelief, SharingContext, Strategy
 
 if TYPE_CHECKING:
@@ -71,6 +72,7 @@ class RobotSetup:
     q0: tuple[float, ...]
     footprint: Footprint
     disturbances: tuple[Disturbance, ...]
+    sensors: tuple[Noise, ...]
     task: TaskPlan | None = None
     strategy: Strategy | None = None
     context: SharingContext | None = None
@@ -218,7 +220,8 @@ def compile_setup(sc: Scenario) -> Setup:
                 index=i, name=r.name, params=r.plant_params(), model=r.model_params(),
                 gains=r.controller.gains.build(), torque_limits=r.controller.torque_limits,
                 q0=_robot_task_start(r, task), footprint=r.footprint.build(),
-                disturbances=tuple(d.build() for d in r.disturbances), task=task))
+                disturbances=tuple(d.build() for d in r.disturbances),
+                sensors=tuple(n.build() for n in r.sensors), task=task))
         return Setup(tuple(robots), walls, obstacles, sc.duration)
 
     plan: PosePath = sc.plan.build()  # type: ignore[union-attr]
@@ -239,7 +242,7 @@ def compile_setup(sc: Scenario) -> Setup:
             gains=strategy.gains(r.controller.gains.build()),
             torque_limits=r.controller.torque_limits, q0=_robot_slot_start(r, i, pose0),
             footprint=r.footprint.build(), disturbances=tuple(d.build() for d in r.disturbances),
-            strategy=strategy, context=ctx,
+            sensors=tuple(n.build() for n in r.sensors), strategy=strategy, context=ctx,
             pin=replace(r.pin.build(), anchor=tuple(r.anchor))))  # type: ignore[arg-type]
     return Setup(tuple(robots), walls, obstacles, sc.duration, plan=plan, payload=body,
                  friction=friction, belief=belief, pose0=pose0)
