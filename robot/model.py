@@ -23,7 +23,11 @@ from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
-__all__ = ["WMMParams", "WMM"]
+__all__ = ["N_Q", "N_X", "N_Z", "WMMParams", "WMM"]
+
+N_Q = 7  # extended coordinates q (the base pose, the wheel angles and the link angles)
+N_Z = 4  # independent velocities zdot, and as many motors (tau_m = [tau_R, tau_L, tau_1, tau_2])
+N_X = 2  # the floor plane: an end-effector position, velocity or force, the axle midpoint
 
 
 @dataclass(frozen=True)

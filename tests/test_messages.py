@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-import math
 import struct
 import typing
 
@@ -83,21 +82,88 @@ def test_tags_are_unique_and_every_message_has_a_tick():
         assert dataclasses.fields(cls)[0].name == "tick", cls
 
 
-def test_fast_paths_are_the_same_codec():
-    q, zd, F = tuple(float(i) / 7 for i in range(7)), (1.0, -0.0, math.inf, 2.5), (0.1, 0.2)
-    wire = m.Sensors.pack(12, 0.012, q, zd, F)
-    assert wire == m.Sensors(12, 0.012, q, zd, F).encode()
-    assert m.Sensors.unpack_fields(wire) == (12, 0.012, q, zd, F)
-    wire = m.Command.pack(5, (1.0, 2.0, 3.0, 4.0), m.CommandStatus.SATURATED)
-    assert m.decode(wire) == m.Command(5, (1.0, 2.0, 3.0, 4.0), m.CommandStatus.SATURATED)
-    assert m.Command.unpack_fields(wire) == (5, (1.0, 2.0, 3.0, 4.0), 1)
+FIXED = [c for c in m.MESSAGES.values() if hasattr(c, "unpack_fields")]
+
+
+def _flat_fields(msg) -> tuple:
+    """A message's fields as the fast codec takes and gives them (enums as ints)."""
+    return tuple(int(v) if isinstance(v, enum.IntEnum) else v
+                 for v in (getattr(msg, f.name) for f in dataclasses.fields(msg)))
+
+
+def test_every_fixed_size_message_has_a_fast_codec():
+    assert {c.__name__ for c in FIXED} >= {"Sensors", "Command", "Control", "Wake", "Join"}
+    for cls in FIXED:  # pack takes the dataclass's fields, in their order
+        code = cls.pack.__code__
+        names = code.co_varnames[: code.co_argcount]
+        assert names == tuple(f.name for f in dataclasses.fields(cls)), cls
+
+
+@pytest.mark.parametrize("cls", FIXED, ids=lambda c: c.__name__)
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_fast_paths_are_the_same_codec_bit_for_bit(cls, data):
+    msg = data.draw(_instances(cls))
+    fields = _flat_fields(msg)
+    wire = cls.pack(*fields)
+    assert wire == msg.encode()
+    back = cls.unpack_fields(wire)
+    assert _bits(back) == _bits(fields)
+    assert _bits(cls(*back)) == _bits(msg)  # the fields rebuild the message
+
+
+def test_the_fast_codec_is_derived_from_the_declared_fields():
+    """A field added to a message moves every field after it in the hot paths: the codec of a
+    Sensors with two more fields in the middle packs and slices them where they are."""
+    base = dataclasses.fields(m.Sensors)
+    hints = typing.get_type_hints(m.Sensors, include_extras=True)
+    spec = [(f.name, hints[f.name]) for f in base]
+    spec[3:3] = [("temp", m.Floats[3]), ("mode", m.ControlAction)]
+    cls = dataclasses.make_dataclass("SensorsPlus", spec, frozen=True)
+    pack, unpack = m.fast_codec(cls, 200)
+    q, zd, F = tuple(range(7)), (10.0, 11.0, 12.0, 13.0), (20.0, 21.0)
+    values = (5, 0.5, tuple(map(float, q)), (7.0, 8.0, 9.0), 2, zd, F)
+    wire = pack(*values)
+    # the layout written out by hand, from the declared sizes
+    assert wire == struct.pack("<Bqd7d3dB4d2d", 200, 5, 0.5, *q, 7.0, 8.0, 9.0, 2, *zd, *F)
+    assert unpack(wire) == values
+    with pytest.raises(m.MessageError, match="not a ControlAction"):
+        unpack(struct.pack("<Bqd7d3dB4d2d", 200, 5, 0.5, *q, 7.0, 8.0, 9.0, 9, *zd, *F))
+    with pytest.raises(m.MessageError, match="wrong length"):
+        pack(5, 0.5, q[:6], (7.0, 8.0, 9.0), 2, zd, F)
+    with pytest.raises(m.MessageError, match="SensorsPlus"):
+        unpack(wire[:-1])
+
+
+def test_vector_sizes_are_the_robots():
+    from robot.model import N_Q, N_X, N_Z
+
+    tick, t, q, zd, F = m.Sensors.unpack_fields(m.Sensors(1, 0.0, (0.0,) * N_Q, (0.0,) * N_Z,
+                                                          (0.0,) * N_X).encode())
+    assert (len(q), len(zd), len(F)) == (N_Q, N_Z, N_X)
+    tick, tau, *refs, status = m.Command.unpack_fields(_command(1))
+    assert len(tau) == N_Z and [len(r) for r in refs] == [N_X] * 4
+
+
+def test_protocol_version_is_read_from_join_and_ready_alike():
+    assert m.protocol_of(m.Join(0, m.PROTOCOL).encode()) == m.PROTOCOL
+    assert m.protocol_of(m.Join(0, 77).encode()) == 77
+    # a Ready whose later fields are laid out otherwise (another version) still gives it
+    other = m.Ready(0, 78, "r1", 1, "h", "d").encode() + b"more fields"
+    assert m.protocol_of(other) == 78
+    assert m.protocol_of(b"") is None and m.protocol_of(_command(1)) is None
+
+
+def _command(tick, status=m.CommandStatus.OK):
+    z = (0.0, 0.0)
+    return m.Command(tick, (0.0,) * 4, z, z, z, z, status).encode()
 
 
 @pytest.mark.parametrize("wire, what", [
     (b"", "empty"),
     (b"\xff", "unknown message tag"),
-    (m.Command(1, (0.0,) * 4).encode()[:-1], "expected 42 bytes"),
-    (m.Command(1, (0.0,) * 4).encode()[:-1] + b"\x09", "Command"),  # status 9 is no status
+    (_command(1)[:-1], "expected 106 bytes"),
+    (_command(1)[:-1] + b"\x09", "Command"),  # status 9 is no status
     (m.Event(1, 0.0, "x").encode() + b"\x00", "trailing"),
     (m.Event(1, 0.0, "abc").encode()[:-3], "Event"),
 ])
@@ -108,12 +174,12 @@ def test_malformed_messages_are_refused(wire, what):
 
 def test_decode_checks_the_type():
     with pytest.raises(m.MessageError, match="expected Sensors, got Command"):
-        m.Sensors.decode(m.Command(1, (0.0,) * 4).encode())
+        m.Sensors.decode(_command(1))
 
 
 def test_wrong_vector_length_is_refused_on_encode():
     with pytest.raises(m.MessageError, match="expected 4 floats"):
-        m.Command(1, (0.0, 1.0)).encode()
+        m.Command(1, (0.0, 1.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)).encode()
 
 
 def test_telemetry_extras_grow_without_a_format_change():

@@ -16,7 +16,7 @@ import pytest
 from fleet.recording import differences
 from fleet.recording import load as load_recording
 from fleet.runtime.bus import Keys, MemoryBus, MemoryNetwork
-from fleet.runtime.messages import Control, ControlAction, Telemetry
+from fleet.runtime.messages import PROTOCOL, Control, ControlAction, Telemetry
 from fleet.runtime.robot_process import RobotConfig, build_node
 from fleet.runtime.robot_process import main as robot_main
 from fleet.runtime.world_process import WorldConfig
@@ -54,6 +54,28 @@ class Misbehaving:
         if round(t / self.period) == self.at:
             self.action()
         return self.inner.command(t, q, zd, F)
+
+
+class Capturing:
+    """A controller node that keeps, by tick, what it was asked and what it answered."""
+
+    def __init__(self, inner, period):
+        self.inner, self.period, self.seen = inner, period, {}
+
+    def command(self, t, q, zd, F):
+        out = self.inner.command(t, q, zd, F)
+        self.seen[round(t / self.period)] = ((t, q, zd, F), out)
+        return out
+
+
+def run_inprocess(sc, out, nodes):
+    """The in-process loop with these controller nodes (as fleet.sim.runner.run builds it)."""
+    from fleet.sim.loop import InProcessLink, WorldLoop
+    from fleet.sim.world import World
+
+    world = World(sc)
+    with world.open_recorder(out) as rec:
+        return WorldLoop(world, rec, InProcessLink(nodes), sc).run()
 
 
 def run_memory(sc, out, mode="lockstep", nodes=None, buses=None, status=None, net=None):
@@ -99,6 +121,92 @@ def test_lockstep_records_exactly_what_inprocess_records(tmp_path, path, sets):
     same_bits(a, b)
     tr = a.robots[a.robot_names[0]]
     assert len(tr) == round(0.3 / sc.time.control_period)
+
+
+def _bits(x) -> bytes:
+    return np.asarray(x, dtype=np.float64).tobytes()
+
+
+REFERENCES = {"ee_des": "x_d", "ee_vel_des": "xd_d", "F_des": "F_d", "axle_des": "axle_d"}
+
+
+@pytest.mark.parametrize("mode", ["inprocess", "lockstep"])
+@pytest.mark.parametrize("path, sets", [
+    (TEST4, ()),
+    (TEST4, ("time.actuation_delay=1",)),
+    (TRIANGLE, ()),
+    (TRIANGLE, ("time.actuation_delay=1",)),
+])
+def test_the_recorded_reference_is_the_one_each_controller_tracked(tmp_path, mode, path, sets):
+    """Row k holds the reference the controller computed from the reading of tick k, and the
+    state it was given then (with an actuation delay too, where the row waits for it)."""
+    sc = scenario(path, *sets)
+    period = sc.time.control_period
+    nodes = {s.name: Capturing(build_node(sc, s.name), period) for s in sc.robots}
+    if mode == "inprocess":
+        assert run_inprocess(sc, tmp_path, nodes) == "finished"
+    else:
+        rc, _, _ = run_memory(sc, tmp_path, nodes=dict(nodes))
+        assert rc == 0
+    rec = load_recording(tmp_path)
+    delay = sc.time.actuation_delay
+    for name, node in nodes.items():
+        tr = rec.robots[name]
+        assert sorted(node.seen) == list(range(len(tr)))
+        for k in range(len(tr)):
+            (t, q, zd, F), out = node.seen[k]
+            assert _bits(tr.t[k]) == _bits(t)
+            assert [_bits(tr[f][k]) for f in ("q", "zd", "F_meas")] == [
+                _bits(q), _bits(zd), _bits(F)]
+            if delay and k == 0:  # no controller command applied yet
+                assert all(np.isnan(tr[f][0]).all() for f in REFERENCES)
+                continue
+            for field, attr in REFERENCES.items():
+                assert _bits(tr[field][k]) == _bits(getattr(out, attr)), (name, k, field)
+
+
+def test_the_follower_records_the_reference_its_controller_used(tmp_path):
+    """leader_follower's follower makes its reference from its end-effector as its own model
+    places it (here a wrong link length) and from its state (the heading it keeps): what is
+    recorded is that reference, not one recomputed from the plant."""
+    path = ROOT / "scenarios" / "transport" / "strategies" / "leader_follower.yaml"
+    sc = load(path, ["duration=0.4", "metrics.settle_time=0.1",
+                     "robots.0.controller.model.L2=0.37"])
+    assert sc.robots[0].name == "rear" and sc.robots[0].strategy.role == "follower"
+    node = Capturing(build_node(sc, "rear"), sc.time.control_period)
+    nodes = {"rear": node, "front": build_node(sc, "front")}
+    assert run_inprocess(sc, tmp_path, nodes) == "finished"
+    tr = load_recording(tmp_path).robots["rear"]
+    for k in range(len(tr)):
+        out = node.seen[k][1]
+        assert _bits(tr.ee_des[k]) == _bits(out.x_d)
+        assert _bits(tr.axle_des[k]) == _bits(out.axle_d)
+    # the model's end-effector, not the plant's: at the same joint angles, 8 mm further out
+    # along link 2
+    err = np.linalg.norm(tr.ee_des - tr.ee, axis=1)
+    np.testing.assert_allclose(err, 0.37 - 0.362, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("world_v, robot_v", [(PROTOCOL, PROTOCOL + 1), (PROTOCOL + 1, PROTOCOL)])
+def test_a_protocol_version_mismatch_is_refused_on_both_sides(tmp_path, monkeypatch, capsys,
+                                                              world_v, robot_v):
+    from fleet.runtime import robot_process, world_process
+
+    monkeypatch.setattr(world_process, "PROTOCOL", world_v)
+    monkeypatch.setattr(robot_process, "PROTOCOL", robot_v)
+    statuses = []
+    rc, codes, _ = run_memory(scenario(TEST4), tmp_path, status=statuses.append)
+    assert rc == world_process.EXIT_JOIN
+    assert codes == {"wmm": robot_process.EXIT_PROTOCOL}
+    (error,) = [s for s in statuses if s["event"] == "error"]
+    assert error["what"] == "join" and (
+        f"robot wmm's controller speaks wire protocol version {robot_v}, this world speaks "
+        f"version {world_v}") in error["message"]
+    assert "started" not in [s["event"] for s in statuses]
+    assert not any(tmp_path.iterdir())  # the run did not start: nothing recorded
+    err = capsys.readouterr().err
+    assert (f"the world of run {RUN} speaks wire protocol version {world_v}, this controller "
+            f"speaks version {robot_v}") in err
 
 
 def test_actuation_delay_applies_each_command_one_tick_later(tmp_path):
@@ -194,6 +302,9 @@ def test_a_controller_error_is_the_same_fault_in_every_mode(tmp_path):
     p = sc.robots[0].plant_params()
     for k in (80, 200):
         assert tuple(tr.tau[k]) == policy_torques("brake", (0,) * 4, tr.zd[k], p, 2.0)
+    # no controller command, no reference: NaN from the fault on
+    for field in REFERENCES:
+        assert np.isfinite(tr[field][:80]).all() and np.isnan(tr[field][80:]).all()
 
 
 def test_on_fault_stop_ends_the_run(tmp_path):

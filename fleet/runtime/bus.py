@@ -4,7 +4,7 @@ Key expressions of one run (``<run>`` is the run id, so two runs never hear each
 
     fleet/<run>/robot/<name>/sensors    world -> robot   messages.Sensors, messages.Shutdown
     fleet/<run>/robot/<name>/command    robot -> world   messages.Command
-    fleet/<run>/robot/<name>/ready      queryable of the robot, answered with messages.Ready
+    fleet/<run>/robot/<name>/ready      queryable of the robot: messages.Join in, messages.Ready out
     fleet/<run>/alive/<name>            liveliness token of robot <name>'s controller
     fleet/<run>/world/alive             liveliness token of the world
     fleet/<run>/telemetry               world -> anyone  messages.Telemetry (<= 60 Hz wall time)

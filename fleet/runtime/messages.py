@@ -13,11 +13,23 @@ the tag followed by its fields in declaration order, little-endian:
   count, then per entry the name (as ``str``), a uint32 length and that many float64.
 
 Messages made only of fixed-size fields (:class:`Sensors`, :class:`Command`, ...) are one
-``struct`` format, packed and unpacked in one C call; their ``pack``/``unpack_fields`` class
-methods skip the dataclass for the world's hot loop and are the same codec.
+``struct`` format, packed and unpacked in one C call. For them :func:`fast_codec` generates,
+from the dataclass's fields, the hot loops' entry points ``pack(*fields)`` and
+``unpack_fields(data)`` (plain tuples instead of the dataclass; the same bytes as
+:meth:`encode` and :func:`decode`): every field's place in the struct is computed from the
+declared field sizes, so a field added to a message moves the hot paths with it.
+
+The vector sizes come from the robot (:mod:`robot.model`: ``N_Q``, ``N_Z``, ``N_X``).
 
 Every message carries a tick number: the control tick it belongs to (for run-level messages
 such as :class:`Control`, the newest tick the sender knows of, or 0).
+
+**Protocol version.** :data:`PROTOCOL` names this set of messages; bump it with any change of
+a message's layout or meaning. The world's ready query (:class:`Join`) carries its version and
+the controller's reply (:class:`Ready`) its own; each side refuses the other on a mismatch.
+:class:`Join` and :class:`Ready` keep their tags and begin with ``tick`` and ``protocol`` in
+every version, so :func:`protocol_of` reads a peer's version even when the rest of its layout
+is another version's.
 
 Units are SI, world frame: see each message.
 """
@@ -34,15 +46,18 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, TypeVar
 
 from fleet.sim.status import CommandStatus
+from robot.model import N_Q, N_X, N_Z
 
 __all__ = [
     "MESSAGES",
+    "PROTOCOL",
     "Command",
     "CommandStatus",
     "Control",
     "ControlAction",
     "Event",
     "Floats",
+    "Join",
     "MessageError",
     "Ready",
     "RobotTelemetry",
@@ -51,8 +66,13 @@ __all__ = [
     "Telemetry",
     "Wake",
     "decode",
+    "fast_codec",
     "message",
+    "protocol_of",
 ]
+
+PROTOCOL = 1
+"""The wire protocol version (see the module docstring); bump it when a message changes."""
 
 
 class MessageError(ValueError):
@@ -95,6 +115,7 @@ class _Codec:
 
     fmt: str | None = None
     width = 1  # values it takes in a fixed struct
+    enum_type: type[enum.IntEnum] | None = None  # the enum of a one-byte enum field
 
     def to_flat(self, value: Any) -> tuple[Any, ...]:
         return (value,)
@@ -110,10 +131,10 @@ class _Codec:
 
 
 class _Scalar(_Codec):
-    def __init__(self, fmt: str, convert: Callable[[Any], Any] | None = None) -> None:
+    def __init__(self, fmt: str, enum_type: type[enum.IntEnum] | None = None) -> None:
         self.fmt = fmt
         self._s = struct.Struct("<" + fmt)
-        self._convert = convert
+        self._convert = self.enum_type = enum_type
 
     def from_flat(self, values: tuple[Any, ...], i: int) -> Any:
         v = values[i]
@@ -259,8 +280,70 @@ class _Layout:
         return values, pos
 
 
+def fast_codec(cls: type, tag: int) -> tuple[Callable[..., bytes], Callable[[Any], tuple]]:
+    """``(pack, unpack_fields)`` of the fixed-size dataclass ``cls`` under ``tag``, generated
+    from its fields (what :func:`message` gives every fixed-size message).
+
+    ``pack(*fields)`` takes the fields in declaration order (vectors as sequences of the
+    declared length) and returns the encoded message, tag first. ``unpack_fields(data)`` returns
+    the fields of an encoded message as a tuple in the same order: vectors as tuples of floats,
+    enums as their ``int`` values (checked); the caller has looked at the tag already.
+    Both raise :class:`MessageError` on malformed input. Each is one precompiled ``struct`` call
+    and the slices of its flat values, computed here from the declared field sizes."""
+    layout = _Layout(cls)
+    if layout.struct is None:
+        raise TypeError(f"{cls.__name__} has fields of variable size: no fast codec")
+    s = struct.Struct("<B" + layout.struct.format[1:])
+    env: dict[str, Any] = {"_pack": s.pack, "_unpack": s.unpack, "_TAG": tag,
+                           "_struct_error": struct.error, "MessageError": MessageError}
+    flat, out, checks, lengths = [], [], [], []
+    i = 1  # after the tag
+    for name, codec in zip(layout.names, layout.codecs):
+        if isinstance(codec, _FixedFloats):
+            # written out element by element: faster than *name, and with the length checked
+            # (a vector of the wrong length is refused, as encode() refuses it)
+            flat.extend(f"{name}[{j}]" for j in range(codec.width))
+            lengths.append(f"len({name}) != {codec.width}")
+            out.append(f"v[{i}:{i + codec.width}]")
+        else:
+            flat.append(name)
+            out.append(f"v[{i}]")
+            if codec.enum_type is not None:
+                env[f"_{name}_values"] = frozenset(int(x) for x in codec.enum_type)
+                checks.append(f"    if v[{i}] not in _{name}_values:\n"
+                              f"        raise MessageError(f'{cls.__name__}: {{v[{i}]}} is not "
+                              f"a {codec.enum_type.__name__}')\n")
+        i += codec.width
+    args = ", ".join(layout.names)
+    length_check = (f"    if {' or '.join(lengths)}:\n"
+                    f"        raise MessageError('{cls.__name__}: a vector of the wrong length')\n"
+                    if lengths else "")
+    src = (
+        f"def pack({args}):\n"
+        + length_check
+        + f"    try:\n"
+        f"        return _pack(_TAG, {', '.join(flat)})\n"
+        f"    except _struct_error as e:\n"
+        f"        raise MessageError(f'{cls.__name__}: {{e}}') from None\n"
+        f"def unpack_fields(data):\n"
+        f"    try:\n"
+        f"        v = _unpack(data)\n"
+        f"    except _struct_error as e:\n"
+        f"        raise MessageError(f'{cls.__name__}: {{e}}') from None\n"
+        + "".join(checks)
+        + f"    return {', '.join(out)}{',' if len(out) == 1 else ''}\n"
+    )
+    exec(compile(src, f"<fast codec of {cls.__name__}>", "exec"), env)
+    pack, unpack = env["pack"], env["unpack_fields"]
+    for fn, what in ((pack, "pack"), (unpack, "unpack_fields")):
+        fn.__qualname__ = f"{cls.__name__}.{what}"
+        fn.__doc__ = f"{cls.__name__}'s fast {what} (generated by fast_codec): see fast_codec."
+    return pack, unpack
+
+
 def message(tag: int) -> Callable[[type[_M]], type[_M]]:
-    """Class decorator: make ``cls`` a frozen dataclass and a wire message with ``tag``."""
+    """Class decorator: make ``cls`` a frozen dataclass and a wire message with ``tag``; a
+    fixed-size one also gets ``cls.pack`` and ``cls.unpack_fields`` (see :func:`fast_codec`)."""
 
     def deco(cls: type[_M]) -> type[_M]:
         if tag in MESSAGES:
@@ -273,6 +356,9 @@ def message(tag: int) -> Callable[[type[_M]], type[_M]]:
         cls._layout = layout  # type: ignore[attr-defined]
         if layout.struct is not None:
             cls._struct = struct.Struct("<B" + layout.struct.format[1:])  # type: ignore[attr-defined]
+            pack, unpack = fast_codec(cls, tag)
+            cls.pack = staticmethod(pack)  # type: ignore[attr-defined]
+            cls.unpack_fields = staticmethod(unpack)  # type: ignore[attr-defined]
         MESSAGES[tag] = cls
         return cls
 
@@ -355,51 +441,47 @@ class Sensors(_Message):
 
     tick: int
     t: float
-    q: Floats[7]
-    zd: Floats[4]
-    F: Floats[2]
+    q: Floats[N_Q]
+    zd: Floats[N_Z]
+    F: Floats[N_X]
 
-    @classmethod
-    def pack(cls, tick: int, t: float, q: Any, zd: Any, F: Any) -> bytes:
-        """Encode without building the dataclass (the world's hot path)."""
-        return cls._struct.pack(cls.TAG, tick, t, *q, *zd, *F)
-
-    @classmethod
-    def unpack_fields(cls, data: bytes) -> tuple[int, float, tuple, tuple, tuple]:
-        """``(tick, t, q, zd, F)`` of an encoded Sensors (``struct.error`` if malformed;
-        check the tag first)."""
-        v = cls._struct.unpack(data)
-        return v[1], v[2], v[3:10], v[10:14], v[14:16]
+    pack: ClassVar[Callable[..., bytes]]
+    unpack_fields: ClassVar[Callable[[Any], tuple]]
 
 
 @message(2)
 class Command(_Message):
-    """Robot -> world on ``fleet/<run>/robot/<name>/command``: the motor torques
-    ``tau = [tau_R, tau_L, tau_1, tau_2]`` (N m) computed from the sensors of ``tick``."""
+    """Robot -> world on ``fleet/<run>/robot/<name>/command``: computed from the sensors of
+    ``tick``, the motor torques ``tau = [tau_R, tau_L, tau_1, tau_2]`` (N m) and the reference
+    the controller tracked for them: end-effector position ``x_d`` (m) and velocity ``xd_d``
+    (m/s), the force ``F_d`` (N) it is to exert on the environment, and the axle midpoint
+    ``axle_d`` (m) of its base reference (world frame; the recording's ``ee_des``,
+    ``ee_vel_des``, ``F_des``, ``axle_des``). A controller that failed sends ``status`` ERROR
+    (its other fields are then not to be used)."""
 
     tick: int
-    tau: Floats[4]
+    tau: Floats[N_Z]
+    x_d: Floats[N_X]
+    xd_d: Floats[N_X]
+    F_d: Floats[N_X]
+    axle_d: Floats[N_X]
     status: CommandStatus = CommandStatus.OK
 
-    @classmethod
-    def pack(cls, tick: int, tau: Any, status: int = 0) -> bytes:
-        return cls._struct.pack(cls.TAG, tick, *tau, status)
-
-    @classmethod
-    def unpack_fields(cls, data: bytes) -> tuple[int, tuple[float, ...], int]:
-        """``(tick, tau, status)`` (``struct.error`` if malformed; check the tag first)."""
-        v = cls._struct.unpack(data)
-        return v[1], v[2:6], v[6]
+    pack: ClassVar[Callable[..., bytes]]
+    unpack_fields: ClassVar[Callable[[Any], tuple]]
 
 
 @message(3)
 class Ready(_Message):
-    """Robot -> world, the reply to the world's query on ``fleet/<run>/robot/<name>/ready``:
-    the controller is subscribed to its sensors and can answer from ``tick`` on. ``digest``
-    identifies the scenario it was built from (see :func:`fleet.runtime.bus.robot_digest`), so a
-    controller started with another file is refused."""
+    """Robot -> world, the reply to the world's query (:class:`Join`) on
+    ``fleet/<run>/robot/<name>/ready``: the controller speaks wire protocol ``protocol``, is
+    subscribed to its sensors and can answer from ``tick`` on. ``digest`` identifies the
+    scenario it was built from (see :func:`fleet.runtime.bus.robot_digest`), so a controller
+    started with another file is refused. ``tick`` and ``protocol`` stay first in every
+    version (see :func:`protocol_of`)."""
 
     tick: int
+    protocol: int
     name: str
     pid: int
     host: str
@@ -474,3 +556,27 @@ class Wake(_Message):
     deadline passes or a controller's liveliness token goes away; carries no decision."""
 
     tick: int
+
+
+@message(9)
+class Join(_Message):
+    """World -> robot, the payload of the world's ready query on
+    ``fleet/<run>/robot/<name>/ready``: the world speaks wire protocol ``protocol``. A
+    controller of another version answers (its :class:`Ready` names its own version, so the
+    world refuses it with both) and exits. ``tick`` and ``protocol`` stay first in every
+    version (see :func:`protocol_of`)."""
+
+    tick: int
+    protocol: int
+
+
+_HEAD = struct.Struct("<Bqq")  # tag, tick, protocol: how Join and Ready begin in every version
+
+
+def protocol_of(data: bytes | bytearray | memoryview) -> int | None:
+    """The protocol version in an encoded :class:`Join` or :class:`Ready` of any version, read
+    from where every version puts it; None if ``data`` is not one of them (e.g. the empty query
+    of a world from before versions)."""
+    if len(data) < _HEAD.size or data[0] not in (Join.TAG, Ready.TAG):
+        return None
+    return int(_HEAD.unpack_from(data)[2])

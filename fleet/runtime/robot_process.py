@@ -7,14 +7,17 @@ the shared plan: nothing of the other robots), then, in this order so that the w
 trust what it sees:
 
 1. subscribes to ``fleet/<run>/robot/<name>/sensors`` and declares its command publisher and
-   its ready queryable (the reply carries the scenario digest, so the world refuses a
-   controller built from another file);
+   its ready queryable (the reply carries its wire protocol version and the scenario digest,
+   so the world refuses a controller of another version or built from another file; a world
+   whose query carries another version is answered, then this controller exits with
+   :data:`EXIT_PROTOCOL`, saying so on standard error);
 2. waits until the world's command subscriber is known (the world is up and connected);
 3. declares its liveliness token ``fleet/<run>/alive/<name>``: the world sees it, asks the
    ready query, and starts once every robot has joined.
 
 Then for every :class:`fleet.runtime.messages.Sensors` it answers one
-:class:`fleet.runtime.messages.Command` with the same tick. It exits on
+:class:`fleet.runtime.messages.Command` with the same tick: the motor torques and the reference
+they track, which the world records. It exits on
 :class:`fleet.runtime.messages.Shutdown`, when the world's token goes away, on SIGTERM/SIGINT,
 or when its parent dies (started by ``fleet run``).
 """
@@ -30,11 +33,21 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
-from fleet.runtime.messages import Command, CommandStatus, Ready, Sensors, Shutdown
+from fleet.runtime.messages import (
+    PROTOCOL,
+    Command,
+    CommandStatus,
+    MessageError,
+    Ready,
+    Sensors,
+    Shutdown,
+    protocol_of,
+)
 
-__all__ = ["RobotConfig", "main"]
+__all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "RobotConfig", "main"]
 
 EXIT_NO_WORLD = 2
+EXIT_PROTOCOL = 3  # the world speaks another wire protocol version
 
 
 @dataclass
@@ -68,8 +81,9 @@ def build_node(scenario: Any, name: str) -> Any:
 
 def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
     """Serve robot ``cfg.name``'s controller until the run ends; returns the exit code (0 the
-    run ended, 2 no world found within ``join_timeout``, 130 interrupted). ``bus`` and
-    ``node`` (default: a Zenoh session, the scenario's controller) are for tests."""
+    run ended, 2 no world found within ``join_timeout``, 3 the world speaks another protocol
+    version, 130 interrupted). ``bus`` and ``node`` (default: a Zenoh session, the scenario's
+    controller) are for tests."""
     from fleet.runtime import proc
     from fleet.scenario import from_dict
 
@@ -88,8 +102,20 @@ def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
     try:
         inbox = bus.subscribe(keys.sensors(name))
         pub = bus.publisher(keys.command(name))
-        ready = Ready(0, name, os.getpid(), socket.gethostname(), digest).encode()
-        handles.append(bus.queryable(keys.ready(name), lambda _payload: ready))
+        ready = Ready(0, PROTOCOL, name, os.getpid(), socket.gethostname(), digest).encode()
+        world_protocol: list[int | None] = []  # the version of a world that speaks another
+
+        def on_query(payload: bytes) -> bytes:
+            theirs = protocol_of(payload)
+            if theirs != PROTOCOL and not world_protocol:
+                world_protocol.append(theirs)
+                try:  # stop serving; the world refuses this controller too (it reads ours)
+                    bus.put(keys.sensors(name), Shutdown(0, "protocol").encode(), local=True)
+                except Exception:  # this process is closing its session already
+                    pass
+            return ready
+
+        handles.append(bus.queryable(keys.ready(name), on_query))
         seen_world = []
 
         def on_world(key: str, alive: bool) -> None:
@@ -110,7 +136,15 @@ def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
         handles.append(bus.declare_token(keys.alive(name)))
         if cfg.verbose:
             print(f"robot {name}: joined run {cfg.run_id}", file=sys.stderr)
-        return _serve(node, inbox, pub, name)
+        code = _serve(node, inbox, pub, name)
+        if world_protocol:
+            theirs = world_protocol[0]
+            print(f"error: robot {name}: the world of run {cfg.run_id} speaks wire protocol "
+                  f"version {'none' if theirs is None else theirs}, this controller speaks "
+                  f"version {PROTOCOL}; start the world and every controller from the same "
+                  "version of fleet", file=sys.stderr)
+            return EXIT_PROTOCOL
+        return code
     except KeyboardInterrupt:
         return 130
     finally:
@@ -123,30 +157,40 @@ def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
             bus.close()
 
 
+_NAN2 = (float("nan"), float("nan"))
+_FAILED = ((0.0, 0.0, 0.0, 0.0), _NAN2, _NAN2, _NAN2, _NAN2)  # the fields of an ERROR command
+
+
 def _serve(node: Any, inbox: Any, pub: Any, name: str) -> int:
+    """Answer every Sensors on ``inbox`` with ``node``'s Command on ``pub`` until a Shutdown;
+    the codecs are the messages' generated ones."""
     recv, put = inbox.recv, pub.put
-    s_tag, unpack = Sensors.TAG, Sensors._struct.unpack
-    pack = Command._struct.pack
-    c_tag = Command.TAG
+    s_tag, unpack = Sensors.TAG, Sensors.unpack_fields
+    pack = Command.pack
     ok, sat, err = int(CommandStatus.OK), int(CommandStatus.SATURATED), int(CommandStatus.ERROR)
     failed = False
     while True:
         _key, data = recv()
         if data[0] == s_tag:
-            v = unpack(data)
-            tick = v[1]
+            try:
+                tick, t, q, zd, F = unpack(data)
+            except MessageError as e:  # only the world publishes here: a bug, not an attack
+                print(f"controller {name}: a malformed sensors message ignored ({e})",
+                      file=sys.stderr)
+                continue
             if failed:
-                put(pack(c_tag, tick, 0.0, 0.0, 0.0, 0.0, err))
+                put(pack(tick, *_FAILED, err))
                 continue
             try:
-                out = node.command(v[2], v[3:10], v[10:14], v[14:16])
+                out = node.command(t, q, zd, F)
             except Exception:
                 print(f"controller {name} failed at tick {tick}:\n{traceback.format_exc()}",
                       file=sys.stderr)
                 failed = True
-                put(pack(c_tag, tick, 0.0, 0.0, 0.0, 0.0, err))
+                put(pack(tick, *_FAILED, err))
                 continue
-            put(pack(c_tag, tick, *out.tau_m, sat if out.saturated else ok))
+            put(pack(tick, out.tau_m, out.x_d, out.xd_d, out.F_d, out.axle_d,
+                     sat if out.saturated else ok))
         elif data[0] == Shutdown.TAG:
             return 0
 

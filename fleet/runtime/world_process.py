@@ -7,8 +7,9 @@ supervisor). It
 1. opens its bus session, subscribes to every robot's commands and to liveliness tokens, and
    declares its own token; then reports ``listening``;
 2. waits until every robot has joined: its liveliness token is there, it answers the ready
-   query with the digest of the same scenario, and a subscriber for its sensors is known. So
-   no message of tick 0 can be lost;
+   query (which carries the world's wire protocol version) with the same protocol version and
+   the digest of the same scenario, and a subscriber for its sensors is known. So no message
+   of tick 0 can be lost, and a controller of another version or scenario is refused;
 3. runs the :class:`fleet.sim.loop.WorldLoop` with a :class:`BusLink`:
 
    - ``lockstep``: each tick, publish every robot's sensors, then gather every command of that
@@ -28,7 +29,6 @@ Telemetry goes out at ``telemetry.rate`` Hz of wall time, events as they happen,
 from __future__ import annotations
 
 import json
-import struct
 import sys
 import threading
 import time
@@ -39,10 +39,12 @@ from typing import Any
 
 from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
 from fleet.runtime.messages import (
+    PROTOCOL,
     Command,
     Control,
     ControlAction,
     Event,
+    Join,
     MessageError,
     Ready,
     RobotTelemetry,
@@ -50,18 +52,20 @@ from fleet.runtime.messages import (
     Shutdown,
     Telemetry,
     Wake,
+    protocol_of,
 )
 from fleet.sim.loop import Answer, WorldLoop, finish_run
 
 __all__ = ["BusLink", "BusMonitor", "JoinError", "RealtimeClock", "WorldConfig", "main"]
 
 EXIT_CODES = {"finished": 0, "stopped": 1, "interrupted": 130}
-EXIT_JOIN = 2  # a robot did not join, or joined with another scenario
+EXIT_JOIN = 2  # a robot did not join, or joined with another scenario or protocol version
 EXIT_BUS = 3  # the bus session could not be opened (e.g. the port is taken)
 
 
 class JoinError(RuntimeError):
-    """A robot did not join the run in time, or joined with another scenario."""
+    """A robot did not join the run in time, or joined with another scenario or another wire
+    protocol version."""
 
 
 @dataclass
@@ -204,7 +208,16 @@ class BusLink:
             self.started = True
 
     def _ask_ready(self, name: str, timeout: float) -> Ready | None:
-        for data in self.bus.query(self.keys.ready(name), timeout=timeout):
+        """Robot ``name``'s reply to the ready query (None if it did not answer);
+        :class:`JoinError` if it speaks another protocol version."""
+        query = Join(0, PROTOCOL).encode()
+        for data in self.bus.query(self.keys.ready(name), query, timeout=timeout):
+            theirs = protocol_of(data)
+            if theirs is not None and theirs != PROTOCOL:
+                raise JoinError(
+                    f"robot {name}'s controller speaks wire protocol version {theirs}, this "
+                    f"world speaks version {PROTOCOL}; start the world and every controller "
+                    "from the same version of fleet")
             try:
                 return Ready.decode(data)
             except MessageError:
@@ -219,7 +232,7 @@ class BusLink:
         pubs = self.pubs
         for name in active:
             r = readings[name]
-            pubs[name].put(pack(_SENSORS_TAG, tick, r.t, *r.q, *r.zd, *r.F))
+            pubs[name].put(pack(tick, r.t, r.q, r.zd, r.F))
 
     def gather(self, tick: int, active: list[str]) -> tuple[dict[str, Answer], dict[str, str]]:
         if self.mode == "lockstep":
@@ -247,11 +260,11 @@ class BusLink:
                     if name in pending:
                         try:
                             v = unpack(data)
-                        except struct.error:
+                        except MessageError:
                             self.bad_messages += 1
                             continue
-                        if v[1] == tick:
-                            answers[name] = Answer(tick, v[2:6], v[6])
+                        if v[0] == tick:
+                            answers[name] = Answer(*v)
                             pending.discard(name)
                     continue
                 # a wake-up (or a stray message): look at deaths and the deadline
@@ -282,12 +295,12 @@ class BusLink:
                 continue
             try:
                 v = _unpack_command(data)
-            except struct.error:
+            except MessageError:
                 self.bad_messages += 1
                 continue
             a = newest.get(name)
-            if v[1] <= tick and (a is None or v[1] > a.tick):
-                newest[name] = Answer(v[1], v[2:6], v[6])
+            if v[0] <= tick and (a is None or v[0] > a.tick):
+                newest[name] = Answer(*v)
         faults: dict[str, str] = {}
         answers: dict[str, Answer] = {}
         limit = self.deadline / self.period  # ticks of wall time at speed 1
@@ -321,10 +334,10 @@ class BusLink:
                 pass
 
 
-# the codecs of the hot loop, bound once
-_SENSORS_TAG = Sensors.TAG
-_pack_sensors = Sensors._struct.pack
-_unpack_command = Command._struct.unpack
+# the codecs of the hot loop (generated from the messages' fields), bound once; a Command's
+# fields are an Answer's, in the same order
+_pack_sensors = Sensors.pack
+_unpack_command = Command.unpack_fields
 
 
 # --------------------------------------------------------------------------------- clock

@@ -16,6 +16,13 @@ simulation time between the reading a command was computed from and the tick it 
 at; NaN when no controller command is applied: before the first one, or a fault policy other
 than ``hold_last``) and ``cmd_status`` (:data:`STATUS_OK`, :data:`STATUS_SATURATED`,
 :data:`STATUS_FAULT`, :data:`STATUS_NONE`).
+
+It also hands the world the reference each controller tracked (recorded as ``ee_des``,
+``ee_vel_des``, ``F_des``, ``axle_des``), the one it computed from the reading of
+the recorded tick; NaN where no controller command is applied (faulted, before the first
+command) or none was computed from that reading. With an actuation delay that reference
+arrives after the tick's physics has run, so the tick's row is written only then (its state
+as it was before the physics step).
 """
 
 from __future__ import annotations
@@ -54,16 +61,25 @@ STATUS_FAULT = 2.0  # the fault policy's torques (the controller failed)
 STATUS_NONE = 3.0  # no command yet: zero torque (first period with an actuation delay)
 
 Tau = tuple[float, float, float, float]
+Vec = tuple[float, float]
 ZERO: Tau = (0.0, 0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Answer:
     """A controller's command: computed from the reading of ``tick``, motor torques ``tau``
-    (N m), ``status`` a :class:`fleet.runtime.messages.CommandStatus`."""
+    (N m), the reference they track (world frame: end-effector position ``x_d``, m, and
+    velocity ``xd_d``, m/s; force ``F_d`` to exert, N; the base reference's axle midpoint
+    ``axle_d``, m), ``status`` a :class:`fleet.runtime.messages.CommandStatus`. The fields are
+    those of the wire's ``Command``, in its order. Treated as immutable (not frozen: one is made
+    per robot and tick, and a frozen dataclass costs several times more to build)."""
 
     tick: int
     tau: Tau
+    x_d: Vec
+    xd_d: Vec
+    F_d: Vec
+    axle_d: Vec
     status: int = 0
 
 
@@ -115,7 +131,8 @@ class InProcessLink:
                 faults[name] = "error"
                 continue
             status = CommandStatus.SATURATED if out.saturated else CommandStatus.OK
-            answers[name] = Answer(tick, tuple(out.tau_m), int(status))
+            answers[name] = Answer(tick, tuple(out.tau_m), out.x_d, out.xd_d, out.F_d,
+                                   out.axle_d, int(status))
         self._answers, self._faults = answers, faults
 
     def gather(self, tick: int, active: list[str]) -> tuple[dict[str, Answer], dict[str, str]]:
@@ -200,6 +217,18 @@ class WorldLoop:
             extra[name] = {"cmd_age": age, "cmd_status": status}
         return taus, extra
 
+    def references(self, tick: int, answers: Mapping[str, Answer],
+                   rows: Mapping[str, dict[str, Any]]) -> None:
+        """Add to each robot's ``rows[name]`` (its recorded fields of ``tick``, ``cmd_status``
+        among them) the reference its controller computed from the reading of ``tick``, when a
+        controller command is applied at ``tick``; the world records NaN where none is added."""
+        for name, a in answers.items():
+            row = rows[name]
+            if a.tick == tick and name not in self.faulted and (
+                    row["cmd_status"] in (STATUS_OK, STATUS_SATURATED)):
+                row["ee_des"], row["ee_vel_des"] = a.x_d, a.xd_d
+                row["F_des"], row["axle_des"] = a.F_d, a.axle_d
+
     def _take(self, tick: int, answers: dict[str, Answer], faults: dict[str, str]) -> None:
         for name, reason in faults.items():
             self.fault(tick, name, reason)
@@ -219,6 +248,7 @@ class WorldLoop:
         ends = self.tick_ends
         ends[0] = wall0
         pending: dict[str, Answer] = {}
+        held: _HeldRow | None = None  # a tick's row waiting for its references (delay)
         try:
             for k in range(world.n_ticks):
                 if self.monitor is not None:
@@ -237,15 +267,20 @@ class WorldLoop:
                 link.send(k, readings, active)
                 if self.delay:
                     taus, extra = self.applied(k, pending, readings)
-                    world.record(rec, taus, extra)
+                    held = _HeldRow()
+                    world.record(held, taus, extra)  # the state of tick k, before the step
                     world.advance(taus)
                     answers, faults = link.gather(k, active)
                     self._take(k, answers, faults)
+                    self.references(k, answers, held.robots)
+                    held.write(rec)
+                    held = None
                     pending = {n: a for n, a in answers.items() if n not in self.faulted}
                 else:
                     answers, faults = link.gather(k, active)
                     self._take(k, answers, faults)
                     taus, extra = self.applied(k, answers, readings)
+                    self.references(k, answers, extra)
                     world.record(rec, taus, extra)
                     world.advance(taus)
                 for kind, data in world.pop_events():
@@ -263,6 +298,8 @@ class WorldLoop:
                 self.event(world.tick, "finished")
         except KeyboardInterrupt:
             outcome = "interrupted"
+            if held is not None:  # the tick's state is kept; its references never came
+                held.write(rec)
             self.event(world.tick, "interrupted")
         finally:
             self.wall_time = time.perf_counter() - wall0
@@ -282,6 +319,31 @@ class WorldLoop:
                     "loop_cpu_s": self.cpu_time}
         return {"step_median_s": float(np.median(d)), "step_p99_s": float(np.quantile(d, 0.99)),
                 "step_max_s": float(d.max()), "loop_cpu_s": self.cpu_time}
+
+
+class _HeldRow:
+    """A tick's recorded rows, held back (same calls as the recorder's) until the loop has
+    added the references that arrive after the tick's physics step; the world's row dicts are
+    its own and not touched again, so they keep the tick's state."""
+
+    def __init__(self) -> None:
+        self.robots: dict[str, dict[str, Any]] = {}
+        self.tracks: list[tuple[str, float, Any]] = []
+        self._t: dict[str, float] = {}
+
+    def robot_tick(self, name: str, t: float, fields: dict[str, Any]) -> None:
+        self.robots[name] = fields
+        self._t[name] = t
+
+    def track_tick(self, name: str, t: float, fields: Any) -> None:
+        self.tracks.append((name, t, fields))
+
+    def write(self, rec: Any) -> None:
+        """Hand the rows to the recorder, in the order the world made them."""
+        for name, fields in self.robots.items():
+            rec.robot_tick(name, self._t[name], fields)
+        for name, t, fields in self.tracks:
+            rec.track_tick(name, t, fields)
 
 
 def finish_run(out: str | Path, scenario: Scenario, mode: str, wall_time: float | None,

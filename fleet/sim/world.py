@@ -72,25 +72,7 @@ def initial_state(spec: RobotSpec, plan: TaskPlan) -> PlantState:
 _NO_FORCES = EEForces((0.0, 0.0), (0.0, 0.0), (), ())
 
 
-class _TaskRefs:
-    """The world's copy of each robot's references, for the recording only (the controllers
-    compute their own): ``(x_d, xd_d, F_d, axle_des)`` at time ``t``."""
-
-    def __init__(self, plan: TaskPlan) -> None:
-        self.plan = plan
-
-    def at(self, t: float, ee, ee_vel, F):
-        (xd, vd, _), axle = self.plan.ee.sample(t), self.plan.base.sample(t)[0]
-        return xd, vd, self.plan.force, axle
-
-
-class _StrategyRefs:
-    def __init__(self, strategy) -> None:
-        self.strategy = strategy
-
-    def at(self, t: float, ee, ee_vel, F):
-        ref = self.strategy.reference(t, ee, ee_vel, F)
-        return ref.x_d, ref.xd_d, ref.F_d, (ref.base.x, ref.base.y)
+_NO_REFERENCE = (float("nan"), float("nan"))
 
 
 def _bounding_box(points, pad: float = 0.0) -> tuple[float, float, float, float]:
@@ -121,7 +103,6 @@ class World:
         self.walls = build_walls(scenario)
         self.names = [r.name for r in scenario.robots]
         self.plants: dict[str, Plant] = {}
-        self._refs: dict[str, _TaskRefs | _StrategyRefs] = {}
         self._q: dict[str, list[float]] = {}
         self._zd: dict[str, list[float]] = {}
         self.payload = None
@@ -141,12 +122,8 @@ class World:
             self.plants[spec.name] = Plant(spec.plant_params(), self.walls, dist)
             if transport:
                 q0 = assembly.robot_start(scenario, i)
-                self._refs[spec.name] = _StrategyRefs(assembly.build_strategy(scenario, i,
-                                                                              self.plan))
             else:
-                plan = build_plan(spec)
-                self._refs[spec.name] = _TaskRefs(plan)
-                q0 = initial_state(spec, plan).q
+                q0 = initial_state(spec, build_plan(spec)).q
             self._q[spec.name] = [float(x) for x in q0]
             self._zd[spec.name] = [0.0, 0.0, 0.0, 0.0]
         self.tick = 0
@@ -204,8 +181,9 @@ class World:
     def record(self, rec, commands: dict[str, tuple[float, ...]],
                extra: dict[str, dict] | None = None) -> None:
         """Write the current tick of every robot (state, references, command, forces) and of
-        the payload; ``extra`` adds fields per robot (the runtime's ``cmd_age``,
-        ``cmd_status``)."""
+        the payload; ``extra`` adds or sets fields per robot (the loop's ``cmd_age``,
+        ``cmd_status``, and the references its controller tracked: ``ee_des``, ``ee_vel_des``,
+        ``F_des``, ``axle_des``, NaN where ``extra`` has none)."""
         t = self.t
         forces = self._forces
         for i, name in enumerate(self.names):
@@ -213,7 +191,6 @@ class World:
             q, zd = self._q[name], self._zd[name]
             ee, ee_vel = plant.ee_state(q, zd)
             f = forces[name]
-            xd, vd, F_d, axle_des = self._refs[name].at(t, ee, ee_vel, f.measured)
             # Python floats as they are: the recorder packs them with one precompiled struct
             # per field, several times cheaper than making numpy arrays of them first.
             fields = {
@@ -221,14 +198,14 @@ class World:
                 "zd": zd,
                 "ee": ee,
                 "ee_vel": ee_vel,
-                "ee_des": xd,
-                "ee_vel_des": vd,
+                "ee_des": _NO_REFERENCE,
+                "ee_vel_des": _NO_REFERENCE,
                 "axle": plant.axle_midpoint(q),
-                "axle_des": axle_des,
+                "axle_des": _NO_REFERENCE,
                 "tau": commands[name],
                 "F_meas": f.measured,
                 "F_dist": f.unmeasured,
-                "F_des": F_d,
+                "F_des": _NO_REFERENCE,
                 "wall_force": [c for w in f.walls for c in w],
                 "wall_pen": f.penetration,
             }
