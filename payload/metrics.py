@@ -31,7 +31,7 @@ class TransportMetrics:
     internal: np.ndarray  # (n, N, 2)
     internal_norm: np.ndarray  # (n,)
     load_share: np.ndarray  # (n, N), sums to 1; NaN at ticks where no pin carries force
-    force_error: np.ndarray  # (n, N) |f_i - F_d,i|
+    force_error: np.ndarray  # (n, N) |f_i - F_d,i|; NaN where no F_d (no controller command)
     position_error: np.ndarray  # (n,) m, payload frame origin against the plan
     heading_error: np.ndarray  # (n,) rad, wrapped
 
@@ -96,6 +96,7 @@ def transport_summary(tm: TransportMetrics) -> dict:
             "wrist_force_max": _max(mag[:, i]),
             "load_share_mean": (float(np.nanmean(tm.load_share[:, i]))
                                 if np.isfinite(tm.load_share[:, i]).any() else None),
-            "force_error_rms": _rms(tm.force_error[:, i]),
+            # over the ticks where it is defined (a robot without a command has no F_d)
+            "force_error_rms": _rms(tm.force_error[np.isfinite(tm.force_error[:, i]), i]),
         }
     return out

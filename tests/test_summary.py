@@ -97,6 +97,19 @@ def test_torques_forces_and_walls():
     }
 
 
+def test_ticks_without_a_reference_are_left_out_of_the_tracking_errors():
+    # no reference (NaN: no controller command) in the first tick and after t = 0.8 s, where
+    # the robot is far off; elsewhere a constant 0.1 m error
+    ee, ee_des = np.tile([0.06, 0.08], (N, 1)), np.zeros((N, 2))
+    ee[0] = ee[80:] = 5.0
+    ee_des[0] = ee_des[80:] = np.nan
+    s = compute_summary(recording({"r1": track(ee=ee, ee_des=ee_des)}), 0.5)["robots"]["r1"]
+    assert s["ee_error_rms"] == pytest.approx(0.1, rel=1e-12)
+    assert s["ee_error_max"] == pytest.approx(0.1, rel=1e-12)
+    assert s["ee_error_max_settled"] == pytest.approx(0.1, rel=1e-12)
+    assert s["axle_error_rms"] == 0.0
+
+
 def test_top_level_events_and_faults():
     fault = {"t": 0.42, "kind": "fault", "robot": "r1", "reason": "deadline"}
     events = [{"t": 0.0, "kind": "started"}, fault, {"t": 1.0, "kind": "finished"}]

@@ -119,6 +119,18 @@ def test_a_run_cut_short_replays_to_its_end(two_robot_run, tmp_path):
         np.testing.assert_array_equal(fr.q[i], rec.robots[n].q[-1])
 
 
+def test_a_drawn_reference_path_skips_the_ticks_without_one(tmp_path):
+    # with a one-tick actuation delay, tick 0 has no controller command and no reference
+    out = tmp_path / "delay"
+    run(load_scenario(TWO_ROBOTS, [*TWO_ROBOTS_SETS, "duration=0.2", "metrics.settle_time=0.1",
+                                   "time.actuation_delay=1"]), out, progress=False)
+    rec = load(out)
+    (path, _) = RecordingFrames(rec).path("ee_des", 0.0, 1.0, points=1000)
+    ee_des = rec.robots["r1"].ee_des
+    assert np.isnan(ee_des[0]).all() and len(path) == len(ee_des) - 1
+    np.testing.assert_array_equal(path, ee_des[1:])
+
+
 def test_colours_are_distinct():
     c = robot_colors(16).astype(int)
     assert len({tuple(x) for x in c}) == 16

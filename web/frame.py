@@ -215,7 +215,8 @@ class RecordingFrames:
 
     def path(self, key: str, t0: float, t1: float, points: int = 400) -> list[np.ndarray]:
         """Every robot's recorded 2-D field ``key`` (e.g. ``ee``, ``axle_des``) between times
-        ``t0`` and ``t1``, at most ``points`` samples each: a list of (K, 2) arrays."""
+        ``t0`` and ``t1``, at most ``points`` samples each: a list of (K, 2) arrays, without the
+        ticks where it is NaN (a reference where no controller command was applied)."""
         out = []
         for tr in self._tracks:
             if key not in tr:
@@ -224,6 +225,7 @@ class RecordingFrames:
             i0 = int(np.searchsorted(tr.t, t0, side="left"))
             i1 = int(np.searchsorted(tr.t, t1, side="right"))
             xy = tr[key][i0:i1]
+            xy = xy[np.isfinite(xy).all(axis=1)]
             if len(xy) > points:
                 step = int(np.ceil(len(xy) / points))
                 xy = np.concatenate([xy[::step], xy[-1:]])

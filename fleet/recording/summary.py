@@ -35,10 +35,16 @@ def _rms_max(norms: np.ndarray) -> tuple[float | None, float | None]:
     return _float(np.sqrt(np.mean(norms**2))), _float(np.max(norms))
 
 
-def _error_norms(track: RobotTrack, actual: str, desired: str) -> np.ndarray | None:
+def _error_norms(track: RobotTrack, actual: str, desired: str
+                 ) -> tuple[np.ndarray, np.ndarray] | None:
+    """``|actual - desired|`` per tick, over the ticks that have a reference, and which ticks
+    those are: a NaN reference means no controller command (faulted, or before the first),
+    not a diverged run."""
     if actual not in track or desired not in track:
         return None
-    return _row_norms(track[actual] - track[desired])
+    want = track[desired]
+    has = np.all(np.isfinite(want.reshape(len(want), -1)), axis=1)
+    return _row_norms(track[actual][has] - want[has]), has
 
 
 def _row_norms(a: np.ndarray) -> np.ndarray:
@@ -50,11 +56,10 @@ def _robot_summary(track: RobotTrack, settle_time: float) -> dict[str, Any]:
     out: dict[str, Any] = {"ticks": len(track)}
     settled = track.t >= settle_time
     for label, actual, desired in (("ee", "ee", "ee_des"), ("axle", "axle", "axle_des")):
-        norms = _error_norms(track, actual, desired)
-        if norms is None:
-            norms = np.empty(0)
+        found = _error_norms(track, actual, desired)
+        norms, ticks = found if found is not None else (np.empty(0), np.zeros(0, bool))
         rms, peak = _rms_max(norms)
-        rms_s, peak_s = _rms_max(norms[settled] if norms.size else norms)
+        rms_s, peak_s = _rms_max(norms[settled[ticks]] if norms.size else norms)
         out[f"{label}_error_rms"] = rms
         out[f"{label}_error_max"] = peak
         out[f"{label}_error_rms_settled"] = rms_s
@@ -99,7 +104,8 @@ def compute_summary(rec: Recording, settle_time: float) -> dict[str, Any]:
 
     Per robot (``robots: {name: {...}}``): the Euclidean norms of ``ee - ee_des`` and
     ``axle - axle_des`` (m) as ``*_error_rms`` and ``*_error_max`` over the whole run and
-    ``*_settled`` over ``t >= settle_time`` (s); ``tau_max``, per motor the largest ``|tau|``
+    ``*_settled`` over ``t >= settle_time`` (s), both over the ticks with a reference (it is
+    NaN where no controller command was applied); ``tau_max``, per motor the largest ``|tau|``
     (N m, ``[tau_R, tau_L, tau_1, tau_2]``); ``ee_force_max``, the largest ``|F_meas|`` (N).
     Per wall (``walls: {name: {...}}``): ``max_penetration`` (m) and ``peak_force`` (N, the
     largest norm of the wall's force on an end-effector), over all robots. Top level:
