@@ -14,6 +14,14 @@ Positions change only in the drift, so the payload world computes what depends o
 friction and the drift also keep the velocities they leave, until the next kick. After moving
 the body or changing its velocity by hand, call :meth:`PayloadWorld.sync`.
 
+:meth:`PayloadWorld.save` and :meth:`PayloadWorld.restore` copy the payload's state (pose,
+velocities, the forces of the last step) so a run can be paused, copied and restored. pymunk
+keeps two things out of reach of its API: the warm-start impulses of its contacts (kept for
+``space.collision_persistence`` steps after a contact ends) and the body's centre-of-mass
+position (it hands out the frame origin, and setting it back rounds). A restore is therefore
+exact, bit for bit, when the centre of mass is the frame origin and no contact is cached
+(:attr:`PayloadState.exact`); otherwise the run goes on from cold contacts, within rounding.
+
 The pin springs form a potential of positions only, so kick-drift-kick (Strang splitting) is
 symplectic in them: a stiff undamped pin keeps its energy bounded. (pymunk alone moves positions
 before it updates velocities, so a pin force held through its step is forward Euler on the
@@ -33,7 +41,7 @@ from dataclasses import dataclass
 
 import pymunk
 
-__all__ = ["PinJoint", "Friction", "Obstacle", "PayloadBody", "PayloadWorld"]
+__all__ = ["PinJoint", "Friction", "Obstacle", "PayloadBody", "PayloadState", "PayloadWorld"]
 
 Vec = tuple[float, float]
 
@@ -117,6 +125,21 @@ def _centroid_offset(verts: Sequence[Vec]) -> Vec:
     return (-cx / (6 * a), -cy / (6 * a))
 
 
+@dataclass(frozen=True)
+class PayloadState:
+    """A copy of the payload's state (:meth:`PayloadWorld.save`): pose of its frame
+    ``(x, y, theta)`` (m, rad), velocity of the centre of mass (m/s) and angular velocity
+    (rad/s) as the body holds them, the velocities kept for the next pin forces (or None), the
+    friction and contact wrenches of the last step, and whether restoring it is exact."""
+
+    pose: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    kept: tuple[float, float, float] | None
+    friction: tuple[float, float, float]
+    contact: tuple[float, float, float]
+    exact: bool
+
+
 class PayloadWorld:
     """The pymunk space with the payload, its pins and the static environment."""
 
@@ -166,6 +189,8 @@ class PayloadWorld:
         self._contact = [0.0, 0.0, 0.0]
         self._fric = [0.0, 0.0, 0.0]
         self._has_friction = friction.mu > 0.0 or friction.viscous > 0.0
+        # drifts since the last one with a contact (for PayloadState.exact); none yet
+        self._apart = self.space.collision_persistence + 1
         self.sync()
 
     def sync(self) -> None:
@@ -297,9 +322,11 @@ class PayloadWorld:
         w0 = self._velocity()[2]
         self.space.step(h)
         jx = jy = 0.0
+        touched = False
 
         def collect(arb: pymunk.Arbiter) -> None:
-            nonlocal jx, jy
+            nonlocal jx, jy, touched
+            touched = True
             # total_impulse is the impulse on the arbiter's first shape; make it the payload's
             sign = 1.0 if arb.shapes[0] is self.shape else -1.0
             ix, iy = arb.total_impulse
@@ -308,6 +335,7 @@ class PayloadWorld:
 
         if self.static:  # with nothing to touch there is no arbiter
             b.each_arbiter(collect)
+        self._apart = 0 if touched else self._apart + 1
         self.sync()
         self._vel = vel = self._velocity()  # for the pin forces, until the kick
         self._contact = [jx / h, jy / h, self._moment * (vel[2] - w0) / h]
@@ -321,6 +349,33 @@ class PayloadWorld:
     def last_friction(self) -> tuple[float, float, float]:
         """Friction force and torque of the last :meth:`apply_friction` (N, N m)."""
         return tuple(self._fric)  # type: ignore[return-value]
+
+    # ---------------------------------------------------------------- snapshots
+    def save(self) -> PayloadState:
+        """A copy of the payload's state, for :meth:`restore` (see the module docstring for
+        when restoring it is exact)."""
+        b = self.body
+        vx, vy = b.velocity
+        persist = self.space.collision_persistence
+        return PayloadState(self.pose(), (vx, vy, b.angular_velocity), self._vel,
+                            tuple(self._fric), tuple(self._contact),  # type: ignore[arg-type]
+                            self._cog_zero and (not self.static or self._apart > persist))
+
+    def restore(self, state: PayloadState) -> None:
+        """Put the payload back in ``state``; pymunk forgets its cached contacts."""
+        b = self.body
+        b.angle = state.pose[2]  # first: setting the position places the centre of mass
+        b.position = (state.pose[0], state.pose[1])
+        b.velocity = (state.velocity[0], state.velocity[1])
+        b.angular_velocity = state.velocity[2]
+        # removing a shape drops its cached contacts (the future's, here)
+        self.space.remove(self.shape)
+        self.space.add(self.shape)
+        self.sync()
+        self._vel = state.kept
+        self._fric = list(state.friction)
+        self._contact = list(state.contact)
+        self._apart = self.space.collision_persistence + 1  # no contact cached now
 
     def kinetic_energy(self) -> float:
         b = self.body
