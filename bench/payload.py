@@ -1,9 +1,10 @@
 """Benchmark: the per-tick cost of the payload world, next to the robots' own steps.
 
-Not a test. A transport tick of the world (``World.advance``, i.e. ``_advance_transport``) is
-the robots' ``Plant.step_lists`` plus the payload world around them: pin forces, the two half
-kicks of the pin impulses on every robot and on the payload, floor friction, pymunk's drift
-(collisions included), the pin wrench and the force averages the recording keeps. This script
+Not a test. A transport tick of the world (``World.advance``, i.e. ``PinCoupling.advance`` of
+:mod:`fleet.sim.coupling` around the robot bank) is the robots' ``Plant.step_lists`` plus the
+payload world around them: pin forces, the two half kicks of the pin impulses on every robot
+and on the payload, floor friction, pymunk's drift (collisions included), the pin wrench and
+the force averages the recording keeps. This script
 times, in one process, for 3 robots around a triangular payload and for 8 around an octagonal
 one (both on a rough floor between walls, carried along a line by ``equal_share``):
 
@@ -134,7 +135,7 @@ class Fleet:
 
     @staticmethod
     def _state(world: World) -> tuple:
-        return (world.payload.pose(), tuple(tuple(world._q[n]) for n in world.names))
+        return (world.payload.pose(), tuple(tuple(q) for q in world.bank.q))
 
     def time_ticks(self) -> tuple[list[int], list[int]]:
         """A closed-loop run from the start: per tick, ns of ``World.advance`` and of the whole
@@ -194,8 +195,8 @@ class Fleet:
             for key, attr in IN_SITU.items():
                 setattr(Plant, attr, timed(key, originals[key]))
             world, nodes = self._build()
-            check = world._check_collisions  # every COLLISION_EVERY ticks: medians miss it
-            world._check_collisions = timed("collisions", check)  # type: ignore[method-assign]
+            check = world.collisions.check  # every COLLISION_EVERY ticks: medians miss it
+            world.collisions.check = timed("collisions", check)  # type: ignore[method-assign]
             for _ in range(self.ticks):
                 commands = self._commands(world, nodes)
                 for key in spent:

@@ -89,10 +89,10 @@ def test_passive_system_energy_bounded(tmp_path):
     def energy():
         e = world.payload.kinetic_energy()
         ees = []
-        for name in world.names:
-            pl = world.plants[name]
-            e += pl.dyn.kinetic_energy(world._q[name], world._zd[name])
-            ees.append(pl.ee_state(world._q[name], world._zd[name])[0])
+        bank = world.bank
+        for pl, q, zd in zip(bank.plants, bank.q, bank.zd):
+            e += pl.dyn.kinetic_energy(q, zd)
+            ees.append(pl.ee_state(q, zd)[0])
         return e + world.payload.pin_energy(ees)
 
     e0 = energy()

@@ -5,7 +5,8 @@ time mode, the controller nodes, fault policies and the in-process runner. Impor
 from fleet.sim.loop import Answer, InProcessLink, Link, Monitor, WorldLoop, finish_run
 from fleet.sim.node import RobotNode, TransportNode
 from fleet.sim.runner import RunResult, build_nodes, run
-from fleet.sim.world import Reading, World
+from fleet.sim.sensors import Reading
+from fleet.sim.world import World
 
 __all__ = ["Answer", "InProcessLink", "Link", "Monitor", "Reading", "RobotNode", "RunResult",
            "TransportNode", "World", "WorldLoop", "build_nodes", "finish_run", "run"]

@@ -33,7 +33,7 @@ class RunResult:
 
 def build_nodes(scenario: Scenario) -> dict[str, RobotNode | TransportNode]:
     """One controller node per robot, each with its own belief of its parameters."""
-    from fleet.sim.world import build_plan
+    from fleet.sim.parts import build_plan
 
     transport = scenario.payload is not None
     if transport:

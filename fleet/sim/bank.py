@@ -1,0 +1,121 @@
+"""The robot bank: every robot's true state and plant, stepped together.
+
+The bank holds, for robots ``0 .. n-1`` in scenario order, the extended coordinates ``q`` (7)
+and the independent velocities ``zd`` (4) as plain lists of Python floats (the plants' hot
+loops run several times faster on floats than on numpy scalars), and one
+:class:`robot.plant.Plant` each. Everything the world asks of the robots goes through one
+bank call for all of them (a step, the end-effector states, the pin kick rates
+``H^-1 J^T F``, the axle midpoints, the wall and disturbance forces), so a batched or compiled
+kernel that steps all robots at once can replace this class behind the same methods.
+
+The state lists are never changed in place: every step or kick puts new lists in their slots,
+so a list handed out (a reading, a :class:`BankState`) keeps its values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot.plant import EEForces, Plant, PlantState
+
+__all__ = ["BankState", "RobotBank"]
+
+Vec = tuple[float, float]
+Tau = Sequence[float]
+
+_NO_FORCES = EEForces((0.0, 0.0), (0.0, 0.0), (), ())
+_REST = (0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class BankState:
+    """A copy of every robot's ``q`` (7) and ``zd`` (4), robot order."""
+
+    q: tuple[tuple[float, ...], ...]
+    zd: tuple[tuple[float, ...], ...]
+
+
+class RobotBank:
+    """The plants of all robots and their states ``q``, ``zd`` (lists, robot order).
+
+    ``q0``: every robot's initial extended coordinates; ``zd0``: its initial independent
+    velocities (default: at rest).
+    """
+
+    def __init__(self, plants: Sequence[Plant], q0: Sequence[Sequence[float]],
+                 zd0: Sequence[Sequence[float]] | None = None) -> None:
+        if len(q0) != len(plants) or (zd0 is not None and len(zd0) != len(plants)):
+            raise ValueError(f"{len(plants)} plants need as many initial states, got "
+                             f"{len(q0)} q and {len(zd0) if zd0 is not None else '-'} zd")
+        self.plants = list(plants)
+        self.q: list[list[float]] = [[float(x) for x in q] for q in q0]
+        self.zd: list[list[float]] = ([[float(x) for x in z] for z in zd0] if zd0 is not None
+                                      else [list(_REST) for _ in plants])
+        self._env = [bool(p.walls or p.disturbances) for p in self.plants]
+
+    def __len__(self) -> int:
+        return len(self.plants)
+
+    # ---------------------------------------------------------------- stepping
+    def step(self, t0: float, taus: Sequence[Tau], h: float) -> None:
+        """Every robot one RK4 step of ``h`` (s) from time ``t0`` (s), robot ``i``'s motor
+        torques ``taus[i]`` (N m) held, no pin force (:meth:`Plant.step_lists`)."""
+        q, zd = self.q, self.zd
+        for i, plant in enumerate(self.plants):
+            q[i], zd[i] = plant.step_lists(t0, q[i], zd[i], taus[i], h)
+
+    def kick_rates(self, forces: Sequence[Vec]) -> list[list[float]]:
+        """Every robot's ``H^-1 J^T F`` (rate of ``zd``) under the end-effector force
+        ``forces[i]`` (N) at its configuration: :meth:`Plant.kick` from rest over 1 s, exactly
+        the rate it would add, so :meth:`kick` by ``h`` is :meth:`Plant.kick`'s by ``h``."""
+        q = self.q
+        return [p.kick(q[i], _REST, f, 1.0) for i, (p, f) in enumerate(zip(self.plants, forces))]
+
+    def kick(self, rates: Sequence[Sequence[float]], h: float) -> None:
+        """``zd += h * rate`` for every robot (the configuration held)."""
+        zd = self.zd
+        for i, d in enumerate(rates):
+            z = zd[i]
+            zd[i] = [z[0] + h * d[0], z[1] + h * d[1], z[2] + h * d[2], z[3] + h * d[3]]
+
+    # ---------------------------------------------------------------- state
+    def ee_states(self) -> tuple[list[Vec], list[Vec]]:
+        """Every robot's end-effector position (m) and velocity (m/s), world frame."""
+        q, zd = self.q, self.zd
+        ees, vels = [], []
+        for i, plant in enumerate(self.plants):
+            e, v = plant.ee_state(q[i], zd[i])
+            ees.append(e)
+            vels.append(v)
+        return ees, vels
+
+    def axle_midpoints(self) -> list[Vec]:
+        """Every robot's axle midpoint (m, world frame)."""
+        return [p.axle_midpoint(q) for p, q in zip(self.plants, self.q)]
+
+    def env_forces(self, t: float) -> list[EEForces]:
+        """Every robot's wall and disturbance forces on its end-effector at time ``t`` (s)
+        (:meth:`Plant.ee_forces`; no pin force)."""
+        out = []
+        for i, plant in enumerate(self.plants):
+            if self._env[i]:
+                state = PlantState(t, np.array(self.q[i]), np.array(self.zd[i]))
+                out.append(plant.ee_forces(state))
+            else:  # nothing acts: skip the dynamics terms
+                out.append(_NO_FORCES)
+        return out
+
+    def snapshot(self) -> BankState:
+        """A copy of every robot's state, for :meth:`restore`."""
+        return BankState(tuple(tuple(q) for q in self.q), tuple(tuple(z) for z in self.zd))
+
+    def restore(self, state: BankState) -> None:
+        """Put back the states of :meth:`snapshot` (new lists: a snapshot stays reusable)."""
+        if len(state.q) != len(self.plants):
+            raise ValueError(f"a snapshot of {len(state.q)} robots, this bank has "
+                             f"{len(self.plants)}")
+        self.q = [list(q) for q in state.q]
+        self.zd = [list(z) for z in state.zd]

@@ -1,0 +1,90 @@
+"""The record layout: which fields every robot's record of a tick has, and how they are built.
+
+Per robot and control tick, in this order (m, m/s, N, N m, rad; world frame)::
+
+    q (7), zd (4)            joint state (extended coordinates, independent velocities)
+    ee, ee_vel               end-effector position and velocity
+    ee_des, ee_vel_des       desired end-effector position and velocity
+    axle, axle_des           axle midpoint and its desired position
+    tau (4)                  motor torques applied over the period that starts at the tick
+    F_meas, F_dist, F_des    measured wrist force, unmeasured force, desired force
+    wall_force, wall_pen     per wall: force (Fx, Fy) and penetration (m)
+    ... the coupling's fields (F_pin with a payload), then the loop's ``extra``
+
+Any field given in the loop's ``extra`` for a robot is taken from there rather than computed:
+when ``ee_des``, ``ee_vel_des``, ``F_des`` and ``axle_des`` all come from ``extra`` (the
+controllers report them), the world's own :class:`fleet.sim.references.References` is not
+asked, and a layout without one needs them there. The tracks (the payload's) are the
+coupling's fields as they are.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from fleet.sim.sensors import TrueState
+
+__all__ = ["REFERENCE_FIELDS", "RecordLayout"]
+
+REFERENCE_FIELDS = ("ee_des", "ee_vel_des", "F_des", "axle_des")
+_REFERENCE_SET = frozenset(REFERENCE_FIELDS)
+
+Vec = tuple[float, float]
+
+
+class RecordLayout:
+    """Writes the records of robots ``names`` (robot order); ``references`` (optional) gives
+    robot ``i``'s ``(ee_des, ee_vel_des, F_des, axle_des)`` by ``at(i, t, ee, ee_vel, F)``
+    where the loop's ``extra`` does not."""
+
+    def __init__(self, names: Sequence[str], references: Any = None) -> None:
+        self.names = list(names)
+        self.references = references
+
+    def write(self, rec: Any, truth: TrueState, ee_states: tuple[list[Vec], list[Vec]],
+              axles: Sequence[Vec], commands: Mapping[str, Sequence[float]],
+              coupled: Sequence[Mapping[str, Any]], tracks: Mapping[str, Mapping[str, Any]],
+              extra: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+        """One tick into ``rec``: every robot's record from ``truth``, its end-effector state
+        ``ee_states`` (positions, velocities), its axle midpoint, its command (motor torques,
+        N m), the coupling's fields ``coupled[i]`` and ``extra[name]``; then every track."""
+        t = truth.t
+        refs = self.references
+        ees, vels = ee_states
+        for i, name in enumerate(self.names):
+            q, zd, f = truth.q[i], truth.zd[i], truth.forces[i]
+            ee, ee_vel = ees[i], vels[i]
+            x = extra.get(name) if extra is not None else None
+            if x is None or not _REFERENCE_SET <= x.keys():
+                if refs is None:
+                    missing = sorted(_REFERENCE_SET - set(x or ()))
+                    raise KeyError(f"robot {name!r}: no {', '.join(missing)} in the loop's "
+                                   "extra and no world references to compute them")
+                xd, vd, F_d, axle_des = refs.at(i, t, ee, ee_vel, f.measured)
+            else:  # from extra below
+                xd = vd = F_d = axle_des = None
+            # Python floats as they are: the recorder packs them with one precompiled struct
+            # per field, several times cheaper than making numpy arrays of them first.
+            fields = {
+                "q": q,
+                "zd": zd,
+                "ee": ee,
+                "ee_vel": ee_vel,
+                "ee_des": xd,
+                "ee_vel_des": vd,
+                "axle": axles[i],
+                "axle_des": axle_des,
+                "tau": commands[name],
+                "F_meas": f.measured,
+                "F_dist": f.unmeasured,
+                "F_des": F_d,
+                "wall_force": [c for w in f.walls for c in w],
+                "wall_pen": f.penetration,
+            }
+            fields.update(coupled[i])
+            if x is not None:
+                fields.update(x)  # a field given here replaces the computed one, in its place
+            rec.robot_tick(name, t, fields)
+        for track, values in tracks.items():
+            rec.track_tick(track, t, values)
