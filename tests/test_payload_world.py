@@ -76,3 +76,45 @@ def test_sync_after_moving_the_body_by_hand():
     pw.body.velocity = (0.3, -0.1)
     pw.sync()
     assert (pw.anchors(), pw.com_state()) == fresh(pw)
+
+
+@pytest.mark.parametrize("com", [(0.0, 0.0), (0.12, -0.03)])
+def test_a_restored_payload_goes_on_bit_for_bit_whenever_its_state_says_exact(com):
+    """Pushed into a wall and pulled back: snapshots in contact (pymunk keeps the contacts'
+    impulses out of reach) or with the centre of mass off the frame origin (pymunk rounds it
+    on the way back) say they are not exact; every other one restores the same bits."""
+    body = PayloadBody(mass=8.0, vertices=((-0.8, -0.2), (0.8, -0.2), (0.8, 0.2), (-0.8, 0.2)),
+                       com=com)
+    wall = Obstacle(((1.2, -2.0), (1.2, 2.0)), radius=0.05, name="wall", segment=True)
+    pw = PayloadWorld(body, (0.1, -0.2, 0.3), PINS, Friction(mu=0.2), [wall])
+    h, n, ahead = 1e-3, 1500, 40
+    rng = np.random.default_rng(2)
+    push = [[tuple(rng.uniform(-20, 20, 2) + (-60.0 if k < 700 else 60.0, 0.0)) for _ in PINS]
+            for k in range(n + ahead)]
+
+    def step(k: int) -> tuple:
+        pw.kick(push[k], 0.5 * h)
+        pw.apply_friction(h)
+        pw.drift(h)
+        pw.kick(push[k], 0.5 * h)
+        return pw.pose(), pw.com_state(), pw.last_contact, pw.last_friction
+
+    exact = inexact = 0
+    for k in range(n):
+        step(k)
+        if k % 50:
+            continue
+        state = pw.save()
+        went_on = [step(j) for j in range(k + 1, k + 1 + ahead)]
+        pw.restore(state)
+        again = [step(j) for j in range(k + 1, k + 1 + ahead)]
+        pw.restore(state)
+        if state.exact:
+            exact += 1
+            assert again == went_on, k
+        else:
+            inexact += 1
+    if com == (0.0, 0.0):
+        assert exact and inexact  # both kinds were taken (it did touch the wall)
+    else:
+        assert not exact
