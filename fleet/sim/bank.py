@@ -55,6 +55,10 @@ class RobotBank:
         self.zd: list[list[float]] = ([[float(x) for x in z] for z in zd0] if zd0 is not None
                                       else [list(_REST) for _ in plants])
         self._env = [bool(p.walls or p.disturbances) for p in self.plants]
+        # bound methods of the hot loops, looked up once (step_lists is looked up at every
+        # call: bench/payload.py wraps it on the plants to capture the bank's calls)
+        self._ee_state = [p.ee_state for p in self.plants]
+        self._kick = [p.kick for p in self.plants]
 
     def __len__(self) -> int:
         return len(self.plants)
@@ -64,30 +68,26 @@ class RobotBank:
         """Every robot one RK4 step of ``h`` (s) from time ``t0`` (s), robot ``i``'s motor
         torques ``taus[i]`` (N m) held, no pin force (:meth:`Plant.step_lists`)."""
         q, zd = self.q, self.zd
-        for i, plant in enumerate(self.plants):
-            q[i], zd[i] = plant.step_lists(t0, q[i], zd[i], taus[i], h)
+        for i, (plant, tau) in enumerate(zip(self.plants, taus)):
+            q[i], zd[i] = plant.step_lists(t0, q[i], zd[i], tau, h)
 
     def kick_rates(self, forces: Sequence[Vec]) -> list[list[float]]:
         """Every robot's ``H^-1 J^T F`` (rate of ``zd``) under the end-effector force
         ``forces[i]`` (N) at its configuration: :meth:`Plant.kick` from rest over 1 s, exactly
         the rate it would add, so :meth:`kick` by ``h`` is :meth:`Plant.kick`'s by ``h``."""
-        q = self.q
-        return [p.kick(q[i], _REST, f, 1.0) for i, (p, f) in enumerate(zip(self.plants, forces))]
+        return [kick(q, _REST, f, 1.0) for kick, q, f in zip(self._kick, self.q, forces)]
 
     def kick(self, rates: Sequence[Sequence[float]], h: float) -> None:
         """``zd += h * rate`` for every robot (the configuration held)."""
-        zd = self.zd
-        for i, d in enumerate(rates):
-            z = zd[i]
-            zd[i] = [z[0] + h * d[0], z[1] + h * d[1], z[2] + h * d[2], z[3] + h * d[3]]
+        self.zd[:] = [[z[0] + h * d[0], z[1] + h * d[1], z[2] + h * d[2], z[3] + h * d[3]]
+                      for z, d in zip(self.zd, rates)]
 
     # ---------------------------------------------------------------- state
     def ee_states(self) -> tuple[list[Vec], list[Vec]]:
         """Every robot's end-effector position (m) and velocity (m/s), world frame."""
-        q, zd = self.q, self.zd
         ees, vels = [], []
-        for i, plant in enumerate(self.plants):
-            e, v = plant.ee_state(q[i], zd[i])
+        for ee_state, q, zd in zip(self._ee_state, self.q, self.zd):
+            e, v = ee_state(q, zd)
             ees.append(e)
             vels.append(v)
         return ees, vels
