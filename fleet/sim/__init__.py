@@ -1,4 +1,5 @@
-"""The simulation core: the world (robots, payload, sensors), the world loop shared by every
+"""The simulation core: the world and its parts (robot bank, payload coupling, sensor model,
+record layout, collisions; built from a scenario in ``parts``), the world loop shared by every
 time mode, the controller nodes, fault policies and the in-process runner. Imports
 ``fleet.scenario`` and ``fleet.recording``, never the distributed runtime."""
 

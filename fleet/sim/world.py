@@ -111,9 +111,9 @@ class World:
     # ---------------------------------------------------------------------- a tick
     def true_state(self) -> TrueState:
         """The true state of the current tick: every robot's joint state and end-effector
-        forces (its wrist sensor's share includes its pin). Computed from the physics once per
-        tick; after changing the physics by hand (a payload's velocity), build the world anew
-        or call this only after the change."""
+        forces (its wrist sensor's share includes its pin). Computed from the physics the first
+        time it is asked at a tick (by :meth:`readings` or :meth:`record`, in either order); a
+        change made to the physics by hand after that shows from the next tick on."""
         truth = self._truth
         if truth is None:
             bank, t = self.bank, self.t
