@@ -1,0 +1,99 @@
+"""The sensor model: what each robot measures, from the true state and a seeded generator.
+
+Every control tick the world hands the sensor model the true state of the tick
+(:class:`TrueState`: every robot's joint state and end-effector forces) and gets back each
+robot's :class:`Reading` (its joint state ``q``, ``zd`` and its wrist force ``F``). The model
+owns a ``numpy.random.Generator`` seeded with the scenario's ``seed``, so a run with noise
+records the same bits in every mode; the generator's state is part of :meth:`SensorModel.snapshot`.
+
+Noiseless by default: the readings are the true values, bit for bit. Each robot's noise models
+are the ``robots[i].sensors`` of its scenario (:mod:`robot.sensors`, where a new kind is one
+class); each acts on one part of the reading (``q``, ``zd`` or ``F``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from robot.plant import EEForces
+from robot.sensors import Noise
+
+__all__ = ["CHANNELS", "Reading", "SensorModel", "TrueState"]
+
+CHANNELS = ("q", "zd", "F")  # what a robot senses: joint state and wrist force
+
+
+@dataclass(frozen=True)
+class Reading:
+    """What robot ``name`` senses at control tick ``tick`` (time ``t``, s): its joint state
+    ``q`` (7) and ``zd`` (4) and its wrist force ``F`` (N, acting on the robot)."""
+
+    tick: int
+    t: float
+    q: tuple[float, ...]
+    zd: tuple[float, ...]
+    F: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class TrueState:
+    """The true state of control tick ``tick`` (time ``t``, s), robot order: ``q`` (7) and
+    ``zd`` (4) of every robot, and every force on its end-effector (``forces[i].measured`` is
+    what its wrist sensor would read without noise: measured walls and its pin)."""
+
+    tick: int
+    t: float
+    q: Sequence[Sequence[float]]
+    zd: Sequence[Sequence[float]]
+    forces: Sequence[EEForces]
+
+
+class SensorModel:
+    """Readings of robots ``names`` (robot order), each robot's through its own sensor noise
+    models ``noise[i]`` (:mod:`robot.sensors`, applied in order; none: it reads the truth),
+    drawing from one generator seeded with ``seed``. Each :meth:`measure` draws anew."""
+
+    def __init__(self, names: Sequence[str], seed: int = 0,
+                 noise: Sequence[Sequence[Noise]] | None = None) -> None:
+        self.names = list(names)
+        self.seed = seed
+        self.noise = [tuple(n) for n in noise] if noise is not None else [()] * len(names)
+        if len(self.noise) != len(self.names):
+            raise ValueError(f"{len(self.names)} robots need as many noise lists, got "
+                             f"{len(self.noise)}")
+        for models in self.noise:
+            for m in models:
+                if m.part not in CHANNELS:
+                    raise ValueError(f"sensor noise {m.kind!r} acts on {m.part!r}; known "
+                                     f"parts: {list(CHANNELS)}")
+        self._noiseless = not any(self.noise)
+        self.rng = np.random.default_rng(seed)
+
+    def measure(self, truth: TrueState) -> dict[str, Reading]:
+        """Every robot's reading of ``truth``."""
+        tick, t = truth.tick, truth.t
+        if self._noiseless:  # the true values as they are
+            return {name: Reading(tick, t, tuple(q), tuple(zd), f.measured)
+                    for name, q, zd, f in zip(self.names, truth.q, truth.zd, truth.forces)}
+        rng = self.rng
+        out = {}
+        # robot by robot, model by model: the order of the draws is part of the bits
+        for name, models, q, zd, f in zip(self.names, self.noise, truth.q, truth.zd,
+                                          truth.forces):
+            parts: dict[str, tuple[float, ...]] = {"q": tuple(q), "zd": tuple(zd),
+                                                  "F": f.measured}
+            for m in models:
+                parts[m.part] = m.apply(parts[m.part], t, rng)
+            out[name] = Reading(tick, t, parts["q"], parts["zd"], parts["F"])  # type: ignore[arg-type]
+        return out
+
+    def snapshot(self) -> dict[str, Any]:
+        """The generator's state, for :meth:`restore`."""
+        return self.rng.bit_generator.state
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.rng.bit_generator.state = dict(state)
