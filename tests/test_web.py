@@ -15,9 +15,9 @@ import pytest
 from fleet.recording import load
 from fleet.scenario import load as load_scenario
 from fleet.sim.runner import run
+from robot.body import BodyParams, poses, yaw_quaternions
 from web import _meshes
 from web.frame import RecordingFrames
-from web.pose import BodyParams, poses, yaw_quaternions
 from web.replay import ReplayViewer
 from web.scene import FleetScene, robot_colors
 from web.server import start_server, stop_server

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from robot.body import BodyParams, poses
 from web.frame import (
     SERIES,
     TRANSPORT_SERIES,
@@ -36,7 +37,6 @@ from web.frame import (
     obstacle_outlines,
     payload_outline,
 )
-from web.pose import BodyParams, poses
 from web.server import start_server, url
 from web.viewer import Viewer
 

@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from robot.body import BodyParams, poses, yaw_quaternions
 from web import _meshes
 from web.frame import Frame, PayloadFrame
-from web.pose import BodyParams, poses, yaw_quaternions
 
 __all__ = ["FleetScene", "robot_colors", "WALL_FORCE_COLOR"]
 

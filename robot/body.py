@@ -1,4 +1,5 @@
-"""Where each part of a WMM is, from its joint state: pure geometry, vectorised over robots.
+"""Where each part of a WMM is, from its joint state: pure geometry, vectorised over robots
+(the browser view and the recording's Foxglove scene draw the same parts).
 
 Frames and units: world frame, metres, radians, the floor is z = 0 and z points up. With
 ``q = [x_c, y_c, phi, theta_R, theta_L, theta_1, theta_2]`` (absolute link angles, as in
