@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 from io import BytesIO
 from operator import itemgetter
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import yaml
@@ -64,7 +64,7 @@ from mcap.records import (
     SummaryOffset,
 )
 
-__all__ = ["Recorder", "Recording", "RobotTrack", "load", "differences", "RECORDING_FILE",
+__all__ = ["Recorder", "Recording", "RobotTrack", "Tap", "load", "differences", "RECORDING_FILE",
            "SCENARIO_FILE"]
 
 RECORDING_FILE = "recording.mcap"
@@ -100,6 +100,21 @@ _EVENT_SCHEMA = json.dumps(
         "required": ["t", "kind"],
     }
 ).encode()
+
+
+class Tap(Protocol):
+    """Something the recorder hands a tick of every stream at ``rate`` Hz (simulation time)."""
+
+    rate: float
+
+    def open(self, rec: Recorder) -> None:
+        """Called once, as the recorder opens: make channels, write what comes first."""
+        ...
+
+    def sample(self, t: float, robots: Mapping[str, Mapping[str, Any]],
+               tracks: Mapping[str, Mapping[str, Any]]) -> None:
+        """Every robot's and track's fields of the tick at ``t`` (s), as recorded."""
+        ...
 
 
 def _did_you_mean(name: str, known: Iterable[str]) -> str:
@@ -220,6 +235,11 @@ class Recorder:
     ``chunk_interval`` (s of simulation time) and ``chunk_size`` (bytes, uncompressed) bound what
     a killed writer loses; ``compression`` is ``"zstd"``, ``"lz4"`` or ``""``; ``fsync`` also
     asks the OS to put every chunk on disk (survives a power cut, costs a disk round-trip).
+
+    ``tap`` (a :class:`Tap`, e.g. :class:`fleet.recording.scene.SceneTap`) is handed the fields
+    of every stream at the first tick on or after each multiple of ``1 / tap.rate`` s and may
+    write channels of its own (:meth:`channel`, :meth:`message`); the hot path pays nothing for
+    it between those ticks.
     """
 
     def __init__(
@@ -235,6 +255,7 @@ class Recorder:
         compression: str = "zstd",
         compression_level: int = 1,
         fsync: bool = False,
+        tap: Tap | None = None,
     ) -> None:
         if not _LITTLE:
             raise RuntimeError("recording needs a little-endian machine (ROS 1 byte order)")
@@ -274,7 +295,16 @@ class Recorder:
         # The open chunk: record bytes, their total length, and the time that closes it.
         self._parts: list[bytes] = []
         self._pos = 0
-        self._deadline = 0  # the first message opens the chunk and sets the real deadline
+        # The first message opens the chunk and sets the real deadline; ``_deadline`` is the
+        # earlier of the chunk's and the tap's, so that the hot path tests one number.
+        self._deadline = 0
+        self._chunk_deadline = 0
+        self._tap = tap
+        self._tap_period = 1e9 / tap.rate if tap is not None else math.inf
+        self._tap_due: float = 0 if tap is not None else math.inf
+        self._tap_ns = -1
+        self._tap_robots: dict[str, Mapping[str, Any]] = {}
+        self._tap_tracks: dict[str, Mapping[str, Any]] = {}
         self._robots: dict[str, _RobotChannel | None] = dict.fromkeys(robots)
         # other per-tick streams (e.g. the payload) share the robots' machinery under a key
         # that no robot name can take (names never contain ':')
@@ -294,6 +324,8 @@ class Recorder:
         self._file = open(self.out_dir / RECORDING_FILE, "wb")  # closed by close()
         try:
             self._file.write(_MAGIC)
+            # No well-known profile: ``ros1`` would require every channel to be ROS 1, and the
+            # scene channels are protobuf and JSON in Foxglove's schemas.
             self._file.write(_record(Header(profile="", library="fleet")))
             meta = Metadata(
                 name="fleet",
@@ -312,6 +344,8 @@ class Recorder:
             self._file.write(data)
             schema_id = self._schema("fleet.Event", "jsonschema", _EVENT_SCHEMA)
             self._events_id = self._channel(EVENTS_TOPIC, "json", schema_id, {})
+            if tap is not None:
+                tap.open(self)
             self._sync()
         except BaseException:
             self._file.close()
@@ -337,7 +371,7 @@ class Recorder:
         t = float(t)
         log_ns = round(t * 1e9)
         if log_ns >= self._deadline or self._pos >= self._chunk_size:
-            self._roll(log_ns)
+            self._due(log_ns, name, t, fields)
         try:
             rec = ch.prefix + _MSG_TIMES_T.pack(log_ns, log_ns, t) + b"".join(ch.getter(fields))
         except (TypeError, BufferError, KeyError, struct.error):
@@ -347,6 +381,28 @@ class Recorder:
             rec = self._slow_record(name, ch, t, log_ns, fields)
         self._parts.append(rec)
         self._pos += ch.size
+
+    def _due(self, log_ns: int, name: str, t: float, fields: Mapping[str, Any]) -> None:
+        """The chunk to close, or the tap's tick: collect every stream's fields of the tap's
+        tick and hand them over once the last stream of that tick has come."""
+        if log_ns >= self._chunk_deadline or self._pos >= self._chunk_size:
+            self._roll(log_ns)
+        if log_ns >= self._tap_due:
+            if log_ns != self._tap_ns:
+                self._tap_ns = log_ns
+                self._tap_robots, self._tap_tracks = {}, {}
+            if name.startswith(_TRACK):
+                self._tap_tracks[name[len(_TRACK):]] = dict(fields)
+            else:
+                self._tap_robots[name] = dict(fields)
+            if len(self._tap_robots) + len(self._tap_tracks) == len(self._robots):
+                # the next multiple of the period strictly after this tick
+                k = math.floor(log_ns / self._tap_period + 1e-9) + 1
+                self._tap_due = round(k * self._tap_period)
+                robots, tracks = self._tap_robots, self._tap_tracks
+                self._tap_robots, self._tap_tracks = {}, {}
+                self._tap.sample(t, robots, tracks)
+        self._deadline = min(self._chunk_deadline, self._tap_due)
 
     def track_tick(self, name: str, t: float, fields: Mapping[str, Any]) -> None:
         """Record one tick of the non-robot stream ``name`` (declared in ``tracks``), e.g. the
@@ -385,7 +441,8 @@ class Recorder:
             raise ValueError(f"unknown robot {name!r}; {_did_you_mean(name, self._robots)}")
         layout: list[tuple[str, tuple[int, ...]]] = []
         convert: dict[str, tuple[str, Callable[[Any], Any]]] = {}
-        lines = ["# fleet robot state, one message per tick; SI units, world frame", "float64 t"]
+        what = f"{name[len(_TRACK):]} track" if name.startswith(_TRACK) else "robot state"
+        lines = [f"# fleet {what}, one message per tick; SI units, world frame", "float64 t"]
         for key, value in fields.items():
             if not isinstance(key, str) or not _FIELD_NAME.match(key) or key == "t":
                 raise ValueError(
@@ -436,12 +493,33 @@ class Recorder:
         t = float(t)
         log_ns = _time_ns(t)
         payload = json.dumps({"t": t, "kind": str(kind), **data}, default=_json_default).encode()
-        if log_ns >= self._deadline or self._pos >= self._chunk_size:
+        if log_ns >= self._chunk_deadline or self._pos >= self._chunk_size:
             self._roll(log_ns)
         prefix = _MSG_PREFIX.pack(Opcode.MESSAGE, _MSG_FIXED + len(payload), self._events_id, 0)
         self._add(prefix + _MSG_TIMES.pack(log_ns, log_ns) + payload)
         if kind in FLUSH_EVENT_KINDS:
             self.flush()
+
+    # -- channels of others (the tap's) ----------------------------------------------------
+
+    def channel(self, topic: str, schema_name: str, schema_encoding: str, schema_data: bytes,
+                message_encoding: str, metadata: Mapping[str, str] | None = None) -> int:
+        """A new channel with its schema; returns its id for :meth:`message`. :func:`load`
+        ignores such channels."""
+        if self._closed:
+            raise RuntimeError("the recorder is closed")
+        schema_id = self._schema(schema_name, schema_encoding, schema_data)
+        return self._channel(topic, message_encoding, schema_id, dict(metadata or {}))
+
+    def message(self, channel_id: int, t: float, data: bytes) -> None:
+        """Write one message of a channel made by :meth:`channel` at simulation time ``t``."""
+        if self._closed:
+            raise RuntimeError("the recorder is closed")
+        log_ns = _time_ns(float(t))
+        if log_ns >= self._chunk_deadline or self._pos >= self._chunk_size:
+            self._roll(log_ns)
+        prefix = _MSG_PREFIX.pack(Opcode.MESSAGE, _MSG_FIXED + len(data), channel_id, 0)
+        self._add(prefix + _MSG_TIMES.pack(log_ns, log_ns) + data)
 
     # -- chunks ---------------------------------------------------------------------------
 
@@ -477,7 +555,8 @@ class Recorder:
         if self._closed:
             raise RuntimeError("the recorder is closed")
         self._finish_chunk()
-        self._deadline = log_ns + self._interval_ns
+        self._chunk_deadline = log_ns + self._interval_ns
+        self._deadline = min(self._chunk_deadline, self._tap_due)
 
     def _finish_chunk(self) -> None:
         parts = self._parts
@@ -551,7 +630,7 @@ class Recorder:
         if self._closed:
             return
         self._finish_chunk()
-        self._deadline = 0
+        self._deadline = self._chunk_deadline = 0
         self._sync()
 
     # -- the end --------------------------------------------------------------------------
@@ -561,7 +640,7 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        self._deadline = -1  # every later tick goes through _roll, which refuses
+        self._deadline = self._chunk_deadline = -1  # later ticks reach _roll, which refuses
         try:
             self._finish_chunk()
             self._write_summary()

@@ -1016,6 +1016,16 @@ class TelemetrySpec(_Spec):
         30.0, description="Messages per second of wall time (Hz), at most 60.")
 
 
+class RecordingSpec(_Spec):
+    """What ``recording.mcap`` holds beside every tick of every robot."""
+
+    scene_rate: Annotated[float, Strict(), AllowInfNan(False), Ge(0), Le(1000)] = Field(
+        30.0, description="Rate (Hz of simulation time) of the Foxglove scene, frame and plot "
+        "channels; 0: none.")
+    compression: Literal["zstd", "lz4", "none"] = Field(
+        "zstd", description="Compression of the file's chunks.")
+
+
 class ViewerSpec(_Spec):
     """The live browser view that ``fleet run`` starts unless ``--headless``."""
 
@@ -1044,6 +1054,8 @@ class Scenario(_Spec):
     telemetry: TelemetrySpec = Field(default_factory=TelemetrySpec,
                                      description="The live telemetry stream.")
     viewer: ViewerSpec = Field(default_factory=ViewerSpec, description="The live browser view.")
+    recording: RecordingSpec = Field(default_factory=RecordingSpec,
+                                     description="The run's recording file.")
     robots: tuple[RobotSpec, ...] = Field(
         min_length=1, description="The robots (at least one; unique names)."
     )

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleet.scenario import RobotSpec, Scenario
+from fleet.sim.plans import build_plan
 from robot.ik import initial_q
 from robot.plan import TaskPlan
 from robot.plant import EEForces, Plant, PlantState, Wall, make_disturbance
-from robot.trajectory import make_path
 
 __all__ = ["Reading", "World", "build_plan", "build_walls"]
 
@@ -37,16 +37,6 @@ def _fields(model) -> dict:
     d = model.model_dump()
     d.pop("kind", None)
     return d
-
-
-def build_plan(spec: RobotSpec) -> TaskPlan:
-    """The task plan of one robot from its scenario entry."""
-    task = spec.task
-    return TaskPlan(
-        ee=make_path(task.ee.kind, **_fields(task.ee)),
-        base=make_path(task.base.kind, **_fields(task.base)),
-        force=(float(task.force[0]), float(task.force[1])),
-    )
 
 
 def build_walls(scenario: Scenario) -> tuple[Wall, ...]:
@@ -171,9 +161,11 @@ class World:
     def open_recorder(self, out_dir):
         """The run's recorder, with this world's robots, walls and tracks."""
         from fleet.recording import Recorder
+        from fleet.sim.scene_setup import recorder_options
 
         return Recorder(out_dir, scenario=self.scenario.to_dict(), robots=self.names,
-                        walls=[w.name for w in self.walls], tracks=self.tracks)
+                        walls=[w.name for w in self.walls], tracks=self.tracks,
+                        **recorder_options(self.scenario))
 
     def state(self, name: str) -> PlantState:
         return PlantState(self.t, np.array(self._q[name]), np.array(self._zd[name]))
