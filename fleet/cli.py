@@ -186,6 +186,20 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from fleet.recording.export import ExportError, export
+
+    out = Path(args.out) if args.out else Path(args.dir) / "tables"
+    try:
+        files = export(args.dir, out, args.format, args.rate)
+    except (ExportError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for f in files:
+        print(f)
+    return 0
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     from web.replay import main as view_main
 
@@ -274,6 +288,17 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("report", help="draw the figures of a recorded run")
     rp.add_argument("dir", help="run folder")
     rp.set_defaults(func=cmd_report)
+
+    ex = sub.add_parser("export", help="tables of a recorded run: one per robot and one for "
+                        "the payload, units in the column names")
+    ex.add_argument("dir", help="run folder")
+    ex.add_argument("--format", choices=["csv", "parquet"], default="csv",
+                    help="csv (default) or parquet (needs: pip install 'fleet[export]')")
+    ex.add_argument("--rate", type=float, metavar="HZ",
+                    help="one row per 1/HZ s (the first tick on or after it) instead of every "
+                    "tick")
+    ex.add_argument("--out", help="folder for the tables (default: DIR/tables)")
+    ex.set_defaults(func=cmd_export)
 
     v = sub.add_parser("view", help="replay a recorded run in the browser")
     v.add_argument("dir", help="run folder")

@@ -240,6 +240,9 @@ class Recorder:
     of every stream at the first tick on or after each multiple of ``1 / tap.rate`` s and may
     write channels of its own (:meth:`channel`, :meth:`message`); the hot path pays nothing for
     it between those ticks.
+
+    ``keep_every`` (s of simulation time, 0: every tick) keeps only the first tick on or after
+    each of its multiples on the robot and track channels: a smaller file, at that rate.
     """
 
     def __init__(
@@ -256,6 +259,7 @@ class Recorder:
         compression_level: int = 1,
         fsync: bool = False,
         tap: Tap | None = None,
+        keep_every: float = 0.0,
     ) -> None:
         if not _LITTLE:
             raise RuntimeError("recording needs a little-endian machine (ROS 1 byte order)")
@@ -305,6 +309,14 @@ class Recorder:
         self._tap_ns = -1
         self._tap_robots: dict[str, Mapping[str, Any]] = {}
         self._tap_tracks: dict[str, Mapping[str, Any]] = {}
+        if keep_every < 0:
+            raise ValueError(f"keep_every must be >= 0 s, got {keep_every!r}")
+        self._keep_period = keep_every * 1e9
+        self._keep_due = 0
+        self._keep_ns = -1
+        if keep_every > 0:
+            # Only then: the full-rate hot path stays as it is.
+            self.robot_tick = self._sparse_tick  # type: ignore[method-assign]
         self._robots: dict[str, _RobotChannel | None] = dict.fromkeys(robots)
         # other per-tick streams (e.g. the payload) share the robots' machinery under a key
         # that no robot name can take (names never contain ':')
@@ -381,6 +393,17 @@ class Recorder:
             rec = self._slow_record(name, ch, t, log_ns, fields)
         self._parts.append(rec)
         self._pos += ch.size
+
+    def _sparse_tick(self, name: str, t: float, fields: Mapping[str, Any]) -> None:
+        """:meth:`robot_tick` with ``keep_every``: the ticks in between are left out."""
+        log_ns = round(float(t) * 1e9)
+        if log_ns != self._keep_ns:
+            if log_ns < self._keep_due - 1000:  # 1 us: float noise of tick * period
+                return
+            self._keep_ns = log_ns
+            k = math.floor(log_ns / self._keep_period + 1e-6) + 1
+            self._keep_due = round(k * self._keep_period)
+        Recorder.robot_tick(self, name, t, fields)
 
     def _due(self, log_ns: int, name: str, t: float, fields: Mapping[str, Any]) -> None:
         """The chunk to close, or the tap's tick: collect every stream's fields of the tap's
@@ -733,6 +756,13 @@ class RobotTrack:
     def keys(self) -> list[str]:
         return list(self.fields)
 
+    def to_frame(self) -> Any:
+        """A pandas DataFrame, one row per tick, columns ``field.component[unit]`` (see
+        :mod:`fleet.recording.export`; needs the ``export`` extra)."""
+        from fleet.recording.export import columns, to_frame
+
+        return to_frame(columns(self))
+
     def __repr__(self) -> str:
         shapes = ", ".join(f"{k}{v.shape[1:]}" for k, v in self.fields.items())
         return f"RobotTrack(n={len(self.t)}, fields: {shapes or 'none'})"
@@ -753,6 +783,17 @@ class Recording:
     robot_names: list[str]
     wall_names: list[str]
     tracks: dict[str, RobotTrack] = field(default_factory=dict)
+
+    def to_frame(self, stream: str) -> Any:
+        """Robot ``stream``'s ticks, or those of track ``stream`` (``"payload"``), as a pandas
+        DataFrame with the walls' and robots' names in the per-wall and per-robot columns."""
+        from fleet.recording.export import columns, to_frame
+
+        track = self.robots.get(stream) or self.tracks.get(stream)
+        if track is None:
+            raise KeyError(f"no robot or track {stream!r}; "
+                           f"{_did_you_mean(stream, [*self.robots, *self.tracks])}")
+        return to_frame(columns(track, self.wall_names, self.robot_names))
 
 
 class _CorruptError(Exception):

@@ -1024,6 +1024,9 @@ class RecordingSpec(_Spec):
         "channels; 0: none.")
     compression: Literal["zstd", "lz4", "none"] = Field(
         "zstd", description="Compression of the file's chunks.")
+    every: Annotated[int, Strict(), Ge(1)] = Field(
+        1, description="Record every n-th control tick of the robots and the payload (1: every "
+        "tick; the run itself is the same).")
 
 
 class ViewerSpec(_Spec):

@@ -63,6 +63,8 @@ def recorder_options(sc: Scenario) -> dict[str, Any]:
     """Keyword arguments of :class:`fleet.recording.Recorder` from ``sc.recording``."""
     r = sc.recording
     opts: dict[str, Any] = {"compression": "" if r.compression == "none" else r.compression}
+    if r.every > 1:
+        opts["keep_every"] = r.every * sc.time.physics_dt * sc.control_every
     if r.scene_rate > 0:
         opts["tap"] = SceneTap(scene_setup(sc))
     return opts

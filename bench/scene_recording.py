@@ -1,0 +1,103 @@
+"""Benchmark: the recording's cost per robot tick with the Foxglove scene channels, against
+today's path (the compact channels only), and the file sizes with and without compression.
+
+Not a test. Runs the demo (``scenarios/transport/box_corridor.yaml``, four robots and a
+payload) in process for ``--ticks`` control ticks per round and, at every tick, records the
+same world state into one recorder of each kind, in an order that rotates from tick to tick,
+timing each ``World.record`` call (the fields, the recorder's packing, its chunks, compression
+and writes; the scene's sampling and encoding for the scene kind) and the closing ``close``.
+Prints the median over ``--rounds`` rounds of the cost per robot tick of each kind, their
+ratio, and each file's size per simulated second.
+
+    python bench/scene_recording.py [--rounds 5] [--ticks 3000] [--scenario FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+# This folder has a payload.py of its own, which would hide the project's payload package.
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:] = [str(ROOT)] + [p for p in sys.path if Path(p or ".").resolve() != ROOT / "bench"]
+
+from fleet.recording import Recorder  # noqa: E402 - after the sys.path fix above
+from fleet.scenario import load  # noqa: E402 - after the sys.path fix above
+from fleet.sim.loop import InProcessLink, WorldLoop  # noqa: E402 - after the sys.path fix above
+from fleet.sim.runner import build_nodes  # noqa: E402 - after the sys.path fix above
+from fleet.sim.scene_setup import recorder_options  # noqa: E402 - after the sys.path fix above
+from fleet.sim.world import World  # noqa: E402 - after the sys.path fix above
+
+KINDS = {
+    "today (compact, zstd)": {"compression": "zstd", "scene": False},
+    "with scene (zstd)": {"compression": "zstd", "scene": True},
+    "with scene (lz4)": {"compression": "lz4", "scene": True},
+    "with scene (none)": {"compression": "", "scene": True},
+}
+
+
+def one_round(scenario, ticks: int, shift: int, out: Path) -> dict[str, tuple[float, int]]:
+    """Seconds spent recording per kind over ``ticks`` ticks, and each file's size."""
+    world = World(scenario)
+    link = InProcessLink(build_nodes(scenario))
+    loop = WorldLoop(world, None, link, scenario)
+    recs = {}
+    for i, (kind, opt) in enumerate(KINDS.items()):
+        extra = recorder_options(scenario) if opt["scene"] else {}
+        extra["compression"] = opt["compression"]
+        recs[kind] = Recorder(out / str(i), scenario.to_dict(), robots=world.names,
+                              walls=[w.name for w in world.walls], tracks=world.tracks, **extra)
+    spent = dict.fromkeys(KINDS, 0.0)
+    order = list(KINDS)
+    perf = time.perf_counter
+    for k in range(ticks):
+        readings = world.readings()
+        link.send(k, readings, loop.active)
+        answers, faults = link.gather(k, loop.active)
+        taus, extra = loop.applied(k, answers, readings)
+        j = (k + shift) % len(order)
+        for kind in order[j:] + order[:j]:
+            t0 = perf()
+            world.record(recs[kind], taus, extra)
+            spent[kind] += perf() - t0
+        world.advance(taus)
+    out_sizes = {}
+    for i, kind in enumerate(KINDS):
+        t0 = perf()
+        recs[kind].close()
+        spent[kind] += perf() - t0
+        out_sizes[kind] = (spent[kind], (out / str(i) / "recording.mcap").stat().st_size)
+    return out_sizes
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--ticks", type=int, default=3000)
+    parser.add_argument("--scenario", default=str(ROOT / "scenarios/transport/box_corridor.yaml"))
+    args = parser.parse_args()
+    scenario = load(args.scenario)
+    n = len(scenario.robots)
+    costs: dict[str, list[float]] = {k: [] for k in KINDS}
+    sizes: dict[str, int] = {}
+    for r in range(args.rounds):
+        with tempfile.TemporaryDirectory() as d:
+            for kind, (s, size) in one_round(scenario, args.ticks, r, Path(d)).items():
+                costs[kind].append(s / (args.ticks * n) * 1e6)
+                sizes[kind] = size
+    sim_s = args.ticks * scenario.time.physics_dt * scenario.control_every
+    base = statistics.median(costs["today (compact, zstd)"])
+    print(f"{scenario.name}: {n} robots, {args.ticks} ticks ({sim_s:g} s) x {args.rounds} rounds,"
+          f" scene at {scenario.recording.scene_rate:g} Hz")
+    print(f"{'kind':<24} {'us/robot tick':>14} {'vs today':>9} {'MB per 30 s':>12}")
+    for kind in KINDS:
+        med = statistics.median(costs[kind])
+        print(f"{kind:<24} {med:>14.2f} {med / base:>9.3f} {sizes[kind] / sim_s * 30 / 1e6:>12.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,154 @@
+"""Tables of a recorded run, for pandas, polars, MATLAB: one per robot and one for the payload.
+
+A table has one row per recorded tick (or per sample at ``rate``: the first tick on or after
+each multiple of ``1 / rate`` s, values as recorded, never interpolated) and one column per
+component of a field, named ``field.component[unit]`` (SI units, world frame): ``t[s]``,
+``q.x_c[m]`` ... ``q.theta_2[rad]``, ``tau.R[N m]``, ``F_pin.x[N]``, ``wall_force.<wall>_x[N]``,
+``anchors.<robot>_y[m]``. CSV needs nothing beyond the standard library; Parquet and
+:meth:`to_frame` (pandas) need the ``export`` extra (``pip install 'fleet[export]'``).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ExportError", "FORMATS", "columns", "export", "sample_rows", "to_frame"]
+
+FORMATS = ("csv", "parquet")
+# field -> (component names, one unit for all or one per component)
+_LAYOUT: dict[str, tuple[Sequence[str], Any]] = {
+    "q": (("x_c", "y_c", "phi", "theta_R", "theta_L", "theta_1", "theta_2"),
+          ("m", "m", "rad", "rad", "rad", "rad", "rad")),
+    "zd": (("thetadot_R", "thetadot_L", "thetadot_1", "thetadot_2"), "rad/s"),
+    "ee": (("x", "y"), "m"), "ee_des": (("x", "y"), "m"),
+    "axle": (("x", "y"), "m"), "axle_des": (("x", "y"), "m"),
+    "ee_vel": (("x", "y"), "m/s"), "ee_vel_des": (("x", "y"), "m/s"),
+    "tau": (("R", "L", "1", "2"), "N m"),
+    "F_meas": (("x", "y"), "N"), "F_dist": (("x", "y"), "N"), "F_des": (("x", "y"), "N"),
+    "F_pin": (("x", "y"), "N"),
+    "cmd_age": ((), "s"), "cmd_status": ((), "-"),
+    "pose": (("x", "y", "theta"), ("m", "m", "rad")),
+    "pose_des": (("x", "y", "theta"), ("m", "m", "rad")),
+    "com": (("x", "y"), "m"),
+    "vel": (("vx", "vy", "omega"), ("m/s", "m/s", "rad/s")),
+    "pin_wrench": (("Fx", "Fy", "Mz"), ("N", "N", "N m")),
+    "friction": (("Fx", "Fy", "Mz"), ("N", "N", "N m")),
+    "contact": (("Fx", "Fy", "Mz"), ("N", "N", "N m")),
+}
+
+
+class ExportError(RuntimeError):
+    """An export that cannot be made (e.g. a missing optional package)."""
+
+
+def _need(module: str, what: str) -> Any:
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise ExportError(f"{what} needs the {module.split('.')[0]!r} package: install the "
+                          "export extra, pip install 'fleet[export]'") from None
+
+
+def _names(key: str, width: int, walls: Sequence[str], robots: Sequence[str]
+           ) -> list[tuple[str, str]]:
+    """``(component, unit)`` of each of the ``width`` columns of field ``key``."""
+    if key in ("wall_force", "anchors"):
+        owners = walls if key == "wall_force" else robots
+        unit = "N" if key == "wall_force" else "m"
+        if len(owners) * 2 != width:
+            owners = [str(i) for i in range(width // 2)]
+        return [(f"{o}_{c}", unit) for o in owners for c in "xy"]
+    if key == "wall_pen":
+        owners = walls if len(walls) == width else [str(i) for i in range(width)]
+        return [(o, "m") for o in owners]
+    comps, unit = _LAYOUT.get(key, ((), "-"))
+    if len(comps) != width:
+        comps = tuple(str(i) for i in range(width)) if width != 1 else ()
+    units = unit if isinstance(unit, tuple) and len(unit) == len(comps) else \
+        [unit if isinstance(unit, str) else "-"] * max(len(comps), 1)
+    if not comps:
+        return [("", units[0])]
+    return list(zip(comps, units))
+
+
+def columns(track: Any, walls: Sequence[str] = (), robots: Sequence[str] = ()
+            ) -> dict[str, np.ndarray]:
+    """The columns of a :class:`fleet.recording.RobotTrack`: ``{"t[s]": t, "q.x_c[m]": ...}``,
+    each (n,) float64, in field order; ``walls`` and ``robots`` name the per-wall and per-robot
+    components (``wall_force``, ``wall_pen``, ``anchors``)."""
+    n = len(track)
+    out = {"t[s]": track.t}
+    for key in track.keys():
+        flat = track[key].reshape(n, -1)
+        for j, (comp, unit) in enumerate(_names(key, flat.shape[1], walls, robots)):
+            out[f"{key}.{comp}[{unit}]" if comp else f"{key}[{unit}]"] = flat[:, j]
+    return out
+
+
+def sample_rows(t: np.ndarray, rate: float | None) -> np.ndarray:
+    """Indices of the rows kept at ``rate`` Hz: the first tick on or after each multiple of
+    ``1 / rate`` s (every row when ``rate`` is None)."""
+    if rate is None:
+        return np.arange(len(t))
+    if not rate > 0:
+        raise ValueError(f"rate must be > 0 Hz, got {rate!r}")
+    if not len(t):
+        return np.arange(0)
+    grid = np.arange(0.0, float(t[-1]) + 0.5 / rate, 1.0 / rate)
+    idx = np.searchsorted(t, grid - 1e-9, side="left")
+    return np.unique(idx[idx < len(t)])
+
+
+def to_frame(cols: dict[str, np.ndarray]) -> Any:
+    """A pandas DataFrame of ``cols`` (needs the ``export`` extra)."""
+    pd = _need("pandas", "to_frame")
+    return pd.DataFrame(cols)
+
+
+def _write_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        # repr of a Python float round-trips: the file holds the recording's exact values
+        for row in zip(*(c.tolist() for c in cols.values())):
+            w.writerow([repr(v) for v in row])
+
+
+def _write_parquet(path: Path, cols: dict[str, np.ndarray]) -> None:
+    pa = _need("pyarrow", "Parquet export")
+    pq = _need("pyarrow.parquet", "Parquet export")
+    pq.write_table(pa.table({k: pa.array(v) for k, v in cols.items()}), path)
+
+
+def export(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str],
+           fmt: str = "csv", rate: float | None = None) -> list[Path]:
+    """Write ``robot_<name>.<fmt>`` for every robot and ``payload.<fmt>`` (if any) of the run
+    in ``run_dir`` into ``out_dir``; returns the files written."""
+    from fleet.recording.mcap_file import load
+
+    if fmt not in FORMATS:
+        raise ValueError(f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
+    writer = _write_csv if fmt == "csv" else _write_parquet
+    if fmt == "parquet":
+        _need("pyarrow.parquet", "Parquet export")
+    rec = load(run_dir)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    streams = [(f"robot_{n}", tr) for n, tr in rec.robots.items()]
+    streams += [(name, tr) for name, tr in rec.tracks.items()]
+    written = []
+    for stem, tr in streams:
+        rows = sample_rows(tr.t, rate)
+        cols = {k: v[rows] for k, v in columns(tr, rec.wall_names, rec.robot_names).items()}
+        path = out / f"{stem}.{fmt}"
+        writer(path, cols)
+        written.append(path)
+    return written
