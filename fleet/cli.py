@@ -49,11 +49,27 @@ def cmd_run(args: argparse.Namespace) -> int:
         args.run_id = args.run_id or new_run_id()
         port = args.port if args.port is not None else scenario.viewer.port
         scenario, view = launch.start(scenario, args.run_id, port, out)
+    bridge = None  # the live Foxglove bridge: another listener on the run's bus
+    if args.foxglove is not None:
+        from fleet.runtime import foxglove_bridge
+        from fleet.runtime.supervisor import new_run_id
+
+        args.run_id = args.run_id or new_run_id()
+        scenario, bridge = foxglove_bridge.start(scenario, args.run_id, args.foxglove)
+    try:
+        return _run(args, scenario, out, view, bridge)
+    finally:
+        if bridge is not None:
+            bridge.close()
+
+
+def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
     if scenario.time.mode == "inprocess":
         from fleet.runtime.view_process import monitor
         from fleet.sim.runner import run
 
-        with monitor(view, scenario, args.run_id) as monitor_for:
+        # telemetry for whoever listens: the live view, the Foxglove bridge
+        with monitor(view or bridge, scenario, args.run_id) as monitor_for:
             result = run(scenario, out, progress=not args.quiet, monitor_for=monitor_for)
         code = 0 if result.complete else 130
     else:
@@ -235,6 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
                    help="override a scenario value, e.g. robots.0.controller.gains.kv=20")
     r.add_argument("--report", action="store_true", help="draw the report figures afterwards")
+    r.add_argument("--foxglove", type=int, nargs="?", const=8765, metavar="PORT",
+                   help="serve the run live on Foxglove's WebSocket protocol on 127.0.0.1 "
+                   "(default port 8765; 0: any free one)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.add_argument("--run-id", help="the run's id on the bus (default: a new random one)")
     r.add_argument("--external", action="append", metavar="ROBOT",

@@ -146,9 +146,10 @@ def finish(view: ViewProcess | None, complete: bool) -> None:
 
 
 @contextlib.contextmanager
-def monitor(view: ViewProcess | None, scenario: Any, run_id: str | None
+def monitor(view: Any, scenario: Any, run_id: str | None
             ) -> Iterator[Callable[[Any], Any] | None]:
-    """For an ``inprocess`` run with a live view: a Zenoh session of the ``fleet run``
+    """For an ``inprocess`` run with a listener (``view``: a live view, or a Foxglove bridge,
+    :mod:`fleet.runtime.foxglove_bridge`): a Zenoh session of the ``fleet run``
     process, where the scenario says the world listens, and the factory of the world loop's
     monitor on it (telemetry out, events out, control in); None without a view."""
     if view is None or run_id is None:

@@ -1,0 +1,261 @@
+"""The live Foxglove bridge of ``fleet run --foxglove [PORT]``: a process beside the run that
+listens to its telemetry and serves it on Foxglove's WebSocket protocol (``foxglove-sdk``).
+
+Like the viewer process it only listens: the world publishes telemetry whether or not anyone
+watches, so the run and its recording are the same with or without the bridge. It serves on
+127.0.0.1 (``--host`` for another address) the same topics as the recording's scene channels
+(:mod:`fleet.recording.scene`), with log times in simulation time, drawn from each telemetry
+sample (``telemetry.rate`` per second of wall time): the frames, the forces, the traces and the
+plots. The static scene is sent again every second, so that a client that connects late sees it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import selectors
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import yaml
+
+__all__ = ["Bridge", "BridgeProcess", "main", "sample_from_telemetry"]
+
+DEFAULT_PORT = 8765
+STATIC_EVERY = 1.0  # s of wall time between repeats of the static scene
+
+
+def sample_from_telemetry(msg: Any, names: Sequence[str], plan: Any,
+                          anchors: np.ndarray | None) -> Any:
+    """A :class:`fleet.recording.scene.Sample` from a :class:`fleet.runtime.messages.Telemetry`
+    message (None if it does not have every robot of ``names``): joint states, the pin forces
+    (``pin.<name>``), the payload pose and anchors, load shares and tracking errors."""
+    from fleet.recording.scene import Sample
+    from fleet.sim.plans import on_body
+
+    index = {n: i for i, n in enumerate(names)}
+    n = len(names)
+    q, ee = np.zeros((n, 7)), np.zeros((n, 2))
+    seen = np.zeros(n, bool)
+    for r in msg.robots:
+        i = index.get(r.name)
+        if i is not None:
+            q[i], ee[i], seen[i] = r.q, r.ee, True
+    if not seen.all():
+        return None
+    extra = msg.extra
+    force = np.array([extra.get(f"pin.{name}", (0.0, 0.0)) for name in names], float)
+    ee_des, axle_des, _ = plan.at(msg.t)
+    s = Sample(t=float(msg.t), q=q, force=force,
+               ee_error=np.linalg.norm(ee - ee_des, axis=1))
+    if anchors is not None and "payload.pose" in extra:
+        pose = np.asarray(extra["payload.pose"], float)
+        s.pose = pose
+        s.anchors = np.array([on_body(pose, a) for a in anchors])
+        mag = np.linalg.norm(force, axis=1)
+        s.shares = mag / mag.sum() if mag.sum() > 0 else np.full(n, np.nan)
+    return s
+
+
+class Bridge:
+    """Serves run ``run_id`` of ``scenario`` on Foxglove's WebSocket protocol at ``host:port``
+    (port 0: any free one; :attr:`port` is the one taken), fed from ``bus``."""
+
+    def __init__(self, scenario: Any, bus: Any, run_id: str, host: str = "127.0.0.1",
+                 port: int = DEFAULT_PORT) -> None:
+        import foxglove
+
+        from fleet.recording.scene import SceneEncoder
+        from fleet.runtime.bus import Keys
+        from fleet.sim.plans import Plan
+        from fleet.sim.scene_setup import scene_setup
+
+        self.setup = scene_setup(scenario)
+        self.encoder = SceneEncoder(self.setup)
+        self.plan = Plan(scenario)
+        self.keys = Keys(run_id)
+        self._lock = threading.Lock()
+        self._ctx = foxglove.Context()
+        self.server = foxglove.start_server(name=f"fleet {scenario.name} (run {run_id})",
+                                            host=host, port=port, context=self._ctx)
+        self.port = int(self.server.port)
+        self.channels = {
+            topic: foxglove.Channel(topic, schema=foxglove.Schema(name=name, encoding=enc,
+                                                                  data=data),
+                                    message_encoding=msg_enc, context=self._ctx)
+            for topic, (name, enc, data, msg_enc) in self.encoder.schemas().items()}
+        self.samples = 0
+        self.finished = threading.Event()
+        self._t = 0.0
+        self.send_static()
+        self._subs = [bus.subscribe_callback(self.keys.telemetry, self._on_telemetry),
+                      bus.subscribe_callback(self.keys.events, self._on_event)]
+
+    def send_static(self) -> None:
+        with self._lock:
+            for topic, data in self.encoder.static(self._t):
+                self.channels[topic].log(data, log_time=round(self._t * 1e9))
+
+    def _on_telemetry(self, key: str, payload: bytes) -> None:
+        from fleet.runtime.messages import MessageError, Telemetry
+
+        try:
+            msg = Telemetry.decode(payload)
+        except MessageError:
+            return
+        s = sample_from_telemetry(msg, self.setup.names, self.plan, self.setup.anchors)
+        if s is None or not math.isfinite(s.t):
+            return
+        with self._lock:
+            self._t = s.t
+            for topic, data in self.encoder.sample(s):
+                self.channels[topic].log(data, log_time=round(s.t * 1e9))
+            self.samples += 1
+
+    def _on_event(self, key: str, payload: bytes) -> None:
+        from fleet.runtime.messages import Event, MessageError
+
+        try:
+            ev = Event.decode(payload)
+        except MessageError:
+            return
+        if ev.kind in ("finished", "interrupted", "stopped"):
+            self.finished.set()
+
+    def close(self) -> None:
+        for s in self._subs:
+            s.undeclare()
+        self._subs = []
+        self.server.stop()
+
+
+class BridgeProcess:
+    """The bridge process of run ``run_id`` of ``scenario``, joining ``connect``, serving on
+    127.0.0.1 at ``port``."""
+
+    def __init__(self, scenario: Any, run_id: str, connect: tuple[str, ...], port: int) -> None:
+        from fleet.runtime import proc
+
+        args = [sys.executable, "-m", "fleet.runtime.foxglove_bridge", "-", "--run-id", run_id,
+                "--mode", scenario.zenoh.mode, "--port", str(port)]
+        for ep in connect:
+            args += ["--connect", ep]
+        env = dict(os.environ)
+        env[proc.PARENT_ENV] = str(os.getpid())  # it dies with us
+        env.setdefault("PYTHONUNBUFFERED", "1")
+        self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=None, text=True, env=env, start_new_session=True)
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
+        self.proc.stdin.close()
+        self.url: str | None = None
+
+    def wait_url(self, timeout: float = 60.0) -> str | None:
+        """The bridge's ``ws://`` address once it serves (None if it failed to start)."""
+        assert self.proc.stdout is not None
+        sel = selectors.DefaultSelector()
+        sel.register(self.proc.stdout, selectors.EVENT_READ)
+        end = time.monotonic() + timeout
+        try:
+            while time.monotonic() < end:
+                if not sel.select(max(0.0, end - time.monotonic())):
+                    break
+                line = self.proc.stdout.readline()
+                if not line:
+                    return None
+                if line.startswith("foxglove bridge at "):
+                    self.url = line.split(" at ", 1)[1].strip()
+                    return self.url
+        finally:
+            sel.close()
+        return None
+
+    def close(self) -> None:
+        """Stop the bridge (SIGTERM, then SIGKILL of its group) and reap it."""
+        from fleet.runtime import proc
+
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
+        proc.kill_group(self.proc.pid)
+        if self.proc.poll() is None:
+            self.proc.wait(timeout=5)
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
+
+
+def start(scenario: Any, run_id: str, port: int) -> tuple[Any, BridgeProcess | None]:
+    """For ``fleet run --foxglove``: make the scenario joinable, start the bridge and print its
+    address; ``(scenario to run, bridge or None if it could not start)``."""
+    from fleet.runtime.view_process import joinable
+
+    scenario, connect = joinable(scenario)
+    bridge = BridgeProcess(scenario, run_id, connect, port)
+    url = bridge.wait_url()
+    if url is None:
+        bridge.close()
+        print("warning: the Foxglove bridge did not start; running without it", file=sys.stderr)
+        return scenario, None
+    print(f"foxglove: {url}  (Foxglove: Open connection, Foxglove WebSocket)", flush=True)
+    return scenario, bridge
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m fleet.runtime.foxglove_bridge SCENARIO --run-id ID [--connect EP ...]
+    [--port P] [--host H]``: the bridge process of a run (SCENARIO ``-``: the resolved scenario
+    as YAML on standard input). Prints ``foxglove bridge at ws://HOST:PORT``, then serves until
+    SIGTERM or Ctrl-C."""
+    from fleet.runtime import proc
+    from fleet.runtime.bus import Endpoints, ZenohBus
+    from fleet.scenario import load, loads
+
+    p = argparse.ArgumentParser(prog="python -m fleet.runtime.foxglove_bridge",
+                                description=main.__doc__)
+    p.add_argument("scenario", help="the run's resolved scenario file, or - for stdin")
+    p.add_argument("--run-id", required=True)
+    p.add_argument("--connect", action="append", default=[], help="Zenoh endpoint")
+    p.add_argument("--mode", default="peer", choices=["peer", "client"])
+    p.add_argument("--port", type=int, default=DEFAULT_PORT)
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to serve on (default 127.0.0.1: this machine only)")
+    args = p.parse_args(argv)
+    proc.adopt_parent()
+    try:
+        os.nice(10)  # below the world and the controllers, like the viewer
+    except OSError:
+        pass
+    if args.scenario == "-":
+        scenario = loads(sys.stdin.read(), source="<stdin>")
+    else:
+        scenario = load(args.scenario)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    bus = ZenohBus(Endpoints(mode=args.mode, connect=tuple(args.connect)))
+    bridge: Bridge | None = None
+    try:
+        bridge = Bridge(scenario, bus, args.run_id, host=args.host, port=args.port)
+        print(f"foxglove bridge at ws://{args.host}:{bridge.port}", flush=True)
+        sys.stdout = sys.stderr
+        while not stop.wait(STATIC_EVERY):
+            bridge.send_static()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if bridge is not None:
+            bridge.close()
+        bus.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
