@@ -6,8 +6,11 @@ payload) in process for ``--ticks`` control ticks per round and, at every tick, 
 same world state into one recorder of each kind, in an order that rotates from tick to tick,
 timing each ``World.record`` call (the fields, the recorder's packing, its chunks, compression
 and writes; the scene's sampling and encoding for the scene kind) and the closing ``close``.
-Prints the median over ``--rounds`` rounds of the cost per robot tick of each kind, their
-ratio, and each file's size per simulated second.
+Then, apart from the world (whose reference computations dominate ``World.record`` in a
+transport), it replays the fields the world handed over into fresh recorders of each kind,
+interleaved likewise: the recorder's own cost per robot tick. Prints the median over
+``--rounds`` rounds of the cost per robot tick of each kind, both ways, their ratios to today's
+path, and each file's size per 30 simulated seconds.
 
     python bench/scene_recording.py [--rounds 5] [--ticks 3000] [--scenario FILE]
 """
@@ -40,17 +43,63 @@ KINDS = {
 }
 
 
-def one_round(scenario, ticks: int, shift: int, out: Path) -> dict[str, tuple[float, int]]:
-    """Seconds spent recording per kind over ``ticks`` ticks, and each file's size."""
-    world = World(scenario)
-    link = InProcessLink(build_nodes(scenario))
-    loop = WorldLoop(world, None, link, scenario)
+class _Capture:
+    """Stands in for a recorder: keeps what the world hands over, for the replay."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[bool, str, float, dict]] = []
+
+    def robot_tick(self, name, t, fields) -> None:
+        self.calls.append((False, name, t, dict(fields)))
+
+    def track_tick(self, name, t, fields) -> None:
+        self.calls.append((True, name, t, dict(fields)))
+
+
+def _recorders(scenario, world, out: Path) -> dict[str, Recorder]:
     recs = {}
     for i, (kind, opt) in enumerate(KINDS.items()):
         extra = recorder_options(scenario) if opt["scene"] else {}
         extra["compression"] = opt["compression"]
         recs[kind] = Recorder(out / str(i), scenario.to_dict(), robots=world.names,
                               walls=[w.name for w in world.walls], tracks=world.tracks, **extra)
+    return recs
+
+
+def replay(scenario, world, capture: _Capture, shift: int, out: Path) -> dict[str, float]:
+    """Seconds the recorders alone spend on the captured ticks, per kind (interleaved per
+    tick: all streams of one tick into one recorder, then the next recorder)."""
+    recs = _recorders(scenario, world, out)
+    spent = dict.fromkeys(KINDS, 0.0)
+    order = list(KINDS)
+    per_tick = len(world.names) + len(world.tracks)
+    calls = capture.calls
+    perf = time.perf_counter
+    for k in range(0, len(calls), per_tick):
+        tick = calls[k:k + per_tick]
+        j = (k // per_tick + shift) % len(order)
+        for kind in order[j:] + order[:j]:
+            rec = recs[kind]
+            t0 = perf()
+            for track, name, t, fields in tick:
+                (rec.track_tick if track else rec.robot_tick)(name, t, fields)
+            spent[kind] += perf() - t0
+    for kind in KINDS:
+        t0 = perf()
+        recs[kind].close()
+        spent[kind] += perf() - t0
+    return spent
+
+
+def one_round(scenario, ticks: int, shift: int, out: Path
+              ) -> tuple[dict[str, tuple[float, int]], dict[str, float]]:
+    """Seconds spent recording per kind over ``ticks`` ticks with each file's size, and the
+    recorders' own seconds in the replay."""
+    world = World(scenario)
+    link = InProcessLink(build_nodes(scenario))
+    loop = WorldLoop(world, None, link, scenario)
+    recs = _recorders(scenario, world, out / "situ")
+    capture = _Capture()
     spent = dict.fromkeys(KINDS, 0.0)
     order = list(KINDS)
     perf = time.perf_counter
@@ -64,14 +113,16 @@ def one_round(scenario, ticks: int, shift: int, out: Path) -> dict[str, tuple[fl
             t0 = perf()
             world.record(recs[kind], taus, extra)
             spent[kind] += perf() - t0
+        world.record(capture, taus, extra)
         world.advance(taus)
     out_sizes = {}
     for i, kind in enumerate(KINDS):
         t0 = perf()
         recs[kind].close()
         spent[kind] += perf() - t0
-        out_sizes[kind] = (spent[kind], (out / str(i) / "recording.mcap").stat().st_size)
-    return out_sizes
+        out_sizes[kind] = (spent[kind],
+                           (out / "situ" / str(i) / "recording.mcap").stat().st_size)
+    return out_sizes, replay(scenario, world, capture, shift, out / "replay")
 
 
 def main() -> None:
@@ -83,20 +134,26 @@ def main() -> None:
     scenario = load(args.scenario)
     n = len(scenario.robots)
     costs: dict[str, list[float]] = {k: [] for k in KINDS}
+    alone: dict[str, list[float]] = {k: [] for k in KINDS}
     sizes: dict[str, int] = {}
     for r in range(args.rounds):
         with tempfile.TemporaryDirectory() as d:
-            for kind, (s, size) in one_round(scenario, args.ticks, r, Path(d)).items():
+            situ, rep = one_round(scenario, args.ticks, r, Path(d))
+            for kind, (s, size) in situ.items():
                 costs[kind].append(s / (args.ticks * n) * 1e6)
+                alone[kind].append(rep[kind] / (args.ticks * n) * 1e6)
                 sizes[kind] = size
     sim_s = args.ticks * scenario.time.physics_dt * scenario.control_every
     base = statistics.median(costs["today (compact, zstd)"])
+    base_alone = statistics.median(alone["today (compact, zstd)"])
     print(f"{scenario.name}: {n} robots, {args.ticks} ticks ({sim_s:g} s) x {args.rounds} rounds,"
           f" scene at {scenario.recording.scene_rate:g} Hz")
-    print(f"{'kind':<24} {'us/robot tick':>14} {'vs today':>9} {'MB per 30 s':>12}")
+    print(f"{'us per robot tick':<24} {'World.record':>13} {'vs today':>9} {'recorder':>9} "
+          f"{'vs today':>9} {'MB per 30 s':>12}")
     for kind in KINDS:
-        med = statistics.median(costs[kind])
-        print(f"{kind:<24} {med:>14.2f} {med / base:>9.3f} {sizes[kind] / sim_s * 30 / 1e6:>12.2f}")
+        med, med_a = statistics.median(costs[kind]), statistics.median(alone[kind])
+        print(f"{kind:<24} {med:>13.2f} {med / base:>9.3f} {med_a:>9.2f} "
+              f"{med_a / base_alone:>9.3f} {sizes[kind] / sim_s * 30 / 1e6:>12.2f}")
 
 
 if __name__ == "__main__":

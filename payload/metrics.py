@@ -15,7 +15,7 @@ import numpy as np
 
 from robot.sharing import grasp_matrix
 
-__all__ = ["TransportMetrics", "transport_metrics", "transport_summary"]
+__all__ = ["TransportMetrics", "pin_metrics", "transport_metrics", "transport_summary"]
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,22 @@ class TransportMetrics:
     force_error: np.ndarray  # (n, N) |f_i - F_d,i|
     position_error: np.ndarray  # (n,) m, payload frame origin against the plan
     heading_error: np.ndarray  # (n,) rad, wrapped
+
+
+def pin_metrics(forces: np.ndarray, rel: np.ndarray) -> tuple[float, np.ndarray]:
+    """At one instant: the norm of the internal part of the pin forces on the payload
+    ``forces`` (N, 2) (N) at anchors ``rel`` (N, 2) relative to the centre of mass (m), and each
+    pin's load share (N,) (NaN when no pin carries force); as :func:`transport_metrics`."""
+    G = grasp_matrix(rel)
+    f = forces.reshape(-1)
+    try:  # G+ = G^T (G G^T)^-1 while the anchors span the plane: a 3 x 3 solve, not an SVD
+        internal = f - G.T @ np.linalg.solve(G @ G.T, G @ f)
+    except np.linalg.LinAlgError:
+        internal = f - np.linalg.pinv(G) @ (G @ f)
+    mag = np.hypot(forces[:, 0], forces[:, 1])
+    tot = mag.sum()
+    share = mag / tot if tot > 0 else np.full(len(mag), np.nan)
+    return float(np.linalg.norm(internal)), share
 
 
 def transport_metrics(rec) -> TransportMetrics:

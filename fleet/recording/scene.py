@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from fleet.recording import foxglove_pb as pb
 from robot.body import BodyParams, poses
 
 __all__ = ["SceneEncoder", "SceneSetup", "SceneTap", "Sample", "TOPICS"]
@@ -45,6 +46,7 @@ TOPICS = (TF_TOPIC, "/scene/robots", "/scene/static", "/scene/forces", "/scene/t
 WORLD = "world"
 PAYLOAD_FRAME = "payload"
 TRACE_EVERY = 1.0  # s of simulation time between trace updates
+TRACE_STEP = 0.2  # s of simulation time between the points of a trace
 TRACE_POINTS = 400  # at most, per trace: older points are thinned out beyond that
 
 # Heights and sizes (m) of the drawn parts, as the browser view draws them.
@@ -149,10 +151,20 @@ class SceneEncoder:
         self.colors = [fm.Color(r=r, g=g, b=b, a=1.0) for r, g, b in self.rgb]
         self._frames = [(f"{n}/base", f"{n}/wheel_right", f"{n}/wheel_left", f"{n}/link1",
                          f"{n}/link2", f"{n}/ee") for n in setup.names]
-        self._traces: list[list[tuple[float, float, float]]] = [
-            [] for _ in range(2 * self.n + 1)]
+        self._tf_heads = [pb.transform_head(parent, child) for f in self._frames
+                          for parent, child in zip((WORLD, f[0], f[0], f[0], f[3], f[4]), f)]
+        self._tf_heads.append(pb.transform_head(WORLD, PAYLOAD_FRAME))
+        b = setup.body
+        self._dims = [tuple(float(v) for v in row) for row in zip(b.d, b.b, b.r, b.L_a, b.L1,
+                                                                   b.L2)]
+        self._pin_rgba = pb.color(6, (0.3, 0.3, 0.3, 1.0))
+        self._wall_rgba = pb.color(6, (0.67, 0.08, 0.08, 1.0))
+        self._dark_rgba = [pb.color(6, (*(0.6 * c for c in rgb), 1.0)) for rgb in self.rgb]
+        brown = pb.color(6, (0.43, 0.31, 0.16, 1.0))
+        self._trace_rgba = [pb.color(6, (*rgb, 1.0)) for rgb in self.rgb] * 2 + [brown]
+        self._traces: list[list[bytes]] = [[] for _ in range(2 * self.n + 1)]
         self._trace_due = 0.0
-        self._trace_every = 1
+        self._point_due = 0.0
 
     # -- schemas -------------------------------------------------------------------------
 
@@ -300,125 +312,92 @@ class SceneEncoder:
 
     def frames(self, sample: Sample) -> bytes:
         """``/tf`` at ``sample.t``: every robot's frames and the payload's."""
-        fm, b = self.fm, self.setup.body
-        q = np.asarray(sample.q, float).reshape(-1, 7)
-        ts = self._stamp(sample.t)
-        V, Q, T = fm.Vector3, fm.Quaternion, fm.FrameTransform
-        half = 0.5 * q
-        s, c = np.sin(half).tolist(), np.cos(half).tolist()
-        rel = q[:, 5:7] - q[:, (2, 5)]
-        rs, rc = np.sin(0.5 * rel).tolist(), np.cos(0.5 * rel).tolist()
-        out = []
-        qs = q.tolist()
-        for i, f in enumerate(self._frames):
-            x, y = qs[i][0], qs[i][1]
-            d, bb, r = float(b.d[i]), float(b.b[i]), float(b.r[i])
-            out += [
-                T(timestamp=ts, parent_frame_id=WORLD, child_frame_id=f[0],
-                  translation=V(x=x, y=y, z=0.0), rotation=Q(x=0.0, y=0.0, z=s[i][2], w=c[i][2])),
-                T(timestamp=ts, parent_frame_id=f[0], child_frame_id=f[1],
-                  translation=V(x=-d, y=-bb, z=r), rotation=Q(x=0.0, y=s[i][3], z=0.0, w=c[i][3])),
-                T(timestamp=ts, parent_frame_id=f[0], child_frame_id=f[2],
-                  translation=V(x=-d, y=bb, z=r), rotation=Q(x=0.0, y=s[i][4], z=0.0, w=c[i][4])),
-                T(timestamp=ts, parent_frame_id=f[0], child_frame_id=f[3],
-                  translation=V(x=float(b.L_a[i]), y=0.0, z=ARM_Z),
-                  rotation=Q(x=0.0, y=0.0, z=rs[i][0], w=rc[i][0])),
-                T(timestamp=ts, parent_frame_id=f[3], child_frame_id=f[4],
-                  translation=V(x=float(b.L1[i]), y=0.0, z=0.0),
-                  rotation=Q(x=0.0, y=0.0, z=rs[i][1], w=rc[i][1])),
-                T(timestamp=ts, parent_frame_id=f[4], child_frame_id=f[5],
-                  translation=V(x=float(b.L2[i]), y=0.0, z=0.0),
-                  rotation=Q(x=0.0, y=0.0, z=0.0, w=1.0)),
+        sin, cos = math.sin, math.cos
+        vals = []
+        # plain floats: with a handful of robots, numpy's per-call overhead costs more
+        for (d, bb, r, la, l1, l2), q in zip(self._dims, np.asarray(sample.q, float).tolist()):
+            x, y, phi, th_r, th_l, th1, th2 = q
+            h1, h2 = 0.5 * (th1 - phi), 0.5 * (th2 - th1)
+            vals += [
+                (x, y, 0.0, 0.0, 0.0, sin(0.5 * phi), cos(0.5 * phi)),
+                (-d, -bb, r, 0.0, sin(0.5 * th_r), 0.0, cos(0.5 * th_r)),
+                (-d, bb, r, 0.0, sin(0.5 * th_l), 0.0, cos(0.5 * th_l)),
+                (la, 0.0, ARM_Z, 0.0, 0.0, sin(h1), cos(h1)),
+                (l1, 0.0, 0.0, 0.0, 0.0, sin(h2), cos(h2)),
+                (l2, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
             ]
         if sample.pose is not None:
             px, py, th = (float(v) for v in sample.pose)
-            out.append(T(timestamp=ts, parent_frame_id=WORLD, child_frame_id=PAYLOAD_FRAME,
-                         translation=V(x=px, y=py, z=0.0),
-                         rotation=Q(x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2))))
-        return fm.FrameTransforms(transforms=out).encode()
+            vals.append((px, py, 0.0, 0.0, 0.0, sin(th / 2), cos(th / 2)))
+        return pb.frame_transforms(round(sample.t * 1e9), self._tf_heads, vals)
 
-    def _arrow(self, start, vec, z, color):
-        fm = self.fm
+    def _arrow(self, start, vec, z, rgba: bytes) -> bytes:
         fx, fy = float(vec[0]), float(vec[1])
         length = math.hypot(fx, fy) * self.setup.force_scale
         head = min(0.05, 0.4 * length)
-        return fm.ArrowPrimitive(
-            pose=self._pose(x=float(start[0]), y=float(start[1]), z=z, yaw=math.atan2(fy, fx)),
-            shaft_length=max(length - head, 0.0), shaft_diameter=0.015, head_length=head,
-            head_diameter=0.04, color=color)
+        yaw = 0.5 * math.atan2(fy, fx)
+        return pb.arrow(float(start[0]), float(start[1]), z, math.sin(yaw), math.cos(yaw),
+                        max(length - head, 0.0), 0.015, head, 0.04, rgba)
 
     def forces(self, sample: Sample, ee: np.ndarray) -> bytes:
         """``/scene/forces``: pin forces on the payload at the anchors (or wrist forces at the
         end-effectors without a payload), wall contact forces, and the pins."""
-        fm = self.fm
         arrows, lines = [], []
         n = self.n
+        ee = np.asarray(ee, float).tolist()
         if sample.anchors is not None:
-            pin = self._rgba((0.3, 0.3, 0.3))
             shares = sample.shares if sample.shares is not None else np.full(n, np.nan)
+            anchors = np.asarray(sample.anchors, float).tolist()
             for i in range(n):
-                a = sample.anchors[i]
-                arrows.append(self._arrow(a, -sample.force[i], ARM_Z,
-                                          self._rgba(share_color(float(shares[i]), n))))
-                lines.append(fm.LinePrimitive(
-                    type=fm.LinePrimitiveLineType.LineList, thickness=0.012, color=pin,
-                    pose=self._pose(), points=[fm.Point3(x=float(ee[i, 0]), y=float(ee[i, 1]),
-                                                         z=ARM_Z),
-                                               fm.Point3(x=float(a[0]), y=float(a[1]),
-                                                         z=ARM_Z)]))
+                a = anchors[i]
+                rgba = pb.color(6, (*share_color(float(shares[i]), n), 1.0))
+                arrows.append(self._arrow(a, -sample.force[i], ARM_Z, rgba))
+                pts = pb.point(5, ee[i][0], ee[i][1], ARM_Z) + pb.point(5, a[0], a[1], ARM_Z)
+                lines.append(pb.line(2, 0.012, pts, self._pin_rgba))
         else:
             for i in range(n):
-                dark = self._rgba(tuple(0.6 * c for c in self.rgb[i]))
-                arrows.append(self._arrow(ee[i], sample.force[i], ARM_Z, dark))
+                arrows.append(self._arrow(ee[i], sample.force[i], ARM_Z, self._dark_rgba[i]))
         if sample.wall_force is not None:
-            red = self._rgba((0.67, 0.08, 0.08))
             for i in range(n):
                 for fw in np.asarray(sample.wall_force[i]).reshape(-1, 2):
-                    arrows.append(self._arrow(ee[i], fw, ARM_Z + 0.02, red))
-        ent = self._entity(sample.t, WORLD, "forces", arrows=arrows, lines=lines)
-        return fm.SceneUpdate(entities=[ent]).encode()
+                    arrows.append(self._arrow(ee[i], fw, ARM_Z + 0.02, self._wall_rgba))
+        ent = pb.entity(round(sample.t * 1e9), WORLD, "forces", arrows, lines)
+        return pb.scene_update([ent])
 
-    def traces(self, sample: Sample, pts: Any) -> bytes | None:
+    def traces(self, sample: Sample, ee: np.ndarray, axle: np.ndarray) -> bytes | None:
         """``/scene/traces`` once every :data:`TRACE_EVERY` s: every travelled path so far
-        (end-effectors, axles, payload), thinned to at most :data:`TRACE_POINTS` points."""
-        ee, axle = pts.ee, pts.axle
-        new = [(float(p[0]), float(p[1]), ARM_Z) for p in ee]
-        new += [(float(p[0]), float(p[1]), 0.005) for p in axle]
-        if sample.pose is not None:
-            new.append((float(sample.pose[0]), float(sample.pose[1]), 0.004))
-        for tr, p in zip(self._traces, new):
-            tr.append(p)
-            if len(tr) > TRACE_POINTS:
-                del tr[::2]
-        if sample.t + 1e-9 < self._trace_due:
+        (end-effectors, axles, payload), a point every :data:`TRACE_STEP` s, thinned to at
+        most :data:`TRACE_POINTS` points."""
+        t = sample.t
+        if t + 1e-9 >= self._point_due:
+            self._point_due = t + TRACE_STEP
+            new = [(float(p[0]), float(p[1]), ARM_Z) for p in ee]
+            new += [(float(p[0]), float(p[1]), 0.005) for p in axle]
+            if sample.pose is not None:
+                new.append((float(sample.pose[0]), float(sample.pose[1]), 0.004))
+            for tr, p in zip(self._traces, new):
+                tr.append(pb.point(5, *p))
+                if len(tr) > TRACE_POINTS:
+                    del tr[1::2]
+        if t + 1e-9 < self._trace_due:
             return None
-        self._trace_due = sample.t + TRACE_EVERY
-        fm = self.fm
-        lines = []
-        for k, tr in enumerate(self._traces):
-            if not tr:
-                continue
-            c = self.colors[k % self.n] if k < 2 * self.n else self._rgba((0.43, 0.31, 0.16))
-            lines.append(fm.LinePrimitive(type=fm.LinePrimitiveLineType.LineStrip,
-                                          thickness=0.01, color=c, pose=self._pose(),
-                                          points=[fm.Point3(x=x, y=y, z=z) for x, y, z in tr]))
-        ent = self._entity(sample.t, WORLD, "traces", lines=lines)
-        return fm.SceneUpdate(entities=[ent]).encode()
+        self._trace_due = t + TRACE_EVERY
+        lines = [pb.line(0, 0.01, b"".join(tr), rgba)
+                 for tr, rgba in zip(self._traces, self._trace_rgba) if tr]
+        return pb.scene_update([pb.entity(round(t * 1e9), WORLD, "traces", lines=lines)])
 
     def plot(self, sample: Sample) -> bytes:
         """``/plot``: plot-friendly values, one JSON object."""
-        robots = {}
-        for i, name in enumerate(self.setup.names):
-            fx, fy = float(sample.force[i][0]), float(sample.force[i][1])
-            r: dict[str, float | None] = {"force_x": fx, "force_y": fy,
-                                          "force": math.hypot(fx, fy)}
-            if sample.shares is not None:
-                r["load_share"] = _finite(sample.shares[i])
-            if sample.ee_error is not None:
-                r["ee_error"] = _finite(sample.ee_error[i])
-            if sample.axle_error is not None:
-                r["axle_error"] = _finite(sample.axle_error[i])
-            robots[name] = r
+        f = [(float(x), float(y)) for x, y in sample.force]
+        cols = [[x for x, _ in f], [y for _, y in f], [math.hypot(x, y) for x, y in f]]
+        keys = ["force_x", "force_y", "force"]
+        for key, v in (("load_share", sample.shares), ("ee_error", sample.ee_error),
+                       ("axle_error", sample.axle_error)):
+            if v is not None:
+                keys.append(key)
+                cols.append([_finite(x) for x in v])
+        robots = {name: dict(zip(keys, vals)) for name, vals in zip(self.setup.names,
+                                                                   zip(*cols))}
         out: dict[str, Any] = {"t": sample.t, "robots": robots}
         if sample.internal is not None:
             out["internal_force"] = _finite(sample.internal)
@@ -426,12 +405,16 @@ class SceneEncoder:
             out["payload_error"] = _finite(sample.payload_error)
         return json.dumps(out).encode()
 
-    def sample(self, sample: Sample) -> list[tuple[str, bytes]]:
-        """Every per-instant message of ``sample``."""
-        pts = poses(sample.q, self.setup.body)
-        out = [(TF_TOPIC, self.frames(sample)), ("/scene/forces", self.forces(sample, pts.ee)),
+    def sample(self, sample: Sample, ee: np.ndarray | None = None,
+               axle: np.ndarray | None = None) -> list[tuple[str, bytes]]:
+        """Every per-instant message of ``sample``; ``ee`` and ``axle`` (N, 2), the
+        end-effectors and axle midpoints, are computed from ``q`` unless given."""
+        if ee is None or axle is None:
+            pts = poses(sample.q, self.setup.body)
+            ee, axle = pts.ee, pts.axle
+        out = [(TF_TOPIC, self.frames(sample)), ("/scene/forces", self.forces(sample, ee)),
                ("/plot", self.plot(sample))]
-        tr = self.traces(sample, pts)
+        tr = self.traces(sample, ee, axle)
         if tr is not None:
             out.append(("/scene/traces", tr))
         return out
@@ -465,42 +448,37 @@ class SceneTap:
     def sample(self, t: float, robots: Mapping[str, Mapping[str, Any]],
                tracks: Mapping[str, Mapping[str, Any]]) -> None:
         """One instant from the recorder's per-tick fields (see ``World.record``)."""
-        s = sample_from_fields(t, self.setup.names, robots, tracks.get("payload"))
+        names = self.setup.names
+        s = sample_from_fields(t, names, robots, tracks.get("payload"))
+        ee = [robots[n]["ee"] for n in names]
+        axle = [robots[n]["axle"] for n in names]
         rec, ids = self._rec, self._ids
-        for topic, data in self.encoder.sample(s):
+        for topic, data in self.encoder.sample(s, ee, axle):
             rec.message(ids[topic], t, data)
 
 
 def sample_from_fields(t: float, names: Sequence[str], robots: Mapping[str, Mapping[str, Any]],
                        payload: Mapping[str, Any] | None) -> Sample:
     """A :class:`Sample` from one tick's recorded fields (robots by name; the payload track)."""
+    from payload.metrics import pin_metrics
+
     rows = [robots[n] for n in names]
-    q = np.array([r["q"] for r in rows], dtype=float)
-    force = np.array([r["F_meas"] for r in rows], dtype=float).reshape(-1, 2)
-    walls = [np.asarray(r.get("wall_force", ()), dtype=float).reshape(-1, 2) for r in rows]
-    ee_err = np.hypot(*(np.array([r["ee"] for r in rows], float)
-                        - np.array([r["ee_des"] for r in rows], float)).T)
-    axle_err = np.hypot(*(np.array([r["axle"] for r in rows], float)
-                          - np.array([r["axle_des"] for r in rows], float)).T)
-    s = Sample(t=t, q=q, force=force, wall_force=walls if any(len(w) for w in walls) else None,
-               ee_error=ee_err, axle_error=axle_err)
+    walls = [r.get("wall_force") for r in rows]
+    wall_force = None
+    if any(w is not None and len(w) for w in walls):
+        wall_force = [np.asarray(w, dtype=float).reshape(-1, 2) for w in walls]
+
+    def dist(a: Any, b: Any) -> float:
+        return math.hypot(float(a[0]) - float(b[0]), float(a[1]) - float(b[1]))
+
+    s = Sample(t=t, q=[r["q"] for r in rows], force=[r["F_meas"] for r in rows],
+               wall_force=wall_force, ee_error=[dist(r["ee"], r["ee_des"]) for r in rows],
+               axle_error=[dist(r["axle"], r["axle_des"]) for r in rows])
     if payload is not None:
-        from fleet.recording.mcap_file import Recording, RobotTrack
-        from payload.metrics import transport_metrics
-
-        def one(fields: Mapping[str, Any]) -> RobotTrack:
-            return RobotTrack(t=np.array([t]), fields={k: np.asarray(v, float)[None]
-                                                       for k, v in fields.items()})
-
-        rec = Recording(scenario={}, robots={n: one({"F_pin": r["F_pin"], "F_des": r["F_des"]})
-                                             for n, r in zip(names, rows)},
-                        events=[], complete=False, robot_names=list(names), wall_names=[],
-                        tracks={"payload": one(payload)})
-        tm = transport_metrics(rec)
         s.force = np.array([r["F_pin"] for r in rows], dtype=float)
         s.pose = np.asarray(payload["pose"], float)
         s.anchors = np.asarray(payload["anchors"], float).reshape(-1, 2)
-        s.shares = tm.load_share[0]
-        s.internal = float(tm.internal_norm[0])
-        s.payload_error = float(tm.position_error[0])
+        # on the payload: the opposite of the pin forces on the robots
+        s.internal, s.shares = pin_metrics(-s.force, s.anchors - np.asarray(payload["com"]))
+        s.payload_error = float(np.hypot(*(s.pose[:2] - np.asarray(payload["pose_des"])[:2])))
     return s
