@@ -132,7 +132,7 @@ def export(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str],
            fmt: str = "csv", rate: float | None = None) -> list[Path]:
     """Write ``robot_<name>.<fmt>`` for every robot and ``payload.<fmt>`` (if any) of the run
     in ``run_dir`` into ``out_dir``; returns the files written."""
-    from fleet.recording.mcap_file import load
+    from fleet.recording import load  # the package's: mcap_file itself imports this module
 
     if fmt not in FORMATS:
         raise ValueError(f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
