@@ -66,11 +66,27 @@ def cmd_run(args: argparse.Namespace) -> int:
         args.run_id = args.run_id or new_run_id()
         port = args.port if args.port is not None else scenario.viewer.port
         scenario, view = launch.start(scenario, args.run_id, port, out)
+    bridge = None  # the live Foxglove bridge: another listener on the run's bus
+    if args.foxglove is not None:
+        from fleet.runtime import foxglove_bridge
+        from fleet.runtime.supervisor import new_run_id
+
+        args.run_id = args.run_id or new_run_id()
+        scenario, bridge = foxglove_bridge.start(scenario, args.run_id, args.foxglove)
+    try:
+        return _run(args, scenario, out, view, bridge)
+    finally:
+        if bridge is not None:
+            bridge.close()
+
+
+def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
     if scenario.time.mode == "inprocess":
         from fleet.runtime.view_process import monitor
         from fleet.sim.runner import run
 
-        with monitor(view, scenario, args.run_id) as monitor_for:
+        # telemetry for whoever listens: the live view, the Foxglove bridge
+        with monitor(view or bridge, scenario, args.run_id) as monitor_for:
             result = run(scenario, out, progress=not args.quiet, monitor_for=monitor_for)
         code = 0 if result.complete else 130
     else:
@@ -203,6 +219,20 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from fleet.recording.export import ExportError, export
+
+    out = Path(args.out) if args.out else Path(args.dir) / "tables"
+    try:
+        files = export(args.dir, out, args.format, args.rate)
+    except (ExportError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for f in files:
+        print(f)
+    return 0
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     from web.replay import main as view_main
 
@@ -238,6 +268,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
                    help="override a scenario value, e.g. robots.0.controller.gains.kv=20")
     r.add_argument("--report", action="store_true", help="draw the report figures afterwards")
+    r.add_argument("--foxglove", type=int, nargs="?", const=8765, metavar="PORT",
+                   help="serve the run live on Foxglove's WebSocket protocol on 127.0.0.1 "
+                   "(default port 8765; 0: any free one)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.add_argument("--run-id", help="the run's id on the bus (default: a new random one)")
     _kernel_flag(r)
@@ -293,6 +326,17 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("report", help="draw the figures of a recorded run")
     rp.add_argument("dir", help="run folder")
     rp.set_defaults(func=cmd_report)
+
+    ex = sub.add_parser("export", help="tables of a recorded run: one per robot and one for "
+                        "the payload, units in the column names")
+    ex.add_argument("dir", help="run folder")
+    ex.add_argument("--format", choices=["csv", "parquet"], default="csv",
+                    help="csv (default) or parquet (needs: pip install 'fleet[export]')")
+    ex.add_argument("--rate", type=float, metavar="HZ",
+                    help="one row per 1/HZ s (the first tick on or after it) instead of every "
+                    "tick")
+    ex.add_argument("--out", help="folder for the tables (default: DIR/tables)")
+    ex.set_defaults(func=cmd_export)
 
     v = sub.add_parser("view", help="replay a recorded run in the browser")
     v.add_argument("dir", help="run folder")

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import threading
@@ -28,6 +27,9 @@ from typing import Any
 
 import numpy as np
 
+from fleet.sim.plans import Plan
+from fleet.sim.plans import on_body as _on_body
+from robot.body import BodyParams, poses
 from web.frame import (
     SERIES,
     TRANSPORT_SERIES,
@@ -36,45 +38,12 @@ from web.frame import (
     obstacle_outlines,
     payload_outline,
 )
-from web.pose import BodyParams, poses
 from web.server import start_server, url
 from web.viewer import Viewer
 
 __all__ = ["LiveViewer", "Plan", "main", "open_live"]
 
 STALE_AFTER = 2.0  # s of wall time without telemetry before the view says so
-
-
-def _on_body(pose: Sequence[float], p: Sequence[float]) -> np.ndarray:
-    x, y, th = pose
-    c, s = math.cos(th), math.sin(th)
-    return np.array([x + c * p[0] - s * p[1], y + s * p[0] + c * p[1]])
-
-
-class Plan:
-    """What each robot of ``scenario`` (a :class:`fleet.scenario.Scenario`) is meant to do, from
-    its setup: desired end-effector and axle positions at time ``t``, and the payload's pose."""
-
-    def __init__(self, scenario: Any) -> None:
-        self.setup = setup = scenario.setup
-        self.names = setup.names
-        self.transport = setup.transport
-        self.anchors = [r.pin.anchor for r in setup.robots] if self.transport else []
-
-    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """``(ee_des (N, 2), axle_des (N, 2), payload pose_des (3,) or None)`` at ``t`` (s)."""
-        ee, axle, pose = self.setup.planned(t)
-        return (np.array(ee, float), np.array(axle, float),
-                None if pose is None else np.asarray(pose, float))
-
-    def paths(self, view: dict[str, Any]
-              ) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], np.ndarray | None]:
-        """Every robot's desired ``(ee, axle)`` path over the run, and the payload's, from the
-        setup's view data."""
-        plans = {n: (np.asarray(p["ee"], float), np.asarray(p["axle"], float))
-                 for n, p in view["plans"].items()}
-        pay = view.get("payload")
-        return plans, (np.asarray(pay["path"], float)[:, :2] if pay is not None else None)
 
 
 class _History:

@@ -72,6 +72,7 @@ from fleet.scenario.models import FAMILIES, spec_model, tagged_union
 from fleet.scenario.settings import (
     FaultsSpec,
     MetricsSpec,
+    RecordingSpec,
     TelemetrySpec,
     TimeSpec,
     ViewerSpec,
@@ -442,6 +443,8 @@ class Scenario(_Spec):
     telemetry: TelemetrySpec = Field(default_factory=TelemetrySpec,
                                      description="The live telemetry stream.")
     viewer: ViewerSpec = Field(default_factory=ViewerSpec, description="The live browser view.")
+    recording: RecordingSpec = Field(default_factory=RecordingSpec,
+                                     description="The run's recording file.")
     robots: tuple[RobotSpec, ...] = Field(
         min_length=1, description="The robots (at least one; unique names)."
     )

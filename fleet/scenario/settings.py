@@ -18,7 +18,8 @@ from pydantic import (
 
 from fleet.scenario.base import NonNegativeFloat, PathError, PositiveFloat, Spec
 
-__all__ = ["FaultsSpec", "MetricsSpec", "TelemetrySpec", "TimeSpec", "ViewerSpec", "ZenohSpec"]
+__all__ = ["FaultsSpec", "MetricsSpec", "RecordingSpec", "TelemetrySpec", "TimeSpec", "ViewerSpec",
+           "ZenohSpec"]
 
 _Spec = Spec
 _PathError = PathError
@@ -132,6 +133,19 @@ class TelemetrySpec(_Spec):
 
     rate: Annotated[float, Strict(), AllowInfNan(False), Gt(0), Le(60)] = Field(
         30.0, description="Messages per second of wall time (Hz), at most 60.")
+
+
+class RecordingSpec(_Spec):
+    """What ``recording.mcap`` holds beside every tick of every robot."""
+
+    scene_rate: Annotated[float, Strict(), AllowInfNan(False), Ge(0), Le(1000)] = Field(
+        30.0, description="Rate (Hz of simulation time) of the Foxglove scene, frame and plot "
+        "channels; 0: none.")
+    compression: Literal["zstd", "lz4", "none"] = Field(
+        "zstd", description="Compression of the file's chunks.")
+    every: Annotated[int, Strict(), Ge(1)] = Field(
+        1, description="Record every n-th control tick of the robots and the payload (1: every "
+        "tick; the run itself is the same).")
 
 
 class ViewerSpec(_Spec):

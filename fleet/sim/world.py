@@ -104,10 +104,11 @@ class World:
     def open_recorder(self, out_dir):
         """The run's recorder, with this world's robots, walls and tracks."""
         from fleet.recording import Recorder
+        from fleet.sim.scene_setup import recorder_options
 
         return Recorder(out_dir, scenario=self.scenario.to_dict(), robots=self.names,
                         walls=[w.name for w in self.walls], tracks=self.tracks,
-                        view=self.scenario.setup.view())
+                        view=self.scenario.setup.view(), **recorder_options(self.scenario))
 
     # ---------------------------------------------------------------------- a tick
     def true_state(self) -> TrueState:
