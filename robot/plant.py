@@ -248,7 +248,7 @@ class Plant:
         for d in self.disturbances:
             head = (0, d.start, 0.0) if d.stop is None else (1, d.start, d.stop)
             if type(d) is ConstantForce:
-                dist.append((0, 0, *head, *d.force_, 0.0, 0.0))
+                dist.append((0, 0, *head, *d.force, 0.0, 0.0))
             elif type(d) is TimeSineForce:
                 dist.append((1, 0, *head, *d.amplitude, d.frequency, d.phase))
             elif type(d) is PositionSineForce:

@@ -195,7 +195,7 @@ def test_a_batch_control_is_n_single_laws_bit_for_bit(monkeypatch):
 class _Custom(Disturbance):
     """A disturbance kind that the C does not know."""
 
-    def force(self, t, ee, ee_vel):
+    def at(self, t, ee, ee_vel):
         return (0.1 * ee[0], -0.2 * ee_vel[1])
 
 
