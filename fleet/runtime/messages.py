@@ -43,7 +43,7 @@ import struct
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, TypeVar
+from typing import Annotated, Any, ClassVar, TypeVar
 
 from fleet.sim.status import CommandStatus
 from robot.model import N_Q, N_X, N_Z
@@ -57,6 +57,7 @@ __all__ = [
     "ControlAction",
     "Event",
     "Floats",
+    "Len",
     "Join",
     "MessageError",
     "Ready",
@@ -81,11 +82,13 @@ class MessageError(ValueError):
 
 class _FloatsMeta(type):
     def __getitem__(cls, n: int) -> Any:
-        return typing.Annotated[tuple[float, ...], _Len(n)]
+        return typing.Annotated[tuple[float, ...], Len(n)]
 
 
 @dataclass(frozen=True)
-class _Len:
+class Len:
+    """In ``Annotated[tuple[float, ...], Len(n)]``: a field of exactly ``n`` float64 values."""
+
     n: int
 
 
@@ -101,7 +104,7 @@ class ControlAction(enum.IntEnum):
     STOP = 3
 
 
-MESSAGES: dict[int, type] = {}
+MESSAGES: dict[int, Any] = {}
 """Every message type by its tag (the meta-test round-trips each of them)."""
 
 _M = TypeVar("_M")
@@ -210,8 +213,8 @@ class _NamedArrays(_Codec):
 
 
 class _Nested(_Codec):
-    def __init__(self, cls: type) -> None:
-        self.cls = cls
+    def __init__(self, cls: Any) -> None:
+        self.cls = cls  # a dataclass made by _nested (it has _layout)
 
     def write(self, out: list[bytes], value: Any) -> None:
         out.append(_U32.pack(len(value)))
@@ -237,7 +240,7 @@ def _codec_for(tp: Any) -> _Codec:
     if typing.get_origin(tp) is typing.Annotated:
         base, *meta = typing.get_args(tp)
         for m in meta:
-            if isinstance(m, _Len):
+            if isinstance(m, Len):
                 return _FixedFloats(m.n)
         return _codec_for(base)
     if tp is int:
@@ -265,8 +268,9 @@ class _Layout:
         hints = typing.get_type_hints(cls, include_extras=True)
         self.names = [f.name for f in dataclasses.fields(cls)]
         self.codecs = [_codec_for(hints[n]) for n in self.names]
-        fixed = all(c.fmt is not None for c in self.codecs)
-        self.struct = struct.Struct("<" + "".join(c.fmt for c in self.codecs)) if fixed else None
+        fmts = [c.fmt for c in self.codecs]
+        self.struct = (struct.Struct("<" + "".join(f for f in fmts if f is not None))
+                       if all(f is not None for f in fmts) else None)
 
     def write_fields(self, out: list[bytes], obj: Any) -> None:
         for name, codec in zip(self.names, self.codecs):
@@ -296,7 +300,10 @@ def fast_codec(cls: type, tag: int) -> tuple[Callable[..., bytes], Callable[[Any
     s = struct.Struct("<B" + layout.struct.format[1:])
     env: dict[str, Any] = {"_pack": s.pack, "_unpack": s.unpack, "_TAG": tag,
                            "_struct_error": struct.error, "MessageError": MessageError}
-    flat, out, checks, lengths = [], [], [], []
+    flat: list[str] = []
+    out: list[str] = []
+    checks: list[str] = []
+    lengths: list[str] = []
     i = 1  # after the tag
     for name, codec in zip(layout.names, layout.codecs):
         if isinstance(codec, _FixedFloats):
@@ -341,6 +348,7 @@ def fast_codec(cls: type, tag: int) -> tuple[Callable[..., bytes], Callable[[Any
     return pack, unpack
 
 
+@typing.dataclass_transform(frozen_default=True)
 def message(tag: int) -> Callable[[type[_M]], type[_M]]:
     """Class decorator: make ``cls`` a frozen dataclass and a wire message with ``tag``; a
     fixed-size one also gets ``cls.pack`` and ``cls.unpack_fields`` (see :func:`fast_codec`)."""
@@ -365,6 +373,7 @@ def message(tag: int) -> Callable[[type[_M]], type[_M]]:
     return deco
 
 
+@typing.dataclass_transform(frozen_default=True)
 def _nested(cls: type[_M]) -> type[_M]:
     """A dataclass used inside messages (no tag of its own)."""
     cls = dataclass(frozen=True)(cls)
@@ -441,9 +450,9 @@ class Sensors(_Message):
 
     tick: int
     t: float
-    q: Floats[N_Q]
-    zd: Floats[N_Z]
-    F: Floats[N_X]
+    q: Annotated[tuple[float, ...], Len(N_Q)]
+    zd: Annotated[tuple[float, ...], Len(N_Z)]
+    F: Annotated[tuple[float, ...], Len(N_X)]
 
     pack: ClassVar[Callable[..., bytes]]
     unpack_fields: ClassVar[Callable[[Any], tuple]]
@@ -460,11 +469,11 @@ class Command(_Message):
     (its other fields are then not to be used)."""
 
     tick: int
-    tau: Floats[N_Z]
-    x_d: Floats[N_X]
-    xd_d: Floats[N_X]
-    F_d: Floats[N_X]
-    axle_d: Floats[N_X]
+    tau: Annotated[tuple[float, ...], Len(N_Z)]
+    x_d: Annotated[tuple[float, ...], Len(N_X)]
+    xd_d: Annotated[tuple[float, ...], Len(N_X)]
+    F_d: Annotated[tuple[float, ...], Len(N_X)]
+    axle_d: Annotated[tuple[float, ...], Len(N_X)]
     status: CommandStatus = CommandStatus.OK
 
     pack: ClassVar[Callable[..., bytes]]
@@ -504,8 +513,8 @@ class RobotTelemetry:
     (m), and whether its controller is ``faulted``."""
 
     name: str
-    q: Floats[7]
-    ee: Floats[2]
+    q: Annotated[tuple[float, ...], Len(7)]
+    ee: Annotated[tuple[float, ...], Len(2)]
     faulted: bool
 
 

@@ -256,7 +256,7 @@ class BusLink:
             while pending:
                 key, data = recv()
                 if data[0] == _CMD:
-                    name = by_key.get(key)
+                    name = by_key.get(key, "")  # "": not a robot of this run
                     if name in pending:
                         try:
                             v = unpack(data)
@@ -442,7 +442,7 @@ class BusMonitor:
             if action in ("resume", "stop"):
                 if self.clock is not None:
                     self.clock.start(self.world.tick)
-                return action  # type: ignore[return-value]
+                return action
 
 
 # ---------------------------------------------------------------------------------- main
