@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 PARAMS = ("b", "d", "r", "L_a", "L1", "L2", "Lcm1", "Lcm2", "m_c", "I_c", "m_w", "I_w",
           "m1", "m2", "I1", "I2", "c_R", "c_L", "c1", "c2")
@@ -184,7 +185,7 @@ def _program(sp, args, outs):
     Jd = [named["Jd0"], named["Jd1"]]
     ee = [named[n] for n in ("ex", "ey", "evx", "evy")]
 
-    L = {}
+    L: dict[tuple[int, int], Any] = {}
     inv = []
     for j in range(4):
         d = H[j, j] - sum((L[j, k] ** 2 for k in range(j)), sp.S.Zero)
@@ -313,7 +314,7 @@ def _rk4(sp, prog, args, tau, f, phi, base_rates, env):
     if env:
         t_half, t_end = S("t_half"), S("t_end")
         rk += [(t_half, t0 + h2), (t_end, t0 + dt)]
-    slopes = []  # per stage: rates of (X, Y, P, WR, WL, T1, T2), and zddot
+    slopes: list[Any] = []  # per stage: rates of (X, Y, P, WR, WL, T1, T2), and zddot
     for k, (ahead, t) in enumerate(((None, t0), (h2, S("t_half")), (h2, S("t_half")),
                                     (dt, S("t_end"))), start=1):
         if ahead is None:
@@ -332,7 +333,7 @@ def _rk4(sp, prog, args, tau, f, phi, base_rates, env):
         ren.update({a1: a1, a2: a2, fx: fx, fy: fy, z0: u[0], z1: u[1], z2: u[2], z3: u[3]})
         rk += [(c, sp.cos(p)), (s, sp.sin(p)), (a1, t1 - p), (a2, t2 - p)]
         rk += [(ren[sym], e.xreplace(ren)) for sym, e in lines if sym not in forced]
-        fw = (Fx, Fy)
+        fw: Any = (Fx, Fy)
         if env:
             ex, ey, evx, evy = ee_b
             pos = [S("eex"), S("eey"), S("eevx"), S("eevy")]

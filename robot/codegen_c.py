@@ -102,6 +102,7 @@ def _function(fn: ast.FunctionDef, consts: set[str]) -> tuple[list[str], int]:
     for i in range(0, len(local), 8):
         lines.append("    double " + ", ".join(local[i:i + 8]) + ";")
     for s in body:
+        assert isinstance(s, ast.Assign), ast.dump(s)
         target, value = s.targets[0], s.value
         if isinstance(target, ast.Tuple) and isinstance(value, ast.Name):
             assert value.id in _ARRAYS and value.id in args
@@ -110,10 +111,12 @@ def _function(fn: ast.FunctionDef, consts: set[str]) -> tuple[list[str], int]:
             assert isinstance(value, ast.Call) and isinstance(value.func, ast.Name) \
                 and value.func.id == _ENV, ast.dump(value)
             t, pos, vel = value.args
-            a = [expr(t), *(expr(e) for e in _flat(pos)), *(expr(e) for e in _flat(vel))]
+            env_args = [expr(t), *(expr(e) for e in _flat(pos)),
+                        *(expr(e) for e in _flat(vel))]
             outs = ", ".join(f"&{n}" for n in _names(target))
-            lines.append(f"    fk_env_force({_ENV}, {', '.join(a)}, {outs});")
+            lines.append(f"    fk_env_force({_ENV}, {', '.join(env_args)}, {outs});")
         else:
+            assert isinstance(target, ast.Name), ast.dump(target)
             lines.append(f"    {target.id} = {expr(value)};")
     leaves = _flat(ret.value)
     lines += [f"    out[{i}] = {expr(e)};" for i, e in enumerate(leaves)]

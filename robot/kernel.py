@@ -45,7 +45,7 @@ _CSRC = Path(__file__).with_name("csrc")
 def _load():
     """``(module, None)`` or ``(None, why the compiled kernel cannot be used)``."""
     try:
-        from robot import _kernel_c
+        from robot import _kernel_c  # type: ignore[attr-defined]  # built at install
     except ImportError as e:
         return None, f"not built ({e})"
     if (_CSRC / "fk_kernel.c").exists():  # a working tree: the build must match the sources

@@ -17,7 +17,8 @@ def _mesh(vertices: list | np.ndarray, faces: list | np.ndarray) -> tuple[np.nda
 
 def box() -> tuple[np.ndarray, np.ndarray]:
     """The unit cube [-0.5, 0.5]^3, each face with its own vertices (flat normals)."""
-    verts, faces = [], []
+    verts: list[list[float]] = []
+    faces: list[list[int]] = []
     for axis in range(3):
         for sign in (-1.0, 1.0):
             u, v = [a for a in range(3) if a != axis]
