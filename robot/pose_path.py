@@ -187,6 +187,7 @@ class WaypointsPose(PosePath):
         object.__setattr__(self, "_spline", sp)
         object.__setattr__(self, "_t_end", float(t[-1]))
         object.__setattr__(self, "_last", tuple(float(x) for x in P[-1]))
+        object.__setattr__(self, "_memo", None)  # (t, sample) of the last call
 
     def initial_pose(self) -> Pose:
         return tuple(map(float, self.poses[0]))  # type: ignore[return-value]
@@ -197,6 +198,19 @@ class WaypointsPose(PosePath):
         return self._t_end  # type: ignore[attr-defined]
 
     def sample(self, t: float) -> PoseSample:
+        # The spline's three scipy calls cost ~30 us, and one tick asks for the same time many
+        # times (every robot's strategy, its base slot, the recorded pose_des). The sample is
+        # a pure function of t, so the last one is kept and handed out again for the same t:
+        # the same bits as evaluating anew, in every process alike. (t == -0.0 is not 0.0
+        # here: both give the first pose, but only the same float is taken from the memo.)
+        memo = self._memo  # type: ignore[attr-defined]
+        if memo is not None and memo[0] == t and (t != 0.0 or str(t) == str(memo[0])):
+            return memo[1]
+        out = self._evaluate(t)
+        object.__setattr__(self, "_memo", (t, out))
+        return out
+
+    def _evaluate(self, t: float) -> PoseSample:
         if t >= self._t_end:  # type: ignore[attr-defined]
             return self._last, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # type: ignore[attr-defined]
         sp = self._spline

@@ -159,6 +159,26 @@ def test_waypoints_turn_the_short_way_round():
     assert th.min() >= 3.0 - 1e-12 and th.max() <= 2 * math.pi - 3.0 + 1e-12
 
 
+def test_waypoints_sample_is_the_splines_own_value_whatever_was_asked_before():
+    """A tick asks for the same time many times and the last sample is kept: in any order of
+    times (repeated, interleaved, before the start, past the end, -0.0) every sample is the
+    spline's own evaluation at that time, bit for bit."""
+    path = PLANS["waypoints"]
+    sp, end = path._spline, path.duration
+    ts = [0.3, 0.3, 1.7, 0.3, 1.7, 1.7, -0.0, 0.0, -0.4, end + 1.0, 0.3, end, end]
+
+    def direct(t: float):
+        if t >= end:  # the last pose as given (unwrapped), at rest
+            return path._last, (0.0,) * 3, (0.0,) * 3
+        x = max(t, 0.0)
+        p, v, a = (tuple(map(float, sp(x, k))) for k in range(3))
+        return (p, v, a) if t >= 0.0 else (p, (0.0,) * 3, (0.0,) * 3)
+
+    for t in ts:
+        got, want = path.sample(t), direct(t)
+        assert np.array(got).tobytes() == np.array(want).tobytes(), t
+
+
 def test_waypoints_refuse_bad_poses():
     with pytest.raises(ValueError, match="at least two poses"):
         WaypointsPose(((0.0, 0.0, 0.0),))
