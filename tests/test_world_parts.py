@@ -5,14 +5,17 @@ layout takes what the loop gives, and a restored world reads what it read before
 from __future__ import annotations
 
 import math
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pytest
+from golden.digests import key, run_digest, scenario_files
 from sampling import random_params
 
 from fleet.scenario import load
 from fleet.sim.bank import RobotBank
+from fleet.sim.parts import build_parts
 from fleet.sim.record import REFERENCE_FIELDS, RecordLayout
 from fleet.sim.sensors import Reading, SensorModel, TrueState
 from fleet.sim.world import World
@@ -210,3 +213,16 @@ def test_the_record_needs_no_readings_first():
         b.advance(taus)
     assert rec_a.robots == rec_b.robots
     assert any(f["F_meas"] != (0.0, 0.0) for f in rec_a.robots["wmm"])
+
+
+@pytest.mark.parametrize("path", scenario_files(), ids=key)
+def test_the_batched_bank_records_what_the_robot_by_robot_bank_records(path, monkeypatch):
+    """Every scenario, in process: the bank stepping all robots in one kernel call gives the
+    same recording, field by field and bit for bit, as each plant stepping on its own."""
+    import fleet.sim.world as world_module
+
+    got = run_digest(path)
+    monkeypatch.setattr(world_module, "build_parts", partial(build_parts, batch=False))
+    want = run_digest(path)
+    changed = sorted(k for k in set(want) | set(got) if want.get(k) != got.get(k))
+    assert not changed, f"{key(path)}: the batched bank differs in {', '.join(changed)}"

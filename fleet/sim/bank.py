@@ -8,6 +8,13 @@ bank call for all of them (a step, the end-effector states, the pin kick rates
 ``H^-1 J^T F``, the axle midpoints, the wall and disturbance forces), so a batched or compiled
 kernel that steps all robots at once can replace this class behind the same methods.
 
+The steps go through the kernel's batch entry point (:class:`robot.kernel.PlantBatch`: one C
+call for all robots and all physics steps of a control period when nothing is coupled, one per
+physics step otherwise); robot for robot it is what each plant's own
+:meth:`~robot.plant.Plant.step_lists` gives, bit for bit (plants without a compiled kernel are
+stepped by their Python path inside the batch). ``batch=False`` steps robot by robot through
+``step_lists``, the reference the batched path is tested against.
+
 The state lists are never changed in place: every step or kick puts new lists in their slots,
 so a list handed out (a reading, a :class:`BankState`) keeps its values.
 """
@@ -19,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robot.kernel import PlantBatch
 from robot.plant import EEForces, Plant, PlantState
 
 __all__ = ["BankState", "RobotBank"]
@@ -42,11 +50,12 @@ class RobotBank:
     """The plants of all robots and their states ``q``, ``zd`` (lists, robot order).
 
     ``q0``: every robot's initial extended coordinates; ``zd0``: its initial independent
-    velocities (default: at rest).
+    velocities (default: at rest); ``batch``: step all robots in one kernel call (the default)
+    or robot by robot through :meth:`Plant.step_lists` (same bits).
     """
 
     def __init__(self, plants: Sequence[Plant], q0: Sequence[Sequence[float]],
-                 zd0: Sequence[Sequence[float]] | None = None) -> None:
+                 zd0: Sequence[Sequence[float]] | None = None, *, batch: bool = True) -> None:
         if len(q0) != len(plants) or (zd0 is not None and len(zd0) != len(plants)):
             raise ValueError(f"{len(plants)} plants need as many initial states, got "
                              f"{len(q0)} q and {len(zd0) if zd0 is not None else '-'} zd")
@@ -59,6 +68,11 @@ class RobotBank:
         # call: bench/payload.py wraps it on the plants to capture the bank's calls)
         self._ee_state = [p.ee_state for p in self.plants]
         self._kick = [p.kick for p in self.plants]
+        self.batched = bool(batch and self.plants)
+        if self.batched:
+            n = len(self.plants)
+            self._batch = PlantBatch(self.plants)
+            self._F0 = np.zeros((n, 2))  # no pin force inside a step (the coupling kicks)
 
     def __len__(self) -> int:
         return len(self.plants)
@@ -67,9 +81,22 @@ class RobotBank:
     def step(self, t0: float, taus: Sequence[Tau], h: float) -> None:
         """Every robot one RK4 step of ``h`` (s) from time ``t0`` (s), robot ``i``'s motor
         torques ``taus[i]`` (N m) held, no pin force (:meth:`Plant.step_lists`)."""
+        self.advance(t0, taus, h, 1)
+
+    def advance(self, t0: float, taus: Sequence[Tau], h: float, steps: int) -> None:
+        """``steps`` RK4 steps of ``h`` (s) from ``t0`` (s) (the k-th at ``t0 + k h``), motor
+        torques held, no pin force: in one kernel call when batched."""
+        if self.batched:
+            q, zd = self._batch.step(t0, np.array(self.q), np.array(self.zd), np.array(taus),
+                                     h, self._F0, steps)
+            self.q[:] = q.tolist()
+            self.zd[:] = zd.tolist()
+            return
         q, zd = self.q, self.zd
-        for i, (plant, tau) in enumerate(zip(self.plants, taus)):
-            q[i], zd[i] = plant.step_lists(t0, q[i], zd[i], tau, h)
+        for k in range(steps):
+            t = t0 + k * h
+            for i, (plant, tau) in enumerate(zip(self.plants, taus)):
+                q[i], zd[i] = plant.step_lists(t, q[i], zd[i], tau, h)
 
     def kick_rates(self, forces: Sequence[Vec]) -> list[list[float]]:
         """Every robot's ``H^-1 J^T F`` (rate of ``zd``) under the end-effector force

@@ -49,9 +49,7 @@ class NoCoupling:
 
     def advance(self, t0: float, taus: Sequence[Tau], h: float, steps: int) -> None:
         """``steps`` RK4 steps of ``h`` (s) from ``t0`` (s), motor torques held."""
-        bank = self.bank
-        for k in range(steps):
-            bank.step(t0 + k * h, taus, h)
+        self.bank.advance(t0, taus, h, steps)
 
     def wrist_forces(self, env: list[EEForces]) -> list[EEForces]:
         return env

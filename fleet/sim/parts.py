@@ -36,13 +36,15 @@ class WorldParts:
     collisions: NoCollisions | Collisions
 
 
-def build_parts(scenario: Scenario) -> WorldParts:
+def build_parts(scenario: Scenario, *, batch: bool = True) -> WorldParts:
     """The world's parts for ``scenario``: with a payload, the pin coupling and footprint
-    collisions among its obstacles; without, the robots alone on their task plans."""
+    collisions among its obstacles; without, the robots alone on their task plans. ``batch``:
+    the robot bank steps all robots in one kernel call (else robot by robot; same bits)."""
     setup = scenario.setup
     walls = setup.walls
     names = setup.names
-    bank = RobotBank([r.plant(walls) for r in setup.robots], [r.q0 for r in setup.robots])
+    bank = RobotBank([r.plant(walls) for r in setup.robots], [r.q0 for r in setup.robots],
+                     batch=batch)
     coupling: NoCoupling | PinCoupling
     collisions: NoCollisions | Collisions
     if setup.transport:
