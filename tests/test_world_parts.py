@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from golden.digests import key, run_digest, scenario_files
+from golden.digests import key as scenario_key
+from golden.digests import run_digest, scenario_files
 from sampling import random_params
 
 from fleet.scenario import load
@@ -215,7 +216,7 @@ def test_the_record_needs_no_readings_first():
     assert any(f["F_meas"] != (0.0, 0.0) for f in rec_a.robots["wmm"])
 
 
-@pytest.mark.parametrize("path", scenario_files(), ids=key)
+@pytest.mark.parametrize("path", scenario_files(), ids=scenario_key)
 def test_the_batched_bank_records_what_the_robot_by_robot_bank_records(path, monkeypatch):
     """Every scenario, in process: the bank stepping all robots in one kernel call gives the
     same recording, field by field and bit for bit, as each plant stepping on its own."""
@@ -225,4 +226,4 @@ def test_the_batched_bank_records_what_the_robot_by_robot_bank_records(path, mon
     monkeypatch.setattr(world_module, "build_parts", partial(build_parts, batch=False))
     want = run_digest(path)
     changed = sorted(k for k in set(want) | set(got) if want.get(k) != got.get(k))
-    assert not changed, f"{key(path)}: the batched bank differs in {', '.join(changed)}"
+    assert not changed, f"{scenario_key(path)}: the batched bank differs in {', '.join(changed)}"
