@@ -87,10 +87,10 @@ class RobotBank:
         """``steps`` RK4 steps of ``h`` (s) from ``t0`` (s) (the k-th at ``t0 + k h``), motor
         torques held, no pin force: in one kernel call when batched."""
         if self.batched:
-            q, zd = self._batch.step(t0, np.array(self.q), np.array(self.zd), np.array(taus),
-                                     h, self._F0, steps)
-            self.q[:] = q.tolist()
-            self.zd[:] = zd.tolist()
+            qa, za = self._batch.step(t0, np.array(self.q), np.array(self.zd), np.array(taus),
+                                      h, self._F0, steps)
+            self.q[:] = qa.tolist()
+            self.zd[:] = za.tolist()
             return
         q, zd = self.q, self.zd
         for k in range(steps):
