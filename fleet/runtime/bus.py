@@ -77,6 +77,17 @@ class Keys:
     def alive(self, name: str) -> str:
         return f"{self.root}/alive/{name}"
 
+    # a controller host's (``time.controllers: grouped``): one batch each way per tick
+    def host_sensors(self, host: str) -> str:
+        return f"{self.root}/host/{host}/sensors"
+
+    def host_command(self, host: str) -> str:
+        return f"{self.root}/host/{host}/command"
+
+    @property
+    def host_commands(self) -> str:
+        return f"{self.root}/host/*/command"
+
     def robot_of(self, key: str) -> str:
         """The robot name in a ``.../robot/<name>/...`` or ``.../alive/<name>`` key."""
         parts = key.split("/")

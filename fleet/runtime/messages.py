@@ -41,7 +41,7 @@ import enum
 import json
 import struct
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, TypeVar
 
@@ -49,6 +49,7 @@ from fleet.sim.status import CommandStatus
 from robot.model import N_Q, N_X, N_Z
 
 __all__ = [
+    "BATCH_TAG",
     "MESSAGES",
     "PROTOCOL",
     "Command",
@@ -68,10 +69,12 @@ __all__ = [
     "decode",
     "fast_codec",
     "message",
+    "pack_batch",
     "protocol_of",
+    "unpack_batch",
 ]
 
-PROTOCOL = 1
+PROTOCOL = 2  # 2: batches of a controller host's robots (pack_batch)
 """The wire protocol version (see the module docstring); bump it when a message changes."""
 
 
@@ -580,3 +583,39 @@ def protocol_of(data: bytes | bytearray | memoryview) -> int | None:
     if len(data) < _HEAD.size or data[0] not in (Join.TAG, Ready.TAG):
         return None
     return int(_HEAD.unpack_from(data)[2])
+
+
+# ------------------------------------------------------------------ a controller host's batch
+BATCH_TAG = 10
+"""The tag of a batch: several robots' messages of one type in one payload, between the world
+and a controller host (``fleet/<run>/host/<host>/sensors`` and ``.../command``)."""
+
+if BATCH_TAG in MESSAGES:  # pragma: no cover - a message registered under the batch's tag
+    raise ValueError(f"message tag {BATCH_TAG} is the batch's, not {MESSAGES[BATCH_TAG].__name__}")
+
+
+def pack_batch(items: Sequence[tuple[int, bytes]]) -> bytes:
+    """One payload for ``items``: ``(index, message)`` pairs, ``index`` (0..255) the robot's
+    place among its host's robots, ``message`` an encoded fixed-size message (all of one type).
+    Layout: the batch tag, then per item one byte of index and the message's bytes."""
+    return bytes([BATCH_TAG]) + b"".join(bytes([i]) + m for i, m in items)
+
+
+def unpack_batch(data: bytes | memoryview, size: int, count: int) -> list[tuple[int, bytes]]:
+    """The ``(index, message)`` pairs of a :func:`pack_batch` payload of messages of ``size``
+    bytes for a host of ``count`` robots; :class:`MessageError` if it is not one (wrong tag or
+    length, an index out of range or repeated). The messages are checked by their own codecs."""
+    n, rest = divmod(len(data) - 1, size + 1)
+    if len(data) < 1 or data[0] != BATCH_TAG or rest:
+        raise MessageError(f"not a batch of {size}-byte messages ({len(data)} bytes)")
+    data = bytes(data)
+    out = []
+    seen = set()
+    for k in range(n):
+        at = 1 + k * (size + 1)
+        i = data[at]
+        if i >= count or i in seen:
+            raise MessageError(f"batch item index {i} out of range or repeated (host of {count})")
+        seen.add(i)
+        out.append((i, data[at + 1: at + 1 + size]))
+    return out

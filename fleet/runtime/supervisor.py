@@ -35,7 +35,7 @@ from typing import Any
 from fleet.runtime import proc
 from fleet.runtime.bus import Endpoints, free_tcp_port, loopback_endpoints
 from fleet.runtime.robot_process import RobotConfig
-from fleet.runtime.world_process import EXIT_BUS, WorldConfig
+from fleet.runtime.world_process import EXIT_BUS, WorldConfig, controller_hosts
 from fleet.scenario import Scenario
 from fleet.sim.runner import RunResult
 
@@ -107,6 +107,9 @@ class Supervisor:
         if unknown:
             raise ValueError(f"--external: no robot {', '.join(unknown)} in the scenario "
                              f"(robots: {', '.join(names)})")
+        if external and scenario.time.controllers == "grouped":
+            raise ValueError("--external needs time.controllers: per_robot (a robot started "
+                             "elsewhere has its controller to itself)")
         self.scenario = scenario
         self.out = Path(out_dir)
         self.mode = mode
@@ -118,7 +121,7 @@ class Supervisor:
         self.source = source
         self.overrides = list(overrides)
         self.world: subprocess.Popen | None = None
-        self.robots: dict[str, subprocess.Popen] = {}
+        self.robots: dict[str, subprocess.Popen] = {}  # controller processes (robots or hosts)
         self.pgid: int | None = None
         self.interrupted = False
         self.failed = False  # a controller failed to start
@@ -155,6 +158,15 @@ class Supervisor:
                           self.join_timeout, os.getpid())
         self.robots[name] = self._spawn(
             "fleet.runtime.robot_process", cfg.to_json(), ["--name", name, "--run-id", self.run_id],
+            stdout=subprocess.DEVNULL, process_group=self.pgid)
+
+    def _start_host(self, host: str, names: list[str], endpoints: Endpoints) -> None:
+        from fleet.runtime.host_process import HostConfig
+
+        cfg = HostConfig(self.scenario.to_dict(), host, names, self.run_id, endpoints,
+                         self.join_timeout, os.getpid())
+        self.robots[host] = self._spawn(
+            "fleet.runtime.host_process", cfg.to_json(), ["--host", host, "--run-id", self.run_id],
             stdout=subprocess.DEVNULL, process_group=self.pgid)
 
     def kill_all(self) -> None:
@@ -222,9 +234,14 @@ class Supervisor:
             # The controllers start at the same time (their sessions retry connecting until
             # the world listens): the imports of both overlap.
             r_ep = robot_endpoints(self.scenario, endpoints)
-            for spec in self.scenario.robots:
-                if spec.name not in self.external:
-                    self._start_robot(spec.name, r_ep)
+            hosts = controller_hosts(self.scenario)
+            if hosts is not None:
+                for host, names in hosts.items():
+                    self._start_host(host, names, r_ep)
+            else:
+                for spec in self.scenario.robots:
+                    if spec.name not in self.external:
+                        self._start_robot(spec.name, r_ep)
             sel = selectors.DefaultSelector()
             assert world.stdout is not None
             sel.register(world.stdout, selectors.EVENT_READ)

@@ -32,13 +32,14 @@ import json
 import sys
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
 from fleet.runtime.messages import (
+    BATCH_TAG,
     PROTOCOL,
     Command,
     Control,
@@ -52,11 +53,14 @@ from fleet.runtime.messages import (
     Shutdown,
     Telemetry,
     Wake,
+    pack_batch,
     protocol_of,
+    unpack_batch,
 )
 from fleet.sim.loop import Answer, WorldLoop, finish_run
 
-__all__ = ["BusLink", "BusMonitor", "JoinError", "RealtimeClock", "WorldConfig", "main"]
+__all__ = ["BusLink", "BusMonitor", "JoinError", "RealtimeClock", "WorldConfig",
+           "controller_hosts", "main"]
 
 EXIT_CODES = {"finished": 0, "stopped": 1, "interrupted": 130}
 EXIT_JOIN = 2  # a robot did not join, or joined with another scenario or protocol version
@@ -94,6 +98,17 @@ class WorldConfig:
         return cls(endpoints=Endpoints.from_dict(d.pop("endpoints")), **d)
 
 
+def controller_hosts(scenario: Any) -> dict[str, list[str]] | None:
+    """The controller hosts of ``scenario`` and their robots (``time.controllers: grouped``;
+    :func:`fleet.runtime.host_process.host_groups`), or None (one process per robot)."""
+    from fleet.runtime.host_process import host_groups, host_name
+
+    if scenario.time.controllers != "grouped":
+        return None
+    names = [r.name for r in scenario.robots]
+    return {host_name(i): g for i, g in enumerate(host_groups(names, scenario.time.hosts))}
+
+
 # ---------------------------------------------------------------------------------- link
 _CMD = Command.TAG
 _WAKE = Wake.TAG
@@ -103,14 +118,32 @@ class BusLink:
     """The world's side of the bus protocol (see the module docstring)."""
 
     def __init__(self, bus: Bus, keys: Keys, names: list[str], *, mode: str, deadline: float,
-                 period: float) -> None:
+                 period: float, hosts: Mapping[str, Sequence[str]] | None = None) -> None:
         if mode not in ("lockstep", "realtime"):
             raise ValueError(f"unknown distributed mode {mode!r}; known: lockstep, realtime")
         self.bus, self.keys, self.names = bus, keys, list(names)
         self.mode, self.deadline, self.period = mode, deadline, period
-        self.inbox = bus.subscribe(keys.commands)
-        self.pubs = {n: bus.publisher(keys.sensors(n)) for n in names}
-        self.by_key = {keys.command(n): n for n in names}
+        # ``hosts`` (controller host -> its robots, time.controllers: grouped): one batch each
+        # way per host and tick; else one message each way per robot
+        self.hosts = {h: list(rs) for h, rs in hosts.items()} if hosts else None
+        if self.hosts is None:
+            self.inbox = bus.subscribe(keys.commands)
+            self.pubs = {n: bus.publisher(keys.sensors(n)) for n in names}
+            self.by_key = {keys.command(n): n for n in names}
+            self._wake_keys = {n: keys.command(n) for n in names}
+        else:
+            listed = [n for rs in self.hosts.values() for n in rs]
+            if sorted(listed) != sorted(self.names):
+                raise ValueError(f"the hosts serve {listed}, the robots are {self.names}")
+            self.inbox = bus.subscribe(keys.host_commands)
+            host_pubs = {h: bus.publisher(keys.host_sensors(h)) for h in self.hosts}
+            # a robot's publisher is its host's (the join waits for the host's subscriber)
+            self.pubs = {n: host_pubs[h] for h, rs in self.hosts.items() for n in rs}
+            self._host_pubs = host_pubs
+            self._host_keys = {keys.host_command(h): h for h in self.hosts}
+            self._wake_keys = {n: keys.host_command(h) for h, rs in self.hosts.items()
+                               for n in rs}
+            self.by_key = {}
         self._cond = threading.Condition()
         self.alive: set[str] = set()
         self.dead: dict[str, str] = {}
@@ -149,7 +182,7 @@ class BusLink:
 
     def _wake(self, name: str, tick: int) -> None:
         try:
-            self.bus.put(self.keys.command(name), Wake(tick).encode(), local=True)
+            self.bus.put(self._wake_keys[name], Wake(tick).encode(), local=True)
         except Exception:  # the session is closing
             pass
 
@@ -229,10 +262,37 @@ class BusLink:
         if self.clock is not None:
             self.clock.sleep_until(tick)
         pack = _pack_sensors
+        if self.hosts is not None:
+            on = set(active)
+            for host, members in self.hosts.items():
+                items = [(i, pack(tick, r.t, r.q, r.zd, r.F))
+                         for i, name in enumerate(members) if name in on
+                         for r in (readings[name],)]
+                if items:
+                    self._host_pubs[host].put(pack_batch(items))
+            return
         pubs = self.pubs
         for name in active:
             r = readings[name]
             pubs[name].put(pack(tick, r.t, r.q, r.zd, r.F))
+
+    def _commands(self, key: str, data: bytes) -> list[tuple[str | None, bytes]] | None:
+        """The commands in one received payload, with their robots' names (None: not a robot
+        of this run's, or a host's batch that does not decode); None if it carries none (a
+        wake-up, a stray message)."""
+        if self.hosts is None:
+            return [(self.by_key.get(key), data)] if data[0] == _CMD else None
+        if data[0] != BATCH_TAG:
+            return None
+        host = self._host_keys.get(key)
+        if host is None:
+            return []
+        members = self.hosts[host]
+        try:
+            return [(members[i], m) for i, m in unpack_batch(data, _COMMAND_SIZE, len(members))]
+        except MessageError:
+            self.bad_messages += 1
+            return []
 
     def gather(self, tick: int, active: list[str]) -> tuple[dict[str, Answer], dict[str, str]]:
         if self.mode == "lockstep":
@@ -252,10 +312,11 @@ class BusLink:
         due = time.monotonic() + self.deadline
         self._waiting = (tick, due)
         recv, by_key, unpack = self.inbox.recv, self.by_key, _unpack_command
+        grouped = self.hosts is not None
         try:
             while pending:
                 key, data = recv()
-                if data[0] == _CMD:
+                if not grouped and data[0] == _CMD:  # the hot path of one process per robot
                     name = by_key.get(key)
                     if name in pending:
                         try:
@@ -266,6 +327,19 @@ class BusLink:
                         if v[0] == tick:
                             answers[name] = Answer(*v)
                             pending.discard(name)
+                    continue
+                got = self._commands(key, data) if grouped else None
+                if got is not None:
+                    for name, msg in got:
+                        if name in pending:
+                            try:
+                                v = unpack(msg)
+                            except MessageError:
+                                self.bad_messages += 1
+                                continue
+                            if v[0] == tick:
+                                answers[name] = Answer(*v)
+                                pending.discard(name)
                     continue
                 # a wake-up (or a stray message): look at deaths and the deadline
                 for name in list(pending):
@@ -284,23 +358,21 @@ class BusLink:
                          ) -> tuple[dict[str, Answer], dict[str, str]]:
         assert self.clock is not None
         self.clock.sleep_until_apply(tick)
-        newest, by_key = self.newest, self.by_key
+        newest = self.newest
         try_recv = self.inbox.try_recv
         while (item := try_recv()) is not None:
             key, data = item
-            if data[0] != _CMD:
-                continue
-            name = by_key.get(key)
-            if name is None:
-                continue
-            try:
-                v = _unpack_command(data)
-            except MessageError:
-                self.bad_messages += 1
-                continue
-            a = newest.get(name)
-            if v[0] <= tick and (a is None or v[0] > a.tick):
-                newest[name] = Answer(*v)
+            for name, msg in self._commands(key, data) or ():
+                if name is None:
+                    continue
+                try:
+                    v = _unpack_command(msg)
+                except MessageError:
+                    self.bad_messages += 1
+                    continue
+                a = newest.get(name)
+                if v[0] <= tick and (a is None or v[0] > a.tick):
+                    newest[name] = Answer(*v)
         faults: dict[str, str] = {}
         answers: dict[str, Answer] = {}
         limit = self.deadline / self.period  # ticks of wall time at speed 1
@@ -319,7 +391,7 @@ class BusLink:
     def shutdown(self, tick: int, reason: str) -> None:
         """Tell every controller the run is over."""
         data = Shutdown(tick, reason).encode()
-        for pub in self.pubs.values():
+        for pub in {id(p): p for p in self.pubs.values()}.values():  # a host's once
             try:
                 pub.put(data)
             except Exception:
@@ -338,6 +410,7 @@ class BusLink:
 # fields are an Answer's, in the same order
 _pack_sensors = Sensors.pack
 _unpack_command = Command.unpack_fields
+_COMMAND_SIZE = Command._struct.size  # type: ignore[attr-defined]
 
 
 # --------------------------------------------------------------------------------- clock
@@ -480,7 +553,8 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
     token = None
     try:
         link = BusLink(bus, keys, world.names, mode=cfg.mode,
-                       deadline=scenario.time.deadline, period=world.control_period)
+                       deadline=scenario.time.deadline, period=world.control_period,
+                       hosts=controller_hosts(scenario))
         token = bus.declare_token(keys.world_alive)
         status({"event": "listening", "endpoints": list(cfg.endpoints.listen),
                 "run_id": cfg.run_id})

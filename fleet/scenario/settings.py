@@ -51,6 +51,18 @@ class TimeSpec(_Spec):
         "Deterministic in every mode.",
     )
 
+    controllers: Literal["per_robot", "grouped"] = Field(
+        "per_robot", description="How the distributed modes host the controllers: per_robot, "
+        "one process per robot; grouped, `hosts` processes, each serving several robots' "
+        "controllers with one batched message each way per tick (each controller still sees "
+        "only its own robot's sensors). The recording is the same in every arrangement.",
+    )
+    hosts: Annotated[int, Strict(), Ge(1)] = Field(
+        1, description="With controllers: grouped, the number of controller host processes; "
+        "the robots are dealt to them in scenario order, in contiguous blocks as even as "
+        "possible (at most one host per robot).",
+    )
+
     @field_validator("control_period")
     @classmethod
     def _multiple(cls, period: float, info: ValidationInfo) -> float:

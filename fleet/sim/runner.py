@@ -7,7 +7,7 @@ distributed modes use.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,11 +30,15 @@ class RunResult:
     events: list = field(default_factory=list)
 
 
-def build_nodes(scenario: Scenario) -> dict[str, RobotNode | TransportNode]:
-    """One controller node per robot, each with its own belief of its parameters."""
+def build_nodes(scenario: Scenario, names: Sequence[str] | None = None
+                ) -> dict[str, RobotNode | TransportNode]:
+    """One controller node per robot (of ``names`` only, if given), each with its own belief
+    of its parameters."""
     setup = scenario.setup
     nodes: dict[str, RobotNode | TransportNode] = {}
     for r in setup.robots:
+        if names is not None and r.name not in names:
+            continue
         if setup.transport:
             nodes[r.name] = TransportNode(r.name, r.controller(), r.strategy_for())
         else:
