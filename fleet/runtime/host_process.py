@@ -174,8 +174,8 @@ def main(cfg: HostConfig, bus: Bus | None = None, nodes: Sequence[Any] | None = 
 
 _NAN2 = (float("nan"), float("nan"))
 _FAILED = ((0.0, 0.0, 0.0, 0.0), _NAN2, _NAN2, _NAN2, _NAN2)  # the fields of an ERROR command
-SENSORS_SIZE = Sensors._struct.size  # type: ignore[attr-defined]
-COMMAND_SIZE = Command._struct.size  # type: ignore[attr-defined]
+SENSORS_SIZE = Sensors._struct.size
+COMMAND_SIZE = Command._struct.size
 
 
 def serve(nodes: Sequence[Any], names: Sequence[str], inbox: Any, pub: Any) -> int:

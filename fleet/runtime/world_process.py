@@ -330,16 +330,16 @@ class BusLink:
                     continue
                 got = self._commands(key, data) if grouped else None
                 if got is not None:
-                    for name, msg in got:
-                        if name in pending:
+                    for who, msg in got:
+                        if who is not None and who in pending:
                             try:
                                 v = unpack(msg)
                             except MessageError:
                                 self.bad_messages += 1
                                 continue
                             if v[0] == tick:
-                                answers[name] = Answer(*v)
-                                pending.discard(name)
+                                answers[who] = Answer(*v)
+                                pending.discard(who)
                     continue
                 # a wake-up (or a stray message): look at deaths and the deadline
                 for name in list(pending):
@@ -410,7 +410,7 @@ class BusLink:
 # fields are an Answer's, in the same order
 _pack_sensors = Sensors.pack
 _unpack_command = Command.unpack_fields
-_COMMAND_SIZE = Command._struct.size  # type: ignore[attr-defined]
+_COMMAND_SIZE = Command._struct.size
 
 
 # --------------------------------------------------------------------------------- clock
