@@ -14,7 +14,16 @@ Timing is the world loop's own (``summary.json``: ``wall_time_s``, ``step_median
 (every round runs each configuration once, in an order that rotates), and the table shows the
 median over the rounds, so a burst of load on the machine hits all configurations alike.
 
-    /root/venv/bin/python bench/runtime.py [--robots 1 3 6] [--duration 2] [--rounds 3]
+Modes: ``inprocess``; ``lockstep`` (one controller process per robot); ``lockstep+delay``;
+``grouped`` (lockstep with ``time.controllers: grouped``, ``--hosts`` host processes). The
+issue's set (``--issue``): in process 1, 3, 16, 64 robots; lockstep per robot and grouped for
+3 and 16; the README's first command (``scenarios/transport/box_corridor.yaml`` in its default
+mode, lockstep, headless); and the peak memory (max RSS of a child process running it) of a
+120 s in-process run against a 10 s one of the same scenario. Each table row states the machine's
+load average at its rounds.
+
+    python bench/runtime.py [--robots 1 3 6] [--duration 2] [--rounds 3]
+    python bench/runtime.py --issue [--rounds 3]
 """
 
 from __future__ import annotations
@@ -36,7 +45,9 @@ from fleet.runtime.supervisor import run_distributed  # noqa: E402
 from fleet.scenario import Scenario, from_dict  # noqa: E402
 from fleet.sim.runner import run  # noqa: E402
 
-TARGETS = {("lockstep", 3): 2.0, ("inprocess", 3): 20.0}  # real-time factor
+TARGETS = {("lockstep", 3): 2.0, ("inprocess", 3): 30.0, ("inprocess", 64): 2.0,
+           ("grouped", 16): 2.0, ("box_corridor", 4): 1.0}  # real-time factor (issue 10)
+BOX = ROOT / "scenarios" / "transport" / "box_corridor.yaml"
 
 _GAINS = {"kv": 10, "kp": 25, "kf": 10, "k2": 5, "xi": 2, "kpv": 4, "kpw": 8, "k5": 0, "k6": 0}
 
@@ -64,13 +75,16 @@ def fleet_scenario(n: int, duration: float) -> Scenario:
     })
 
 
-def measure(sc: Scenario, mode: str, out: Path) -> dict[str, float]:
+def measure(sc: Scenario, mode: str, out: Path, hosts: int = 2) -> dict[str, float]:
     if mode == "inprocess":
         summary = run(sc, out, progress=False).summary
     else:
         delay = mode.endswith("+delay")
         d = copy.deepcopy(sc.to_dict())
         d["time"]["actuation_delay"] = 1 if delay else 0
+        if mode == "grouped":
+            d["time"]["controllers"] = "grouped"
+            d["time"]["hosts"] = hosts
         res = run_distributed(from_dict(d), out, mode="lockstep", progress=False)
         if res.exit_code != 0:
             raise RuntimeError(f"{mode} run failed with {res.exit_code}")
@@ -84,17 +98,110 @@ def measure(sc: Scenario, mode: str, out: Path) -> dict[str, float]:
         "median_us": summary["step_median_s"] * 1e6,
         "p99_us": summary["step_p99_s"] * 1e6,
         "world_cpu_us": summary["loop_cpu_s"] / summary["ticks"] * 1e6,
+        "load": os.getloadavg()[0],
     }
+
+
+def box_corridor(duration: float | None) -> Scenario:
+    """The README's first command's scenario (its default mode, lockstep), headless."""
+    from fleet.scenario import load
+
+    over = [] if duration is None else [f"duration={duration}",
+                                        f"metrics.settle_time={duration / 2}"]
+    return load(BOX, over)
+
+
+_PEAK = """
+import resource, sys, tempfile
+sys.path.insert(0, {root!r}); sys.path.insert(0, {bench!r})
+from runtime import fleet_scenario
+from fleet.sim.runner import run
+with tempfile.TemporaryDirectory() as d:
+    run(fleet_scenario({n}, {dur}), d, progress=False)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def peak_rss_mb(n: int, duration: float) -> float:
+    """Max RSS (MB) of a fresh process running ``n`` robots in process for ``duration`` s
+    (recording and summary included)."""
+    import subprocess
+
+    code = _PEAK.format(root=str(ROOT), bench=str(ROOT / "bench"), n=n, dur=duration)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    return int(out.stdout.split()[-1]) / 1024
+
+
+def issue(args: argparse.Namespace) -> int:
+    """The issue's measurements, interleaved rounds, medians (see the module docstring)."""
+    configs: list[tuple[str, int]] = [("inprocess", n) for n in (1, 3, 16, 64)]
+    configs += [(m, n) for n in (3, 16) for m in ("lockstep", "grouped")]
+    configs += [("box_corridor", 4)]
+    dur = {1: 2.0, 3: 2.0, 16: 1.0, 64: 0.5}
+    scen = {n: fleet_scenario(n, dur[n]) for n in (1, 3, 16, 64)}
+    results: dict[tuple[str, int], list[dict[str, float]]] = {c: [] for c in configs}
+    mem: dict[float, list[float]] = {10.0: [], 120.0: []}
+    with tempfile.TemporaryDirectory(prefix="fleet-bench-") as tmp:
+        for r in range(args.rounds):
+            order = configs[r % len(configs):] + configs[: r % len(configs)]
+            for mode, n in order:
+                out = Path(tmp) / f"{n}-{mode}-{r}"
+                if mode == "box_corridor":
+                    res = measure(box_corridor(args.box_duration), "lockstep", out)
+                else:
+                    res = measure(scen[n], mode, out, hosts=args.hosts)
+                results[(mode, n)].append(res)
+                print(f"round {r + 1}/{args.rounds}: {mode} {n}: {res['rtf']:.2f}x "
+                      f"(load {res['load']:.1f})", file=sys.stderr)
+            for d in (mem if r < args.memory_rounds else ()):
+                mem[d].append(peak_rss_mb(3, d))
+                print(f"round {r + 1}: peak RSS, {d:g} s: {mem[d][-1]:.0f} MB", file=sys.stderr)
+
+    def med(c: tuple[str, int], key: str) -> float:
+        return statistics.median(x[key] for x in results[c])
+
+    print(f"# fleet runtime benchmark (issue set), {datetime.date.today()}, {platform.node()}, "
+          f"{os.cpu_count()} CPUs, Python {platform.python_version()}; median of "
+          f"{args.rounds} rounds; grouped = {args.hosts} controller hosts\n")
+    print("| mode | robots | steps/s | real-time factor | step median (us) | world CPU/step "
+          "(us) | load (median) | vs per-robot lockstep | target |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---|")
+    for c in configs:
+        mode, n = c
+        rtf = med(c, "rtf")
+        ratio = ""
+        if mode == "grouped" and ("lockstep", n) in results:
+            ratio = f"{rtf / med(('lockstep', n), 'rtf'):.2f}"
+        target = TARGETS.get(c)
+        verdict = "" if target is None else (f">= {target:g}x: "
+                                             + ("met" if rtf >= target else "missed"))
+        print(f"| {mode} | {n} | {med(c, 'steps_per_s'):,.0f} | {rtf:.2f}x | "
+              f"{med(c, 'median_us'):,.0f} | {med(c, 'world_cpu_us'):,.0f} | "
+              f"{med(c, 'load'):.1f} | {ratio} | {verdict} |")
+    if mem[10.0]:
+        a, b = statistics.median(mem[10.0]), statistics.median(mem[120.0])
+        print(f"\npeak RSS, 3 robots in process: 10 s run {a:.0f} MB, 120 s run {b:.0f} MB "
+              f"(ratio {b / a:.2f}; target <= 1.20: {'met' if b / a <= 1.2 else 'missed'})")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--robots", type=int, nargs="+", default=[1, 3, 6])
     ap.add_argument("--modes", nargs="+", default=["inprocess", "lockstep", "lockstep+delay"],
-                    choices=["inprocess", "lockstep", "lockstep+delay"])
+                    choices=["inprocess", "lockstep", "lockstep+delay", "grouped"])
     ap.add_argument("--duration", type=float, default=2.0, help="simulated s per run")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--issue", action="store_true", help="the issue's set (module docstring)")
+    ap.add_argument("--hosts", type=int, default=2, help="controller hosts of 'grouped'")
+    ap.add_argument("--box-duration", type=float, default=10.0,
+                    help="simulated s of the box_corridor run (--issue)")
+    ap.add_argument("--memory-rounds", type=int, default=1,
+                    help="rounds that also measure the peak memory (--issue)")
     args = ap.parse_args(argv)
+    if args.issue:
+        return issue(args)
 
     configs = [(n, m) for n in args.robots for m in args.modes]
     results: dict[tuple[int, str], list[dict[str, float]]] = {c: [] for c in configs}

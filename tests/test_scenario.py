@@ -102,7 +102,8 @@ def test_defaults_are_filled_in():
     d = s.to_dict()
     assert d["description"] == "" and d["duration"] == 10.0 and d["seed"] == 0
     assert d["time"] == {"physics_dt": 0.001, "control_period": 0.001, "mode": "lockstep",
-                         "deadline": 1.0, "actuation_delay": 0}
+                         "deadline": 1.0, "actuation_delay": 0, "controllers": "per_robot",
+                         "hosts": 1}
     assert d["faults"] == {"policy": "zero_torque", "on_fault": "continue", "brake_gain": 2.0}
     assert d["zenoh"] == {"mode": "peer", "listen": [], "connect": [], "lowlatency": True}
     assert d["telemetry"] == {"rate": 30.0}
