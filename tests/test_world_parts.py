@@ -48,7 +48,7 @@ def test_the_bank_steps_every_robot_as_its_plant_alone_bit_for_bit():
     rng = np.random.default_rng(3)
     plants, q0 = three_plants(rng)
     zd0 = [[float(x) for x in rng.uniform(-0.5, 0.5, 4)] for _ in plants]
-    bank = RobotBank(plants, q0, zd0)
+    bank = RobotBank(plants, q0, zd0, batch=True)
     alone = [(list(q), list(z)) for q, z in zip(q0, zd0)]
     in_wall = PlantState(0.0, np.array(q0[1]), np.array(zd0[1]))
     assert plants[1].ee_forces(in_wall).walls[0] != (0.0, 0.0)
@@ -222,6 +222,7 @@ def test_the_batched_bank_records_what_the_robot_by_robot_bank_records(path, mon
     same recording, field by field and bit for bit, as each plant stepping on its own."""
     import fleet.sim.world as world_module
 
+    monkeypatch.setattr(world_module, "build_parts", partial(build_parts, batch=True))
     got = run_digest(path)
     monkeypatch.setattr(world_module, "build_parts", partial(build_parts, batch=False))
     want = run_digest(path)

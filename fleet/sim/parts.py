@@ -36,10 +36,11 @@ class WorldParts:
     collisions: NoCollisions | Collisions
 
 
-def build_parts(scenario: Scenario, *, batch: bool = True) -> WorldParts:
+def build_parts(scenario: Scenario, *, batch: bool | None = None) -> WorldParts:
     """The world's parts for ``scenario``: with a payload, the pin coupling and footprint
     collisions among its obstacles; without, the robots alone on their task plans. ``batch``:
-    the robot bank steps all robots in one kernel call (else robot by robot; same bits)."""
+    whether the robot bank steps all robots in one kernel call (else robot by robot; same
+    bits; None: :class:`fleet.sim.bank.RobotBank`'s default)."""
     setup = scenario.setup
     walls = setup.walls
     names = setup.names
