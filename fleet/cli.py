@@ -4,12 +4,73 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import re
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 __all__ = ["main", "build_parser"]
+
+
+_RUN_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+_LOCATOR = re.compile(r"^[a-z][a-z0-9-]*/\S+$")
+
+
+def _port(text: str) -> int:
+    """An argparse type: a TCP port, 0 (any free one) to 65535."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is 0 to 65535, got {port}")
+    return port
+
+
+def _run_id(text: str) -> str:
+    if not _RUN_ID.match(text):
+        raise argparse.ArgumentTypeError(
+            f"a run id is 1 to 64 letters, digits, '_' or '-', got {text!r}")
+    return text
+
+
+def _endpoint(text: str) -> str:
+    if not _LOCATOR.match(text):
+        raise argparse.ArgumentTypeError(
+            f"expected a Zenoh endpoint such as tcp/127.0.0.1:7447, got {text!r}")
+    return text
+
+
+def _seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not 0 < v <= 86400:
+        raise argparse.ArgumentTypeError(f"expected 0 < seconds <= 86400, got {text!r}")
+    return v
+
+
+def _rate(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a rate in Hz, got {text!r}") from None
+    if not 0 < v <= 1e6:
+        raise argparse.ArgumentTypeError(f"expected 0 < rate <= 1e6 Hz, got {text!r}")
+    return v
+
+
+def _out_folder(out: Path) -> str | None:
+    """What is wrong with ``out`` as a run folder, or None."""
+    if out.exists() and not out.is_dir():
+        return f"--out {out} is a file; give a folder"
+    parent = next((p for p in out.parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        return f"--out {out}: {parent} is a file"
+    return None
 
 
 def _default_out(name: str) -> Path:
@@ -47,17 +108,25 @@ def _select_kernel(args: argparse.Namespace) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from fleet.scenario import load
+    from fleet.sim.outcomes import EXIT_USAGE
 
     overrides = list(args.set or [])
     if args.mode:
         overrides.append(f"time.mode={args.mode}")
     overrides += _zenoh_overrides(args)
     scenario = load(args.file, overrides)
+    from fleet.runtime.bus import run_secret
+
+    run_secret(create=True)  # before any process of the run starts: they all inherit it
     if args.external and scenario.time.mode == "inprocess":
         print("error: --external needs a distributed mode (lockstep or realtime)",
               file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else _default_out(scenario.name)
+    bad = _out_folder(out)
+    if bad:
+        print(f"error: {bad}", file=sys.stderr)
+        return EXIT_USAGE
     view = None  # the live view: a viewer process on the run's bus (fleet.runtime.view_process)
     if not args.headless:
         from fleet.runtime import view_process as launch
@@ -81,6 +150,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
+    from fleet.sim.outcomes import EXIT_DIVERGED, EXIT_INTERRUPTED, exit_code
+
     if scenario.time.mode == "inprocess":
         from fleet.runtime.view_process import monitor
         from fleet.sim.runner import run
@@ -88,7 +159,7 @@ def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
         # telemetry for whoever listens: the live view, the Foxglove bridge
         with monitor(view or bridge, scenario, args.run_id) as monitor_for:
             result = run(scenario, out, progress=not args.quiet, monitor_for=monitor_for)
-        code = 0 if result.complete else 130
+        code = exit_code(result.outcome)
     else:
         from fleet.runtime.supervisor import run_distributed
 
@@ -102,6 +173,9 @@ def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
             return 2
         code = result.exit_code
         if not result.summary:
+            if result.outcome == "interrupted":
+                print("run interrupted before it started; nothing recorded", file=sys.stderr)
+                return EXIT_INTERRUPTED
             print(f"error: the run did not start ({result.outcome}); nothing recorded",
                   file=sys.stderr)
             return code or 1
@@ -119,8 +193,11 @@ def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
 
         for f in make_report(out):
             print(f"  figure {f}")
-    if code == 130:
+    if code == EXIT_INTERRUPTED:
         print("run interrupted before the end", file=sys.stderr)
+    elif code == EXIT_DIVERGED:
+        print(f"run diverged: {result.summary.get('reason', 'see the diverged event')}; "
+              "recorded up to the last finite tick", file=sys.stderr)
     elif code != 0:
         print("run stopped before the end" if result.summary else "run failed",
               file=sys.stderr)
@@ -164,13 +241,18 @@ def cmd_control(args: argparse.Namespace) -> int:
     from fleet.runtime.messages import Control, ControlAction
 
     ep = Endpoints(mode=args.zenoh_mode or "peer", connect=tuple(args.connect))
-    bus = ZenohBus(ep)
+    try:
+        bus = ZenohBus(ep)
+    except Exception as e:  # zenoh refuses the endpoint
+        print(f"error: cannot open a Zenoh session to {', '.join(args.connect)}: {e}",
+              file=sys.stderr)
+        return 2
     try:
         keys = Keys(args.run_id)
         pub = bus.publisher(keys.control)
         if not pub.wait_matching(args.timeout):
-            print(f"error: no world of run {args.run_id} at {', '.join(args.connect)}",
-                  file=sys.stderr)
+            print(f"error: no world of run {args.run_id} at {', '.join(args.connect)} (or "
+                  "FLEET_SECRET is not the run's secret)", file=sys.stderr)
             return 2
         pub.put(Control(0, ControlAction[args.action.upper()]).encode())
     finally:
@@ -211,9 +293,30 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _readable_run(run_dir: str) -> tuple[object | None, str | None]:
+    """The recording of ``run_dir`` and an error, one of them None; says what it lost."""
+    from fleet.recording import RecordingError, load
+
+    try:
+        rec = load(run_dir)
+    except FileNotFoundError:
+        return None, f"{run_dir}: no recording (recording.mcap) there"
+    except (RecordingError, OSError) as e:
+        return None, f"{run_dir}: {e}"
+    for line in rec.damage_report():
+        print(f"warning: {run_dir}: {line}", file=sys.stderr)
+    if rec.ticks == 0:
+        return None, f"{run_dir}: the recording has no ticks"
+    return rec, None
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from fleet.output.report import make_report
 
+    _rec, err = _readable_run(args.dir)
+    if err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     for f in make_report(Path(args.dir)):
         print(f)
     return 0
@@ -236,14 +339,18 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_view(args: argparse.Namespace) -> int:
     from web.replay import main as view_main
 
+    _rec, err = _readable_run(args.dir)
+    if err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     return view_main(args.dir, port=args.port)
 
 
 def _zenoh_args(p: argparse.ArgumentParser, listen_help: str | None) -> None:
     if listen_help:
-        p.add_argument("--listen", action="append", metavar="ENDPOINT",
+        p.add_argument("--listen", action="append", metavar="ENDPOINT", type=_endpoint,
                        help=f"Zenoh endpoint {listen_help}; overrides zenoh.listen")
-    p.add_argument("--connect", action="append", metavar="ENDPOINT",
+    p.add_argument("--connect", action="append", metavar="ENDPOINT", type=_endpoint,
                    help="Zenoh endpoint to connect to (a zenohd router, or where the world "
                    "listens); overrides zenoh.connect")
     p.add_argument("--zenoh-mode", choices=["peer", "client"], help="overrides zenoh.mode")
@@ -260,7 +367,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("file", help="scenario YAML file")
     r.add_argument("--out", help="output folder (default: runs/<name>-<time>)")
     r.add_argument("--headless", action="store_true", help="no browser view")
-    r.add_argument("--port", type=int,
+    r.add_argument("--port", type=_port,
                    help="port of the live view on 127.0.0.1 (default: viewer.port of the "
                    "scenario, else 8080 or the next free)")
     r.add_argument("--mode", choices=["inprocess", "lockstep", "realtime"],
@@ -268,16 +375,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
                    help="override a scenario value, e.g. robots.0.controller.gains.kv=20")
     r.add_argument("--report", action="store_true", help="draw the report figures afterwards")
-    r.add_argument("--foxglove", type=int, nargs="?", const=8765, metavar="PORT",
+    r.add_argument("--foxglove", type=_port, nargs="?", const=8765, metavar="PORT",
                    help="serve the run live on Foxglove's WebSocket protocol on 127.0.0.1 "
                    "(default port 8765; 0: any free one)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    r.add_argument("--run-id", help="the run's id on the bus (default: a new random one)")
+    r.add_argument("--run-id", type=_run_id,
+                   help="the run's id on the bus (default: a new random one)")
     _kernel_flag(r)
     r.add_argument("--external", action="append", metavar="ROBOT",
                    help="leave this robot's controller to a 'fleet robot' command started "
                    "elsewhere (repeatable)")
-    r.add_argument("--join-timeout", type=float, metavar="S",
+    r.add_argument("--join-timeout", type=_seconds, metavar="S",
                    help="how long the world waits for the controllers to join (default 60 s, "
                    "600 s with --external)")
     _zenoh_args(r, "the world listens on (default: tcp/127.0.0.1 on a free port)")
@@ -287,10 +395,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "elsewhere (fleet run --external ROBOT)")
     rb.add_argument("file", help="scenario YAML file (the same as the run's)")
     rb.add_argument("--name", required=True, help="the robot")
-    rb.add_argument("--run-id", required=True, help="the run's id (fleet run prints it)")
+    rb.add_argument("--run-id", required=True, type=_run_id,
+                    help="the run's id (fleet run prints it)")
     rb.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
                     help="the same overrides as the run's")
-    rb.add_argument("--join-timeout", type=float, default=600.0, metavar="S",
+    rb.add_argument("--join-timeout", type=_seconds, default=600.0, metavar="S",
                     help="how long to wait for the world (default 600 s)")
     rb.add_argument("-q", "--quiet", action="store_true")
     _kernel_flag(rb)
@@ -298,12 +407,13 @@ def build_parser() -> argparse.ArgumentParser:
     rb.set_defaults(func=cmd_robot)
 
     ct = sub.add_parser("control", help="pause, resume or stop a distributed run")
-    ct.add_argument("run_id", help="the run's id")
+    ct.add_argument("run_id", type=_run_id, help="the run's id")
     ct.add_argument("action", choices=["pause", "resume", "stop"])
     ct.add_argument("--connect", action="append", required=True, metavar="ENDPOINT",
+                    type=_endpoint,
                     help="where the world listens, e.g. tcp/127.0.0.1:7447")
     ct.add_argument("--zenoh-mode", choices=["peer", "client"])
-    ct.add_argument("--timeout", type=float, default=10.0, metavar="S")
+    ct.add_argument("--timeout", type=_seconds, default=10.0, metavar="S")
     ct.set_defaults(func=cmd_control)
 
     c = sub.add_parser("check", help="validate scenario files")
@@ -332,7 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("dir", help="run folder")
     ex.add_argument("--format", choices=["csv", "parquet"], default="csv",
                     help="csv (default) or parquet (needs: pip install 'fleet[export]')")
-    ex.add_argument("--rate", type=float, metavar="HZ",
+    ex.add_argument("--rate", type=_rate, metavar="HZ",
                     help="one row per 1/HZ s (the first tick on or after it) instead of every "
                     "tick")
     ex.add_argument("--out", help="folder for the tables (default: DIR/tables)")
@@ -340,24 +450,52 @@ def build_parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("view", help="replay a recorded run in the browser")
     v.add_argument("dir", help="run folder")
-    v.add_argument("--port", type=int, help="port on 127.0.0.1 (default 8080, or the next free)")
+    v.add_argument("--port", type=_port, help="port on 127.0.0.1 (default 8080, or the next free)")
     v.set_defaults(func=cmd_view)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``fleet`` command; returns its exit code (:mod:`fleet.sim.outcomes`: 0 done, 1
+    failed, 2 bad input or usage, 4 diverged, 130 interrupted). No traceback for anything a
+    user can give: an unexpected error is one line (``FLEET_DEBUG=1`` shows the traceback)."""
     from fleet.scenario import ScenarioError
 
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as e:  # argparse: --help (0) or a usage error (2)
+        return int(e.code or 0) if isinstance(e.code, int) else 2
     _select_kernel(args)
     try:
         return int(args.func(args) or 0)
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except FileNotFoundError as e:
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # the reader went away (fleet schema | head): quietly
+        _quiet_stdout()
+        return 1
+    except Exception as e:
+        if os.environ.get("FLEET_DEBUG"):
+            raise
+        print(f"internal error: {type(e).__name__}: {e} (FLEET_DEBUG=1 shows where)",
+              file=sys.stderr)
+        return 1
+
+
+def _quiet_stdout() -> None:
+    """Point standard output at /dev/null, so the interpreter's flush at exit does not fail
+    again on the closed pipe."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

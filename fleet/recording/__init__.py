@@ -2,15 +2,8 @@
 (:func:`load`), and the summary of metrics computed from it (:mod:`fleet.recording.summary`).
 Imports no other layer of ``fleet``."""
 
-from fleet.recording.mcap_file import (
-    RECORDING_FILE,
-    SCENARIO_FILE,
-    Recorder,
-    Recording,
-    RobotTrack,
-    differences,
-    load,
-)
+from fleet.recording.mcap_file import RECORDING_FILE, SCENARIO_FILE, Recorder
+from fleet.recording.reader import Recording, RecordingError, RobotTrack, differences, load
 
-__all__ = ["RECORDING_FILE", "SCENARIO_FILE", "Recorder", "Recording", "RobotTrack",
-           "differences", "load"]
+__all__ = ["RECORDING_FILE", "SCENARIO_FILE", "Recorder", "Recording", "RecordingError",
+           "RobotTrack", "differences", "load"]

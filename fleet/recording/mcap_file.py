@@ -1,7 +1,8 @@
 """Recording of a run: every tick of every robot and the run's events, in one MCAP file.
 
 A run folder holds ``recording.mcap`` and ``scenario.yaml`` (the resolved scenario). The
-world loop writes through :class:`Recorder`; :func:`load` reads a folder back into numpy arrays.
+world loop writes through :class:`Recorder`; :func:`fleet.recording.reader.load` reads a folder
+back into numpy arrays.
 
 File layout (MCAP, https://mcap.dev; opens in Foxglove):
 
@@ -41,15 +42,13 @@ import sys
 import zlib
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
-from io import BytesIO
 from operator import itemgetter
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 import yaml
-from mcap.data_stream import ReadDataStream, RecordBuilder
+from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
     Channel,
@@ -64,8 +63,7 @@ from mcap.records import (
     SummaryOffset,
 )
 
-__all__ = ["Recorder", "Recording", "RobotTrack", "Tap", "load", "differences", "RECORDING_FILE",
-           "SCENARIO_FILE"]
+__all__ = ["Recorder", "Tap", "RECORDING_FILE", "SCENARIO_FILE"]
 
 RECORDING_FILE = "recording.mcap"
 SCENARIO_FILE = "scenario.yaml"
@@ -722,247 +720,3 @@ class Recorder:
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         self.close()
-
-
-# -- reading --------------------------------------------------------------------------------
-
-
-@dataclass(eq=False)
-class RobotTrack:
-    """One robot's recorded ticks: ``t`` (n,) s and every field as an (n, *shape) array.
-
-    Fields read as attributes (``track.q``) or items (``track["q"]``).
-    """
-
-    t: np.ndarray
-    fields: dict[str, np.ndarray] = field(default_factory=dict)
-
-    def __getattr__(self, name: str) -> np.ndarray:
-        fields = self.__dict__.get("fields")
-        if fields is not None and name in fields:
-            return fields[name]
-        raise AttributeError(f"{type(self).__name__} has no field {name!r}")
-
-    def __getitem__(self, key: str) -> np.ndarray:
-        if key == "t":
-            return self.t
-        try:
-            return self.fields[key]
-        except KeyError:
-            raise KeyError(f"no field {key!r}; {_did_you_mean(key, self.fields)}") from None
-
-    def __contains__(self, key: object) -> bool:
-        return key == "t" or key in self.fields
-
-    def __len__(self) -> int:
-        return len(self.t)
-
-    def keys(self) -> list[str]:
-        return list(self.fields)
-
-    def to_frame(self) -> Any:
-        """A pandas DataFrame, one row per tick, columns ``field.component[unit]`` (see
-        :mod:`fleet.recording.export`; needs the ``export`` extra)."""
-        from fleet.recording.export import columns, to_frame
-
-        return to_frame(columns(self))
-
-    def __repr__(self) -> str:
-        shapes = ", ".join(f"{k}{v.shape[1:]}" for k, v in self.fields.items())
-        return f"RobotTrack(n={len(self.t)}, fields: {shapes or 'none'})"
-
-
-@dataclass(eq=False)
-class Recording:
-    """A run read back by :func:`load`.
-
-    ``complete`` is true when the file has its footer and the run a ``finished`` event; a
-    recording cut short holds everything up to its last complete chunk.
-    """
-
-    scenario: dict[str, Any]
-    robots: dict[str, RobotTrack]
-    events: list[dict[str, Any]]
-    complete: bool
-    robot_names: list[str]
-    wall_names: list[str]
-    tracks: dict[str, RobotTrack] = field(default_factory=dict)
-    view: dict[str, Any] | None = None
-
-    def to_frame(self, stream: str) -> Any:
-        """Robot ``stream``'s ticks, or those of track ``stream`` (``"payload"``), as a pandas
-        DataFrame with the walls' and robots' names in the per-wall and per-robot columns."""
-        from fleet.recording.export import columns, to_frame
-
-        track = self.robots.get(stream) or self.tracks.get(stream)
-        if track is None:
-            raise KeyError(f"no robot or track {stream!r}; "
-                           f"{_did_you_mean(stream, [*self.robots, *self.tracks])}")
-        return to_frame(columns(track, self.wall_names, self.robot_names))
-
-
-class _CorruptError(Exception):
-    pass
-
-
-def _parse_records(buf: memoryview, pos: int, end: int, sink: _Sink, top: bool) -> tuple[int, bool]:
-    """Walk the records in ``buf[pos:end]``; return where it stopped and whether a footer ended
-    it. Stops before the first record that is cut short."""
-    while pos + 9 <= end:
-        opcode, length = _REC_HEAD.unpack_from(buf, pos)
-        body, nxt = pos + 9, pos + 9 + length
-        if nxt > end:
-            break
-        if opcode == Opcode.MESSAGE:
-            (channel_id,) = struct.unpack_from("<H", buf, body)
-            sink.messages[channel_id].append(buf[body + _MSG_FIXED : nxt])
-        elif opcode == Opcode.CHUNK and top:
-            sink.chunk(buf[body:nxt])
-        elif opcode == Opcode.CHANNEL:
-            ch = Channel.read(ReadDataStream(BytesIO(buf[body:nxt])))
-            sink.channels[ch.id] = ch
-        elif opcode == Opcode.METADATA and top:
-            meta = Metadata.read(ReadDataStream(BytesIO(buf[body:nxt])))
-            sink.metadata.setdefault(meta.name, meta.metadata)
-        elif opcode == Opcode.FOOTER and top:
-            return nxt, bytes(buf[nxt : nxt + 8]) == _MAGIC
-        pos = nxt
-    return pos, False
-
-
-class _Sink:
-    def __init__(self) -> None:
-        self.messages: dict[int, list[memoryview]] = defaultdict(list)
-        self.channels: dict[int, Channel] = {}
-        self.metadata: dict[str, dict[str, str]] = {}
-
-    def chunk(self, body: memoryview) -> None:
-        _, _, size, crc, comp_len = struct.unpack_from("<QQQII", body, 0)
-        comp = bytes(body[32 : 32 + comp_len]).decode()
-        (data_len,) = struct.unpack_from("<Q", body, 32 + comp_len)
-        start = 32 + comp_len + 8
-        raw = body[start : start + data_len]
-        if len(raw) != data_len:
-            raise _CorruptError("chunk data runs past its record")
-        if comp == "zstd":
-            import zstandard
-
-            data = zstandard.ZstdDecompressor().decompress(raw, max_output_size=size)
-        elif comp == "lz4":
-            import lz4.frame
-
-            data = lz4.frame.decompress(raw)
-        elif comp == "":
-            data = bytes(raw)
-        else:
-            raise _CorruptError(f"unknown chunk compression {comp!r}")
-        if len(data) != size or (crc and zlib.crc32(data) != crc):
-            raise _CorruptError("chunk size or CRC mismatch")
-        # Parse into a scratch sink first so a bad chunk adds nothing.
-        scratch = _Sink()
-        scratch.channels = dict(self.channels)
-        view = memoryview(data)
-        stop, _ = _parse_records(view, 0, len(view), scratch, top=False)
-        if stop != len(view):
-            raise _CorruptError("chunk records cut short")
-        self.channels = scratch.channels
-        for channel_id, msgs in scratch.messages.items():
-            self.messages[channel_id].extend(msgs)
-
-
-def _robot_track(ch: Channel, msgs: list[memoryview]) -> RobotTrack:
-    layout = [(k, tuple(s)) for k, s in json.loads(ch.metadata["fleet.fields"])]
-    sizes = [math.prod(s) for _, s in layout]
-    width = 1 + sum(sizes)
-    msgs = [m for m in msgs if len(m) == 8 * width]  # a foreign layout would not reshape
-    n = len(msgs)
-    flat = np.frombuffer(b"".join(msgs), dtype="<f8").reshape(n, width)
-    fields: dict[str, np.ndarray] = {}
-    col = 1
-    for (key, shape), size in zip(layout, sizes, strict=True):
-        fields[key] = flat[:, col : col + size].copy().reshape((n, *shape))  # own, writable
-        col += size
-    return RobotTrack(t=flat[:, 0].copy(), fields=fields)
-
-
-def load(out_dir: str | os.PathLike[str]) -> Recording:
-    """Read the recording in ``out_dir``, up to its last complete chunk if it was cut short.
-
-    Raises ``FileNotFoundError`` if there is no recording; never for a truncated one.
-    """
-    out_dir = Path(out_dir)
-    raw = (out_dir / RECORDING_FILE).read_bytes()
-    buf = memoryview(raw)
-    sink = _Sink()
-    footer = False
-    if len(raw) >= len(_MAGIC):
-        if bytes(buf[:8]) != _MAGIC:
-            raise ValueError(f"{out_dir / RECORDING_FILE} is not an MCAP file")
-        try:
-            _, footer = _parse_records(buf, 8, len(buf), sink, top=True)
-        except Exception:  # a damaged tail ends a cut-short file like a missing one
-            footer = False
-
-    meta = sink.metadata.get("fleet", {})
-    scenario_path = out_dir / SCENARIO_FILE
-    if scenario_path.exists():
-        scenario = yaml.safe_load(scenario_path.read_text(encoding="utf-8")) or {}
-    else:
-        scenario = yaml.safe_load(meta.get("scenario", "")) or {}
-    robot_names = list(json.loads(meta["robots"])) if "robots" in meta else []
-    wall_names = list(json.loads(meta["walls"])) if "walls" in meta else []
-    view = json.loads(meta["view"]) if "view" in meta else None
-
-    robots: dict[str, RobotTrack] = {}
-    tracks: dict[str, RobotTrack] = {}
-    events: list[dict[str, Any]] = []
-    for channel_id, ch in sink.channels.items():
-        msgs = sink.messages.get(channel_id, [])
-        if ch.topic == EVENTS_TOPIC:
-            events = [json.loads(bytes(m)) for m in msgs]
-        elif "fleet.robot" in ch.metadata:
-            name = ch.metadata["fleet.robot"]
-            robots[name] = _robot_track(ch, msgs)
-            if name not in robot_names:
-                robot_names.append(name)
-        elif "fleet.track" in ch.metadata:
-            tracks[ch.metadata["fleet.track"]] = _robot_track(ch, msgs)
-    for name in robot_names:
-        robots.setdefault(name, RobotTrack(t=np.empty(0)))
-    robots = {name: robots[name] for name in robot_names}
-    events.sort(key=lambda e: e.get("t", 0.0))  # stable: same-time events keep file order
-    finished = any(e.get("kind") == "finished" for e in events)
-    return Recording(
-        scenario=scenario,
-        robots=robots,
-        events=events,
-        complete=footer and finished,
-        robot_names=robot_names,
-        wall_names=wall_names,
-        tracks=tracks,
-        view=view,
-    )
-
-
-def differences(a: Recording, b: Recording) -> list[str]:
-    """What differs between two recordings, bit for bit: robot and track names, every tick's
-    time and fields, and the events (empty when they are the same run). For determinism
-    checks: the same scenario in two modes, or twice."""
-    out: list[str] = []
-    if a.robot_names != b.robot_names:
-        out.append(f"robots {a.robot_names} != {b.robot_names}")
-    if list(a.tracks) != list(b.tracks):
-        out.append(f"tracks {list(a.tracks)} != {list(b.tracks)}")
-    pairs = [(f"robot {n}", a.robots[n], b.robots[n]) for n in a.robot_names if n in b.robots]
-    pairs += [(f"track {n}", a.tracks[n], b.tracks[n]) for n in a.tracks if n in b.tracks]
-    for what, ta, tb in pairs:
-        if ta.keys() != tb.keys():
-            out.append(f"{what}: fields {ta.keys()} != {tb.keys()}")
-            continue
-        if ta.t.tobytes() != tb.t.tobytes():
-            out.append(f"{what}: tick times differ")
-        out += [f"{what}: field {k!r} differs" for k in ta.keys()
-                if ta[k].tobytes() != tb[k].tobytes()]
-    if a.events != b.events:
-        out.append("events differ")
-    return out

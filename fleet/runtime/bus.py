@@ -11,8 +11,17 @@ Key expressions of one run (``<run>`` is the run id, so two runs never hear each
     fleet/<run>/events                  world -> anyone  messages.Event
     fleet/<run>/control                 anyone -> world  messages.Control
 
-:class:`ZenohBus` opens one Zenoh session: peer mode on loopback by default, multicast and
-gossip scouting off, the low-latency transport on (see :class:`Endpoints`). :class:`MemoryBus`
+:class:`ZenohBus` opens one Zenoh session: peer mode by default, multicast and gossip scouting
+off, the low-latency transport on (see :class:`Endpoints`).
+
+A closed bus: a run's own processes only. By default the world listens on a Unix socket in a
+private directory (mode 0700: :func:`private_socket`), which no other user's process can open,
+and every session authenticates with Zenoh's user-password scheme and the run's secret
+(:func:`run_secret`: ``FLEET_SECRET`` in the environment of the run's processes, never on a
+command line; the accepting side reads it from a dictionary file of mode 0600 that is deleted
+once the session is open). A process without the secret, of this user or another, over the
+socket or over TCP, is refused by the handshake: it reads nothing and delivers nothing. See
+``docs/distributed.md`` (Security) for what this protects and what not. :class:`MemoryBus`
 implements the same interface in one process (sessions on a shared :class:`MemoryNetwork`), so
 the world loop and the controllers are tested without a network; closing a memory session drops
 its liveliness tokens, as a dead process's session does.
@@ -44,8 +53,48 @@ __all__ = [
     "free_tcp_port",
     "key_matches",
     "loopback_endpoints",
+    "private_socket",
     "robot_digest",
+    "run_secret",
 ]
+
+SECRET_ENV = "FLEET_SECRET"  # the run's secret, inherited by its processes
+ZENOH_USER = "fleet"
+
+
+def run_secret(create: bool = False) -> str:
+    """The run's secret (``FLEET_SECRET``); with ``create``, a new random one is put there
+    first when there is none (by ``fleet run``, before it starts any process)."""
+    import os
+    import secrets
+
+    value = os.environ.get(SECRET_ENV, "")
+    if not value and create:
+        value = os.environ[SECRET_ENV] = secrets.token_hex(16)
+    return value
+
+
+def _private_dir() -> str:
+    """A new directory only this user can enter (0700), removed when this process exits."""
+    import atexit
+    import os
+    import shutil
+    import tempfile
+
+    base = tempfile.gettempdir()
+    if len(base) > 60:  # a Unix socket path is at most 107 bytes
+        base = "/tmp"
+    d = tempfile.mkdtemp(prefix="fleet-", dir=base)
+    os.chmod(d, 0o700)
+    atexit.register(shutil.rmtree, d, True)
+    return d
+
+
+def private_socket() -> str:
+    """A Zenoh endpoint on a Unix socket in a new private directory (``unixsock-stream/...``)."""
+    import os
+
+    return f"unixsock-stream/{os.path.join(_private_dir(), 'zenoh.sock')}"
 
 _RUN_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
@@ -192,7 +241,9 @@ class Endpoints:
         return cls(mode=d["mode"], listen=tuple(d["listen"]), connect=tuple(d["connect"]),
                    lowlatency=d["lowlatency"])
 
-    def to_config(self) -> Any:
+    def to_config(self, secret: str = "", users_file: str = "") -> Any:
+        """The Zenoh configuration; with ``secret``, user-password authentication (the
+        accepting side checks against ``users_file``, ``user:password`` lines)."""
         import zenoh
 
         c = zenoh.Config()
@@ -208,6 +259,11 @@ class Endpoints:
         if self.lowlatency:
             c.insert_json5("transport/unicast/lowlatency", "true")
             c.insert_json5("transport/unicast/qos/enabled", "false")
+        if secret:
+            auth: dict[str, str] = {"user": ZENOH_USER, "password": secret}
+            if users_file:
+                auth["dictionary_file"] = users_file
+            c.insert_json5("transport/auth/usrpwd", json.dumps(auth))
         return c
 
 
@@ -260,12 +316,16 @@ class _ZPublisher:
 class ZenohBus:
     """A Zenoh session configured by ``endpoints``."""
 
-    def __init__(self, endpoints: Endpoints) -> None:
+    def __init__(self, endpoints: Endpoints, secret: str | None = None) -> None:
         import zenoh
 
         self._z = zenoh
         self.endpoints = endpoints
-        self.session = zenoh.open(endpoints.to_config())
+        secret = run_secret() if secret is None else secret
+        if secret and endpoints.listen and endpoints.mode != "client":
+            self.session = _open_accepting(zenoh, endpoints, secret)
+        else:
+            self.session = zenoh.open(endpoints.to_config(secret))
         self._keep: list[Any] = []
 
     def publisher(self, key: str, *, drop: bool = False) -> _ZPublisher:
@@ -314,6 +374,25 @@ class ZenohBus:
     def close(self) -> None:
         if not self.session.is_closed():
             self.session.close()
+
+
+def _open_accepting(zenoh: Any, endpoints: Endpoints, secret: str) -> Any:
+    """A session that accepts connections: its dictionary of the one user, in a private file
+    that lives only while Zenoh reads it (at open)."""
+    import os
+    import shutil
+
+    d = _private_dir()
+    users = os.path.join(d, "users")
+    fd = os.open(users, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    try:
+        os.write(fd, f"{ZENOH_USER}:{secret}\n".encode())
+    finally:
+        os.close(fd)
+    try:
+        return zenoh.open(endpoints.to_config(secret, users))
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
 
 
 # ----------------------------------------------------------------------- in-memory double

@@ -129,7 +129,8 @@ def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
 
         handles.append(bus.watch_tokens(keys.world_alive, on_world))
         if not pub.wait_matching(cfg.join_timeout):
-            print(f"error: robot {name}: no world of run {cfg.run_id} found within "
+            print(f"error: robot {name}: no world of run {cfg.run_id} found (or FLEET_SECRET "
+                  f"is not the run's secret) within "
                   f"{cfg.join_timeout:g} s (endpoints {list(cfg.endpoints.connect)})",
                   file=sys.stderr)
             return EXIT_NO_WORLD
@@ -171,6 +172,8 @@ def _serve(node: Any, inbox: Any, pub: Any, name: str) -> int:
     failed = False
     while True:
         _key, data = recv()
+        if not data:
+            continue
         if data[0] == s_tag:
             try:
                 tick, t, q, zd, F = unpack(data)

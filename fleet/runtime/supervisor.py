@@ -33,7 +33,13 @@ from pathlib import Path
 from typing import Any
 
 from fleet.runtime import proc
-from fleet.runtime.bus import Endpoints, free_tcp_port, loopback_endpoints
+from fleet.runtime.bus import (
+    SECRET_ENV,
+    Endpoints,
+    loopback_endpoints,
+    private_socket,
+    run_secret,
+)
 from fleet.runtime.robot_process import RobotConfig
 from fleet.runtime.world_process import EXIT_BUS, WorldConfig
 from fleet.scenario import Scenario
@@ -57,12 +63,12 @@ def new_run_id() -> str:
 
 
 def world_endpoints(scenario: Scenario) -> Endpoints:
-    """The world's endpoints: the scenario's, with a free loopback port if it gives no
-    ``listen`` (peer mode)."""
+    """The world's endpoints: the scenario's, with a Unix socket in a private directory if it
+    gives no ``listen`` (peer mode): only this user's processes can open it."""
     z = scenario.zenoh
     listen = tuple(z.listen)
     if z.mode == "peer" and not listen:
-        listen = (f"tcp/127.0.0.1:{free_tcp_port()}",)
+        listen = (private_socket(),)
     return Endpoints(mode=z.mode, listen=listen, connect=tuple(z.connect),
                      lowlatency=z.lowlatency)
 
@@ -117,11 +123,13 @@ class Supervisor:
             600.0 if external else 60.0)
         self.source = source
         self.overrides = list(overrides)
+        self.secret = run_secret(create=True)  # inherited by the children, never on argv
         self.world: subprocess.Popen | None = None
         self.robots: dict[str, subprocess.Popen] = {}
         self.pgid: int | None = None
         self.interrupted = False
         self.failed = False  # a controller failed to start
+        self.started = False  # the world reported that the run started
         self.reports: list[dict[str, Any]] = []
 
     # -- processes --------------------------------------------------------------------
@@ -175,7 +183,11 @@ class Supervisor:
 
     # -- the run ----------------------------------------------------------------------
     def _on_signal(self, signum: int, frame: Any) -> None:
-        if self.interrupted:  # the second one: no more waiting
+        if self.interrupted or not self.started:
+            # the second one: no more waiting; before the run started there is nothing to
+            # record, and the children may still be importing (an interrupt would only print
+            # their tracebacks)
+            self.interrupted = True
             self.kill_all()
             return
         self.interrupted = True
@@ -216,7 +228,7 @@ class Supervisor:
                     signal.signal(s, h)
 
     def _run(self) -> RunOutcome:
-        for _attempt in range(3):  # a free port can be taken before the world binds it
+        for _attempt in range(3):  # a port of the scenario's can be taken before the world binds
             endpoints = world_endpoints(self.scenario)
             world = self._start_world(endpoints)
             # The controllers start at the same time (their sessions retry connecting until
@@ -235,8 +247,10 @@ class Supervisor:
             rc = world.wait()
             self.kill_all()
             self.robots.clear()
-            if rc != EXIT_BUS or self.scenario.zenoh.listen or self.interrupted:
-                return RunOutcome("error", 130 if self.interrupted else 1, self.reports)
+            if self.interrupted:
+                return RunOutcome("interrupted", 130, self.reports)
+            if rc != EXIT_BUS or self.scenario.zenoh.listen:
+                return RunOutcome("error", 1, self.reports)
         else:
             return RunOutcome("error", 1, self.reports)
         if self.external:
@@ -249,6 +263,7 @@ class Supervisor:
             if got is None:
                 break
             started = started or any(r.get("event") == "started" for r in got)
+            self.started = started
             if not started and not self.interrupted:
                 dead = [n for n, p in self.robots.items() if p.poll() is not None]
                 if dead:
@@ -256,7 +271,7 @@ class Supervisor:
                           f"started (exit code {self.robots[dead[0]].returncode})",
                           file=sys.stderr)
                     self.failed = True
-                    self._on_signal(signal.SIGTERM, None)
+                    self.kill_all()  # nothing recorded yet: no clean stop to wait for
         sel.close()
         rc = world.wait()
         done = [r for r in self.reports if r.get("event") == "done"]
@@ -266,8 +281,10 @@ class Supervisor:
             outcome, rc = "error", 1
         if outcome == "error" and rc == 0:
             rc = 1
-        if self.interrupted and rc == 0:
-            rc = 130
+        if (self.interrupted and rc in (0, 1)) or rc < 0:  # rc < 0: killed by a signal
+            rc = 130 if self.interrupted else 1
+        if self.interrupted and not started:
+            outcome = "interrupted"
         return RunOutcome(outcome, rc, self.reports)
 
     def _wait_for(self, sel: selectors.BaseSelector, event: str, timeout: float
@@ -290,7 +307,8 @@ class Supervisor:
         conn = "".join(f" --connect {c}" for c in ep.connect)
         for name in self.external:
             print(f"waiting for robot {name}: start its controller with\n"
-                  f"  fleet robot {src} --name {name} --run-id {self.run_id}{conn}{sets}",
+                  f"  {SECRET_ENV}={self.secret} fleet robot {src} --name {name} "
+                  f"--run-id {self.run_id}{conn}{sets}",
                   file=sys.stderr)
 
     def _finish(self) -> None:

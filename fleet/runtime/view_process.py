@@ -32,9 +32,9 @@ __all__ = ["ViewProcess", "finish", "joinable", "monitor", "start"]
 
 def joinable(scenario: Any) -> tuple[Any, tuple[str, ...]]:
     """``scenario`` made joinable by a viewer, and the Zenoh endpoints a viewer connects to:
-    the scenario's router (``zenoh.connect``), or where the world listens, given a fixed free
-    loopback port when the scenario leaves it to the world."""
-    from fleet.runtime.bus import free_tcp_port, loopback_endpoints
+    the scenario's router (``zenoh.connect``), or where the world listens, given a Unix socket
+    in a private directory when the scenario leaves it to the world."""
+    from fleet.runtime.bus import loopback_endpoints, private_socket
     from fleet.scenario import from_dict
 
     z = scenario.zenoh
@@ -42,7 +42,7 @@ def joinable(scenario: Any) -> tuple[Any, tuple[str, ...]]:
         return scenario, tuple(z.connect)
     if z.listen:
         return scenario, loopback_endpoints(z.listen)
-    ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+    ep = private_socket()
     return from_dict(scenario.to_dict(), overrides=[f"zenoh.listen={json.dumps([ep])}"]), (ep,)
 
 

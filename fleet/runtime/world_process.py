@@ -58,7 +58,7 @@ from fleet.sim.loop import Answer, WorldLoop, finish_run
 
 __all__ = ["BusLink", "BusMonitor", "JoinError", "RealtimeClock", "WorldConfig", "main"]
 
-EXIT_CODES = {"finished": 0, "stopped": 1, "interrupted": 130}
+EXIT_CODES = {"finished": 0, "stopped": 1, "interrupted": 130, "diverged": 4}
 EXIT_JOIN = 2  # a robot did not join, or joined with another scenario or protocol version
 EXIT_BUS = 3  # the bus session could not be opened (e.g. the port is taken)
 
@@ -118,6 +118,7 @@ class BusLink:
         self.started = False
         self.newest: dict[str, Answer] = {}
         self.bad_messages = 0
+        self.bad_by_robot: dict[str, int] = {}  # malformed messages on each robot's keys
         self._waiting: tuple[int, float] | None = None
         self._woken = -1
         self._closed = threading.Event()
@@ -255,18 +256,25 @@ class BusLink:
         try:
             while pending:
                 key, data = recv()
-                if data[0] == _CMD:
+                tag = data[0] if data else -1
+                if tag == _CMD:
                     name = by_key.get(key)
                     if name in pending:
                         try:
                             v = unpack(data)
                         except MessageError:
-                            self.bad_messages += 1
+                            self._bad(name, faults, pending)
                             continue
                         if v[0] == tick:
                             answers[name] = Answer(*v)
                             pending.discard(name)
+                        elif v[0] > tick:  # no controller answers a reading it has not had
+                            self._bad(name, faults, pending)
                     continue
+                if tag != _WAKE:  # not a command, not the world's own wake-up
+                    name = by_key.get(key)
+                    if name in pending:
+                        self._bad(name, faults, pending)
                 # a wake-up (or a stray message): look at deaths and the deadline
                 for name in list(pending):
                     if name in dead:
@@ -280,28 +288,42 @@ class BusLink:
             self._waiting = None
         return answers, faults
 
+    def _bad(self, name: str, faults: dict[str, str], pending: set[str] | None = None) -> None:
+        """A malformed message on robot ``name``'s command key: counted, never applied, and a
+        fault of that robot (``bad_message``) under the scenario's policy."""
+        self.bad_messages += 1
+        self.bad_by_robot[name] = self.bad_by_robot.get(name, 0) + 1
+        faults[name] = "bad_message"
+        if pending is not None:
+            pending.discard(name)
+
     def _gather_realtime(self, tick: int, active: list[str]
                          ) -> tuple[dict[str, Answer], dict[str, str]]:
         assert self.clock is not None
         self.clock.sleep_until_apply(tick)
         newest, by_key = self.newest, self.by_key
         try_recv = self.inbox.try_recv
+        faults: dict[str, str] = {}
         while (item := try_recv()) is not None:
             key, data = item
-            if data[0] != _CMD:
-                continue
             name = by_key.get(key)
-            if name is None:
+            tag = data[0] if data else -1
+            if name is None or tag == _WAKE:
+                continue
+            if tag != _CMD:
+                self._bad(name, faults)
                 continue
             try:
                 v = _unpack_command(data)
             except MessageError:
-                self.bad_messages += 1
+                self._bad(name, faults)
+                continue
+            if v[0] > tick:
+                self._bad(name, faults)
                 continue
             a = newest.get(name)
-            if v[0] <= tick and (a is None or v[0] > a.tick):
+            if a is None or v[0] > a.tick:
                 newest[name] = Answer(*v)
-        faults: dict[str, str] = {}
         answers: dict[str, Answer] = {}
         limit = self.deadline / self.period  # ticks of wall time at speed 1
         for name in active:
@@ -312,7 +334,7 @@ class BusLink:
             if a is not None:
                 answers[name] = a
             if tick - (a.tick if a is not None else 0) > limit:
-                faults[name] = "deadline"
+                faults.setdefault(name, "deadline")
         return answers, faults
 
     # -- the end --------------------------------------------------------------------
@@ -512,7 +534,9 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
                                                    for n, r in link.joined.items()}}
         if clock is not None:
             extra["overruns"] = clock.overruns
+        extra["bad_messages"] = dict(link.bad_by_robot)
         extra.update(loop.step_times())
+        extra.update(loop.outcome_fields(outcome))
         finish_run(out, scenario, cfg.mode, loop.wall_time, outcome == "finished", extra)
         status({"event": "done", "outcome": outcome})
         return EXIT_CODES[outcome]

@@ -72,6 +72,12 @@ def check_assembly(sc: Scenario, setup: Setup) -> None:
         pin = r.pin
         assert pin is not None
         margin = stability_margin(g, m, pin.damping, ctrl)
+        if margin >= 2.0 and (pin.damping == 0.0 or g.kv * ctrl >= 2.0):
+            raise AssemblyError(
+                ("robots", i, "controller", "gains", "kv"),
+                f"unstable: k_v T_c = {g.kv:g} {ctrl:g} = {g.kv * ctrl:.3g} >= 2 (T_c: control "
+                f"period, s), whatever the pin; use k_v < {2.0 / ctrl:.3g} or a shorter "
+                "control period")
         if margin >= 2.0:
             kf_max = (2.0 / ctrl - g.kv) / pin.damping - 1.0 / m
             raise AssemblyError(

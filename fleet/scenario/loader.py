@@ -100,11 +100,98 @@ _Loader.add_implicit_resolver(
 _Lines = dict[tuple[str | int, ...], int]
 
 
-def _parse_yaml(text: str, source: str) -> tuple[Any, _Lines]:
-    loader = _Loader(text)
+MAX_BYTES = 1 << 20  # a scenario file is a few kB; this bounds the parser's time and memory
+MAX_DEPTH = 64  # nesting of mappings and lists
+MAX_NODES = 100_000  # values after expanding every alias (an alias bomb expands exponentially)
+
+
+class _LimitError(ValueError):
+    """The YAML text is beyond one of the limits; the message says which."""
+
+
+def _compose(text: str) -> tuple[_Loader, yaml.Node | None]:
+    """Parse ``text`` into its node graph (no Python objects yet), within the limits: at most
+    :data:`MAX_BYTES` (UTF-8), :data:`MAX_DEPTH` levels, :data:`MAX_NODES` values with every
+    alias expanded. Raises :class:`_LimitError` or ``yaml.YAMLError``."""
+    size = len(text.encode("utf-8", "surrogatepass"))
+    if size > MAX_BYTES:
+        raise _LimitError(f"the YAML text is {size} bytes, more than the limit of {MAX_BYTES}")
+    loader = _Loader(text)  # its reader refuses NUL and other unprintable characters
     try:
         node = loader.get_single_node()
+    except RecursionError:
+        loader.dispose()
+        raise _LimitError(f"nested too deeply (the limit is {MAX_DEPTH} levels)") from None
+    except BaseException:
+        loader.dispose()
+        raise
+    if node is not None:
+        try:
+            _check_graph(node)
+        except BaseException:
+            loader.dispose()
+            raise
+    return loader, node
+
+
+def _check_graph(root: yaml.Node) -> None:
+    """Depth and expanded size of the node graph (aliases are shared nodes: each is measured
+    once, its expansion counted every time it is used), without recursion."""
+    size: dict[int, int] = {}
+    depth: dict[int, int] = {}
+    on_path: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        nid = id(node)
+        kids: list[yaml.Node] = []
+        if isinstance(node, yaml.MappingNode):
+            kids = [n for pair in node.value for n in pair]
+        elif isinstance(node, yaml.SequenceNode):
+            kids = list(node.value)
+        if done:
+            on_path.discard(nid)
+            size[nid] = 1 + sum(size[id(k)] for k in kids)
+            depth[nid] = 1 + max((depth[id(k)] for k in kids), default=0)
+            if size[nid] > MAX_NODES:
+                raise _LimitError(f"more than {MAX_NODES} values once its aliases are expanded "
+                              "(an alias bomb?)")
+            if depth[nid] > MAX_DEPTH:
+                raise _LimitError(f"nested too deeply (the limit is {MAX_DEPTH} levels)")
+            continue
+        if nid in size:
+            continue
+        if nid in on_path:
+            raise _LimitError("an alias refers to a value that holds it (a recursive alias)")
+        on_path.add(nid)
+        stack.append((node, True))
+        if len(on_path) > MAX_DEPTH:
+            raise _LimitError(f"nested too deeply (the limit is {MAX_DEPTH} levels)")
+        stack.extend((k, False) for k in kids if id(k) not in size)
+
+
+def safe_yaml(text: str) -> Any:
+    """The data of the YAML ``text`` (safe loader, duplicate keys refused, within the limits of
+    :func:`_compose`); ``ValueError`` with what is wrong."""
+    try:
+        loader, node = _compose(text)
+    except yaml.YAMLError as e:
+        raise ValueError(f"not valid YAML: {e}") from None
+    try:
+        return loader.construct_document(node) if node is not None else None
+    except yaml.YAMLError as e:
+        raise ValueError(f"not valid YAML: {e}") from None
+    finally:
+        loader.dispose()
+
+
+def _parse_yaml(text: str, source: str) -> tuple[Any, _Lines]:
+    loader: _Loader | None = None
+    try:
+        loader, node = _compose(text)
         data = loader.construct_document(node) if node is not None else None
+    except _LimitError as e:
+        raise ScenarioError(source, [Issue("", f"YAML error: {e}")]) from None
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         what = e.problem or e.context or "invalid YAML"
@@ -119,28 +206,30 @@ def _parse_yaml(text: str, source: str) -> tuple[Any, _Lines]:
     except yaml.YAMLError as e:
         raise ScenarioError(source, [Issue("", f"YAML error: {e}")]) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     lines: _Lines = {}
     if node is not None:
         _line_map(node, (), lines, set())
     return data, lines
 
 
-def _line_map(node: yaml.Node, path: tuple[str | int, ...], out: _Lines, active: set[int]) -> None:
-    """Record the 1-based line of every key and list item, by its key path."""
+def _line_map(node: yaml.Node, path: tuple[str | int, ...], out: _Lines, seen: set[int]) -> None:
+    """Record the 1-based line of every key and list item, by its key path. A node reached
+    again through an alias is not walked again (its keys keep the anchor's lines; a path under
+    the alias falls back to the alias's line), so the walk is linear in the file."""
     out.setdefault(path, node.start_mark.line + 1)
-    if id(node) in active:  # a recursive alias
+    if id(node) in seen:
         return
-    active.add(id(node))
+    seen.add(id(node))
     if isinstance(node, yaml.MappingNode):
         for key_node, value_node in node.value:
             if isinstance(key_node, yaml.ScalarNode):
                 out[path + (key_node.value,)] = key_node.start_mark.line + 1
-                _line_map(value_node, path + (key_node.value,), out, active)
+                _line_map(value_node, path + (key_node.value,), out, seen)
     elif isinstance(node, yaml.SequenceNode):
         for i, item in enumerate(node.value):
-            _line_map(item, path + (i,), out, active)
-    active.discard(id(node))
+            _line_map(item, path + (i,), out, seen)
 
 
 # -------------------------------------------------------------------------------- overrides
@@ -160,10 +249,14 @@ def parse_override(text: str) -> tuple[tuple[str | int, ...], Any]:
             "e.g. robots.0.controller.gains.kv"
         )
     try:
-        value = yaml.load(raw, Loader=_Loader)  # a SafeLoader subclass
-    except yaml.YAMLError as e:
-        raise ValueError(f"the value {raw!r} is not valid YAML: {e}") from None
+        value = safe_yaml(raw)
+    except ValueError as e:
+        raise ValueError(f"the value {_short(raw)!r}: {e}") from None
     return tuple(int(s) if s.isdigit() else s for s in segments), value
+
+
+def _short(text: str, n: int = 60) -> str:
+    return text if len(text) <= n else text[:n] + "..."
 
 
 def apply_override(data: Any, path: tuple[str | int, ...], value: Any) -> None:

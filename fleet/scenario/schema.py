@@ -465,6 +465,8 @@ class Scenario(_Spec):
 
     @model_validator(mode="after")
     def _check(self) -> Scenario:
+        from fleet.scenario.limits import check_limits
+
         if self.metrics.settle_time >= self.duration:
             raise _PathError(
                 ("metrics", "settle_time"),
@@ -475,6 +477,7 @@ class Scenario(_Spec):
                 ("time", "physics_dt"),
                 f"must be <= duration ({self.duration!r} s), got {self.time.physics_dt!r}",
             )
+        check_limits(self)
         _check_transport(self)
         return self
 

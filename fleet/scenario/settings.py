@@ -3,6 +3,7 @@ telemetry and the live view."""
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 from annotated_types import Ge, Gt, Le
@@ -55,8 +56,8 @@ class TimeSpec(_Spec):
     @classmethod
     def _multiple(cls, period: float, info: ValidationInfo) -> float:
         dt = info.data.get("physics_dt")
-        if dt is None:
-            return period
+        if dt is None or not math.isfinite(period / dt):
+            return period  # a subnormal physics_dt: fleet.scenario.limits names it
         ratio = period / dt
         n = round(ratio)
         if n < 1 or abs(ratio - n) > 1e-9 * ratio:

@@ -31,7 +31,7 @@ import math
 import sys
 import time
 import traceback
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -40,6 +40,7 @@ import numpy as np
 
 from fleet.scenario import Scenario
 from fleet.sim.faults import policy_torques
+from fleet.sim.guard import DivergenceError
 from fleet.sim.status import CommandStatus
 
 __all__ = [
@@ -167,6 +168,7 @@ class WorldLoop:
         self.active = list(world.names)
         self.last: dict[str, Answer] = {}  # the newest good command of every robot
         self.stop_reason: str | None = None
+        self.diverged: DivergenceError | None = None
         self.wall_time = 0.0
         self.cpu_time = 0.0  # CPU time (s) of this process over the loop, all its threads
         # wall time (s, perf_counter) at the end of every tick, for the step-time statistics
@@ -232,9 +234,12 @@ class WorldLoop:
     def _take(self, tick: int, answers: dict[str, Answer], faults: dict[str, str]) -> None:
         for name, reason in faults.items():
             self.fault(tick, name, reason)
-        for name, a in answers.items():
+        for name, a in list(answers.items()):
             if a.status == CommandStatus.ERROR:
                 self.fault(tick, name, "error")
+            elif not _finite_torques(a.tau):  # never applied: a fault of that controller
+                del answers[name]
+                self.fault(tick, name, "bad_command")
             elif name not in self.faulted:
                 self.last[name] = a
 
@@ -296,6 +301,13 @@ class WorldLoop:
                 self.event(world.tick, "stopped", reason=self.stop_reason)
             else:
                 self.event(world.tick, "finished")
+        except DivergenceError as d:  # the rows of the ticks before it are written; tick d.tick is not
+            outcome = "diverged"
+            self.diverged = d
+            if held is not None:  # the tick before the blow-up, finite; its references never came
+                held.write(rec)
+            print(f"diverged: {d} (t = {d.tick * self.period:.4g} s)", file=sys.stderr)
+            self.event(d.tick, "diverged", **d.data())
         except KeyboardInterrupt:
             outcome = "interrupted"
             if held is not None:  # the tick's state is kept; its references never came
@@ -309,6 +321,21 @@ class WorldLoop:
         return outcome
 
 
+    def outcome_fields(self, outcome: str) -> dict[str, Any]:
+        """What the summary says about how the run ended: ``outcome`` and, when it did not
+        finish, ``reason`` (and ``diverged``: robot, quantity, tick, t)."""
+        out: dict[str, Any] = {"outcome": outcome}
+        d = self.diverged
+        if d is not None:
+            out["diverged"] = {**d.data(), "t": d.tick * self.period}
+            out["reason"] = (f"diverged: {d.quantity} of {d.robot} not finite or beyond bounds "
+                             f"at tick {d.tick} (t = {d.tick * self.period:.6g} s)")
+        elif outcome == "stopped":
+            out["reason"] = f"stopped ({self.stop_reason})"
+        elif outcome == "interrupted":
+            out["reason"] = "interrupted"
+        return out
+
     def step_times(self) -> dict[str, float | None]:
         """Wall time per tick (s): ``step_median_s``, ``step_p99_s``, ``step_max_s`` (pauses
         included); ``loop_cpu_s``, the CPU time of the process running the loop (all its
@@ -319,6 +346,13 @@ class WorldLoop:
                     "loop_cpu_s": self.cpu_time}
         return {"step_median_s": float(np.median(d)), "step_p99_s": float(np.quantile(d, 0.99)),
                 "step_max_s": float(d.max()), "loop_cpu_s": self.cpu_time}
+
+
+def _finite_torques(tau: Sequence[float]) -> bool:
+    for x in tau:
+        if not -1e300 < x < 1e300:  # False for NaN, inf
+            return False
+    return True
 
 
 class _HeldRow:

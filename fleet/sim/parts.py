@@ -1,7 +1,8 @@
 """The parts of a world, built from a scenario's setup in one place.
 
 :func:`build_parts` turns the compiled setup (:attr:`fleet.scenario.Scenario.setup`) into the
-world's parts (robot bank, coupling, sensor model, record layout, collisions). Each part takes
+world's parts (robot bank, coupling, sensor model, record layout, collisions, divergence
+guard). Each part takes
 plain runtime objects (plants, initial states, a payload world, obstacles, footprints).
 """
 
@@ -13,6 +14,7 @@ from fleet.scenario import Scenario
 from fleet.sim.bank import RobotBank
 from fleet.sim.collisions import Collisions, NoCollisions
 from fleet.sim.coupling import NoCoupling, PinCoupling
+from fleet.sim.guard import Guard
 from fleet.sim.record import RecordLayout
 from fleet.sim.sensors import SensorModel
 from robot.plant import Wall
@@ -34,6 +36,11 @@ class WorldParts:
     sensors: SensorModel
     layout: RecordLayout
     collisions: NoCollisions | Collisions
+    guard: Guard | None = None  # None: the default checks for ``names``
+
+    def __post_init__(self) -> None:
+        if self.guard is None:
+            self.guard = Guard(self.names)
 
 
 def build_parts(scenario: Scenario) -> WorldParts:

@@ -28,6 +28,7 @@ class RunResult:
     summary: dict
     complete: bool
     events: list = field(default_factory=list)
+    outcome: str = ""  # finished, stopped, interrupted, diverged (fleet.sim.outcomes)
 
 
 def build_nodes(scenario: Scenario) -> dict[str, RobotNode | TransportNode]:
@@ -61,5 +62,5 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
         outcome = loop.run()
     complete = outcome == "finished"
     summary, recording = finish_run(out, scenario, "inprocess", loop.wall_time, complete,
-                                    loop.step_times())
-    return RunResult(out, summary, complete, recording.events)
+                                    {**loop.step_times(), **loop.outcome_fields(outcome)})
+    return RunResult(out, summary, complete, recording.events, outcome)

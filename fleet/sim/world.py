@@ -14,7 +14,9 @@ A world is the composition of parts with one job each (built from the scenario b
   nothing;
 - the sensor model (:mod:`fleet.sim.sensors`): readings from the true state;
 - the record layout (:mod:`fleet.sim.record`): the fields of every robot's record;
-- the collisions of the robots' footprints (:mod:`fleet.sim.collisions`).
+- the collisions of the robots' footprints (:mod:`fleet.sim.collisions`);
+- the divergence guard (:mod:`fleet.sim.guard`): torques, state and forces checked at every
+  step boundary.
 
 The true state of a tick (:meth:`World.true_state`: joint states and end-effector forces) is
 one value, computed once per tick from the physics whoever asks first; :meth:`World.readings`
@@ -26,8 +28,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from fleet.scenario import Scenario
 from fleet.sim.bank import BankState
+from fleet.sim.guard import DivergenceError, Guard
 from fleet.sim.parts import COLLISION_EVERY, WorldParts, build_parts
 from fleet.sim.sensors import Reading, TrueState
 from robot.plant import Plant
@@ -78,6 +83,7 @@ class World:
         self.sensors = parts.sensors
         self.layout = parts.layout
         self.collisions = parts.collisions
+        self.guard = parts.guard or Guard(parts.names)
         self.tick = 0
         self._truth: TrueState | None = None  # the current tick's, once computed
 
@@ -142,11 +148,25 @@ class World:
                           commands, c.robot_fields(), c.track_fields(truth.t), extra)
 
     def advance(self, commands: dict[str, tuple[float, ...]]) -> None:
-        """One control period with each robot's motor torques held (zero-order hold)."""
+        """One control period with each robot's motor torques held (zero-order hold).
+
+        Raises :class:`fleet.sim.guard.DivergenceError` if a torque is not finite (before the step)
+        or the state reached is not (after it; the world is then at the next tick with that
+        state, which the loop does not record)."""
         taus = [commands[name] for name in self.names]
-        self.coupling.advance(self.t, taus, self.dt, self.substeps)
+        guard, tick = self.guard, self.tick
+        guard.torques(tick, taus)
+        try:
+            self.coupling.advance(self.t, taus, self.dt, self.substeps)
+        except (ArithmeticError, np.linalg.LinAlgError) as e:  # the numbers blew up mid-step
+            self.tick += 1
+            self._truth = None
+            guard.state(self.tick, self.bank, self.coupling)  # names the culprit if it can
+            raise DivergenceError("world", f"physics ({type(e).__name__}: {e})", self.tick,
+                           float("nan")) from e
         self.tick += 1
         self._truth = None
+        guard.state(self.tick, self.bank, self.coupling)
         self.collisions.update(self.tick, self.bank.q)
 
     def pop_events(self) -> list[tuple[str, dict]]:
