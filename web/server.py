@@ -1,4 +1,13 @@
-"""Starting and stopping the viser server: loopback only, a clear word about the port."""
+"""Starting and stopping the viser server: loopback only, a clear word about the port, and no
+other site's page let in.
+
+A page the user visits elsewhere could otherwise reach the view: by a websocket to
+``ws://127.0.0.1:8080`` (the browser sends that page's ``Origin``), or by DNS rebinding (a name
+of the attacker's that resolves to 127.0.0.1: the browser sends that name as ``Host``). Every
+HTTP request and websocket handshake is therefore checked first (:func:`allowed`): its
+``Host`` must be the address the server serves on (its host, ``localhost`` or a loopback
+address, with its port), and an ``Origin``, when there is one, must be ``http://`` that same
+address. Anything else gets 403."""
 
 from __future__ import annotations
 
@@ -7,9 +16,56 @@ import io
 import sys
 from typing import Any, TextIO
 
-__all__ = ["DEFAULT_PORT", "start_server", "stop_server", "url"]
+__all__ = ["DEFAULT_PORT", "allowed", "start_server", "stop_server", "url"]
 
 DEFAULT_PORT = 8080
+_LOOPBACK = ("127.0.0.1", "localhost", "[::1]")
+
+
+def allowed(headers: Any, bound_host: str, port: int) -> str | None:
+    """Why a request with ``headers`` (``Host``, ``Origin``) must be refused by a server on
+    ``bound_host``:``port``, or None if it may go on."""
+    names = {*_LOOPBACK, bound_host if ":" not in bound_host else f"[{bound_host}]"}
+    hosts = {f"{n}:{port}" for n in names}
+    host = headers.get("Host", "")
+    if host not in hosts:
+        return f"Host {host!r} is not this server's address"
+    origin = headers.get("Origin")
+    if origin is not None and origin not in {f"http://{h}" for h in hosts}:
+        return f"Origin {origin!r} is another site"
+    return None
+
+
+def _guard_websockets() -> None:
+    """Wrap viser's ``websockets`` server so that every request passes :func:`allowed`
+    before viser sees it (once per process)."""
+    import http
+
+    import viser.infra._infra as infra
+    from websockets.datastructures import Headers
+    from websockets.http11 import Response
+
+    serve_mod = infra.websockets.asyncio.server
+    if getattr(serve_mod.serve, "_fleet_guarded", False):
+        return
+    inner_serve = serve_mod.serve
+
+    def serve(handler: Any, host: Any = None, port: Any = None, **kw: Any) -> Any:
+        inner = kw.get("process_request")
+        bound = str(host or "127.0.0.1")
+
+        def process_request(connection: Any, request: Any) -> Any:
+            why = allowed(request.headers, bound, connection.local_address[1])
+            if why is not None:
+                return Response(http.HTTPStatus.FORBIDDEN, "Forbidden", Headers(),
+                                f"refused: {why}\n".encode())
+            return inner(connection, request) if inner is not None else None
+
+        kw["process_request"] = process_request
+        return inner_serve(handler, host, port, **kw)
+
+    serve._fleet_guarded = True  # type: ignore[attr-defined]
+    serve_mod.serve = serve
 
 
 def start_server(port: int | None = None, host: str = "127.0.0.1", label: str = "fleet",
@@ -22,6 +78,7 @@ def start_server(port: int | None = None, host: str = "127.0.0.1", label: str = 
     """
     import viser
 
+    _guard_websockets()
     requested = DEFAULT_PORT if port is None else int(port)
     # viser prints a banner with rich on standard output; the callers print their own URL.
     with contextlib.redirect_stdout(io.StringIO()):

@@ -407,7 +407,7 @@ def load(out_dir: str | os.PathLike[str]) -> Recording:
             raise RecordingError(f"{path} is not an MCAP file (no MCAP magic at its start)")
         footer = _walk(buf, sink)
         sink.close()
-    elif raw:
+    elif not _MAGIC.startswith(raw):  # a writer killed within its magic leaves a prefix of it
         raise RecordingError(f"{path} is not an MCAP file ({len(raw)} bytes)")
     problems = list(sink.problems)
     meta = sink.metadata.get("fleet", {})

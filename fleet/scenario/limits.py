@@ -64,17 +64,23 @@ def check_limits(sc: Scenario) -> None:
     p = sc.payload
     if p is not None:
         _check_payload(p)
+    names = [r.name for r in sc.robots]
+    for i, f in enumerate(sc.faults.inject):
+        if f.robot not in names:
+            raise PathError(("faults", "inject", i, "robot"),
+                            f"no robot {f.robot!r}; robots: {', '.join(names)}")
+        if f.t >= sc.duration:
+            raise PathError(("faults", "inject", i, "t"),
+                            f"must be < duration ({sc.duration!r} s), got {f.t!r}")
+        if f.motor is not None and f.kind != "motor_failure":
+            raise PathError(("faults", "inject", i, "motor"), "only for kind motor_failure")
 
 
 def _check_payload(p: Any) -> None:
-    shape = p.shape
-    try:
-        extent = max(math.hypot(x, y) for x, y in shape.outline())
-    except (AttributeError, ValueError, TypeError):
-        extent = 0.0
+    extent = max(_numbers(p.shape.model_dump(mode="python")), default=0.0)
     if extent > MAX_EXTENT:
         raise PathError(("payload", "shape"),
-                        f"extends {extent:.3g} m from its origin, more than the limit of "
+                        f"has a size or coordinate of {extent:.3g} m, more than the limit of "
                         f"{MAX_EXTENT:g} m")
     if p.mass < MIN_MASS:
         raise PathError(("payload", "mass"), f"must be >= {MIN_MASS:g} kg, got {p.mass!r}")
@@ -82,6 +88,19 @@ def _check_payload(p: Any) -> None:
     if inertia is not None and inertia < MIN_INERTIA:
         raise PathError(("payload", "inertia"),
                         f"must be >= {MIN_INERTIA:g} kg m^2, got {inertia!r}")
+
+
+def _numbers(value: Any) -> list[float]:
+    """The magnitudes of every number in plain data."""
+    if isinstance(value, bool):
+        return []
+    if isinstance(value, float | int):
+        return [abs(float(value))]
+    if isinstance(value, Mapping):
+        return [x for v in value.values() for x in _numbers(v)]
+    if isinstance(value, list | tuple):
+        return [x for v in value for x in _numbers(v)]
+    return []
 
 
 def _check_magnitudes(value: Any, path: tuple[str | int, ...]) -> None:

@@ -19,8 +19,8 @@ from pydantic import (
 
 from fleet.scenario.base import NonNegativeFloat, PathError, PositiveFloat, Spec
 
-__all__ = ["FaultsSpec", "MetricsSpec", "RecordingSpec", "TelemetrySpec", "TimeSpec", "ViewerSpec",
-           "ZenohSpec"]
+__all__ = ["FaultsSpec", "InjectSpec", "MetricsSpec", "RecordingSpec", "TelemetrySpec",
+           "TimeSpec", "ViewerSpec", "ZenohSpec"]
 
 _Spec = Spec
 _PathError = PathError
@@ -81,6 +81,25 @@ class MetricsSpec(_Spec):
     )
 
 
+class InjectSpec(_Spec):
+    """A fault injected at a time, the same way in every mode (by the world loop)."""
+
+    robot: Annotated[str, Strict()] = Field(description="The robot it hits.")
+    t: NonNegativeFloat = Field(description="When it starts (s of simulation time).")
+    kind: Literal["crash", "freeze", "sensor_stuck", "sensor_dropout", "motor_failure"] = Field(
+        description="crash: the controller is gone (a fault: faults.policy drives the robot "
+        "from then on); freeze: the controller is not asked and its last command stays "
+        "applied; sensor_stuck: every reading (q, zd, F) stays at its value at t; "
+        "sensor_dropout: the wrist force sensor reads zero; motor_failure: the motor "
+        "delivers no torque.")
+    duration: PositiveFloat | None = Field(
+        None, description="How long it lasts (s); null: to the end of the run (a crash always "
+        "does).")
+    motor: Literal["R", "L", "1", "2"] | None = Field(
+        None, description="motor_failure: which motor (R, L: the wheels; 1, 2: the arm "
+        "joints); null: all four.")
+
+
 class FaultsSpec(_Spec):
     """What the world does with a robot whose controller dies (its liveliness token goes away),
     misses its deadline or reports an error: the robot is faulted for the rest of the run."""
@@ -94,6 +113,9 @@ class FaultsSpec(_Spec):
         "(not complete).")
     brake_gain: PositiveFloat = Field(
         2.0, description="Motor braking gain (N m s/rad) of the brake policy.")
+    inject: tuple[InjectSpec, ...] = Field(
+        (), description="Faults injected on purpose, e.g. [{robot: r1, t: 2.0, kind: crash}]: "
+        "what happens to the load when one robot fails.")
 
 
 _Locator = Annotated[str, Strict(), StringConstraints(pattern=r"^[a-z][a-z0-9-]*/\S+$")]

@@ -41,6 +41,7 @@ import numpy as np
 from fleet.scenario import Scenario
 from fleet.sim.faults import policy_torques
 from fleet.sim.guard import DivergenceError
+from fleet.sim.inject import Injector
 from fleet.sim.status import CommandStatus
 
 __all__ = [
@@ -169,6 +170,7 @@ class WorldLoop:
         self.last: dict[str, Answer] = {}  # the newest good command of every robot
         self.stop_reason: str | None = None
         self.diverged: DivergenceError | None = None
+        self.inject = Injector(f.inject, self.period, world.n_ticks)
         self.wall_time = 0.0
         self.cpu_time = 0.0  # CPU time (s) of this process over the loop, all its threads
         # wall time (s, perf_counter) at the end of every tick, for the step-time statistics
@@ -268,10 +270,19 @@ class WorldLoop:
                 if self.stop_reason is not None:
                     break
                 readings = world.readings()
-                active = self.active
-                link.send(k, readings, active)
+                inj = self.inject
+                if inj:  # faults.inject: what the controllers see and who is asked
+                    inj.begin(k, self)
+                    sent, active = inj.readings(readings, self.active)
+                else:
+                    sent, active = readings, self.active
+                link.send(k, sent, active)
                 if self.delay:
+                    if inj:
+                        pending = inj.answers(pending, self.last)
                     taus, extra = self.applied(k, pending, readings)
+                    if inj:
+                        taus = inj.torques(taus)
                     held = _HeldRow()
                     world.record(held, taus, extra)  # the state of tick k, before the step
                     world.advance(taus)
@@ -284,7 +295,11 @@ class WorldLoop:
                 else:
                     answers, faults = link.gather(k, active)
                     self._take(k, answers, faults)
+                    if inj:
+                        answers = inj.answers(answers, self.last)
                     taus, extra = self.applied(k, answers, readings)
+                    if inj:
+                        taus = inj.torques(taus)
                     self.references(k, answers, extra)
                     world.record(rec, taus, extra)
                     world.advance(taus)
@@ -301,7 +316,7 @@ class WorldLoop:
                 self.event(world.tick, "stopped", reason=self.stop_reason)
             else:
                 self.event(world.tick, "finished")
-        except DivergenceError as d:  # the rows of the ticks before it are written; tick d.tick is not
+        except DivergenceError as d:  # the ticks before d.tick are written, d.tick is not
             outcome = "diverged"
             self.diverged = d
             if held is not None:  # the tick before the blow-up, finite; its references never came

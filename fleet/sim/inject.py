@@ -1,0 +1,113 @@
+"""Faults injected from the scenario (``faults.inject``), applied by the world loop.
+
+Each entry hits one robot from time ``t`` (for ``duration`` s, or to the end). The loop asks
+this module at every tick, between the sensor readings and the link and between the commands
+and the physics, so an injection acts the same way, at the same tick, in every time mode (the
+controllers never know; in ``lockstep`` the recording still equals ``inprocess``'s):
+
+- ``crash``: the robot is faulted (reason ``injected_crash``) and driven by ``faults.policy``
+  from then on, as if its controller had died;
+- ``freeze``: the controller is not sent its readings and its last command stays applied (its
+  ``cmd_age`` grows, no reference is recorded);
+- ``sensor_stuck``: every reading of the robot (``q``, ``zd``, ``F``) stays at its value at the
+  start (its time stamp goes on);
+- ``sensor_dropout``: the wrist force sensor reads zero;
+- ``motor_failure``: the motor (``R``, ``L``, ``1``, ``2``; all four if none is named)
+  delivers no torque, whatever is commanded; the recorded ``tau`` is what acts.
+
+Each injection is an ``injected`` event in the recording when it starts (robot, ``fault``: its kind, tick,
+duration, motor) and an ``injected_end`` event when it ends.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+__all__ = ["Injection", "Injector"]
+
+_MOTORS = {"R": 0, "L": 1, "1": 2, "2": 3}
+Tau = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class Injection:
+    """One entry of ``faults.inject``, in ticks: active for ``start <= k < end``."""
+
+    robot: str
+    kind: str
+    start: int
+    end: int
+    motor: int | None
+    duration: float | None
+
+
+class Injector:
+    """The injections of a run, for a loop of control period ``period`` (s) and ``n_ticks``."""
+
+    def __init__(self, entries: Sequence[Any], period: float, n_ticks: int) -> None:
+        out = []
+        for e in entries:
+            start = math.ceil(e.t / period - 1e-9)
+            end = n_ticks if e.duration is None or e.kind == "crash" else \
+                start + max(1, round(e.duration / period))
+            out.append(Injection(e.robot, e.kind, start, end,
+                                 None if e.motor is None else _MOTORS[e.motor], e.duration))
+        self.items = out
+        self._stuck: dict[str, Any] = {}
+        self._now: list[Injection] = []
+
+    def __bool__(self) -> bool:
+        return bool(self.items)
+
+    def begin(self, k: int, loop: Any) -> None:
+        """Tick ``k`` starts: announce the injections that start or end, fault the crashes."""
+        for inj in self.items:
+            if inj.start == k:
+                loop.event(k, "injected", robot=inj.robot, fault=inj.kind, tick=k,
+                           duration=inj.duration,
+                           motor=None if inj.motor is None else "RL12"[inj.motor])
+                if inj.kind == "crash":
+                    loop.fault(k, inj.robot, "injected_crash")
+            elif inj.end == k:
+                loop.event(k, "injected_end", robot=inj.robot, fault=inj.kind, tick=k)
+                if inj.kind == "sensor_stuck":
+                    self._stuck.pop(inj.robot, None)
+        self._now = [i for i in self.items if i.start <= k < i.end and i.kind != "crash"]
+
+    def readings(self, readings: Mapping[str, Any], active: list[str]
+                 ) -> tuple[dict[str, Any], list[str]]:
+        """The readings handed to the controllers and the robots to ask, under the
+        injections of this tick."""
+        out = dict(readings)
+        frozen = set()
+        for inj in self._now:
+            name = inj.robot
+            r = out[name]
+            if inj.kind == "sensor_stuck":
+                held = self._stuck.setdefault(name, r)
+                out[name] = replace(held, tick=r.tick, t=r.t)
+            elif inj.kind == "sensor_dropout":
+                out[name] = replace(r, F=(0.0, 0.0))
+            elif inj.kind == "freeze":
+                frozen.add(name)
+        return out, ([n for n in active if n not in frozen] if frozen else active)
+
+    def answers(self, answers: dict[str, Any], last: Mapping[str, Any]) -> dict[str, Any]:
+        """``answers`` with every frozen robot's last command held."""
+        for inj in self._now:
+            if inj.kind == "freeze" and inj.robot in last:
+                answers = {**answers, inj.robot: last[inj.robot]}
+        return answers
+
+    def torques(self, taus: dict[str, Tau]) -> dict[str, Tau]:
+        """The torques that act under the motor failures of this tick."""
+        for inj in self._now:
+            if inj.kind == "motor_failure":
+                tau = list(taus[inj.robot])
+                for m in (range(4) if inj.motor is None else (inj.motor,)):
+                    tau[m] = 0.0
+                taus = {**taus, inj.robot: (tau[0], tau[1], tau[2], tau[3])}
+        return taus
