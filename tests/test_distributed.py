@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+import uuid
 from pathlib import Path
 
 import pytest
@@ -64,15 +65,17 @@ def cmdline(pid: int) -> str:
 
 
 class Procs:
-    """Subprocesses of a test, each the leader of its own session."""
+    """Subprocesses of a test, each the leader of its own session; they share one run secret
+    (``FLEET_SECRET``), as the commands of one run on several terminals or hosts do."""
 
     def __init__(self) -> None:
         self.procs: list[subprocess.Popen] = []
+        self.env = {**os.environ, "FLEET_SECRET": uuid.uuid4().hex}
 
     def start(self, *args: str) -> subprocess.Popen:
         p = subprocess.Popen([sys.executable, "-m", "fleet.cli", *args], cwd=ROOT,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             start_new_session=True)
+                             start_new_session=True, env=self.env)
         self.procs.append(p)
         return p
 

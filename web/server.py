@@ -65,7 +65,7 @@ def _guard_websockets() -> None:
         return inner_serve(handler, host, port, **kw)
 
     serve._fleet_guarded = True  # type: ignore[attr-defined]
-    serve_mod.serve = serve
+    serve_mod.serve = serve  # type: ignore[misc,assignment]
 
 
 def start_server(port: int | None = None, host: str = "127.0.0.1", label: str = "fleet",

@@ -15,8 +15,8 @@ controllers never know; in ``lockstep`` the recording still equals ``inprocess``
 - ``motor_failure``: the motor (``R``, ``L``, ``1``, ``2``; all four if none is named)
   delivers no torque, whatever is commanded; the recorded ``tau`` is what acts.
 
-Each injection is an ``injected`` event in the recording when it starts (robot, ``fault``: its kind, tick,
-duration, motor) and an ``injected_end`` event when it ends.
+Each injection is an ``injected`` event in the recording when it starts (robot, ``fault``: its
+kind, tick, duration, motor) and an ``injected_end`` event when it ends.
 """
 
 from __future__ import annotations
