@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from fleet.scenario.schema import Scenario
 
 __all__ = ["MAX_EXTENT", "MAX_MAGNITUDE", "MAX_TICKS", "MIN_DT", "MIN_INERTIA", "MIN_MASS",
-           "check_limits"]
+           "check_limits", "find_huge"]
 
 MIN_DT = 1e-6  # s: the smallest physics step (a million steps per simulated second)
 MAX_TICKS = 10_000_000  # control ticks of one run (2.8 h at 1 kHz; the loop keeps 8 B a tick)
@@ -101,6 +101,26 @@ def _numbers(value: Any) -> list[float]:
     if isinstance(value, list | tuple):
         return [x for v in value for x in _numbers(v)]
     return []
+
+
+def find_huge(data: Any, path: tuple[str | int, ...] = ()
+              ) -> tuple[tuple[str | int, ...], Any] | None:
+    """The first number in plain scenario data (``seed`` aside) that is not finite or beyond
+    :data:`MAX_MAGNITUDE`, with its key path; None if there is none. Iterative: the data may be
+    nested deeply."""
+    stack: list[tuple[tuple[str | int, ...], Any]] = [(path, data)]
+    while stack:
+        p, value = stack.pop()
+        if isinstance(value, bool):
+            continue
+        if isinstance(value, float | int):
+            if p != ("seed",) and (abs(value) > MAX_MAGNITUDE or value != value):
+                return p, value
+        elif isinstance(value, Mapping):
+            stack.extend((p + (k,), v) for k, v in reversed(list(value.items())))
+        elif isinstance(value, list | tuple):
+            stack.extend((p + (i,), v) for i, v in reversed(list(enumerate(value))))
+    return None
 
 
 def _check_magnitudes(value: Any, path: tuple[str | int, ...]) -> None:

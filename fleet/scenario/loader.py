@@ -21,6 +21,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from fleet.scenario.base import Issue, PathError, ScenarioError, format_path
+from fleet.scenario.limits import MAX_MAGNITUDE, find_huge
 from fleet.scenario.models import FAMILIES
 from fleet.scenario.schema import Scenario
 
@@ -116,6 +117,7 @@ def _compose(text: str) -> tuple[_Loader, yaml.Node | None]:
     size = len(text.encode("utf-8", "surrogatepass"))
     if size > MAX_BYTES:
         raise _LimitError(f"the YAML text is {size} bytes, more than the limit of {MAX_BYTES}")
+    _flow_depth(text)
     loader = _Loader(text)  # its reader refuses NUL and other unprintable characters
     try:
         node = loader.get_single_node()
@@ -132,6 +134,21 @@ def _compose(text: str) -> tuple[_Loader, yaml.Node | None]:
             loader.dispose()
             raise
     return loader, node
+
+
+_BRACKETS = re.compile(r"[\[\]{}]")
+
+
+def _flow_depth(text: str) -> None:
+    """Refuse brackets nested beyond :data:`MAX_DEPTH` before the YAML scanner sees them: it
+    looks ahead over every open bracket, at a cost that grows with the square of their number.
+    (Brackets inside quoted strings count too; no scenario nests 64 of them.)"""
+    depth = 0
+    for m in _BRACKETS.finditer(text):
+        depth += 1 if m.group() in "[{" else -1
+        if depth > MAX_DEPTH:
+            raise _LimitError(f"nested too deeply (the limit is {MAX_DEPTH} levels)")
+        depth = max(depth, 0)
 
 
 def _check_graph(root: yaml.Node) -> None:
@@ -310,8 +327,17 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: _Lines) -
         applied.append((path, text))
     if problems:
         raise ScenarioError(source, problems)
+    huge = find_huge(data)
+    if huge is not None:  # before the models: their own checks compute with the values
+        path, value = huge
+        raise ScenarioError(source, [Issue(
+            format_path(path), f"must be at most {MAX_MAGNITUDE:g} in magnitude, got "
+            f"{_describe(value)}", _line(lines, path))])
     try:
         return Scenario.model_validate(data)
+    except (ArithmeticError, RecursionError) as e:  # a value the checks' arithmetic cannot take
+        raise ScenarioError(source, [Issue("", f"a value is out of range for the checks "
+                                           f"({type(e).__name__}: {e})")]) from None
     except ValidationError as e:
         errors = e.errors()
         # A list whose items failed also reports "too short" (no valid items); drop that echo.
