@@ -103,7 +103,8 @@ def test_defaults_are_filled_in():
     assert d["description"] == "" and d["duration"] == 10.0 and d["seed"] == 0
     assert d["time"] == {"physics_dt": 0.001, "control_period": 0.001, "mode": "lockstep",
                          "deadline": 1.0, "actuation_delay": 0}
-    assert d["faults"] == {"policy": "zero_torque", "on_fault": "continue", "brake_gain": 2.0}
+    assert d["faults"] == {"policy": "zero_torque", "on_fault": "continue", "brake_gain": 2.0,
+                           "inject": []}
     assert d["zenoh"] == {"mode": "peer", "listen": [], "connect": [], "lowlatency": True}
     assert d["telemetry"] == {"rate": 30.0}
     assert d["metrics"] == {"settle_time": 2.0}

@@ -330,9 +330,10 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: _Lines) -
     huge = find_huge(data)
     if huge is not None:  # before the models: their own checks compute with the values
         path, value = huge
-        raise ScenarioError(source, [Issue(
-            format_path(path), f"must be at most {MAX_MAGNITUDE:g} in magnitude, got "
-            f"{_describe(value)}", _line(lines, path))])
+        what = (f"expected a finite number, got {_describe(value)}" if
+                isinstance(value, float) and not math.isfinite(value) else
+                f"must be at most {MAX_MAGNITUDE:g} in magnitude, got {_describe(value)}")
+        raise ScenarioError(source, [Issue(format_path(path), what, _line(lines, path))])
     try:
         return Scenario.model_validate(data)
     except (ArithmeticError, RecursionError) as e:  # a value the checks' arithmetic cannot take
