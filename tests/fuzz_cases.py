@@ -91,6 +91,8 @@ def make_case(seed: int) -> tuple[str, list[str], str]:
         b = bytearray(text.encode())
         for _ in range(rng.randint(1, 8)):
             op = rng.random()
+            if not b:
+                b = bytearray(b"\n")
             p = rng.randrange(len(b))
             if op < 0.4:
                 b[p] = rng.randrange(256)
