@@ -3,6 +3,7 @@ telemetry and the live view."""
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 from annotated_types import Ge, Gt, Le
@@ -18,8 +19,8 @@ from pydantic import (
 
 from fleet.scenario.base import NonNegativeFloat, PathError, PositiveFloat, Spec
 
-__all__ = ["FaultsSpec", "MetricsSpec", "RecordingSpec", "TelemetrySpec", "TimeSpec", "ViewerSpec",
-           "ZenohSpec"]
+__all__ = ["FaultsSpec", "InjectSpec", "MetricsSpec", "RecordingSpec", "TelemetrySpec",
+           "TimeSpec", "ViewerSpec", "ZenohSpec"]
 
 _Spec = Spec
 _PathError = PathError
@@ -67,8 +68,8 @@ class TimeSpec(_Spec):
     @classmethod
     def _multiple(cls, period: float, info: ValidationInfo) -> float:
         dt = info.data.get("physics_dt")
-        if dt is None:
-            return period
+        if dt is None or not math.isfinite(period / dt):
+            return period  # a subnormal physics_dt: fleet.scenario.limits names it
         ratio = period / dt
         n = round(ratio)
         if n < 1 or abs(ratio - n) > 1e-9 * ratio:
@@ -92,6 +93,25 @@ class MetricsSpec(_Spec):
     )
 
 
+class InjectSpec(_Spec):
+    """A fault injected at a time, the same way in every mode (by the world loop)."""
+
+    robot: Annotated[str, Strict()] = Field(description="The robot it hits.")
+    t: NonNegativeFloat = Field(description="When it starts (s of simulation time).")
+    kind: Literal["crash", "freeze", "sensor_stuck", "sensor_dropout", "motor_failure"] = Field(
+        description="crash: the controller is gone (a fault: faults.policy drives the robot "
+        "from then on); freeze: the controller is not asked and its last command stays "
+        "applied; sensor_stuck: every reading (q, zd, F) stays at its value at t; "
+        "sensor_dropout: the wrist force sensor reads zero; motor_failure: the motor "
+        "delivers no torque.")
+    duration: PositiveFloat | None = Field(
+        None, description="How long it lasts (s); null: to the end of the run (a crash always "
+        "does).")
+    motor: Literal["R", "L", "1", "2"] | None = Field(
+        None, description="motor_failure: which motor (R, L: the wheels; 1, 2: the arm "
+        "joints); null: all four.")
+
+
 class FaultsSpec(_Spec):
     """What the world does with a robot whose controller dies (its liveliness token goes away),
     misses its deadline or reports an error: the robot is faulted for the rest of the run."""
@@ -105,6 +125,9 @@ class FaultsSpec(_Spec):
         "(not complete).")
     brake_gain: PositiveFloat = Field(
         2.0, description="Motor braking gain (N m s/rad) of the brake policy.")
+    inject: tuple[InjectSpec, ...] = Field(
+        (), description="Faults injected on purpose, e.g. [{robot: r1, t: 2.0, kind: crash}]: "
+        "what happens to the load when one robot fails.")
 
 
 _Locator = Annotated[str, Strict(), StringConstraints(pattern=r"^[a-z][a-z0-9-]*/\S+$")]
