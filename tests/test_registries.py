@@ -68,7 +68,10 @@ EXAMPLES: dict[str, dict[str, tuple[str, Path, dict[str, Any]]]] = {
         "leader_follower": ("robots.0.strategy", TRANSPORT, {"role": "leader"}),
     },
     "sensor noise": {
-        "wrist_noise": ("robots.0.sensors.0", SINGLE, {"std": [0.5, 0.25], "bias": [0.1, 0.0]}),
+        "wrist_noise": ("robots.0.sensors.0", SINGLE, {"std": [0.5, 0.25], "bias": [0.1, 0.0],
+                                                       "bandwidth": 40.0}),
+        "joint_encoders": ("robots.0.sensors.0", SINGLE, {"std": 1e-4, "resolution": 1e-3}),
+        "base_pose_noise": ("robots.0.sensors.0", SINGLE, {"std": [0.01, 0.01, 0.002]}),
     },
     "obstacle": {
         "box": ("environment.obstacles.0", TRANSPORT, {"name": "o", "center": [5.0, 5.0],

@@ -105,7 +105,7 @@ def test_the_sensor_model_owns_a_generator_seeded_by_the_scenario_and_restores_i
     sc = load(ROOT / "scenarios/multi/three_lines.yaml", ("seed=42",))
     model = World(sc).sensors
     assert model.names == ["r1", "r2", "r3"]
-    assert model.snapshot() == np.random.default_rng(42).bit_generator.state
+    assert model.snapshot()["rng"] == np.random.default_rng(42).bit_generator.state
     model.rng.normal(size=3)
     snap = model.snapshot()
     drawn = model.rng.normal(size=5)

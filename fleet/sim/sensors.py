@@ -4,7 +4,8 @@ Every control tick the world hands the sensor model the true state of the tick
 (:class:`TrueState`: every robot's joint state and end-effector forces) and gets back each
 robot's :class:`Reading` (its joint state ``q``, ``zd`` and its wrist force ``F``). The model
 owns a ``numpy.random.Generator`` seeded with the scenario's ``seed``, so a run with noise
-records the same bits in every mode; the generator's state is part of :meth:`SensorModel.snapshot`.
+records the same bits in every mode; the generator's state and the noise models' own states
+(a sensor's filter) are :meth:`SensorModel.snapshot`.
 
 Noiseless by default: the readings are the true values, bit for bit. Each robot's noise models
 are the ``robots[i].sensors`` of its scenario (:mod:`robot.sensors`, where a new kind is one
@@ -72,6 +73,8 @@ class SensorModel:
                                      f"parts: {list(CHANNELS)}")
         self._noiseless = not any(self.noise)
         self.rng = np.random.default_rng(seed)
+        # the models' own states, robot by robot, model by model (None: a model without)
+        self.states: list[list[Any]] = [[m.start() for m in models] for models in self.noise]
 
     def measure(self, truth: TrueState) -> dict[str, Reading]:
         """Every robot's reading of ``truth``."""
@@ -82,18 +85,25 @@ class SensorModel:
         rng = self.rng
         out = {}
         # robot by robot, model by model: the order of the draws is part of the bits
-        for name, models, q, zd, f in zip(self.names, self.noise, truth.q, truth.zd,
-                                          truth.forces):
+        for name, models, states, q, zd, f in zip(self.names, self.noise, self.states, truth.q,
+                                                  truth.zd, truth.forces):
             parts: dict[str, tuple[float, ...]] = {"q": tuple(q), "zd": tuple(zd),
                                                   "F": f.measured}
-            for m in models:
-                parts[m.part] = m.apply(parts[m.part], t, rng)
+            for j, m in enumerate(models):
+                state = states[j]
+                if state is None:
+                    parts[m.part] = m.apply(parts[m.part], t, rng)
+                else:
+                    parts[m.part], states[j] = m.step(parts[m.part], t, rng, state)
             out[name] = Reading(tick, t, parts["q"], parts["zd"], parts["F"])  # type: ignore[arg-type]
         return out
 
     def snapshot(self) -> dict[str, Any]:
-        """The generator's state, for :meth:`restore`."""
-        return self.rng.bit_generator.state
+        """The generator's state (``rng``) and the noise models' own (``models``: per robot,
+        per model; None for a model without), for :meth:`restore`."""
+        return {"rng": self.rng.bit_generator.state,
+                "models": [list(states) for states in self.states]}
 
     def restore(self, state: Mapping[str, Any]) -> None:
-        self.rng.bit_generator.state = dict(state)
+        self.rng.bit_generator.state = dict(state["rng"])
+        self.states = [list(states) for states in state["models"]]
