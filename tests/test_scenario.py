@@ -426,7 +426,7 @@ def test_good_overrides():
         ("robots..0.name=x", "bad key path"),
         ("robots.0.controller.gains.kv =[1", "not valid YAML"),
         ("robots.5.name=x", "robots has 2 item(s)"),
-        ("robots.name=x", "robots is a list"),
+        ("robots.name=x", "robots has no item named 'name'"),  # robots by name
         ("duration.x=1", "duration is not a mapping"),
         ("seed.0=1", "seed is not a list"),
         ("cargo.0.mass=1", "cargo is not in the scenario"),

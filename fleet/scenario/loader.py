@@ -144,20 +144,27 @@ def _line_map(node: yaml.Node, path: tuple[str | int, ...], out: _Lines, active:
 
 
 # -------------------------------------------------------------------------------- overrides
-_SEGMENT = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*|[0-9]+")
+_SEGMENT = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*|\*")
+
+Segment = str | int
+"""A key path segment: a key, a list index, ``"*"`` (every item of a list) or, in a list of
+named items (robots, walls, obstacles), an item's name."""
 
 
-def parse_override(text: str) -> tuple[tuple[str | int, ...], Any]:
-    """``"robots.0.controller.gains.kv=20"`` -> ``(("robots", 0, ...), 20)``."""
+def parse_override(text: str) -> tuple[tuple[Segment, ...], Any]:
+    """``"robots.0.controller.gains.kv=20"`` -> ``(("robots", 0, ...), 20)``.
+
+    In a list, a number is an index, ``*`` every item (``robots.*.strategy.kind=squeeze``) and
+    any other segment the item of that ``name`` (``robots.rear.anchor_belief=[-0.7, 0]``)."""
     key, eq, raw = text.partition("=")
     if not eq:
         raise ValueError("expected KEY.PATH=VALUE")
-    dotted = re.sub(r"\[([0-9]+)\]", r".\1", key.strip())
+    dotted = re.sub(r"\[([0-9]+|\*)\]", r".\1", key.strip())
     segments = dotted.split(".")
     if not all(_SEGMENT.fullmatch(s) for s in segments):
         raise ValueError(
-            f"bad key path {key.strip()!r}: expected keys and list indices separated by dots, "
-            "e.g. robots.0.controller.gains.kv"
+            f"bad key path {key.strip()!r}: expected keys, list indices, * or item names "
+            "separated by dots, e.g. robots.0.controller.gains.kv or robots.*.strategy.kind"
         )
     try:
         value = yaml.load(raw, Loader=_Loader)  # a SafeLoader subclass
@@ -166,33 +173,56 @@ def parse_override(text: str) -> tuple[tuple[str | int, ...], Any]:
     return tuple(int(s) if s.isdigit() else s for s in segments), value
 
 
-def apply_override(data: Any, path: tuple[str | int, ...], value: Any) -> None:
-    node = data
-    for i, part in enumerate(path):
-        here = format_path(path[:i]) or "the top level"
-        last = i == len(path) - 1
-        if isinstance(part, int):
-            if not isinstance(node, list):
-                raise ValueError(f"{here} is not a list, so it has no item [{part}]")
+def apply_override(data: Any, path: tuple[Segment, ...], value: Any) -> list[tuple[Segment, ...]]:
+    """Set ``value`` at ``path`` in ``data`` (in place); returns the indexed paths it set
+    (several with ``*``). ``ValueError`` names what is not there."""
+    done: list[tuple[Segment, ...]] = []
+    _apply(data, path, value, (), done)
+    return done
+
+
+def _apply(node: Any, path: tuple[Segment, ...], value: Any, here: tuple[Segment, ...],
+           done: list[tuple[Segment, ...]]) -> None:
+    part, rest = path[0], path[1:]
+    where = format_path(here) or "the top level"
+    if isinstance(node, list):
+        if part == "*":
+            indices: list[int] = list(range(len(node)))
+        elif isinstance(part, int):
             if part >= len(node):
-                raise ValueError(f"{here} has {len(node)} item(s), so it has no item [{part}]")
-            if last:
-                node[part] = value
-            else:
-                node = node[part]
+                raise ValueError(f"{where} has {len(node)} item(s), so it has no item [{part}]")
+            indices = [part]
         else:
-            if not isinstance(node, dict):
-                kind = "a list (use an index)" if isinstance(node, list) else "not a mapping"
-                raise ValueError(f"{here} is {kind}, so it has no key {part!r}")
-            if last:
-                node[part] = value
+            names = [item.get("name") for item in node if isinstance(item, dict)]
+            if part not in names:
+                known = ", ".join(str(n) for n in names if n is not None)
+                raise ValueError(f"{where} has no item named {part!r}"
+                                 + (f" (names: {known})" if known else " (its items have no "
+                                    "names: use an index)")
+                                 + _did_you_mean(str(part), [str(n) for n in names if n]))
+            indices = [names.index(part)]
+        for i in indices:
+            if rest:
+                _apply(node[i], rest, copy.deepcopy(value), here + (i,), done)
             else:
-                if part not in node:
-                    if isinstance(path[i + 1], int):
-                        raise ValueError(f"{format_path(path[:i + 1])} is not in the scenario, "
-                                         f"so it has no item [{path[i + 1]}]")
-                    node[part] = {}  # a block left out of the file: validation checks its keys
-                node = node[part]
+                node[i] = copy.deepcopy(value)
+                done.append(here + (i,))
+        return
+    if isinstance(part, int) or part == "*":
+        what = f"item [{part}]" if isinstance(part, int) else "items (*)"
+        raise ValueError(f"{where} is not a list, so it has no {what}")
+    if not isinstance(node, dict):
+        raise ValueError(f"{where} is not a mapping, so it has no key {part!r}")
+    if not rest:
+        node[part] = value
+        done.append(here + (part,))
+        return
+    if part not in node:
+        if isinstance(rest[0], int) or rest[0] == "*":
+            raise ValueError(f"{format_path(here + (part,))} is not in the scenario, "
+                             f"so it has no item [{rest[0]}]")
+        node[part] = {}  # a block left out of the file: validation checks its keys
+    _apply(node[part], rest, value, here + (part,), done)
 
 
 # --------------------------------------------------------------------------------- validation
@@ -210,11 +240,11 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: _Lines) -
     for text in overrides:
         try:
             path, value = parse_override(text)
-            apply_override(data, path, value)
+            paths = apply_override(data, path, value)
         except ValueError as e:
             problems.append(Issue("", f"override {text!r}: {e}"))
             continue
-        applied.append((path, text))
+        applied += [(p, text) for p in paths]
     if problems:
         raise ScenarioError(source, problems)
     try:
