@@ -323,3 +323,21 @@ def test_fleet_control_pauses_resumes_and_stops_a_run(procs, tmp_path):
     kinds = [e["kind"] for e in load_recording(tmp_path).events]
     assert kinds[0] == "started" and kinds[-1] == "stopped"
     assert "paused" in kinds and "resumed" in kinds
+
+
+def test_noise_and_a_channel_over_zenoh_record_what_inprocess_records(procs, tmp_path):
+    """The same seed, the same bits: sensor noise of every kind and a lossy, late channel."""
+    more = ["seed=3", "robots.*.sensors=[{kind: wrist_noise, std: [0.2, 0.2], bandwidth: 50}, "
+            "{kind: joint_encoders, std: 1e-5, resolution: 1e-4}, "
+            "{kind: base_pose_noise, std: [1e-4, 1e-4, 1e-4]}]",
+            "channel.sensors.latency=1", "channel.sensors.jitter=1", "channel.sensors.loss=0.1",
+            "channel.commands.latency=2", "channel.commands.loss=0.1"]
+    runs = {}
+    for mode in ("lockstep", "inprocess"):
+        r = procs.run("run", THREE, "--headless", "-q", "--mode", mode, "--out",
+                      str(tmp_path / mode), *sets(0.5, *more))
+        assert r.returncode == 0, r.stderr
+        runs[mode] = load_recording(tmp_path / mode)
+    same_bits(runs["lockstep"], runs["inprocess"])
+    summary = json.loads((tmp_path / "lockstep" / "summary.json").read_text())
+    assert all(r["command_lost"] > 0 for r in summary["robots"].values())

@@ -68,6 +68,10 @@ def _robot_summary(track: RobotTrack, settle_time: float) -> dict[str, Any]:
         out["tau_max"] = [_float(v) for v in np.max(np.abs(track.tau), axis=0)]
     else:
         out["tau_max"] = None
+    # the channel's losses (fleet.sim.channel), where the run had a channel
+    for field, key in (("sensor_lost", "sensor_lost"), ("cmd_lost", "command_lost")):
+        if field in track:
+            out[key] = int(np.sum(track[field]))
     if "F_meas" in track and len(track):
         out["ee_force_max"] = _float(np.max(_row_norms(track.F_meas)))
     else:

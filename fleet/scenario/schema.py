@@ -70,6 +70,7 @@ from fleet.scenario.base import (
 )
 from fleet.scenario.models import FAMILIES, spec_model, tagged_union
 from fleet.scenario.settings import (
+    ChannelSpec,
     FaultsSpec,
     MetricsSpec,
     RecordingSpec,
@@ -438,6 +439,8 @@ class Scenario(_Spec):
     metrics: MetricsSpec = Field(default_factory=MetricsSpec, description="Scoring.")
     faults: FaultsSpec = Field(default_factory=FaultsSpec,
                                description="What happens to a robot whose controller fails.")
+    channel: ChannelSpec = Field(default_factory=ChannelSpec, description="Latency, jitter "
+                                 "and loss between the world and the controllers.")
     zenoh: ZenohSpec = Field(default_factory=ZenohSpec,
                              description="Zenoh endpoints of the distributed modes.")
     telemetry: TelemetrySpec = Field(default_factory=TelemetrySpec,

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from annotated_types import Ge, Gt, Le
+from annotated_types import Ge, Gt, Le, Lt
 from pydantic import (
     AllowInfNan,
     Field,
@@ -18,8 +18,8 @@ from pydantic import (
 
 from fleet.scenario.base import NonNegativeFloat, PathError, PositiveFloat, Spec
 
-__all__ = ["FaultsSpec", "MetricsSpec", "RecordingSpec", "TelemetrySpec", "TimeSpec", "ViewerSpec",
-           "ZenohSpec"]
+__all__ = ["ChannelSpec", "FaultsSpec", "LinkSpec", "MetricsSpec", "RecordingSpec",
+           "TelemetrySpec", "TimeSpec", "ViewerSpec", "ZenohSpec"]
 
 _Spec = Spec
 _PathError = PathError
@@ -93,6 +93,40 @@ class FaultsSpec(_Spec):
         "(not complete).")
     brake_gain: PositiveFloat = Field(
         2.0, description="Motor braking gain (N m s/rad) of the brake policy.")
+
+
+class LinkSpec(_Spec):
+    """One direction of the channel between the world and every controller, in control ticks;
+    each message is delayed by ``latency`` plus a whole number of ticks drawn uniformly from
+    ``0 .. jitter``, and lost with probability ``loss`` (draws from the scenario's ``seed``)."""
+
+    latency: Annotated[int, Strict(), Ge(0), Le(1000)] = Field(
+        0, description="Delay of every message (control ticks).")
+    jitter: Annotated[int, Strict(), Ge(0), Le(1000)] = Field(
+        0, description="Extra delay drawn per message, uniform over 0 .. jitter (control "
+        "ticks); a message overtaken by a newer one is dropped.")
+    loss: Annotated[float, Strict(), AllowInfNan(False), Ge(0), Lt(1)] = Field(
+        0.0, description="Probability that a message is lost (0 <= loss < 1).")
+
+    @property
+    def ideal(self) -> bool:
+        return self.latency == 0 and self.jitter == 0 and self.loss == 0
+
+
+class ChannelSpec(_Spec):
+    """The communication between the world and the controllers, simulated by the world loop
+    in every time mode alike (so lockstep still records what inprocess records): a robot
+    without a new reading computes nothing that tick, one without a new command holds the last
+    one (``cmd_age`` grows). Ideal by default."""
+
+    sensors: LinkSpec = Field(default_factory=LinkSpec,
+                              description="World to controller: each robot's reading.")
+    commands: LinkSpec = Field(default_factory=LinkSpec,
+                               description="Controller to world: each robot's command.")
+
+    @property
+    def ideal(self) -> bool:
+        return self.sensors.ideal and self.commands.ideal
 
 
 _Locator = Annotated[str, Strict(), StringConstraints(pattern=r"^[a-z][a-z0-9-]*/\S+$")]

@@ -23,6 +23,10 @@ the recorded tick; NaN where no controller command is applied (faulted, before t
 command) or none was computed from that reading. With an actuation delay that reference
 arrives after the tick's physics has run, so the tick's row is written only then (its state
 as it was before the physics step).
+
+With a ``channel`` block (latency, jitter, loss between the world and the controllers) the loop
+hands readings and commands through a :class:`fleet.sim.channel.Channel` at three marked
+points (``# channel``); it is None for an ideal channel, and the loop is then as above.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from fleet.scenario import Scenario
+from fleet.sim.channel import RowDelay, make_channel
 from fleet.sim.faults import policy_torques
 from fleet.sim.status import CommandStatus
 
@@ -172,6 +177,7 @@ class WorldLoop:
         # wall time (s, perf_counter) at the end of every tick, for the step-time statistics
         self.tick_ends = np.zeros(world.n_ticks + 1)
         self.ticks_done = 0
+        self.channel = make_channel(scenario, world.names, self.period)
 
     # -------------------------------------------------------------------------- events
     def event(self, at: int, kind: str, **data: Any) -> None:
@@ -229,6 +235,13 @@ class WorldLoop:
                 row["ee_des"], row["ee_vel_des"] = a.x_d, a.xd_d
                 row["F_des"], row["axle_des"] = a.F_d, a.axle_d
 
+    def _with_channel(self, extra: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        """``extra`` with the channel's recorded fields of the tick added (channel)."""
+        if self.channel is not None:
+            for name, f in self.channel.fields().items():
+                extra[name].update(f)
+        return extra
+
     def _take(self, tick: int, answers: dict[str, Answer], faults: dict[str, str]) -> None:
         for name, reason in faults.items():
             self.fault(tick, name, reason)
@@ -249,6 +262,8 @@ class WorldLoop:
         ends[0] = wall0
         pending: dict[str, Answer] = {}
         held: _HeldRow | None = None  # a tick's row waiting for its references (delay)
+        chan = self.channel
+        rows = RowDelay(chan.depth) if chan is not None else None
         try:
             for k in range(world.n_ticks):
                 if self.monitor is not None:
@@ -264,24 +279,47 @@ class WorldLoop:
                     break
                 readings = world.readings()
                 active = self.active
-                link.send(k, readings, active)
+                sent = readings
+                if chan is not None:  # channel: the readings that arrive now, to whom
+                    sent, active = chan.deliver(k, readings, active)
+                link.send(k, sent, active)
                 if self.delay:
                     taus, extra = self.applied(k, pending, readings)
                     held = _HeldRow()
-                    world.record(held, taus, extra)  # the state of tick k, before the step
+                    world.record(held, taus, self._with_channel(extra))  # before the step
                     world.advance(taus)
                     answers, faults = link.gather(k, active)
+                    computed = answers
+                    if chan is not None:  # channel: what the controllers computed, what arrives
+                        computed, answers = chan.commands(k, k + 1, answers)
                     self._take(k, answers, faults)
-                    self.references(k, answers, held.robots)
-                    held.write(rec)
+                    if rows is None:
+                        self.references(k, answers, held.robots)
+                        held.write(rec)
+                    else:
+                        rows.hold(k, held)
+                        held = None
+                        rows.fill(computed, self.references)
+                        rows.release(k, rec)
                     held = None
                     pending = {n: a for n, a in answers.items() if n not in self.faulted}
                 else:
                     answers, faults = link.gather(k, active)
+                    computed = answers
+                    if chan is not None:  # channel: what the controllers computed, what arrives
+                        computed, answers = chan.commands(k, k, answers)
                     self._take(k, answers, faults)
                     taus, extra = self.applied(k, answers, readings)
-                    self.references(k, answers, extra)
-                    world.record(rec, taus, extra)
+                    if rows is None:
+                        self.references(k, answers, extra)
+                        world.record(rec, taus, extra)
+                    else:
+                        held = _HeldRow()
+                        world.record(held, taus, self._with_channel(extra))
+                        rows.hold(k, held)
+                        held = None
+                        rows.fill(computed, self.references)
+                        rows.release(k, rec)
                     world.advance(taus)
                 for kind, data in world.pop_events():
                     rec.event(world.t, kind, **data)
@@ -291,6 +329,8 @@ class WorldLoop:
                     self.pace(k + 1)
                 ends[k + 1] = time.perf_counter()
                 self.ticks_done = k + 1
+            if rows is not None:
+                rows.flush(rec)
             if self.stop_reason is not None:
                 outcome = "stopped"
                 self.event(world.tick, "stopped", reason=self.stop_reason)
@@ -300,6 +340,8 @@ class WorldLoop:
             outcome = "interrupted"
             if held is not None:  # the tick's state is kept; its references never came
                 held.write(rec)
+            if rows is not None:
+                rows.flush(rec)
             self.event(world.tick, "interrupted")
         finally:
             self.wall_time = time.perf_counter() - wall0
