@@ -207,7 +207,66 @@ def cmd_compare(args: argparse.Namespace) -> int:
     except ValueError as e:  # not a transport scenario
         print(f"error: {e}", file=sys.stderr)
         return 2
-    print(format_table(rows))
+    if args.json:
+        from fleet.output.compare import format_json
+
+        print(format_json(rows))
+    elif args.csv:
+        from fleet.output.compare import format_csv
+
+        print(format_csv(rows))
+    else:
+        print(format_table(rows))
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    if args.spec == "report":
+        return _sweep_report(args)
+    if args.dir is not None:
+        print(f"error: unexpected argument {args.dir!r} (fleet sweep SPEC.yaml --out DIR, or "
+              "fleet sweep report DIR)", file=sys.stderr)
+        return 2
+    from fleet.study import SweepError, load_sweep, run_sweep
+
+    try:
+        sweep = load_sweep(args.spec, args.set or [])
+    except SweepError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else Path("runs") / f"sweep-{sweep.name}"
+    points, seeds = len({r.point for r in sweep.runs}), len({r.seed for r in sweep.runs})
+    print(f"sweep {sweep.name}: {len(sweep.runs)} runs ({points} points x {seeds} seeds), all "
+          f"validated; into {out}/", file=sys.stderr)
+    try:
+        rows = run_sweep(sweep, out, jobs=args.jobs, backend=args.backend,
+                         address=args.address, keep=args.keep,
+                         retry_failed=args.retry_failed, progress=not args.quiet)
+    except RuntimeError as e:  # e.g. the ray backend without ray
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    bad = [r for r in rows if r.get("status") != "ok"]
+    print(f"wrote {out}/results.csv ({len(rows)} rows, {len(bad)} not ok)")
+    for r in bad:
+        print(f"  point {r['point']} seed {r['seed']}: {r['status']}: {r.get('error')}")
+    return 0
+
+
+def _sweep_report(args: argparse.Namespace) -> int:
+    from fleet.study.report import write_report
+
+    if args.dir is None:
+        print("error: fleet sweep report DIR: which sweep folder?", file=sys.stderr)
+        return 2
+    try:
+        figures, table, text = write_report(args.dir, args.metric, args.x, args.by)
+    except (FileNotFoundError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(text)
+    for f in figures:
+        print(f"figure {f}")
+    print(f"table {table}")
     return 0
 
 
@@ -320,8 +379,39 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("files", nargs="+", help="transport scenario files")
     cp.add_argument("--out", help="folder for the runs (default: runs/compare)")
     cp.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
-                    help="override applied to every scenario")
+                    help="override applied to every scenario (robots.*.KEY and "
+                    "robots.NAME.KEY too)")
+    fmt = cp.add_mutually_exclusive_group()
+    fmt.add_argument("--json", action="store_true", help="print the table as JSON")
+    fmt.add_argument("--csv", action="store_true", help="print the table as CSV (one column "
+                     "per robot for the per-robot metrics)")
     cp.set_defaults(func=cmd_compare)
+
+    sw = sub.add_parser("sweep", help="run a study: scenarios over parameters and seeds "
+                        "(fleet sweep SPEC.yaml --out DIR), or draw its figures and table "
+                        "(fleet sweep report DIR)")
+    sw.add_argument("spec", help="the sweep file (or 'report')")
+    sw.add_argument("dir", nargs="?", help="with 'report': the sweep's folder")
+    sw.add_argument("--out", help="the sweep's folder (default: runs/sweep-<name>)")
+    sw.add_argument("--jobs", type=int, default=1, metavar="N",
+                    help="local worker processes, alive across runs (default 1; 0: in this "
+                    "process; with --backend ray: most runs at once)")
+    sw.add_argument("--backend", choices=["local", "ray"], default="local",
+                    help="local workers, or Ray (pip install 'fleet[ray]')")
+    sw.add_argument("--address", help="with --backend ray: an existing cluster (default: a "
+                    "local Ray instance, started and stopped here)")
+    sw.add_argument("--keep", choices=["all", "summary"], default="summary",
+                    help="of each run's folder, keep everything or only its summary and "
+                    "scenario (default)")
+    sw.add_argument("--retry-failed", action="store_true",
+                    help="run again the runs whose row is not ok (done runs are skipped)")
+    sw.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                    help="override applied to every run (as in fleet run --set)")
+    sw.add_argument("--metric", help="report: one metric's figure")
+    sw.add_argument("--x", help="report: the parameter on the x axis")
+    sw.add_argument("--by", help="report: one line per value of this parameter")
+    sw.add_argument("-q", "--quiet", action="store_true", help="no progress line")
+    sw.set_defaults(func=cmd_sweep)
 
     rp = sub.add_parser("report", help="draw the figures of a recorded run")
     rp.add_argument("dir", help="run folder")

@@ -21,12 +21,15 @@ ALLOWED = {
     "fleet.sim": {"robot", "payload", "fleet.scenario", "fleet.recording"},
     "fleet.runtime": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim"},
     "fleet.output": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim"},
+    # studies: sweeps run scenarios (in process, or distributed through the runtime); no view
+    "fleet.study": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim",
+                    "fleet.runtime", "fleet.output"},
     "web": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim",
             "fleet.runtime"},
     "fleet.cli": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim",
-                  "fleet.runtime", "fleet.output", "web", "fleet"},
+                  "fleet.runtime", "fleet.output", "fleet.study", "web", "fleet"},
     "fleet": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim",
-              "fleet.runtime", "fleet.output"},
+              "fleet.runtime", "fleet.output", "fleet.study"},
 }
 
 

@@ -16,7 +16,7 @@ from fleet.recording import load as load_recording
 from fleet.scenario import load
 from fleet.sim.runner import run
 
-__all__ = ["compare", "format_table"]
+__all__ = ["compare", "flat_rows", "format_csv", "format_json", "format_table"]
 
 COLUMNS = (
     ("internal_rms", "internal force rms (N, settled)"),
@@ -74,3 +74,47 @@ def format_table(rows: Sequence[dict]) -> str:
         lines.append(f"| {r['scenario']} ({' / '.join(r['robots'])}) | "
                      + " | ".join(fmt(r[k]) for k, _ in COLUMNS) + " |")
     return "\n".join(lines)
+
+
+def flat_rows(rows: Sequence[dict]) -> list[dict]:
+    """:func:`compare` rows with one column per robot for the per-robot metrics
+    (``shares.<robot>``, ``force_error_rms.<robot>``) instead of lists."""
+    out = []
+    for r in rows:
+        flat = {k: v for k, v in r.items() if k not in ("shares", "force_error_rms", "robots")}
+        flat["robots"] = " ".join(r["robots"])
+        for key in ("shares", "force_error_rms"):
+            for name, v in zip(r["robots"], r[key]):
+                flat[f"{key}.{name}"] = v
+        out.append(flat)
+    return out
+
+
+def format_json(rows: Sequence[dict]) -> str:
+    """:func:`compare` rows as JSON (a list of objects, per-robot metrics as lists in robot
+    order, NaN as null)."""
+    import json
+    import math
+
+    def clean(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, list):
+            return [clean(x) for x in v]
+        return v
+
+    return json.dumps([{k: clean(v) for k, v in r.items()} for r in rows], indent=2)
+
+
+def format_csv(rows: Sequence[dict]) -> str:
+    """:func:`compare` rows as CSV (:func:`flat_rows`: one column per robot metric)."""
+    import csv
+    import io
+
+    flat = flat_rows(rows)
+    cols = list(dict.fromkeys(k for r in flat for k in r))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    w.writerows(flat)
+    return buf.getvalue().rstrip("\n")

@@ -1,0 +1,112 @@
+"""Where a sweep's runs execute: local worker processes that stay alive across runs, a Ray
+cluster, or the calling process. Every executor takes the same tasks
+(:func:`fleet.study.worker.run_task`) and yields rows as runs finish, in any order; the rows
+are the same bits whichever ran them (a run is deterministic).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any, Protocol
+
+from fleet.study.worker import run_task, warm
+
+__all__ = ["Executor", "InlineExecutor", "LocalExecutor", "RayExecutor", "make_executor"]
+
+
+class Executor(Protocol):
+    def run(self, tasks: Sequence[dict[str, Any]]) -> Iterator[dict[str, Any]]:
+        """The row of every task, as each finishes."""
+        ...
+
+    def close(self) -> None: ...
+
+
+class InlineExecutor:
+    """Every run in the calling process, one after the other (``--jobs 0``)."""
+
+    def run(self, tasks: Sequence[dict[str, Any]]) -> Iterator[dict[str, Any]]:
+        for t in tasks:
+            yield run_task(t)
+
+    def close(self) -> None:
+        pass
+
+
+class LocalExecutor:
+    """``jobs`` worker processes on this machine, started once (``forkserver``: clean
+    processes that import the simulator once, :func:`fleet.study.worker.warm`) and fed one run
+    at a time, so a run never waits for an interpreter to start. At most ``jobs`` runs are in
+    flight, so a stopped sweep leaves nothing queued."""
+
+    def __init__(self, jobs: int) -> None:
+        if jobs < 1:
+            raise ValueError(f"--jobs must be >= 1 for worker processes, got {jobs}")
+        method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() \
+            else "spawn"
+        self.jobs = jobs
+        self.pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context(method),
+                                        initializer=warm)
+
+    def run(self, tasks: Sequence[dict[str, Any]]) -> Iterator[dict[str, Any]]:
+        todo = list(tasks)[::-1]
+        running: set[Future[dict[str, Any]]] = set()
+        while todo or running:
+            while todo and len(running) < self.jobs:
+                running.add(self.pool.submit(run_task, todo.pop()))
+            done, running = wait(running, return_when=FIRST_COMPLETED)
+            for f in done:
+                yield f.result()
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class RayExecutor:
+    """Runs as Ray tasks: on a local Ray instance started here (``address`` None: ``ray.init()``
+    with this machine's cores, stopped again by :meth:`close`) or on the cluster at
+    ``address`` (``auto``, ``ray://host:10001``...). Ray keeps its worker processes across
+    tasks. The cluster's workers need fleet installed (the same version)."""
+
+    def __init__(self, address: str | None = None, jobs: int | None = None) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise RuntimeError("the ray backend needs Ray: pip install 'fleet[ray]'") from None
+        self.ray = ray
+        self.own = not ray.is_initialized()
+        if self.own:
+            if address:
+                ray.init(address=address, log_to_driver=False)
+            else:
+                ray.init(num_cpus=jobs or os.cpu_count() or 1, include_dashboard=False,
+                         log_to_driver=False, object_store_memory=80 * 1024 * 1024)
+        self.remote = ray.remote(num_cpus=1, max_retries=0)(run_task)
+        self.jobs = jobs or max(1, int(ray.cluster_resources().get("CPU", 1)))
+
+    def run(self, tasks: Sequence[dict[str, Any]]) -> Iterator[dict[str, Any]]:
+        ray = self.ray
+        todo = list(tasks)[::-1]
+        running: list[Any] = []
+        while todo or running:
+            while todo and len(running) < self.jobs:
+                running.append(self.remote.remote(todo.pop()))
+            done, running = ray.wait(running, num_returns=1)
+            for ref in done:
+                yield ray.get(ref)
+
+    def close(self) -> None:
+        if self.own:
+            self.ray.shutdown()
+
+
+def make_executor(backend: str, jobs: int, address: str | None = None) -> Executor:
+    """``local`` (``jobs`` worker processes; 0: in this process) or ``ray``."""
+    if backend == "ray":
+        return RayExecutor(address, jobs or None)
+    if backend != "local":
+        raise ValueError(f"unknown backend {backend!r}; known: local, ray")
+    return InlineExecutor() if jobs == 0 else LocalExecutor(jobs)

@@ -1,0 +1,196 @@
+"""The figures and the summary table of a sweep: ``fleet sweep report DIR``.
+
+A figure shows one metric against one parameter (``x``), one line per value of another
+(``by``), each point the mean over the seeds (and over any other parameter that varies) with
+a band from the smallest to the largest value and bars of one standard deviation. By default
+every metric gets a figure, against the first parameter with several numeric values, one line
+per value of the first other parameter that varies. The summary table has one row per
+combination of the parameters (seeds pooled): the number of runs, how many were not ``ok``,
+and each metric's mean and standard deviation over the seeds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fleet.study.sweep import FIXED, TAIL, read_rows
+
+__all__ = ["Figure", "make_figures", "parameters_and_metrics", "summary_table", "write_report"]
+
+Figure = tuple[str, str, str | None]  # metric, x, by
+
+
+def _key(v: Any) -> str:
+    return v if isinstance(v, str) else json.dumps(v)
+
+
+def _number(v: Any) -> float | None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    return float(v) if math.isfinite(v) else None
+
+
+def parameters_and_metrics(rows: Sequence[dict[str, Any]], sweep: dict[str, Any] | None
+                           ) -> tuple[list[str], list[str]]:
+    """The parameter columns (the grid's and the zipped lists') and the metric columns of
+    ``rows``, from the sweep's file (``sweep``; without it every column is taken for a
+    metric). Random parameters are neither: they vary with the seed and are pooled with it."""
+    skip = set(FIXED) | set(TAIL) | {"index", "worker"}
+    cols = list(dict.fromkeys(c for r in rows for c in r if c not in skip))
+    if sweep is not None:
+        params = [p for p in [*(sweep.get("zip") or {}), *(sweep.get("grid") or {})]
+                  if p in cols]
+        drawn = set(sweep.get("random") or {})  # drawn per seed: pooled with the seeds
+        return params, [c for c in cols if c not in params and c not in drawn]
+    return [], cols
+
+
+def _varied(rows: Sequence[dict[str, Any]], col: str) -> list[Any]:
+    return list({_key(r.get(col)): r.get(col) for r in rows}.values())
+
+
+def default_figures(rows: Sequence[dict[str, Any]], params: Sequence[str],
+                    metrics: Sequence[str]) -> list[Figure]:
+    """One figure per metric: against the first parameter with several numeric values, a line
+    per value of the first other parameter that varies."""
+    many = [p for p in params if len(_varied(rows, p)) > 1]
+    numeric = [p for p in many if all(_number(v) is not None for v in _varied(rows, p))]
+    if not numeric:
+        return []
+    x = numeric[0]
+    by = next((p for p in many if p != x), None)
+    return [(m, x, by) for m in metrics]
+
+
+def _groups(rows: Sequence[dict[str, Any]], x: str, by: str | None, metric: str
+            ) -> dict[str, dict[float, list[float]]]:
+    out: dict[str, dict[float, list[float]]] = {}
+    for r in rows:
+        xv, y = _number(r.get(x)), _number(r.get(metric))
+        if xv is None or y is None or r.get("status") != "ok":
+            continue
+        line = _key(r.get(by)) if by is not None else metric
+        out.setdefault(line, {}).setdefault(xv, []).append(y)
+    return out
+
+
+def make_figures(rows: Sequence[dict[str, Any]], figures: Sequence[Figure], out: Path
+                 ) -> list[Path]:
+    """Draw ``figures`` of ``rows`` into ``out`` (PNG, one per figure); their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for metric, x, by in figures:
+        groups = _groups(rows, x, by, metric)
+        if not groups:
+            continue
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        for line, pts in groups.items():
+            xs = sorted(pts)
+            ys = [np.asarray(pts[v]) for v in xs]
+            mean = np.array([y.mean() for y in ys])
+            sd = np.array([y.std() for y in ys])
+            lo, hi = np.array([y.min() for y in ys]), np.array([y.max() for y in ys])
+            n = max(len(y) for y in ys)
+            (h,) = ax.plot(xs, mean, marker="o", label=f"{line}" if by else None)
+            ax.fill_between(xs, lo, hi, color=h.get_color(), alpha=0.15, linewidth=0)
+            ax.errorbar(xs, mean, yerr=sd, fmt="none", ecolor=h.get_color(), capsize=3)
+        ax.set_xlabel(x)
+        ax.set_ylabel(metric)
+        ax.set_title(f"{metric} against {x}" + (f", by {by}" if by else "")
+                     + f"\nmean over {n} seed(s); band: min to max, bars: 1 std", fontsize=9)
+        if by:
+            ax.legend(title=by, fontsize=8)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        name = "".join(c if c.isalnum() or c in "-_." else "_" for c in f"{metric}-vs-{x}")
+        path = out / f"{name}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def summary_table(rows: Sequence[dict[str, Any]], params: Sequence[str],
+                  metrics: Sequence[str]) -> tuple[list[str], list[list[Any]]]:
+    """The summary table's header and rows (see the module docstring)."""
+    groups: dict[tuple[str, ...], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(tuple(_key(r.get(p)) for p in params), []).append(r)
+    head = [*params, "runs", "not ok"]
+    for m in metrics:
+        head += [f"{m} mean", f"{m} std"]
+    body = []
+    for key, rs in groups.items():
+        line: list[Any] = [*key, len(rs), sum(r.get("status") != "ok" for r in rs)]
+        for m in metrics:
+            vals = [v for r in rs if r.get("status") == "ok"
+                    and (v := _number(r.get(m))) is not None]
+            line += [float(np.mean(vals)) if vals else None,
+                     float(np.std(vals)) if vals else None]
+        body.append(line)
+    return head, body
+
+
+def format_markdown(head: Sequence[str], body: Sequence[Sequence[Any]]) -> str:
+    def fmt(v: Any) -> str:
+        if v is None:
+            return ""
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        return str(v)
+
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in body]
+    return "\n".join(lines)
+
+
+def write_report(out: str | Path, metric: str | None = None, x: str | None = None,
+                 by: str | None = None) -> tuple[list[Path], Path, str]:
+    """The figures (``DIR/report/*.png``) and the summary table (``DIR/report/summary.md``,
+    ``summary.csv``) of the sweep in ``out``; returns the figures, the table's path and its
+    Markdown. ``metric``, ``x``, ``by``: one figure of these instead of the defaults."""
+    import csv
+
+    import yaml
+
+    out = Path(out)
+    rows = read_rows(out)
+    if not rows:
+        raise FileNotFoundError(f"{out}: no results of a sweep here ({out}/results.jsonl)")
+    spec_path = out / "sweep.yaml"
+    sweep = yaml.safe_load(spec_path.read_text()) if spec_path.exists() else None
+    params, metrics = parameters_and_metrics(rows, sweep)
+    for name, what in ((x, "parameter"), (by, "parameter"), (metric, "metric")):
+        known = params if what == "parameter" else metrics
+        if name is not None and name not in known:
+            raise ValueError(f"no {what} {name!r} in {out}; {what}s: {', '.join(known)}")
+    if metric or x:
+        default = default_figures(rows, params, metrics)
+        x = x or (default[0][1] if default else None)
+        if x is None:
+            raise ValueError("no numeric parameter to plot against; give --x")
+        figures: list[Figure] = [(m, x, by) for m in ([metric] if metric else metrics)]
+    else:
+        figures = default_figures(rows, params, metrics)
+    report = out / "report"
+    paths = make_figures(rows, figures, report)
+    head, body = summary_table(rows, params, metrics)
+    text = format_markdown(head, body)
+    report.mkdir(parents=True, exist_ok=True)
+    (report / "summary.md").write_text(text + "\n")
+    with (report / "summary.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(head)
+        w.writerows([["" if v is None else v for v in row] for row in body])
+    return paths, report / "summary.md", text

@@ -1,0 +1,211 @@
+"""Running a sweep: the runs not done yet, on an executor, with their rows written as they
+finish.
+
+``DIR/results.jsonl`` gets one line per finished run at once (the sweep's record, typed);
+``DIR/results.csv`` too, and ``DIR/results.parquet`` (with pyarrow: ``fleet[export]``) is
+rewritten from all rows every few seconds and at the end. A row has the run's ``point``,
+``seed``, ``file`` (its base scenario), every parameter (vectors as JSON text in the tables),
+every metric, ``status`` (ok, diverged, stopped, error), ``error``, ``wall_time_s`` (the whole
+run in its worker), ``run_wall_s`` (its world loop), ``digest`` (of the resolved scenario)
+and ``run`` (its folder under ``DIR/runs/``).
+
+Run again, a sweep skips every run whose digest has a row (``retry_failed``: except the rows
+that are not ``ok``): it is resumable after a stop, and adding points or seeds runs only the
+new ones.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+import yaml
+
+from fleet.study.executors import make_executor
+from fleet.study.metrics import DEFAULT_METRICS, DEFAULT_TRANSPORT_METRICS, columns
+from fleet.study.spec import Sweep
+
+__all__ = ["RESULTS", "SweepProgress", "metric_columns", "read_rows", "run_sweep",
+           "table_columns"]
+
+RESULTS = "results"  # DIR/results.{jsonl,csv,parquet}
+PARQUET_EVERY = 5.0  # s of wall time between rewrites of the parquet file while runs finish
+FIXED = ("point", "seed", "file")
+TAIL = ("status", "error", "wall_time_s", "run_wall_s", "digest", "run")
+
+
+def metric_columns(sweep: Sweep) -> list[str]:
+    """The sweep's metric columns (its ``metrics``, or the defaults)."""
+    metrics = sweep.spec.metrics
+    if metrics is None:
+        metrics = list(DEFAULT_METRICS) + (list(DEFAULT_TRANSPORT_METRICS)
+                                           if sweep.transport else [])
+    return columns(metrics, sweep.robots)
+
+
+def table_columns(sweep: Sweep) -> list[str]:
+    """Every column of the results, in order."""
+    return [*FIXED, *(p.name for p in sweep.params), *metric_columns(sweep), *TAIL]
+
+
+class SweepProgress:
+    """One status line: runs done of the total, failures, time left (estimated from the runs
+    done so far and the number of workers). Redrawn in place on a terminal, a line per run
+    otherwise."""
+
+    def __init__(self, name: str, total: int, skipped: int, enabled: bool = True,
+                 stream: TextIO | None = None) -> None:
+        self.name, self.total, self.skipped = name, total, skipped
+        self.enabled = enabled
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.start = time.perf_counter()
+        self.done = 0
+        self.failed = 0
+
+    def line(self) -> str:
+        elapsed = time.perf_counter() - self.start
+        todo = self.total - self.skipped
+        left = (todo - self.done) * elapsed / self.done if self.done else math.nan
+        eta = "?" if math.isnan(left) else _clock(left)
+        return (f"sweep {self.name}: {self.skipped + self.done}/{self.total} runs"
+                f"{f' ({self.skipped} done before)' if self.skipped else ''}, "
+                f"{self.failed} failed, {_clock(elapsed)} elapsed, {eta} left")
+
+    def update(self, row: dict[str, Any]) -> None:
+        self.done += 1
+        self.failed += row.get("status") != "ok"
+        if not self.enabled:
+            return
+        if self.tty:
+            self.stream.write("\r" + self.line().ljust(78))
+        else:
+            self.stream.write(self.line() + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _clock(s: float) -> str:
+    s = int(round(s))
+    if s >= 3600:
+        return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+    return f"{s // 60}:{s % 60:02d}"
+
+
+def read_rows(out: str | Path) -> list[dict[str, Any]]:
+    """The rows recorded in ``DIR/results.jsonl`` (a line cut short by a crash is skipped)."""
+    path = Path(out) / f"{RESULTS}.jsonl"
+    rows = []
+    if path.exists():
+        for line in path.read_text(encoding="utf-8").splitlines():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+    return rows
+
+
+def _cell(v: Any) -> Any:
+    if isinstance(v, (list, dict)):
+        return json.dumps(v)
+    return "" if v is None else v
+
+
+def _write_csv(path: Path, cols: Sequence[str], rows: Sequence[dict[str, Any]]) -> None:
+    tmp = path.with_suffix(".csv.tmp")
+    with tmp.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for r in rows:
+            w.writerow([_cell(r.get(c)) for c in cols])
+    tmp.replace(path)
+
+
+def _append_csv(path: Path, cols: Sequence[str], row: dict[str, Any]) -> None:
+    with path.open("a", newline="", encoding="utf-8") as f:
+        csv.writer(f).writerow([_cell(row.get(c)) for c in cols])
+
+
+def write_parquet(path: Path, cols: Sequence[str], rows: Sequence[dict[str, Any]]) -> bool:
+    """The rows as Parquet (False, writing nothing, without pandas and pyarrow)."""
+    try:
+        import pandas as pd
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return False
+    frame = pd.DataFrame([{c: (json.dumps(r.get(c)) if isinstance(r.get(c), (list, dict))
+                               else r.get(c)) for c in cols} for r in rows], columns=list(cols))
+    tmp = path.with_suffix(".parquet.tmp")
+    frame.to_parquet(tmp, index=False)
+    tmp.replace(path)
+    return True
+
+
+def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "local",
+              address: str | None = None, keep: str = "summary", retry_failed: bool = False,
+              progress: bool = True) -> list[dict[str, Any]]:
+    """Run every run of ``sweep`` not done yet into ``out`` and return all its rows (done
+    before and now, in run order). ``jobs``: local worker processes (0: this process);
+    ``backend``: ``local`` or ``ray`` (``address``: an existing cluster); ``keep``: ``all``
+    (each run's folder) or ``summary`` (its summary and scenario only)."""
+    if keep not in ("all", "summary"):
+        raise ValueError(f"keep must be all or summary, got {keep!r}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sweep.yaml").write_text(yaml.safe_dump(sweep.spec.model_dump(mode="json"),
+                                                   sort_keys=False))
+    cols = table_columns(sweep)
+    metrics = metric_columns(sweep)
+    by_digest = {r["digest"]: r for r in read_rows(out) if "digest" in r}
+    wanted = {r.digest for r in sweep.runs}
+    done = {d for d, r in by_digest.items()
+            if d in wanted and (r.get("status") == "ok" or not retry_failed)}
+    todo = [r for r in sweep.runs if r.digest not in done]
+    csv_path, jsonl = out / f"{RESULTS}.csv", out / f"{RESULTS}.jsonl"
+    parquet = out / f"{RESULTS}.parquet"
+    finished: dict[str, dict[str, Any]] = {d: by_digest[d] for d in done}
+
+    def ordered() -> list[dict[str, Any]]:
+        return [finished[r.digest] for r in sweep.runs if r.digest in finished]
+
+    _write_csv(csv_path, cols, ordered())  # the header (and the rows done before)
+    bar = SweepProgress(sweep.name, len(sweep.runs), len(done), enabled=progress)
+    tasks = [{"index": i, "scenario": r.scenario, "out": str(out / "runs" / r.key),
+              "mode": sweep.spec.mode, "keep": keep, "columns": metrics}
+             for i, r in enumerate(todo)]
+    last_parquet = time.perf_counter()
+    executor = make_executor(backend, jobs, address) if tasks else None
+    try:
+        for result in (executor.run(tasks) if executor is not None else ()):
+            r = todo[result.pop("index")]
+            result.pop("worker", None)
+            row = {"point": r.point, "seed": r.seed, "file": r.file, **r.params, **result,
+                   "digest": r.digest, "run": f"runs/{r.key}"}
+            finished[r.digest] = row
+            with jsonl.open("a", encoding="utf-8") as f:
+                f.write(json.dumps(row) + "\n")
+            _append_csv(csv_path, cols, row)
+            bar.update(row)
+            if time.perf_counter() - last_parquet > PARQUET_EVERY:
+                write_parquet(parquet, cols, ordered())
+                last_parquet = time.perf_counter()
+    finally:
+        if executor is not None:
+            executor.close()
+        bar.close()
+        rows = ordered()
+        _write_csv(csv_path, cols, rows)  # in run order
+        if not write_parquet(parquet, cols, rows) and progress:
+            print("note: results.parquet needs pandas and pyarrow (pip install "
+                  "'fleet[export]'); wrote results.csv", file=sys.stderr)
+    return rows

@@ -1,0 +1,84 @@
+"""One run of a sweep, as a worker process (local or Ray) does it: the resolved scenario in,
+one result row out. A run that fails or diverges is a row with its status and error, never an
+exception: the sweep goes on.
+
+Workers are long-lived: :func:`warm` imports the simulator once when a worker starts, so a run
+costs only its own loop, its recording and its summary.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+__all__ = ["RUN_FILES_KEPT", "run_task", "warm"]
+
+RUN_FILES_KEPT = ("summary.json", "scenario.yaml")  # what --keep summary leaves of a run
+
+
+def warm() -> None:
+    """Import what every run needs (called once per worker process)."""
+    import fleet.recording.summary  # noqa: F401
+    import fleet.sim.runner  # noqa: F401
+    import payload.metrics  # noqa: F401
+
+
+def _status(summary: dict[str, Any]) -> tuple[str, str]:
+    """``ok``, ``diverged`` or ``stopped`` and why, from a run's summary."""
+    events = summary.get("events") or []
+    for e in events:
+        if e.get("kind") == "diverged":
+            return "diverged", str(e.get("reason") or e.get("what") or "diverged")
+    if not summary.get("complete", False):
+        faults = summary.get("faults") or []
+        why = "; ".join(f"fault: robot {f.get('robot')} ({f.get('reason')}) at t = "
+                        f"{f.get('t')}" for f in faults)
+        return "stopped", why or "the run ended before its duration"
+    return "ok", ""
+
+
+def run_task(task: dict[str, Any]) -> dict[str, Any]:
+    """Run ``task`` (``scenario``: resolved data, ``out``: its folder, ``mode``,
+    ``keep``: ``all`` or ``summary``, ``columns``: the metric columns, ``index``) and return its
+    row: ``index``, ``status`` (ok, diverged, stopped, error), ``error``, ``wall_time_s`` (the
+    whole run in the worker), ``run_wall_s`` (its world loop), ``worker`` (pid) and the metric
+    columns."""
+    from fleet.scenario import from_dict
+    from fleet.study.metrics import extract
+
+    start = time.perf_counter()
+    out = Path(task["out"])
+    row: dict[str, Any] = {"index": task["index"], "status": "error", "error": "",
+                           "run_wall_s": None, "worker": os.getpid()}
+    summary: dict[str, Any] = {}
+    try:
+        if out.exists():
+            shutil.rmtree(out)  # a run cut short before: start it anew
+        scenario = from_dict(task["scenario"], source=f"run {out.name}")
+        if task.get("mode", "inprocess") == "inprocess":
+            from fleet.sim.runner import run
+
+            summary = run(scenario, out, progress=False).summary
+        else:
+            from fleet.runtime.supervisor import run_distributed
+
+            summary = run_distributed(scenario, out, progress=False).summary
+        row["status"], row["error"] = _status(summary)
+        row["run_wall_s"] = summary.get("wall_time_s")
+    except Exception as e:  # a run that raises is a row that says why
+        where = traceback.extract_tb(e.__traceback__)[-1]
+        row["error"] = f"{type(e).__name__}: {e} ({Path(where.filename).name}:{where.lineno})"
+        print(f"run {out.name} failed:\n{traceback.format_exc()}", file=sys.stderr)
+    for col in task["columns"]:
+        row[col] = extract(summary, col) if summary else None
+    if task.get("keep", "summary") == "summary" and out.exists():
+        for f in out.iterdir():
+            if f.name not in RUN_FILES_KEPT:
+                shutil.rmtree(f) if f.is_dir() else f.unlink()
+    row["wall_time_s"] = time.perf_counter() - start
+    return row
