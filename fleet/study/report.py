@@ -4,7 +4,8 @@ A figure shows one metric against one parameter (``x``), one line per value of a
 (``by``), each point the mean over the seeds (and over any other parameter that varies) with
 a band from the smallest to the largest value and bars of one standard deviation. By default
 every metric gets a figure, against the first parameter with several numeric values, one line
-per value of the first other parameter that varies. The summary table has one row per
+per value of the first other parameter that varies (a logarithmic y axis when the values span
+more than two decades). The summary table has one row per
 combination of the parameters (seeds pooled): the number of runs, how many were not ``ok``,
 and each metric's mean and standard deviation over the seeds.
 """
@@ -105,6 +106,9 @@ def make_figures(rows: Sequence[dict[str, Any]], figures: Sequence[Figure], out:
             (h,) = ax.plot(xs, mean, marker="o", label=f"{line}" if by else None)
             ax.fill_between(xs, lo, hi, color=h.get_color(), alpha=0.15, linewidth=0)
             ax.errorbar(xs, mean, yerr=sd, fmt="none", ecolor=h.get_color(), capsize=3)
+        ys_all = [y for pts in groups.values() for v in pts.values() for y in v]
+        if min(ys_all) > 0 and max(ys_all) > 100 * min(ys_all):
+            ax.set_yscale("log")  # values over more than two decades
         ax.set_xlabel(x)
         ax.set_ylabel(metric)
         ax.set_title(f"{metric} against {x}" + (f", by {by}" if by else "")
@@ -178,6 +182,8 @@ def write_report(out: str | Path, metric: str | None = None, x: str | None = Non
     if metric or x:
         default = default_figures(rows, params, metrics)
         x = x or (default[0][1] if default else None)
+        if by is None and default and default[0][2] != x:
+            by = default[0][2]
         if x is None:
             raise ValueError("no numeric parameter to plot against; give --x")
         figures: list[Figure] = [(m, x, by) for m in ([metric] if metric else metrics)]
