@@ -497,6 +497,20 @@ def _validate(schema: dict[str, Any], value: Any, root: dict[str, Any], where: s
             sub = prefix[i] if i < len(prefix) else schema.get("items")
             if sub is not None:
                 _validate(sub, v, root, f"{where}[{i}]")
+    if "if" in schema:
+        try:
+            _validate(schema["if"], value, root, where)
+        except AssertionError:
+            pass
+        else:
+            _validate(schema.get("then", {}), value, root, where)
+    if "not" in schema:
+        try:
+            _validate(schema["not"], value, root, where)
+        except AssertionError:
+            pass
+        else:
+            raise AssertionError((where, "not"))
     for key in ("anyOf", "oneOf"):
         if key in schema:
             matches = 0
@@ -516,7 +530,8 @@ def test_json_schema_structure():
     assert schema["type"] == "object" and schema["additionalProperties"] is False
     assert {"name", "duration", "time", "metrics", "robots", "environment"} <= set(
         schema["properties"])
-    assert set(schema["required"]) == {"name", "robots"}
+    assert set(schema["then"]["required"]) == {"name", "robots"}  # unless it extends a base
+    assert schema["if"] == {"not": {"required": ["extends"]}}
     defs = schema["$defs"]
     assert "(s)" in schema["properties"]["duration"]["description"]
     assert "(1/s)" in defs["Gains"]["properties"]["kv"]["description"]

@@ -19,11 +19,13 @@ __all__ = ["Issue", "ScenarioError", "Float", "PositiveFloat", "NonNegativeFloat
 @dataclass(frozen=True)
 class Issue:
     """One problem in a scenario: the key path (``robots[0].task.ee``, empty for the whole file),
-    what is wrong, and the 1-based line in the file when known."""
+    what is wrong, and the 1-based line in the file when known; ``source`` names the file when
+    it is not the scenario's own (a base scenario it extends)."""
 
     path: str
     message: str
     line: int | None = None
+    source: str | None = None
 
 
 class ScenarioError(Exception):
@@ -47,7 +49,8 @@ class ScenarioError(Exception):
         )
 
     def _format_issue(self, issue: Issue) -> str:
-        where = self.source if issue.line is None else f"{self.source}:{issue.line}"
+        source = issue.source or self.source
+        where = source if issue.line is None else f"{source}:{issue.line}"
         return f"{where}: {issue.path}: {issue.message}" if issue.path else (
             f"{where}: {issue.message}"
         )

@@ -20,6 +20,7 @@ from typing import Annotated, Any, Union, get_args, get_origin
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from fleet.scenario import compose
 from fleet.scenario.base import Issue, PathError, ScenarioError, format_path
 from fleet.scenario.models import FAMILIES
 from fleet.scenario.schema import Scenario
@@ -47,7 +48,8 @@ def load(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
 
 
 def loads(text: str, source: str = "<string>", overrides: Sequence[str] = ()) -> Scenario:
-    """Validate the scenario in the YAML ``text``; ``source`` names it in error messages."""
+    """Validate the scenario in the YAML ``text``; ``source`` names it in error messages (and
+    is where ``extends`` looks for base files, when it is a file)."""
     data, lines = _parse_yaml(text, source)
     return _validate(data, source, overrides, lines)
 
@@ -61,10 +63,31 @@ def from_dict(
 
 def json_schema() -> dict[str, Any]:
     """JSON Schema (draft 2020-12) of a scenario file, with a description (and unit) on every
-    field, for editors to complete and check YAML. Checks that JSON Schema cannot express
-    (reach, finiteness, period multiples, unique names) are only done by :func:`load`."""
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
-            **Scenario.model_json_schema()}
+    field, for editors to complete and check YAML: the scenario's keys, and what a file may
+    add (``extends``, ``set``, formation items of ``robots``). Checks that JSON Schema cannot
+    express (reach, finiteness, period multiples, unique names) are only done by
+    :func:`load`."""
+    from pydantic.json_schema import models_json_schema
+
+    group, _ = compose.file_schema_models()
+    refs, defs = models_json_schema([(Scenario, "validation"), (group, "validation")],
+                                    ref_template="#/$defs/{model}")
+    schema = dict(defs["$defs"].pop(Scenario.__name__))
+    schema["$defs"] = defs["$defs"]
+    robots = schema["properties"]["robots"]
+    robots["items"] = {"anyOf": [robots["items"], refs[(group, "validation")]]}
+    robots["description"] += " An item with a formation block is a group of robots."
+    schema["properties"][compose.EXTENDS] = {
+        "description": "Base scenario file(s), relative to this file, that this one changes "
+        "(merged in order; robots merge by name).",
+        "anyOf": [{"type": "string"}, {"type": "array", "items": {"type": "string"}}]}
+    schema["properties"][compose.SET] = {
+        "description": "Changes after extends, by the key paths of --set (robots by index or "
+        "name, * for every item): {KEY.PATH: value}.", "type": "object"}
+    # a file that extends another may leave out what its base gives
+    schema["if"] = {"not": {"required": [compose.EXTENDS]}}
+    schema["then"] = {"required": schema.pop("required")}
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema}
 
 
 # ------------------------------------------------------------------------------------- YAML
@@ -97,7 +120,14 @@ _Loader.add_implicit_resolver(
     list("-+0123456789."),
 )
 
-_Lines = dict[tuple[str | int, ...], int]
+class _Lines(dict[tuple[str | int, ...], int]):
+    """The 1-based line of every key path; ``files``: the file of the paths that come from a
+    base scenario; ``expansion``: how expanded formations map back to the file's robots."""
+
+    def __init__(self, *args: Any) -> None:
+        super().__init__(*args)
+        self.files: dict[tuple[str | int, ...], str] = {}
+        self.expansion: compose.Expansion | None = None
 
 
 def _parse_yaml(text: str, source: str) -> tuple[Any, _Lines]:
@@ -120,7 +150,7 @@ def _parse_yaml(text: str, source: str) -> tuple[Any, _Lines]:
         raise ScenarioError(source, [Issue("", f"YAML error: {e}")]) from None
     finally:
         loader.dispose()
-    lines: _Lines = {}
+    lines = _Lines()
     if node is not None:
         _line_map(node, (), lines, set())
     return data, lines
@@ -144,14 +174,25 @@ def _line_map(node: yaml.Node, path: tuple[str | int, ...], out: _Lines, active:
 
 
 # -------------------------------------------------------------------------------- overrides
-_SEGMENT = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*|[0-9]+")
+_SEGMENT = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*|[0-9]+|\*")
 
 
 def parse_override(text: str) -> tuple[tuple[str | int, ...], Any]:
-    """``"robots.0.controller.gains.kv=20"`` -> ``(("robots", 0, ...), 20)``."""
+    """``"robots.0.controller.gains.kv=20"`` -> ``(("robots", 0, ...), 20)``. A list item may
+    also be named (``robots.rear.strategy``: the item whose ``name`` is ``rear``) or be ``*``
+    (every item)."""
     key, eq, raw = text.partition("=")
     if not eq:
         raise ValueError("expected KEY.PATH=VALUE")
+    path = _parse_path(key)
+    try:
+        value = yaml.load(raw, Loader=_Loader)  # a SafeLoader subclass
+    except yaml.YAMLError as e:
+        raise ValueError(f"the value {raw!r} is not valid YAML: {e}") from None
+    return path, value
+
+
+def _parse_path(key: str) -> tuple[str | int, ...]:
     dotted = re.sub(r"\[([0-9]+)\]", r".\1", key.strip())
     segments = dotted.split(".")
     if not all(_SEGMENT.fullmatch(s) for s in segments):
@@ -159,18 +200,31 @@ def parse_override(text: str) -> tuple[tuple[str | int, ...], Any]:
             f"bad key path {key.strip()!r}: expected keys and list indices separated by dots, "
             "e.g. robots.0.controller.gains.kv"
         )
-    try:
-        value = yaml.load(raw, Loader=_Loader)  # a SafeLoader subclass
-    except yaml.YAMLError as e:
-        raise ValueError(f"the value {raw!r} is not valid YAML: {e}") from None
-    return tuple(int(s) if s.isdigit() else s for s in segments), value
+    return tuple(int(s) if s.isdigit() else s for s in segments)
 
 
-def apply_override(data: Any, path: tuple[str | int, ...], value: Any) -> None:
+def _set_entry(data: Any, key: str, value: Any) -> list[tuple[str | int, ...]]:
+    """One entry ``KEY.PATH: value`` of a file's ``set`` block."""
+    return apply_override(data, _parse_path(key), copy.deepcopy(value))
+
+
+def apply_override(data: Any, path: tuple[str | int, ...], value: Any
+                   ) -> list[tuple[str | int, ...]]:
+    """Set ``path`` of ``data`` to ``value``; the key paths set, with indices for names."""
     node = data
+    done: list[str | int] = []
     for i, part in enumerate(path):
         here = format_path(path[:i]) or "the top level"
         last = i == len(path) - 1
+        if isinstance(part, str) and isinstance(node, list):
+            if part == "*":  # every item
+                if last:
+                    node[:] = [copy.deepcopy(value) for _ in node]
+                    return [(*done, k) for k in range(len(node))]
+                return [(*done, k, *p) for k, item in enumerate(node)
+                        for p in apply_override(item, path[i + 1:], copy.deepcopy(value))]
+            part = _named_item(node, part, here)
+        done.append(part)
         if isinstance(part, int):
             if not isinstance(node, list):
                 raise ValueError(f"{here} is not a list, so it has no item [{part}]")
@@ -193,10 +247,46 @@ def apply_override(data: Any, path: tuple[str | int, ...], value: Any) -> None:
                                          f"so it has no item [{path[i + 1]}]")
                     node[part] = {}  # a block left out of the file: validation checks its keys
                 node = node[part]
+    return [tuple(done)]
+
+
+def _named_item(items: list[Any], name: str, here: str) -> int:
+    names = [r.get("name") for r in items if isinstance(r, dict)]
+    for k, item in enumerate(items):
+        if isinstance(item, dict) and item.get("name") == name:
+            return k
+    known = ", ".join(str(n) for n in names if n is not None) or "none"
+    raise ValueError(f"{here} is a list with no item named {name!r} (names: {known}; or use an "
+                     "index)")
 
 
 # --------------------------------------------------------------------------------- validation
-def _validate(data: Any, source: str, overrides: Sequence[str], lines: _Lines) -> Scenario:
+def _read_base(path: Path, named_in: str) -> tuple[Any, _Lines]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(named_in, [Issue("extends", f"cannot read {path}: {e}")]) from None
+    return _parse_yaml(text, str(path))
+
+
+def _compose_issues(e: compose.CompositionError, lines: _Lines,
+                    applied: list[tuple[tuple[str | int, ...], str]]) -> list[Issue]:
+    out = []
+    for p in e.problems:
+        if p.error is not None:
+            out.append(_issue({**p.error, "loc": (*p.path, *p.error["loc"])}, lines, applied,
+                              p.model, len(p.path)))
+        elif e.source is not None:
+            out.append(Issue(format_path(p.path), p.message, e.line, e.source))
+        else:
+            out.append(Issue(format_path(p.path), p.message, _line(lines, p.path),
+                             _file(lines, p.path)))
+    return out
+
+
+def _validate(data: Any, source: str, overrides: Sequence[str], lines: dict[Any, int]
+              ) -> Scenario:
+    lines = lines if isinstance(lines, _Lines) else _Lines(lines)
     if isinstance(overrides, str):
         raise TypeError("overrides must be a sequence of 'KEY.PATH=VALUE' strings, not one string")
     if data is None:
@@ -205,6 +295,13 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: _Lines) -
         raise ScenarioError(source, [Issue(
             "", f"the scenario must be a mapping of keys (name, robots, ...), got "
             f"{_describe(data)}", 1 if lines else None)])
+    try:
+        data, where = compose.resolve(data, lines, source, _read_base, _set_entry)
+    except compose.CompositionError as e:
+        raise ScenarioError(source, _compose_issues(e, lines, [])) from None
+    if where and any(f != source for f, _ in where.values()):
+        lines = _Lines({p: n for p, (_, n) in where.items()})
+        lines.files = {p: f for p, (f, _) in where.items() if f != source}
     applied: list[tuple[tuple[str | int, ...], str]] = []
     problems = []
     for text in overrides:
@@ -218,6 +315,10 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: _Lines) -
     if problems:
         raise ScenarioError(source, problems)
     try:
+        data, lines.expansion = compose.expand(data)
+    except compose.CompositionError as e:
+        raise ScenarioError(source, _compose_issues(e, lines, applied)) from None
+    try:
         return Scenario.model_validate(data)
     except ValidationError as e:
         errors = e.errors()
@@ -230,7 +331,10 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: _Lines) -
         raise ScenarioError(source, issues) from None
 
 
-def _issue(err: Any, lines: _Lines, applied: list[tuple[tuple[str | int, ...], str]]) -> Issue:
+def _issue(err: Any, lines: _Lines, applied: list[tuple[tuple[str | int, ...], str]],
+           root: Any = None, skip: int = 0) -> Issue:
+    """The issue of the pydantic error ``err``, whose location is in ``root`` (the Scenario)
+    below its first ``skip`` parts."""
     loc = tuple(err["loc"])
     kind = err["type"]
     ctx = err.get("ctx") or {}
@@ -239,25 +343,30 @@ def _issue(err: Any, lines: _Lines, applied: list[tuple[tuple[str | int, ...], s
         loc += cause.subpath
     if kind == "missing" and loc and isinstance(loc[-1], int):
         loc, kind = loc[:-1], "too_short"  # a fixed-length vector with items missing
-    path, tp = _walk(loc)
-    message = _message(kind, err, ctx, loc, tp)
+    head, loc = loc[:skip], loc[skip:]
+    path, tp = _walk(loc, root)
+    message = _message(kind, err, ctx, loc, tp, root)
+    path = head + path
     if kind == "union_tag_invalid":
         path = path + ("kind",)
+    if lines.expansion is not None:
+        path, note = lines.expansion.unexpand(path)
+        message += note
     for opath, text in applied:
         # the override set this value or a block holding it, or the value holds the override
         if path[: len(opath)] == opath or (path and opath[: len(path)] == path):
             message += f" (set by override {text!r})"
             break
-    return Issue(format_path(path), message, _line(lines, path))
+    return Issue(format_path(path), message, _line(lines, path), _file(lines, path))
 
 
 def _message(kind: str, err: Any, ctx: Mapping[str, Any], loc: tuple[str | int, ...],
-             tp: Any) -> str:
+             tp: Any, root: Any = None) -> str:
     """What is wrong, in the file's terms; ``loc`` is pydantic's location, ``tp`` the type
     there."""
     given = f", got {_describe(err['input'])}"
     if kind == "extra_forbidden":
-        parent = _single(_walk(loc[:-1])[1])
+        parent = _single(_walk(loc[:-1], root)[1])
         return "unknown key" + _key_hint(str(loc[-1]), parent)
     if kind == "missing":
         return "required key missing"
@@ -352,6 +461,14 @@ def _line(lines: _Lines, path: tuple[str | int, ...]) -> int | None:
     return None
 
 
+def _file(lines: _Lines, path: tuple[str | int, ...]) -> str | None:
+    """The base file ``path``'s line is in (None: the scenario's own)."""
+    for n in range(len(path), -1, -1):
+        if path[:n] in lines:
+            return lines.files.get(path[:n])
+    return None
+
+
 # ------------------------------------------------------------- walking the models along a path
 def _unwrap(tp: Any) -> Any:
     while get_origin(tp) is Annotated:
@@ -401,9 +518,10 @@ def _step(tp: Any, part: str | int) -> tuple[Any, bool]:
     return None, False
 
 
-def _walk(loc: tuple[str | int, ...]) -> tuple[tuple[str | int, ...], Any]:
-    """The user-facing key path of a pydantic location (tags removed) and the type there."""
-    tp: Any = Scenario
+def _walk(loc: tuple[str | int, ...], root: Any = None) -> tuple[tuple[str | int, ...], Any]:
+    """The user-facing key path of a pydantic location (tags removed) and the type there, from
+    ``root`` (default: the Scenario)."""
+    tp: Any = Scenario if root is None else root
     path: list[str | int] = []
     for part in loc:
         if tp is None:

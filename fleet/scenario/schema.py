@@ -51,6 +51,7 @@ from pydantic import (
     Strict,
     StringConstraints,
     ValidationInfo,
+    WithJsonSchema,
     create_model,
     field_validator,
     model_serializer,
@@ -69,6 +70,7 @@ from fleet.scenario.base import (
     Vec2,
 )
 from fleet.scenario.models import FAMILIES, spec_model, tagged_union
+from fleet.scenario.placement import Placement
 from fleet.scenario.settings import (
     FaultsSpec,
     MetricsSpec,
@@ -124,6 +126,7 @@ if TYPE_CHECKING:
     FrictionSpec: TypeAlias = Any
     FootprintSpec: TypeAlias = Any
     NoiseSpec: TypeAlias = Any
+    PlacementSpec: TypeAlias = Any
 else:
     TrajectorySpec = tagged_union(TRAJECTORIES, Path, "trajectory", "Path")
     DisturbanceSpec = tagged_union(DISTURBANCES, Disturbance, "disturbance", "Disturbance")
@@ -138,6 +141,7 @@ else:
     PinSpec = spec_model(PinJoint, name="PinSpec")
     FrictionSpec = spec_model(Friction, name="FrictionSpec")
     FootprintSpec = spec_model(Footprint, name="FootprintSpec")
+    PlacementSpec = spec_model(Placement, name="PlacementSpec")
 _EQUAL_SHARE = spec_model(STRATEGIES["equal_share"], "equal_share")
 TRAJECTORY_KINDS: tuple[str, ...] = tuple(k for k, _ in TRAJECTORIES.items())
 DISTURBANCE_KINDS: tuple[str, ...] = tuple(k for k, _ in DISTURBANCES.items())
@@ -294,6 +298,11 @@ class InitialSpec(_Spec):
         "positive", description="Sign of theta_2 - theta_1 (wrapped into (-pi, pi]).")
 
 
+_SLOT_SCHEMA = {"anyOf": [
+    {"type": "array", "prefixItems": [{"type": "number"}] * 3, "minItems": 3, "maxItems": 3},
+    {"const": "auto"}, {"type": "null"}]}
+
+
 class RobotSpec(_Spec):
     """One wheeled mobile manipulator: its plant, controller, task and start."""
 
@@ -307,8 +316,12 @@ class RobotSpec(_Spec):
     )
     task: TaskSpec | None = Field(None, description="Desired paths and force (single-robot "
                                   "tasks; with a payload the plan sets them).")
-    slot: Pose3 | None = Field(None, description="With a payload: the axle-midpoint pose [x, "
-                               "y, heading] (m, m, rad) in the payload frame.")
+    slot: Annotated[Pose3 | None, WithJsonSchema(_SLOT_SCHEMA)] = Field(
+        None, description="With a payload: the axle-midpoint pose [x, y, heading] (m, m, rad) "
+        "in the payload frame; auto or left out: placed by the placement block (the resolved "
+        "scenario gives the slot it chose).")
+    placement: PlacementSpec = Field(default_factory=PlacementSpec,
+                                     description="How slot: auto places the base.")
     anchor: Vec2 | None = Field(None, description="With a payload: the grasp point [x, y] (m) "
                                 "in the payload frame.")
     anchor_belief: Vec2 | None = Field(
@@ -326,6 +339,16 @@ class RobotSpec(_Spec):
     sensors: tuple[NoiseSpec, ...] = Field(
         (), description="The errors of the robot's sensors, applied in order ([]: it reads the "
         "truth).")
+
+    @field_validator("slot", mode="before")
+    @classmethod
+    def _auto_slot(cls, v: Any) -> Any:
+        # auto is the same as no slot: the setup places the base (fleet.scenario.placement)
+        if isinstance(v, str):
+            if v == "auto":
+                return None
+            raise ValueError(f"expected [x, y, heading] or auto, got the string {v!r}")
+        return v
 
     @field_validator("controller", mode="before")
     @classmethod
@@ -507,8 +530,14 @@ class Scenario(_Spec):
     def to_dict(self) -> dict[str, Any]:
         """The scenario as plain data (lists, dicts, floats), every default filled in; it loads
         back to an equal Scenario. ``controller.model`` keeps only the given changes, since its
-        meaning is relative to ``params``."""
-        return self.model_dump(mode="json")
+        meaning is relative to ``params``. A transport's ``slot: auto`` is written as the slot
+        the setup placed, so that the resolved scenario reloads to the same setup."""
+        out = self.model_dump(mode="json")
+        if self.payload is not None:
+            for r, data in zip(self.setup.robots, out["robots"], strict=True):
+                if data["slot"] is None:
+                    data["slot"] = list(r.context.slot)  # type: ignore[union-attr]
+        return out
 
 
 # --------------------------------------------------------------------------- transport checks
@@ -531,9 +560,8 @@ def _check_transport(sc: Scenario) -> None:
         if r.task is not None:
             raise _PathError(("robots", i, "task"), "with a payload the plan sets every robot's "
                              "task; remove it and give slot and anchor")
-        for key in ("slot", "anchor"):
-            if getattr(r, key) is None:
-                raise _PathError(("robots", i, key), "required with a payload")
+        if r.anchor is None:
+            raise _PathError(("robots", i, "anchor"), "required with a payload")
     from fleet.scenario.assembly import AssemblyError, check_assembly
 
     try:

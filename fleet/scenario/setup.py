@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from fleet.scenario.placement import PlacementError, place, plan_heading
 from payload.obstacles import Obstacle
 from payload.world import Friction, PayloadBody, PayloadWorld, PinJoint
 from robot.controller import Gains, RedundancyController
@@ -176,21 +177,54 @@ def _robot_task_start(r: RobotSpec, task: TaskPlan) -> tuple[float, ...]:
                                              elbow))
 
 
-def _robot_slot_start(r: RobotSpec, i: int, pose: tuple[float, float, float]
-                      ) -> tuple[float, ...]:
-    """At rest, axle midpoint on its slot of the payload's start pose, end-effector on its
+def _robot_slot_start(r: RobotSpec, i: int, pose: tuple[float, float, float],
+                      slot: tuple[float, float, float]) -> tuple[float, ...]:
+    """At rest, axle midpoint on its ``slot`` of the payload's start pose, end-effector on its
     (true) anchor."""
-    assert r.slot is not None and r.anchor is not None  # checked by the schema
-    axle = on_body(pose, r.slot[:2])
-    phi = r.initial.phi if r.initial.phi is not None else pose[2] + r.slot[2]
+    assert r.anchor is not None  # checked by the schema
+    axle = on_body(pose, slot[:2])
+    phi = r.initial.phi if r.initial.phi is not None else pose[2] + slot[2]
     anchor = on_body(pose, r.anchor)
     elbow = 1 if r.initial.elbow == "positive" else -1
     try:
         q = initial_q(r.plant_params(), axle, phi, anchor, elbow)
     except UnreachableError as e:
-        raise AssemblyError(("robots", i, "anchor"), f"out of reach from slot {tuple(r.slot)}: "
+        raise AssemblyError(("robots", i, "anchor"), f"out of reach from slot {tuple(slot)}: "
                             f"{e}") from None
     return tuple(float(x) for x in q)
+
+
+def _slots(sc: Scenario, plan: PosePath, pose0: tuple[float, float, float],
+           outline: Sequence[Vec], obstacles: Sequence[Obstacle]
+           ) -> tuple[list[tuple[float, float, float]], list[tuple[float, ...]]]:
+    """Every robot's slot and start ``q0``: the given slots first, then each ``slot: auto``
+    in order, placed clear of the bases placed before it (:mod:`fleet.scenario.placement`)."""
+    n = len(sc.robots)
+    slots: list[Any] = [None if r.slot is None else tuple(map(float, r.slot))
+                        for r in sc.robots]
+    q0: list[Any] = [None] * n
+    for i, r in enumerate(sc.robots):
+        if slots[i] is not None:
+            q0[i] = _robot_slot_start(r, i, pose0, slots[i])
+    for i, r in enumerate(sc.robots):
+        if slots[i] is not None:
+            continue
+        pl = r.placement.build()
+        heading = pl.heading
+        if heading is None:
+            heading = (r.initial.phi - pose0[2] if r.initial.phi is not None
+                       else plan_heading(plan))
+        bases = [(sc.robots[j].name, sc.robots[j].footprint.build().vertices(q0[j]))
+                 for j in range(n) if q0[j] is not None]
+        try:
+            slots[i] = place(pl, r.plant_params(), r.footprint.build(),
+                             tuple(map(float, r.anchor)),  # type: ignore[arg-type]
+                             float(heading), pose0, outline, bases, obstacles, r.initial.phi)
+        except PlacementError as e:
+            path = ("robots", i, "placement", e.key) if e.key else ("robots", i, "slot")
+            raise AssemblyError(path, str(e)) from None
+        q0[i] = _robot_slot_start(r, i, pose0, slots[i])
+    return slots, q0
 
 
 def _belief(sc: Scenario, body: PayloadBody, friction: Friction) -> PayloadBelief:
@@ -209,7 +243,8 @@ def _belief(sc: Scenario, body: PayloadBody, friction: Friction) -> PayloadBelie
 
 def compile_setup(sc: Scenario) -> Setup:
     """Compile a validated scenario; :class:`AssemblyError` if a robot cannot reach its
-    anchor."""
+    anchor or no slot meets a robot's ``slot: auto`` placement. The slots placed here are the
+    setup's (``RobotSetup.context.slot``), which :meth:`Scenario.to_dict` writes."""
     walls = tuple(w.build() for w in sc.environment.walls)
     obstacles = tuple(o.build() for o in sc.environment.obstacles)
     robots: list[RobotSetup] = []
@@ -232,15 +267,16 @@ def compile_setup(sc: Scenario) -> Setup:
     belief = _belief(sc, body, friction)
     anchors = tuple(tuple(map(float, r.anchor_belief if r.anchor_belief is not None
                               else r.anchor)) for r in sc.robots)  # type: ignore[arg-type]
+    slots, q0 = _slots(sc, plan, pose0, body.shape.outline(), obstacles)
     for i, r in enumerate(sc.robots):
         strategy: Strategy = r.strategy.build()
         ctx = SharingContext(index=i, plan=plan, belief=belief,
                              anchors=anchors,  # type: ignore[arg-type]
-                             slot=tuple(map(float, r.slot)))  # type: ignore[arg-type]
+                             slot=slots[i])
         robots.append(RobotSetup(
             index=i, name=r.name, params=r.plant_params(), model=r.model_params(),
             gains=strategy.gains(r.controller.gains.build()),
-            torque_limits=r.controller.torque_limits, q0=_robot_slot_start(r, i, pose0),
+            torque_limits=r.controller.torque_limits, q0=q0[i],
             footprint=r.footprint.build(), disturbances=tuple(d.build() for d in r.disturbances),
             sensors=tuple(n.build() for n in r.sensors), strategy=strategy, context=ctx,
             pin=replace(r.pin.build(), anchor=tuple(r.anchor))))  # type: ignore[arg-type]
