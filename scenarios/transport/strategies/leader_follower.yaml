@@ -1,25 +1,11 @@
-# The strategy comparison task, strategy: leader_follower. Same task in every file of this folder;
-# add a grasp error with
-#   --set robots.0.anchor=[-0.71,0.0] --set robots.0.anchor_belief=[-0.70,0.0]
+# The strategy comparison task (../beam_tow.yaml), strategy: leader_follower.
+extends: ../beam_tow.yaml
 name: strategy-leader_follower
 description: >
   A 1.6 m, 12 kg beam on a floor with friction (mu 0.1), held at its ends by two WMMs, carried
-  2.4 m along x at 0.3 m/s (1 s smooth start, the robots tow it from the -y side). The front robot follows the plan; the rear one knows no plan and yields to what it feels (admittance 2 kg, 2 N s/m).
-duration: 9.0
-metrics: {settle_time: 2.0}
-payload:
-  shape: {kind: box, size: [1.6, 0.2]}
-  mass: 12.0
-  friction: {mu: 0.1}
-plan: {kind: line, start: [0.0, 0.0, 0.0], velocity: [0.3, 0.0], ramp: 1.0}
-robots:
-  - name: rear
-    slot: [-0.9, -0.55, 0.0]
-    anchor: [-0.7, 0.0]
-    strategy: {kind: leader_follower, role: follower, mass: 2.0, damping: 2.0}
-    controller: {gains: {kv: 20, kp: 100, kf: 0.2}}
-  - name: front
-    slot: [0.5, -0.55, 0.0]
-    anchor: [0.7, 0.0]
-    strategy: {kind: leader_follower, role: leader}
-    controller: {gains: {kv: 20, kp: 100, kf: 0.2}}
+  2.4 m along x at 0.3 m/s (1 s smooth start, the robots tow it from the -y side). The front
+  robot follows the plan; the rear one knows no plan and yields to what it feels (admittance 2
+  kg, 2 N s/m).
+set:
+  robots.rear.strategy: {kind: leader_follower, role: follower, mass: 2.0, damping: 2.0}
+  robots.front.strategy: {kind: leader_follower, role: leader}
