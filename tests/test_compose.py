@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -358,3 +359,29 @@ def test_a_formation_kind_s_schema_is_its_runtime_class_s(kind):
     kinds = {d.get("properties", {}).get("kind", {}).get("const")
              for d in json_schema()["$defs"].values()}
     assert kind in kinds
+
+
+# ------------------------------------------------------------------------ docs/scenarios.md
+def _doc_blocks():
+    text = (ROOT / "docs" / "scenarios.md").read_text()
+    return [yaml.safe_load(b) for b in re.findall(r"```yaml\n(.*?)```", text, re.S)]
+
+
+def test_the_examples_of_docs_scenarios_md_load():
+    blocks = _doc_blocks()
+    full = blocks[0]
+    assert from_dict(full).name == "my-beam"
+    tried = 1
+    for b in blocks[1:]:
+        if "extends" in b:
+            continue  # the strategy files themselves are loaded above
+        d = copy.deepcopy(full)
+        if "payload" in b:
+            d["payload"] = b["payload"]
+        if b["robots"][0].get("formation") is None:
+            d["robots"][0].update(b["robots"][0])
+        else:
+            d["robots"] = b["robots"]
+        assert from_dict(d).robots, b
+        tried += 1
+    assert tried == 5
