@@ -299,9 +299,8 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: dict[Any,
         data, where = compose.resolve(data, lines, source, _read_base, _set_entry)
     except compose.CompositionError as e:
         raise ScenarioError(source, _compose_issues(e, lines, [])) from None
-    if where and any(f != source for f, _ in where.values()):
-        lines = _Lines({p: n for p, (_, n) in where.items()})
-        lines.files = {p: f for p, (f, _) in where.items() if f != source}
+    lines = _Lines({p: n for p, (_, n) in where.items()})
+    lines.files = {p: f for p, (f, _) in where.items() if f != source}
     applied: list[tuple[tuple[str | int, ...], str]] = []
     problems = []
     for text in overrides:
