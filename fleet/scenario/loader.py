@@ -20,6 +20,7 @@ from typing import Annotated, Any, Union, get_args, get_origin
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from fleet.scenario import compose
 from fleet.scenario.base import Issue, PathError, ScenarioError, format_path
 from fleet.scenario.limits import MAX_MAGNITUDE, find_huge
 from fleet.scenario.models import FAMILIES
@@ -48,7 +49,8 @@ def load(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
 
 
 def loads(text: str, source: str = "<string>", overrides: Sequence[str] = ()) -> Scenario:
-    """Validate the scenario in the YAML ``text``; ``source`` names it in error messages."""
+    """Validate the scenario in the YAML ``text``; ``source`` names it in error messages (and
+    is where ``extends`` looks for base files, when it is a file)."""
     data, lines = _parse_yaml(text, source)
     return _validate(data, source, overrides, lines)
 
@@ -62,10 +64,31 @@ def from_dict(
 
 def json_schema() -> dict[str, Any]:
     """JSON Schema (draft 2020-12) of a scenario file, with a description (and unit) on every
-    field, for editors to complete and check YAML. Checks that JSON Schema cannot express
-    (reach, finiteness, period multiples, unique names) are only done by :func:`load`."""
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
-            **Scenario.model_json_schema()}
+    field, for editors to complete and check YAML: the scenario's keys, and what a file may
+    add (``extends``, ``set``, formation items of ``robots``). Checks that JSON Schema cannot
+    express (reach, finiteness, period multiples, unique names) are only done by
+    :func:`load`."""
+    from pydantic.json_schema import models_json_schema
+
+    group, _ = compose.file_schema_models()
+    refs, defs = models_json_schema([(Scenario, "validation"), (group, "validation")],
+                                    ref_template="#/$defs/{model}")
+    schema = dict(defs["$defs"].pop(Scenario.__name__))
+    schema["$defs"] = defs["$defs"]
+    robots = schema["properties"]["robots"]
+    robots["items"] = {"anyOf": [robots["items"], refs[(group, "validation")]]}
+    robots["description"] += " An item with a formation block is a group of robots."
+    schema["properties"][compose.EXTENDS] = {
+        "description": "Base scenario file(s), relative to this file, that this one changes "
+        "(merged in order; robots merge by name).",
+        "anyOf": [{"type": "string"}, {"type": "array", "items": {"type": "string"}}]}
+    schema["properties"][compose.SET] = {
+        "description": "Changes after extends, by the key paths of --set (robots by index or "
+        "name, * for every item): {KEY.PATH: value}.", "type": "object"}
+    # a file that extends another may leave out what its base gives
+    schema["if"] = {"not": {"required": [compose.EXTENDS]}}
+    schema["then"] = {"required": schema.pop("required")}
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema}
 
 
 # ------------------------------------------------------------------------------------- YAML
@@ -98,7 +121,14 @@ _Loader.add_implicit_resolver(
     list("-+0123456789."),
 )
 
-_Lines = dict[tuple[str | int, ...], int]
+class _Lines(dict[tuple[str | int, ...], int]):
+    """The 1-based line of every key path; ``files``: the file of the paths that come from a
+    base scenario; ``expansion``: how expanded formations map back to the file's robots."""
+
+    def __init__(self, *args: Any) -> None:
+        super().__init__(*args)
+        self.files: dict[tuple[str | int, ...], str] = {}
+        self.expansion: compose.Expansion | None = None
 
 
 MAX_BYTES = 1 << 20  # a scenario file is a few kB; this bounds the parser's time and memory
@@ -225,7 +255,7 @@ def _parse_yaml(text: str, source: str) -> tuple[Any, _Lines]:
     finally:
         if loader is not None:
             loader.dispose()
-    lines: _Lines = {}
+    lines = _Lines()
     if node is not None:
         _line_map(node, (), lines, set())
     return data, lines
@@ -265,6 +295,15 @@ def parse_override(text: str) -> tuple[tuple[Segment, ...], Any]:
     key, eq, raw = text.partition("=")
     if not eq:
         raise ValueError("expected KEY.PATH=VALUE")
+    path = _parse_path(key)
+    try:
+        value = safe_yaml(raw)
+    except ValueError as e:
+        raise ValueError(f"the value {_short(raw)!r}: {e}") from None
+    return path, value
+
+
+def _parse_path(key: str) -> tuple[Segment, ...]:
     dotted = re.sub(r"\[([0-9]+|\*)\]", r".\1", key.strip())
     segments = dotted.split(".")
     if not all(_SEGMENT.fullmatch(s) for s in segments):
@@ -272,15 +311,16 @@ def parse_override(text: str) -> tuple[tuple[Segment, ...], Any]:
             f"bad key path {key.strip()!r}: expected keys, list indices, * or item names "
             "separated by dots, e.g. robots.0.controller.gains.kv or robots.*.strategy.kind"
         )
-    try:
-        value = safe_yaml(raw)
-    except ValueError as e:
-        raise ValueError(f"the value {_short(raw)!r}: {e}") from None
-    return tuple(int(s) if s.isdigit() else s for s in segments), value
+    return tuple(int(s) if s.isdigit() else s for s in segments)
 
 
 def _short(text: str, n: int = 60) -> str:
     return text if len(text) <= n else text[:n] + "..."
+
+
+def _set_entry(data: Any, key: str, value: Any) -> list[tuple[Segment, ...]]:
+    """One entry ``KEY.PATH: value`` of a file's ``set`` block."""
+    return apply_override(data, _parse_path(key), copy.deepcopy(value))
 
 
 def apply_override(data: Any, path: tuple[Segment, ...], value: Any) -> list[tuple[Segment, ...]]:
@@ -336,7 +376,32 @@ def _apply(node: Any, path: tuple[Segment, ...], value: Any, here: tuple[Segment
 
 
 # --------------------------------------------------------------------------------- validation
-def _validate(data: Any, source: str, overrides: Sequence[str], lines: _Lines) -> Scenario:
+def _read_base(path: Path, named_in: str) -> tuple[Any, _Lines]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(named_in, [Issue("extends", f"cannot read {path}: {e}")]) from None
+    return _parse_yaml(text, str(path))
+
+
+def _compose_issues(e: compose.CompositionError, lines: _Lines,
+                    applied: list[tuple[tuple[str | int, ...], str]]) -> list[Issue]:
+    out = []
+    for p in e.problems:
+        if p.error is not None:
+            out.append(_issue({**p.error, "loc": (*p.path, *p.error["loc"])}, lines, applied,
+                              p.model, len(p.path)))
+        elif e.source is not None:
+            out.append(Issue(format_path(p.path), p.message, e.line, e.source))
+        else:
+            out.append(Issue(format_path(p.path), p.message, _line(lines, p.path),
+                             _file(lines, p.path)))
+    return out
+
+
+def _validate(data: Any, source: str, overrides: Sequence[str], lines: dict[Any, int]
+              ) -> Scenario:
+    lines = lines if isinstance(lines, _Lines) else _Lines(lines)
     if isinstance(overrides, str):
         raise TypeError("overrides must be a sequence of 'KEY.PATH=VALUE' strings, not one string")
     if data is None:
@@ -345,6 +410,12 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: _Lines) -
         raise ScenarioError(source, [Issue(
             "", f"the scenario must be a mapping of keys (name, robots, ...), got "
             f"{_describe(data)}", 1 if lines else None)])
+    try:
+        data, where = compose.resolve(data, lines, source, _read_base, _set_entry)
+    except compose.CompositionError as e:
+        raise ScenarioError(source, _compose_issues(e, lines, [])) from None
+    lines = _Lines({p: n for p, (_, n) in where.items()})
+    lines.files = {p: f for p, (f, _) in where.items() if f != source}
     applied: list[tuple[tuple[str | int, ...], str]] = []
     problems = []
     for text in overrides:
@@ -365,6 +436,10 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: _Lines) -
                 f"must be at most {MAX_MAGNITUDE:g} in magnitude, got {_describe(value)}")
         raise ScenarioError(source, [Issue(format_path(path), what, _line(lines, path))])
     try:
+        data, lines.expansion = compose.expand(data)
+    except compose.CompositionError as e:
+        raise ScenarioError(source, _compose_issues(e, lines, applied)) from None
+    try:
         return Scenario.model_validate(data)
     except (ArithmeticError, RecursionError) as e:  # a value the checks' arithmetic cannot take
         raise ScenarioError(source, [Issue("", f"a value is out of range for the checks "
@@ -380,7 +455,10 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: _Lines) -
         raise ScenarioError(source, issues) from None
 
 
-def _issue(err: Any, lines: _Lines, applied: list[tuple[tuple[str | int, ...], str]]) -> Issue:
+def _issue(err: Any, lines: _Lines, applied: list[tuple[tuple[str | int, ...], str]],
+           root: Any = None, skip: int = 0) -> Issue:
+    """The issue of the pydantic error ``err``, whose location is in ``root`` (the Scenario)
+    below its first ``skip`` parts."""
     loc = tuple(err["loc"])
     kind = err["type"]
     ctx = err.get("ctx") or {}
@@ -389,25 +467,30 @@ def _issue(err: Any, lines: _Lines, applied: list[tuple[tuple[str | int, ...], s
         loc += cause.subpath
     if kind == "missing" and loc and isinstance(loc[-1], int):
         loc, kind = loc[:-1], "too_short"  # a fixed-length vector with items missing
-    path, tp = _walk(loc)
-    message = _message(kind, err, ctx, loc, tp)
+    head, loc = loc[:skip], loc[skip:]
+    path, tp = _walk(loc, root)
+    message = _message(kind, err, ctx, loc, tp, root)
+    path = head + path
     if kind == "union_tag_invalid":
         path = path + ("kind",)
+    if lines.expansion is not None:
+        path, note = lines.expansion.unexpand(path)
+        message += note
     for opath, text in applied:
         # the override set this value or a block holding it, or the value holds the override
         if path[: len(opath)] == opath or (path and opath[: len(path)] == path):
             message += f" (set by override {text!r})"
             break
-    return Issue(format_path(path), message, _line(lines, path))
+    return Issue(format_path(path), message, _line(lines, path), _file(lines, path))
 
 
 def _message(kind: str, err: Any, ctx: Mapping[str, Any], loc: tuple[str | int, ...],
-             tp: Any) -> str:
+             tp: Any, root: Any = None) -> str:
     """What is wrong, in the file's terms; ``loc`` is pydantic's location, ``tp`` the type
     there."""
     given = f", got {_describe(err['input'])}"
     if kind == "extra_forbidden":
-        parent = _single(_walk(loc[:-1])[1])
+        parent = _single(_walk(loc[:-1], root)[1])
         return "unknown key" + _key_hint(str(loc[-1]), parent)
     if kind == "missing":
         return "required key missing"
@@ -502,6 +585,14 @@ def _line(lines: _Lines, path: tuple[str | int, ...]) -> int | None:
     return None
 
 
+def _file(lines: _Lines, path: tuple[str | int, ...]) -> str | None:
+    """The base file ``path``'s line is in (None: the scenario's own)."""
+    for n in range(len(path), -1, -1):
+        if path[:n] in lines:
+            return lines.files.get(path[:n])
+    return None
+
+
 # ------------------------------------------------------------- walking the models along a path
 def _unwrap(tp: Any) -> Any:
     while get_origin(tp) is Annotated:
@@ -551,9 +642,10 @@ def _step(tp: Any, part: str | int) -> tuple[Any, bool]:
     return None, False
 
 
-def _walk(loc: tuple[str | int, ...]) -> tuple[tuple[str | int, ...], Any]:
-    """The user-facing key path of a pydantic location (tags removed) and the type there."""
-    tp: Any = Scenario
+def _walk(loc: tuple[str | int, ...], root: Any = None) -> tuple[tuple[str | int, ...], Any]:
+    """The user-facing key path of a pydantic location (tags removed) and the type there, from
+    ``root`` (default: the Scenario)."""
+    tp: Any = Scenario if root is None else root
     path: list[str | int] = []
     for part in loc:
         if tp is None:
