@@ -9,6 +9,7 @@ faster than numpy, whose per-call overhead dominates such small arrays.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 from robot import _terms
@@ -95,7 +96,7 @@ class FastDynamics:
         ee_vel = (c * vx - s * vy, s * vx + c * vy)
         return Terms(H, h, J, Jdz, ee, ee_vel)
 
-    def ee_state(self, q: tuple[float, ...] | list[float], zd: tuple[float, ...] | list[float]
+    def ee_state(self, q: Sequence[float], zd: Sequence[float]
                  ) -> tuple[tuple[float, float], tuple[float, float]]:
         """End-effector position (m) and velocity ``Jq S zdot`` (m/s), world frame, without the
         dynamics terms."""

@@ -34,7 +34,7 @@ import os
 import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -96,6 +96,8 @@ def _walls(scenario: Any, names: list[str]) -> dict[str, tuple[np.ndarray, np.nd
     def walk(node: Any, key: str | None) -> None:
         if isinstance(node, Mapping):
             point, normal = node.get("point"), node.get("normal")
+            p: np.ndarray | None
+            n: np.ndarray | None
             try:
                 p = np.asarray(point, dtype=float).reshape(2)
                 n = np.asarray(normal, dtype=float).reshape(2)
@@ -235,6 +237,7 @@ def _plane(
     }
     for i, name in enumerate(names):
         track = rec.robots[name]
+        label: str | None
         for key, (style, lw, alpha, label) in styles.items():
             if key not in track:
                 continue
@@ -259,7 +262,7 @@ def _save(fig: Figure, axes: list[Axes], rec: Recording, name: str | None, path:
         ax.grid(True, alpha=0.3)
         _mark_events(ax, rec.events, name)
         if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc=legend_loc, fontsize="small")
+            ax.legend(loc=cast(Any, legend_loc), fontsize="small")
     axes[-1].set_xlabel("time [s]")
     fig.savefig(path)
     return path

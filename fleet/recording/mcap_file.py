@@ -188,7 +188,7 @@ class Recorder:
 
             self._compress = lz4.frame.compress
         elif compression == "":
-            self._compress = None
+            self._compress = None  # type: ignore[assignment]  # stored uncompressed
         else:
             raise ValueError(f"unknown compression {compression!r}; known: 'zstd', 'lz4', ''")
 
@@ -210,7 +210,7 @@ class Recorder:
         self._pos = 0
         # The first message opens the chunk and sets the real deadline; ``_deadline`` is the
         # earlier of the chunk's and the tap's, so that the hot path tests one number.
-        self._deadline = 0
+        self._deadline: float = 0
         self._chunk_deadline = 0
         self._tap = tap
         self._tap_period = 1e9 / tap.rate if tap is not None else math.inf
@@ -334,6 +334,7 @@ class Recorder:
                 self._tap_due = round(k * self._tap_period)
                 robots, tracks = self._tap_robots, self._tap_tracks
                 self._tap_robots, self._tap_tracks = {}, {}
+                assert self._tap is not None
                 self._tap.sample(t, robots, tracks)
         self._deadline = min(self._chunk_deadline, self._tap_due)
 
@@ -506,7 +507,7 @@ class Recorder:
         channel_ids = raw[(offsets + 9)[:, None] + np.arange(2)].view("<u2")[:, 0]
         times = raw[(offsets + 15)[:, None] + np.arange(8)].view("<u8")[:, 0]
         start, end = int(times.min()), int(times.max())
-        compressed = self._compress(data) if self._compress else data
+        compressed = data if self._compress is None else self._compress(data)
         comp = self._compression.encode()
         body_len = 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + len(compressed)
         head = (

@@ -111,10 +111,16 @@ class _RobotChannel:
         # The values to write, in schema order (zero-size fields left out): float64 arrays as
         # they are, in one C call; the keys whose first value was anything else (Python floats
         # and sequences, other dtypes) through their converter (``_packer``) every tick.
+        self.getter: Callable[[Mapping[str, Any]], Any]
         if convert:
             self.getter = _make_getter(keys, convert)
         elif len(keys) == 1:
-            self.getter = lambda fields, _k=keys[0]: (fields[_k],)
+            key = keys[0]
+
+            def one(fields: Mapping[str, Any]) -> tuple[Any]:
+                return (fields[key],)
+
+            self.getter = one
         else:
             self.getter = itemgetter(*keys) if keys else (lambda fields: ())
         self.nkeys = nkeys  # keys every tick has, zero-size ones included

@@ -75,7 +75,8 @@ _PLOT_SCHEMA = {
 
 def robot_colors(n: int) -> list[tuple[float, float, float]]:
     """``n`` distinct RGB colours in [0, 1], the browser view's palette first."""
-    out = [tuple(c / 255 for c in rgb) for rgb in _PALETTE[:n]]
+    out: list[tuple[float, float, float]] = [(r / 255, g / 255, b / 255)
+                                             for r, g, b in _PALETTE[:n]]
     k = 0
     while len(out) < n:
         out.append(colorsys.hsv_to_rgb((0.61 + 0.618034 * k) % 1.0, 0.75, 0.85))
@@ -124,11 +125,11 @@ class Sample:
     payload's position error (m)."""
 
     t: float
-    q: np.ndarray
-    force: np.ndarray
-    wall_force: np.ndarray | None = None
-    ee_error: np.ndarray | None = None
-    axle_error: np.ndarray | None = None
+    q: Any  # arrays, or sequences the encoder turns into arrays
+    force: Any
+    wall_force: Any = None
+    ee_error: Any = None
+    axle_error: Any = None
     pose: np.ndarray | None = None
     anchors: np.ndarray | None = None
     shares: np.ndarray | None = None
@@ -389,7 +390,8 @@ class SceneEncoder:
     def plot(self, sample: Sample) -> bytes:
         """``/plot``: plot-friendly values, one JSON object."""
         f = [(float(x), float(y)) for x, y in sample.force]
-        cols = [[x for x, _ in f], [y for _, y in f], [math.hypot(x, y) for x, y in f]]
+        cols: list[list[float | None]] = [[x for x, _ in f], [y for _, y in f],
+                                          [math.hypot(x, y) for x, y in f]]
         keys = ["force_x", "force_y", "force"]
         for key, v in (("load_share", sample.shares), ("ee_error", sample.ee_error),
                        ("axle_error", sample.axle_error)):
@@ -405,8 +407,8 @@ class SceneEncoder:
             out["payload_error"] = _finite(sample.payload_error)
         return json.dumps(out).encode()
 
-    def sample(self, sample: Sample, ee: np.ndarray | None = None,
-               axle: np.ndarray | None = None) -> list[tuple[str, bytes]]:
+    def sample(self, sample: Sample, ee: Any = None,
+               axle: Any = None) -> list[tuple[str, bytes]]:
         """Every per-instant message of ``sample``; ``ee`` and ``axle`` (N, 2), the
         end-effectors and axle midpoints, are computed from ``q`` unless given."""
         if ee is None or axle is None:

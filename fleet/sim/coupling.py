@@ -188,7 +188,8 @@ class PinCoupling:
 
     def snapshot(self) -> PinState:
         """A copy of the coupling's state (the bank's is the bank's own)."""
-        return PinState(self.payload.save(), tuple(self._pin), tuple(self._wrench),
+        w = self._wrench
+        return PinState(self.payload.save(), tuple(self._pin), (w[0], w[1], w[2]),
                         tuple(tuple(r) for r in self._rates), tuple(self._average))
 
     def restore(self, state: PinState) -> None:

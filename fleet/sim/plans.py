@@ -13,7 +13,7 @@ import numpy as np
 __all__ = ["Plan", "on_body"]
 
 
-def on_body(pose: Sequence[float], p: Sequence[float]) -> np.ndarray:
+def on_body(pose: Sequence[float] | np.ndarray, p: Sequence[float] | np.ndarray) -> np.ndarray:
     """World position of point ``p`` (m, body frame) of a body at ``pose`` ``(x, y, theta)``."""
     x, y, th = pose
     c, s = math.cos(th), math.sin(th)

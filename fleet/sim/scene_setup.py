@@ -32,7 +32,8 @@ def scene_setup(sc: Scenario, rate: float | None = None) -> SceneSetup:
                  if transport else None),
         obstacles=tuple((o["name"], np.asarray(o["outline"], float))
                         for o in view["obstacles"]) if transport else (),
-        walls=tuple((w.name, tuple(w.point), tuple(w.normal)) for w in setup.walls),
+        walls=tuple((w.name, (w.point[0], w.point[1]), (w.normal[0], w.normal[1]))
+                    for w in setup.walls),
         payload_plan=payload_plan,
         plans={} if transport else plans,
     )
