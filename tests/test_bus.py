@@ -100,3 +100,18 @@ def test_zenoh_on_loopback_pub_sub_liveliness_query():
     finally:
         robot.close()
         world.close()
+
+
+def test_a_transport_controller_s_digest_covers_what_it_knows_of_the_others():
+    from pathlib import Path
+
+    from fleet.runtime.bus import robot_digest
+    from fleet.scenario import load
+
+    beam = Path(__file__).resolve().parents[1] / "scenarios" / "transport" / "beam_line.yaml"
+    base = robot_digest(load(beam), "left")
+    assert robot_digest(load(beam), "left") == base
+    # the other robot's anchor, the payload and the plan all enter this robot's controller
+    for change in ("robots.1.anchor_belief=[0.69, 0.0]", "payload.mass=11.0",
+                   "plan.velocity=[0.25, 0.0]"):
+        assert robot_digest(load(beam, [change]), "left") != base, change

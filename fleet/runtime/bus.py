@@ -144,12 +144,19 @@ class Keys:
 
 
 def robot_digest(scenario: Any, name: str) -> str:
-    """What a controller's commands depend on, hashed: its robot's scenario entry and the time
-    settings. The world refuses a controller whose digest differs (another scenario file)."""
+    """What a controller's commands depend on, hashed: its robot's scenario entry, the time
+    settings and, in a transport, what it knows of the others (the payload, the plan, every
+    robot's believed anchor). The world refuses a controller whose digest differs (another
+    scenario file)."""
     spec = scenario.robot(name).model_dump(mode="json")
     t = scenario.time
     data = {"robot": spec, "physics_dt": t.physics_dt, "control_period": t.control_period,
             "duration": scenario.duration}
+    if scenario.payload is not None:
+        d = scenario.to_dict()
+        data["payload"], data["plan"] = d["payload"], d["plan"]
+        data["anchors"] = [r["anchor_belief"] if r.get("anchor_belief") is not None
+                           else r["anchor"] for r in d["robots"]]
     text = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
