@@ -4,7 +4,8 @@ end-effectors, sliding on a floor with friction among static walls and obstacles
 Coupling scheme (one physics step ``h``, robots and payload together)::
 
     kick  h/2 : pin impulses on the payload and on every robot (exact flow of the pin springs)
-    friction  : floor friction as a bounded impulse (Coulomb never reverses a velocity)
+    friction  : floor friction as a bounded impulse (it can stop the payload, never reverse
+                it; :mod:`payload.friction`)
     drift h   : robots RK4 without pin force; payload ``space.step`` (collisions)
     forces    : pin forces at the new positions
     kick  h/2 : pin impulses again
@@ -37,10 +38,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import pymunk
 
+from payload.friction import FloorFriction, Friction
 from payload.obstacles import Obstacle
 from payload.shape import Shape
 from robot.spec import NO_SCHEMA, param
@@ -48,6 +50,7 @@ from robot.spec import NO_SCHEMA, param
 __all__ = ["PinJoint", "Friction", "PayloadBody", "PayloadState", "PayloadWorld"]
 
 Vec = tuple[float, float]
+NO_FRICTION = Friction()
 
 
 @dataclass(frozen=True)
@@ -67,39 +70,35 @@ class PinJoint:
 
 
 @dataclass(frozen=True)
-class Friction:
-    """Floor friction on the payload: Coulomb ``mu m g`` against the sliding velocity (and
-    ``mu m g radius`` against the spin), plus a viscous part ``viscous`` (N s/m, and
-    ``viscous radius^2`` N m s against the spin). ``radius`` (m) is the lever arm of the
-    rotational friction (for a uniform disc of radius R it is 2R/3); None: 2/3 of the shape's
-    mean radius (:meth:`lever_arm`)."""
-
-    mu: float = param(0.0, ge=0, doc="Coulomb coefficient (1) against sliding.")
-    viscous: float = param(0.0, ge=0, doc="Viscous coefficient (N s/m).")
-    radius: float | None = param(None, ge=0, doc="Lever arm (m) of the rotational friction; "
-                                 "null: 2/3 of the shape's mean radius.")
-    g: float = param(9.81, gt=0, doc="Gravity (m/s^2) pressing it on the floor.")
-
-    def lever_arm(self, shape: Shape) -> float:
-        """The lever arm (m) of the rotational friction on ``shape``."""
-        return self.radius if self.radius is not None else 2.0 / 3.0 * shape.mean_radius()
-
-
-@dataclass(frozen=True)
 class PayloadBody:
     """The rigid payload the robots carry (a pymunk body in the floor plane): its ``shape`` in
     its own frame, ``mass`` (kg), ``inertia`` about its centre of mass (kg m^2; None: uniform
-    over the shape), centre of mass ``com`` in its frame (m)."""
+    over the shape), centre of mass ``com`` in its frame (m; None: the shape's centroid), and
+    the velocity it starts with, ``initial_velocity`` (of the centre of mass, m/s world frame,
+    and rad/s)."""
 
     shape: Shape = param(doc="Its outline, in its own frame.")
     mass: float = param(gt=0, doc="Mass (kg).")
     inertia: float | None = param(None, gt=0, doc="Inertia about the centre of mass (kg m^2); "
                                   "null: uniform density.")
-    com: Vec = param((0.0, 0.0), doc="True centre of mass [x, y] (m), payload frame.")
+    com: Vec | None = param(None, doc="True centre of mass [x, y] (m), payload frame; null: "
+                            "the shape's centroid (uniform density).")
+    initial_velocity: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), doc="Velocity at t = 0 [vx, vy, w] of the centre of mass (m/s, world "
+        "frame; rad/s).")
 
     def moment(self) -> float:
         """Inertia about the centre of mass (kg m^2)."""
         return self.inertia if self.inertia is not None else self.shape.moment(self.mass)
+
+    def center_of_mass(self) -> Vec:
+        """The centre of mass (m, payload frame): ``com``, else the shape's centroid (a
+        coordinate within 1e-12 m of the frame origin is the origin: a symmetric outline's
+        rounding)."""
+        if self.com is not None:
+            return (float(self.com[0]), float(self.com[1]))
+        cx, cy = self.shape.centroid()
+        return (0.0 if abs(cx) < 1e-12 else cx, 0.0 if abs(cy) < 1e-12 else cy)
 
 
 @dataclass(frozen=True)
@@ -125,21 +124,22 @@ class PayloadWorld:
         body: PayloadBody,
         pose: tuple[float, float, float],
         pins: Sequence[PinJoint],
-        friction: Friction = Friction(),
+        friction: Friction = NO_FRICTION,
         obstacles: Sequence[Obstacle] = (),
     ) -> None:
         self.spec = body
         self.pins = tuple(pins)
-        # the lever arm resolved for this shape, so that the hot loop reads a number
-        self._radius = friction.lever_arm(body.shape)
-        self.friction = friction = replace(friction, radius=self._radius)
+        self.friction = friction
+        com = body.center_of_mass()
         self.space = pymunk.Space()
         self.space.gravity = (0.0, 0.0)
         self.space.damping = 1.0
         b = pymunk.Body(body.mass, body.moment())
-        b.center_of_gravity = body.com  # before the position: the position is the frame origin
+        b.center_of_gravity = com  # before the position: the position is the frame origin
         b.position = (pose[0], pose[1])
         b.angle = pose[2]
+        b.velocity = body.initial_velocity[:2]
+        b.angular_velocity = body.initial_velocity[2]
         shapes = body.shape.pymunk_shapes(b)
         for shape in shapes:
             shape.friction = 0.0  # the floor friction is the project's; contacts frictionless
@@ -161,7 +161,9 @@ class PayloadWorld:
             self.static.append(s)
         self._contact = [0.0, 0.0, 0.0]
         self._fric = [0.0, 0.0, 0.0]
-        self._has_friction = friction.mu > 0.0 or friction.viscous > 0.0
+        self._has_friction = friction.active
+        self.floor = FloorFriction(friction, friction.support(body.shape, com), b.mass,
+                                   b.moment) if friction.active else None
         # drifts since the last one with a contact (for PayloadState.exact); none yet
         self._apart = self.space.collision_persistence + 1
         self.sync()
@@ -243,46 +245,23 @@ class PayloadWorld:
         self._vel = None
 
     def apply_friction(self, h: float) -> Vec:
-        """Floor friction over ``h`` as an impulse that can stop, never reverse, the motion.
-        Returns the friction force (impulse / h) at the centre of mass; the torque is kept in
-        :attr:`last_friction`."""
-        if not self._has_friction:
+        """Floor friction over ``h`` (s) as an impulse that can stop, never reverse, the
+        motion (:mod:`payload.friction`). Returns the friction force (impulse / h, N) at the
+        centre of mass; the torque is kept in :attr:`last_friction`."""
+        floor = self.floor
+        if floor is None:
             self._fric = [0.0, 0.0, 0.0]
             return (0.0, 0.0)
-        fr = self.friction
         b = self.body
-        m = self._mass
-        radius = self._radius
+        m, I = self._mass, self._moment
         vx, vy, w = self._velocity()
-        fx = fy = tz = 0.0
-        if fr.viscous > 0.0:  # implicit: exact decay of a linear damper over h
-            k = 1.0 / (1.0 + fr.viscous * h / m)
-            nvx, nvy = vx * k, vy * k
-            fx, fy = m * (nvx - vx) / h, m * (nvy - vy) / h
-            vx, vy = nvx, nvy
-            if radius > 0.0:
-                I = self._moment
-                kw = 1.0 / (1.0 + fr.viscous * radius**2 * h / I)
-                tz = I * (w * kw - w) / h
-                w = w * kw
-        if fr.mu > 0.0:
-            jmax = fr.mu * m * fr.g * h
-            sp = math.hypot(vx, vy)
-            if sp > 0.0:
-                j = min(jmax, m * sp)
-                fx -= j * vx / sp / h
-                fy -= j * vy / sp / h
-                vx -= j * vx / sp / m
-                vy -= j * vy / sp / m
-            if radius > 0.0 and w != 0.0:
-                I = self._moment
-                jw = min(jmax * radius, I * abs(w))
-                tz -= math.copysign(jw, w) / h
-                w -= math.copysign(jw, w) / I
-        b.velocity = (vx, vy)
-        b.angular_velocity = w
-        self._vel = (vx, vy, w)  # pymunk keeps these very numbers
-        self._fric = [fx, fy, tz]
+        c, s = b.rotation_vector
+        nx, ny, nw = floor.step(vx, vy, w, c, s, h)
+        b.velocity = (nx, ny)
+        b.angular_velocity = nw
+        self._vel = (nx, ny, nw)  # pymunk keeps these very numbers
+        fx, fy = m * (nx - vx) / h, m * (ny - vy) / h
+        self._fric = [fx, fy, I * (nw - w) / h]
         return (fx, fy)
 
     def drift(self, h: float) -> None:

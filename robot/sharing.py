@@ -19,14 +19,16 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from robot.controller import Gains, Reference
+from robot.floor import FloorSupport
 from robot.pose_path import PosePath, point_on_body
 from robot.registry import Registry
-from robot.spec import param
+from robot.spec import NO_SCHEMA, param
 from robot.trajectory import Unicycle
 
 __all__ = [
@@ -55,17 +57,48 @@ def grasp_matrix(anchors: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PayloadBelief:
-    """What the robots believe of the payload: mass (kg), inertia about the centre of mass
-    (kg m^2), centre of mass in the payload frame (m), floor friction ``mu`` and its lever arm
-    ``radius`` (m), viscous friction (N s/m), gravity (m/s^2)."""
+    """What a robot believes of the payload: mass (kg), inertia about the centre of mass
+    (kg m^2), centre of mass in the payload frame (m), floor friction ``mu`` over the support
+    (``support``: points in the payload frame, m, and their shares of the weight; empty: no
+    dry friction), viscous friction (N s/m, per unit share at each point), gravity (m/s^2).
+    The floor friction is :class:`robot.floor.FloorSupport`'s coupled law."""
 
     mass: float = param(gt=0, doc="Mass (kg).")
     inertia: float = param(gt=0, doc="Inertia about the centre of mass (kg m^2).")
     com: Vec = param((0.0, 0.0), doc="Centre of mass [x, y] (m), payload frame.")
     mu: float = param(0.0, ge=0, doc="Floor friction coefficient (1).")
-    radius: float = param(0.0, ge=0, doc="Lever arm (m) of the rotational friction.")
     viscous: float = param(0.0, ge=0, doc="Viscous friction (N s/m).")
     g: float = param(9.81, gt=0, doc="Gravity (m/s^2).")
+    support: tuple[tuple[Vec, ...], tuple[float, ...]] = field(default=((), ()),
+                                                               metadata=NO_SCHEMA)
+
+    @cached_property
+    def floor(self) -> FloorSupport | None:
+        """The support seen from the believed centre of mass (None without one)."""
+        pts, shares = self.support
+        return FloorSupport(pts, shares, self.com) if pts else None
+
+    def friction(self, vx: float, vy: float, w: float, theta: float
+                 ) -> tuple[float, float, float]:
+        """The floor's friction wrench (N, N m about the centre of mass, world frame) on the
+        payload at heading ``theta`` (rad) moving with the twist ``(vx, vy, w)`` of its centre
+        of mass (m/s world frame, rad/s)."""
+        floor = self.floor
+        if floor is None or (self.mu == 0.0 and self.viscous == 0.0):
+            return 0.0, 0.0, 0.0
+        if math.hypot(vx, vy) + abs(w) * floor.reach < 1e-6:
+            return 0.0, 0.0, 0.0  # planned at rest: the floor holds whatever is applied
+        c, s = math.cos(theta), math.sin(theta)
+        bx, by = c * vx + s * vy, -s * vx + c * vy
+        fx = fy = tz = 0.0
+        if self.mu > 0.0:
+            k = self.mu * self.mass * self.g
+            fx, fy, tz = (k * x for x in floor.coulomb(bx, by, w))
+        if self.viscous > 0.0:
+            vfx, vfy, vtz = floor.A @ np.array((bx, by, w))
+            fx, fy, tz = (fx - self.viscous * vfx, fy - self.viscous * vfy,
+                          tz - self.viscous * vtz)
+        return c * fx - s * fy, s * fx + c * fy, tz
 
     def wrench(self, plan: PosePath, t: float) -> tuple[float, float, float]:
         """Net wrench ``[F_x, F_y, M_z]`` (N, N m, world frame, about the centre of mass) the
@@ -74,15 +107,8 @@ class PayloadBelief:
         _, (vx, vy), (ax, ay) = point_on_body(sample, self.com)
         w, al = sample[1][2], sample[2][2]
         m = self.mass
-        fx, fy = m * ax + self.viscous * vx, m * ay + self.viscous * vy
-        sp = math.hypot(vx, vy)
-        if self.mu > 0.0 and sp > 1e-6:
-            k = self.mu * m * self.g / sp
-            fx, fy = fx + k * vx, fy + k * vy
-        tz = self.inertia * al + self.viscous * self.radius**2 * w
-        if self.mu > 0.0 and abs(w) > 1e-6:
-            tz += math.copysign(self.mu * m * self.g * self.radius, w)
-        return fx, fy, tz
+        fx, fy, tz = self.friction(vx, vy, w, sample[0][2])
+        return m * ax - fx, m * ay - fy, self.inertia * al - tz
 
 
 @dataclass(frozen=True)
@@ -100,6 +126,13 @@ class SharingContext:
     @property
     def anchor(self) -> Vec:
         return self.anchors[self.index]
+
+    def resolved(self) -> dict[str, object]:
+        """What this robot believes, as plain data: mass (kg), inertia (kg m^2), com (m), mu
+        and its own anchor (m, payload frame)."""
+        b = self.belief
+        return {"mass": b.mass, "inertia": b.inertia, "com": list(b.com), "mu": b.mu,
+                "anchor": list(self.anchor)}
 
     def share_matrix(self) -> np.ndarray:
         """Rows of ``G+`` (2 x 3) for this robot, payload frame."""

@@ -39,7 +39,7 @@ def fresh(pw: PayloadWorld):
 def test_what_the_payload_world_keeps_is_what_pymunk_says(com):
     body = PayloadBody(Box((1.6, 0.4)), mass=8.0, com=com)
     wall = SegmentObstacle("wall", (1.2, -2.0), (1.2, 2.0), radius=0.05)
-    pw = PayloadWorld(body, (0.1, -0.2, 0.3), PINS, Friction(mu=0.2, viscous=1.0, radius=0.4),
+    pw = PayloadWorld(body, (0.1, -0.2, 0.3), PINS, Friction(mu=0.2, viscous=1.0),
                       [wall])
     rng = np.random.default_rng(7)
     h = 1e-3

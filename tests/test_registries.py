@@ -60,6 +60,9 @@ EXAMPLES: dict[str, dict[str, tuple[str, Path, dict[str, Any]]]] = {
         "polygon": ("payload.shape", TRANSPORT, {"vertices": [[-0.8, -0.1], [0.8, -0.1],
                                                               [0.8, 0.1], [-0.8, 0.2]]}),
         "circle": ("payload.shape", TRANSPORT, {"radius": 0.75}),
+        "compound": ("payload.shape", TRANSPORT, {"pieces": [
+            [[-0.8, -0.1], [0.8, -0.1], [0.8, 0.1], [-0.8, 0.1]],
+            [[0.6, 0.1], [0.8, 0.1], [0.8, 0.5], [0.6, 0.5]]]}),
     },
     "strategy": {
         "motion": ("robots.0.strategy", TRANSPORT, {}),
@@ -100,6 +103,11 @@ def _get(data: Any, path: str) -> Any:
     return data
 
 
+def _tuples(v: Any) -> Any:
+    """Lists as tuples, at any depth (as the runtime dataclasses hold them)."""
+    return tuple(_tuples(x) for x in v) if isinstance(v, list) else v
+
+
 @pytest.mark.parametrize(("family", "kind"), CASES)
 def test_a_kind_round_trips_through_the_loader_to_the_same_runtime_object(family, kind):
     path, base, fields = EXAMPLES[family][kind]
@@ -114,9 +122,7 @@ def test_a_kind_round_trips_through_the_loader_to_the_same_runtime_object(family
     assert type(obj) is cls and obj.kind == kind
     # the runtime object is the class built from the same values (keys named as in the file)
     model = type(spec)
-    args = {model.runtime_args[k]: (tuple(tuple(x) if isinstance(x, list) else x for x in v)
-                                    if isinstance(v, list) else v)
-            for k, v in fields.items()}
+    args = {model.runtime_args[k]: _tuples(v) for k, v in fields.items()}
     assert obj == cls(**args)
     # written out and read again, the scenario is the same
     d = sc.to_dict()

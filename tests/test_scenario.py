@@ -282,7 +282,7 @@ def test_missing_kind():
         ("robots.1.task.ee.radius=-1", "robots[1].task.ee.radius", "must be > 0"),
         ("robots.0.initial.elbow=up", "robots[0].initial.elbow", "positive, negative"),
         ("robots.0.task=3", "robots[0].task", "expected a mapping"),
-        ("robots=[]", "robots", "at least 1"),
+        ("robots=[]", "robots", "at least one robot is needed without a payload"),
     ],
 )
 def test_wrong_value(override, path, words):
@@ -516,7 +516,7 @@ def test_json_schema_structure():
     assert schema["type"] == "object" and schema["additionalProperties"] is False
     assert {"name", "duration", "time", "metrics", "robots", "environment"} <= set(
         schema["properties"])
-    assert set(schema["required"]) == {"name", "robots"}
+    assert set(schema["required"]) == {"name"}  # no robots: a passive payload
     defs = schema["$defs"]
     assert "(s)" in schema["properties"]["duration"]["description"]
     assert "(1/s)" in defs["Gains"]["properties"]["kv"]["description"]

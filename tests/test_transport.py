@@ -121,6 +121,7 @@ def test_shares_follow_the_true_mass_distribution(tmp_path):
     carry 0.9/1.4 of the force, and it does."""
     d = beam(plan__velocity=[0.0, 0.3])
     d["payload"]["com"] = [0.2, 0.0]
+    d["payload"]["belief"] = {"com": [0.0, 0.0]}  # the truth by default
     d["robots"][0]["slot"] = [-0.7, -0.55, math.pi / 2]
     d["robots"][1]["slot"] = [0.7, -0.55, math.pi / 2]
     _, _, tm = run_metrics(tmp_path, d)

@@ -139,7 +139,7 @@ class LiveViewer(Viewer):
         view = scenario.setup.view()
         plans, pay_plan = self.plan.paths(view)
         outline = payload_outline(view)
-        self._com = (np.asarray(scenario.setup.payload.com, float)
+        self._com = (np.asarray(scenario.setup.payload.center_of_mass(), float)
                      if self.plan.transport else None)
         series = dict(SERIES)
         labels: dict[str, list[str]] = dict.fromkeys(SERIES, names)

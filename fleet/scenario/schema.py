@@ -176,6 +176,16 @@ class _Overrides(Spec):
 BeliefSpec = _overrides_model(
     PayloadBelief, ("mass", "inertia", "com", "mu"), "BeliefSpec",
     "What the robots believe of the payload where it differs from the truth (null: exact).")
+if TYPE_CHECKING:
+    RobotBeliefSpec: TypeAlias = Any
+else:
+    RobotBeliefSpec = create_model(
+        "RobotBeliefSpec", __base__=BeliefSpec,
+        __doc__="What this robot alone believes of the payload, over payload.belief (null: as "
+        "payload.belief says, else the truth).",
+        anchor=(Vec2 | None, Field(None, description="Where this robot believes its own anchor is "
+                                   "(m, payload frame); null: robots[i].anchor_belief, else the "
+                                   "anchor. The other robots go by anchor_belief.")))
 
 
 # ------------------------------------------------------------------------------ WMM parameters
@@ -314,6 +324,9 @@ class RobotSpec(_Spec):
     anchor_belief: Vec2 | None = Field(
         None, description="Where the robot believes its anchor is, if not where it is (a grasp "
         "error; m, payload frame).")
+    belief: RobotBeliefSpec = Field(default_factory=RobotBeliefSpec,
+                                    description="With a payload: what this robot alone "
+                                    "believes of it, where not payload.belief.")
     pin: PinSpec = Field(default_factory=PinSpec, description="With a payload: the pin joint.")
     strategy: StrategySpec = Field(default_factory=_EQUAL_SHARE,
                                    description="With a payload: the force-sharing strategy.")
@@ -446,7 +459,8 @@ class Scenario(_Spec):
     recording: RecordingSpec = Field(default_factory=RecordingSpec,
                                      description="The run's recording file.")
     robots: tuple[RobotSpec, ...] = Field(
-        min_length=1, description="The robots (at least one; unique names)."
+        (), description="The robots (unique names); none only with a payload (a passive one, "
+        "sliding from its initial_velocity)."
     )
     environment: EnvironmentSpec = Field(
         default_factory=EnvironmentSpec, description="The world around the robots."
@@ -518,12 +532,16 @@ def _check_transport(sc: Scenario) -> None:
     if sc.payload is None:
         if sc.plan is not None:
             raise _PathError(("plan",), "a plan needs a payload (add a payload block)")
+        if not sc.robots:
+            raise _PathError(("robots",), "at least one robot is needed without a payload")
         for i, r in enumerate(sc.robots):
             if r.task is None:
                 raise _PathError(("robots", i, "task"), "required when there is no payload")
             for key in ("slot", "anchor", "anchor_belief"):
                 if getattr(r, key) is not None:
                     raise _PathError(("robots", i, key), "only meaningful with a payload")
+            if r.belief.changes():
+                raise _PathError(("robots", i, "belief"), "only meaningful with a payload")
         return
     if sc.plan is None:
         raise _PathError(("plan",), "required with a payload: the desired payload trajectory")

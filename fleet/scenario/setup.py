@@ -95,8 +95,9 @@ class RobotSetup:
 
 @dataclass(frozen=True)
 class Setup:
-    """A scenario compiled once (see the module docstring). ``plan``, ``payload``, ``friction``
-    (its lever arm resolved), ``belief`` and ``pose0`` are None without a payload."""
+    """A scenario compiled once (see the module docstring). ``plan``, ``payload``, ``friction``,
+    ``belief`` (the shared one, ``payload.belief`` over the truth; each robot's own is in its
+    context) and ``pose0`` are None without a payload."""
 
     robots: tuple[RobotSetup, ...]
     walls: tuple[Wall, ...]
@@ -143,7 +144,10 @@ class Setup:
 
     def view(self, points: int = VIEW_PATH_POINTS) -> dict[str, Any]:
         """What a view or a report draws, as plain data (m, world frame unless said): the
-        payload's outline in its own frame and whether it is round, the obstacles' outlines,
+        payload's outline in its own frame (a compound's convex hull), the outlines of its
+        convex pieces (``outlines``; their union is the payload) and whether it is round, what
+        each robot believes of the payload (``beliefs``: mass, inertia, com, mu, anchor,
+        resolved), the obstacles' outlines,
         every robot's planned end-effector and axle paths and the payload's planned path, each
         sampled at ``points`` times over the run."""
         ts = np.linspace(0.0, self.duration, points)
@@ -157,9 +161,13 @@ class Setup:
             "t": ts.tolist(),
         }
         if self.payload is not None:
+            shape = self.payload.shape
             out["payload"] = {"outline": [list(p) for p in self.payload_outline()],
-                              "round": self.payload.shape.round,
+                              "outlines": [[list(p) for p in piece] for piece in shape.outlines()],
+                              "round": shape.round,
                               "path": [list(s[2]) for s in samples]}  # type: ignore[arg-type]
+            out["beliefs"] = {r.name: r.context.resolved()  # type: ignore[union-attr]
+                              for r in self.robots}
         return out
 
 
@@ -193,18 +201,20 @@ def _robot_slot_start(r: RobotSpec, i: int, pose: tuple[float, float, float]
     return tuple(float(x) for x in q)
 
 
-def _belief(sc: Scenario, body: PayloadBody, friction: Friction) -> PayloadBelief:
-    """The payload as the robots believe it (the truth where the scenario says nothing)."""
-    b = sc.payload.belief  # type: ignore[union-attr]
+def _belief(sc: Scenario, i: int, body: PayloadBody, friction: Friction) -> PayloadBelief:
+    """The payload as robot ``i`` believes it: its own ``robots[i].belief``, else the shared
+    ``payload.belief``, else the truth, key by key."""
+    own = sc.robots[i].belief.changes() if i >= 0 else {}
+    shared = sc.payload.belief.changes()  # type: ignore[union-attr]
+    truth = {"mass": body.mass, "inertia": body.moment(), "com": body.center_of_mass(),
+             "mu": friction.mu}
+    got = {k: own.get(k, shared.get(k, v)) for k, v in truth.items()}
+    support = friction.support(body.shape, (0.0, 0.0))
     return PayloadBelief(
-        mass=b.mass if b.mass is not None else body.mass,
-        inertia=b.inertia if b.inertia is not None else body.moment(),
-        com=tuple(b.com) if b.com is not None else (0.0, 0.0),
-        mu=b.mu if b.mu is not None else friction.mu,
-        radius=friction.radius,  # type: ignore[arg-type]
-        viscous=friction.viscous,
-        g=friction.g,
-    )
+        mass=got["mass"], inertia=got["inertia"],
+        com=(float(got["com"][0]), float(got["com"][1])),
+        mu=got["mu"], viscous=friction.viscous, g=friction.g,
+        support=(tuple(map(tuple, support.points.tolist())), tuple(support.shares.tolist())))
 
 
 def compile_setup(sc: Scenario) -> Setup:
@@ -227,15 +237,19 @@ def compile_setup(sc: Scenario) -> Setup:
     plan: PosePath = sc.plan.build()  # type: ignore[union-attr]
     pose0 = sc.plan.build().initial_pose()  # type: ignore[union-attr]
     body: PayloadBody = sc.payload.build()
-    friction = sc.payload.friction.build()
-    friction = replace(friction, radius=friction.lever_arm(body.shape))
-    belief = _belief(sc, body, friction)
+    friction: Friction = sc.payload.friction.build()
+    belief = _belief(sc, -1, body, friction)  # the shared one
+    # where everyone believes each anchor is; a robot's own belief of its anchor replaces its
+    # entry in its own context only
     anchors = tuple(tuple(map(float, r.anchor_belief if r.anchor_belief is not None
                               else r.anchor)) for r in sc.robots)  # type: ignore[arg-type]
     for i, r in enumerate(sc.robots):
         strategy: Strategy = r.strategy.build()
-        ctx = SharingContext(index=i, plan=plan, belief=belief,
-                             anchors=anchors,  # type: ignore[arg-type]
+        own = r.belief.changes().get("anchor")
+        mine = anchors if own is None else (
+            anchors[:i] + (tuple(map(float, own)),) + anchors[i + 1:])
+        ctx = SharingContext(index=i, plan=plan, belief=_belief(sc, i, body, friction),
+                             anchors=mine,  # type: ignore[arg-type]
                              slot=tuple(map(float, r.slot)))  # type: ignore[arg-type]
         robots.append(RobotSetup(
             index=i, name=r.name, params=r.plant_params(), model=r.model_params(),

@@ -1,0 +1,155 @@
+"""Floor friction of the payload: Coulomb (and viscous) friction integrated over its support,
+applied once per physics step as a bounded impulse (see :mod:`payload.world` for its place in
+the coupling scheme).
+
+The law is :class:`robot.floor.FloorSupport`'s: every patch of the support slides with its own
+velocity ``v + w x r``, so sliding and spinning are coupled. The support is a uniform pressure
+over the shape (a midpoint rule of :data:`payload.shape.QUADRATURE_POINTS` cells,
+:meth:`payload.shape.Shape.quadrature`) or given feet with their shares of the weight.
+
+One step ``h`` of the dry friction is the implicit (backward Euler) step of the twist ``V`` of
+the centre of mass: the new twist ``X`` minimises ``1/2 |X - V|_M^2 + h D(X)`` (``M = diag(m, m,
+I)``, ``D`` the dissipation). Its impulse is the momentum ``M V`` projected on ``h L`` (``L`` the
+static limit) in the kinetic-energy metric, so it can stop the payload (``X = 0`` exactly when
+``M V / h`` lies in ``L``: a payload at rest sticks until the wrench on it leaves ``L``), never
+reverse it and never add energy. It is computed three ways, the cheapest that applies:
+
+- while the friction changes the twist by less than :data:`EXPLICIT` of itself in the step
+  (the payload slides: the usual case), the wrench at ``V`` (one evaluation of the law; it
+  differs from the implicit step by ``O(h^2)``, and in pure sliding not at all);
+- else, if ``M V / h`` lies in the inner polyhedron of ``L`` (:meth:`FloorSupport.sticks`), it
+  stops;
+- else Newton's method on the convex objective, from the explicit step, with a backtracking
+  line search (a result below ``1e-9`` of ``V`` is a stop).
+
+The viscous part ``-c A X`` is linear and integrated implicitly first (``(M + h c A) X = M V``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from payload.shape import Shape
+from robot.floor import FloorSupport
+from robot.spec import SpecError, param
+
+__all__ = ["EXPLICIT", "Friction", "FloorFriction"]
+
+Vec = tuple[float, float]
+EXPLICIT = 0.05
+"""Largest relative change of the twist (kinetic-energy norm) in a step for which the friction
+is taken at the step's start (else the implicit step is solved)."""
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Floor friction on the payload: Coulomb coefficient ``mu``, viscous coefficient
+    ``viscous`` (N s/m), over a uniform pressure on the shape or over the given ``supports``
+    ``[x, y, share]`` (payload frame, m; shares of the weight, normalised to sum 1)."""
+
+    mu: float = param(0.0, ge=0, doc="Coulomb coefficient (1).")
+    viscous: float = param(0.0, ge=0, doc="Viscous coefficient (N s/m), per unit of weight "
+                           "share at each point of the support.")
+    supports: tuple[tuple[float, float, float], ...] = param(
+        (), doc="Support points [x, y, share] (m, m, 1) in the payload frame, the shares of "
+        "the weight each carries (normalised to sum 1); []: a uniform pressure over the shape.")
+    g: float = param(9.81, gt=0, doc="Gravity (m/s^2) pressing it on the floor.")
+
+    def __post_init__(self) -> None:
+        shares = [s[2] for s in self.supports]
+        if any(s < 0 for s in shares):
+            raise SpecError("supports", "every share must be >= 0")
+        if shares and sum(shares) <= 0:
+            raise SpecError("supports", "the shares must not all be zero")
+
+    @property
+    def active(self) -> bool:
+        return self.mu > 0.0 or self.viscous > 0.0
+
+    def support(self, shape: Shape, com: Vec) -> FloorSupport:
+        """The support on the floor of a payload of ``shape`` with its centre of mass at
+        ``com`` (payload frame, m)."""
+        if self.supports:
+            pts: Sequence[Vec] = [(s[0], s[1]) for s in self.supports]
+            shares: Sequence[float] = [s[2] for s in self.supports]
+        else:
+            pts, shares = shape.quadrature()
+        return FloorSupport(pts, shares, com)
+
+
+class FloorFriction:
+    """The floor friction of one payload of ``mass`` (kg) and ``moment`` (kg m^2 about its
+    centre of mass) on ``support``, stepped by :meth:`step`."""
+
+    def __init__(self, friction: Friction, support: FloorSupport, mass: float,
+                 moment: float) -> None:
+        self.friction = friction
+        self.support = support
+        self.M = np.array((mass, mass, moment))
+        self.weight = friction.mu * mass * friction.g  # mu m g (N)
+        self._viscous: dict[float, np.ndarray] = {}  # h -> (M + h c A)^-1 M
+
+    def step(self, vx: float, vy: float, w: float, c: float, s: float, h: float
+             ) -> tuple[float, float, float]:
+        """The twist of the centre of mass ``(vx, vy, w)`` (m/s world frame, rad/s) after
+        ``h`` (s) of friction, the body at angle ``theta`` (``c, s = cos, sin theta``)."""
+        bx, by = c * vx + s * vy, -s * vx + c * vy  # to the body frame
+        fr = self.friction
+        if fr.viscous > 0.0:
+            K = self._viscous.get(h)
+            if K is None:
+                M = np.diag(self.M)
+                K = self._viscous[h] = np.linalg.solve(M + h * fr.viscous * self.support.A, M)
+            bx, by, w = (float(x) for x in K @ np.array((bx, by, w)))
+        if fr.mu > 0.0 and (bx != 0.0 or by != 0.0 or w != 0.0):
+            bx, by, w = self._coulomb(bx, by, w, h)
+        return c * bx - s * by, s * bx + c * by, w
+
+    def _coulomb(self, vx: float, vy: float, w: float, h: float) -> tuple[float, float, float]:
+        m, _, I = self.M
+        sup, k = self.support, h * self.weight
+        fx, fy, tz = sup.coulomb(vx, vy, w)
+        dx, dy, dw = k * fx / m, k * fy / m, k * tz / I
+        e = m * (vx * vx + vy * vy) + I * w * w
+        if m * (dx * dx + dy * dy) + I * dw * dw <= EXPLICIT * EXPLICIT * e:
+            return vx + dx, vy + dy, w + dw
+        if sup.sticks(m * vx / k, m * vy / k, I * w / k):
+            return 0.0, 0.0, 0.0
+        return self._implicit(np.array((vx, vy, w)), np.array((vx + dx, vy + dy, w + dw)), k)
+
+    def _implicit(self, V: np.ndarray, X: np.ndarray, k: float) -> tuple[float, float, float]:
+        """Newton on ``f(X) = 1/2 |X - V|_M^2 + k sum p_i |u_i(X)|`` (convex), from ``X``."""
+        M, sup = self.M, self.support
+        scale = float(np.sqrt(M @ (V * V)))
+
+        def f(x: np.ndarray) -> float:
+            d = x - V
+            return 0.5 * float(M @ (d * d)) + k * sup.dissipation(*x)
+
+        if float(M @ (X * V)) <= 0.0:  # the explicit step reversed it: start halfway
+            X = 0.5 * V
+        fX = f(X)
+        for _ in range(60):
+            g = M * (X - V) - k * np.array(sup.coulomb(*X))
+            H = np.diag(M) + k * sup.coulomb_hessian(X)
+            step = -np.linalg.solve(H, g)
+            slope = float(g @ step)
+            t = 1.0
+            while True:
+                Y = X + t * step
+                fY = f(Y)
+                if fY <= fX + 1e-4 * t * slope or t < 1e-12:
+                    break
+                t *= 0.5
+            moved = float(np.sqrt(M @ ((Y - X) ** 2)))
+            X, fX = Y, fY
+            if float(np.sqrt(M @ (X * X))) <= 1e-9 * scale:
+                return 0.0, 0.0, 0.0
+            if moved <= 1e-14 * scale:
+                break
+        if fX >= 0.5 * scale * scale:  # no better than stopping (f(0) = |V|^2 / 2)
+            return 0.0, 0.0, 0.0
+        return float(X[0]), float(X[1]), float(X[2])

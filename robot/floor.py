@@ -1,0 +1,144 @@
+"""Floor friction of a rigid body, integrated over its support: the law shared by the payload
+world (the truth) and the robots' payload beliefs (the feedforward of the force sharing).
+
+The support is a set of points ``r_k`` of the body (its frame, relative to the centre of mass,
+m) with their shares ``p_k`` of the weight (sum 1): the cells of a quadrature of a uniform
+pressure over the shape, or given feet. At the twist ``X = (v_x, v_y, w)`` of the centre of mass
+every point slides with its own velocity ``u_k = v + w x r_k``, so sliding and spinning are
+coupled. Dry (Coulomb) friction: each point feels ``-mu p_k m g u_k / |u_k|``; the body's
+friction wrench is their sum (force, and moment about the centre of mass), which is minus the
+gradient of the dissipation ``D(X) = mu m g sum p_k |u_k|``. Viscous friction: each point feels
+``-c p_k u_k``, a linear law ``-c A X`` with ``A = sum p_k B_k^T B_k`` (``u_k = B_k X``).
+
+The static limit, the set of wrenches the floor can resist, is ``L = {sum p_k B_k^T f_k:
+|f_k| <= mu m g}``: a convex set whose support function is ``D``. :class:`FloorSupport` keeps
+an inner polyhedron of it (the convex hull of the friction wrenches of many twists, all on
+its boundary), which decides at once that a body at rest under a small wrench sticks.
+
+Pure numpy (and scipy's convex hull, once per support). Units SI; every vector here is in the
+body frame (a wrench and a twist are rotated by whoever holds the body's angle).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["FloorSupport"]
+
+Vec = tuple[float, float]
+TINY = 1e-300  # added to the points' speeds: a point at rest feels no definite force
+
+
+class FloorSupport:
+    """The support of a body on the floor: ``points`` (K, 2) in its frame (m) with their
+    ``shares`` (K,) of the weight (normalised to sum 1), seen from the centre of mass ``com``
+    (m, body frame)."""
+
+    def __init__(self, points: np.ndarray | Sequence[Vec], shares: np.ndarray | Sequence[float],
+                 com: Vec = (0.0, 0.0)) -> None:
+        pts = np.asarray(points, float).reshape(-1, 2)
+        w = np.asarray(shares, float).reshape(-1)
+        if len(pts) == 0 or len(w) != len(pts) or not (w >= 0).all() or w.sum() <= 0:
+            raise ValueError("a support needs points with non-negative shares, not all zero")
+        self.points = pts
+        self.shares = w / w.sum()
+        self._neg_shares = -self.shares
+        self.com = (float(com[0]), float(com[1]))
+        rel = pts - np.array(self.com)
+        self.rel = rel
+        # w x r = w * P; the moment r x f of a point force f is P . f
+        self._P = np.ascontiguousarray(np.stack([-rel[:, 1], rel[:, 0]]))  # (2, K)
+        k = len(pts)
+        G = np.zeros((3, 2 * k))
+        G[0, :k] = 1.0
+        G[1, k:] = 1.0
+        G[2, :k] = self._P[0]
+        G[2, k:] = self._P[1]
+        self._G = G  # wrench = G @ [f_x..., f_y...]
+        p = self.shares
+        cx, cy = float(p @ rel[:, 0]), float(p @ rel[:, 1])
+        r2 = float(p @ (rel[:, 0] ** 2 + rel[:, 1] ** 2))
+        self.centroid = (cx, cy)  # of the pressure, from the centre of mass (m)
+        # viscous: wrench -c A X per unit c (N s/m)
+        self.A = np.array([[1.0, 0.0, -cy], [0.0, 1.0, cx], [-cy, cx, r2]])
+        self.reach = float(np.max(np.hypot(rel[:, 0], rel[:, 1])))
+        self._hull: tuple[np.ndarray, np.ndarray] | None = None
+
+    # ------------------------------------------------------------------ the law
+    def coulomb(self, vx: float, vy: float, w: float) -> list[float]:
+        """Coulomb friction at the twist ``(vx, vy, w)`` (m/s, rad/s) per unit ``mu m g``:
+        ``[f_x, f_y, m_z]``, the force (1) and its moment about the centre of mass (m). (This
+        runs every physics step: few numpy calls.)"""
+        u = self._P * w
+        u[0] += vx
+        u[1] += vy
+        n = np.hypot(u[0], u[1])
+        n += TINY
+        u *= self._neg_shares / n
+        out: list[float] = (self._G @ u.reshape(-1)).tolist()
+        return out
+
+    def dissipation(self, vx: float, vy: float, w: float) -> float:
+        """``sum p_k |u_k|`` (m/s) at the twist: the Coulomb friction's power is minus that,
+        times ``mu m g``."""
+        P = self._P
+        return float(self.shares @ np.hypot(vx + w * P[0], vy + w * P[1]))
+
+    def coulomb_hessian(self, X: np.ndarray) -> np.ndarray:
+        """The Hessian (3, 3) of the dissipation ``sum p_k |u_k|`` at the twist ``X``: how the
+        Coulomb wrench (per unit ``mu m g``) changes with the twist, sign reversed."""
+        P = self._P
+        ux = X[0] + X[2] * P[0]
+        uy = X[1] + X[2] * P[1]
+        n = np.hypot(ux, uy) + TINY
+        q = self.shares / n
+        ax, ay = ux / n, uy / n
+        # B_k^T (I - a a^T) B_k, B_k = [[1, 0, P0], [0, 1, P1]]
+        pxx, pxy, pyy = q * (1 - ax * ax), -q * ax * ay, q * (1 - ay * ay)
+        h00, h01, h11 = pxx.sum(), pxy.sum(), pyy.sum()
+        h02 = pxx @ P[0] + pxy @ P[1]
+        h12 = pxy @ P[0] + pyy @ P[1]
+        h22 = pxx @ (P[0] * P[0]) + 2 * (pxy @ (P[0] * P[1])) + pyy @ (P[1] * P[1])
+        return np.array([[h00, h01, h02], [h01, h11, h12], [h02, h12, h22]])
+
+    def spin_arm(self) -> float:
+        """The moment (m, per unit ``mu m g``) of a pure spin about the centre of mass:
+        ``sum p_k |r_k|``."""
+        return float(self.shares @ np.hypot(self.rel[:, 0], self.rel[:, 1]))
+
+    # ------------------------------------------------------------------ the static limit
+    def sticks(self, fx: float, fy: float, tz: float) -> bool:
+        """Whether the wrench ``(fx, fy, tz)`` per unit ``mu m g`` (1, 1, m) lies inside the
+        inner polyhedron of the static limit (so certainly inside the limit; a wrench near its
+        boundary may be inside the limit but not this polyhedron)."""
+        if self._hull is None:
+            self._hull = self._inner_hull()
+        normals, offsets = self._hull
+        s = normals @ np.array((fx, fy, tz / self._scale))
+        return bool((s <= offsets).all())
+
+    def _inner_hull(self) -> tuple[np.ndarray, np.ndarray]:
+        """Facets ``normals @ x <= offsets`` of the convex hull of the Coulomb wrenches of
+        pure translations and of rotations about centres spread over and around the support
+        (torque scaled by the support's reach, so the hull is not flat), shrunk by 1e-9."""
+        from scipy.spatial import ConvexHull
+
+        R = max(self.reach, 1e-9)
+        self._scale = R
+        twists = []
+        for a in np.linspace(0, 2 * np.pi, 32, endpoint=False):
+            twists.append((math.cos(a), math.sin(a), 0.0))
+        cx, cy = self.centroid
+        for rho in (0.0, 0.1, 0.25, 0.4, 0.55, 0.7, 0.85, 1.0, 1.25, 1.6, 2.2, 3.5, 6.0, 15.0):
+            for a in np.linspace(0, 2 * np.pi, 24 if rho > 0 else 1, endpoint=False):
+                c = (cx + rho * R * math.cos(a), cy + rho * R * math.sin(a))
+                for w in (1.0, -1.0):  # rotation about c: v = w x (0 - c)
+                    twists.append((w * c[1] / R, -w * c[0] / R, w / R))
+        pts = np.array([self.coulomb(*t) for t in twists])
+        pts[:, 2] /= R
+        hull = ConvexHull(pts)
+        normals, offsets = hull.equations[:, :3], -hull.equations[:, 3]
+        return np.ascontiguousarray(normals), offsets - 1e-9
