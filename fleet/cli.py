@@ -111,6 +111,7 @@ def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
             continue
         print(f"  {name}: ee error rms {r['ee_error_rms']:.4g} m, max {r['ee_error_max']:.4g} m;"
               f" axle error rms {r['axle_error_rms']:.4g} m")
+    _print_transport(result.summary)
     for f in result.summary.get("faults", []):
         print(f"  fault: robot {f.get('robot')} ({f.get('reason')}) at t = {f.get('t'):.3f} s,"
               f" policy {f.get('policy')}")
@@ -197,6 +198,30 @@ def cmd_schema(args: argparse.Namespace) -> int:
     else:
         print(text)
     return 0
+
+
+def _print_transport(summary: dict) -> None:
+    """After a transport run: load shares, internal force and payload errors, whole run and
+    settled (``summary.json``'s names)."""
+    pay = summary.get("payload")
+    if not pay:
+        return
+
+    def g(x: float | None) -> str:
+        return "-" if x is None else f"{x:.4g}"
+
+    print(f"  payload: position error max {g(pay.get('position_error_max'))} m (settled "
+          f"{g(pay.get('position_error_max_settled'))}), heading error max "
+          f"{g(pay.get('heading_error_max'))} rad (settled "
+          f"{g(pay.get('heading_error_max_settled'))}); internal force rms "
+          f"{g(summary.get('internal_force_rms'))} N (settled "
+          f"{g(summary.get('internal_force_rms_settled'))})")
+    for name, r in summary.get("robots", {}).items():
+        if "load_share_mean" in r:
+            print(f"  {name}: load share mean {g(r['load_share_mean'])} (settled "
+                  f"{g(r.get('load_share_mean_settled'))}), force error rms "
+                  f"{g(r.get('force_error_rms'))} N (settled "
+                  f"{g(r.get('force_error_rms_settled'))})")
 
 
 def cmd_compare(args: argparse.Namespace) -> int:

@@ -41,6 +41,8 @@ def pin_metrics(forces: np.ndarray, rel: np.ndarray) -> tuple[float, np.ndarray]
     """At one instant: the norm of the internal part of the pin forces on the payload
     ``forces`` (N, 2) (N) at anchors ``rel`` (N, 2) relative to the centre of mass (m), and each
     pin's load share (N,) (NaN when no pin carries force); as :func:`transport_metrics`."""
+    if len(forces) == 0:  # a passive payload
+        return 0.0, np.empty(0)
     G = grasp_matrix(rel)
     f = forces.reshape(-1)
     try:  # G+ = G^T (G G^T)^-1 while the anchors span the plane: a 3 x 3 solve, not an SVD
@@ -61,8 +63,10 @@ def transport_metrics(rec) -> TransportMetrics:
     N = len(names)
     # robot and payload tracks are written at the same ticks; a cut-short file may end early
     m = min([n] + [len(rec.robots[k].t) for k in names])
-    F = np.stack([-rec.robots[k].F_pin[:m] for k in names], axis=1)  # on the payload
-    Fd = np.stack([rec.robots[k].F_des[:m] for k in names], axis=1)
+    F = np.stack([-rec.robots[k].F_pin[:m] for k in names] or [np.zeros((m, 2))],
+                 axis=1)[:, :N]  # on the payload; (m, 0, 2) for a passive payload
+    Fd = np.stack([rec.robots[k].F_des[:m] for k in names] or [np.zeros((m, 2))],
+                  axis=1)[:, :N]
     anchors = pay.anchors[:m].reshape(m, N, 2)
     rel = anchors - pay.com[:m, None, :]
     G = grasp_matrix(rel)
@@ -93,28 +97,41 @@ def _max(x: np.ndarray) -> float | None:
     return float(np.max(x)) if x.size else None
 
 
-def transport_summary(tm: TransportMetrics) -> dict[str, Any]:
-    """The transport part of ``summary.json``."""
-    robots: dict[str, dict[str, float | None]] = {}
-    out: dict[str, Any] = {
-        "payload": {
-            "position_error_rms": _rms(tm.position_error),
-            "position_error_max": _max(tm.position_error),
-            "heading_error_rms": _rms(tm.heading_error),
-            "heading_error_max": _max(tm.heading_error),
-        },
-        "internal_force_rms": _rms(tm.internal_norm),
-        "internal_force_max": _max(tm.internal_norm),
-        "robots": robots,
-    }
+def _mean(x: np.ndarray) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(np.mean(x)) if x.size else None
+
+
+def transport_summary(tm: TransportMetrics, settle_time: float = 0.0) -> dict[str, Any]:
+    """The transport part of ``summary.json``: every metric over the whole run as ``<name>``
+    and over ``t >= settle_time`` (s) as ``<name>_settled``, the same names that
+    ``fleet compare`` tabulates (:data:`fleet.output.compare.COLUMNS`)."""
+    late = tm.t >= settle_time
     mag = np.linalg.norm(tm.forces, axis=2)
+    fe = tm.force_error
+
+    def both(out: dict[str, Any], name: str, how: Any, x: np.ndarray) -> None:
+        out[name] = how(x)
+        out[f"{name}_settled"] = how(x[late[: len(x)]])
+
+    payload: dict[str, Any] = {}
+    both(payload, "position_error_rms", _rms, tm.position_error)
+    both(payload, "position_error_max", _max, tm.position_error)
+    both(payload, "heading_error_rms", _rms, tm.heading_error)
+    both(payload, "heading_error_max", _max, tm.heading_error)
+    out: dict[str, Any] = {"payload": payload}
+    both(out, "internal_force_rms", _rms, tm.internal_norm)
+    both(out, "internal_force_max", _max, tm.internal_norm)
+    robots: dict[str, dict[str, float | None]] = {}
     for i, name in enumerate(tm.names):
-        robots[name] = {
-            "wrist_force_rms": _rms(mag[:, i]),
-            "wrist_force_max": _max(mag[:, i]),
-            "load_share_mean": (float(np.nanmean(tm.load_share[:, i]))
-                                if np.isfinite(tm.load_share[:, i]).any() else None),
-            # over the ticks where it is defined (a robot without a command has no F_d)
-            "force_error_rms": _rms(tm.force_error[np.isfinite(tm.force_error[:, i]), i]),
-        }
+        r: dict[str, Any] = {}
+        both(r, "wrist_force_rms", _rms, mag[:, i])
+        both(r, "wrist_force_max", _max, mag[:, i])
+        both(r, "load_share_mean", _mean, tm.load_share[:, i])
+        # over the ticks where it is defined (a robot without a command has no F_d)
+        has = np.isfinite(fe[:, i])
+        r["force_error_rms"] = _rms(fe[has, i])
+        r["force_error_rms_settled"] = _rms(fe[has & late, i])
+        robots[name] = r
+    out["robots"] = robots
     return out

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -20,8 +21,12 @@ def test_compare_tabulates_strategies(tmp_path):
     rows = compare(files, tmp_path, short)
     assert [r["scenario"] for r in rows] == ["strategy-motion", "strategy-equal_share"]
     motion, equal = rows
-    assert motion["internal_rms"] > 20 * equal["internal_rms"] > 0
-    assert sum(equal["shares"]) == pytest.approx(1.0)
+    assert motion["internal_force_rms_settled"] > 20 * equal["internal_force_rms_settled"] > 0
+    assert sum(equal["load_share_mean_settled"]) == pytest.approx(1.0)
+    # the table's numbers are the summary's, by the same names
+    summary = json.loads((Path(equal["run"]) / "summary.json").read_text())
+    assert equal["internal_force_rms_settled"] == summary["internal_force_rms_settled"]
+    assert equal["position_error_max"] == summary["payload"]["position_error_max"]
     table = format_table(rows)
     assert table.count("\n") == 3 and "strategy-motion (rear / front)" in table
 

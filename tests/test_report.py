@@ -96,7 +96,7 @@ def test_walls_found_in_the_scenario():
     assert list(walls) == ["w1"]
 
 
-TRANSPORT_KINDS = ("path", "wrist", "shares", "internal", "tracking")
+TRANSPORT_KINDS = ("path", "wrist", "shares", "internal", "tracking", "friction")
 BEAM_LINE = Path(__file__).parent.parent / "scenarios" / "transport" / "beam_line.yaml"
 
 

@@ -15,7 +15,7 @@ from fleet.recording import load as load_recording
 from fleet.scenario import load
 from fleet.sim.runner import run
 from payload.obstacles import BoxObstacle, PolygonObstacle, SegmentObstacle
-from payload.shape import OUTLINE_POINTS, Box, Circle, Polygon
+from payload.shape import OUTLINE_POINTS, Box, Circle, Compound, Polygon
 from robot.spec import SpecError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,3 +90,50 @@ def test_the_recording_says_how_to_draw_its_payload_and_obstacles(tmp_path):
         assert view["plans"][r.name]["ee"][k] == list(ee[i])
         assert view["plans"][r.name]["axle"][k] == list(axle[i])
     assert view["payload"]["path"][k] == list(pose)
+
+
+ELL = Compound((((-0.8, -0.1), (0.8, -0.1), (0.8, 0.1), (-0.8, 0.1)),
+                ((0.6, 0.1), (0.8, 0.1), (0.8, 0.9), (0.6, 0.9))))
+
+
+def test_a_compound_has_the_mass_properties_of_its_pieces_together():
+    """An L as two rectangles: area, centroid and the moment about it by the parallel-axis
+    theorem, from the rectangles' closed forms; one pymunk body with a shape per piece."""
+    m = 12.0
+    a1, a2 = 1.6 * 0.2, 0.2 * 0.8
+    c1, c2 = np.array([0.0, 0.0]), np.array([0.7, 0.5])
+    assert ELL.area() == pytest.approx(a1 + a2, rel=1e-12)
+    c = (a1 * c1 + a2 * c2) / (a1 + a2)
+    np.testing.assert_allclose(ELL.centroid(), c, rtol=0, atol=1e-12)
+    m1, m2 = m * a1 / (a1 + a2), m * a2 / (a1 + a2)
+    inertia = (m1 * (1.6**2 + 0.2**2) / 12 + m1 * np.sum((c1 - c) ** 2)
+               + m2 * (0.2**2 + 0.8**2) / 12 + m2 * np.sum((c2 - c) ** 2))
+    assert ELL.moment(m) == pytest.approx(inertia, rel=1e-12)
+    body = pymunk.Body(m, ELL.moment(m))
+    assert len(ELL.pymunk_shapes(body)) == 2
+    # the quadrature's cells cover the L with its area and centroid
+    pts, w = ELL.quadrature()
+    assert sum(w) == pytest.approx(ELL.area(), rel=1e-12)
+    np.testing.assert_allclose(np.average(pts, axis=0, weights=w), c, atol=1e-12)
+    with pytest.raises(SpecError, match="convex polygon"):
+        Compound((((0, 0), (1, 0), (0, 1)), ((0, 0), (0, 1), (1, 0))))
+
+
+def test_a_compound_payload_is_drawn_piece_by_piece_and_old_views_still_read(tmp_path):
+    from fleet.output.report import _payload_outlines
+    from web.frame import payload_outlines
+
+    sc = load(ROOT / "scenarios" / "transport" / "l_shape.yaml",
+              ["duration=0.05", "metrics.settle_time=0.0"])
+    run(sc, tmp_path, progress=False)
+    view = load_recording(tmp_path).view
+    assert view["payload"]["outlines"] == [[list(p) for p in piece] for piece in ELL.pieces()]
+    assert view["payload"]["outline"] == [list(p) for p in ELL.vertices()]  # the hull
+    for read in (payload_outlines, _payload_outlines):
+        assert [o.tolist() for o in read(view)] == view["payload"]["outlines"]
+        old = {"payload": {k: v for k, v in view["payload"].items() if k != "outlines"}}
+        assert [o.tolist() for o in read(old)] == [view["payload"]["outline"]]
+    from fleet.sim.scene_setup import scene_setup
+
+    s = scene_setup(sc)
+    assert len(s.outlines) == 2

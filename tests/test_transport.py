@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -249,3 +250,117 @@ def test_arc_and_waypoint_plans_run(tmp_path):
                  "max_speed": 0.4, "max_turn_rate": 0.3}
     s, _, _ = run_metrics(tmp_path, d, "wp")
     assert s["payload"]["position_error_max"] < 5e-3
+
+
+# ------------------------------------------------------------------ statics of the coupled friction
+def _sideways(anchors, shape, mass, com=None, strategy="motion"):
+    """Robots behind the payload (y < 0) at ``anchors`` push it along +y at 0.2 m/s on equal
+    stiff pins, mu 0.3."""
+    robots = [{"name": f"r{i}", "slot": [ax, -0.75, math.pi / 2], "anchor": [ax, ay],
+               "strategy": {"kind": strategy},
+               "controller": {"gains": {"kv": 20, "kp": 100, "kf": 0.2}}}
+              for i, (ax, ay) in enumerate(anchors)]
+    payload = {"shape": shape, "mass": mass, "friction": {"mu": 0.3}}
+    if com is not None:
+        payload["com"] = com
+    return {"name": "sideways", "duration": 5.0, "metrics": {"settle_time": 3.0},
+            "payload": payload, "robots": robots,
+            "plan": {"kind": "line", "start": [0.0, 0.0, 0.0], "velocity": [0.0, 0.2],
+                     "ramp": 1.0}}
+
+
+def _predicted_shares(sc) -> np.ndarray:
+    """The minimum-norm distribution G+ w of the wrench w that balances the floor friction of
+    a pure translation along +y: mu m g against it, at the pressure centroid (uniform over the
+    shape: its area centroid), independent of the simulation."""
+    body = sc.setup.payload
+    com = np.array(body.center_of_mass())
+    c = np.array(body.shape.centroid()) - com
+    F = 0.3 * body.mass * 9.81
+    w = np.array([0.0, F, c[0] * F])  # the pins balance -F y at c: moment c x (F y)
+    rel = np.array([r.pin.anchor for r in sc.setup.robots]) - com
+    from robot.sharing import distribute
+
+    f = distribute(rel, w)
+    mag = np.linalg.norm(f, axis=1)
+    return mag / mag.sum()
+
+
+@pytest.mark.parametrize("case", ["beam", "polygon"])
+@pytest.mark.parametrize("strategy", ["motion", "equal_share"])
+def test_pushed_at_constant_velocity_the_load_shares_are_the_minimum_norm_ones(tmp_path, case,
+                                                                               strategy):
+    """A beam pushed sideways by three robots at unequal spacing, and an asymmetric polygon
+    with an off-centre mass: the shares are those of G+ w within 0.005 (two independent
+    Coulomb laws, the spin part acting as stiction, gave equal shares and no heading error)."""
+    if case == "beam":
+        d = _sideways([(-0.8, -0.1), (-0.3, -0.1), (0.8, -0.1)],
+                      {"kind": "box", "size": [2.0, 0.2]}, 12.0, strategy=strategy)
+    else:
+        d = _sideways([(-0.6, -0.2), (0.1, -0.25), (0.7, -0.2)],
+                      {"kind": "polygon", "vertices": [[-0.8, -0.3], [0.9, -0.3], [0.5, 0.6],
+                                                       [-0.6, 0.4]]}, 10.0, com=[0.15, 0.05],
+                      strategy=strategy)
+    sc = from_dict(d)
+    _, _, tm = run_metrics(tmp_path, d)
+    late = tm.t > 3.5
+    got = np.nanmean(tm.load_share[late], axis=0)
+    want = _predicted_shares(sc)
+    np.testing.assert_allclose(got, want, atol=0.005)
+    assert np.ptp(want) > 0.03  # unequal: what the test is about
+
+
+def test_a_robot_with_a_wrong_belief_of_its_own_alone_shows_a_force_error(tmp_path):
+    """Robot 'right' alone believes the beam weighs 15 kg (10 kg) and the floor mu 0.3 (0.2):
+    its desired force departs from the true distribution; the others' do not, bit for bit."""
+    d = beam(duration=3.0)
+    d["payload"]["friction"] = {"mu": 0.2}
+    d["robots"].append({"name": "middle", "slot": [-0.2, -0.55, 0.0], "anchor": [0.0, 0.0],
+                        "strategy": {"kind": "equal_share"},
+                        "controller": {"gains": {"kv": 20, "kp": 100, "kf": 0.2}}})
+    _, rec_true, _ = run_metrics(tmp_path, d, "true")
+    d["robots"][1]["belief"] = {"mass": 15.0, "mu": 0.3}
+    sc = from_dict(d)
+    assert sc.setup.robots[1].context.belief.mass == 15.0
+    assert sc.setup.robots[0].context.belief.mass == 10.0 == sc.setup.robots[2].context.belief.mass
+    _, rec, _ = run_metrics(tmp_path, d, "wrong")
+    for name in ("left", "middle"):
+        assert np.array_equal(rec.robots[name].F_des, rec_true.robots[name].F_des)
+    err = np.linalg.norm(rec.robots["right"].F_des - rec_true.robots["right"].F_des, axis=1)
+    # during the cruise it asks for its share of 0.3 instead of 0.2 of m g (1.5 x 3 = 4.5)
+    late = rec.robots["right"].t > 2.0
+    share = np.linalg.norm(rec_true.robots["right"].F_des[late], axis=1)
+    np.testing.assert_allclose(err[late], 1.25 * share, rtol=0.02)
+    # the resolved beliefs are in the recording's view data
+    beliefs = rec.view["beliefs"]
+    assert beliefs["right"]["mass"] == 15.0 and beliefs["left"]["mass"] == 10.0
+    assert beliefs["left"]["com"] == [0.0, 0.0] and beliefs["right"]["mu"] == 0.3
+
+
+def test_the_robots_believe_the_true_centre_of_mass_where_the_scenario_says_nothing():
+    d = beam()
+    d["payload"]["com"] = [0.2, 0.05]
+    sc = from_dict(d)
+    assert all(r.context.belief.com == (0.2, 0.05) for r in sc.setup.robots)
+    d["payload"]["belief"] = {"com": [0.0, 0.0]}
+    d["robots"][0]["belief"] = {"com": [0.1, 0.0], "anchor": [-0.69, 0.0]}
+    sc = from_dict(d)
+    assert sc.setup.robots[0].context.belief.com == (0.1, 0.0)
+    assert sc.setup.robots[1].context.belief.com == (0.0, 0.0)
+    assert sc.setup.robots[0].context.anchor == (-0.69, 0.0)
+    assert sc.setup.robots[1].context.anchors[0] == (-0.7, 0.0)  # the others go by the shared
+
+
+def test_a_passive_payload_slides_to_rest_with_no_robots(tmp_path):
+    """The passive disc scenario: recorded, summarised and drawn without robots; it stops."""
+    from fleet.output.report import make_report
+    from fleet.scenario import load
+
+    sc = load(Path(__file__).parents[1] / "scenarios" / "transport" / "passive_disc.yaml")
+    res = run(sc, tmp_path, progress=False)
+    assert res.complete and res.summary["ticks"] == 1000 and res.summary["duration_s"] > 0.99
+    pay = load_recording(tmp_path).tracks["payload"]
+    np.testing.assert_allclose(pay.vel[0], [1.0, 0.0, 4.0], atol=0.01)
+    assert np.all(pay.vel[-1] == 0.0)
+    names = {f.name for f in make_report(tmp_path)}
+    assert names == {"payload_path.png", "payload_friction.png", "payload_tracking.png"}

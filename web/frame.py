@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["Frame", "PayloadFrame", "RecordingFrames", "SERIES", "TRANSPORT_SERIES",
-           "obstacle_outlines", "payload_outline"]
+           "obstacle_outlines", "payload_outline", "payload_outlines"]
 
 # The plotted time series, one line per robot: key -> (title, unit).
 SERIES: dict[str, tuple[str, str]] = {
@@ -34,6 +34,16 @@ def payload_outline(view: Mapping[str, Any] | None) -> np.ndarray | None:
     (:meth:`fleet.scenario.Setup.view`); None without a payload."""
     pay = (view or {}).get("payload")
     return None if pay is None else np.asarray(pay["outline"], float).reshape(-1, 2)
+
+
+def payload_outlines(view: Mapping[str, Any] | None) -> list[np.ndarray] | None:
+    """The outlines (each (K, 2), its own frame, m) of the payload's convex pieces, whose union
+    it is: the view data's ``outlines``, else its one ``outline`` (a recording from before
+    compound payloads); None without a payload."""
+    pay = (view or {}).get("payload")
+    if pay is None:
+        return None
+    return [np.asarray(p, float).reshape(-1, 2) for p in pay.get("outlines") or [pay["outline"]]]
 
 
 def obstacle_outlines(view: Mapping[str, Any] | None) -> list[tuple[str, np.ndarray]]:

@@ -36,7 +36,7 @@ from web.frame import (
     Frame,
     PayloadFrame,
     obstacle_outlines,
-    payload_outline,
+    payload_outlines,
 )
 from web.server import start_server, url
 from web.viewer import Viewer
@@ -138,7 +138,7 @@ class LiveViewer(Viewer):
         env = data.get("environment") or {}
         view = scenario.setup.view()
         plans, pay_plan = self.plan.paths(view)
-        outline = payload_outline(view)
+        outline = payload_outlines(view)
         self._com = (np.asarray(scenario.setup.payload.center_of_mass(), float)
                      if self.plan.transport else None)
         series = dict(SERIES)

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from web.frame import Frame, RecordingFrames, obstacle_outlines, payload_outline
+from web.frame import Frame, RecordingFrames, obstacle_outlines, payload_outlines
 from web.server import start_server, url
 from web.viewer import Viewer
 
@@ -44,7 +44,7 @@ class ReplayViewer(Viewer):
                                     f.path("axle_des", f.t_start, f.t_end, 200))))
         env = scenario.get("environment") or {}
         walls = env.get("walls") or []
-        outline = payload_outline(f.view) if f.payload is not None else None
+        outline = payload_outlines(f.view) if f.payload is not None else None
         self._t = f.t_start
         self._playing = False
         self._speed = 1.0

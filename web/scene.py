@@ -184,7 +184,8 @@ class FleetScene:
     def __init__(self, server: Any, names: Sequence[str], params: Sequence[Mapping[str, Any]],
                  walls: Sequence[Mapping[str, Any]] = (),
                  plans: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
-                 root: str = "/fleet", payload: np.ndarray | None = None,
+                 root: str = "/fleet",
+                 payload: np.ndarray | Sequence[np.ndarray] | None = None,
                  payload_plan: np.ndarray | None = None,
                  obstacles: Sequence[tuple[str, np.ndarray]] = ()) -> None:
         self.server = server
@@ -459,9 +460,18 @@ class _PayloadLayer:
 
     THICKNESS = 0.03
 
-    def __init__(self, scene: Any, root: str, outline: np.ndarray, n: int) -> None:
+    def __init__(self, scene: Any, root: str, outline: np.ndarray | Sequence[np.ndarray],
+                 n: int) -> None:
         self.z = ARM_Z + LINK_H - 0.01
-        v, f = _meshes.prism(_ccw(outline), self.THICKNESS)
+        # one slab per convex piece (a compound payload), in one mesh
+        pieces = [outline] if isinstance(outline, np.ndarray) else list(outline)
+        vs, fs, off = [], [], 0
+        for piece in pieces:
+            pv, pf = _meshes.prism(_ccw(piece), self.THICKNESS)
+            vs.append(pv)
+            fs.append(pf + off)
+            off += len(pv)
+        v, f = np.concatenate(vs), np.concatenate(fs)
         self.slab = scene.add_mesh_simple(
             f"{root}/body", v, f, color=_PAYLOAD_COLOR, material=MATERIAL, opacity=0.85,
             flat_shading=True, cast_shadow=False, receive_shadow=False,

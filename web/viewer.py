@@ -43,7 +43,8 @@ class Viewer:
                  plans: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
                  title: str = "fleet", series: Mapping[str, tuple[str, str]] | None = None,
                  series_labels: Mapping[str, Sequence[str]] | None = None,
-                 payload: np.ndarray | None = None, payload_plan: np.ndarray | None = None,
+                 payload: np.ndarray | Sequence[np.ndarray] | None = None,
+                 payload_plan: np.ndarray | None = None,
                  obstacles: Sequence[tuple[str, np.ndarray]] = ()) -> None:
         self.server = server
         self.names = list(names)

@@ -1,49 +1,48 @@
 """Run several scenarios and tabulate how they shared the load: ``fleet compare``.
 
 Each scenario runs in process (the numbers are the same in every time mode) into its own run
-folder; the table reads the runs' summaries. Metrics over ``t >= metrics.settle_time`` where
-marked, so start-up transients do not hide the steady state.
+folder; the table reads the runs' ``summary.json``, by the names it gives them. Metrics over
+``t >= metrics.settle_time`` where marked (``_settled``), so start-up transients do not hide
+the steady state.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
-from fleet.recording import load as load_recording
+from fleet.recording.summary import SUMMARY_FILE
 from fleet.scenario import load
 from fleet.sim.runner import run
 
 __all__ = ["compare", "format_table"]
 
 COLUMNS = (
-    ("internal_rms", "internal force rms (N, settled)"),
-    ("shares", "load share mean per robot (settled)"),
-    ("force_error_rms", "force error rms per robot (N, settled)"),
+    ("internal_force_rms_settled", "internal force rms (N, settled)"),
+    ("load_share_mean_settled", "load share mean per robot (settled)"),
+    ("force_error_rms_settled", "force error rms per robot (N, settled)"),
     ("position_error_max", "payload position error max (m)"),
     ("heading_error_max", "payload heading error max (rad)"),
 )
+"""The table's columns: keys of the runs' ``summary.json`` (top level, per robot, or of its
+``payload`` block), named there the same way (``_settled``: over ``t >= settle_time``)."""
 
 
-def _row(name: str, out: Path, settle: float) -> dict:
-    from payload.metrics import transport_metrics
-
-    rec = load_recording(out)
-    tm = transport_metrics(rec)
-    late = tm.t >= settle
-    return {
-        "scenario": name,
-        "internal_rms": float(np.sqrt(np.mean(tm.internal_norm[late] ** 2))),
-        "shares": [float(np.nanmean(tm.load_share[late, i])) for i in range(len(tm.names))],
-        "force_error_rms": [float(np.sqrt(np.mean(tm.force_error[late, i] ** 2)))
-                            for i in range(len(tm.names))],
-        "position_error_max": float(tm.position_error.max()),
-        "heading_error_max": float(tm.heading_error.max()),
-        "robots": tm.names,
-        "run": str(out),
-    }
+def _row(name: str, out: Path) -> dict:
+    """A table row from the run's ``summary.json``."""
+    summary = json.loads((out / SUMMARY_FILE).read_text())
+    robots = summary["robots"]
+    names = list(robots)
+    row: dict = {"scenario": name, "robots": names, "run": str(out)}
+    for key, _ in COLUMNS:
+        if key in summary:
+            row[key] = summary[key]
+        elif key in summary.get("payload", {}):
+            row[key] = summary["payload"][key]
+        else:
+            row[key] = [robots[n].get(key) for n in names]
+    return row
 
 
 def compare(files: Sequence[str | Path], out_dir: str | Path,
@@ -56,7 +55,7 @@ def compare(files: Sequence[str | Path], out_dir: str | Path,
             raise ValueError(f"{f}: fleet compare needs transport scenarios (with a payload)")
         out = Path(out_dir) / sc.name
         run(sc, out, progress=False)
-        rows.append(_row(sc.name, out, sc.metrics.settle_time))
+        rows.append(_row(sc.name, out))
     return rows
 
 
@@ -64,8 +63,8 @@ def format_table(rows: Sequence[dict]) -> str:
     """A Markdown table of :func:`compare` rows."""
     def fmt(v):
         if isinstance(v, list):
-            return " / ".join(f"{x:.3g}" for x in v)
-        return f"{v:.3g}"
+            return " / ".join(fmt(x) for x in v)
+        return "-" if v is None else f"{v:.3g}"
 
     head = "| scenario | " + " | ".join(label for _, label in COLUMNS) + " |"
     sep = "|---" * (len(COLUMNS) + 1) + "|"

@@ -19,7 +19,11 @@ With several robots, ``plane.png`` shows them all. A transport run (a ``payload`
 - ``payload_shares.png``: each robot's load share, and the total pin force it is a share of;
 - ``payload_internal.png``: the internal (squeeze) and manipulating parts of the pin forces,
   with the setpoint of ``squeeze`` robots;
-- ``payload_tracking.png``: payload position and heading errors against the plan.
+- ``payload_tracking.png``: payload position and heading errors against the plan;
+- ``payload_friction.png``: the floor's friction wrench on the payload over time (force
+  components, moment about the centre of mass), with the contact wrench of the obstacles.
+
+A passive payload (no robots) gets the path, friction and tracking figures.
 
 (Their names end in none of the per-robot kinds, so no robot name can collide with them.)
 Figures are drawn with matplotlib's Agg
@@ -330,10 +334,15 @@ def _view(rec: Recording) -> dict[str, Any]:
     return view_of(rec.scenario, rec.view) or {}
 
 
-def _payload_outline(view: Mapping[str, Any]) -> np.ndarray | None:
-    """The payload outline (k, 2) in its own frame (m); None without a payload."""
+def _payload_outlines(view: Mapping[str, Any]) -> list[np.ndarray] | None:
+    """The payload's outlines (each (k, 2), its own frame, m): its convex pieces (``outlines``
+    of the view data), else its one ``outline`` (a recording from before compound shapes);
+    None without a payload."""
     pay = view.get("payload")
-    return None if pay is None else np.asarray(pay["outline"], dtype=float).reshape(-1, 2)
+    if pay is None:
+        return None
+    pieces = pay.get("outlines") or [pay["outline"]]
+    return [np.asarray(p, dtype=float).reshape(-1, 2) for p in pieces]
 
 
 def _obstacles(view: Mapping[str, Any]) -> list[tuple[str, np.ndarray]]:
@@ -371,17 +380,17 @@ def _payload_plane(rec: Recording, names: list[str], path: Path,
     pay = rec.tracks["payload"]
     n = len(pay)
     view = _view(rec)
-    outline = _payload_outline(view)
+    outlines = _payload_outlines(view)
     obstacles = _obstacles(view)
     instants = np.unique(np.linspace(0, n - 1, PAYLOAD_POSES).round().astype(int))
     points = [pay.pose[:, :2], pay.pose_des[:, :2]]
-    if outline is not None:
-        points += [_on_body(pay.pose[k], outline) for k in instants]
+    if outlines is not None:
+        points += [_on_body(pay.pose[k], o) for k in instants for o in outlines]
     points += [rec.robots[name].axle for name in names if "axle" in rec.robots[name]]
     points += [rec.robots[name].q[:, :2] for name in names if "q" in rec.robots[name]]
     points += [o for _, o in obstacles]
     has_q = any("q" in rec.robots[name] for name in names)
-    labels = (4 if outline is not None else 2) + has_q + 1 + len(names) + bool(obstacles) + min(
+    labels = (4 if outlines is not None else 2) + has_q + 1 + len(names) + bool(obstacles) + min(
         len(walls), 4)
     legend_in = 0.22 * math.ceil(labels / 3) + 0.15
     fig, ax, height = _plane_figure(points, legend_in)
@@ -393,17 +402,19 @@ def _payload_plane(rec: Recording, names: list[str], path: Path,
     # The payload in black and the plan in dashed grey: the robots take the colour cycle.
     ax.plot(*pay.pose[:, :2].T, "-", color="k", lw=1.8, label="payload frame origin")
     ax.plot(*pay.pose_des[:, :2].T, "--", color="0.55", lw=1.0, label="plan (payload frame)")
-    if outline is not None:
+    if outlines is not None:
         # a disc's turning shows only through a radius drawn on it
         round_shape = bool(view["payload"].get("round"))
-        reach = float(np.max(np.hypot(*outline.T)))
+        reach = max(float(np.max(np.hypot(*o.T))) for o in outlines)
         for j, k in enumerate(instants):
-            ax.add_patch(Polygon(_on_body(pay.pose[k], outline), closed=True, fill=False,
-                                 edgecolor="k", lw=1.2,
-                                 label="payload outline" if j == 0 else None))
-            ax.add_patch(Polygon(_on_body(pay.pose_des[k], outline), closed=True, fill=False,
-                                 edgecolor="0.55", linestyle="--", lw=0.8,
-                                 label="planned outline" if j == 0 else None))
+            for p, o in enumerate(outlines):
+                first = j == 0 and p == 0
+                ax.add_patch(Polygon(_on_body(pay.pose[k], o), closed=True, fill=False,
+                                     edgecolor="k", lw=1.2,
+                                     label="payload outline" if first else None))
+                ax.add_patch(Polygon(_on_body(pay.pose_des[k], o), closed=True, fill=False,
+                                     edgecolor="0.55", linestyle="--", lw=0.8,
+                                     label="planned outline" if first else None))
             if round_shape:
                 tick = _on_body(pay.pose[k], np.array([[0.0, 0.0], [reach, 0.0]]))
                 ax.plot(*tick.T, color="k", lw=1.0)
@@ -431,7 +442,9 @@ def _transport_time_figures(rec: Recording, names: list[str], report: Path) -> l
     N = len(tm.names)
     colors = {name: f"C{names.index(name) % 10}" if name in names else "0.3" for name in tm.names}
     mag = np.linalg.norm(tm.forces, axis=2)
-    files = []
+    files = [_friction(rec, report / "payload_friction.png")]
+    if not N:  # a passive payload: no pins
+        return files + [_tracking(rec, tm, report / "payload_tracking.png")]
 
     # wrist forces
     fig, axes = _figure(2, _title(rec, "wrist (pin) forces, each robot on the payload"))
@@ -483,8 +496,35 @@ def _transport_time_figures(rec: Recording, names: list[str], report: Path) -> l
     # a squeeze setpoint ramps up toward the upper right
     files.append(_save(fig, axes, rec, None, report / "payload_internal.png", "lower right"))
 
-    # payload tracking
+    files.append(_tracking(rec, tm, report / "payload_tracking.png"))
+    return files
+
+
+def _friction(rec: Recording, path: Path) -> Path:
+    """The floor's friction wrench on the payload, and the obstacles' contact wrench."""
     pay = rec.tracks["payload"]
+    t = pay.t
+    fig, axes = _figure(2, _title(rec, "floor friction on the payload"))
+    fr = pay.friction
+    axes[0].plot(t, fr[:, 0], color="tab:blue", lw=1.0, label="F_x")
+    axes[0].plot(t, fr[:, 1], color="tab:orange", lw=1.0, label="F_y")
+    axes[0].plot(t, np.hypot(fr[:, 0], fr[:, 1]), color="k", lw=1.2, label="|F|")
+    if "contact" in pay and np.any(pay.contact[:, :2]):
+        axes[0].plot(t, np.hypot(pay.contact[:, 0], pay.contact[:, 1]), ":", color="tab:red",
+                     lw=1.0, label="|contact force|")
+    axes[0].set_title("friction force (world frame), averaged over each control period",
+                      fontsize="medium")
+    axes[0].set_ylabel("force [N]")
+    axes[1].plot(t, fr[:, 2], color="k", lw=1.0, label="M_z")
+    axes[1].set_title("friction moment about the centre of mass", fontsize="medium")
+    axes[1].set_ylabel("moment [N m]")
+    return _save(fig, axes, rec, None, path)
+
+
+def _tracking(rec: Recording, tm: Any, path: Path) -> Path:
+    """The payload's position and heading errors against the plan."""
+    pay = rec.tracks["payload"]
+    t = tm.t
     m = len(t)
     fig, axes = _figure(2, _title(rec, "payload tracking errors (actual - plan)"))
     e = pay.pose[:m, :2] - pay.pose_des[:m, :2]
@@ -497,8 +537,7 @@ def _transport_time_figures(rec: Recording, names: list[str], report: Path) -> l
     axes[1].plot(t, np.degrees(dth), color="k", lw=1.0, label="e_theta (wrapped)")
     axes[1].set_title("heading error", fontsize="medium")
     axes[1].set_ylabel("error [deg]")
-    files.append(_save(fig, axes, rec, None, report / "payload_tracking.png"))
-    return files
+    return _save(fig, axes, rec, None, path)
 
 
 def _file_name(name: str) -> str:
@@ -533,7 +572,7 @@ def make_report(out_dir: str | os.PathLike[str]) -> list[Path]:
             _plane(rec, names, report / "plane.png", _title(rec, "fleet in the plane"), walls)
         )
     payload = rec.tracks.get("payload")
-    if payload is not None and len(payload) and names:
+    if payload is not None and len(payload):
         files.append(_payload_plane(rec, names, report / "payload_path.png", walls))
         files.extend(_transport_time_figures(rec, names, report))
     return files

@@ -98,7 +98,8 @@ def share_color(share: float, n: int) -> tuple[float, float, float]:
 @dataclass(frozen=True)
 class SceneSetup:
     """What does not move: the robots (``names``, kinematic ``body`` parameters), the payload
-    ``outline`` (K, 2) and each robot's ``anchors`` (N, 2), both in the payload frame, the
+    ``outline`` (K, 2) (and the ``outlines`` of its convex pieces, a compound's) and each
+    robot's ``anchors`` (N, 2), both in the payload frame, the
     ``obstacles`` as world outlines, the plant ``walls`` (name, point, normal), the planned
     paths (``payload_plan`` (K, 2) of the payload frame origin; ``plans`` per robot ``(ee, base)``
     (K, 2) each), ``rate`` (Hz of simulation time) and ``force_scale`` (m of arrow per N)."""
@@ -107,6 +108,7 @@ class SceneSetup:
     body: BodyParams
     rate: float = 30.0
     outline: np.ndarray | None = None
+    outlines: tuple[np.ndarray, ...] = ()  # the convex pieces (a compound); (): the outline
     anchors: np.ndarray | None = None
     obstacles: tuple[tuple[str, np.ndarray], ...] = ()
     walls: tuple[tuple[str, tuple[float, float], tuple[float, float]], ...] = ()
@@ -301,11 +303,14 @@ class SceneEncoder:
         spheres = [fm.SpherePrimitive(pose=self._pose(x=float(a[0]), y=float(a[1]), z=ARM_Z),
                                       size=fm.Vector3(x=0.05, y=0.05, z=0.05), color=c)
                    for a, c in zip(s.anchors if s.anchors is not None else (), self.colors)]
+        pieces = s.outlines or (s.outline,)
+        edge = self._rgba((0.43, 0.31, 0.16))
         return self._entity(t, PAYLOAD_FRAME, "payload", True,
-                            triangles=[self._prism(s.outline, PAYLOAD_Z - PAYLOAD_H / 2,
-                                                   PAYLOAD_Z + PAYLOAD_H / 2, wood)],
-                            lines=[self._line(s.outline, PAYLOAD_Z + PAYLOAD_H / 2,
-                                              self._rgba((0.43, 0.31, 0.16)), "loop")],
+                            triangles=[self._prism(p, PAYLOAD_Z - PAYLOAD_H / 2,
+                                                   PAYLOAD_Z + PAYLOAD_H / 2, wood)
+                                       for p in pieces],
+                            lines=[self._line(p, PAYLOAD_Z + PAYLOAD_H / 2, edge, "loop")
+                                   for p in pieces],
                             spheres=spheres)
 
     # -- every sample --------------------------------------------------------------------
@@ -475,7 +480,7 @@ def sample_from_fields(t: float, names: Sequence[str], robots: Mapping[str, Mapp
                wall_force=wall_force, ee_error=[dist(r["ee"], r["ee_des"]) for r in rows],
                axle_error=[dist(r["axle"], r["axle_des"]) for r in rows])
     if payload is not None:
-        s.force = np.array([r["F_pin"] for r in rows], dtype=float)
+        s.force = np.array([r["F_pin"] for r in rows], dtype=float).reshape(-1, 2)
         s.pose = np.asarray(payload["pose"], float)
         s.anchors = np.asarray(payload["anchors"], float).reshape(-1, 2)
         # on the payload: the opposite of the pin forces on the robots

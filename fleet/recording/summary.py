@@ -109,26 +109,29 @@ def compute_summary(rec: Recording, settle_time: float) -> dict[str, Any]:
     (N m, ``[tau_R, tau_L, tau_1, tau_2]``); ``ee_force_max``, the largest ``|F_meas|`` (N).
     Per wall (``walls: {name: {...}}``): ``max_penetration`` (m) and ``peak_force`` (N, the
     largest norm of the wall's force on an end-effector), over all robots. Top level:
-    ``duration_s`` (the last simulated time), ``ticks`` (of the robot with the most),
+    ``duration_s`` (the last simulated time), ``ticks`` (of the robot or track with the most),
     ``complete``, ``events`` (``[{t, kind}]``), ``faults`` (the ``fault`` events in full).
     With a payload (:mod:`payload.metrics`): ``payload`` tracking errors, ``internal_force_rms``
     and ``_max`` (N), ``collisions``, and per robot ``wrist_force_rms``/``_max``,
-    ``load_share_mean``, ``force_error_rms``.
+    ``load_share_mean``, ``force_error_rms``; each transport metric also ``_settled``, over
+    ``t >= settle_time``, as ``fleet compare`` names them.
     """
     robots = {name: _robot_summary(track, settle_time) for name, track in rec.robots.items()}
     last_times = [float(track.t[-1]) for track in rec.robots.values() if len(track)]
+    last_times += [float(track.t[-1]) for track in rec.tracks.values() if len(track)]
     last_times += [float(e["t"]) for e in rec.events if "t" in e]
     transport: dict[str, Any] = {}
     if "payload" in rec.tracks and len(rec.tracks["payload"]):
         from payload.metrics import transport_metrics, transport_summary
 
-        transport = transport_summary(transport_metrics(rec))
+        transport = transport_summary(transport_metrics(rec), settle_time)
         for name, extra in transport.pop("robots").items():
             robots[name].update(extra)
         transport["collisions"] = [dict(e) for e in rec.events if e.get("kind") == "collision"]
     return {
         "duration_s": max(last_times, default=0.0),
-        "ticks": max((len(track) for track in rec.robots.values()), default=0),
+        "ticks": max([len(track) for track in rec.robots.values()]
+                     + [len(track) for track in rec.tracks.values()], default=0),
         "complete": bool(rec.complete),
         "settle_time_s": float(settle_time),
         "robots": robots,

@@ -28,6 +28,8 @@ def scene_setup(sc: Scenario, rate: float | None = None) -> SceneSetup:
         body=BodyParams.from_params([asdict(r.params) for r in setup.robots]),
         rate=float(sc.recording.scene_rate if rate is None else rate),
         outline=np.asarray(view["payload"]["outline"], float) if transport else None,
+        outlines=tuple(np.asarray(p, float) for p in view["payload"]["outlines"])
+        if transport else (),
         anchors=(np.array([r.pin.anchor for r in setup.robots], float)  # type: ignore[union-attr]
                  if transport else None),
         obstacles=tuple((o["name"], np.asarray(o["outline"], float))
