@@ -19,7 +19,11 @@ one (both on a rough floor between walls, carried along a line by ``equal_share`
   in-process tick without the recording;
 - ``run tick``: the closed-loop tick plus the recording, as ``fleet run`` does it in process;
 - ``collision checks``: the footprint checks ``World.advance`` runs every tenth tick, as a mean
-  per tick (a median of the ticks would not see them).
+  per tick (a median of the ticks would not see them);
+- ``friction``: the floor friction of one physics step (``PayloadWorld.apply_friction``, the
+  coupled law of :mod:`payload.friction`) against the law it replaced (two independent Coulomb
+  laws, force ``mu m g`` and torque ``mu m g radius``), both on the very velocities the world
+  gave the friction in the warm-up run, in a tight loop, interleaved.
 
 ``payload + pins = tick - robot steps (in situ)`` is the payload world's overhead; the target is
 that it stays under 25 % of a tick. The measurements are interleaved: every round times each
@@ -52,12 +56,15 @@ import numpy as np  # noqa: E402 - after the sys.path fix above
 import pymunk  # noqa: E402
 
 from fleet.scenario import Scenario, from_dict  # noqa: E402
+from fleet.sim.bank import RobotBank  # noqa: E402
 from fleet.sim.runner import build_nodes  # noqa: E402
 from fleet.sim.world import World  # noqa: E402
 from robot.plant import Plant  # noqa: E402
 
 TARGET = 0.25  # payload + pins, as a fraction of a tick
-IN_SITU = {"in situ": "step_lists", "kick": "kick", "ee": "ee_state"}  # timed Plant methods
+IN_SITU = {"kick": "kick", "ee": "ee_state"}  # timed Plant methods
+# the robots' steps are timed around RobotBank.step (a plant holds its step_lists as an
+# instance attribute, the compiled kernel's or the Python one, so the class cannot wrap it)
 GAINS = {"kv": 20, "kp": 100, "kf": 0.2}
 ARM_OUT = 0.55  # m, from the anchor out to the arm mount
 MOUNT = 0.216  # m, axle midpoint to arm mount along the heading (d + L_a of the defaults)
@@ -100,6 +107,32 @@ def fleet_scenario(n: int, duration: float = 1.0) -> dict:
     }
 
 
+def old_friction(pw, vel: tuple[float, float, float], h: float) -> tuple[float, float, float]:
+    """The floor friction law before the coupled one, as it stood in ``PayloadWorld``: Coulomb
+    ``mu m g`` against the sliding velocity and ``mu m g radius`` against the spin, each
+    saturating on its own (``radius``: 2/3 of the outline's mean distance from the frame
+    origin). Returns the new velocities; for timing against :meth:`PayloadWorld.apply_friction`."""
+    fr = pw.friction
+    m, I = pw._mass, pw._moment
+    radius = pw._old_radius
+    vx, vy, w = vel
+    jmax = fr.mu * m * fr.g * h
+    sp = math.hypot(vx, vy)
+    if sp > 0.0:
+        j = min(jmax, m * sp)
+        vx -= j * vx / sp / m
+        vy -= j * vy / sp / m
+    if radius > 0.0 and w != 0.0:
+        jw = min(jmax * radius, I * abs(w))
+        w -= math.copysign(jw, w) / I
+    b = pw.body
+    b.velocity = (vx, vy)
+    b.angular_velocity = w
+    pw._vel = (vx, vy, w)
+    pw._fric = [0.0, 0.0, 0.0]
+    return vx, vy, w
+
+
 class Fleet:
     """One benchmark fleet: its scenario, and the ``step_lists`` inputs of a warm-up run."""
 
@@ -118,6 +151,15 @@ class Fleet:
                 return _step(*args)
 
             plant.step_lists = capture  # type: ignore[method-assign]
+        pw = world.payload
+        self.friction_inputs: list[tuple[tuple[float, float, float], float]] = []
+        apply = pw.apply_friction
+
+        def capture_friction(h: float, _apply=apply) -> tuple[float, float]:
+            self.friction_inputs.append((pw._velocity(), pw.body.angle))
+            return _apply(h)
+
+        pw.apply_friction = capture_friction  # type: ignore[method-assign]
         for _ in range(self.ticks):
             commands = self._commands(world, nodes)
             world.advance(commands)
@@ -179,8 +221,9 @@ class Fleet:
         ``H^-1 J^T F`` and the end-effector state for the pin force, once per robot and physics
         step)."""
         clock = time.perf_counter_ns
-        spent = dict.fromkeys([*IN_SITU, "collisions"], 0)
+        spent = dict.fromkeys(["in situ", *IN_SITU, "collisions"], 0)
         originals = {key: getattr(Plant, attr) for key, attr in IN_SITU.items()}
+        bank_step = RobotBank.step
 
         def timed(key: str, method: Callable) -> Callable:
             def wrapper(*args):
@@ -194,6 +237,7 @@ class Fleet:
         try:
             for key, attr in IN_SITU.items():
                 setattr(Plant, attr, timed(key, originals[key]))
+            RobotBank.step = timed("in situ", bank_step)  # type: ignore[method-assign]
             world, nodes = self._build()
             check = world.collisions.check  # every COLLISION_EVERY ticks: medians miss it
             world.collisions.check = timed("collisions", check)  # type: ignore[method-assign]
@@ -207,6 +251,7 @@ class Fleet:
         finally:
             for key, attr in IN_SITU.items():
                 setattr(Plant, attr, originals[key])
+            RobotBank.step = bank_step  # type: ignore[method-assign]
         assert self._state(world) == self.final, "the run is not deterministic"
         return out
 
@@ -220,6 +265,31 @@ class Fleet:
             for step, args in calls:
                 step(*args)
             out.append(clock() - t0)
+        return out
+
+
+    def time_friction(self, old: bool) -> list[int]:
+        """Per physics step, ns of the floor friction (the coupled law, or the old one) on the
+        velocities of the warm-up run, each step from its recorded state."""
+        world = World(self.scenario)
+        pw = world.payload
+        verts = self.scenario.setup.payload.shape.outline()
+        pw._old_radius = 2.0 / 3.0 * sum(math.hypot(*v) for v in verts) / len(verts)
+        b = pw.body
+        clock = time.perf_counter_ns
+        h = world.dt
+        out = []
+        for vel, angle in self.friction_inputs:
+            b.angle = angle
+            pw._vel = vel
+            if old:
+                t0 = clock()
+                old_friction(pw, vel, h)
+                out.append(clock() - t0)
+            else:
+                t0 = clock()
+                pw.apply_friction(h)
+                out.append(clock() - t0)
         return out
 
 
@@ -248,7 +318,8 @@ def main() -> None:
     args = parser.parse_args()
 
     fleets = [Fleet(3, args.ticks), Fleet(8, args.ticks)]
-    kinds = ("tick", "steps", "closed", "run", "collisions", *IN_SITU)
+    kinds = ("tick", "steps", "closed", "run", "collisions", "friction", "old friction",
+             "in situ", *IN_SITU)
     per_round: dict[tuple[int, str], list[float]] = {(f.n, k): [] for f in fleets for k in kinds}
 
     def ticks(f: Fleet) -> Callable[[], None]:
@@ -275,7 +346,13 @@ def main() -> None:
             per_round[f.n, "run"].append(statistics.median(f.time_run()) / 1e3)
         return job
 
-    jobs = [make(f) for f in fleets for make in (ticks, in_situ, steps, run)]
+    def friction(f: Fleet) -> Callable[[], None]:
+        def job() -> None:
+            for old, key in ((False, "friction"), (True, "old friction")):
+                per_round[f.n, key].append(statistics.median(f.time_friction(old)) / 1e3)
+        return job
+
+    jobs = [make(f) for f in fleets for make in (ticks, in_situ, steps, run, friction)]
     for r in range(args.rounds):
         k = r % len(jobs)
         for job in jobs[k:] + jobs[:k]:
@@ -296,7 +373,7 @@ def main() -> None:
 
     print(f"{'median us per tick':<{w}}3 robots    8 robots")
     row("World.advance (tick)", med(3, "tick"), med(8, "tick"))
-    row("  robots' Plant.step_lists, in situ", med(3, "in situ"), med(8, "in situ"))
+    row("  robots' steps (RobotBank.step), in situ", med(3, "in situ"), med(8, "in situ"))
     over = {f.n: med(f.n, "tick") - med(f.n, "in situ") for f in fleets}
     row("  payload + pins", over[3], over[8])
     share = {n: over[n] / med(n, "tick") for n in over}
@@ -307,6 +384,11 @@ def main() -> None:
     row("    of which the rest (pymunk, pins)", rest[3], rest[8])
     row(f"collision checks (1 tick in {World.COLLISION_EVERY}), mean", med(3, "collisions"),
         med(8, "collisions"))
+    row("floor friction, coupled (per step)", med(3, "friction"), med(8, "friction"))
+    row("floor friction, the old law (per step)", med(3, "old friction"),
+        med(8, "old friction"))
+    extra = {n: (med(n, "friction") - med(n, "old friction")) / med(n, "tick") for n in over}
+    row("  coupled - old, % of the tick", 100 * extra[3], 100 * extra[8], " %")
     row("robots' Plant.step_lists, replayed", med(3, "steps"), med(8, "steps"))
     upper = {n: 1 - med(n, "steps") / med(n, "tick") for n in over}
     row("  tick - replayed, % of the tick", 100 * upper[3], 100 * upper[8], " %")

@@ -52,12 +52,9 @@ class FloorSupport:
         # w x r = w * P; the moment r x f of a point force f is P . f
         self._P = np.ascontiguousarray(np.stack([-rel[:, 1], rel[:, 0]]))  # (2, K)
         k = len(pts)
-        G = np.zeros((3, 2 * k))
-        G[0, :k] = 1.0
-        G[1, k:] = 1.0
-        G[2, :k] = self._P[0]
-        G[2, k:] = self._P[1]
-        self._G = G  # wrench = G @ [f_x..., f_y...]
+        R = rel[:, 0] + 1j * rel[:, 1]
+        self._iR = 1j * R
+        self._A = np.ascontiguousarray(np.stack([np.ones(k, complex), np.conj(R)]))
         p = self.shares
         cx, cy = float(p @ rel[:, 0]), float(p @ rel[:, 1])
         r2 = float(p @ (rel[:, 0] ** 2 + rel[:, 1] ** 2))
@@ -72,14 +69,15 @@ class FloorSupport:
         """Coulomb friction at the twist ``(vx, vy, w)`` (m/s, rad/s) per unit ``mu m g``:
         ``[f_x, f_y, m_z]``, the force (1) and its moment about the centre of mass (m). (This
         runs every physics step: few numpy calls.)"""
-        u = self._P * w
-        u[0] += vx
-        u[1] += vy
-        n = np.hypot(u[0], u[1])
+        # as complex numbers: u_k = v + i w r_k; the force is sum f_k, the moment
+        # sum Im(conj(r_k) f_k)
+        u = self._iR * w
+        u += complex(vx, vy)
+        n = np.abs(u)
         n += TINY
         u *= self._neg_shares / n
-        out: list[float] = (self._G @ u.reshape(-1)).tolist()
-        return out
+        f, m = (self._A @ u).tolist()
+        return [f.real, f.imag, m.imag]
 
     def dissipation(self, vx: float, vy: float, w: float) -> float:
         """``sum p_k |u_k|`` (m/s) at the twist: the Coulomb friction's power is minus that,
