@@ -89,6 +89,7 @@ class FloorFriction:
         self.friction = friction
         self.support = support
         self.M = np.array((mass, mass, moment))
+        self._m, self._I = float(mass), float(moment)
         self.weight = friction.mu * mass * friction.g  # mu m g (N)
         self._viscous: dict[float, np.ndarray] = {}  # h -> (M + h c A)^-1 M
 
@@ -109,7 +110,7 @@ class FloorFriction:
         return c * bx - s * by, s * bx + c * by, w
 
     def _coulomb(self, vx: float, vy: float, w: float, h: float) -> tuple[float, float, float]:
-        m, _, I = self.M
+        m, I = self._m, self._I
         sup, k = self.support, h * self.weight
         fx, fy, tz = sup.coulomb(vx, vy, w)
         dx, dy, dw = k * fx / m, k * fy / m, k * tz / I

@@ -177,6 +177,7 @@ class PayloadWorld:
         x, y = b.position
         th = b.angle
         c, s = math.cos(th), math.sin(th)
+        self._cs = (c, s)  # for the friction, which works in the body frame
         cgx, cgy = self._cog
         self._g = (x + c * cgx - s * cgy, y + s * cgx + c * cgy)
         if self._cog_zero:  # pymunk's position is its local_to_world((0, 0)), bit for bit
@@ -255,7 +256,7 @@ class PayloadWorld:
         b = self.body
         m, I = self._mass, self._moment
         vx, vy, w = self._velocity()
-        c, s = b.rotation_vector
+        c, s = self._cs  # positions change only in the drift
         nx, ny, nw = floor.step(vx, vy, w, c, s, h)
         b.velocity = (nx, ny)
         b.angular_velocity = nw

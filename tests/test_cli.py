@@ -76,6 +76,19 @@ def test_run_headless_writes_the_run_folder_and_report(tmp_path):
     assert pngs and all(p.stat().st_size > 10_000 for p in pngs)
 
 
+def test_a_transport_run_prints_its_transport_metrics_as_the_summary_names_them(tmp_path):
+    out = tmp_path / "run"
+    r = fleet("run", str(ROOT / "scenarios" / "transport" / "beam_line.yaml"), "--headless",
+              "--mode", "inprocess", "-q", "--out", str(out), "--set", "duration=1.0",
+              "--set", "metrics.settle_time=0.5")
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    share = s["robots"]["left"]["load_share_mean_settled"]
+    assert f"left: load share mean {s['robots']['left']['load_share_mean']:.4g} (settled " \
+           f"{share:.4g})" in r.stdout
+    assert f"internal force rms {s['internal_force_rms']:.4g} N" in r.stdout
+
+
 def test_run_rejects_bad_override_before_running(tmp_path):
     out = tmp_path / "never"
     r = fleet("run", str(TEST1), "--headless", "--out", str(out), "--set",
