@@ -31,7 +31,7 @@ kind once for each fleet, in an order that rotates from round to round, so a bur
 the machine hits all kinds alike; the table shows medians over the rounds of the per-round
 medians.
 
-    /root/venv/bin/python bench/payload.py [--rounds 10] [--ticks 1000] [--profile]
+    python bench/payload.py [--rounds 10] [--ticks 1000] [--profile]
 """
 
 from __future__ import annotations
@@ -57,6 +57,7 @@ import pymunk  # noqa: E402
 
 from fleet.scenario import Scenario, from_dict  # noqa: E402
 from fleet.sim.bank import RobotBank  # noqa: E402
+from fleet.sim.collisions import Collisions  # noqa: E402
 from fleet.sim.runner import build_nodes  # noqa: E402
 from fleet.sim.world import World  # noqa: E402
 from robot.plant import Plant  # noqa: E402
@@ -159,7 +160,7 @@ class Fleet:
             self.friction_inputs.append((pw._velocity(), pw.body.angle))
             return _apply(h)
 
-        pw.apply_friction = capture_friction  # type: ignore[method-assign]
+        pw.apply_friction = capture_friction
         for _ in range(self.ticks):
             commands = self._commands(world, nodes)
             world.advance(commands)
@@ -239,8 +240,10 @@ class Fleet:
                 setattr(Plant, attr, timed(key, originals[key]))
             RobotBank.step = timed("in situ", bank_step)  # type: ignore[method-assign]
             world, nodes = self._build()
-            check = world.collisions.check  # every COLLISION_EVERY ticks: medians miss it
-            world.collisions.check = timed("collisions", check)  # type: ignore[method-assign]
+            collisions = world.collisions
+            assert isinstance(collisions, Collisions), "a transport"
+            check = collisions.check  # every COLLISION_EVERY ticks: medians miss it
+            collisions.check = timed("collisions", check)  # type: ignore[method-assign]
             for _ in range(self.ticks):
                 commands = self._commands(world, nodes)
                 for key in spent:
@@ -273,7 +276,9 @@ class Fleet:
         velocities of the warm-up run, each step from its recorded state."""
         world = World(self.scenario)
         pw = world.payload
-        verts = self.scenario.setup.payload.shape.outline()
+        body = self.scenario.setup.payload
+        assert body is not None, "a transport"
+        verts = body.shape.outline()
         pw._old_radius = 2.0 / 3.0 * sum(math.hypot(*v) for v in verts) / len(verts)
         b = pw.body
         clock = time.perf_counter_ns
