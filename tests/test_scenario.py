@@ -284,7 +284,7 @@ def test_missing_kind():
         ("robots.1.task.ee.radius=-1", "robots[1].task.ee.radius", "must be > 0"),
         ("robots.0.initial.elbow=up", "robots[0].initial.elbow", "positive, negative"),
         ("robots.0.task=3", "robots[0].task", "expected a mapping"),
-        ("robots=[]", "robots", "at least 1"),
+        ("robots=[]", "robots", "at least one robot is needed without a payload"),
     ],
 )
 def test_wrong_value(override, path, words):
@@ -532,7 +532,8 @@ def test_json_schema_structure():
     assert schema["type"] == "object" and schema["additionalProperties"] is False
     assert {"name", "duration", "time", "metrics", "robots", "environment"} <= set(
         schema["properties"])
-    assert set(schema["then"]["required"]) == {"name", "robots"}  # unless it extends a base
+    # name, unless it extends a base (robots may be left out: a passive payload)
+    assert set(schema["then"]["required"]) == {"name"}
     assert schema["if"] == {"not": {"required": ["extends"]}}
     defs = schema["$defs"]
     assert "(s)" in schema["properties"]["duration"]["description"]

@@ -212,13 +212,15 @@ def test_fleet_run_and_compare_take_the_same_override_paths(tmp_path, capsys):
     assert main([*args, *[x for s in sets for x in ("--set", s)], "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
     assert got == json.loads(format_json(rows))
-    assert [g["internal_rms"] for g in got] == [r["internal_rms"] for r in rows]
+    assert [g["internal_force_rms_settled"] for g in got] == [
+        r["internal_force_rms_settled"] for r in rows]
     assert main([*args, *[x for s in sets for x in ("--set", s)], "--csv"]) == 0
     text = capsys.readouterr().out
     assert text.strip() == format_csv(rows)
     table = list(csv.DictReader(text.splitlines()))
-    assert float(table[0]["shares.rear"]) == rows[0]["shares"][0]
-    assert float(table[1]["force_error_rms.front"]) == rows[1]["force_error_rms"][1]
+    assert float(table[0]["load_share_mean_settled.rear"]) == rows[0]["load_share_mean_settled"][0]
+    assert (float(table[1]["force_error_rms_settled.front"])
+            == rows[1]["force_error_rms_settled"][1])
 
 
 def test_metrics_are_paths_into_the_summary():
@@ -236,7 +238,8 @@ def test_metrics_are_paths_into_the_summary():
 
 
 def test_sweep_report_draws_a_metric_against_a_parameter_per_strategy(local, tmp_path, capsys):
-    _, out, rows = local
+    _, out, _ = local
+    rows = read_rows(out)  # every run in the folder (another test may have added seeds)
     assert main(["sweep", "report", str(out)]) == 0
     text = capsys.readouterr().out
     figure = out / "report" / "internal_force_rms-vs-grasp_error.png"
@@ -245,12 +248,14 @@ def test_sweep_report_draws_a_metric_against_a_parameter_per_strategy(local, tmp
     head, *body = [line for line in (out / "report" / "summary.md").read_text().splitlines()
                    if line.startswith("|") and not line.startswith("|---")]
     assert len(body) == 6  # 2 strategies x 3 grasp errors, the seeds pooled
+    seeds = len({r["seed"] for r in rows})
     assert "runs" in head and "internal_force_rms mean" in head
     motion = [r["internal_force_rms"] for r in rows
               if r["robots.*.strategy.kind"] == "motion" and r["grasp_error"] == 0.01]
     import numpy as np
 
     line = next(b for b in body if b.startswith("| motion | 0.01 |"))
+    assert line.startswith(f"| motion | 0.01 | {seeds} |") and len(motion) == seeds
     assert f"{np.mean(motion):.4g}" in line
     assert main(["sweep", "report", str(out), "--metric", "nope"]) == 2
 
