@@ -236,7 +236,15 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_view(args: argparse.Namespace) -> int:
     from web.replay import main as view_main
 
-    return view_main(args.dir, port=args.port)
+    return view_main(args.dirs, port=args.port, layout=args.layout,
+                     runs=[r for r in (args.runs or "").split(",") if r])
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from web.render import main as render_main
+
+    return render_main(args.dir, args.out, args.t0, args.t1, args.fps, args.camera,
+                       None if args.plot == "none" else args.plot, args.quiet)
 
 
 def _zenoh_args(p: argparse.ArgumentParser, listen_help: str | None) -> None:
@@ -338,10 +346,33 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--out", help="folder for the tables (default: DIR/tables)")
     ex.set_defaults(func=cmd_export)
 
-    v = sub.add_parser("view", help="replay a recorded run in the browser")
-    v.add_argument("dir", help="run folder")
+    v = sub.add_parser("view", help="replay a recorded run in the browser, or several side "
+                       "by side")
+    v.add_argument("dirs", nargs="+", metavar="DIR",
+                   help="run folder(s), or a sweep's folder (run folders and results.csv)")
     v.add_argument("--port", type=int, help="port on 127.0.0.1 (default 8080, or the next free)")
+    v.add_argument("--layout", choices=["overlay", "grid"], default="overlay",
+                   help="several runs: on one floor, each in its tint (default), or in a grid")
+    v.add_argument("--runs", metavar="ROWS",
+                   help="of a sweep: the rows of its results.csv (0-based) or run folder "
+                   "names to show, comma-separated (default: all)")
     v.set_defaults(func=cmd_view)
+
+    rn = sub.add_parser("render", help="a video or a still of a recorded run (headless "
+                        "chromium; mp4 needs pip install 'fleet[render]')")
+    rn.add_argument("dir", help="run folder")
+    rn.add_argument("--out", required=True, help="run.mp4, run.gif or frame.png")
+    rn.add_argument("--t0", type=float, help="start (s; default: the run's start; a .png is "
+                    "the frame at t0)")
+    rn.add_argument("--t1", type=float, help="end (s; default: the run's end)")
+    rn.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
+    rn.add_argument("--camera", default="frame robots",
+                    help="'frame robots' (default), 'top', 'whole plan', or px,py,pz,lx,ly,lz")
+    rn.add_argument("--plot", default="force",
+                    help="the plot in the corner: force, ee_error, axle_error, share, "
+                    "internal, or none")
+    rn.add_argument("-q", "--quiet", action="store_true", help="no progress")
+    rn.set_defaults(func=cmd_render)
     return p
 
 

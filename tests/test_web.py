@@ -243,7 +243,7 @@ def beam_run(tmp_path_factory):
 def test_replay_of_a_transport_draws_the_payload_and_plots_its_sharing(server, beam_run):
     rec = load(beam_run)
     v = ReplayViewer(server, rec)
-    assert v.has_payload and "payload" in v._follow_dd.options
+    assert v.has_payload and "follow payload" in v._camera_dd.options
     assert {"share", "internal"} <= set(v._plots)
     v.seek(1.0)
     assert v.draw_once(force=True)

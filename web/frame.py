@@ -93,6 +93,7 @@ class RecordingFrames:
         self.t_start = min(float(tr.t[0]) for tr in tracks)
         self.t_end = max(float(tr.t[-1]) for tr in tracks)
         self._walls = len(recording.wall_names)
+        self._scenario = recording.scenario
         # The plotted series, computed once: (times, values) per line.
         self._series: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
         for key, f in (("force", lambda tr: _norm(tr, "F_meas")),
@@ -118,6 +119,26 @@ class RecordingFrames:
             self.series.update(TRANSPORT_SERIES)
             self.series_labels["share"] = self.names
             self.series_labels["internal"] = ["internal"]
+
+    @property
+    def settle_time(self) -> float | None:
+        """The run's ``metrics.settle_time`` (s), where its settled window starts."""
+        m = (self._scenario or {}).get("metrics") or {}
+        v = m.get("settle_time")
+        return None if v is None else float(v)
+
+    def force_magnitudes(self) -> np.ndarray:
+        """Every drawn force's magnitude (N) over the run, thinned: the pin forces on the
+        payload, else the wrist and wall forces (what the arrows show)."""
+        if self._tm is not None:
+            f = np.asarray(self._tm.forces, float).reshape(len(self._tm.t), -1, 2)
+            return np.hypot(f[..., 0], f[..., 1])[::10].ravel()
+        out = [_norm(tr, "F_meas")[::10] for tr in self._tracks]
+        for tr in self._tracks:
+            if "wall_force" in tr:
+                w = np.asarray(tr["wall_force"], float)[::10].reshape(-1, 2)
+                out.append(np.hypot(w[:, 0], w[:, 1]))
+        return np.concatenate(out) if out else np.empty(0)
 
     @property
     def duration(self) -> float:

@@ -38,6 +38,7 @@ from web.frame import (
     obstacle_outlines,
     payload_outline,
 )
+from web.framing import arrow_scale
 from web.server import start_server, url
 from web.viewer import Viewer
 
@@ -159,7 +160,10 @@ class LiveViewer(Viewer):
         super().__init__(server, names, params, env.get("walls") or [], plans,
                          title=title or f"live: {scenario.name} (run {run_id})",
                          series=series, series_labels=labels, payload=outline,
-                         payload_plan=pay_plan, obstacles=obstacle_outlines(view))
+                         payload_plan=pay_plan, obstacles=obstacle_outlines(view),
+                         first=_start_frame(scenario.setup, self.plan),
+                         force_scale=arrow_scale(expected_force(scenario.setup)),
+                         settle_time=float(scenario.metrics.settle_time))
         self._control = bus.publisher(self.keys.control)
         self._subs = [
             bus.subscribe_callback(self.keys.telemetry, self._on_telemetry),
@@ -309,6 +313,34 @@ class LiveViewer(Viewer):
                 pass
         self._subs = []
         super().stop()
+
+
+def _start_frame(setup: Any, plan: Plan) -> Frame:
+    """The run's first frame as its setup has it: every robot at rest at its start, the
+    payload at its start pose."""
+    q = np.array([r.q0 for r in setup.robots], float)
+    payload = None
+    if setup.payload is not None and setup.pose0 is not None:
+        pose = np.asarray(setup.pose0, float)
+        n = len(setup.robots)
+        payload = PayloadFrame(pose=pose, anchors=np.array([_on_body(setup.pose0, a)
+                                                            for a in plan.anchors]),
+                               forces=np.zeros((n, 2)), shares=np.full(n, np.nan))
+    return Frame(t=0.0, q=q, payload=payload)
+
+
+def expected_force(setup: Any) -> float | None:
+    """A typical pin force (N) of a transport: each robot's share of the floor friction
+    ``mu m g`` (and of the viscous drag at the plan's mean speed); None without a payload or
+    without friction."""
+    if setup.payload is None or setup.friction is None:
+        return None
+    fr = setup.friction
+    f = fr.mu * setup.payload.mass * fr.g
+    if setup.plan is not None and fr.viscous > 0 and setup.duration > 0:
+        p0, p1 = setup.plan.sample(0.0)[0], setup.plan.sample(setup.duration)[0]
+        f += fr.viscous * float(np.hypot(p1[0] - p0[0], p1[1] - p0[1])) / setup.duration
+    return f / max(len(setup.robots), 1) if f > 0 else None
 
 
 def _internal(anchors: np.ndarray, forces: np.ndarray, pose: np.ndarray,

@@ -11,13 +11,14 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from web.frame import Frame, RecordingFrames, obstacle_outlines, payload_outline
+from web.framing import arrow_scale
 from web.server import start_server, url
 from web.viewer import Viewer
 
@@ -45,7 +46,21 @@ class ReplayViewer(Viewer):
         env = scenario.get("environment") or {}
         walls = env.get("walls") or []
         outline = payload_outline(f.view) if f.payload is not None else None
-        self._t = f.t_start
+        self._init_timeline(f, recording.complete)
+        super().__init__(server, names, _robot_params(scenario, names), walls, plans,
+                         title=title or f"replay: {scenario.get('name', 'run')}",
+                         series=f.series, series_labels=f.series_labels, payload=outline,
+                         payload_plan=f.payload_path("pose_des", f.t_start, f.t_end, 200),
+                         obstacles=obstacle_outlines(f.view), first=f.frame(f.t_start),
+                         force_scale=arrow_scale(f.force_magnitudes()),
+                         settle_time=f.settle_time)
+
+    def _init_timeline(self, frames: Any, complete: bool) -> None:
+        """The cursor's state over ``frames`` (anything with ``t_start``, ``t_end``,
+        ``duration`` and ``frame(t)``), before the panel is built."""
+        self.frames = frames
+        self._complete = complete
+        self._t = frames.t_start
         self._playing = False
         self._speed = 1.0
         self._seek: float | None = None
@@ -54,11 +69,6 @@ class ReplayViewer(Viewer):
         self._frame_cache: tuple[float, Frame] | None = None
         self._ui_t: float | None = None
         self._ui_wall = 0.0
-        super().__init__(server, names, _robot_params(scenario, names), walls, plans,
-                         title=title or f"replay: {scenario.get('name', 'run')}",
-                         series=f.series, series_labels=f.series_labels, payload=outline,
-                         payload_plan=f.payload_path("pose_des", f.t_start, f.t_end, 200),
-                         obstacles=obstacle_outlines(f.view))
 
     # -- panel -------------------------------------------------------------------------------
 
@@ -73,7 +83,7 @@ class ReplayViewer(Viewer):
             self._slider = gui.add_slider("time (s)", min=round(f.t_start, 3),
                                           max=round(f.t_end, 3), step=step,
                                           initial_value=round(f.t_start, 3))
-        ended = "" if self.recording.complete else " (cut short: replay ends where it does)"
+        ended = "" if self._complete else " (cut short: replay ends where it does)"
         self._time_text = gui.add_html("")
         self._ended = ended
         self._play.on_click(lambda _: self.play())
@@ -166,14 +176,27 @@ def open_replay(run_dir: str | os.PathLike[str], port: int | None = None,
     return viewer.start()
 
 
-def main(run_dir: str | os.PathLike[str], port: int | None = None) -> int:
-    """``fleet view``: serve the replay until Ctrl-C."""
+def main(run_dir: str | os.PathLike[str] | Sequence[str | os.PathLike[str]],
+         port: int | None = None, layout: str = "overlay", runs: Sequence[str] = ()) -> int:
+    """``fleet view DIR [DIR ...]``: serve the replay (one run folder) or the runs side by
+    side (several, or a sweep's folder) until Ctrl-C."""
+    dirs = [run_dir] if isinstance(run_dir, (str, os.PathLike)) else list(run_dir)
     try:
-        viewer = open_replay(run_dir, port)
-    except ValueError as e:  # e.g. a recording without a single tick
-        print(f"error: {run_dir}: {e}", file=sys.stderr)
+        if len(dirs) == 1 and (Path(dirs[0]) / "recording.mcap").is_file() or (
+                len(dirs) == 1 and not Path(dirs[0]).is_dir()):
+            viewer: Viewer = open_replay(dirs[0], port)
+            what = f"replay of {dirs[0]}"
+        else:
+            from web.compare import open_compare
+
+            cv = open_compare(dirs, layout=layout, port=port, select=runs)
+            for lab, row in zip(cv.labels, cv.rows):
+                print(f"  {lab}" + "".join(f"  {k}={v}" for k, v in row.items()), flush=True)
+            viewer, what = cv, f"{len(cv.labels)} runs ({layout})"
+    except (ValueError, FileNotFoundError) as e:  # e.g. a recording without a single tick
+        print(f"error: {e}", file=sys.stderr)
         return 2
-    print(f"replay of {run_dir} at {url(viewer.server)} (Ctrl-C to stop)", flush=True)
+    print(f"{what} at {url(viewer.server)} (Ctrl-C to stop)", flush=True)
     try:
         while True:
             time.sleep(3600)

@@ -186,13 +186,19 @@ class FleetScene:
                  plans: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
                  root: str = "/fleet", payload: np.ndarray | None = None,
                  payload_plan: np.ndarray | None = None,
-                 obstacles: Sequence[tuple[str, np.ndarray]] = ()) -> None:
+                 obstacles: Sequence[tuple[str, np.ndarray]] = (),
+                 colors: np.ndarray | None = None,
+                 payload_color: tuple[int, int, int] = _PAYLOAD_COLOR,
+                 floor: bool = True) -> None:
         self.server = server
         self.scene = server.scene
         self.names = list(names)
         self.n = n = len(self.names)
         self.body = BodyParams.from_params(params)
-        self.colors = robot_colors(n)
+        self.colors = (robot_colors(n) if colors is None
+                       else np.asarray(colors, np.uint8).reshape(n, 3))
+        self.payload_color = payload_color
+        self._floor = floor
         self.walls = [dict(w) for w in walls]
         self.root = root
         self.force_scale = 0.02  # m of arrow per N
@@ -260,7 +266,8 @@ class FleetScene:
         self._payload: _PayloadLayer | None = None
         self._trace_payload = None
         if payload is not None:
-            self._payload = _PayloadLayer(self.scene, f"{root}/payload", payload, n)
+            self._payload = _PayloadLayer(self.scene, f"{root}/payload", payload, n,
+                                          payload_color)
             self._trace_payload = self.scene.add_line_segments(
                 f"{root}/traces/payload", *_segments([], _PAYLOAD_TRACE_COLOR, 0.004),
                 **_TRACE)
@@ -278,6 +285,25 @@ class FleetScene:
         lo, hi = p.min(axis=0) - 1.0, p.max(axis=0) + 1.0
         return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
+    def plan_points(self) -> np.ndarray:
+        """Floor points (M, 2) (m) of the whole plan: every robot's planned paths, the
+        payload's, and the obstacles."""
+        pts = [np.zeros((0, 2))]
+        for ee, base in self.plans.values():
+            pts += [np.asarray(ee).reshape(-1, 2), np.asarray(base).reshape(-1, 2)]
+        pts += [o for _, o in self.obstacles] + [self.payload_plan]
+        p = np.concatenate(pts)
+        return p if len(p) else np.zeros((1, 2))
+
+    def floor_points(self, frame: Frame) -> np.ndarray:
+        """Floor points (M, 2) (m) of every robot (body centre, wheels, end-effector) and of
+        the payload's outline in ``frame``."""
+        p = poses(frame.q, self.body)
+        pts = [p.centre, p.ee, p.wheel_left, p.wheel_right, p.axle]
+        if frame.payload is not None and self._payload is not None:
+            pts.append(self._payload.outline_at(frame.payload.pose))
+        return np.concatenate([np.asarray(x, float).reshape(-1, 2) for x in pts])
+
     @property
     def extent(self) -> tuple[float, float, float, float]:
         """``(x_min, x_max, y_min, y_max)`` (m) of the plans and walls, with a 1 m margin."""
@@ -287,9 +313,11 @@ class FleetScene:
         x0, x1, y0, y1 = self._extent
         cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
         size = max(x1 - x0, y1 - y0)
-        self.scene.add_grid(f"{self.root}/floor", width=x1 - x0 + 2, height=y1 - y0 + 2,
-                            position=(round(cx), round(cy), 0.0), cell_size=0.5,
-                            section_size=1.0, plane="xy")
+        if self._floor:
+            self.scene.add_grid(f"{self.root}/floor", width=x1 - x0 + 2,
+                                height=y1 - y0 + 2,
+                                position=(round(cx), round(cy), 0.0), cell_size=0.5,
+                                section_size=1.0, plane="xy")
         for w in self.walls:
             p = np.asarray(w["point"], float)
             nrm = np.asarray(w["normal"], float)
@@ -459,11 +487,13 @@ class _PayloadLayer:
 
     THICKNESS = 0.03
 
-    def __init__(self, scene: Any, root: str, outline: np.ndarray, n: int) -> None:
+    def __init__(self, scene: Any, root: str, outline: np.ndarray, n: int,
+                 color: tuple[int, int, int] = _PAYLOAD_COLOR) -> None:
         self.z = ARM_Z + LINK_H - 0.01
+        self.outline = np.asarray(outline, float).reshape(-1, 2)
         v, f = _meshes.prism(_ccw(outline), self.THICKNESS)
         self.slab = scene.add_mesh_simple(
-            f"{root}/body", v, f, color=_PAYLOAD_COLOR, material=MATERIAL, opacity=0.85,
+            f"{root}/body", v, f, color=color, material=MATERIAL, opacity=0.85,
             flat_shading=True, cast_shadow=False, receive_shadow=False,
             position=(0.0, 0.0, self.z),
         )
@@ -480,6 +510,12 @@ class _PayloadLayer:
         cones = _Allocator()
         self.s_head = cones.take(np.tile((0, 0, 0), (n, 1)), 0.0)
         self.heads = cones.batch(scene, f"{root}/force_heads", _meshes.cone())
+
+    def outline_at(self, pose: np.ndarray) -> np.ndarray:
+        """The outline (K, 2) in the world frame at ``pose`` ``(x, y, theta)``."""
+        x, y, th = (float(v) for v in np.asarray(pose, float).reshape(3))
+        c, s = np.cos(th), np.sin(th)
+        return self.outline @ np.array([[c, s], [-s, c]]) + np.array([x, y])
 
     def update(self, pf: PayloadFrame, force_scale: float) -> None:
         x, y, th = (float(v) for v in np.asarray(pf.pose, float).reshape(3))

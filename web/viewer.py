@@ -15,7 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from web import framing
 from web.frame import SERIES, Frame
+from web.plots import Line, Plot
 from web.scene import FleetScene
 from web.server import stop_server
 
@@ -32,7 +34,11 @@ class Viewer:
     """Base of the live and replay views on ``server``.
 
     Subclasses build their own panel part in :meth:`_build_controls` and provide
-    :meth:`current_frame`, :meth:`plot_window` and :meth:`trace_paths`.
+    :meth:`current_frame`, :meth:`plot_window` and :meth:`trace_paths`. ``first`` is the
+    frame the start camera frames; ``force_scale`` (m/N) the arrows' start scale (None: 20
+    mm/N); ``settle_time`` (s) starts the settled window shaded in the plots; ``scene`` a
+    scene built by the subclass (several runs), else one :class:`~web.scene.FleetScene`;
+    ``lines`` the plots' lines per series key (default: one per robot, in its colour).
     """
 
     fps = 30.0
@@ -44,7 +50,10 @@ class Viewer:
                  title: str = "fleet", series: Mapping[str, tuple[str, str]] | None = None,
                  series_labels: Mapping[str, Sequence[str]] | None = None,
                  payload: np.ndarray | None = None, payload_plan: np.ndarray | None = None,
-                 obstacles: Sequence[tuple[str, np.ndarray]] = ()) -> None:
+                 obstacles: Sequence[tuple[str, np.ndarray]] = (), first: Frame | None = None,
+                 force_scale: float | None = None, settle_time: float | None = None,
+                 scene: Any = None, lines: Mapping[str, Sequence[Line]] | None = None
+                 ) -> None:
         self.server = server
         self.names = list(names)
         self.title = title
@@ -56,13 +65,18 @@ class Viewer:
         server.scene.configure_default_lights(True, cast_shadow=False)
         server.scene.configure_environment_map(None)
         self.has_payload = payload is not None
-        self.scene = FleetScene(server, self.names, params, walls, plans, payload=payload,
-                                payload_plan=payload_plan, obstacles=obstacles)
-        self._set_initial_camera()
+        self.scene = scene if scene is not None else FleetScene(
+            server, self.names, params, walls, plans, payload=payload,
+            payload_plan=payload_plan, obstacles=obstacles)
+        if force_scale is not None:
+            self.scene.force_scale = float(force_scale)
+        self._first = first
+        self._last_frame: Frame | None = None
+        self.home = self.camera_preset(framing.PRESETS[0])
+        self._set_initial_camera(self.home)
         self._follow = "none"
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._last_frame: Frame | None = None
         self._slow_next = 0
         self._force_redraw = True
         self.frames_drawn = 0
@@ -71,26 +85,34 @@ class Viewer:
         self._header = gui.add_html(f"<b>{title}</b>")
         self._build_controls()
         with gui.add_folder("View"):
-            self._scale = gui.add_slider("force scale (mm/N)", min=0.0, max=50.0, step=0.5,
-                                         initial_value=self.scene.force_scale * 1000)
-            self._follow_dd = gui.add_dropdown("follow", self._follow_options(),
-                                                initial_value="none")
+            scale_mm = self.scene.force_scale * 1000
+            self._scale = gui.add_slider("force scale (mm/N)", min=0.0,
+                                         max=float(_round_up(4 * scale_mm)),
+                                         step=float(_round_up(scale_mm) / 50),
+                                         initial_value=round(scale_mm, 3))
+            self._camera_dd = gui.add_dropdown("camera", self._camera_options(),
+                                               initial_value=framing.PRESETS[0])
             self._show_plan = gui.add_checkbox("plan", True)
             self._show_traces = gui.add_checkbox("traces", True)
         self._scale.on_update(lambda _: self._redraw())
-        self._follow_dd.on_update(lambda e: setattr(self, "_follow", e.target.value))
+        self._camera_dd.on_update(lambda e: self.set_camera(e.target.value))
         self._show_plan.on_update(lambda e: self.scene.set_plan_visible(e.target.value))
         self._show_traces.on_update(lambda e: self.scene.set_traces_visible(e.target.value))
         self._status = gui.add_html("")
         self._status_text = ""
-        self._plots = {}
-        self._plot_data: dict[str, tuple[np.ndarray, ...]] = {}
+        self._plots: dict[str, Plot] = {}
         series = dict(series if series is not None else SERIES)
         labels = dict(series_labels or {})
+        colors = {nm: (int(c[0]), int(c[1]), int(c[2]))
+                  for nm, c in zip(self.names, self.scene.colors)}
         with gui.add_folder("Plots"):
+            self._no_data = gui.add_html('<span style="font-size:0.85em;color:#888">'
+                                         "the plots start with the run's first data</span>")
             for key, (label, unit) in series.items():
                 title_ = f"{label} ({unit})" if unit != "-" else label
-                self._plots[key] = self._add_plot(title_, labels.get(key, self.names))
+                plot_lines = (list(lines[key]) if lines is not None and key in lines else [
+                    Line(nm, colors.get(nm, (60, 60, 60))) for nm in labels.get(key, self.names)])
+                self._plots[key] = Plot(gui, title_, unit, plot_lines, settle_time=settle_time)
         server.on_client_connect(lambda _client: self._redraw())
 
     # -- for subclasses ----------------------------------------------------------------------
@@ -115,8 +137,46 @@ class Viewer:
         """Extra lines of the status block."""
         return ""
 
-    def _follow_options(self) -> list[str]:
-        return ["none", *(["payload"] if self.has_payload else []), *self.names]
+    def _camera_options(self) -> list[str]:
+        follow = (["payload"] if self.has_payload else []) + self.names
+        return [*framing.PRESETS, *(f"follow {n}" for n in follow)]
+
+    def floor_points(self, frame: Frame) -> np.ndarray:
+        """Floor points (M, 2) (m) that the start camera must show: every robot and the
+        payload of ``frame``."""
+        return self.scene.floor_points(frame)
+
+    # -- the camera --------------------------------------------------------------------------
+
+    def camera_preset(self, name: str, aspect: float = framing.ASPECT
+                      ) -> framing.Camera:
+        """The camera of preset ``name`` (:data:`web.framing.PRESETS`; a ``follow ...``
+        option starts from the robots' framing) for an image of ``aspect``."""
+        if name == "whole plan":
+            return framing.fit(self.scene.plan_points(), aspect)
+        frame = self._last_frame or self._first
+        pts = (self.floor_points(frame) if frame is not None else self.scene.plan_points())
+        if name == "top":
+            return framing.top(pts, aspect)
+        return framing.fit(pts, aspect)
+
+    def set_camera(self, option: str) -> None:
+        """Move every page's camera to ``option`` (a preset, or ``follow <name>``, which
+        then keeps the payload or that robot in the middle)."""
+        self._follow = option[len("follow "):] if option.startswith("follow ") else "none"
+        server = self.server
+        if server is None:
+            return
+        for client in server.get_clients().values():
+            aspect = float(getattr(client.camera, "aspect", framing.ASPECT) or framing.ASPECT)
+            preset = option if option in framing.PRESETS else framing.PRESETS[0]
+            cam = self.camera_preset(preset, aspect)
+            with client.atomic():
+                client.camera.fov = cam.fov
+                client.camera.look_at = cam.look_at
+                client.camera.position = cam.position
+                client.camera.up = cam.up
+        self._redraw()
 
     # -- the draw loop -----------------------------------------------------------------------
 
@@ -210,16 +270,14 @@ class Viewer:
 
     def _draw_plot(self, key: str) -> None:
         win = self.plot_window(key, self.plot_span)
+        plot = self._plots[key]
         if win is None:
-            return
-        x, ys = win
-        data = (np.asarray(x, float), *(np.asarray(y, float) for y in ys))
-        last = self._plot_data.get(key)
-        # viser cannot compare tuples of arrays, so it would send an unchanged plot again
-        if last is None or not all(np.array_equal(a, b, equal_nan=True)
-                                   for a, b in zip(last, data)):
-            self._plots[key].data = data
-            self._plot_data[key] = data
+            plot.set(np.empty(0), [])
+        else:
+            plot.set(*win)
+        waiting = not any(p.visible for p in self._plots.values())
+        if self._no_data.visible != waiting:
+            self._no_data.visible = waiting
 
     def _draw_traces(self, frame: Frame) -> None:
         if self.scene.traces_visible:
@@ -269,28 +327,20 @@ class Viewer:
 
     # -- pieces ------------------------------------------------------------------------------
 
-    def _set_initial_camera(self) -> None:
-        x0, x1, y0, y1 = self.scene.extent
-        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-        size = max(x1 - x0, y1 - y0, 2.0)
+    def _set_initial_camera(self, camera: framing.Camera) -> None:
         cam = self.server.initial_camera
-        cam.look_at = (cx, cy, 0.0)
-        cam.position = (cx, cy - 0.75 * size, 0.6 * size)
-        cam.up = (0.0, 0.0, 1.0)
+        cam.fov = camera.fov
+        cam.look_at = camera.look_at
+        cam.position = camera.position
+        cam.up = camera.up
 
-    def _add_plot(self, title: str, labels: Sequence[str]) -> Any:
-        from viser import uplot
 
-        n = len(labels)
-        x = np.array([0.0, 1e-3])
-        data = (x, *(np.full(2, np.nan) for _ in range(n)))
-        series = [uplot.Series(label="t (s)")]
-        colors = dict(zip(self.names, self.scene.colors))
-        for name in labels:
-            c = colors.get(name, (60, 60, 60))
-            series.append(uplot.Series(label=name, stroke=_hex(c), width=1.5))
-        return self.server.gui.add_uplot(
-            data, tuple(series), title=title, height=140,
-            scales={"x": uplot.Scale(time=False, auto=True)},
-            legend=uplot.Legend(show=n <= 6),
-        )
+def _round_up(x: float) -> float:
+    """``x`` rounded up to 1, 2 or 5 x 10^k."""
+    if not x > 0:
+        return 1.0
+    mag = 10.0 ** np.floor(np.log10(x))
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if m * mag >= x * (1 - 1e-9):
+            return float(m * mag)
+    return float(10 * mag)

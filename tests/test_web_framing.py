@@ -1,0 +1,93 @@
+"""web: tick labels that read at any magnitude, the camera that frames the robots, the
+force-arrow scale, and the offline renderer's frame times (no browser)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from web.framing import ARROW_LENGTH, Camera, arrow_scale, fit, parse_camera, top
+from web.render import frame_times
+from web.ticks import axis_ticks, format_ticks, keep_range, nice_ticks
+
+
+@pytest.mark.parametrize("unit", ["m", "N"])
+@pytest.mark.parametrize("exp", range(-6, 4))
+def test_tick_labels_are_distinct_and_carry_the_unit_at_every_magnitude(exp, unit):
+    for lo, hi in ((1.0, 3.0), (4.0, 4.2), (0.0, 7.0)):
+        v = np.array([lo, hi]) * 10.0**exp
+        t = axis_ticks(v, unit)
+        assert t is not None and t.lo <= v.min() and v.max() <= t.hi
+        assert 3 <= len(t.labels) <= 8 and len(set(t.labels)) == len(t.labels), t.labels
+        assert all(s.endswith(unit) for s in t.labels)
+        # the label reads back as the tick's value, to the precision of the step
+        prefix = {"µ": 1e-6, "m": 1e-3, "": 1.0, "k": 1e3}
+        step = t.splits[1] - t.splits[0]
+        for s, x in zip(t.labels, t.splits):
+            num, p = s[: -len(unit)].split(" ")
+            assert float(num) * prefix[p] == pytest.approx(x, abs=step * 1e-6)
+
+
+def test_ticks_are_round_steps_that_hold_the_data():
+    a, b, ticks = nice_ticks(0.0037, 0.0049)
+    steps = np.diff(ticks)
+    assert np.allclose(steps, steps[0])
+    mant = steps[0] / 10 ** math.floor(math.log10(steps[0]))
+    assert min(abs(mant - m) for m in (1, 2, 2.5, 5)) < 1e-9
+    assert a <= 0.0037 and b >= 0.0049
+    assert format_ticks([0.0, 0.5e-6, 1e-6], "m") == ["0.0 µm", "0.5 µm", "1.0 µm"]
+    assert format_ticks([0.0, 0.25, 0.5], "-") == ["0.00", "0.25", "0.50"]
+    assert len(set(format_ticks([1e-6, 2e-6, 3e-6], "-"))) == 3
+    assert axis_ticks([np.array([np.nan])], "m") is None
+
+
+def test_the_axis_holds_still_while_the_data_stays_in_it():
+    t = axis_ticks([np.array([1.0, 9.0])], "N")
+    assert keep_range(t, [np.array([2.0, 8.5])], "N") is t
+    grown = keep_range(t, [np.array([2.0, 30.0])], "N")
+    assert grown.hi >= 30.0
+    shrunk = keep_range(t, [np.array([1e-3, 2e-3])], "N")
+    assert shrunk.hi < 0.01
+
+
+def test_the_fitted_camera_shows_every_point_with_its_margin():
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        pts = rng.uniform(-3, 3, (6, 2)) + rng.uniform(-20, 20, 2)
+        for cam, aspect in ((fit(pts, 1.5, margin=0.1), 1.5), (top(pts, 0.8, margin=0.1), 0.8)):
+            w, h = int(1000 * aspect), 1000
+            for z in (0.0, 0.3):
+                px = cam.project(np.column_stack([pts, np.full(len(pts), z)]), w, h)
+                assert (px[:, 0] > 0.05 * w).all() and (px[:, 0] < 0.95 * w).all()
+                assert (px[:, 1] > 0.05 * h).all() and (px[:, 1] < 0.95 * h).all()
+        # and not from far away: some point is near the frame's edge
+        cam = fit(pts, 1.5, margin=0.1)
+        px = cam.project(np.column_stack([pts, np.zeros(len(pts))]), 1500, 1000)
+        edge = np.maximum(np.abs(px[:, 0] - 750) / 750, np.abs(px[:, 1] - 500) / 500)
+        assert edge.max() > 0.55
+
+
+def test_camera_projection_of_its_own_look_at_point_is_the_image_centre():
+    cam = Camera((1.0, -3.0, 4.0), (1.0, 0.5, 0.0))
+    np.testing.assert_allclose(cam.project(np.array([[1.0, 0.5, 0.0]]), 800, 600),
+                               [[400, 300]])
+    # a point above the look-at point is higher in the image (smaller row)
+    assert cam.project(np.array([[1.0, 0.5, 0.5]]), 800, 600)[0, 1] < 300
+    assert parse_camera("top") == "top"
+    assert parse_camera("0,0,5,0,0,0").up == (0.0, 1.0, 0.0)
+    with pytest.raises(ValueError, match="neither a preset"):
+        parse_camera("1,2")
+
+
+def test_a_typical_force_is_drawn_arrow_length_long():
+    f = np.concatenate([np.full(95, 12.0), np.full(5, 300.0)])  # a few spikes: ignored
+    assert arrow_scale(f) * 12.0 == pytest.approx(ARROW_LENGTH)
+    assert arrow_scale(np.zeros(10), default=0.02) == 0.02
+
+
+def test_frame_times_give_the_stated_number_of_frames():
+    t = frame_times(1.0, 3.0, 12.5)
+    assert len(t) == 25 and t[0] == 1.0 and np.allclose(np.diff(t), 1 / 12.5)
+    assert len(frame_times(2.0, 2.0, 30)) == 1
