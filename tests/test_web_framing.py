@@ -91,3 +91,29 @@ def test_frame_times_give_the_stated_number_of_frames():
     t = frame_times(1.0, 3.0, 12.5)
     assert len(t) == 25 and t[0] == 1.0 and np.allclose(np.diff(t), 1 / 12.5)
     assert len(frame_times(2.0, 2.0, 30)) == 1
+
+
+def test_a_sweep_folder_opens_as_its_runs_chosen_by_row_or_name(tmp_path):
+    from web.compare import runs_of
+
+    sweep = tmp_path / "sweep"
+    for name in ("kf=0", "kf=5", "kf=10"):
+        (sweep / "runs" / name).mkdir(parents=True)
+        (sweep / "runs" / name / "recording.mcap").write_bytes(b"")
+    (sweep / "results.csv").write_text(
+        "run_dir,strategy,internal_rms\nruns/kf=0,equal_share,0.1\n"
+        "runs/kf=5,equal_share,0.2\nruns/kf=10,motion,3.0\n")
+    got = runs_of([sweep])
+    assert [r.label for r in got] == ["kf=0", "kf=5", "kf=10"]
+    assert got[2].row["strategy"] == "motion"
+    assert [r.label for r in runs_of([sweep], ["0", "kf=10"])] == ["kf=0", "kf=10"]
+    with pytest.raises(ValueError, match="no run matches"):
+        runs_of([sweep], ["7"])
+    # without a table: its run folders, by name; a single run folder is itself
+    (sweep / "results.csv").unlink()
+    for d in (sweep / "runs").iterdir():
+        d.rename(sweep / d.name)
+    assert [r.label for r in runs_of([sweep])] == ["kf=0", "kf=10", "kf=5"]
+    assert [r.path for r in runs_of([sweep / "kf=5"])] == [sweep / "kf=5"]
+    with pytest.raises(FileNotFoundError):
+        runs_of([tmp_path / "nope"])

@@ -1,8 +1,10 @@
 """The README's screenshots: ``python -m web._screenshots [--out docs]``.
 
 ``replay.png``: ``fleet view`` of the box-corridor transport (four robots, a box, obstacles)
-halfway through. ``live.png``: the live view of the same scenario run in lockstep mode, a few
-seconds in, then stopped from the page. Both in headless chromium (software WebGL).
+three quarters through. ``live.png``: the live view of the same scenario run in lockstep mode,
+a few seconds in, then stopped from the page. ``compare.png``: ``fleet view`` of the strategy
+task under a grasp error, ``equal_share`` and ``motion`` overlaid. Each with the view's framing
+of the robots at the time shown, in headless chromium (software WebGL).
 """
 
 from __future__ import annotations
@@ -19,10 +21,19 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "transport" / "box_corridor.yaml"
-CAMERA = "?initialCameraPosition=1.8,-4.6,4.2&initialCameraLookAt=2.3,0.4,0"
+STRATEGIES = ROOT / "scenarios" / "transport" / "strategies"
+GRASP_ERROR = ["robots.0.anchor=[-0.71,0.0]", "robots.0.anchor_belief=[-0.70,0.0]"]
+LIVE_AT = 6.0  # s of simulation time of the live shot
 
 
-def replay_shot(path: Path, tmp: Path) -> None:
+def _framing(viewer, t: float) -> str:
+    """The URL query of the view's framing of the robots at time ``t``."""
+    viewer.seek(t)
+    viewer._last_frame = viewer.current_frame()
+    return viewer.camera_preset("frame robots", (1400 - 320) / 820).query()
+
+
+def replay_shot(path: Path, tmp: Path) -> str:
     from fleet.recording import load
     from fleet.scenario import load as load_scenario
     from fleet.sim.runner import run
@@ -34,10 +45,37 @@ def replay_shot(path: Path, tmp: Path) -> None:
     run(load_scenario(SCENARIO, ["duration=16", "metrics.settle_time=2"]), out, progress=False)
     server = start_server(0)
     viewer = ReplayViewer(server, load(out)).start()
-    viewer.seek(12.0)
+    live_camera = _framing(viewer, LIVE_AT)
+    camera = _framing(viewer, 12.0)
     browser = Browser(1400, 820)
     try:
-        browser.open(url(server) + CAMERA)
+        browser.open(url(server) + camera)
+        time.sleep(3)
+        browser.page.screenshot(path=str(path))
+    finally:
+        browser.close()
+        viewer.stop()
+    return live_camera
+
+
+def compare_shot(path: Path, tmp: Path) -> None:
+    from fleet.recording import load
+    from fleet.scenario import load as load_scenario
+    from fleet.sim.runner import run
+    from web._browser import Browser
+    from web.compare import CompareViewer
+    from web.server import start_server, url
+
+    recs = []
+    for s in ("equal_share", "motion"):
+        run(load_scenario(STRATEGIES / f"{s}.yaml", GRASP_ERROR), tmp / s, progress=False)
+        recs.append(load(tmp / s))
+    server = start_server(0)
+    viewer = CompareViewer(server, recs, ["equal_share", "motion"]).start()
+    camera = _framing(viewer, 5.0)
+    browser = Browser(1400, 820)
+    try:
+        browser.open(url(server) + camera)
         time.sleep(3)
         browser.page.screenshot(path=str(path))
     finally:
@@ -45,7 +83,7 @@ def replay_shot(path: Path, tmp: Path) -> None:
         viewer.stop()
 
 
-def live_shot(path: Path, tmp: Path) -> None:
+def live_shot(path: Path, tmp: Path, camera: str) -> None:
     from web._browser import Browser
 
     proc = subprocess.Popen(
@@ -57,12 +95,12 @@ def live_shot(path: Path, tmp: Path) -> None:
         line = proc.stdout.readline()
         url = line.split()[2]
         browser = Browser(1400, 820)
-        page = browser.open(url + CAMERA, timeout=120)
+        page = browser.open(url + camera, timeout=120)
         sim = re.compile(r"sim time ([0-9.]+) s")
         deadline = time.monotonic() + 300
         while time.monotonic() < deadline:
             m = sim.search(page.locator("body").inner_text())
-            if m and float(m.group(1)) > 6.0:
+            if m and float(m.group(1)) > LIVE_AT:
                 break
             time.sleep(0.5)
         time.sleep(1.0)
@@ -80,17 +118,20 @@ def live_shot(path: Path, tmp: Path) -> None:
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--out", default=str(ROOT / "docs"))
-    p.add_argument("--only", choices=["replay", "live"])
+    p.add_argument("--only", choices=["replay", "live", "compare"])
     args = p.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
-        if args.only in (None, "replay"):
-            replay_shot(out / "replay.png", Path(tmp))
+        if args.only in (None, "replay", "live"):
+            live_camera = replay_shot(out / "replay.png", Path(tmp))
             print(out / "replay.png")
         if args.only in (None, "live"):
-            live_shot(out / "live.png", Path(tmp))
+            live_shot(out / "live.png", Path(tmp), live_camera)
             print(out / "live.png")
+        if args.only in (None, "compare"):
+            compare_shot(out / "compare.png", Path(tmp))
+            print(out / "compare.png")
     return 0
 
 

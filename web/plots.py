@@ -47,22 +47,27 @@ class Plot:
         self.unit = unit
         self.lines = list(lines)
         self.settle_time = settle_time
+        n = len(self.lines)
         self.ticks: AxisTicks | None = None
         self._data: tuple[np.ndarray, ...] | None = None
         from viser import uplot
 
         self._uplot = uplot
-        n = len(self.lines)
-        x = np.array([0.0, 1e-3])
-        data = (x, *(np.full(2, np.nan) for _ in range(n + self._has_band)))
         self.handle = gui.add_uplot(
-            data, self._series(None), title=title, height=height,
+            self._placeholder(), self._series(None), title=title, height=height,
             scales={"x": uplot.Scale(time=False, auto=True)},
             axes=self._axes(None),
             legend=uplot.Legend(show=n <= 12, live=False),
             padding=(12, 16, 0, 0),  # the top tick's label inside the chart
             visible=False,
         )
+
+    def _placeholder(self) -> tuple[np.ndarray, ...]:
+        """The data of a hidden chart. Its x span is exactly [0, 1]: the viser client keeps a
+        chart's x zoom relative to its data's span and falls back to 0 and 1 for a chart
+        not laid out (hidden), so the zoom is whole again when data comes."""
+        n = len(self.lines) + self._has_band
+        return (np.array([0.0, 1.0]), *(np.full(2, np.nan) for _ in range(n)))
 
     @property
     def _has_band(self) -> bool:
@@ -103,6 +108,8 @@ class Plot:
         finite = [y[np.isfinite(y)] for y in ys]
         if len(t) < 2 or not t[-1] > t[0] or not any(len(f) for f in finite):
             if self.handle.visible:
+                self.handle.data = self._placeholder()
+                self._data = None
                 self.handle.visible = False
                 return True
             return False
