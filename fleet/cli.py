@@ -234,7 +234,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from web.replay import main as view_main
+    from web.compare import main as view_main
 
     return view_main(args.dirs, port=args.port, layout=args.layout,
                      runs=[r for r in (args.runs or "").split(",") if r])

@@ -223,10 +223,39 @@ def test_fleet_view_serves_the_page_and_stops_on_sigint(two_robot_run):
             proc.wait()
 
 
+def test_fleet_view_of_two_runs_serves_them_on_one_page(two_robot_run, tmp_path):
+    import signal
+    import urllib.request
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fleet.cli", "view", str(two_robot_run), str(two_robot_run),
+         "--layout", "grid", "--port", "0"], cwd=ROOT, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        lines = [proc.stdout.readline() for _ in range(3)]
+        assert lines[0].strip() == "1:run" and lines[1].strip() == "2:run", lines
+        assert "2 runs (grid) at http://127.0.0.1:" in lines[2], lines + [proc.stderr.read()]
+        url = lines[2].split(" at ")[1].split()[0]
+        with urllib.request.urlopen(url, timeout=10) as r:
+            assert r.status == 200
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:
+            import os
+
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
 def test_fleet_view_of_a_missing_folder_is_a_clear_error(tmp_path):
     r = subprocess.run([sys.executable, "-m", "fleet.cli", "view", str(tmp_path / "nope")],
                        cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "recording.mcap" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "fleet.cli", "view", str(tmp_path),
+                        str(tmp_path / "nope")], cwd=ROOT, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2 and "neither a run" in r.stderr, r.stderr
 
 
 @pytest.fixture(scope="module")
@@ -260,3 +289,32 @@ def test_replay_of_a_transport_draws_the_payload_and_plots_its_sharing(server, b
     assert np.nansum(fr.payload.shares) == pytest.approx(1.0)
     v._follow = "payload"
     assert v.follow_target(fr) == pytest.approx(tuple(pay.pose[k, :2]))
+
+
+def test_two_runs_on_one_timeline_each_draw_their_recording(server, two_robot_run, beam_run):
+    from web.compare import CompareViewer
+
+    a, b = load(two_robot_run), load(beam_run)
+    v = CompareViewer(server, [a, b], ["walls", "beam"], layout="grid")
+    assert v.names == ["walls: r1", "walls: r2", "beam: left", "beam: right"]
+    # the plots are the series both runs have, one line per run and robot
+    assert set(v._plots) == {"force", "ee_error", "axle_error"}
+    assert [ln.label for ln in v._plots["force"].lines] == v.names
+    assert v._plots["force"].lines[2].dash and not v._plots["force"].lines[0].dash
+    for t in (0.4, 1.2):
+        v.seek(t)
+        assert v.draw_once(force=True)
+        for k, (scene, rec) in enumerate(zip(v.group.scenes, (a, b))):
+            ee = np.stack([rec.robots[n].ee[int(np.searchsorted(rec.robots[n].t, t,
+                                                                 side="right") - 1)]
+                           for n in rec.robot_names])
+            np.testing.assert_allclose(scene.spheres.pos[scene.s_ee.sl, :2], ee, atol=1e-6)
+        x, ys = v.plot_window("ee_error", 5.0)
+        assert len(ys) == 4 and x[-1] == pytest.approx(t)
+        tr = b.robots["left"]
+        k = int(np.searchsorted(tr.t, t, side="right") - 1)
+        assert ys[2][-1] == pytest.approx(np.hypot(*(tr.ee[k] - tr.ee_des[k])), abs=1e-6)
+    # the grid puts the second run beside the first, clear of it
+    assert v.group.offsets[1][0] > 0 and v.group.offsets[1][1] == 0
+    # past the shorter run's end it holds its last state; the timeline runs to the longer's
+    assert v.frames.t_end == pytest.approx(max(a.robots["r1"].t[-1], b.robots["left"].t[-1]))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import os
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,7 +26,7 @@ from web.plots import Line
 from web.replay import ReplayViewer, _robot_params
 from web.scene import FleetScene, robot_colors
 
-__all__ = ["CompareViewer", "RunEntry", "runs_of", "open_compare", "LAYOUTS", "TINTS"]
+__all__ = ["CompareViewer", "RunEntry", "runs_of", "open_compare", "main", "LAYOUTS", "TINTS"]
 
 LAYOUTS = ("overlay", "grid")
 # One tint per run in the overlay (blue, orange, green, purple, ...); a run's robots are
@@ -237,7 +238,8 @@ class CompareViewer(ReplayViewer):
             extents.append((p.min(axis=0), p.max(axis=0)))
         n = len(runs)
         cols = int(np.ceil(np.sqrt(n)))
-        cell = np.max([hi - lo for lo, hi in extents], axis=0) + 1.5
+        # whole metres: the cells' floor grids (0.5 m) then fall on each other's lines
+        cell = np.ceil(np.max([hi - lo for lo, hi in extents], axis=0) + 1.5)
         offsets = np.zeros((n, 2))
         if not overlay:
             for k in range(n):
@@ -274,9 +276,10 @@ class CompareViewer(ReplayViewer):
         body = []
         for k, (lab, row) in enumerate(zip(self.labels, self.rows)):
             c = self.group.scenes[k].colors[0]
-            dash = "solid" if k == 0 else "dashed"
+            dash = ("solid", "dashed", "dotted", "dash-dot")[k % len(DASHES)]
+            # in the overlay a run is its tint; in the grid, its cell (and the usual colours)
             mark = (f'<span style="color:#{int(c[0]):02x}{int(c[1]):02x}{int(c[2]):02x}">'
-                    f"■</span>")
+                    f"■</span>") if self.layout == "overlay" else "▦"
             cells = "".join(f"<td>{row.get(c, '')}</td>" for c in cols)
             body.append(f"<tr><td>{mark} {lab} ({dash})</td>{cells}</tr>")
         html = (f'<table style="font-size:0.8em"><tr><th>run</th>{head}</tr>'
@@ -353,3 +356,22 @@ def open_compare(dirs: Sequence[str | os.PathLike[str]], layout: str = "overlay"
         raise
     viewer.start()
     return viewer
+
+
+def main(dirs: Sequence[str | os.PathLike[str]], port: int | None = None,
+         layout: str = "overlay", runs: Sequence[str] = ()) -> int:
+    """``fleet view DIR [DIR ...]``: one run folder is its replay (:func:`web.replay.main`);
+    several, or a sweep's folder, are served side by side until Ctrl-C."""
+    from web.replay import main as replay_main
+    from web.replay import serve
+
+    if len(dirs) == 1 and (_is_run(Path(dirs[0])) or not Path(dirs[0]).is_dir()):
+        return replay_main(dirs[0], port)
+    try:
+        viewer = open_compare(dirs, layout=layout, port=port, select=runs)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for lab, row in zip(viewer.labels, viewer.rows):
+        print(f"  {lab}" + "".join(f"  {k}={v}" for k, v in row.items()), flush=True)
+    return serve(viewer, f"{len(viewer.labels)} runs ({layout})")

@@ -11,7 +11,7 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -173,29 +173,22 @@ def open_replay(run_dir: str | os.PathLike[str], port: int | None = None,
     except BaseException:
         server.stop()
         raise
-    return viewer.start()
+    viewer.start()
+    return viewer
 
 
-def main(run_dir: str | os.PathLike[str] | Sequence[str | os.PathLike[str]],
-         port: int | None = None, layout: str = "overlay", runs: Sequence[str] = ()) -> int:
-    """``fleet view DIR [DIR ...]``: serve the replay (one run folder) or the runs side by
-    side (several, or a sweep's folder) until Ctrl-C."""
-    dirs = [run_dir] if isinstance(run_dir, (str, os.PathLike)) else list(run_dir)
+def main(run_dir: str | os.PathLike[str], port: int | None = None) -> int:
+    """``fleet view DIR``: serve the replay until Ctrl-C."""
     try:
-        if len(dirs) == 1 and (Path(dirs[0]) / "recording.mcap").is_file() or (
-                len(dirs) == 1 and not Path(dirs[0]).is_dir()):
-            viewer: Viewer = open_replay(dirs[0], port)
-            what = f"replay of {dirs[0]}"
-        else:
-            from web.compare import open_compare
-
-            cv = open_compare(dirs, layout=layout, port=port, select=runs)
-            for lab, row in zip(cv.labels, cv.rows):
-                print(f"  {lab}" + "".join(f"  {k}={v}" for k, v in row.items()), flush=True)
-            viewer, what = cv, f"{len(cv.labels)} runs ({layout})"
-    except (ValueError, FileNotFoundError) as e:  # e.g. a recording without a single tick
-        print(f"error: {e}", file=sys.stderr)
+        viewer = open_replay(run_dir, port)
+    except ValueError as e:  # e.g. a recording without a single tick
+        print(f"error: {run_dir}: {e}", file=sys.stderr)
         return 2
+    return serve(viewer, f"replay of {run_dir}")
+
+
+def serve(viewer: Viewer, what: str) -> int:
+    """Say where ``viewer`` is served, then serve until Ctrl-C."""
     print(f"{what} at {url(viewer.server)} (Ctrl-C to stop)", flush=True)
     try:
         while True:
