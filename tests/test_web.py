@@ -304,7 +304,7 @@ def test_two_runs_on_one_timeline_each_draw_their_recording(server, two_robot_ru
     for t in (0.4, 1.2):
         v.seek(t)
         assert v.draw_once(force=True)
-        for k, (scene, rec) in enumerate(zip(v.group.scenes, (a, b))):
+        for scene, rec in zip(v.group.scenes, (a, b)):
             ee = np.stack([rec.robots[n].ee[int(np.searchsorted(rec.robots[n].t, t,
                                                                  side="right") - 1)]
                            for n in rec.robot_names])
