@@ -92,6 +92,7 @@ def live_shot(path: Path, tmp: Path, camera: str) -> None:
         stdout=subprocess.PIPE, text=True, start_new_session=True)
     browser = None
     try:
+        assert proc.stdout is not None
         line = proc.stdout.readline()
         url = line.split()[2]
         browser = Browser(1400, 820)

@@ -173,7 +173,7 @@ class RecordingFrames:
         status = ["ok" if t <= tr.t[-1] else "ended" for tr in tracks]
         wall = stack("wall_force", (-1, 2)) if self._walls else None
         payload = None
-        if self._tm is not None:
+        if self._tm is not None and self.payload is not None:
             tm = self._tm
             k = int(np.clip(np.searchsorted(tm.t, t, side="right") - 1, 0, len(tm.t) - 1))
             payload = PayloadFrame(
@@ -182,9 +182,12 @@ class RecordingFrames:
                 forces=tm.forces[k].copy(),
                 shares=tm.load_share[k].copy(),
             )
+        q = stack("q", (7,))
+        if q is None:
+            raise KeyError("a robot of this recording has no joint states 'q' to draw")
         return Frame(
             t=float(t),
-            q=stack("q", (7,)),
+            q=q,
             wrist=stack("F_meas", (2,)),
             wall=wall,
             ee_des=stack("ee_des", (2,)),

@@ -53,7 +53,7 @@ class _History:
     def __init__(self, n_lines: dict[str, int], window: int = 4000, trace: int = 4000) -> None:
         self.lock = threading.Lock()
         self.t: deque[float] = deque(maxlen=window)
-        self.series = {k: deque(maxlen=window) for k in n_lines}
+        self.series: dict[str, deque[np.ndarray]] = {k: deque(maxlen=window) for k in n_lines}
         self.trace_max = trace
         self.trace_stride = 1
         self._trace_count = 0
@@ -152,7 +152,7 @@ class LiveViewer(Viewer):
         self.history = _History({k: len(v) for k, v in labels.items()}, window=keep)
         self._latest: Frame | None = None
         self._latest_wall = 0.0
-        self._telemetry = None
+        self._telemetry: Any = None  # the newest fleet.runtime.messages.Telemetry
         self.samples = 0
         self.events: list[dict[str, Any]] = []
         self._faults: dict[str, str] = {}
@@ -192,11 +192,11 @@ class LiveViewer(Viewer):
 
     # -- from the bus (a bus thread: quick, no drawing) --------------------------------------
 
-    def _on_telemetry(self, key: str, payload: bytes) -> None:
+    def _on_telemetry(self, key: str, data: bytes) -> None:
         from fleet.runtime.messages import MessageError, Telemetry
 
         try:
-            msg = Telemetry.decode(payload)
+            msg = Telemetry.decode(data)
         except MessageError:
             return
         n = len(self.names)
@@ -227,7 +227,7 @@ class LiveViewer(Viewer):
             "ee_error": np.hypot(*(ee - ee_des).T),
             "axle_error": np.hypot(*(axle - axle_des).T),
         }
-        payload = None
+        payload: PayloadFrame | None = None
         pay_xy = None
         if self.plan.transport and "payload.pose" in extra:
             pose = np.asarray(extra["payload.pose"], float)
@@ -364,7 +364,8 @@ def open_live(scenario: Any, bus: Any, run_id: str, port: int | None = None,
     except BaseException:
         server.stop()
         raise
-    return viewer.start()
+    viewer.start()
+    return viewer
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -400,7 +401,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     stop = threading.Event()
     to_replay = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGUSR1, lambda *_: (to_replay.set(), stop.set()))
+    def _on_usr1(*_: Any) -> None:
+        to_replay.set()
+        stop.set()
+
+    signal.signal(signal.SIGUSR1, _on_usr1)
     bus = ZenohBus(Endpoints(mode=args.mode, connect=tuple(args.connect)))
     viewer: Viewer | None = None
     try:

@@ -141,7 +141,9 @@ class _Allocator:
         self.colors: list[np.ndarray] = []
         self.scales: list[np.ndarray] = []
 
-    def take(self, colors: np.ndarray, scales: np.ndarray) -> _Slots:
+    def take(self, colors: Any, scales: Any) -> _Slots:
+        """Slots for ``colors`` (K, 3) or one colour, each of ``scales`` (K, 3), one scale
+        or one number."""
         colors = np.asarray(colors, np.uint8).reshape(-1, 3)
         scales = np.broadcast_to(np.asarray(scales, np.float32), (len(colors), 3))
         s = _Slots(self.n, len(colors))
@@ -156,7 +158,7 @@ class _Allocator:
                       np.concatenate(self.scales), opacity=opacity)
 
 
-def _segments(paths: Sequence[np.ndarray], colors: np.ndarray, z: float
+def _segments(paths: Sequence[np.ndarray], colors: Any, z: float
               ) -> tuple[np.ndarray, np.ndarray]:
     """Line segments (S, 2, 3) and their colours (S, 2, 3) joining each path's points."""
     pts, cols = [], []
