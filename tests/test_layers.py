@@ -26,8 +26,11 @@ ALLOWED = {
                     "fleet.runtime", "fleet.output"},
     "web": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim",
             "fleet.runtime"},
+    "fleet.cli_output": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim",
+                         "fleet.runtime", "fleet.output", "fleet.study", "web", "fleet"},
     "fleet.cli": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim",
-                  "fleet.runtime", "fleet.output", "fleet.study", "web", "fleet"},
+                  "fleet.runtime", "fleet.output", "fleet.study", "web", "fleet",
+                  "fleet.cli_output"},
     "fleet": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim",
               "fleet.runtime", "fleet.output", "fleet.study"},
 }
