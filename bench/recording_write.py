@@ -6,7 +6,7 @@ a temporary folder and prints the write cost per robot tick (the time inside ``r
 ``event`` and ``close``: chunk indexing, compression and I/O included), the file size and the
 time ``load`` takes to read it back.
 
-    /root/venv/bin/python bench/recording_write.py [--robots 6] [--seconds 10] [--dt 0.001]
+    python bench/recording_write.py [--robots 6] [--seconds 10] [--dt 0.001]
 """
 
 from __future__ import annotations

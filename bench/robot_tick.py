@@ -17,7 +17,7 @@ order that rotates from round to round, so a burst of load on the machine hits a
 Each round gives a median and a 90th percentile per kind; the table shows their medians over the
 rounds.
 
-    /root/venv/bin/python bench/robot_tick.py [--rounds 20] [--ticks 2000]
+    python bench/robot_tick.py [--rounds 20] [--ticks 2000]
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ Not a test. Three parts (``--part``; all by default):
           the same command line otherwise: the world's real-time factor in each (median of
           ``--repeats`` interleaved pairs), and the cost of the viewer in per cent.
 
-    /root/venv/bin/python bench/viewer.py [--part draw|browser|world] [--robots 16]
+    python bench/viewer.py [--part draw|browser|world] [--robots 16]
 """
 
 from __future__ import annotations

@@ -45,7 +45,12 @@ from fleet.runtime.messages import (
     protocol_of,
     unpack_batch,
 )
-from fleet.runtime.robot_process import EXIT_NO_WORLD, EXIT_PROTOCOL
+from fleet.runtime.robot_process import (
+    _FAILED,
+    EXIT_NO_WORLD,
+    close_handles,
+    refuse_protocol,
+)
 
 __all__ = ["HostConfig", "host_groups", "host_name", "main"]
 
@@ -153,27 +158,15 @@ def main(cfg: HostConfig, bus: Bus | None = None, nodes: Sequence[Any] | None = 
                   file=sys.stderr)
         code = serve(nodes, names, inbox, pub)
         if world_protocol:
-            theirs = world_protocol[0]
-            print(f"error: controller host {host}: the world of run {cfg.run_id} speaks wire "
-                  f"protocol version {'none' if theirs is None else theirs}, this host speaks "
-                  f"version {PROTOCOL}; start the world and every controller from the same "
-                  "version of fleet", file=sys.stderr)
-            return EXIT_PROTOCOL
+            return refuse_protocol(f"controller host {host}", "this host", cfg.run_id,
+                                   world_protocol[0])
         return code
     except KeyboardInterrupt:
         return 130
     finally:
-        for h in reversed(handles):
-            try:
-                h.undeclare()
-            except Exception:
-                pass
-        if own_bus:
-            bus.close()
+        close_handles(handles, bus if own_bus else None)
 
 
-_NAN2 = (float("nan"), float("nan"))
-_FAILED = ((0.0, 0.0, 0.0, 0.0), _NAN2, _NAN2, _NAN2, _NAN2)  # the fields of an ERROR command
 SENSORS_SIZE = Sensors._struct.size
 COMMAND_SIZE = Command._struct.size
 

@@ -139,23 +139,34 @@ def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
             print(f"robot {name}: joined run {cfg.run_id}", file=sys.stderr)
         code = _serve(node, inbox, pub, name)
         if world_protocol:
-            theirs = world_protocol[0]
-            print(f"error: robot {name}: the world of run {cfg.run_id} speaks wire protocol "
-                  f"version {'none' if theirs is None else theirs}, this controller speaks "
-                  f"version {PROTOCOL}; start the world and every controller from the same "
-                  "version of fleet", file=sys.stderr)
-            return EXIT_PROTOCOL
+            return refuse_protocol(f"robot {name}", "this controller", cfg.run_id,
+                                   world_protocol[0])
         return code
     except KeyboardInterrupt:
         return 130
     finally:
-        for h in reversed(handles):
-            try:
-                h.undeclare()
-            except Exception:
-                pass
-        if own_bus:
-            bus.close()
+        close_handles(handles, bus if own_bus else None)
+
+
+def refuse_protocol(who: str, me: str, run_id: str, theirs: int | None) -> int:
+    """Say that the world of ``run_id`` speaks another wire protocol (``theirs``; None: none
+    at all) than ``me``, and return :data:`EXIT_PROTOCOL`."""
+    print(f"error: {who}: the world of run {run_id} speaks wire protocol version "
+          f"{'none' if theirs is None else theirs}, {me} speaks version {PROTOCOL}; start the "
+          "world and every controller from the same version of fleet", file=sys.stderr)
+    return EXIT_PROTOCOL
+
+
+def close_handles(handles: list[Any], bus: Any = None) -> None:
+    """Undeclare ``handles`` (newest first) and close ``bus`` (if given, the process's own),
+    whatever fails on the way: the process is ending."""
+    for h in reversed(handles):
+        try:
+            h.undeclare()
+        except Exception:
+            pass
+    if bus is not None:
+        bus.close()
 
 
 _NAN2 = (float("nan"), float("nan"))
