@@ -14,17 +14,15 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import selectors
 import signal
-import subprocess
 import sys
 import threading
-import time
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import yaml
+
+from fleet.runtime.view_process import ListenerProcess
 
 __all__ = ["Bridge", "BridgeProcess", "main", "sample_from_telemetry"]
 
@@ -136,62 +134,17 @@ class Bridge:
         self.server.stop()
 
 
-class BridgeProcess:
+class BridgeProcess(ListenerProcess):
     """The bridge process of run ``run_id`` of ``scenario``, joining ``connect``, serving on
     127.0.0.1 at ``port``."""
 
-    def __init__(self, scenario: Any, run_id: str, connect: tuple[str, ...], port: int) -> None:
-        from fleet.runtime import proc
+    banner = "foxglove bridge"
 
-        args = [sys.executable, "-m", "fleet.runtime.foxglove_bridge", "-", "--run-id", run_id,
-                "--mode", scenario.zenoh.mode, "--port", str(port)]
+    def __init__(self, scenario: Any, run_id: str, connect: tuple[str, ...], port: int) -> None:
+        args = ["--run-id", run_id, "--mode", scenario.zenoh.mode, "--port", str(port)]
         for ep in connect:
             args += ["--connect", ep]
-        env = dict(os.environ)
-        env[proc.PARENT_ENV] = str(os.getpid())  # it dies with us
-        env.setdefault("PYTHONUNBUFFERED", "1")
-        self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=None, text=True, env=env, start_new_session=True)
-        assert self.proc.stdin is not None
-        self.proc.stdin.write(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
-        self.proc.stdin.close()
-        self.url: str | None = None
-
-    def wait_url(self, timeout: float = 60.0) -> str | None:
-        """The bridge's ``ws://`` address once it serves (None if it failed to start)."""
-        assert self.proc.stdout is not None
-        sel = selectors.DefaultSelector()
-        sel.register(self.proc.stdout, selectors.EVENT_READ)
-        end = time.monotonic() + timeout
-        try:
-            while time.monotonic() < end:
-                if not sel.select(max(0.0, end - time.monotonic())):
-                    break
-                line = self.proc.stdout.readline()
-                if not line:
-                    return None
-                if line.startswith("foxglove bridge at "):
-                    self.url = line.split(" at ", 1)[1].strip()
-                    return self.url
-        finally:
-            sel.close()
-        return None
-
-    def close(self) -> None:
-        """Stop the bridge (SIGTERM, then SIGKILL of its group) and reap it."""
-        from fleet.runtime import proc
-
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                pass
-        proc.kill_group(self.proc.pid)
-        if self.proc.poll() is None:
-            self.proc.wait(timeout=5)
-        if self.proc.stdout is not None:
-            self.proc.stdout.close()
+        super().__init__("fleet.runtime.foxglove_bridge", args, scenario)
 
 
 def start(scenario: Any, run_id: str, port: int) -> tuple[Any, BridgeProcess | None]:

@@ -46,33 +46,29 @@ def joinable(scenario: Any) -> tuple[Any, tuple[str, ...]]:
     return from_dict(scenario.to_dict(), overrides=[f"zenoh.listen={json.dumps([ep])}"]), (ep,)
 
 
-class ViewProcess:
-    """The viewer process of run ``run_id`` of ``scenario`` (a Scenario), serving on 127.0.0.1
-    at ``port`` (default 8080, or the next free one), joining ``connect``; ``out_dir`` is the
-    run's folder, replayed once the run is over."""
+class ListenerProcess:
+    """A process beside a run that only listens to its telemetry (the live view, the Foxglove
+    bridge): ``python -m module -`` with ``args``, the resolved scenario on its standard input,
+    dying with this process; it prints ``<banner> at <address>`` once it serves."""
 
-    def __init__(self, scenario: Any, run_id: str, connect: tuple[str, ...],
-                 port: int | None, out_dir: str | os.PathLike[str]) -> None:
+    banner = ""
+
+    def __init__(self, module: str, args: list[str], scenario: Any) -> None:
         from fleet.runtime import proc
 
-        args = [sys.executable, "-m", "web.live", "-", "--run-id", run_id,
-                "--replay-dir", str(out_dir), "--mode", scenario.zenoh.mode]
-        for ep in connect:
-            args += ["--connect", ep]
-        if port is not None:
-            args += ["--port", str(port)]
         env = dict(os.environ)
         env[proc.PARENT_ENV] = str(os.getpid())  # it dies with us
         env.setdefault("PYTHONUNBUFFERED", "1")
-        self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=None, text=True, env=env, start_new_session=True)
+        self.proc = subprocess.Popen([sys.executable, "-m", module, "-", *args],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=None,
+                                     text=True, env=env, start_new_session=True)
         assert self.proc.stdin is not None
         self.proc.stdin.write(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
         self.proc.stdin.close()
         self.url: str | None = None
 
     def wait_url(self, timeout: float = 60.0) -> str | None:
-        """The page's address, once the viewer serves it (None if it failed to start)."""
+        """The address it serves, once it serves (None if it failed to start)."""
         assert self.proc.stdout is not None
         sel = selectors.DefaultSelector()
         sel.register(self.proc.stdout, selectors.EVENT_READ)
@@ -84,20 +80,15 @@ class ViewProcess:
                 line = self.proc.stdout.readline()
                 if not line:
                     return None
-                if line.startswith("live view at "):
+                if line.startswith(f"{self.banner} at "):
                     self.url = line.split(" at ", 1)[1].strip()
                     return self.url
         finally:
             sel.close()
         return None
 
-    def replay(self) -> None:
-        """Turn the view into the replay of the finished run."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGUSR1)
-
     def close(self) -> None:
-        """Stop the viewer (SIGTERM, then SIGKILL of its group) and reap it."""
+        """Stop it (SIGTERM, then SIGKILL of its group) and reap it."""
         from fleet.runtime import proc
 
         if self.proc.poll() is None:
@@ -111,6 +102,28 @@ class ViewProcess:
             self.proc.wait(timeout=5)
         if self.proc.stdout is not None:
             self.proc.stdout.close()
+
+
+class ViewProcess(ListenerProcess):
+    """The viewer process of run ``run_id`` of ``scenario`` (a Scenario), serving on 127.0.0.1
+    at ``port`` (default 8080, or the next free one), joining ``connect``; ``out_dir`` is the
+    run's folder, replayed once the run is over."""
+
+    banner = "live view"
+
+    def __init__(self, scenario: Any, run_id: str, connect: tuple[str, ...],
+                 port: int | None, out_dir: str | os.PathLike[str]) -> None:
+        args = ["--run-id", run_id, "--replay-dir", str(out_dir), "--mode", scenario.zenoh.mode]
+        for ep in connect:
+            args += ["--connect", ep]
+        if port is not None:
+            args += ["--port", str(port)]
+        super().__init__("web.live", args, scenario)
+
+    def replay(self) -> None:
+        """Turn the view into the replay of the finished run."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGUSR1)
 
 
 def start(scenario: Any, run_id: str, port: int | None, out_dir: str | os.PathLike[str]
