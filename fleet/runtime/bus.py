@@ -38,13 +38,14 @@ import re
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol
 
 __all__ = [
     "Bus",
     "Endpoints",
     "Inbox",
+    "JsonConfig",
     "Keys",
     "MemoryBus",
     "MemoryNetwork",
@@ -283,6 +284,20 @@ class Endpoints:
                 auth["dictionary_file"] = users_file
             c.insert_json5("transport/auth/usrpwd", json.dumps(auth))
         return c
+
+
+class JsonConfig:
+    """How a process's configuration dataclass (with an ``endpoints`` field) travels to the
+    process: JSON on its standard input, :class:`Endpoints` rebuilt on the way back."""
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self))  # type: ignore[call-overload]  # a dataclass
+
+    @classmethod
+    def from_json(cls, text: str) -> Any:
+        d = json.loads(text)
+        make: Any = cls  # a dataclass with these fields
+        return make(endpoints=Endpoints.from_dict(d.pop("endpoints")), **d)
 
 
 class _ZInbox:

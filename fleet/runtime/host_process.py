@@ -22,16 +22,15 @@ JSON from standard input).
 
 from __future__ import annotations
 
-import json
 import os
 import socket
 import sys
 import traceback
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
-from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
+from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digest
 from fleet.runtime.messages import (
     BATCH_TAG,
     PROTOCOL,
@@ -69,7 +68,7 @@ def host_name(index: int) -> str:
 
 
 @dataclass
-class HostConfig:
+class HostConfig(JsonConfig):
     """The resolved scenario (``Scenario.to_dict()``), the host's name and its robots' names
     (scenario order), the run id, where to connect, and how long (s) to wait for the world."""
 
@@ -81,14 +80,6 @@ class HostConfig:
     join_timeout: float = 30.0
     parent_pid: int | None = None
     verbose: bool = False
-
-    def to_json(self) -> str:
-        return json.dumps(asdict(self))
-
-    @classmethod
-    def from_json(cls, text: str) -> HostConfig:
-        d = json.loads(text)
-        return cls(endpoints=Endpoints.from_dict(d.pop("endpoints")), **d)
 
 
 def main(cfg: HostConfig, bus: Bus | None = None, nodes: Sequence[Any] | None = None) -> int:

@@ -24,15 +24,14 @@ or when its parent dies (started by ``fleet run``).
 
 from __future__ import annotations
 
-import json
 import os
 import socket
 import sys
 import traceback
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
-from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
+from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digest
 from fleet.runtime.messages import (
     PROTOCOL,
     Command,
@@ -51,7 +50,7 @@ EXIT_PROTOCOL = 3  # the world speaks another wire protocol version
 
 
 @dataclass
-class RobotConfig:
+class RobotConfig(JsonConfig):
     """The resolved scenario (``Scenario.to_dict()``), the robot's name, the run id, where to
     connect, and how long (s) to wait for the world."""
 
@@ -62,14 +61,6 @@ class RobotConfig:
     join_timeout: float = 30.0
     parent_pid: int | None = None
     verbose: bool = False
-
-    def to_json(self) -> str:
-        return json.dumps(asdict(self))
-
-    @classmethod
-    def from_json(cls, text: str) -> RobotConfig:
-        d = json.loads(text)
-        return cls(endpoints=Endpoints.from_dict(d.pop("endpoints")), **d)
 
 
 def build_node(scenario: Any, name: str) -> Any:

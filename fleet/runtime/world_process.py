@@ -33,11 +33,11 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
+from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digest
 from fleet.runtime.messages import (
     BATCH_TAG,
     PROTOCOL,
@@ -69,7 +69,7 @@ class JoinError(RuntimeError):
 
 
 @dataclass
-class WorldConfig:
+class WorldConfig(JsonConfig):
     """Everything the world process needs: the resolved scenario (``Scenario.to_dict()``),
     where to write the run, the run id, the time mode (``lockstep`` or ``realtime``), its
     Zenoh endpoints, how long to wait for the robots to join (s), and whether to draw the
@@ -83,15 +83,6 @@ class WorldConfig:
     join_timeout: float = 30.0
     progress: bool = True
     parent_pid: int | None = None
-
-    def to_json(self) -> str:
-        d = asdict(self)
-        return json.dumps(d)
-
-    @classmethod
-    def from_json(cls, text: str) -> WorldConfig:
-        d = json.loads(text)
-        return cls(endpoints=Endpoints.from_dict(d.pop("endpoints")), **d)
 
 
 def controller_hosts(scenario: Any) -> dict[str, list[str]] | None:
