@@ -1,5 +1,6 @@
-"""Benchmark: the recording's cost per robot tick with the Foxglove scene channels, against
-today's path (the compact channels only), and the file sizes with and without compression.
+"""Benchmark: the recording's cost per robot tick with the Foxglove scene channels and the
+column blocks, against the recording before them (the compact channels only, a ROS 1 row per
+tick), and the file sizes with and without compression.
 
 Not a test. Runs the demo (``scenarios/transport/box_corridor.yaml``, four robots and a
 payload) in process for ``--ticks`` control ticks per round and, at every tick, records the
@@ -9,8 +10,8 @@ and writes; the scene's sampling and encoding for the scene kind) and the closin
 Then, apart from the world (whose reference computations dominate ``World.record`` in a
 transport), it replays the fields the world handed over into fresh recorders of each kind,
 interleaved likewise: the recorder's own cost per robot tick. Prints the median over
-``--rounds`` rounds of the cost per robot tick of each kind, both ways, their ratios to today's
-path, and each file's size per 30 simulated seconds.
+``--rounds`` rounds of the cost per robot tick of each kind, both ways, their ratios to the
+rows-only path, and each file's size per 30 simulated seconds.
 
     python bench/scene_recording.py [--rounds 5] [--ticks 3000] [--scenario FILE]
 """
@@ -35,11 +36,14 @@ from fleet.sim.runner import build_nodes  # noqa: E402 - after the sys.path fix 
 from fleet.sim.scene_setup import recorder_options  # noqa: E402 - after the sys.path fix above
 from fleet.sim.world import World  # noqa: E402 - after the sys.path fix above
 
+BASE = "rows, compact only (zstd)"  # the recording before the scene and the column blocks
 KINDS = {
-    "today (compact, zstd)": {"compression": "zstd", "scene": False},
-    "with scene (zstd)": {"compression": "zstd", "scene": True},
-    "with scene (lz4)": {"compression": "lz4", "scene": True},
-    "with scene (none)": {"compression": "", "scene": True},
+    BASE: {"compression": "zstd", "scene": False, "layout": "rows"},
+    "rows, with scene (zstd)": {"compression": "zstd", "scene": True, "layout": "rows"},
+    "columns, compact only (zstd)": {"compression": "zstd", "scene": False, "layout": "columns"},
+    "columns, with scene (zstd)": {"compression": "zstd", "scene": True, "layout": "columns"},
+    "columns, with scene (lz4)": {"compression": "lz4", "scene": True, "layout": "columns"},
+    "columns, with scene (none)": {"compression": "", "scene": True, "layout": "columns"},
 }
 
 
@@ -61,6 +65,7 @@ def _recorders(scenario, world, out: Path) -> dict[str, Recorder]:
     for i, (kind, opt) in enumerate(KINDS.items()):
         extra = recorder_options(scenario) if opt["scene"] else {}
         extra["compression"] = opt["compression"]
+        extra["layout"] = opt["layout"]
         recs[kind] = Recorder(out / str(i), scenario.to_dict(), robots=world.names,
                               walls=[w.name for w in world.walls], tracks=world.tracks, **extra)
     return recs
@@ -144,15 +149,15 @@ def main() -> None:
                 alone[kind].append(rep[kind] / (args.ticks * n) * 1e6)
                 sizes[kind] = size
     sim_s = args.ticks * scenario.time.physics_dt * scenario.control_every
-    base = statistics.median(costs["today (compact, zstd)"])
-    base_alone = statistics.median(alone["today (compact, zstd)"])
+    base = statistics.median(costs[BASE])
+    base_alone = statistics.median(alone[BASE])
     print(f"{scenario.name}: {n} robots, {args.ticks} ticks ({sim_s:g} s) x {args.rounds} rounds,"
           f" scene at {scenario.recording.scene_rate:g} Hz")
-    print(f"{'us per robot tick':<24} {'World.record':>13} {'vs today':>9} {'recorder':>9} "
-          f"{'vs today':>9} {'MB per 30 s':>12}")
+    print(f"{'us per robot tick':<30} {'World.record':>13} {'vs rows':>9} {'recorder':>9} "
+          f"{'vs rows':>9} {'MB per 30 s':>12}")
     for kind in KINDS:
         med, med_a = statistics.median(costs[kind]), statistics.median(alone[kind])
-        print(f"{kind:<24} {med:>13.2f} {med / base:>9.3f} {med_a:>9.2f} "
+        print(f"{kind:<30} {med:>13.2f} {med / base:>9.3f} {med_a:>9.2f} "
               f"{med_a / base_alone:>9.3f} {sizes[kind] / sim_s * 30 / 1e6:>12.2f}")
 
 

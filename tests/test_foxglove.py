@@ -82,7 +82,8 @@ def test_scene_channels_have_foxglove_schemas_and_no_ros1_profile(beam):
         # a ros1 profile would promise ROS 1 messages on every channel; the scene is protobuf
         assert reader.get_header().profile == ""
         summary = reader.get_summary()
-    schemas = {ch.topic: summary.schemas[ch.schema_id] for ch in summary.channels.values()}
+    schemas = {ch.topic: summary.schemas[ch.schema_id] for ch in summary.channels.values()
+               if ch.schema_id}
     encodings = {ch.topic: ch.message_encoding for ch in summary.channels.values()}
     assert schemas["/tf"].name == "foxglove.FrameTransforms"
     for topic in ("/scene/robots", "/scene/static", "/scene/forces", "/scene/traces"):
@@ -90,8 +91,10 @@ def test_scene_channels_have_foxglove_schemas_and_no_ros1_profile(beam):
     for topic in ("/tf", "/scene/forces"):
         assert (schemas[topic].encoding, encodings[topic]) == ("protobuf", "protobuf")
     assert (schemas["/plot"].encoding, encodings["/plot"]) == ("jsonschema", "json")
-    assert schemas["/robot/left/state"].name == "fleet/RobotState"
-    assert schemas["/payload/state"].data.startswith(b"# fleet payload track")
+    # the compact channels: column blocks by default (self-describing, no schema); ROS 1 rows
+    # with recording.layout: rows, tested in test_recording.py
+    for topic in ("/robot/left/state", "/payload/state"):
+        assert topic not in schemas and encodings[topic] == "fleet.columns/1"
 
 
 def test_compact_channels_are_the_same_bits_with_or_without_the_scene(beam):
@@ -224,8 +227,9 @@ def test_a_compressed_recording_cut_anywhere_loads_up_to_its_last_complete_chunk
     robot_ids = {i for i, c in summary.channels.items() if c.topic.startswith("/robot/")}
     with open(tmp_path / "full" / "recording.mcap", "rb") as f:
         chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
-    counts = [sum(isinstance(m, Message) and m.channel_id in robot_ids
-                  for m in breakup_chunk(c)) for c in chunks]
+    # a column block holds many ticks: its row count is in its header
+    counts = [sum(struct.unpack_from("<I", m.data, 4)[0] for m in breakup_chunk(c)
+                  if isinstance(m, Message) and m.channel_id in robot_ids) for c in chunks]
     assert len(counts) == len(ends) and sum(counts) == sum(len(t) for t in full.robots.values())
     rng = np.random.default_rng(7)
     cuts = sorted(set(rng.integers(100, len(raw), size=12).tolist()) | {ends[0], ends[0] - 1})

@@ -22,6 +22,8 @@ from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from fleet.recording import RECORDING_FILE, SCENARIO_FILE, Recorder, differences, load
+from fleet.recording.columns import ENCODING as COLUMNS
+from fleet.recording.columns import decode_blocks
 
 REPO = Path(__file__).resolve().parents[1]
 DT = 1e-3
@@ -101,18 +103,19 @@ def assert_prefix(track, arrays: dict[str, np.ndarray]) -> None:
         assert np.array_equal(bits(track[key]), bits(a[:n])), key
 
 
-@pytest.fixture(scope="module")
-def full(tmp_path_factory) -> tuple[Path, dict, int]:
-    """One complete recording: 2 robots, 1 wall, 3000 ticks (3 s), 0.25 s chunks."""
+@pytest.fixture(scope="module", params=["columns", "rows"])
+def full(tmp_path_factory, request) -> tuple[Path, dict, int, str]:
+    """One complete recording: 2 robots, 1 wall, 3000 ticks (3 s), 0.25 s chunks, in each
+    layout."""
     n = 3000
     out = tmp_path_factory.mktemp("full")
     data = synthetic(n)
-    write(out, data, n, chunk_interval=0.25)
-    return out, data, n
+    write(out, data, n, chunk_interval=0.25, layout=request.param)
+    return out, data, n, request.param
 
 
 def test_round_trip_is_exact(full):
-    out, data, n = full
+    out, data, n, layout = full
     rec = load(out)
     assert rec.complete
     assert rec.scenario == SCENARIO
@@ -134,7 +137,7 @@ def test_round_trip_is_exact(full):
 
 def test_file_is_valid_mcap(full):
     """mcap's own readers accept the file: CRCs, indexes, summary, and ROS 1 message bytes."""
-    out, data, n = full
+    out, data, n, layout = full
     path = out / RECORDING_FILE
     with open(path, "rb") as f:
         records = list(StreamReader(f, validate_crcs=True).records)
@@ -147,23 +150,41 @@ def test_file_is_valid_mcap(full):
         assert topics["/events"].message_encoding == "json"
         assert summary.schemas[topics["/events"].schema_id].encoding == "jsonschema"
         state = topics["/robot/r1/state"]
-        schema = summary.schemas[state.schema_id]
-        assert (state.message_encoding, schema.encoding) == ("ros1", "ros1msg")
-        assert b"float64[7] q\n" in schema.data and b"float64 t\n" in schema.data
         assert json.loads(state.metadata["fleet.fields"])[0] == ["q", [7]]
-        assert summary.statistics.message_count == 2 * n + 3
         # Chunks close every 0.25 s of simulation time.
         spans = [(c.message_start_time, c.message_end_time) for c in summary.chunk_indexes]
         assert len(spans) >= 3.0 / 0.25
         assert all(end - start < 0.25e9 for start, end in spans)
-        k = 0
-        for _, _channel, message in reader.iter_messages(topics=["/robot/r1/state"]):
-            t = k * DT
-            assert message.log_time == message.publish_time == round(t * 1e9)
-            expected = np.concatenate([[t]] + [data["r1"][key][k].ravel() for key in SHAPES])
-            assert message.data == expected.tobytes()  # ROS 1: raw little-endian float64s
-            k += 1
-        assert k == n
+        expected = [np.concatenate([[k * DT]] + [data["r1"][key][k].ravel() for key in SHAPES])
+                    for k in range(n)]
+        if layout == "rows":
+            schema = summary.schemas[state.schema_id]
+            assert (state.message_encoding, schema.encoding) == ("ros1", "ros1msg")
+            assert b"float64[7] q\n" in schema.data and b"float64 t\n" in schema.data
+            assert summary.statistics.message_count == 2 * n + 3
+            k = 0
+            for _, _channel, message in reader.iter_messages(topics=["/robot/r1/state"]):
+                t = k * DT
+                assert message.log_time == message.publish_time == round(t * 1e9)
+                assert message.data == expected[k].tobytes()  # ROS 1: raw little-endian doubles
+                k += 1
+            assert k == n
+        else:
+            # one self-describing column block per channel and chunk, logged at its first tick
+            assert (state.message_encoding, state.schema_id) == (COLUMNS, 0)
+            blocks = list(reader.iter_messages(topics=["/robot/r1/state"]))
+            assert summary.statistics.message_count == 2 * len(blocks) + 3
+            mine = [(c.message_start_time, c.message_end_time) for c in summary.chunk_indexes
+                    if state.id in c.message_index_offsets]
+            assert len(blocks) == len(mine) >= 3.0 / 0.25
+            k = 0
+            for (_, _channel, message), (start, end) in zip(blocks, mine, strict=True):
+                rows = decode_blocks([message.data], len(expected[0]))
+                assert message.log_time == start == round(k * DT * 1e9)
+                assert end >= round((k + len(rows) - 1) * DT * 1e9)  # the chunk spans its rows
+                assert rows.tobytes() == np.array(expected[k : k + len(rows)]).tobytes()
+                k += len(rows)
+            assert k == n
     # Every chunk's message indexes sit where its chunk index says, and point at messages with
     # the indexed log times (readers seek with them; mcap's iterator above does not need them).
     raw = path.read_bytes()
@@ -180,13 +201,13 @@ def test_file_is_valid_mcap(full):
                 op, _, mcid, _, mlog = struct.unpack_from("<BQHIQ", body, rec_offset)
                 assert (op, mcid, mlog) == (Opcode.MESSAGE, channel_id, log_time)
             indexed += len(entries)
-    assert indexed == 2 * n + 3
+    assert indexed == summary.statistics.message_count
 
 
 def test_recordings_are_deterministic(tmp_path, full):
     """The same ticks give the same file, byte for byte (nothing from the wall clock)."""
-    out, data, n = full
-    write(tmp_path, data, n, chunk_interval=0.25)
+    out, data, n, layout = full
+    write(tmp_path, data, n, chunk_interval=0.25, layout=layout)
     assert (tmp_path / RECORDING_FILE).read_bytes() == (out / RECORDING_FILE).read_bytes()
 
 
@@ -199,13 +220,17 @@ def truncated_copy(src: Path, dst: Path, size: int) -> Path:
 
 
 def test_truncated_file_loads_up_to_its_last_complete_chunk(full, tmp_path):
-    out, data, n = full
+    out, data, n, layout = full
     raw_size = (out / RECORDING_FILE).stat().st_size
     with open(out / RECORDING_FILE, "rb") as f:
         summary = make_reader(f).get_summary()
     chunks = summary.chunk_indexes
     robot_ids = {cid for cid, ch in summary.channels.items() if ch.topic.startswith("/robot/")}
-    # (end offset of a chunk record, robot messages in it and all the chunks before it)
+    # (end offset of a chunk record, robot ticks in it and all the chunks before it: a row
+    # message is one, a column block says how many rows it holds)
+    def ticks(m: Message) -> int:
+        return 1 if layout == "rows" else struct.unpack_from("<I", m.data, 4)[0]
+
     with open(out / RECORDING_FILE, "rb") as f:
         chunk_records = [
             r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)
@@ -214,7 +239,7 @@ def test_truncated_file_loads_up_to_its_last_complete_chunk(full, tmp_path):
     messages_before, total = [], 0
     for index, chunk in zip(chunks, chunk_records, strict=True):
         msgs = [r for r in breakup_chunk(chunk) if isinstance(r, Message)]
-        total += sum(m.channel_id in robot_ids for m in msgs)
+        total += sum(ticks(m) for m in msgs if m.channel_id in robot_ids)
         messages_before.append((index.chunk_start_offset + index.chunk_length, total))
 
     rng = np.random.default_rng(1)
@@ -242,7 +267,7 @@ def test_truncated_file_loads_up_to_its_last_complete_chunk(full, tmp_path):
 
 
 def test_garbage_tail_and_bad_magic(full, tmp_path):
-    out, data, n = full
+    out, data, n, layout = full
     raw = (out / RECORDING_FILE).read_bytes()
     cut = truncated_copy(out, tmp_path / "garbage", len(raw) // 2)
     with open(cut / RECORDING_FILE, "ab") as f:

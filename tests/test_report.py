@@ -6,6 +6,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+from mcap.reader import make_reader
 
 from fleet.output.report import REPORT_DIR, _walls, make_report
 from fleet.recording import RECORDING_FILE, SCENARIO_FILE, Recorder, load
@@ -126,7 +127,10 @@ def test_transport_report_of_a_cut_short_recording(tmp_path):
     cut.mkdir()
     shutil.copy(tmp_path / "full" / SCENARIO_FILE, cut / SCENARIO_FILE)
     raw = (tmp_path / "full" / RECORDING_FILE).read_bytes()
-    (cut / RECORDING_FILE).write_bytes(raw[: len(raw) // 2])
+    with open(tmp_path / "full" / RECORDING_FILE, "rb") as f:
+        first = make_reader(f).get_summary().chunk_indexes[0]
+    # cut just after the first chunk: the payload's first half second is there, no more
+    (cut / RECORDING_FILE).write_bytes(raw[: first.chunk_start_offset + first.chunk_length + 5])
     assert 0 < len(load(cut).tracks["payload"]) < 1000
     names = {f.name for f in make_report(cut)}
     assert {f"payload_{k}.png" for k in TRANSPORT_KINDS} <= names

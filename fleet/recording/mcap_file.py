@@ -6,13 +6,17 @@ back into numpy arrays.
 
 File layout (MCAP, https://mcap.dev; opens in Foxglove):
 
-- one channel per robot, ``/robot/<name>/state``, ROS 1 encoding (schema encoding ``ros1msg``):
-  a message is ``float64 t`` followed by the tick's fields in first-tick order, each a fixed
-  array ``float64[N] <key>`` (arrays flattened row-major, scalars as ``float64 <key>``). ROS 1
-  serialization of fixed float64 arrays is the raw little-endian bytes, so a message is the
-  concatenation of the arrays' buffers: cheap to write and bit-exact. The channel metadata key
+- one channel per robot, ``/robot/<name>/state`` (and per track, ``/<track>/state``). A tick's
+  row is ``float64 t`` followed by the tick's fields in first-tick order, arrays flattened
+  row-major: the raw little-endian float64 bytes, bit-exact. The channel metadata key
   ``fleet.fields`` holds the JSON list of ``[key, shape]`` that :func:`load` reshapes with;
-  zero-size fields (e.g. ``wall_pen`` with no walls) are listed there but not in the schema;
+  zero-size fields (e.g. ``wall_pen`` with no walls) are listed there but take no bytes.
+  ``layout="columns"`` (the default): one message per chunk holds all the chunk's rows of the
+  channel as a column block (message encoding ``fleet.columns/1``, no schema; lossless, several
+  times smaller: :mod:`fleet.recording.columns`), logged at its first tick's time.
+  ``layout="rows"``: one message per tick in ROS 1 encoding (schema encoding ``ros1msg``, each
+  field a fixed array ``float64[N] <key>``, scalars ``float64 <key>``), which Foxglove plots
+  field by field;
 - one ``/events`` channel, JSON with a ``jsonschema`` schema: ``{"t", "kind", **data}``;
 - a ``fleet`` metadata record at the start of the file: robot and wall names and the scenario,
   so a file cut short before its summary still says what it is.
@@ -39,7 +43,6 @@ import os
 import re
 import struct
 import sys
-import zlib
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
@@ -47,21 +50,19 @@ from typing import Any, Protocol
 
 import numpy as np
 import yaml
-from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
     Channel,
     ChunkIndex,
-    DataEnd,
-    Footer,
     Header,
     Metadata,
     MetadataIndex,
     Schema,
     Statistics,
-    SummaryOffset,
 )
 
+from fleet.recording.columns import ENCODING, encode_block
+from fleet.recording.mcap_records import _MAGIC, write_chunk, write_summary
 from fleet.recording.packing import (
     _MSG_FIXED,
     _MSG_PREFIX,
@@ -81,15 +82,15 @@ FORMAT = "fleet.recording/1"
 EVENTS_TOPIC = "/events"
 FLUSH_EVENT_KINDS = frozenset({"fault", "finished"})  # written to the OS at once
 
-_MAGIC = b"\x89MCAP0\r\n"
 _TRACK = "track:"  # key prefix of non-robot streams in the recorder's channel table
 # A message record (its head: fleet.recording.packing): opcode, record length, channel id,
 # sequence | log time, publish time | data. A robot's data starts with the float64 t, packed
 # with the times.
 _MSG_TIMES = struct.Struct("<QQ")
 _MSG_TIMES_T = struct.Struct("<QQd")
+_ROW_AT = 9 + _MSG_FIXED  # where a row message's data (its row) starts in its record
+_F64_1 = struct.Struct("<d")
 _REC_HEAD = struct.Struct("<BQ")
-_CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompressed size, crc
 _FIELD_NAME = re.compile(r"^[a-zA-Z](?:_?[a-zA-Z0-9]+)*$")  # what Foxglove's ros1msg parser takes
 _F64 = np.dtype(np.float64)
 _LITTLE = sys.byteorder == "little"
@@ -149,6 +150,9 @@ class Recorder:
     write channels of its own (:meth:`channel`, :meth:`message`); the hot path pays nothing for
     it between those ticks.
 
+    ``layout`` is ``"columns"`` (a column block per channel and chunk) or ``"rows"`` (a ROS 1
+    message per tick); both load to the same arrays, bit for bit.
+
     ``keep_every`` (s of simulation time, 0: every tick) keeps only the first tick on or after
     each of its multiples on the robot and track channels: a smaller file, at that rate.
     """
@@ -169,6 +173,7 @@ class Recorder:
         fsync: bool = False,
         tap: Tap | None = None,
         keep_every: float = 0.0,
+        layout: str = "columns",
     ) -> None:
         if not _LITTLE:
             raise RuntimeError("recording needs a little-endian machine (ROS 1 byte order)")
@@ -192,6 +197,12 @@ class Recorder:
         else:
             raise ValueError(f"unknown compression {compression!r}; known: 'zstd', 'lz4', ''")
 
+        if layout not in ("columns", "rows"):
+            raise ValueError(f"unknown layout {layout!r}; known: 'columns', 'rows'")
+        self.layout = layout
+        self._tick = Recorder._row_tick if layout == "rows" else Recorder._column_tick
+        if layout == "columns":
+            self.robot_tick = self._column_tick  # type: ignore[method-assign]
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.robot_names = tuple(robots)
@@ -304,6 +315,32 @@ class Recorder:
         self._parts.append(rec)
         self._pos += ch.size
 
+    def _row_tick(self, name: str, t: float, fields: Mapping[str, Any]) -> None:
+        Recorder.robot_tick(self, name, t, fields)
+
+    def _column_tick(self, name: str, t: float, fields: Mapping[str, Any]) -> None:
+        """:meth:`robot_tick` with ``layout="columns"``: the row is kept with its channel's
+        others of the open chunk, written as one block when the chunk closes."""
+        ch = self._robots.get(name)
+        if ch is None:
+            ch = self._open_robot(name, fields)
+        t = float(t)
+        log_ns = round(t * 1e9)
+        if log_ns >= self._deadline or self._pos >= self._chunk_size:
+            self._due(log_ns, name, t, fields)
+        try:
+            row = _F64_1.pack(t) + b"".join(ch.getter(fields))
+        except (TypeError, BufferError, KeyError, struct.error):
+            row = self._slow_record(name, ch, t, log_ns, fields)[_ROW_AT:]
+        if len(row) != ch.row_size or len(fields) != ch.nkeys or log_ns < 0:
+            row = self._slow_record(name, ch, t, log_ns, fields)[_ROW_AT:]
+        rows = ch.rows
+        if not rows:
+            ch.first_ns = log_ns
+        ch.last_ns = log_ns
+        rows.append(row)
+        self._pos += ch.row_size
+
     def _sparse_tick(self, name: str, t: float, fields: Mapping[str, Any]) -> None:
         """:meth:`robot_tick` with ``keep_every``: the ticks in between are left out."""
         log_ns = round(float(t) * 1e9)
@@ -313,7 +350,7 @@ class Recorder:
             self._keep_ns = log_ns
             k = math.floor(log_ns / self._keep_period + 1e-6) + 1
             self._keep_due = round(k * self._keep_period)
-        Recorder.robot_tick(self, name, t, fields)
+        self._tick(self, name, t, fields)
 
     def _due(self, log_ns: int, name: str, t: float, fields: Mapping[str, Any]) -> None:
         """The chunk to close, or the tap's tick: collect every stream's fields of the tap's
@@ -396,18 +433,21 @@ class Recorder:
                 convert[key] = _packer(value, arr)
             lines.append(f"float64 {key}" if arr.ndim == 0 else f"float64[{arr.size}] {key}")
         schema_text = ("\n".join(lines) + "\n").encode()
+        rows = self.layout == "rows"
         if name.startswith(_TRACK):
             track = name[len(_TRACK):]
-            schema_id = self._schema(f"fleet/{track.capitalize()}State", "ros1msg", schema_text)
+            schema_id = (self._schema(f"fleet/{track.capitalize()}State", "ros1msg", schema_text)
+                         if rows else 0)
             meta = {"fleet.track": track,
                     "fleet.fields": json.dumps([[k, list(s)] for k, s in layout])}
             topic = f"/{track}/state"
         else:
-            schema_id = self._schema("fleet/RobotState", "ros1msg", schema_text)
+            schema_id = self._schema("fleet/RobotState", "ros1msg", schema_text) if rows else 0
             meta = {"fleet.robot": name,
                     "fleet.fields": json.dumps([[k, list(s)] for k, s in layout])}
             topic = f"/robot/{name}/state"
-        channel_id = self._channel(topic, "ros1", schema_id, meta)
+        channel_id = self._channel(topic, "ros1" if self.layout == "rows" else ENCODING,
+                                   schema_id, meta)
         keys = tuple(k for k, s in layout if math.prod(s) > 0)
         data_len = 8 * (1 + sum(math.prod(s) for _, s in layout))
         ch = _RobotChannel(channel_id, keys, convert, len(layout), data_len)
@@ -492,62 +532,34 @@ class Recorder:
         self._chunk_deadline = log_ns + self._interval_ns
         self._deadline = min(self._chunk_deadline, self._tap_due)
 
+    def _blocks(self) -> int:
+        """The open chunk's rows of every channel as one column block each, appended to the
+        chunk; returns the log time (ns) of the last row, -1 if none."""
+        last = -1
+        for ch in self._robots.values():
+            if ch is None or not ch.rows:
+                continue
+            n = len(ch.rows)
+            block = encode_block(np.frombuffer(b"".join(ch.rows), dtype=_F64)
+                                 .reshape(n, ch.row_size // 8))
+            prefix = _MSG_PREFIX.pack(Opcode.MESSAGE, _MSG_FIXED + len(block), ch.id, 0)
+            self._parts.append(prefix + _MSG_TIMES.pack(ch.first_ns, ch.first_ns) + block)
+            last = max(last, ch.last_ns)
+            ch.rows = []
+        return last
+
     def _finish_chunk(self) -> None:
-        parts = self._parts
-        lengths = np.fromiter(map(len, parts), dtype=np.int64, count=len(parts))
-        offsets = np.zeros(len(parts), dtype=np.int64)
-        np.cumsum(lengths[:-1], out=offsets[1:])
-        data = b"".join(parts)
-        # The message index, read back from the record headers at once rather than kept tick by
-        # tick: the hot path only appends bytes.
-        raw = np.frombuffer(data, dtype=np.uint8)
-        offsets = offsets[raw[offsets] == Opcode.MESSAGE]
-        if not len(offsets):
+        last_row_ns = self._blocks() if self.layout == "columns" else -1
+        written = write_chunk(self._file, self._parts, self._compress, self._compression,
+                              last_row_ns)
+        if written is None:
             return  # schema and channel records wait for the first message
-        channel_ids = raw[(offsets + 9)[:, None] + np.arange(2)].view("<u2")[:, 0]
-        times = raw[(offsets + 15)[:, None] + np.arange(8)].view("<u8")[:, 0]
-        start, end = int(times.min()), int(times.max())
-        compressed = data if self._compress is None else self._compress(data)
-        comp = self._compression.encode()
-        body_len = 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + len(compressed)
-        head = (
-            _CHUNK_HEAD.pack(Opcode.CHUNK, body_len, start, end, len(data), zlib.crc32(data))
-            + struct.pack("<I", len(comp))
-            + comp
-            + struct.pack("<Q", len(compressed))
-        )
-        chunk_offset = self._file.tell()
-        self._file.write(head)
-        self._file.write(compressed)
-        index_start = chunk_offset + 9 + body_len
-        index_offsets: dict[int, int] = {}
-        pos = index_start
-        for channel_id in np.unique(channel_ids).tolist():
-            mine = channel_ids == channel_id
-            entries = np.empty((int(mine.sum()), 2), dtype="<u8")
-            entries[:, 0] = times[mine]
-            entries[:, 1] = offsets[mine]
-            body = entries.tobytes()
-            rec = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + len(body), channel_id, len(body))
-            self._file.write(rec)
-            self._file.write(body)
-            index_offsets[channel_id] = pos
-            pos += len(rec) + len(body)
-            self._channel_counts[channel_id] += len(entries)
-            self._message_count += len(entries)
-        self._chunk_indexes.append(
-            ChunkIndex(
-                message_start_time=start,
-                message_end_time=end,
-                chunk_start_offset=chunk_offset,
-                chunk_length=9 + body_len,
-                message_index_offsets=index_offsets,
-                message_index_length=pos - index_start,
-                compression=self._compression,
-                compressed_size=len(compressed),
-                uncompressed_size=len(data),
-            )
-        )
+        index, counts = written
+        self._chunk_indexes.append(index)
+        for channel_id, count in counts.items():
+            self._channel_counts[channel_id] += count
+            self._message_count += count
+        start, end = index.message_start_time, index.message_end_time
         self._start_ns = start if self._start_ns is None else min(self._start_ns, start)
         self._end_ns = max(self._end_ns, end)
         self._parts = []
@@ -583,21 +595,6 @@ class Recorder:
             self._file.close()
 
     def _write_summary(self) -> None:
-        f = self._file
-        f.write(_record(DataEnd(data_section_crc=0)))
-        summary_start = f.tell()
-        builder = RecordBuilder()
-        offsets: list[SummaryOffset] = []
-
-        def group(opcode: int, records: Iterable[Any]) -> None:
-            start = builder.count
-            for rec in records:
-                rec.write(builder)
-            if builder.count > start:
-                offsets.append(SummaryOffset(opcode, summary_start + start, builder.count - start))
-
-        group(Opcode.SCHEMA, self._schemas.values())
-        group(Opcode.CHANNEL, self._channels.values())
         stats = Statistics(
             message_count=self._message_count,
             schema_count=len(self._schemas),
@@ -609,20 +606,8 @@ class Recorder:
             message_end_time=self._end_ns,
             channel_message_counts=dict(self._channel_counts),
         )
-        group(Opcode.STATISTICS, [stats])
-        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
-        group(Opcode.METADATA_INDEX, self._metadata_indexes)
-        offset_start = summary_start + builder.count
-        for off in offsets:
-            off.write(builder)
-        summary = builder.end()
-        crc = zlib.crc32(summary)
-        crc = zlib.crc32(
-            struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, offset_start), crc
-        )
-        f.write(summary)
-        f.write(_record(Footer(summary_start, offset_start, crc)))
-        f.write(_MAGIC)
+        write_summary(self._file, self._schemas.values(), self._channels.values(), stats,
+                      self._chunk_indexes, self._metadata_indexes)
 
     def __enter__(self) -> Recorder:
         return self

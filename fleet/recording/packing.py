@@ -94,7 +94,8 @@ def _make_getter(keys: tuple[str, ...], convert: Mapping[str, tuple[str, Callabl
 class _RobotChannel:
     """A robot's channel and record layout, fixed by its first tick."""
 
-    __slots__ = ("id", "prefix", "getter", "nkeys", "size")
+    __slots__ = ("id", "prefix", "getter", "nkeys", "size", "row_size", "rows", "first_ns",
+                 "last_ns")
 
     def __init__(
         self,
@@ -125,3 +126,9 @@ class _RobotChannel:
             self.getter = itemgetter(*keys) if keys else (lambda fields: ())
         self.nkeys = nkeys  # keys every tick has, zero-size ones included
         self.size = 9 + record_len  # bytes of the whole record
+        # The column layout (fleet.recording.columns): the open chunk's rows (``t`` and the
+        # fields, a row message's data) and the log times of its first and last.
+        self.row_size = data_len
+        self.rows: list[bytes] = []
+        self.first_ns = 0
+        self.last_ns = 0

@@ -37,6 +37,8 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, Metadata
 
+from fleet.recording.columns import ENCODING as COLUMNS
+from fleet.recording.columns import decode_blocks
 from fleet.recording.mcap_file import (
     _MAGIC,
     _MSG_FIXED,
@@ -341,9 +343,12 @@ def _robot_track(ch: Channel, msgs: list[memoryview]) -> RobotTrack:
     layout = [(k, tuple(s)) for k, s in json.loads(ch.metadata["fleet.fields"])]
     sizes = [math.prod(s) for _, s in layout]
     width = 1 + sum(sizes)
-    msgs = [m for m in msgs if len(m) == 8 * width]  # a foreign layout would not reshape
-    n = len(msgs)
-    flat = np.frombuffer(b"".join(msgs), dtype="<f8").reshape(n, width)
+    if ch.message_encoding == COLUMNS:
+        flat = decode_blocks(msgs, width)
+    else:
+        msgs = [m for m in msgs if len(m) == 8 * width]  # a foreign layout would not reshape
+        flat = np.frombuffer(b"".join(msgs), dtype="<f8").reshape(len(msgs), width)
+    n = len(flat)
     order = np.argsort(flat[:, 0], kind="stable")  # chunks found out of order after a resync
     if n and not np.all(order == np.arange(n)):
         flat = flat[order]

@@ -212,6 +212,10 @@ class RecordingSpec(_Spec):
         "channels; 0: none.")
     compression: Literal["zstd", "lz4", "none"] = Field(
         "zstd", description="Compression of the file's chunks.")
+    layout: Literal["columns", "rows"] = Field(
+        "columns", description="How each robot's and the payload's ticks are written: columns "
+        "(a lossless column block per chunk, several times smaller; read by fleet) or rows (a "
+        "ROS 1 message per tick, which Foxglove can plot field by field).")
     every: Annotated[int, Strict(), Ge(1)] = Field(
         1, description="Record every n-th control tick of the robots and the payload (1: every "
         "tick; the run itself is the same).")

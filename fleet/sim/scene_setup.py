@@ -44,7 +44,8 @@ def scene_setup(sc: Scenario, rate: float | None = None) -> SceneSetup:
 def recorder_options(sc: Scenario) -> dict[str, Any]:
     """Keyword arguments of :class:`fleet.recording.Recorder` from ``sc.recording``."""
     r = sc.recording
-    opts: dict[str, Any] = {"compression": "" if r.compression == "none" else r.compression}
+    opts: dict[str, Any] = {"compression": "" if r.compression == "none" else r.compression,
+                            "layout": r.layout}
     if r.every > 1:
         opts["keep_every"] = r.every * sc.time.physics_dt * sc.control_every
     if r.scene_rate > 0:

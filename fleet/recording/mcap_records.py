@@ -1,0 +1,119 @@
+"""The MCAP records around a recording's messages: a chunk with its message indexes, and the
+summary section and footer at the end of the file (https://mcap.dev/spec). Written by
+:class:`fleet.recording.mcap_file.Recorder`, which keeps the file's running totals."""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections.abc import Callable, Iterable
+from typing import IO, Any
+
+import numpy as np
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import ChunkIndex, DataEnd, Footer, MetadataIndex, Statistics, SummaryOffset
+
+from fleet.recording.packing import _record
+
+__all__ = ["write_chunk", "write_summary"]
+
+_MAGIC = b"\x89MCAP0\r\n"
+_CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompressed size, crc
+
+
+def write_chunk(file: IO[bytes], parts: list[bytes], compress: Callable[[bytes], bytes] | None,
+                compression: str, end_at_least: int = -1
+                ) -> tuple[ChunkIndex, dict[int, int]] | None:
+    """Write the records ``parts`` as one chunk and its message indexes at the file's position;
+    returns the chunk's index and its message count per channel id, or None (nothing written)
+    when ``parts`` holds no message. The chunk's end time is its last message's log time, or
+    ``end_at_least`` (ns) if later (a column block's rows run past its log time)."""
+    lengths = np.fromiter(map(len, parts), dtype=np.int64, count=len(parts))
+    offsets = np.zeros(len(parts), dtype=np.int64)
+    np.cumsum(lengths[:-1], out=offsets[1:])
+    data = b"".join(parts)
+    # The message index, read back from the record headers at once rather than kept tick by
+    # tick: the hot path only appends bytes.
+    raw = np.frombuffer(data, dtype=np.uint8)
+    offsets = offsets[raw[offsets] == Opcode.MESSAGE]
+    if not len(offsets):
+        return None
+    channel_ids = raw[(offsets + 9)[:, None] + np.arange(2)].view("<u2")[:, 0]
+    times = raw[(offsets + 15)[:, None] + np.arange(8)].view("<u8")[:, 0]
+    start, end = int(times.min()), max(int(times.max()), end_at_least)
+    compressed = data if compress is None else compress(data)
+    comp = compression.encode()
+    body_len = 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + len(compressed)
+    head = (
+        _CHUNK_HEAD.pack(Opcode.CHUNK, body_len, start, end, len(data), zlib.crc32(data))
+        + struct.pack("<I", len(comp))
+        + comp
+        + struct.pack("<Q", len(compressed))
+    )
+    chunk_offset = file.tell()
+    file.write(head)
+    file.write(compressed)
+    index_start = chunk_offset + 9 + body_len
+    index_offsets: dict[int, int] = {}
+    counts: dict[int, int] = {}
+    pos = index_start
+    for channel_id in np.unique(channel_ids).tolist():
+        mine = channel_ids == channel_id
+        entries = np.empty((int(mine.sum()), 2), dtype="<u8")
+        entries[:, 0] = times[mine]
+        entries[:, 1] = offsets[mine]
+        body = entries.tobytes()
+        rec = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + len(body), channel_id, len(body))
+        file.write(rec)
+        file.write(body)
+        index_offsets[channel_id] = pos
+        pos += len(rec) + len(body)
+        counts[channel_id] = len(entries)
+    index = ChunkIndex(
+        message_start_time=start,
+        message_end_time=end,
+        chunk_start_offset=chunk_offset,
+        chunk_length=9 + body_len,
+        message_index_offsets=index_offsets,
+        message_index_length=pos - index_start,
+        compression=compression,
+        compressed_size=len(compressed),
+        uncompressed_size=len(data),
+    )
+    return index, counts
+
+
+def write_summary(file: IO[bytes], schemas: Iterable[Any], channels: Iterable[Any],
+                  stats: Statistics, chunk_indexes: Iterable[ChunkIndex],
+                  metadata_indexes: Iterable[MetadataIndex]) -> None:
+    """Write the data end, the summary section (schemas, channels, statistics, chunk and
+    metadata indexes, their offsets), the footer and the closing magic."""
+    file.write(_record(DataEnd(data_section_crc=0)))
+    summary_start = file.tell()
+    builder = RecordBuilder()
+    offsets: list[SummaryOffset] = []
+
+    def group(opcode: int, records: Iterable[Any]) -> None:
+        start = builder.count
+        for rec in records:
+            rec.write(builder)
+        if builder.count > start:
+            offsets.append(SummaryOffset(opcode, summary_start + start, builder.count - start))
+
+    group(Opcode.SCHEMA, schemas)
+    group(Opcode.CHANNEL, channels)
+    group(Opcode.STATISTICS, [stats])
+    group(Opcode.CHUNK_INDEX, chunk_indexes)
+    group(Opcode.METADATA_INDEX, metadata_indexes)
+    offset_start = summary_start + builder.count
+    for off in offsets:
+        off.write(builder)
+    summary = builder.end()
+    crc = zlib.crc32(summary)
+    crc = zlib.crc32(
+        struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, offset_start), crc
+    )
+    file.write(summary)
+    file.write(_record(Footer(summary_start, offset_start, crc)))
+    file.write(_MAGIC)
