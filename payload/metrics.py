@@ -9,6 +9,7 @@ internal part does not depend on the point moments are taken about.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,16 +44,37 @@ def pin_metrics(forces: np.ndarray, rel: np.ndarray) -> tuple[float, np.ndarray]
     pin's load share (N,) (NaN when no pin carries force); as :func:`transport_metrics`."""
     if len(forces) == 0:  # a passive payload
         return 0.0, np.empty(0)
-    G = grasp_matrix(rel)
-    f = forces.reshape(-1)
-    try:  # G+ = G^T (G G^T)^-1 while the anchors span the plane: a 3 x 3 solve, not an SVD
-        internal = f - G.T @ np.linalg.solve(G @ G.T, G @ f)
-    except np.linalg.LinAlgError:
-        internal = f - np.linalg.pinv(G) @ (G @ f)
+    # G+ = G^T (G G^T)^-1 while the anchors span the plane: the 3 x 3 system written out
+    # (G G^T = [[N, 0, -sy], [0, N, sx], [-sy, sx, s2]]) and solved by elimination, in Python
+    # floats: the scene calls this at every sample, where numpy's calls on arrays of a few
+    # values cost several times more.
+    r, f = rel.tolist(), forces.tolist()
+    n = float(len(f))
+    sx = sy = s2 = bx = by = bm = 0.0
+    for (x, y), (fx, fy) in zip(r, f, strict=True):
+        sx += x
+        sy += y
+        s2 += x * x + y * y
+        bx += fx
+        by += fy
+        bm += x * fy - y * fx
+    det = s2 - (sx * sx + sy * sy) / n  # n times the anchors' second moment about their mean
+    if det > 1e-12 * max(s2, 1e-300):
+        lam = (bm + (sy * bx - sx * by) / n) / det
+        lx, ly = (bx + sy * lam) / n, (by - sx * lam) / n
+        sq = 0.0
+        for (x, y), (fx, fy) in zip(r, f, strict=True):
+            ix, iy = fx - (lx - y * lam), fy - (ly + x * lam)
+            sq += ix * ix + iy * iy
+        internal_norm = math.sqrt(sq)
+    else:  # anchors all at one point: no moment about it is available to the pins
+        G = grasp_matrix(rel)
+        fv = forces.reshape(-1)
+        internal_norm = float(np.linalg.norm(fv - np.linalg.pinv(G) @ (G @ fv)))
     mag = np.hypot(forces[:, 0], forces[:, 1])
     tot = mag.sum()
     share = mag / tot if tot > 0 else np.full(len(mag), np.nan)
-    return float(np.linalg.norm(internal)), share
+    return internal_norm, share
 
 
 def transport_metrics(rec) -> TransportMetrics:
