@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from payload.shape import Shape
+from robot import kernel
 from robot.floor import FloorSupport
 from robot.spec import SpecError, param
 
@@ -69,20 +70,22 @@ class Friction:
     def active(self) -> bool:
         return self.mu > 0.0 or self.viscous > 0.0
 
-    def support(self, shape: Shape, com: Vec) -> FloorSupport:
+    def support(self, shape: Shape, com: Vec, compiled: bool | None = None) -> FloorSupport:
         """The support on the floor of a payload of ``shape`` with its centre of mass at
-        ``com`` (payload frame, m)."""
+        ``com`` (payload frame, m); ``compiled`` as :class:`FloorSupport`'s."""
         if self.supports:
             pts: Sequence[Vec] = [(s[0], s[1]) for s in self.supports]
             shares: Sequence[float] = [s[2] for s in self.supports]
         else:
             pts, shares = shape.quadrature()
-        return FloorSupport(pts, shares, com)
+        return FloorSupport(pts, shares, com, compiled)
 
 
 class FloorFriction:
     """The floor friction of one payload of ``mass`` (kg) and ``moment`` (kg m^2 about its
-    centre of mass) on ``support``, stepped by :meth:`step`."""
+    centre of mass) on ``support``, stepped by :meth:`step` (or :meth:`apply`). Where the
+    support's law is compiled (:class:`robot.floor.FloorSupport`), so is the explicit step
+    (``fk_floor_step``); the steps it declines (the payload nearly stops) are the Python's."""
 
     def __init__(self, friction: Friction, support: FloorSupport, mass: float,
                  moment: float) -> None:
@@ -91,7 +94,26 @@ class FloorFriction:
         self.M = np.array((mass, mass, moment))
         self._m, self._I = float(mass), float(moment)
         self.weight = friction.mu * mass * friction.g  # mu m g (N)
-        self._viscous: dict[float, np.ndarray] = {}  # h -> (M + h c A)^-1 M
+        self._viscous: dict[float, tuple[float, ...]] = {}  # h -> (M + h c A)^-1 M, row-major
+        self._kernel = _FloorKernel(self) if support._kernel is not None else None
+        self.apply = self._kernel.apply if self._kernel is not None else self._apply_python
+
+    def _apply_python(self, vx: float, vy: float, w: float, c: float, s: float, h: float
+                      ) -> tuple[float, float, float, float, float, float]:
+        """:meth:`step`, and the friction's force and torque over the step (N, N m): the
+        momentum it took, ``M (X - V) / h``."""
+        nx, ny, nw = self.step(vx, vy, w, c, s, h)
+        m, I = self._m, self._I
+        return nx, ny, nw, m * (nx - vx) / h, m * (ny - vy) / h, I * (nw - w) / h
+
+    def viscous_step(self, h: float) -> tuple[float, ...]:
+        """``(M + h c A)^-1 M`` (row-major, 9): the implicit step ``h`` of the viscous part."""
+        K = self._viscous.get(h)
+        if K is None:
+            M = np.diag(self.M)
+            K = self._viscous[h] = tuple(np.linalg.solve(
+                M + h * self.friction.viscous * self.support.A, M).reshape(-1).tolist())
+        return K
 
     def step(self, vx: float, vy: float, w: float, c: float, s: float, h: float
              ) -> tuple[float, float, float]:
@@ -99,12 +121,10 @@ class FloorFriction:
         ``h`` (s) of friction, the body at angle ``theta`` (``c, s = cos, sin theta``)."""
         bx, by = c * vx + s * vy, -s * vx + c * vy  # to the body frame
         fr = self.friction
-        if fr.viscous > 0.0:
-            K = self._viscous.get(h)
-            if K is None:
-                M = np.diag(self.M)
-                K = self._viscous[h] = np.linalg.solve(M + h * fr.viscous * self.support.A, M)
-            bx, by, w = (float(x) for x in K @ np.array((bx, by, w)))
+        if fr.viscous > 0.0:  # K X, each row summed left to right (as fk_floor_step)
+            K = self.viscous_step(h)
+            bx, by, w = (K[0] * bx + K[1] * by + K[2] * w, K[3] * bx + K[4] * by + K[5] * w,
+                         K[6] * bx + K[7] * by + K[8] * w)
         if fr.mu > 0.0 and (bx != 0.0 or by != 0.0 or w != 0.0):
             bx, by, w = self._coulomb(bx, by, w, h)
         return c * bx - s * by, s * bx + c * by, w
@@ -154,3 +174,33 @@ class FloorFriction:
         if fX >= 0.5 * scale * scale:  # no better than stopping (f(0) = |V|^2 / 2)
             return 0.0, 0.0, 0.0
         return float(X[0]), float(X[1]), float(X[2])
+
+
+class _FloorKernel:
+    """:meth:`FloorFriction.apply` in C (``fk_floor_step``), the Python's where the C
+    declines the step."""
+
+    def __init__(self, floor: FloorFriction) -> None:
+        ffi, lib = kernel._lib()
+        self.floor = floor
+        p = self.ptr = ffi.new("fk_floor *")
+        p.support = floor.support._kernel.ptr  # type: ignore[union-attr]
+        self._support = floor.support  # keeps the support's struct and arrays alive
+        p.m, p.I, p.weight = floor._m, floor._I, floor.weight
+        p.has_viscous = int(floor.friction.viscous > 0.0)
+        p.h_K = float("nan")  # no step yet: the first one sets K (in Python)
+        p.explicit2 = EXPLICIT * EXPLICIT
+        self._out = ffi.new("double[6]")
+        self._values = memoryview(ffi.buffer(self._out)).cast("d").tolist
+        self._step = lib.fk_floor_step
+
+    def apply(self, vx: float, vy: float, w: float, c: float, s: float, h: float
+              ) -> tuple[float, float, float, float, float, float]:
+        if self._step(self.ptr, vx, vy, w, c, s, h, self._out):
+            floor = self.floor
+            if floor.friction.viscous > 0.0 and h != self.ptr.h_K:
+                self.ptr.K = list(floor.viscous_step(h))
+                self.ptr.h_K = h
+            return floor._apply_python(vx, vy, w, c, s, h)
+        nx, ny, nw, fx, fy, tz = self._values()
+        return nx, ny, nw, fx, fy, tz

@@ -30,6 +30,13 @@ payload and gains energy without bound.) The pin force is computed by the projec
 pymunk's own constraints give only impulse magnitudes, and over-constrained rigid pins split
 the load arbitrarily.
 
+What runs every physics step besides pymunk's ``space.step`` (the floor friction, the pin
+forces and their wrench, the kicks) runs in C where the robot kernel is compiled
+(``robot/csrc/fk_payload.c``, chosen by ``FLEET_KERNEL`` as the robots' kernel is, or by
+:meth:`PayloadWorld.use_compiled`), the Python here being the reference with the same bits. The
+kicks are applied with pymunk's own arithmetic and handed to pymunk as one velocity, not as one
+``apply_impulse_at_world_point`` per pin.
+
 Pure: no processes, no files. Forces in N, world frame; a pin force ``F_i`` acts on robot
 ``i``'s end-effector, ``-F_i`` on the payload at its anchor.
 """
@@ -39,12 +46,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import pymunk
 
 from payload.friction import FloorFriction, Friction
 from payload.obstacles import Obstacle
 from payload.shape import Shape
+from robot import kernel
 from robot.spec import NO_SCHEMA, param
 
 __all__ = ["PinJoint", "Friction", "PayloadBody", "PayloadState", "PayloadWorld"]
@@ -149,6 +158,7 @@ class PayloadWorld:
         # constants of the hot loop, as pymunk stores them
         self._mass, self._moment = b.mass, b.moment
         self._cog = b.center_of_gravity
+        self._cog_tuple = com
         self._cog_zero = self._cog.x == 0.0 and self._cog.y == 0.0
         self._anchor_local = tuple((p.anchor[0], p.anchor[1]) for p in self.pins)
         self._pin_kc = tuple((p.stiffness, p.damping) for p in self.pins)
@@ -162,11 +172,24 @@ class PayloadWorld:
         self._contact = [0.0, 0.0, 0.0]
         self._fric = [0.0, 0.0, 0.0]
         self._has_friction = friction.active
-        self.floor = FloorFriction(friction, friction.support(body.shape, com), b.mass,
-                                   b.moment) if friction.active else None
+        self._m_inv, self._i_inv = 1.0 / b.mass, 1.0 / b.moment  # as pymunk keeps them
+        self.use_compiled(None)
         # drifts since the last one with a contact (for PayloadState.exact); none yet
         self._apart = self.space.collision_persistence + 1
         self.sync()
+
+    def use_compiled(self, compiled: bool | None) -> None:
+        """Run the friction and the pins in C (the compiled robot kernel,
+        ``robot/csrc/fk_payload.c``) or in Python (the reference; same bits); None: as
+        :func:`robot.kernel.mode` says."""
+        if compiled is None:
+            compiled = kernel.mode() == "c"
+        fr, b = self.friction, self.body
+        self.floor = FloorFriction(fr, fr.support(self.spec.shape, self._cog_tuple, compiled),
+                                   b.mass, b.moment) if fr.active else None
+        self._kernel: _PinsKernel | None = _PinsKernel(self) if compiled and self.pins else None
+        if hasattr(self, "_com"):
+            self.sync()
 
     def sync(self) -> None:
         """Recompute what depends on the body's position alone (the anchors' and the centre of
@@ -185,8 +208,14 @@ class PayloadWorld:
         else:
             com = b.local_to_world(self._cog)
             self._com = (com.x, com.y)
-        self._anchor_pos = [(x + c * ax - s * ay, y + s * ax + c * ay)
-                            for ax, ay in self._anchor_local]
+        k = self._kernel
+        self._anchor_pos: list[Vec] | None
+        if k is None:
+            self._anchor_pos = [(x + c * ax - s * ay, y + s * ax + c * ay)
+                                for ax, ay in self._anchor_local]
+        else:  # in C; as tuples only when asked (_anchors_world)
+            k.place(k.ptr, x, y, c, s, self._g[0], self._g[1], self._com[0], self._com[1])
+            self._anchor_pos = None
 
     # ---------------------------------------------------------------- state
     def pose(self) -> tuple[float, float, float]:
@@ -208,20 +237,28 @@ class PayloadWorld:
         vx, vy, w = self._velocity()
         return self._com, (vx, vy), w
 
+    def _anchors_world(self) -> list[Vec]:
+        """The anchors' world positions (m), as :meth:`sync` placed them."""
+        pos = self._anchor_pos
+        if pos is None:  # placed in C
+            flat = self._kernel.positions()  # type: ignore[union-attr]
+            pos = self._anchor_pos = list(zip(flat[0::2], flat[1::2]))
+        return pos
+
     def anchors(self) -> list[tuple[Vec, Vec]]:
         """World position and velocity of every pin anchor."""
         vx, vy, w = self._velocity()
         gx, gy = self._g
         return [((ax, ay), (vx - w * (ay - gy), vy + w * (ax - gx)))
-                for ax, ay in self._anchor_pos]
+                for ax, ay in self._anchors_world()]
 
     def pin_forces(self, ees: Sequence[Vec], ee_vels: Sequence[Vec]) -> list[Vec]:
         """Force on each robot's end-effector (N) from its pin: :meth:`PinJoint.force`,
-        inlined (this runs every physics step)."""
+        inlined (the Python reference of :meth:`pin_forces_wrench`)."""
         vx, vy, w = self._velocity()
         gx, gy = self._g
         out = []
-        for (ax, ay), (k, c), e, v in zip(self._anchor_pos, self._pin_kc, ees, ee_vels):
+        for (ax, ay), (k, c), e, v in zip(self._anchors_world(), self._pin_kc, ees, ee_vels):
             out.append((k * (ax - e[0]) + c * (vx - w * (ay - gy) - v[0]),
                         k * (ay - e[1]) + c * (vy + w * (ax - gx) - v[1])))
         return out
@@ -231,38 +268,77 @@ class PayloadWorld:
         ``forces`` (each on its robot; the payload feels the opposite), N and N m."""
         cx, cy = self._com
         fx = fy = mz = 0.0
-        for (ax, ay), f in zip(self._anchor_pos, forces):
+        for (ax, ay), f in zip(self._anchors_world(), forces):
             fx -= f[0]
             fy -= f[1]
             mz -= (ax - cx) * f[1] - (ay - cy) * f[0]
         return fx, fy, mz
 
+    def pin_forces_wrench(self, ees: Sequence[Vec], ee_vels: Sequence[Vec]
+             ) -> tuple[list[Vec], tuple[float, float, float]]:
+        """:meth:`pin_forces` and their :meth:`pin_wrench` in one call (this runs every
+        physics step: in C where the kernel is compiled, same bits)."""
+        k = self._kernel
+        if k is None:
+            forces = self.pin_forces(ees, ee_vels)
+            return forces, self.pin_wrench(forces)
+        return k.forces(ees, ee_vels, self._velocity())
+
     # ---------------------------------------------------------------- stepping
+    def _kicked(self, forces: Sequence[Vec], h: float) -> tuple[float, float, float]:
+        """The twist after the pins' impulses ``-F_i h`` at the anchors, applied one after
+        another with pymunk's own arithmetic (``apply_impulse_at_world_point``: ``v += j / m``,
+        ``w += (r x j) / I``, ``r`` from the centre of mass as pymunk places it), so the result
+        is the same bits as pymunk's but takes one setter call instead of one call per pin."""
+        k = self._kernel
+        if k is not None:
+            return k.kick(forces, h, self._velocity())
+        vx, vy, w = self._velocity()
+        mi, ii = self._m_inv, self._i_inv
+        cx, cy = self._com
+        for (ax, ay), f in zip(self._anchors_world(), forces):
+            jx, jy = -f[0] * h, -f[1] * h
+            rx, ry = ax - cx, ay - cy
+            vx = vx + jx * mi
+            vy = vy + jy * mi
+            w = w + ii * (rx * jy - ry * jx)
+        return vx, vy, w
+
+    def _set_velocity(self, vel: tuple[float, float, float]) -> None:
+        b = self.body
+        b.velocity = (vel[0], vel[1])
+        b.angular_velocity = vel[2]
+        self._vel = vel  # pymunk keeps these very numbers
+
     def kick(self, forces: Sequence[Vec], h: float) -> None:
         """Apply the pins' impulses ``-F_i h`` to the payload at the anchors."""
-        apply = self.body.apply_impulse_at_world_point
-        for a, f in zip(self._anchor_pos, forces):
-            apply((-f[0] * h, -f[1] * h), a)
-        self._vel = None
+        self._set_velocity(self._kicked(forces, h))
+
+    def kick_and_friction(self, forces: Sequence[Vec], h_kick: float, h: float) -> None:
+        """:meth:`kick` by ``h_kick``, then :meth:`apply_friction` over ``h`` (s), the
+        velocities handed to pymunk once."""
+        vel = self._kicked(forces, h_kick)
+        if self.floor is None:
+            self._set_velocity(vel)
+            self._fric = [0.0, 0.0, 0.0]
+        else:
+            self._friction_from(vel, h)
 
     def apply_friction(self, h: float) -> Vec:
         """Floor friction over ``h`` (s) as an impulse that can stop, never reverse, the
         motion (:mod:`payload.friction`). Returns the friction force (impulse / h, N) at the
         centre of mass; the torque is kept in :attr:`last_friction`."""
-        floor = self.floor
-        if floor is None:
+        if self.floor is None:
             self._fric = [0.0, 0.0, 0.0]
             return (0.0, 0.0)
-        b = self.body
-        m, I = self._mass, self._moment
-        vx, vy, w = self._velocity()
+        return self._friction_from(self._velocity(), h)
+
+    def _friction_from(self, vel: tuple[float, float, float], h: float) -> Vec:
         c, s = self._cs  # positions change only in the drift
-        nx, ny, nw = floor.step(vx, vy, w, c, s, h)
-        b.velocity = (nx, ny)
-        b.angular_velocity = nw
-        self._vel = (nx, ny, nw)  # pymunk keeps these very numbers
-        fx, fy = m * (nx - vx) / h, m * (ny - vy) / h
-        self._fric = [fx, fy, I * (nw - w) / h]
+        nx, ny, nw, fx, fy, tz = self.floor.apply(  # type: ignore[union-attr]
+            vel[0], vel[1], vel[2], c, s, h)
+        self._set_velocity((nx, ny, nw))
+        self._fric = [fx, fy, tz]
         return (fx, fy)
 
     def drift(self, h: float) -> None:
@@ -344,3 +420,50 @@ class PayloadWorld:
             dx, dy = a[0] - ee[0], a[1] - ee[1]
             e += 0.5 * pin.stiffness * (dx * dx + dy * dy)
         return e
+
+
+class _PinsKernel:
+    """The pins of a :class:`PayloadWorld` in C (``fk_pins_*``): the anchors placed by
+    :meth:`PayloadWorld.sync`, the pin forces and wrench, the kicks."""
+
+    def __init__(self, pw: PayloadWorld) -> None:
+        ffi, lib = kernel._lib()
+        n = self.n = len(pw.pins)
+        self._local = ffi.new("double[]", [float(v) for a in pw._anchor_local for v in a])
+        self._kc = ffi.new("double[]", [float(v) for kc in pw._pin_kc for v in kc])
+        self._pos = ffi.new("double[]", 2 * n)
+        p = self.ptr = ffi.new("fk_pins *")
+        p.n, p.local, p.kc, p.pos = n, self._local, self._kc, self._pos
+        p.m_inv, p.i_inv = pw._m_inv, pw._i_inv
+        self.place = lib.fk_pins_place
+        self._forces, self._kick = lib.fk_pins_forces, lib.fk_pins_kick
+        self._F = ffi.new("double[]", 2 * n)
+        self._wrench, self._vel = ffi.new("double[3]"), ffi.new("double[3]")
+        self._pos_values = memoryview(ffi.buffer(self._pos)).cast("d").tolist
+        self._F_values = memoryview(ffi.buffer(self._F)).cast("d").tolist
+        self._wrench_values = memoryview(ffi.buffer(self._wrench)).cast("d").tolist
+        self._vel_values = memoryview(ffi.buffer(self._vel)).cast("d").tolist
+        self._last: list[Vec] | None = None  # the forces whose numbers _F holds
+
+    def positions(self) -> list[float]:
+        return cast("list[float]", self._pos_values())
+
+    def forces(self, ees: Sequence[Vec], vels: Sequence[Vec], vel: tuple[float, float, float]
+               ) -> tuple[list[Vec], tuple[float, float, float]]:
+        self._forces(self.ptr, [x for e in ees for x in e], [x for v in vels for x in v],
+                     vel[0], vel[1], vel[2], self._F, self._wrench)
+        f = self._F_values()
+        forces = self._last = list(zip(f[0::2], f[1::2]))
+        fx, fy, mz = self._wrench_values()
+        return forces, (fx, fy, mz)
+
+    def kick(self, forces: Sequence[Vec], h: float, vel: tuple[float, float, float]
+             ) -> tuple[float, float, float]:
+        if forces is not self._last:  # not the list forces() made (and _F holds)
+            self._F[0:2 * self.n] = [float(x) for f in forces for x in f]
+            self._last = None
+        v = self._vel
+        v[0], v[1], v[2] = vel
+        self._kick(self.ptr, self._F, h, v)
+        vx, vy, w = self._vel_values()
+        return vx, vy, w

@@ -1,4 +1,6 @@
-"""cffi build of the compiled robot kernel, ``robot._kernel_c``, from ``robot/csrc/``.
+"""cffi build of the compiled robot kernel, ``robot._kernel_c``, from ``robot/csrc/`` (the
+robots' plant and controller, ``fk_kernel``, and the payload side of a physics step,
+``fk_payload``).
 
 Run by the package build (``setup.py``'s ``cffi_modules``), or by hand for a quick rebuild in a
 working tree: ``python robot/_kernel_build.py`` (writes the extension next to this file).
@@ -17,7 +19,7 @@ import hashlib
 from pathlib import Path
 
 CSRC = Path(__file__).resolve().with_name("csrc")
-SOURCES = ("fk_kernel.cdef", "fk_kernel.c", "fk_terms.h")
+SOURCES = ("fk_kernel.cdef", "fk_kernel.c", "fk_terms.h", "fk_payload.cdef", "fk_payload.c")
 CFLAGS = ["-O2", "-ffp-contract=off", "-fno-fast-math", "-fno-builtin-sin", "-fno-builtin-cos",
           "-fno-builtin-sincos", "-fno-builtin-pow", "-std=gnu11"]
 
@@ -35,10 +37,11 @@ def make_ffi():
     from cffi import FFI
 
     ffi = FFI()
-    ffi.cdef((CSRC / "fk_kernel.cdef").read_text() + "\nconst char *fk_source_hash(void);\n")
+    ffi.cdef((CSRC / "fk_kernel.cdef").read_text() + (CSRC / "fk_payload.cdef").read_text()
+             + "\nconst char *fk_source_hash(void);\n")
     ffi.set_source(
         "robot._kernel_c",
-        '#include "fk_kernel.c"\n'
+        '#include "fk_kernel.c"\n#include "fk_payload.c"\n'
         f'const char *fk_source_hash(void) {{ return "{source_hash()}"; }}\n',
         include_dirs=[str(CSRC)],
         extra_compile_args=CFLAGS,

@@ -15,16 +15,20 @@ The static limit, the set of wrenches the floor can resist, is ``L = {sum p_k B_
 an inner polyhedron of it (the convex hull of the friction wrenches of many twists, all on
 its boundary), which decides at once that a body at rest under a small wrench sticks.
 
-Pure numpy (and scipy's convex hull, once per support). Units SI; every vector here is in the
+Pure numpy (and scipy's convex hull, once per support); the law that runs every physics step
+also in C (the compiled robot kernel), with the same bits. Units SI; every vector here is in the
 body frame (a wrench and a twist are rotated by whoever holds the body's angle).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import cast
 
 import numpy as np
+
+from robot import kernel
 
 __all__ = ["FloorSupport"]
 
@@ -35,10 +39,12 @@ TINY = 1e-300  # added to the points' speeds: a point at rest feels no definite 
 class FloorSupport:
     """The support of a body on the floor: ``points`` (K, 2) in its frame (m) with their
     ``shares`` (K,) of the weight (normalised to sum 1), seen from the centre of mass ``com``
-    (m, body frame)."""
+    (m, body frame). ``compiled``: :meth:`coulomb` in C (the compiled robot kernel,
+    ``robot/csrc/fk_payload.c``) or in numpy (the reference; same bits); None: as
+    :func:`robot.kernel.mode` says."""
 
     def __init__(self, points: np.ndarray | Sequence[Vec], shares: np.ndarray | Sequence[float],
-                 com: Vec = (0.0, 0.0)) -> None:
+                 com: Vec = (0.0, 0.0), compiled: bool | None = None) -> None:
         pts = np.asarray(points, float).reshape(-1, 2)
         w = np.asarray(shares, float).reshape(-1)
         if len(pts) == 0 or len(w) != len(pts) or not (w >= 0).all() or w.sum() <= 0:
@@ -51,10 +57,15 @@ class FloorSupport:
         self.rel = rel
         # w x r = w * P; the moment r x f of a point force f is P . f
         self._P = np.ascontiguousarray(np.stack([-rel[:, 1], rel[:, 0]]))  # (2, K)
-        k = len(pts)
-        R = rel[:, 0] + 1j * rel[:, 1]
-        self._iR = 1j * R
-        self._A = np.ascontiguousarray(np.stack([np.ones(k, complex), np.conj(R)]))
+        self._rx = np.ascontiguousarray(rel[:, 0])
+        self._ry = np.ascontiguousarray(rel[:, 1])
+        self._neg_shares = np.ascontiguousarray(self._neg_shares)
+        self._terms = np.empty((3, len(pts)))  # the law's per-point terms, summed in order
+        use_c = kernel.mode() == "c" if compiled is None else compiled
+        self._kernel = _SupportKernel(self) if use_c else None
+        # the law of every physics step, C or numpy (see _coulomb_python)
+        self.coulomb: Callable[[float, float, float], list[float]] = (
+            self._kernel.coulomb if self._kernel else self._coulomb_python)
         p = self.shares
         cx, cy = float(p @ rel[:, 0]), float(p @ rel[:, 1])
         r2 = float(p @ (rel[:, 0] ** 2 + rel[:, 1] ** 2))
@@ -65,19 +76,24 @@ class FloorSupport:
         self._hull: tuple[np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ the law
-    def coulomb(self, vx: float, vy: float, w: float) -> list[float]:
+    def _coulomb_python(self, vx: float, vy: float, w: float) -> list[float]:
         """Coulomb friction at the twist ``(vx, vy, w)`` (m/s, rad/s) per unit ``mu m g``:
-        ``[f_x, f_y, m_z]``, the force (1) and its moment about the centre of mass (m). (This
-        runs every physics step: few numpy calls.)"""
-        # as complex numbers: u_k = v + i w r_k; the force is sum f_k, the moment
-        # sum Im(conj(r_k) f_k)
-        u = self._iR * w
-        u += complex(vx, vy)
-        n = np.abs(u)
+        ``[f_x, f_y, m_z]``, the force (1) and its moment about the centre of mass (m).
+
+        :meth:`coulomb` is this, or its compiled twin (``fk_support_coulomb``), which does
+        the same IEEE operations: elementwise, then every sum in index order (a cumulative
+        sum; numpy's ``sum`` and ``@`` add in an order of their own)."""
+        rx, ry = self._rx, self._ry
+        ux = vx - w * ry  # u_k = v + w x r_k
+        uy = vy + w * rx
+        n = np.sqrt(ux * ux + uy * uy)
         n += TINY
-        u *= self._neg_shares / n
-        f, m = (self._A @ u).tolist()
-        return [f.real, f.imag, m.imag]
+        q = self._neg_shares / n
+        t = self._terms
+        np.multiply(ux, q, out=t[0])
+        np.multiply(uy, q, out=t[1])
+        np.subtract(rx * t[1], ry * t[0], out=t[2])  # the moment r_k x f_k
+        return np.cumsum(t, axis=1)[:, -1].tolist()
 
     def dissipation(self, vx: float, vy: float, w: float) -> float:
         """``sum p_k |u_k|`` (m/s) at the twist: the Coulomb friction's power is minus that,
@@ -140,3 +156,26 @@ class FloorSupport:
         hull = ConvexHull(pts)
         normals, offsets = hull.equations[:, :3], -hull.equations[:, 3]
         return np.ascontiguousarray(normals), offsets - 1e-9
+
+
+class _SupportKernel:
+    """:meth:`FloorSupport.coulomb` in C: the support's arrays as a ``fk_support``."""
+
+    def __init__(self, support: FloorSupport) -> None:
+        ffi, lib = kernel._lib()
+        self._keep = (support._rx, support._ry, support._neg_shares)
+        self.ptr = ffi.new("fk_support *")
+        self.ptr.k = len(support._rx)
+        self.ptr.rx, self.ptr.ry, self.ptr.negp = (ffi.cast("double *", a.ctypes.data)
+                                                    for a in self._keep)
+        self._out = ffi.new("double[3]")
+        values = cast("Callable[[], list[float]]",
+                      memoryview(ffi.buffer(self._out)).cast("d").tolist)
+        ptr, out, law = self.ptr, self._out, lib.fk_support_coulomb
+
+        def coulomb(vx: float, vy: float, w: float) -> list[float]:
+            law(ptr, vx, vy, w, out)
+            return values()
+
+        coulomb.__doc__ = FloorSupport._coulomb_python.__doc__
+        self.coulomb = coulomb

@@ -104,8 +104,7 @@ class PinCoupling:
     def _reset(self) -> None:
         """The kept pin forces, wrench and kick rates from the current positions."""
         ees, vels = self.bank.ee_states()
-        self._pin = self.payload.pin_forces(ees, vels)
-        self._wrench = self.payload.pin_wrench(self._pin)
+        self._pin, self._wrench = self.payload.pin_forces_wrench(ees, vels)
         self._rates = self.bank.kick_rates(self._pin)
         self._average = [0.0] * 9  # pins, friction, contact: (Fx, Fy, Mz) averaged per tick
 
@@ -123,13 +122,11 @@ class PinCoupling:
         half = 0.5 * h
         for k in range(steps):
             bank.kick(rates, half)
-            pw.kick(F, half)
-            pw.apply_friction(h)
+            pw.kick_and_friction(F, half, h)
             bank.step(t0 + k * h, taus, h)
             pw.drift(h)
             ees, vels = bank.ee_states()
-            F = pw.pin_forces(ees, vels)
-            wr2 = pw.pin_wrench(F)
+            F, wr2 = pw.pin_forces_wrench(ees, vels)
             rates = bank.kick_rates(F)
             bank.kick(rates, half)
             pw.kick(F, half)
