@@ -60,12 +60,12 @@ from fleet.sim.bank import RobotBank  # noqa: E402
 from fleet.sim.collisions import Collisions  # noqa: E402
 from fleet.sim.runner import build_nodes  # noqa: E402
 from fleet.sim.world import World  # noqa: E402
-from robot.plant import Plant  # noqa: E402
 
 TARGET = 0.25  # payload + pins, as a fraction of a tick
-IN_SITU = {"kick": "kick", "ee": "ee_state"}  # timed Plant methods
-# the robots' steps are timed around RobotBank.step (a plant holds its step_lists as an
-# instance attribute, the compiled kernel's or the Python one, so the class cannot wrap it)
+IN_SITU = {"kick": "kick_rates", "ee": "ee_states"}  # timed RobotBank methods
+# the robots' steps are timed around RobotBank.step, their kick rates and end-effector states
+# around the bank's calls (a plant holds its step_lists, kick and ee_state as instance
+# attributes, the compiled kernel's or the Python ones, so the class cannot wrap them)
 GAINS = {"kv": 20, "kp": 100, "kf": 0.2}
 ARM_OUT = 0.55  # m, from the anchor out to the arm mount
 MOUNT = 0.216  # m, axle midpoint to arm mount along the heading (d + L_a of the defaults)
@@ -137,8 +137,10 @@ def old_friction(pw, vel: tuple[float, float, float], h: float) -> tuple[float, 
 class Fleet:
     """One benchmark fleet: its scenario, and the ``step_lists`` inputs of a warm-up run."""
 
-    def __init__(self, n: int, ticks: int) -> None:
+    def __init__(self, n: int, ticks: int, compiled: bool = True) -> None:
         self.n = n
+        self.compiled = compiled  # the payload world's path (PayloadWorld.use_compiled)
+        self.key = (n, "C" if compiled else "Python")
         self.scenario: Scenario = from_dict(fleet_scenario(n, duration=ticks * 1e-3))
         self.calls: list[list[tuple[Callable, tuple]]] = []  # per tick: (step_lists, args)
         world, nodes = self._build()
@@ -154,13 +156,14 @@ class Fleet:
             plant.step_lists = capture  # type: ignore[method-assign]
         pw = world.payload
         self.friction_inputs: list[tuple[tuple[float, float, float], float]] = []
-        apply = pw.apply_friction
+        apply = pw._friction_from  # what apply_friction and kick_and_friction call
 
-        def capture_friction(h: float, _apply=apply) -> tuple[float, float]:
-            self.friction_inputs.append((pw._velocity(), pw.body.angle))
-            return _apply(h)
+        def capture_friction(vel: tuple[float, float, float], h: float,
+                             _apply=apply) -> tuple[float, float]:
+            self.friction_inputs.append((vel, pw.body.angle))
+            return _apply(vel, h)
 
-        pw.apply_friction = capture_friction
+        pw._friction_from = capture_friction
         for _ in range(self.ticks):
             commands = self._commands(world, nodes)
             world.advance(commands)
@@ -169,7 +172,24 @@ class Fleet:
         self.final = self._state(world)
 
     def _build(self) -> tuple[World, dict]:
-        return World(self.scenario), build_nodes(self.scenario)
+        return self._world(), build_nodes(self.scenario)
+
+    def _world(self) -> World:
+        """A world of this fleet, its payload side on this fleet's path: the payload world's
+        friction and pins (``PayloadWorld.use_compiled``) and the robots' side of the pins
+        (each plant's ``kick`` and ``ee_state``, compiled with the robot kernel, or the
+        class's Python); the robots' own steps compiled either way."""
+        world = World(self.scenario)
+        assert world.payload is not None, "a transport"
+        world.payload.use_compiled(self.compiled)
+        if not self.compiled:
+            bank = world.bank
+            for plant in bank.plants:
+                for attr in ("kick", "ee_state"):
+                    plant.__dict__.pop(attr, None)  # the compiled one, if any
+            bank._kick = [p.kick for p in bank.plants]  # what the bank bound at its start
+            bank._ee_state = [p.ee_state for p in bank.plants]
+        return world
 
     @staticmethod
     def _commands(world: World, nodes: dict) -> dict:
@@ -216,14 +236,14 @@ class Fleet:
         return out
 
     def time_steps_in_situ(self) -> dict[str, list[int]]:
-        """A closed-loop run from the start with ``Plant.step_lists``, ``Plant.kick`` and
-        ``Plant.ee_state`` wrapped in a clock: per tick, ns spent inside each during
+        """A closed-loop run from the start with ``RobotBank.step``, ``RobotBank.kick_rates``
+        and ``RobotBank.ee_states`` wrapped in a clock: per tick, ns spent inside each during
         ``World.advance`` (the last two are the robots' side of the pin coupling: the kick rate
         ``H^-1 J^T F`` and the end-effector state for the pin force, once per robot and physics
         step)."""
         clock = time.perf_counter_ns
         spent = dict.fromkeys(["in situ", *IN_SITU, "collisions"], 0)
-        originals = {key: getattr(Plant, attr) for key, attr in IN_SITU.items()}
+        originals = {key: getattr(RobotBank, attr) for key, attr in IN_SITU.items()}
         bank_step = RobotBank.step
 
         def timed(key: str, method: Callable) -> Callable:
@@ -237,7 +257,7 @@ class Fleet:
         out: dict[str, list[int]] = {key: [] for key in spent}
         try:
             for key, attr in IN_SITU.items():
-                setattr(Plant, attr, timed(key, originals[key]))
+                setattr(RobotBank, attr, timed(key, originals[key]))
             RobotBank.step = timed("in situ", bank_step)  # type: ignore[method-assign]
             world, nodes = self._build()
             collisions = world.collisions
@@ -253,7 +273,7 @@ class Fleet:
                     out[key].append(ns)
         finally:
             for key, attr in IN_SITU.items():
-                setattr(Plant, attr, originals[key])
+                setattr(RobotBank, attr, originals[key])
             RobotBank.step = bank_step  # type: ignore[method-assign]
         assert self._state(world) == self.final, "the run is not deterministic"
         return out
@@ -272,12 +292,12 @@ class Fleet:
 
 
     def time_friction(self, old: bool) -> list[int]:
-        """Per physics step, ns of the floor friction (the coupled law, or the old one) on the
-        velocities of the warm-up run, each step from its recorded state."""
-        world = World(self.scenario)
+        """Per physics step, ns of the floor friction (the coupled law on this fleet's path, or
+        the old law) on the velocities of the warm-up run, each step from its recorded state."""
+        world = self._world()
         pw = world.payload
         body = self.scenario.setup.payload
-        assert body is not None, "a transport"
+        assert body is not None and pw is not None, "a transport"
         verts = body.shape.outline()
         pw._old_radius = 2.0 / 3.0 * sum(math.hypot(*v) for v in verts) / len(verts)
         b = pw.body
@@ -310,7 +330,8 @@ def profile(fleet: Fleet, top: int = 18) -> None:
         prof.enable()
         world.advance(commands)
         prof.disable()
-    print(f"--- profile of World.advance, {fleet.n} robots, {fleet.ticks} ticks "
+    print(f"--- profile of World.advance, {fleet.n} robots, {fleet.key[1]} payload path, "
+          f"{fleet.ticks} ticks "
           "(cProfile inflates Python call overhead)")
     pstats.Stats(prof).sort_stats("tottime").print_stats(top)
 
@@ -322,39 +343,44 @@ def main() -> None:
     parser.add_argument("--profile", action="store_true", help="also print a cProfile")
     args = parser.parse_args()
 
-    fleets = [Fleet(3, args.ticks), Fleet(8, args.ticks)]
+    load0 = os.getloadavg()
+    fleets = [Fleet(n, args.ticks, compiled) for n in (3, 8) for compiled in (True, False)]
+    for f, g in zip(fleets[0::2], fleets[1::2]):
+        assert f.final == g.final, f"{f.n} robots: the C and Python payload paths differ"
     kinds = ("tick", "steps", "closed", "run", "collisions", "friction", "old friction",
              "in situ", *IN_SITU)
-    per_round: dict[tuple[int, str], list[float]] = {(f.n, k): [] for f in fleets for k in kinds}
+    Key = tuple[int, str]
+    per_round: dict[tuple[Key, str], list[float]] = {(f.key, k): [] for f in fleets
+                                                     for k in kinds}
 
     def ticks(f: Fleet) -> Callable[[], None]:
         def job() -> None:
             adv, whole = f.time_ticks()
-            per_round[f.n, "tick"].append(statistics.median(adv) / 1e3)
-            per_round[f.n, "closed"].append(statistics.median(whole) / 1e3)
+            per_round[f.key, "tick"].append(statistics.median(adv) / 1e3)
+            per_round[f.key, "closed"].append(statistics.median(whole) / 1e3)
         return job
 
     def in_situ(f: Fleet) -> Callable[[], None]:
         def job() -> None:
             for key, ns in f.time_steps_in_situ().items():
                 stat = statistics.mean if key == "collisions" else statistics.median
-                per_round[f.n, key].append(stat(ns) / 1e3)
+                per_round[f.key, key].append(stat(ns) / 1e3)
         return job
 
     def steps(f: Fleet) -> Callable[[], None]:
         def job() -> None:
-            per_round[f.n, "steps"].append(statistics.median(f.time_steps()) / 1e3)
+            per_round[f.key, "steps"].append(statistics.median(f.time_steps()) / 1e3)
         return job
 
     def run(f: Fleet) -> Callable[[], None]:
         def job() -> None:
-            per_round[f.n, "run"].append(statistics.median(f.time_run()) / 1e3)
+            per_round[f.key, "run"].append(statistics.median(f.time_run()) / 1e3)
         return job
 
     def friction(f: Fleet) -> Callable[[], None]:
         def job() -> None:
             for old, key in ((False, "friction"), (True, "old friction")):
-                per_round[f.n, key].append(statistics.median(f.time_friction(old)) / 1e3)
+                per_round[f.key, key].append(statistics.median(f.time_friction(old)) / 1e3)
         return job
 
     jobs = [make(f) for f in fleets for make in (ticks, in_situ, steps, run, friction)]
@@ -362,55 +388,59 @@ def main() -> None:
         k = r % len(jobs)
         for job in jobs[k:] + jobs[:k]:
             job()
+    load1 = os.getloadavg()
 
-    def med(n: int, kind: str) -> float:
-        return statistics.median(per_round[n, kind])
+    def med(key: Key, kind: str) -> float:
+        return statistics.median(per_round[key, kind])
 
     now = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
     print(f"payload benchmark, {now}, Python {platform.python_version()}, numpy "
           f"{np.__version__}, pymunk {pymunk.version}, {args.rounds} rounds x {args.ticks} "
-          "ticks, physics and control 1 ms")
+          f"ticks, physics and control 1 ms; load average {load0[0]:.1f} at the start, "
+          f"{load1[0]:.1f} at the end ({os.cpu_count()} cores)")
     print()
-    w = 40
+    keys = [f.key for f in fleets]
+    w = 44
 
-    def row(label: str, a: float, b: float, unit: str = "") -> None:
-        print(f"{label:<{w}}{a:8.1f}{unit:<2} {b:8.1f}{unit}")
+    def row(label: str, values: dict[Key, float], unit: str = "") -> None:
+        print(f"{label:<{w}}" + "".join(f"{values[k]:9.1f}{unit:<2}" for k in keys))
 
-    print(f"{'median us per tick':<{w}}3 robots    8 robots")
-    row("World.advance (tick)", med(3, "tick"), med(8, "tick"))
-    row("  robots' steps (RobotBank.step), in situ", med(3, "in situ"), med(8, "in situ"))
-    over = {f.n: med(f.n, "tick") - med(f.n, "in situ") for f in fleets}
-    row("  payload + pins", over[3], over[8])
-    share = {n: over[n] / med(n, "tick") for n in over}
-    row("  payload + pins, % of the tick", 100 * share[3], 100 * share[8], " %")
-    row("    of which robots' kick rate H^-1 J^T F", med(3, "kick"), med(8, "kick"))
-    row("    of which robots' ee_state", med(3, "ee"), med(8, "ee"))
-    rest = {n: over[n] - med(n, "kick") - med(n, "ee") for n in over}
-    row("    of which the rest (pymunk, pins)", rest[3], rest[8])
-    row(f"collision checks (1 tick in {World.COLLISION_EVERY}), mean", med(3, "collisions"),
-        med(8, "collisions"))
-    row("floor friction, coupled (per step)", med(3, "friction"), med(8, "friction"))
-    row("floor friction, the old law (per step)", med(3, "old friction"),
-        med(8, "old friction"))
-    extra = {n: (med(n, "friction") - med(n, "old friction")) / med(n, "tick") for n in over}
-    row("  coupled - old, % of the tick", 100 * extra[3], 100 * extra[8], " %")
-    row("robots' Plant.step_lists, replayed", med(3, "steps"), med(8, "steps"))
-    upper = {n: 1 - med(n, "steps") / med(n, "tick") for n in over}
-    row("  tick - replayed, % of the tick", 100 * upper[3], 100 * upper[8], " %")
-    row("closed-loop tick (with controllers)", med(3, "closed"), med(8, "closed"))
-    closed = {n: over[n] / med(n, "closed") for n in over}
-    row("  payload + pins, % of it", 100 * closed[3], 100 * closed[8], " %")
-    row("run tick (closed loop + recording)", med(3, "run"), med(8, "run"))
-    runs = {n: over[n] / med(n, "run") for n in over}
-    row("  payload + pins, % of it", 100 * runs[3], 100 * runs[8], " %")
+    def of(kind: str) -> dict[Key, float]:
+        return {k: med(k, kind) for k in keys}
+
+    print(f"{'median us per tick (payload path)':<{w}}"
+          + "".join(f"{f'{n} {path}':>11}" for n, path in keys))
+    tick = of("tick")
+    row("World.advance (tick)", tick)
+    row("  robots' steps (RobotBank.step), in situ", of("in situ"))
+    over = {k: tick[k] - med(k, "in situ") for k in keys}
+    row("  payload + pins", over)
+    row("  payload + pins, % of the tick", {k: 100 * over[k] / tick[k] for k in keys}, " %")
+    row("    of which robots' kick rate H^-1 J^T F", of("kick"))
+    row("    of which robots' ee_state", of("ee"))
+    row("    of which the rest (pymunk, pins)",
+        {k: over[k] - med(k, "kick") - med(k, "ee") for k in keys})
+    row(f"collision checks (1 tick in {World.COLLISION_EVERY}), mean", of("collisions"))
+    row("floor friction, coupled (per step)", of("friction"))
+    row("floor friction, the old law (per step)", of("old friction"))
+    row("  coupled - old, % of the tick",
+        {k: 100 * (med(k, "friction") - med(k, "old friction")) / tick[k] for k in keys}, " %")
+    row("robots' Plant.step_lists, replayed", of("steps"))
+    row("closed-loop tick (with controllers)", of("closed"))
+    closed = {k: over[k] / med(k, "closed") for k in keys}
+    row("  payload + pins, % of it", {k: 100 * closed[k] for k in keys}, " %")
+    row("run tick (closed loop + recording)", of("run"))
+    runs = {k: over[k] / med(k, "run") for k in keys}
+    row("  payload + pins, % of it", {k: 100 * runs[k] for k in keys}, " %")
     print()
-    for n in over:
-        spread = per_round[n, "tick"]
-        verdict = "meets" if share[n] < TARGET else "misses"
-        print(f"{n} robots: payload + pins {100 * share[n]:.1f} % of a world tick {verdict} the "
-              f"{100 * TARGET:.0f} % target ({100 * closed[n]:.1f} % of a closed-loop tick, "
-              f"{100 * runs[n]:.1f} % of a recorded run's); "
-              f"tick round medians {min(spread):.1f}..{max(spread):.1f} us")
+    for n in (3, 8):
+        c, p = (n, "C"), (n, "Python")
+        verdict = "meets" if runs[c] < TARGET else "misses"
+        print(f"{n} robots: payload + pins {over[c]:.1f} us with the C path, {over[p]:.1f} us "
+              f"with the Python path ({over[c] / over[p]:.2f}x); {100 * runs[c]:.1f} % of a "
+              f"recorded run's tick with C {verdict} the {100 * TARGET:.0f} % target "
+              f"({100 * runs[p]:.1f} % with Python); tick round medians "
+              f"{min(per_round[c, 'tick']):.1f}..{max(per_round[c, 'tick']):.1f} us (C)")
     if args.profile:
         for f in fleets:
             profile(f)

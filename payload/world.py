@@ -60,6 +60,10 @@ __all__ = ["PinJoint", "Friction", "PayloadBody", "PayloadState", "PayloadWorld"
 
 Vec = tuple[float, float]
 NO_FRICTION = Friction()
+# pymunk's velocity setters, called as functions: b.velocity = v goes through a __setattr__
+# of pymunk's (a typing helper) before it reaches them, a Python call per step for nothing
+_SET_VELOCITY = pymunk.Body.velocity.fset  # type: ignore[attr-defined]
+_SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset  # type: ignore[attr-defined]
 
 
 @dataclass(frozen=True)
@@ -306,8 +310,8 @@ class PayloadWorld:
 
     def _set_velocity(self, vel: tuple[float, float, float]) -> None:
         b = self.body
-        b.velocity = (vel[0], vel[1])
-        b.angular_velocity = vel[2]
+        _SET_VELOCITY(b, (vel[0], vel[1]))
+        _SET_ANGULAR_VELOCITY(b, vel[2])
         self._vel = vel  # pymunk keeps these very numbers
 
     def kick(self, forces: Sequence[Vec], h: float) -> None:

@@ -136,6 +136,38 @@ class PlantKernel:
         step_lists.__doc__ = python.__doc__
         return step_lists
 
+    def kicker(self, python):
+        """:meth:`Plant.kick` on this kernel (``fk_kick_rate``, robot/csrc/fk_payload.c), as
+        one function; ``python`` (the same signature) where the C reports the call."""
+        ffi, lib = _lib()
+        ptr, rate, out = self.ptr, lib.fk_kick_rate, ffi.new("double[4]")
+        values = memoryview(ffi.buffer(out)).cast("d").tolist
+
+        def kick(q, zd, F, dt):
+            if rate(ptr, q[2], q[5], q[6], F[0], F[1], out):
+                return python(q, zd, F, dt)
+            d0, d1, d2, d3 = values()
+            return [zd[0] + dt * d0, zd[1] + dt * d1, zd[2] + dt * d2, zd[3] + dt * d3]
+
+        kick.__doc__ = python.__doc__
+        return kick
+
+    def ee_stater(self, python):
+        """:meth:`Plant.ee_state` on this kernel (``fk_ee_state``), as one function;
+        ``python`` where the C reports the call."""
+        ffi, lib = _lib()
+        ptr, state, out = self.ptr, lib.fk_ee_state, ffi.new("double[4]")
+        values = memoryview(ffi.buffer(out)).cast("d").tolist
+
+        def ee_state(q, zd):
+            if state(ptr, q[0], q[1], q[2], q[5], q[6], zd[0], zd[1], zd[2], zd[3], out):
+                return python(q, zd)
+            x, y, vx, vy = values()
+            return (x, y), (vx, vy)
+
+        ee_state.__doc__ = python.__doc__
+        return ee_state
+
 
 class ControllerKernel:
     """One controller's C law, used by :meth:`RedundancyController.compute`.

@@ -236,6 +236,9 @@ class Plant:
         if self._kernel is not None:
             # the compiled step in the method's place: one Python call less per step
             self.step_lists = self._kernel.stepper(self._step_python)  # type: ignore[method-assign]
+            # and the pins' kick rate and end-effector state (robot/csrc/fk_payload.c)
+            self.kick = self._kernel.kicker(self.kick)  # type: ignore[method-assign]
+            self.ee_state = self._kernel.ee_stater(self.ee_state)  # type: ignore[method-assign]
 
     def _make_kernel(self) -> PlantKernel | None:
         """The compiled step of this plant, or None where the Python path runs: the kernel is

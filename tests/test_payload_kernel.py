@@ -183,3 +183,27 @@ def test_kick_is_pymunks_impulses_at_the_anchors(com, compiled):
         assert (v, w) == (tuple(ref.velocity), ref.angular_velocity)
         assert (pw.body.velocity, pw.body.angular_velocity) == (ref.velocity,
                                                                  ref.angular_velocity)
+
+
+@needs_c
+def test_compiled_kick_rate_and_ee_state_are_the_python_ones_bit_for_bit():
+    """The robots' side of the pins: Plant.kick (H^-1 J^T F from rest) and Plant.ee_state,
+    compiled, against the class's Python methods, at random configurations and forces."""
+    from robot.model import WMMParams
+    from robot.plant import Plant
+
+    plant = Plant(WMMParams())
+    assert plant._kernel is not None
+    rng = np.random.default_rng(29)
+    for _ in range(500):
+        q = [float(x) for x in rng.uniform(-4, 4, 7)]
+        zd = [float(x) for x in rng.normal(size=4) * 2]
+        F = (float(rng.normal() * 40), float(rng.normal() * 40))
+        dt = float(rng.choice([1.0, 5e-4]))
+        assert plant.kick(q, zd, F, dt) == Plant.kick(plant, q, zd, F, dt)
+        assert plant.ee_state(q, zd) == Plant.ee_state(plant, q, zd)
+    bad = [float("inf")] * 7  # the C reports it; the Python's answer (here, its error) stands
+    with pytest.raises(ValueError):
+        Plant.ee_state(plant, bad, [0.0] * 4)
+    with pytest.raises(ValueError):
+        plant.ee_state(bad, [0.0] * 4)

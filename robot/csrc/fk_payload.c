@@ -149,3 +149,34 @@ void fk_pins_kick(const fk_pins *p, const double *F, double h, double *vel)
     vel[1] = vy;
     vel[2] = w;
 }
+
+/* ------------------------------------------------------------------ the robots' side */
+/* On fk_kernel.c's plant (this file is compiled after it, in one unit): Plant.kick and
+ * FastDynamics.ee_state (robot/plant.py, robot/dynamics.py). */
+int fk_kick_rate(const fk_plant *p, double phi, double t1, double t2, double fx, double fy,
+                 double *out)
+{
+    fk_clear();
+    double c = cos(phi), s = sin(phi);
+    fk_plant_accel(&p->K, t1 - phi, t2 - phi, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                   (c * fx) + (s * fy), (c * fy) - (s * fx), out);
+    return fk_raised() || !fk_finite(out, 4);
+}
+
+int fk_ee_state(const fk_plant *p, double q0, double q1, double phi, double t1, double t2,
+                double z0, double z1, double z2, double z3, double *out)
+{
+    fk_clear();
+    const fk_consts *K = &p->K;
+    double c = cos(phi), s = sin(phi);
+    double c1 = cos(t1), s1 = sin(t1), c2 = cos(t2), s2 = sin(t2);
+    double v = (0.5 * K->r) * (z0 + z1);
+    double w = p->c * (z0 - z1);
+    double dw = K->d * w;
+    double la = K->L_a, l1 = K->L1, l2 = K->L2;
+    out[0] = ((q0 + (la * c)) + (l1 * c1)) + (l2 * c2);
+    out[1] = ((q1 + (la * s)) + (l1 * s1)) + (l2 * s2);
+    out[2] = ((((v * c) - (dw * s)) - ((la * s) * w)) - ((l1 * s1) * z2)) - ((l2 * s2) * z3);
+    out[3] = ((((v * s) + (dw * c)) + ((la * c) * w)) + ((l1 * c1) * z2)) + ((l2 * c2) * z3);
+    return fk_raised() || !fk_finite(out, 4);
+}
