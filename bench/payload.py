@@ -25,8 +25,11 @@ one (both on a rough floor between walls, carried along a line by ``equal_share`
   laws, force ``mu m g`` and torque ``mu m g radius``), both on the very velocities the world
   gave the friction in the warm-up run, in a tight loop, interleaved.
 
-``payload + pins = tick - robot steps (in situ)`` is the payload world's overhead; the target is
-that it stays under 25 % of a tick. The measurements are interleaved: every round times each
+Every fleet runs twice, its payload side on the compiled path (the friction, the pins, the
+kicks and the robots' kick rates and end-effector states in C, ``robot/csrc/fk_payload.c``) and
+on the Python one (the reference, same bits: the two runs must end in the same state), the
+robots' own steps compiled in both. ``payload + pins = tick - robot steps (in situ)`` is the
+payload world's overhead; the target is that it stays under 25 % of a recorded run's tick. The measurements are interleaved: every round times each
 kind once for each fleet, in an order that rotates from round to round, so a burst of load on
 the machine hits all kinds alike; the table shows medians over the rounds of the per-round
 medians.
@@ -347,8 +350,8 @@ def main() -> None:
     fleets = [Fleet(n, args.ticks, compiled) for n in (3, 8) for compiled in (True, False)]
     for f, g in zip(fleets[0::2], fleets[1::2]):
         assert f.final == g.final, f"{f.n} robots: the C and Python payload paths differ"
-    kinds = ("tick", "steps", "closed", "run", "collisions", "friction", "old friction",
-             "in situ", *IN_SITU)
+    kinds = ("tick", "tick mean", "steps", "closed", "run", "collisions", "friction",
+             "old friction", "in situ", *IN_SITU)
     Key = tuple[int, str]
     per_round: dict[tuple[Key, str], list[float]] = {(f.key, k): [] for f in fleets
                                                      for k in kinds}
@@ -357,6 +360,7 @@ def main() -> None:
         def job() -> None:
             adv, whole = f.time_ticks()
             per_round[f.key, "tick"].append(statistics.median(adv) / 1e3)
+            per_round[f.key, "tick mean"].append(statistics.mean(adv) / 1e3)
             per_round[f.key, "closed"].append(statistics.median(whole) / 1e3)
         return job
 
@@ -412,6 +416,7 @@ def main() -> None:
           + "".join(f"{f'{n} {path}':>11}" for n, path in keys))
     tick = of("tick")
     row("World.advance (tick)", tick)
+    row("  mean (the ticks with implicit friction steps)", of("tick mean"))
     row("  robots' steps (RobotBank.step), in situ", of("in situ"))
     over = {k: tick[k] - med(k, "in situ") for k in keys}
     row("  payload + pins", over)
