@@ -29,10 +29,10 @@ Every fleet runs twice, its payload side on the compiled path (the friction, the
 kicks and the robots' kick rates and end-effector states in C, ``robot/csrc/fk_payload.c``) and
 on the Python one (the reference, same bits: the two runs must end in the same state), the
 robots' own steps compiled in both. ``payload + pins = tick - robot steps (in situ)`` is the
-payload world's overhead; the target is that it stays under 25 % of a recorded run's tick. The measurements are interleaved: every round times each
-kind once for each fleet, in an order that rotates from round to round, so a burst of load on
-the machine hits all kinds alike; the table shows medians over the rounds of the per-round
-medians.
+payload world's overhead; the target is that it stays under 25 % of a recorded run's tick. The
+measurements are interleaved: every round times each kind once for each fleet, in an order
+that rotates from round to round, so a burst of load on the machine hits all kinds alike; the
+table shows medians over the rounds of the per-round medians.
 
     python bench/payload.py [--rounds 10] [--ticks 1000] [--profile]
 """
