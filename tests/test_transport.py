@@ -145,34 +145,64 @@ def strategy_run(tmp_path, left, right, name):
     return run_metrics(tmp_path, d, name)
 
 
+PIN_K = 5.0e4  # N/m, the pins' default stiffness
+KP, KF = 100.0, 0.2  # the beam's gains
+
+
 def test_strategies_differ_where_the_robots_disagree(tmp_path):
-    """A 1 cm grasp error of the left robot: motion control squeezes the beam through the
-    stiff pins; equal_share's force feedback yields; a compliant follower yields further."""
+    """A 1 cm grasp error of the left robot (its anchor at -0.71 m, believed at -0.70) while
+    the beam cruises (no friction, no acceleration): the internal force each strategy leaves,
+    against its statics. Two equal and opposite pin forces ``f`` along the beam have the
+    internal norm ``sqrt(2) f``.
+
+    - motion: each end-effector holds its believed anchor (the decoupling law cancels the
+      measured force), so the two pins in series take the whole 1 cm: ``f = k 0.01 / 2``
+      (250 N, 354 N internal). With the pins' damping (100 N s/m) the run shows 258 N per pin,
+      not 250: the damper acts on the velocities of the coupling's half kicks (an artefact of
+      the time stepping, proportional to the damping; it is zero without damping, which this
+      prediction checks).
+    - equal_share: at rest on the cruise ``k_p e + k_f (F_d + F) = 0``: each end-effector is a
+      ``k_p / k_f = 500 N/m`` spring on its target, in series with its pin: ``f = 0.01 /
+      (2 (k_f / k_p + 1 / k))`` (2.475 N, 3.50 N internal).
+    - leader/follower: the follower's admittance ``damping xd = F`` at 0.3 m/s drags with
+      ``2 x 0.3 = 0.6 N`` that the leader pulls (0.85 N internal); the grasp error is the
+      follower's, which follows no plan.
+    """
     late = slice(2000, None)
-    _, _, mo = strategy_run(tmp_path, {"kind": "motion"}, {"kind": "motion"}, "motion")
+    d = beam(**GRASP_ERROR)
+    for r in d["robots"]:
+        r["strategy"] = {"kind": "motion"}
+        r["pin"] = {"stiffness": PIN_K, "damping": 0.0}
+    _, _, mo = run_metrics(tmp_path, d, "motion")
     _, _, eq = strategy_run(tmp_path, {"kind": "equal_share"}, {"kind": "equal_share"}, "eq")
     # the follower (rear) drags with its admittance damping: a tension D v along the beam
     _, _, lf = strategy_run(tmp_path, {"kind": "leader_follower", "role": "follower",
                                        "damping": 2.0},
                             {"kind": "leader_follower", "role": "leader"}, "lf")
-    i_mo = float(np.sqrt(np.mean(mo.internal_norm[late] ** 2)))
-    i_eq = float(np.sqrt(np.mean(eq.internal_norm[late] ** 2)))
-    i_lf = float(np.sqrt(np.mean(lf.internal_norm[late] ** 2)))
-    # figures (pins 5e4 N/m, kp = 100, kf = 0.2): motion ~ 700 N; equal_share ~ 3.5 N (the
-    # force feedback is a 500 N/m spring against 1 cm); leader/follower ~ 0.85 N (the drag
-    # 2 N s/m x 0.3 m/s, as tension)
-    assert i_mo > 100.0
-    assert i_eq < i_mo / 20
-    assert i_lf < i_eq / 2
+    gap = 0.01
+    want = {"motion": PIN_K * gap / 2, "equal_share": gap / (2 * (KF / KP + 1 / PIN_K)),
+            "leader_follower": 2.0 * 0.3}
+    for name, tm in (("motion", mo), ("equal_share", eq), ("leader_follower", lf)):
+        i_rms = float(np.sqrt(np.mean(tm.internal_norm[late] ** 2)))
+        assert i_rms == pytest.approx(math.sqrt(2) * want[name], rel=2e-3), name
+        # squeezed (motion, equal_share: the beam is 1 cm longer than the grasp) or stretched
+        sign = -1.0 if name == "leader_follower" else 1.0
+        assert (sign * tm.internal[late, 0, 0] > 0).all()
+        assert (sign * tm.internal[late, 1, 0] < 0).all()
 
 
 def test_squeeze_tracks_its_internal_force_setpoint(tmp_path):
+    """The setpoint (20 N) less what the pins' compliance takes: each end-effector yields as a
+    ``k_p / k_f`` spring in series with its pin, so ``f = F_d / (1 + k_p / (k_f k))``: 1 %
+    below the setpoint here (the docs' "within 1 %")."""
     d = beam(duration=5.0)
     for r in d["robots"]:
         r["strategy"] = {"kind": "squeeze", "internal_force": 20.0, "ramp": 2.0}
     _, _, tm = run_metrics(tmp_path, d)
     steady = tm.t > 3.0
-    np.testing.assert_allclose(tm.internal_norm[steady], 20.0, rtol=0.05)
+    want = 20.0 / (1 + KP / (KF * PIN_K))
+    np.testing.assert_allclose(tm.internal_norm[steady], want, rtol=1e-3)
+    assert np.abs(tm.internal_norm[steady] / 20.0 - 1).max() <= 0.01
     # it squeezes: the forces point inward, toward the other end
     assert (tm.internal[steady, 0, 0] > 0).all() and (tm.internal[steady, 1, 0] < 0).all()
 
