@@ -1,7 +1,7 @@
 # Two robots carry a beam along a straight line, each holding one end.
 name: beam-line
 description: >
-  A 1.6 m, 10 kg beam held at its ends by two WMMs standing on the same side, carried 3 m
+  A 1.6 m, 10 kg beam held at its ends by two WMMs standing on the same side, carried 3.45 m
   along x at 0.3 m/s (1 s smooth start). Both share the load equally (equal_share).
 duration: 12.0
 time:

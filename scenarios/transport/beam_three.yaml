@@ -3,7 +3,7 @@ name: beam-three
 description: >
   A 2.4 m, 15 kg beam on a floor with friction (mu 0.1), held by three WMMs at its ends and
   its middle (an along formation on its axis, 0.1 m inside each end), each base placed
-  automatically facing the direction of travel; carried 2.4 m along x at 0.3 m/s (1 s smooth
+  automatically facing the direction of travel; carried 2.85 m along x at 0.3 m/s (1 s smooth
   start). equal_share for every robot.
 duration: 10.0
 metrics: {settle_time: 2.0}

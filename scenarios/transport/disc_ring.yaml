@@ -3,7 +3,7 @@ name: disc-ring
 description: >
   A 1.2 m, 15 kg disc on a floor with friction (mu 0.1), held by five WMMs at evenly spaced
   anchors 0.1 m inside its rim (a ring formation), each base placed automatically facing the
-  direction of travel; carried 2.4 m along x at 0.3 m/s (1 s smooth start). equal_share for
+  direction of travel; carried 2.85 m along x at 0.3 m/s (1 s smooth start). equal_share for
   every robot.
 duration: 10.0
 metrics: {settle_time: 2.0}

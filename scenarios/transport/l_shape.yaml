@@ -3,7 +3,7 @@ name: l-shape
 description: >
   A 12 kg L (a 1.6 m bar with a 0.8 m leg at its right end), its centre of mass where the
   pieces' areas put it, on a floor with friction (mu 0.2) uniform over the L; held at both
-  ends of the bar and at the tip of the leg, carried 2.4 m along x at 0.3 m/s by equal_share.
+  ends of the bar and at the tip of the leg, carried 2.78 m along x at 0.3 m/s by equal_share.
   The friction acts at the L's area centroid, off the anchors' centroid, so the three robots
   share the load unequally.
 duration: 10.0
