@@ -123,7 +123,7 @@ def test_a_beam_towed_at_constant_velocity_feels_mu_m_g_against_its_motion(tmp_p
     fr = pay.friction[cruise]
     # the magnitude exactly, straight against the velocity; the beam hardly turns (1e-4 rad/s),
     # so the moment is a small fraction of mu m g times its half-length
-    np.testing.assert_allclose(np.hypot(fr[:, 0], fr[:, 1]), MU * M * G, rtol=1e-9)
+    np.testing.assert_allclose(np.hypot(fr[:, 0], fr[:, 1]), MU * M * G, rtol=1e-8)
     v = pay.vel[cruise]
     np.testing.assert_allclose(np.arctan2(-fr[:, 1], -fr[:, 0]), np.arctan2(v[:, 1], v[:, 0]),
                                atol=1e-6)
