@@ -6,15 +6,19 @@ Not a test. Three parts (``--part``; all by default):
 ``draw``  The per-frame update cost of the scene with 16 robots (one wall, so every arrow kind
           is drawn): a 16-robot run is recorded, replayed at 1x with the draw loop at 30 fps
           and one websocket client draining every message viser sends (what a browser tab
-          costs the server, without the rendering), and timed frame by frame. Then the same
-          for the live view, fed 60 telemetry samples per second on the in-memory bus.
+          costs the server, without the rendering), and timed frame by frame; and the same
+          for the live view, fed 60 telemetry samples per second on the in-memory bus. The two
+          take turns in ``--repeats`` rounds (the order rotating); each figure is the median
+          over the rounds of the round's own figure (frames/s, per-frame median, p95, max).
 ``browser`` The same replay with a real headless chromium connected (software WebGL): the
-          frames the page itself renders per second (a browser on a GPU does better).
+          frames the page itself renders per second (a browser on a GPU does better), the
+          median of ``--repeats`` measurements.
 ``world`` ``fleet run`` of the 16-robot scenario with its viewer against ``--headless``, in
           the same command line otherwise: the world's real-time factor in each (median of
-          ``--repeats`` interleaved pairs), and the cost of the viewer in per cent.
+          ``--repeats`` interleaved pairs, which of the two runs first alternating), and the
+          cost of the viewer in per cent.
 
-    python bench/viewer.py [--part draw|browser|world] [--robots 16]
+    python bench/viewer.py [--part draw|browser|world] [--robots 16] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -30,9 +34,12 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
+# Run as a script, bench/ comes first on sys.path, and bench/payload.py would shadow the
+# payload package: the project root instead.
+sys.path[:] = [str(ROOT)] + [p for p in sys.path if Path(p or ".").resolve() != ROOT / "bench"]
+
+import numpy as np  # noqa: E402 - after the sys.path fix above
 
 
 def scenario_yaml(n: int, duration: float, mode: str | None = None) -> str:
@@ -67,8 +74,10 @@ class DrainClient:
         import msgspec
         import viser
         from websockets.sync.client import connect
+        from websockets.typing import Subprotocol
 
-        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"],
+        self.ws = connect(f"ws://127.0.0.1:{port}",
+                          subprotocols=[Subprotocol(f"viser-v{viser.__version__}")],
                           max_size=None, compression=None)
         # viser counts a client as connected once it reports its camera, as a page does
         self.ws.send(msgspec.msgpack.encode({
@@ -133,17 +142,11 @@ def record(n: int, duration: float, out: Path) -> Path:
     return out
 
 
-def part_draw(n: int, seconds: float, run_dir: Path) -> dict:
-    from fleet.recording import load
-    from fleet.runtime.bus import Keys, MemoryBus, MemoryNetwork
-    from fleet.runtime.messages import RobotTelemetry, Telemetry
-    from fleet.scenario import loads
-    from web.live import LiveViewer
+def draw_replay(rec, seconds: float) -> dict:
+    """One measurement of the replay's draw loop, playing at 1x."""
     from web.replay import ReplayViewer
     from web.server import start_server
 
-    rec = load(run_dir)
-    out = {}
     server = start_server(0)
     viewer = ReplayViewer(server, rec)
     client = DrainClient(server.get_port())
@@ -153,12 +156,21 @@ def part_draw(n: int, seconds: float, run_dir: Path) -> dict:
         viewer.play()
         res = _timed_draws(viewer, seconds)
         res["MB_per_s"] = client.bytes / seconds / 1e6
-        out["replay"] = res
+        return res
     finally:
         client.close()
         viewer.stop()
 
-    # live: a fake world publishes 60 telemetry samples per second from the recording
+
+def draw_live(rec, n: int, seconds: float) -> dict:
+    """One measurement of the live view's draw loop, a fake world publishing 60 telemetry
+    samples per second from the recording."""
+    from fleet.runtime.bus import Keys, MemoryBus, MemoryNetwork
+    from fleet.runtime.messages import RobotTelemetry, Telemetry
+    from fleet.scenario import loads
+    from web.live import LiveViewer
+    from web.server import start_server
+
     sc = loads(scenario_yaml(n, 2.0))
     net = MemoryNetwork()
     world = MemoryBus(net)
@@ -190,16 +202,44 @@ def part_draw(n: int, seconds: float, run_dir: Path) -> dict:
         res = _timed_draws(viewer, seconds)
         res["MB_per_s"] = client.bytes / seconds / 1e6
         res["telemetry_ms_median"] = float(np.median(decode_cost) * 1e3)
-        out["live"] = res
+        return res
     finally:
         stop.set()
         pub.join()
         client.close()
         viewer.stop()
+
+
+def _medians(rounds: list[dict]) -> dict:
+    """Each figure's median over the rounds, and the rounds themselves."""
+    out: dict = {k: statistics.median(r[k] for r in rounds) for k in rounds[0]}
+    out["rounds"] = rounds
     return out
 
 
-def part_browser(seconds: float, run_dir: Path) -> dict:
+def part_draw(n: int, seconds: float, run_dir: Path, repeats: int) -> dict:
+    from fleet.recording import load
+
+    rec = load(run_dir)
+    kinds = {"replay": lambda: draw_replay(rec, seconds),
+             "live": lambda: draw_live(rec, n, seconds)}
+    names = list(kinds)
+    rounds: dict[str, list[dict]] = {k: [] for k in names}
+    for r in range(repeats):
+        for kind in names[r % 2:] + names[: r % 2]:  # interleaved, the order rotating
+            rounds[kind].append(kinds[kind]())
+    return {k: _medians(v) for k, v in rounds.items()}
+
+
+def part_browser(seconds: float, run_dir: Path, repeats: int = 1) -> dict:
+    """The page's own frame rate, the median of ``repeats`` measurements."""
+    rounds = [_browser_once(seconds, run_dir) for _ in range(repeats)]
+    if "skipped" in rounds[0]:
+        return rounds[0]
+    return _medians(rounds)
+
+
+def _browser_once(seconds: float, run_dir: Path) -> dict:
     from fleet.recording import load
     from web._browser import Browser, chromium_missing
     from web.replay import ReplayViewer
@@ -209,7 +249,8 @@ def part_browser(seconds: float, run_dir: Path) -> dict:
     if why:
         return {"skipped": why}
     server = start_server(0)
-    viewer = ReplayViewer(server, load(run_dir)).start()
+    viewer = ReplayViewer(server, load(run_dir))
+    viewer.start()
     browser = Browser(1280, 800)
     ms = int(seconds * 1000)
     js = ("() => new Promise(r => { let n = 0; const t0 = performance.now(); function f() "
@@ -258,6 +299,7 @@ def _fleet_run(args: list[str], out: Path, tag: str, watch: bool = False
            "--run-id", tag]
     p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, start_new_session=True)
+    assert p.stdout is not None and p.stderr is not None
     client = None
     cpu = {"viewer": 0.0, "run": 0.0}
     try:
@@ -288,15 +330,25 @@ def _fleet_run(args: list[str], out: Path, tag: str, watch: bool = False
 
 
 def part_world(n: int, duration: float, repeats: int, mode: str | None) -> dict:
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
         sc = tmp / "scenario.yaml"
         sc.write_text(scenario_yaml(n, duration, mode))
         headless, viewer, ratios, shares = [], [], [], []
         for k in range(repeats):  # interleaved pairs, so that a slow spell hits both alike
-            h, _ = _fleet_run([str(sc), "--headless"], tmp / f"h{k}", f"benchh{k}")
-            v, cpu = _fleet_run([str(sc), "--port", "0"], tmp / f"v{k}", f"benchv{k}",
-                                watch=True)
+            def headless_run(k: int = k) -> tuple[float, dict[str, float]]:
+                return _fleet_run([str(sc), "--headless"], tmp / f"h{k}", f"benchh{k}")
+
+            def viewer_run(k: int = k) -> tuple[float, dict[str, float]]:
+                return _fleet_run([str(sc), "--port", "0"], tmp / f"v{k}", f"benchv{k}",
+                                  watch=True)
+
+            if k % 2 == 0:  # which runs first alternates
+                h, _ = headless_run()
+                v, cpu = viewer_run()
+            else:
+                v, cpu = viewer_run()
+                h, _ = headless_run()
             headless.append(h)
             viewer.append(v)
             ratios.append(v / h)
@@ -314,19 +366,19 @@ def main() -> int:
     p.add_argument("--robots", type=int, default=16)
     p.add_argument("--seconds", type=float, default=10.0, help="of drawing, per measurement")
     p.add_argument("--duration", type=float, default=4.0, help="simulated s of the world runs")
-    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=3, help="rounds of each part")
     p.add_argument("--mode", default="lockstep",
                    help="time mode of the world runs (the live view needs a distributed one)")
     args = p.parse_args()
     results: dict = {"robots": args.robots, "cpus": os.cpu_count()}
     with tempfile.TemporaryDirectory() as tmp:
-        run_dir = None
+        run_dir = Path(tmp) / "run"
         if args.part in ("draw", "browser", "all"):
-            run_dir = record(args.robots, 3.0, Path(tmp) / "run")
+            record(args.robots, 3.0, run_dir)
         if args.part in ("draw", "all"):
-            results["draw"] = part_draw(args.robots, args.seconds, run_dir)
+            results["draw"] = part_draw(args.robots, args.seconds, run_dir, args.repeats)
         if args.part in ("browser", "all"):
-            results["browser"] = part_browser(args.seconds, run_dir)
+            results["browser"] = part_browser(args.seconds, run_dir, args.repeats)
     if args.part in ("world", "all"):
         results["world"] = part_world(args.robots, args.duration, args.repeats, args.mode)
     print(json.dumps(results, indent=2))
