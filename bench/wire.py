@@ -8,9 +8,10 @@ hot loops did before: the message's ``struct`` called inline with the field slic
 by hand (``v[3:10]``, ...), for the same layout. The generic codec (``encode`` and ``decode``
 through the dataclass) is shown for scale.
 
-Each number is the best of ``--repeat`` rounds of ``--number`` calls (the best is the least
-disturbed by other load on the machine; the three forms of a case take turns in every round),
-in ns per call.
+Each number is the median over ``--repeat`` rounds of ``--number`` calls, in ns per call; the
+three forms of a case take turns in every round, the order rotating from round to round (so a
+burst of load on the machine hits them alike), and the ratio is the median of the rounds'
+ratios.
 
     python bench/wire.py [--number 200000] [--repeat 9]
 """
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import platform
+import statistics
 import sys
 import timeit
 from pathlib import Path
@@ -62,15 +64,16 @@ CASES = [
 ]
 
 
-def ns_per_call(stmts: list[str], number: int, repeat: int) -> list[float]:
-    """Best time per call (ns) of each statement, the statements timed in turn in every round
-    (so a burst of load on the machine hits them alike)."""
+def ns_per_call(stmts: list[str], number: int, repeat: int) -> list[list[float]]:
+    """Time per call (ns) of each statement in each round, the statements timed in turn in
+    every round, the order rotating (so a burst of load on the machine hits them alike)."""
     timers = [timeit.Timer(s, globals=ENV) for s in stmts]
-    best = [float("inf")] * len(stmts)
-    for _ in range(repeat):
-        for i, t in enumerate(timers):
-            best[i] = min(best[i], t.timeit(number))
-    return [b / number * 1e9 for b in best]
+    rounds: list[list[float]] = [[] for _ in stmts]
+    n = len(stmts)
+    for r in range(repeat):
+        for i in [(r + j) % n for j in range(n)]:
+            rounds[i].append(timers[i].timeit(number) / number * 1e9)
+    return rounds
 
 
 def main() -> int:
@@ -84,12 +87,14 @@ def main() -> int:
         exec(base, a)
         exec(fast, b)
         assert a["r"] == b["r"], (a["r"], b["r"])
-    print(f"python {platform.python_version()}, {platform.machine()}; ns per call, best of "
-          f"{args.repeat} x {args.number}")
+    print(f"python {platform.python_version()}, {platform.machine()}; ns per call, median of "
+          f"{args.repeat} interleaved rounds x {args.number}")
     print(f"{'':16} {'hand-indexed':>13} {'generated':>10} {'ratio':>6} {'generic':>8}")
     for what, base, fast, generic in CASES:
-        tb, tf, tg = ns_per_call([base, fast, generic], args.number, args.repeat)
-        print(f"{what:16} {tb:13.0f} {tf:10.0f} {tf / tb:6.2f} {tg:8.0f}")
+        rb, rf, rg = ns_per_call([base, fast, generic], args.number, args.repeat)
+        ratio = statistics.median(f / b for f, b in zip(rf, rb))
+        tb, tf, tg = (statistics.median(x) for x in (rb, rf, rg))
+        print(f"{what:16} {tb:13.0f} {tf:10.0f} {ratio:6.2f} {tg:8.0f}")
     return 0
 
 
