@@ -4,7 +4,7 @@
 name: strategy-squeeze
 description: >
   A 1.6 m, 12 kg beam on a floor with friction (mu 0.1), held at its ends by two WMMs, carried
-  2.4 m along x at 0.3 m/s (1 s smooth start, the robots tow it from the -y side). equal_share plus a 20 N grip (internal force), ramped over 2 s.
+  2.55 m along x at 0.3 m/s (1 s smooth start, the robots tow it from the -y side). equal_share plus a 20 N grip (internal force), ramped over 2 s.
 duration: 9.0
 metrics: {settle_time: 2.0}
 payload:
