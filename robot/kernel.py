@@ -32,7 +32,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["ENV", "mode", "available", "status", "PlantKernel", "ControllerKernel",
-           "PlantBatch", "ControllerBatch", "step_batch", "control_batch", "pack_reference",
+           "PlantBatch", "ControllerBatch", "PlantArrays", "ControllerArrays", "step_batch",
+           "control_batch", "pack_reference",
            "REF_SIZE", "OUT_SIZE"]
 
 ENV = "FLEET_KERNEL"
@@ -300,6 +301,123 @@ class ControllerBatch:
         v = np.zeros((n, 4))
         v[:, :2] = out[:, 6:8]
         return out[:, :4].copy(), out[:, 4:6].copy(), v, out[:, 8] != 0.0
+
+
+class PlantArrays:
+    """A :class:`PlantBatch` bound to arrays of its own, stepped in place: the state ``q``
+    (n, 7), ``z`` (n, 4), the motor torques ``tau`` (n, 4, N m) and the end-effector force
+    ``F`` (n, 2, N, world frame) are preallocated, and the C's pointers to them made once, so
+    a call costs one C call and no array set-up. Robot for robot the same bits as
+    :meth:`PlantBatch.step` (the plants without a kernel and the calls the C reports are
+    stepped by their Python path)."""
+
+    def __init__(self, plants: Sequence) -> None:
+        self.batch = b = PlantBatch(plants)
+        n = len(b.plants)
+        self.q, self.z = np.zeros((n, 7)), np.zeros((n, 4))
+        self.tau, self.F = np.zeros((n, 4)), np.zeros((n, 2))
+        self._qo, self._zo = np.zeros((n, 7)), np.zeros((n, 4))
+        self._call = None
+        if b._c:
+            ffi, lib = b._ffi, b._lib
+            whole = len(b._c) == n
+            # robots with a kernel are stepped from the whole arrays when they are all of
+            # them; else from compact copies of their rows (a bank mixing both is rare)
+            m = len(b._c)
+            sub = None if whole else (np.zeros((m, 7)), np.zeros((m, 4)), np.zeros((m, 4)),
+                                      np.zeros((m, 2)), np.zeros((m, 7)), np.zeros((m, 4)))
+            self._sub = sub
+            arrays = (self.q, self.z, self.tau, self.F, self._qo, self._zo) if sub is None \
+                else sub
+            ptrs = [ffi.from_buffer("double[]", a) for a in arrays]
+            self._ptrs = ptrs  # kept alive with the arrays
+            step, plants_c, flags = lib.fk_step_batch, b._ptrs, b._flags
+
+            def call(t0: float, dt: float, substeps: int) -> int:
+                return step(m, plants_c, t0, dt, substeps, *ptrs, flags)
+
+            self._call = call
+
+    def step(self, t0: float, dt: float, substeps: int = 1) -> None:
+        """``substeps`` RK4 steps of ``dt`` (s) from ``t0`` (s) of every robot, from and into
+        :attr:`q`, :attr:`z`, with :attr:`tau` and :attr:`F` held."""
+        b = self.batch
+        q, z, qo, zo = self.q, self.z, self._qo, self._zo
+        python = b._py
+        if self._call is not None:
+            sub = self._sub
+            if sub is not None:
+                idx = b._idx
+                sub[0][:], sub[1][:], sub[2][:], sub[3][:] = q[idx], z[idx], self.tau[idx], \
+                    self.F[idx]
+            if self._call(t0, dt, substeps):
+                python = python + [i for j, i in enumerate(b._c) if b._flags[j]]
+            if sub is not None:
+                qo[b._idx], zo[b._idx] = sub[4], sub[5]
+        for i in python:
+            plant, qi, zi = b.plants[i], q[i].tolist(), z[i].tolist()
+            ti, Fi = self.tau[i].tolist(), (float(self.F[i, 0]), float(self.F[i, 1]))
+            for k in range(substeps):
+                qi, zi = plant._step_python(t0 if k == 0 else t0 + k * dt, qi, zi, ti, dt, Fi)
+            qo[i], zo[i] = qi, zi
+        q[:] = qo
+        z[:] = zo
+
+
+class ControllerArrays:
+    """A :class:`ControllerBatch` bound to arrays of its own: the readings ``q`` (n, 7),
+    ``z`` (n, 4), ``F`` (n, 2, N, on the robot), the references ``ref`` (n, 13, as
+    :func:`pack_reference`) in, and ``out`` (n, 9: ``tau_m`` (4, N m), ``u`` (2), ``v_R``,
+    ``v_L``, saturated as 0 or 1) out; the C's pointers are made once. Robot for robot the
+    same bits as :meth:`ControllerBatch.compute`."""
+
+    def __init__(self, controllers: Sequence) -> None:
+        self.batch = b = ControllerBatch(controllers)
+        n = len(b.controllers)
+        self.q, self.z = np.zeros((n, 7)), np.zeros((n, 4))
+        self.ref, self.F = np.zeros((n, REF_SIZE)), np.zeros((n, 2))
+        self.out = np.zeros((n, OUT_SIZE))
+        self._call = None
+        if b._c:
+            ffi, lib = b._ffi, b._lib
+            m = len(b._c)
+            whole = m == n
+            csub = None if whole else (np.zeros((m, 7)), np.zeros((m, 4)),
+                                       np.zeros((m, REF_SIZE)), np.zeros((m, 2)),
+                                       np.zeros((m, OUT_SIZE)))
+            self._sub = csub
+            arrays = (self.q, self.z, self.ref, self.F, self.out) if csub is None else csub
+            ptrs = [ffi.from_buffer("double[]", a) for a in arrays]
+            self._ptrs = ptrs
+            control, ctrls, flags = lib.fk_control_batch, b._ptrs, b._flags
+
+            def call(t: float) -> int:
+                return control(m, ctrls, t, *ptrs, flags)
+
+            self._call = call
+
+    def compute(self, t: float) -> None:
+        """Every robot's law at time ``t`` (s) from :attr:`q`, :attr:`z`, :attr:`ref`,
+        :attr:`F` into :attr:`out` (a Python path that raises raises here, the rows of the
+        other robots then undefined)."""
+        b = self.batch
+        q, z, ref, F, out = self.q, self.z, self.ref, self.F, self.out
+        python = b._py
+        if self._call is not None:
+            sub = self._sub
+            if sub is not None:
+                idx = b._idx
+                sub[0][:], sub[1][:], sub[2][:], sub[3][:] = q[idx], z[idx], ref[idx], F[idx]
+            if self._call(t):
+                python = python + [i for j, i in enumerate(b._c) if b._flags[j]]
+            if sub is not None:
+                out[b._idx] = sub[4]
+        for i in python:
+            o = b.controllers[i]._compute_packed(t, q[i].tolist(), z[i].tolist(),
+                                                 ref[i].tolist(),
+                                                 (float(F[i, 0]), float(F[i, 1])))
+            out[i, :8] = (*o.tau_m, *o.u, o.v[0], o.v[1])
+            out[i, 8] = float(o.saturated)
 
 
 def step_batch(plants: Sequence, t0: float, q, z, tau_m, dt: float, F=None,

@@ -43,11 +43,16 @@ class Path:
         raise NotImplementedError
 
     def unicycle(self, t: float) -> Unicycle:
+        return Unicycle(*self.unicycle_values(t))
+
+    def unicycle_values(self, t: float) -> tuple[float, float, float, float, float]:
+        """:meth:`unicycle`'s ``x, y, phi, v, w`` as a tuple (what a batch packs, without
+        making the frozen :class:`Unicycle`)."""
         (x, y), (vx, vy), (ax, ay) = self.sample(t)
         v2 = vx * vx + vy * vy
         if v2 < 1e-18:
-            return Unicycle(x, y, self.heading0, 0.0, 0.0)
-        return Unicycle(x, y, math.atan2(vy, vx), math.sqrt(v2), (vx * ay - vy * ax) / v2)
+            return (x, y, self.heading0, 0.0, 0.0)
+        return (x, y, math.atan2(vy, vx), math.sqrt(v2), (vx * ay - vy * ax) / v2)
 
 
 @TRAJECTORIES.register("hold")

@@ -8,19 +8,22 @@ bank call for all of them (a step, the end-effector states, the pin kick rates
 ``H^-1 J^T F``, the axle midpoints, the wall and disturbance forces), so a batched or compiled
 kernel that steps all robots at once can replace this class behind the same methods.
 
-The steps go through the kernel's batch entry point (:class:`robot.kernel.PlantBatch`: one C
-call for all robots and all physics steps of a control period when nothing is coupled, one per
-physics step otherwise); robot for robot it is what each plant's own
-:meth:`~robot.plant.Plant.step_lists` gives, bit for bit (plants without a compiled kernel are
-stepped by their Python path inside the batch). ``batch=False`` steps robot by robot through
-``step_lists``, the reference the batched path is tested against. By default (``batch=None``)
-a bank of :data:`BATCH_FROM` robots or more is batched: the state lives in lists (what every
-other part reads), and moving it into arrays and back costs about what the batch saves (measured
-in a world's ``advance``: 3 robots 3.0 us per robot batched against 1.65 robot by robot, 64
-robots 1.3 against 1.25).
+Two ways to hold the state, the same bits either way:
 
-The state lists are never changed in place: every step or kick puts new lists in their slots,
-so a list handed out (a reading, a :class:`BankState`) keeps its values.
+- batched (``batch=True``): the state lives in arrays (``q_array`` (n, 7), ``zd_array``
+  (n, 4), those of a :class:`robot.kernel.PlantArrays`), stepped in place by one C call for
+  all robots and all physics steps of a control period when nothing is coupled (one per
+  physics step otherwise); the lists ``q`` and ``zd`` are made from the arrays when asked (once
+  per state: cached until the next step or kick). The batched in-process path of the world
+  loop reads and writes the arrays themselves (:meth:`advance_array`), so a tick converts
+  nothing per robot.
+- robot by robot (``batch=False``): lists, each plant's own
+  :meth:`~robot.plant.Plant.step_lists`, the reference the batched path is tested against.
+
+By default (``batch=None``) a bank of :data:`BATCH_FROM` robots or more is batched.
+
+The state lists are never changed in place: every step or kick makes new lists, so a list
+handed out (a reading, a :class:`BankState`) keeps its values.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robot.kernel import PlantBatch
+from robot.kernel import PlantArrays
 from robot.plant import EEForces, Plant, PlantState
 
 __all__ = ["BATCH_FROM", "BankState", "RobotBank"]
@@ -53,12 +56,12 @@ class BankState:
 
 
 class RobotBank:
-    """The plants of all robots and their states ``q``, ``zd`` (lists, robot order).
+    """The plants of all robots and their states ``q``, ``zd`` (robot order).
 
     ``q0``: every robot's initial extended coordinates; ``zd0``: its initial independent
-    velocities (default: at rest); ``batch``: step all robots in one kernel call, or robot by
-    robot through :meth:`Plant.step_lists` (same bits); None: batched from :data:`BATCH_FROM`
-    robots on.
+    velocities (default: at rest); ``batch``: the state in arrays, all robots stepped in one
+    kernel call, or in lists, robot by robot through :meth:`Plant.step_lists` (same bits);
+    None: batched from :data:`BATCH_FROM` robots on.
     """
 
     def __init__(self, plants: Sequence[Plant], q0: Sequence[Sequence[float]],
@@ -68,10 +71,11 @@ class RobotBank:
             raise ValueError(f"{len(plants)} plants need as many initial states, got "
                              f"{len(q0)} q and {len(zd0) if zd0 is not None else '-'} zd")
         self.plants = list(plants)
-        self.q: list[list[float]] = [[float(x) for x in q] for q in q0]
-        self.zd: list[list[float]] = ([[float(x) for x in z] for z in zd0] if zd0 is not None
-                                      else [list(_REST) for _ in plants])
+        q = [[float(x) for x in q] for q in q0]
+        zd = ([[float(x) for x in z] for z in zd0] if zd0 is not None
+              else [list(_REST) for _ in plants])
         self._env = [bool(p.walls or p.disturbances) for p in self.plants]
+        self.any_env = any(self._env)
         # bound methods of the hot loops, looked up once (step_lists is looked up at every
         # call: bench/payload.py wraps it on the plants to capture the bank's calls)
         self._ee_state = [p.ee_state for p in self.plants]
@@ -79,13 +83,64 @@ class RobotBank:
         if batch is None:
             batch = len(self.plants) >= BATCH_FROM
         self.batched = bool(batch and self.plants)
+        self._q: list[list[float]] | None = q
+        self._zd: list[list[float]] | None = zd
+        self.arrays: PlantArrays | None = None
         if self.batched:
-            n = len(self.plants)
-            self._batch = PlantBatch(self.plants)
-            self._F0 = np.zeros((n, 2))  # no pin force inside a step (the coupling kicks)
+            self.arrays = PlantArrays(self.plants)
+            self.arrays.q[:] = q
+            self.arrays.z[:] = zd
 
     def __len__(self) -> int:
         return len(self.plants)
+
+    # ---------------------------------------------------------------- the state
+    @property
+    def q(self) -> list[list[float]]:
+        """Every robot's extended coordinates ``q`` (7), lists of floats, robot order."""
+        q = self._q
+        if q is None:
+            assert self.arrays is not None
+            q = self._q = self.arrays.q.tolist()
+        return q
+
+    @property
+    def zd(self) -> list[list[float]]:
+        """Every robot's independent velocities ``zd`` (4), lists of floats, robot order."""
+        zd = self._zd
+        if zd is None:
+            assert self.arrays is not None
+            zd = self._zd = self.arrays.z.tolist()
+        return zd
+
+    @property
+    def q_array(self) -> np.ndarray:
+        """The state ``q`` (n, 7) of a batched bank, itself (not a copy: read it before the
+        next step, change it only through the bank)."""
+        assert self.arrays is not None, "a bank robot by robot has no state arrays"
+        return self.arrays.q
+
+    @property
+    def zd_array(self) -> np.ndarray:
+        """The state ``zd`` (n, 4) of a batched bank, itself (as :attr:`q_array`)."""
+        assert self.arrays is not None, "a bank robot by robot has no state arrays"
+        return self.arrays.z
+
+    def _set(self, q: list[list[float]] | None, zd: list[list[float]] | None) -> None:
+        """New state lists (None: unchanged), into the arrays when batched."""
+        a = self.arrays
+        if a is None:
+            if q is not None:
+                self._q = q
+            if zd is not None:
+                self._zd = zd
+            return
+        if q is not None:
+            a.q[:] = q
+            self._q = None
+        if zd is not None:
+            a.z[:] = zd
+            self._zd = None
 
     # ---------------------------------------------------------------- stepping
     def step(self, t0: float, taus: Sequence[Tau], h: float) -> None:
@@ -93,20 +148,32 @@ class RobotBank:
         torques ``taus[i]`` (N m) held, no pin force (:meth:`Plant.step_lists`)."""
         self.advance(t0, taus, h, 1)
 
-    def advance(self, t0: float, taus: Sequence[Tau], h: float, steps: int) -> None:
+    def advance(self, t0: float, taus: Sequence[Tau] | np.ndarray, h: float, steps: int
+                ) -> None:
         """``steps`` RK4 steps of ``h`` (s) from ``t0`` (s) (the k-th at ``t0 + k h``), motor
         torques held, no pin force: in one kernel call when batched."""
-        if self.batched:
-            qa, za = self._batch.step(t0, np.array(self.q), np.array(self.zd), np.array(taus),
-                                      h, self._F0, steps)
-            self.q[:] = qa.tolist()
-            self.zd[:] = za.tolist()
+        a = self.arrays
+        if a is not None:
+            a.tau[:] = taus
+            a.step(t0, h, steps)
+            self._q = self._zd = None
             return
-        q, zd = self.q, self.zd
+        q, zd = list(self.q), list(self.zd)
         for k in range(steps):
             t = t0 + k * h
             for i, (plant, tau) in enumerate(zip(self.plants, taus)):
                 q[i], zd[i] = plant.step_lists(t, q[i], zd[i], tau, h)
+        self._q, self._zd = q, zd
+
+    def advance_array(self, t0: float, taus: np.ndarray, h: float, steps: int) -> None:
+        """:meth:`advance` of a batched bank with the torques as an array (n, 4, N m), which
+        may be the bank's own :attr:`robot.kernel.PlantArrays.tau`."""
+        a = self.arrays
+        assert a is not None
+        if taus is not a.tau:
+            a.tau[:] = taus
+        a.step(t0, h, steps)
+        self._q = self._zd = None
 
     def kick_rates(self, forces: Sequence[Vec]) -> list[list[float]]:
         """Every robot's ``H^-1 J^T F`` (rate of ``zd``) under the end-effector force
@@ -116,8 +183,8 @@ class RobotBank:
 
     def kick(self, rates: Sequence[Sequence[float]], h: float) -> None:
         """``zd += h * rate`` for every robot (the configuration held)."""
-        self.zd[:] = [[z[0] + h * d[0], z[1] + h * d[1], z[2] + h * d[2], z[3] + h * d[3]]
-                      for z, d in zip(self.zd, rates)]
+        self._set(None, [[z[0] + h * d[0], z[1] + h * d[1], z[2] + h * d[2], z[3] + h * d[3]]
+                         for z, d in zip(self.zd, rates)])
 
     # ---------------------------------------------------------------- state
     def ee_states(self) -> tuple[list[Vec], list[Vec]]:
@@ -154,5 +221,4 @@ class RobotBank:
         if len(state.q) != len(self.plants):
             raise ValueError(f"a snapshot of {len(state.q)} robots, this bank has "
                              f"{len(self.plants)}")
-        self.q = [list(q) for q in state.q]
-        self.zd = [list(z) for z in state.zd]
+        self._set([list(q) for q in state.q], [list(z) for z in state.zd])

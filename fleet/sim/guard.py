@@ -10,14 +10,16 @@ that large, and the step after it would overflow. The loop then ends the run wit
 ``diverged`` event (robot, quantity, tick); the recording keeps every tick up to the last
 finite one.
 
-Cost: a comparison per value and tick (a few hundred nanoseconds per robot), nothing beside
-the physics of a period.
+Cost: a comparison per value and tick (a few hundred nanoseconds per robot; one array
+comparison for all robots of a batched bank), nothing beside the physics of a period.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from typing import Any
+
+import numpy as np
 
 __all__ = ["RUNAWAY", "DivergenceError", "Guard"]
 
@@ -60,16 +62,20 @@ class Guard:
             if x is not None:
                 raise DivergenceError(name, "tau", tick, x)
 
+    def torques_array(self, tick: int, taus: np.ndarray) -> None:
+        """:meth:`torques` of an array (n, 4): one check for all robots, and the robot by
+        robot one (which names the first culprit) only when it fails."""
+        if not (np.abs(taus) <= RUNAWAY).all():  # False for NaN too
+            self.torques(tick, taus.tolist())
+
     def state(self, tick: int, bank: Any, coupling: Any) -> None:
         """The state reached at the start of tick ``tick``: every robot's ``q`` and ``zd``,
         the coupling's pin forces (N) and the payload's pose."""
-        for name, q, zd in zip(self.names, bank.q, bank.zd):
-            x = _bad(q)
-            if x is not None:
-                raise DivergenceError(name, "q", tick, x)
-            x = _bad(zd)
-            if x is not None:
-                raise DivergenceError(name, "zd", tick, x)
+        arrays = getattr(bank, "arrays", None)
+        # a few robots: their lists (made for the next reading anyway); many: the arrays
+        if arrays is None or len(self.names) < 16 or not (
+                np.abs(arrays.q).max() <= RUNAWAY and np.abs(arrays.z).max() <= RUNAWAY):
+            self._robots(tick, bank)
         pins = getattr(coupling, "pins", None)
         if pins is not None:
             for name, f in zip(self.names, pins):
@@ -79,3 +85,12 @@ class Guard:
             x = _bad(coupling.payload.pose())
             if x is not None:
                 raise DivergenceError("payload", "payload.pose", tick, x)
+
+    def _robots(self, tick: int, bank: Any) -> None:
+        for name, q, zd in zip(self.names, bank.q, bank.zd):
+            x = _bad(q)
+            if x is not None:
+                raise DivergenceError(name, "q", tick, x)
+            x = _bad(zd)
+            if x is not None:
+                raise DivergenceError(name, "zd", tick, x)

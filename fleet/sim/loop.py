@@ -271,6 +271,12 @@ class WorldLoop:
         held: _HeldRow | None = None  # a tick's row waiting for its references (delay)
         chan = self.channel
         rows = RowDelay(chan.depth) if chan is not None else None
+        # the batched tick (fleet.sim.batch): controllers in process, each asked every tick
+        # with the true state, straight to the physics
+        batched = (getattr(link, "batched", False) and not self.delay and chan is None
+                   and not self.inject and world.sensors.noiseless and bool(world.names))
+        kept = False  # whether the newest good commands are the link's kept ones
+        blink: Any = link
         try:
             for k in range(world.n_ticks):
                 if self.monitor is not None:
@@ -284,16 +290,37 @@ class WorldLoop:
                         self.stop_reason = "request"
                 if self.stop_reason is not None:
                     break
-                readings = world.readings()
-                inj = self.inject
-                if inj:  # faults.inject: what the controllers see and who is asked
-                    inj.begin(k, self)
-                    sent, active = inj.readings(readings, self.active)
+                gathered = None
+                if batched and not self.faulted:
+                    # every robot asked and answering as computed: the batched tick, arrays
+                    # from the bank through the controllers to the record and the bank again
+                    if blink.compute(k, world.t, *world.true_arrays()):
+                        blink.keep()
+                        world.record_batch(rec, blink.tau_rows, blink.saturated, blink.ref)
+                        world.advance_array(blink.tau, checked=True)
+                        kept = True
+                        self._tail(k)
+                        continue
+                    # not regular (a fault, a bad command): this tick the general way, with
+                    # the answers computed; the newest good commands first as answers
+                    if kept:
+                        self.last.update(blink.kept_answers())
+                        kept = False
+                    readings = world.readings()
+                    active = self.active
+                    gathered = link.gather(k, active)
+                    inj = self.inject
                 else:
-                    sent, active = readings, self.active
-                if chan is not None:  # channel: the readings that arrive now, to whom
-                    sent, active = chan.deliver(k, sent, active)
-                link.send(k, sent, active)
+                    readings = world.readings()
+                    inj = self.inject
+                    if inj:  # faults.inject: what the controllers see and who is asked
+                        inj.begin(k, self)
+                        sent, active = inj.readings(readings, self.active)
+                    else:
+                        sent, active = readings, self.active
+                    if chan is not None:  # channel: the readings that arrive now, to whom
+                        sent, active = chan.deliver(k, sent, active)
+                    link.send(k, sent, active)
                 if self.delay:
                     if inj:
                         pending = inj.answers(pending, self.last)
@@ -319,7 +346,7 @@ class WorldLoop:
                     held = None
                     pending = {n: a for n, a in answers.items() if n not in self.faulted}
                 else:
-                    answers, faults = link.gather(k, active)
+                    answers, faults = gathered if gathered is not None else link.gather(k, active)
                     computed = answers
                     if chan is not None:  # channel: what the controllers computed, what arrives
                         computed, answers = chan.commands(k, k, answers)
@@ -340,14 +367,7 @@ class WorldLoop:
                         rows.fill(computed, self.references)
                         rows.release(k, rec)
                     world.advance(taus)
-                for kind, data in world.pop_events():
-                    rec.event(world.t, kind, **data)
-                if self.progress is not None:
-                    self.progress.update(world.t)
-                if self.pace is not None:
-                    self.pace(k + 1)
-                ends[k + 1] = time.perf_counter()
-                self.ticks_done = k + 1
+                self._tail(k)
             if rows is not None:
                 rows.flush(rec)
             if self.stop_reason is not None:
@@ -376,6 +396,18 @@ class WorldLoop:
                 self.progress.close(world.t)
         return outcome
 
+
+    def _tail(self, k: int) -> None:
+        """The end of tick ``k``: the physics' events, progress, pacing, the tick's time."""
+        world = self.world
+        for kind, data in world.pop_events():
+            self.rec.event(world.t, kind, **data)
+        if self.progress is not None:
+            self.progress.update(world.t)
+        if self.pace is not None:
+            self.pace(k + 1)
+        self.tick_ends[k + 1] = time.perf_counter()
+        self.ticks_done = k + 1
 
     def outcome_fields(self, outcome: str) -> dict[str, Any]:
         """What the summary says about how the run ended: ``outcome`` and, when it did not

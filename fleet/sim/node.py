@@ -3,7 +3,10 @@
 The same object serves every time mode: called directly in ``inprocess`` mode, behind the bus
 in the distributed modes. Each call returns the motor torques with the reference they track
 (:class:`NodeOutput`), which the world records: what the controller itself tracked, from its
-own model and state (a stateful strategy's included), not a copy recomputed elsewhere.
+own model and state (a stateful strategy's included), not a copy recomputed elsewhere. A
+node's :meth:`packed_reference` is the first half of its :meth:`command` (the reference, as
+the kernel takes it), for the in-process batch (:mod:`fleet.sim.batch`), which computes every
+robot's law in one call.
 """
 
 from __future__ import annotations
@@ -12,8 +15,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from robot.controller import ControlOutput, RedundancyController, Reference
+from robot.kernel import pack_reference
 from robot.plan import TaskPlan
 from robot.sharing import Strategy
+from robot.trajectory import Path
 
 __all__ = ["NodeOutput", "RobotNode", "TransportNode"]
 
@@ -59,6 +64,18 @@ class RobotNode:
         ref = self.plan.reference(t)
         return NodeOutput.of(self.controller.compute(t, q, zd, ref, F), ref)
 
+    def packed_reference(self, t: float, q: Sequence[float], zd: Sequence[float],
+                         F: tuple[float, float]) -> tuple[float, ...]:
+        """The reference :meth:`command` tracks for the reading at ``t``, as
+        :func:`robot.kernel.pack_reference` packs it (the plan's samples unpacked directly,
+        without making the :class:`Reference`)."""
+        plan = self.plan
+        if type(plan) is not TaskPlan or type(plan.base).unicycle is not Path.unicycle:
+            return pack_reference(plan.reference(t))
+        (a, b), (c, d), (e, f) = plan.ee.sample(t)
+        g, h = plan.force
+        return (a, b, c, d, e, f, g, h, *plan.base.unicycle_values(t))
+
 
 @dataclass
 class TransportNode:
@@ -77,3 +94,11 @@ class TransportNode:
         ee, ee_vel = self.controller.ee_state(q, zd)
         ref = self.strategy.reference(t, ee, ee_vel, F)
         return NodeOutput.of(self.controller.compute(t, q, zd, ref, F), ref)
+
+    def packed_reference(self, t: float, q: Sequence[float], zd: Sequence[float],
+                         F: tuple[float, float]) -> tuple[float, ...]:
+        """The reference :meth:`command` tracks for this reading, as
+        :func:`robot.kernel.pack_reference` packs it (a stateful strategy steps on: call it
+        once per reading, in place of :meth:`command`)."""
+        ee, ee_vel = self.controller.ee_state(q, zd)
+        return pack_reference(self.strategy.reference(t, ee, ee_vel, F))

@@ -47,10 +47,13 @@ def build_parts(scenario: Scenario, *, batch: bool | None = None) -> WorldParts:
     """The world's parts for ``scenario``: with a payload, the pin coupling and footprint
     collisions among its obstacles; without, the robots alone on their task plans. ``batch``:
     whether the robot bank steps all robots in one kernel call (else robot by robot; same
-    bits; None: :class:`fleet.sim.bank.RobotBank`'s default)."""
+    bits; None: batched without a payload, else :class:`fleet.sim.bank.RobotBank`'s
+    default)."""
     setup = scenario.setup
     walls = setup.walls
     names = setup.names
+    if batch is None and not setup.transport:
+        batch = True  # nothing coupled: a batch pays from one robot on (steps in one call)
     bank = RobotBank([r.plant(walls) for r in setup.robots], [r.q0 for r in setup.robots],
                      batch=batch)
     coupling: NoCoupling | PinCoupling

@@ -23,6 +23,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
+from fleet.sim.loop import STATUS_OK, STATUS_SATURATED
 from fleet.sim.sensors import TrueState
 
 __all__ = ["REFERENCE_FIELDS", "RecordLayout"]
@@ -74,6 +77,47 @@ class RecordLayout:
             fields.update(coupled[i])
             if x is not None:
                 fields.update(x)  # a field given here replaces the computed one, in its place
+            rec.robot_tick(name, t, fields)
+        for track, values in tracks.items():
+            rec.track_tick(track, t, values)
+
+    def write_batch(self, rec: Any, truth: TrueState, ee_states: tuple[list[Vec], list[Vec]],
+                    axles: Sequence[Vec], taus: Sequence[Sequence[float]],
+                    saturated: np.ndarray,
+                    refs: np.ndarray, coupled: Sequence[Mapping[str, Any]],
+                    tracks: Mapping[str, Mapping[str, Any]]) -> None:
+        """:meth:`write` of a tick where every robot applies the command its controller
+        computed from this tick's reading: torques ``taus`` (n rows of 4, N m), ``saturated``
+        (n,),
+        the references ``refs`` (n, 13, as :func:`robot.kernel.pack_reference`: ``x_d``,
+        ``xd_d``, ``xdd_d``, ``F_d``, base ``x, y, phi, v, w``). The same records as
+        :meth:`write` with the loop's ``extra`` of such a tick (``cmd_age`` 0, ``cmd_status``
+        OK or saturated, the references), field for field, in the same order."""
+        t = truth.t
+        ees, vels = ee_states
+        ok, sat = STATUS_OK, STATUS_SATURATED
+        for i, (name, q, zd, f, tau, s, r) in enumerate(zip(
+                self.names, truth.q, truth.zd, truth.forces, taus,
+                saturated.tolist(), refs.tolist())):
+            fields = {
+                "q": q,
+                "zd": zd,
+                "ee": ees[i],
+                "ee_vel": vels[i],
+                "ee_des": (r[0], r[1]),
+                "ee_vel_des": (r[2], r[3]),
+                "axle": axles[i],
+                "axle_des": (r[8], r[9]),
+                "tau": tau,
+                "F_meas": f.measured,
+                "F_dist": f.unmeasured,
+                "F_des": (r[6], r[7]),
+                "wall_force": [c for w in f.walls for c in w],
+                "wall_pen": f.penetration,
+            }
+            fields.update(coupled[i])
+            fields["cmd_age"] = 0.0
+            fields["cmd_status"] = sat if s else ok
             rec.robot_tick(name, t, fields)
         for track, values in tracks.items():
             rec.track_tick(track, t, values)

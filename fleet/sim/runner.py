@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fleet.scenario import Scenario
+from fleet.sim.batch import BatchLink
 from fleet.sim.loop import InProcessLink, Monitor, WorldLoop, finish_run
 from fleet.sim.node import RobotNode, TransportNode
 from fleet.sim.progress import Progress
@@ -49,11 +50,14 @@ def build_nodes(scenario: Scenario, names: Sequence[str] | None = None
 
 
 def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
-        monitor_for: Callable[[World], Monitor] | None = None) -> RunResult:
+        monitor_for: Callable[[World], Monitor] | None = None, *,
+        batched: bool = True) -> RunResult:
     """Run ``scenario`` in process and write ``out_dir``; Ctrl-C stops it cleanly (the
     recording and summary are written up to that point and ``complete`` is False).
     ``monitor_for(world)``, if given, makes the run's :class:`fleet.sim.loop.Monitor` (telemetry,
-    events, pause/resume/stop: the live view's link)."""
+    events, pause/resume/stop: the live view's link). ``batched``: the controllers as one batch
+    (:class:`fleet.sim.batch.BatchLink`, the loop's batched tick) or called one by one
+    (:class:`fleet.sim.loop.InProcessLink`, the general path); the same bits."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     world = World(scenario)
@@ -61,7 +65,8 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
     bar = Progress(scenario.duration, scenario.name, enabled=progress)
     with world.open_recorder(out) as rec:
         monitor = monitor_for(world) if monitor_for is not None else None
-        loop = WorldLoop(world, rec, InProcessLink(nodes), scenario, progress=bar,
+        link = BatchLink(nodes, world.names) if batched else InProcessLink(nodes)
+        loop = WorldLoop(world, rec, link, scenario, progress=bar,
                          monitor=monitor)
         outcome = loop.run()
     complete = outcome == "finished"

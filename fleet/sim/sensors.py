@@ -76,6 +76,12 @@ class SensorModel:
         # the models' own states, robot by robot, model by model (None: a model without)
         self.states: list[list[Any]] = [[m.start() for m in models] for models in self.noise]
 
+    @property
+    def noiseless(self) -> bool:
+        """Whether every robot reads the truth (no noise model at all): then a reading is the
+        true state itself, and draws nothing."""
+        return self._noiseless
+
     def measure(self, truth: TrueState) -> dict[str, Reading]:
         """Every robot's reading of ``truth``."""
         tick, t = truth.tick, truth.t

@@ -135,6 +135,23 @@ class World:
         with sensor noise each call draws anew."""
         return self.sensors.measure(self.true_state())
 
+    def true_arrays(self) -> tuple[Any, Any, Any]:
+        """The true state of the current tick for all robots at once, what a noiseless
+        reading is: ``q`` (n, 7), ``zd`` (n, 4) (the bank's own arrays when it is batched,
+        else its lists) and the wrist forces (n, 2, N; None when nothing can act on any
+        wrist: no payload, no wall, no disturbance)."""
+        truth = self.true_state()
+        bank = self.bank
+        q: Any
+        zd: Any
+        if bank.arrays is not None:
+            q, zd = bank.arrays.q, bank.arrays.z
+        else:
+            q, zd = truth.q, truth.zd
+        if self.coupling.payload is None and not bank.any_env:
+            return q, zd, None
+        return q, zd, [f.measured for f in truth.forces]
+
     def record(self, rec, commands: dict[str, tuple[float, ...]],
                extra: dict[str, dict] | None = None) -> None:
         """Write the current tick of every robot (state, references, command, forces) and of
@@ -147,6 +164,20 @@ class World:
         self.layout.write(rec, truth, self.bank.ee_states(), self.bank.axle_midpoints(),
                           commands, c.robot_fields(), c.track_fields(truth.t), extra)
 
+    def record_batch(self, rec, taus: list[list[float]], saturated: np.ndarray,
+                     refs: np.ndarray) -> None:
+        """:meth:`record` of a tick where every robot applies its controller's command of this
+        tick (the loop's batched path): the motor torques ``taus`` (n lists of 4, N m),
+        ``saturated``
+        (n,) whether a limit clipped them, and the references ``refs`` (n, 13, as
+        :func:`robot.kernel.pack_reference`) they track, robot order. Writes what
+        :meth:`record` writes for the same commands (``cmd_age`` 0, ``cmd_status`` OK or
+        saturated, the references recorded), bit for bit."""
+        truth = self.true_state()
+        c = self.coupling
+        self.layout.write_batch(rec, truth, self.bank.ee_states(), self.bank.axle_midpoints(),
+                                taus, saturated, refs, c.robot_fields(), c.track_fields(truth.t))
+
     def advance(self, commands: dict[str, tuple[float, ...]]) -> None:
         """One control period with each robot's motor torques held (zero-order hold).
 
@@ -154,8 +185,19 @@ class World:
         or the state reached is not (after it; the world is then at the next tick with that
         state, which the loop does not record)."""
         taus = [commands[name] for name in self.names]
-        guard, tick = self.guard, self.tick
-        guard.torques(tick, taus)
+        self.guard.torques(self.tick, taus)
+        self._advance(taus)
+
+    def advance_array(self, taus: np.ndarray, checked: bool = False) -> None:
+        """:meth:`advance` with every robot's motor torques as one array (n, 4, N m, robot
+        order); the same bits. ``checked``: the caller has found every torque within the
+        guard's bound already."""
+        if not checked:
+            self.guard.torques_array(self.tick, taus)
+        self._advance(taus if self.bank.arrays is not None else taus.tolist())
+
+    def _advance(self, taus) -> None:
+        guard = self.guard
         try:
             self.coupling.advance(self.t, taus, self.dt, self.substeps)
         except (ArithmeticError, np.linalg.LinAlgError) as e:  # the numbers blew up mid-step

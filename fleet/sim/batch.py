@@ -1,0 +1,212 @@
+"""The in-process controllers as one batch: every robot's reference, then one kernel call for
+all robots' laws, the commands left in arrays.
+
+:class:`BatchLink` is the :class:`fleet.sim.loop.InProcessLink` of a run whose controllers all
+live in this process. Per tick it asks each robot's node for its reference (its own plan or
+strategy, a stateful one stepping on as in :meth:`~fleet.sim.node.TransportNode.command`),
+packs them into one array, and computes every robot's law in one
+:class:`robot.kernel.ControllerArrays` call; the motor torques, the saturation flags and the
+references stay in arrays (:attr:`BatchLink.tau`, :attr:`BatchLink.saturated`,
+:attr:`BatchLink.ref`), which the loop's batched tick records and applies directly
+(:meth:`fleet.sim.world.World.record_batch`, :meth:`~fleet.sim.world.World.advance_array`).
+Robot for robot the commands are those of :meth:`node.command
+<fleet.sim.node.RobotNode.command>`, bit for bit: the same reference numbers into the same law
+(the kernel's batch equals its single calls).
+
+What is not regular goes the general way, with the same bits: a tick whose readings do not
+reach every robot (a fault, an injection, the channel) calls the nodes one by one
+(:meth:`InProcessLink.send`); a reference or a law that raises, or a torque that is not finite,
+leaves the tick's answers as :class:`~fleet.sim.loop.Answer` objects and faults for
+:meth:`gather`, computed robot by robot from the references already made (a stateful strategy
+is not stepped twice).
+"""
+
+from __future__ import annotations
+
+import struct
+import sys
+import traceback
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from fleet.sim.guard import RUNAWAY
+from fleet.sim.loop import Answer, InProcessLink
+from fleet.sim.status import CommandStatus
+from robot.controller import Reference
+from robot.kernel import REF_SIZE, ControllerArrays
+from robot.trajectory import Unicycle
+
+__all__ = ["BatchLink"]
+
+_OK, _SAT = int(CommandStatus.OK), int(CommandStatus.SATURATED)
+
+
+class BatchLink(InProcessLink):
+    """The nodes of robots ``names`` (robot order; every node has a ``controller`` and a
+    ``packed_reference``) computed as one batch; see the module docstring."""
+
+    batched = True  # the loop's batched tick may call compute() instead of send()
+
+    def __init__(self, nodes: Mapping[str, Any], names: Sequence[str]) -> None:
+        super().__init__(nodes)
+        self.names = list(names)
+        order = [nodes[n] for n in self.names]
+        self.arrays = ControllerArrays([node.controller for node in order])
+        self._packers = [node.packed_reference for node in order]
+        # a node whose reference reads the state (a strategy) gets it as lists
+        self._needs_state = any(not hasattr(node, "plan") for node in order)
+        n = len(self.names)
+        # the references written into their array by one struct call (numpy's conversion of
+        # a list costs several times more); the buffer is the array's own
+        self._pack_refs = struct.Struct(f"<{n * REF_SIZE}d").pack_into
+        self._ref_bytes = memoryview(self.arrays.ref.data).cast("B") if n else None
+        self.tau = self.arrays.out[:, :4]  # views of the law's output, rows in robot order
+        self._sat = self.arrays.out[:, 8]
+        self.ref = self.arrays.ref
+        self.tau_rows: list[list[float]] = []  # tau as lists, once the law has run
+        self.tick = -1  # the tick of the arrays' commands
+        self.complete = False  # every robot's command of :attr:`tick` is in the arrays, usable
+        self._kept = (np.zeros((n, 4)), np.zeros(n), np.zeros((n, REF_SIZE)))
+        self._kept_tick = -1
+        self._dicts = True  # whether the answers of the tick are in InProcessLink's dicts
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Whether a torque limit clipped robot ``i``'s command (n,) booleans."""
+        return self._sat != 0.0
+
+    # ------------------------------------------------------------------ general
+    def send(self, tick: int, readings: Mapping[str, Any], active: list[str]) -> None:
+        if not active or len(active) != len(self.names):  # not every robot asked: one by one
+            self.complete, self._dicts = False, True
+            super().send(tick, readings, active)
+            return
+        a = self.arrays
+        rs = [readings[n] for n in self.names]
+        a.q[:] = [r.q for r in rs]
+        a.z[:] = [r.zd for r in rs]
+        a.F[:] = [r.F for r in rs]
+        self._compute(tick, rs[0].t, [r.q for r in rs], [r.zd for r in rs],
+                      [r.F for r in rs])
+        if self.complete:
+            self._answers, self._faults = self._answer_dicts(), {}
+        self._dicts = True
+
+    def gather(self, tick: int, active: list[str]) -> tuple[dict[str, Answer], dict[str, str]]:
+        if not self._dicts:
+            self._answers, self._faults = self._answer_dicts(), {}
+            self._dicts = True
+        return self._answers, self._faults
+
+    # ------------------------------------------------------------------ batched
+    def compute(self, tick: int, t: float, q: np.ndarray | Sequence[Sequence[float]],
+                zd: np.ndarray | Sequence[Sequence[float]],
+                F: np.ndarray | Sequence[Sequence[float]] | None) -> bool:
+        """Every robot's command for the noiseless reading of ``tick`` (time ``t``, s): the
+        true ``q`` (n, 7), ``zd`` (n, 4) and wrist forces ``F`` (n, 2, N; None: all zero).
+        Returns :attr:`complete`; if False, :meth:`gather` has the answers and faults."""
+        a = self.arrays
+        a.q[:] = q
+        a.z[:] = zd
+        if F is None:
+            a.F.fill(0.0)
+        else:
+            a.F[:] = F
+        if self._needs_state:
+            qs, zs = a.q.tolist(), a.z.tolist()
+            Fs = [(f[0], f[1]) for f in a.F.tolist()]
+        else:
+            qs = zs = Fs = None  # type: ignore[assignment]
+        self._compute(tick, t, qs, zs, Fs)
+        self._dicts = not self.complete
+        return self.complete
+
+    def keep(self) -> None:
+        """Keep the arrays' commands (of a complete tick) for :meth:`kept_answers`: the
+        newest good command of every robot, should a later tick need them as answers."""
+        tau, sat, ref = self._kept
+        tau[:] = self.tau
+        sat[:] = self._sat
+        ref[:] = self.ref
+        self._kept_tick = self.tick
+
+    def kept_answers(self) -> dict[str, Answer]:
+        """The commands :meth:`keep` kept, as answers (empty if none was kept)."""
+        if self._kept_tick < 0:
+            return {}
+        tau, sat, ref = self._kept
+        return self._answers_of(self._kept_tick, tau, sat, ref)
+
+    # ------------------------------------------------------------------ inside
+    def _compute(self, tick: int, t: float, qs: Sequence[Any] | None,
+                 zs: Sequence[Any] | None, Fs: Sequence[Any] | None) -> None:
+        self.tick = tick
+        flat: list[float] = []
+        failed: dict[str, str] = {}
+        for i, pack in enumerate(self._packers):
+            try:
+                row = pack(t, qs[i], zs[i], Fs[i]) if qs is not None and zs is not None \
+                    and Fs is not None else pack(t, None, None, None)
+            except Exception:  # a failing controller is a fault of its robot, not of the run
+                name = self.names[i]
+                print(f"controller {name} failed at tick {tick}:\n{traceback.format_exc()}",
+                      file=sys.stderr)
+                failed[name] = "error"
+                row = (np.nan,) * REF_SIZE
+            flat.extend(row)
+        self._pack_refs(self._ref_bytes, 0, *flat)  # type: ignore[arg-type]  # n > 0 here
+        a = self.arrays
+        if not failed:
+            try:
+                a.compute(t)
+            except Exception:
+                failed = {}
+            else:
+                # torques as lists once (the record takes them so); regular if every one is
+                # within the guard's bound (beyond it, or not finite: the general path, which
+                # faults a bad command or stops a diverged run, as it would have)
+                self.tau_rows = rows = self.tau.tolist()
+                if len(rows) < 16:
+                    ok = all(-RUNAWAY <= x <= RUNAWAY for r in rows for x in r)
+                else:
+                    ok = bool(np.abs(self.tau).max() <= RUNAWAY)
+                if ok:
+                    self.complete = True
+                    return
+                self.complete = False
+                self._answers, self._faults = self._answer_dicts(), {}
+                return
+        # robot by robot from the references made: the same law, each failure its robot's
+        self.complete = False
+        answers: dict[str, Answer] = {}
+        q, z, F, ref = a.q.tolist(), a.z.tolist(), a.F.tolist(), a.ref.tolist()
+        for i, name in enumerate(self.names):
+            if name in failed:
+                continue
+            r = ref[i]
+            reference = Reference((r[0], r[1]), (r[2], r[3]), (r[4], r[5]), (r[6], r[7]),
+                                  Unicycle(*r[8:13]))
+            try:
+                out = self.nodes[name].controller.compute(t, q[i], z[i], reference,
+                                                          (F[i][0], F[i][1]))
+            except Exception:
+                print(f"controller {name} failed at tick {tick}:\n{traceback.format_exc()}",
+                      file=sys.stderr)
+                failed[name] = "error"
+                continue
+            status = _SAT if out.saturated else _OK
+            answers[name] = Answer(tick, tuple(out.tau_m), (r[0], r[1]), (r[2], r[3]),
+                                   (r[6], r[7]), (r[8], r[9]), status)
+        self._answers, self._faults = answers, failed
+
+    def _answer_dicts(self) -> dict[str, Answer]:
+        return self._answers_of(self.tick, self.tau, self._sat, self.ref)
+
+    def _answers_of(self, tick: int, tau: np.ndarray, sat: np.ndarray, ref: np.ndarray
+                    ) -> dict[str, Answer]:
+        return {name: Answer(tick, tuple(ta), (r[0], r[1]), (r[2], r[3]), (r[6], r[7]),
+                             (r[8], r[9]), _SAT if s else _OK)
+                for name, ta, s, r in zip(self.names, tau.tolist(), sat.tolist(),
+                                          ref.tolist())}
