@@ -1,0 +1,144 @@
+"""The in-process batch (fleet.sim.batch, the world loop's batched tick) against the general
+path (every node called on its own, fleet.sim.loop.InProcessLink): the same recording bit for
+bit, for every scenario, and for robots in different states and strategies, a controller that
+fails, one whose torque is not finite, under each fault policy's bookkeeping."""
+
+from __future__ import annotations
+
+import math
+import tempfile
+
+import pytest
+
+from fleet.recording import differences
+from fleet.recording import load as load_recording
+from fleet.scenario import from_dict, load
+from fleet.sim.batch import BatchLink
+from fleet.sim.loop import InProcessLink, WorldLoop
+from fleet.sim.node import NodeOutput
+from fleet.sim.runner import build_nodes, run
+from fleet.sim.world import World
+from robot.controller import Reference
+from robot.kernel import pack_reference
+from tests.golden.digests import OVERRIDES, digest, scenario_files
+from tests.golden.digests import key as scenario_key
+
+
+def _digest(path, batched: bool) -> dict[str, str]:
+    sc = load(path, OVERRIDES)
+    with tempfile.TemporaryDirectory() as d:
+        run(sc, d, progress=False, batched=batched)
+        return digest(load_recording(d))
+
+
+@pytest.mark.parametrize("path", scenario_files(), ids=scenario_key)
+def test_every_scenario_records_the_same_bits_batched_and_robot_by_robot(path):
+    got, want = _digest(path, True), _digest(path, False)
+    changed = sorted(k for k in set(want) | set(got) if want.get(k) != got.get(k))
+    assert not changed, f"{scenario_key(path)}: the batch differs in {', '.join(changed)}"
+
+
+def fleet(policy: str, duration: float = 0.4):
+    """Three robots on different paths and gains, one of them against a wall (its wrist
+    force in its reading), one with torque limits that clip."""
+    robots = []
+    for i in range(3):
+        y = -2.0 * i  # below the wall: only r1 reaches it
+        robots.append({
+            "name": f"r{i + 1}",
+            "controller": {"gains": {"kv": 10 + 5 * i, "kp": 25, "kf": 10, "k2": 5, "xi": 2,
+                                     "kpv": 4, "kpw": 8, "k5": 0, "k6": 0},
+                           **({"torque_limits": [3.0, 3.0, 0.4, 0.4]} if i == 1 else {})},
+            "task": {
+                "ee": {"kind": "sine", "start": [0.0, y], "speed": 1.0 - 0.2 * i,
+                       "amplitude": 0.25 - 0.05 * i, "wavenumber": 1.0 + 0.3 * i},
+                "base": {"kind": "line", "start": [0.0, y], "velocity": [1.0 - 0.2 * i, 0.0]},
+            },
+        })
+    return from_dict({
+        "name": "batch-fleet", "duration": duration, "metrics": {"settle_time": duration / 2},
+        "time": {"physics_dt": 0.0005, "control_period": 0.001},
+        "environment": {"walls": [{"name": "wall", "point": [0.0, 0.125],
+                                   "normal": [0.0, -1.0], "stiffness": 1000.0,
+                                   "measured": True}]},
+        "faults": {"policy": policy},
+        "robots": robots,
+    })
+
+
+class Faulty:
+    """A node that, from its tick ``at`` on, raises (``how="raise"``) or tracks a position
+    that is not a number (``how="nan"``, so its torques are not finite)."""
+
+    def __init__(self, inner, period: float, at: int, how: str) -> None:
+        self.inner, self.period, self.at, self.how = inner, period, at, how
+        self.controller = inner.controller
+
+    def _reference(self, t: float) -> Reference:
+        ref = self.inner.plan.reference(t)
+        if round(t / self.period) >= self.at:
+            if self.how == "raise":
+                raise ValueError("boom")
+            return Reference((math.nan, math.nan), ref.xd_d, ref.xdd_d, ref.F_d, ref.base)
+        return ref
+
+    def command(self, t, q, zd, F) -> NodeOutput:
+        ref = self._reference(t)
+        return NodeOutput.of(self.controller.compute(t, q, zd, ref, F), ref)
+
+    def packed_reference(self, t, q, zd, F) -> tuple[float, ...]:
+        return pack_reference(self._reference(t))
+
+
+def _run(sc, out, batched: bool, faulty: dict[str, tuple[int, str]]):
+    world = World(sc)
+    nodes = build_nodes(sc)
+    for name, (at, how) in faulty.items():
+        nodes[name] = Faulty(nodes[name], world.control_period, at, how)  # type: ignore[assignment]
+    link = BatchLink(nodes, world.names) if batched else InProcessLink(nodes)
+    batch_ticks = []
+    if batched:
+        record_batch = world.record_batch
+
+        def counted(*args):
+            batch_ticks.append(world.tick)
+            record_batch(*args)
+
+        world.record_batch = counted  # type: ignore[method-assign]
+    with world.open_recorder(out) as rec:
+        outcome = WorldLoop(world, rec, link, sc).run()
+    return outcome, load_recording(out), batch_ticks
+
+
+@pytest.mark.parametrize("policy", ["hold_last", "brake", "zero_torque"])
+@pytest.mark.parametrize("first", ["raise", "nan"])
+def test_a_failing_and_a_bad_controller_give_the_same_bits_batched(tmp_path, policy, first,
+                                                                   capsys):
+    sc = fleet(policy)
+    second = "nan" if first == "raise" else "raise"
+    who = {"raise": "r2", "nan": "r3"}
+    faulty = {who[first]: (60, first), who[second]: (150, second)}
+    a, rec_a, ticks = _run(sc, tmp_path / "batch", True, faulty)
+    b, rec_b, _ = _run(sc, tmp_path / "general", False, faulty)
+    assert a == b == "finished"
+    assert not differences(rec_a, rec_b)
+    reason = {"raise": "error", "nan": "bad_command"}
+    faults = [(e["robot"], e["reason"], e["tick"]) for e in rec_a.events if e["kind"] == "fault"]
+    assert faults == [(who[first], reason[first], 60), (who[second], reason[second], 150)]
+    # the batched tick ran until the first fault, the general path after it
+    assert ticks == list(range(60))
+    tr = rec_a.robots[who[first]]
+    assert (tr.cmd_status[:60] <= 1).all() and (tr.cmd_status[60:] == 2).all()
+    assert (rec_a.robots["r2"].cmd_status[:60] == 1).any()  # its limits clipped, batched too
+    if policy == "hold_last":  # the newest good command, kept from the batched ticks
+        assert (tr.tau[60:] == tr.tau[59]).all()
+    capsys.readouterr()
+
+
+def test_a_healthy_fleet_runs_every_tick_batched(tmp_path):
+    sc = fleet("brake", duration=0.8)
+    outcome, rec, ticks = _run(sc, tmp_path / "batch", True, {})
+    assert outcome == "finished" and ticks == list(range(800))
+    _, want, _ = _run(sc, tmp_path / "general", False, {})
+    assert not differences(rec, want)
+    assert (rec.robots["r1"].F_meas != 0).any()  # the wall pushed, in the readings too
