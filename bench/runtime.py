@@ -22,8 +22,15 @@ mode, lockstep, headless); and the peak memory (max RSS of a child process runni
 120 s in-process run against a 10 s one of the same scenario. Each table row states the machine's
 load average at its rounds.
 
+``--inprocess`` (with ``--issue``) runs only the in-process rows; ``--baseline REV`` runs them
+for a second checkout too (``git worktree add`` of revision ``REV`` into a temporary folder,
+removed at the end; the compiled kernel copied over when ``robot/csrc`` is the same), each run in
+a fresh process of its checkout, the two checkouts alternating within every round, and prints
+both with their ratio.
+
     python bench/runtime.py [--robots 1 3 6] [--duration 2] [--rounds 3]
     python bench/runtime.py --issue [--rounds 3]
+    python bench/runtime.py --issue --inprocess [--baseline main] [--rounds 5]
 """
 
 from __future__ import annotations
@@ -133,6 +140,106 @@ def peak_rss_mb(n: int, duration: float) -> float:
     return int(out.stdout.split()[-1]) / 1024
 
 
+_CHILD = """
+import json, os, sys, tempfile
+sys.path.insert(0, {root!r})
+from fleet.scenario import from_dict
+from fleet.sim.runner import run
+with tempfile.TemporaryDirectory() as d:
+    s = run(from_dict(json.loads({scenario!r})), d, progress=False).summary
+print(json.dumps({{"wall": s["wall_time_s"], "ticks": s["ticks"], "rtf": s["real_time_factor"],
+                  "median": s["step_median_s"], "p99": s["step_p99_s"], "cpu": s["loop_cpu_s"],
+                  "load": os.getloadavg()[0]}}))
+"""
+
+
+def measure_in(root: Path, sc: Scenario) -> dict[str, float]:
+    """:func:`measure` in process, in a fresh process of the checkout at ``root``."""
+    import json
+    import subprocess
+
+    code = _CHILD.format(root=str(root), scenario=json.dumps(sc.to_dict()))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=root)
+    s = json.loads(out.stdout.strip().splitlines()[-1])
+    return {"steps_per_s": s["ticks"] / s["wall"], "rtf": s["rtf"],
+            "median_us": s["median"] * 1e6, "p99_us": s["p99"] * 1e6,
+            "world_cpu_us": s["cpu"] / s["ticks"] * 1e6, "load": s["load"]}
+
+
+def checkout(rev: str, into: Path) -> Path:
+    """A worktree of revision ``rev`` at ``into`` (``git worktree add --detach``), with this
+    checkout's compiled kernel when its ``robot/csrc`` is the same."""
+    import filecmp
+    import shutil
+    import subprocess
+
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(into),
+                    rev], check=True)
+    ours, theirs = ROOT / "robot" / "csrc", into / "robot" / "csrc"
+    same = theirs.is_dir() and not filecmp.dircmp(ours, theirs).diff_files
+    for so in (ROOT / "robot").glob("_kernel_c*"):
+        if same:
+            shutil.copy2(so, into / "robot" / so.name)
+    return into
+
+
+def inprocess_ab(args: argparse.Namespace) -> int:
+    """The in-process rows of the issue's set for this checkout and ``--baseline``, in fresh
+    processes, alternating within every round; medians and the ratio."""
+    import shutil
+    import subprocess
+
+    dur = {1: 2.0, 3: 2.0, 16: 1.0, 64: 0.5}
+    scen = {n: fleet_scenario(n, dur[n]) for n in dur}
+    sides = ["after"] + (["before"] if args.baseline else [])
+    results: dict[tuple[str, int], list[dict[str, float]]] = {
+        (side, n): [] for side in sides for n in dur}
+    tmp = Path(tempfile.mkdtemp(prefix="fleet-bench-"))
+    roots = {"after": ROOT}
+    try:
+        if args.baseline:
+            roots["before"] = checkout(args.baseline, tmp / "baseline")
+        configs = [(side, n) for n in dur for side in sides]
+        for r in range(args.rounds):
+            order = configs[r % len(configs):] + configs[: r % len(configs)]
+            for side, n in order:
+                res = measure_in(roots[side], scen[n])
+                results[(side, n)].append(res)
+                print(f"round {r + 1}/{args.rounds}: {side} {n}: {res['rtf']:.2f}x "
+                      f"(load {res['load']:.1f})", file=sys.stderr)
+    finally:
+        if "before" in roots:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
+                            str(roots["before"])], check=False)
+        shutil.rmtree(tmp, ignore_errors=True)
+
+    def med(c: tuple[str, int], key: str) -> float:
+        return statistics.median(x[key] for x in results[c])
+
+    print(f"# fleet in-process benchmark, {datetime.date.today()}, {platform.node()}, "
+          f"{os.cpu_count()} CPUs, Python {platform.python_version()}; median of "
+          f"{args.rounds} rounds" + (f"; before = {args.baseline}" if args.baseline else "")
+          + "\n")
+    print("| checkout | robots | steps/s | real-time factor | step median (us) | world CPU/step "
+          "(us) | us per robot-tick | load (median) | after / before | target |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    for n in dur:
+        for side in sides:
+            c = (side, n)
+            rtf = med(c, "rtf")
+            ratio = (f"{rtf / med(('before', n), 'rtf'):.2f}"
+                     if side == "after" and args.baseline else "")
+            target = TARGETS.get(("inprocess", n))
+            verdict = "" if target is None or side == "before" else (
+                f">= {target:g}x: " + ("met" if rtf >= target else "missed"))
+            print(f"| {side} | {n} | {med(c, 'steps_per_s'):,.0f} | {rtf:.2f}x | "
+                  f"{med(c, 'median_us'):,.0f} | {med(c, 'world_cpu_us'):,.0f} | "
+                  f"{med(c, 'median_us') / n:,.1f} | {med(c, 'load'):.1f} | {ratio} | "
+                  f"{verdict} |")
+    return 0
+
+
 def issue(args: argparse.Namespace) -> int:
     """The issue's measurements, interleaved rounds, medians (see the module docstring)."""
     configs: list[tuple[str, int]] = [("inprocess", n) for n in (1, 3, 16, 64)]
@@ -199,7 +306,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="simulated s of the box_corridor run (--issue)")
     ap.add_argument("--memory-rounds", type=int, default=1,
                     help="rounds that also measure the peak memory (--issue)")
+    ap.add_argument("--inprocess", action="store_true",
+                    help="only the in-process rows (--issue), each in a fresh process")
+    ap.add_argument("--baseline", metavar="REV",
+                    help="with --inprocess: also run revision REV (a temporary worktree), "
+                         "interleaved")
     args = ap.parse_args(argv)
+    if args.baseline and not args.inprocess:
+        ap.error("--baseline needs --inprocess")
+    if args.issue and args.inprocess:
+        return inprocess_ab(args)
     if args.issue:
         return issue(args)
 
