@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+from typing import Any
 
 import pytest
 
@@ -38,7 +39,7 @@ def test_every_scenario_records_the_same_bits_batched_and_robot_by_robot(path):
     assert not changed, f"{scenario_key(path)}: the batch differs in {', '.join(changed)}"
 
 
-def fleet(policy: str, duration: float = 0.4):
+def fleet(policy: str, duration: float = 0.4, **extra):
     """Three robots on different paths and gains, one of them against a wall (its wrist
     force in its reading), one with torque limits that clip."""
     robots = []
@@ -55,7 +56,7 @@ def fleet(policy: str, duration: float = 0.4):
                 "base": {"kind": "line", "start": [0.0, y], "velocity": [1.0 - 0.2 * i, 0.0]},
             },
         })
-    return from_dict({
+    d: dict[str, Any] = {
         "name": "batch-fleet", "duration": duration, "metrics": {"settle_time": duration / 2},
         "time": {"physics_dt": 0.0005, "control_period": 0.001},
         "environment": {"walls": [{"name": "wall", "point": [0.0, 0.125],
@@ -63,7 +64,12 @@ def fleet(policy: str, duration: float = 0.4):
                                    "measured": True}]},
         "faults": {"policy": policy},
         "robots": robots,
-    })
+    }
+    for key, value in extra.items():  # time.actuation_delay=1 as time={"actuation_delay": 1}
+        d[key] = {**d.get(key, {}), **value} if isinstance(value, dict) else value
+    if "noise" in d:
+        d["robots"][1]["sensors"] = d.pop("noise")
+    return from_dict(d)
 
 
 class Faulty:
@@ -96,8 +102,15 @@ def _run(sc, out, batched: bool, faulty: dict[str, tuple[int, str]]):
     for name, (at, how) in faulty.items():
         nodes[name] = Faulty(nodes[name], world.control_period, at, how)  # type: ignore[assignment]
     link = BatchLink(nodes, world.names) if batched else InProcessLink(nodes)
-    batch_ticks = []
+    batch_ticks: list[int] = []
     if batched:
+        laws = link.arrays.compute  # type: ignore[attr-defined]
+
+        def counted_laws(t):
+            batch_ticks.append(-1)  # one law batch, whichever tick
+            laws(t)
+
+        link.arrays.compute = counted_laws  # type: ignore[attr-defined]
         record_batch = world.record_batch
 
         def counted(*args):
@@ -107,7 +120,8 @@ def _run(sc, out, batched: bool, faulty: dict[str, tuple[int, str]]):
         world.record_batch = counted  # type: ignore[method-assign]
     with world.open_recorder(out) as rec:
         outcome = WorldLoop(world, rec, link, sc).run()
-    return outcome, load_recording(out), batch_ticks
+    calls = batch_ticks.count(-1)
+    return outcome, load_recording(out), [k for k in batch_ticks if k >= 0], calls
 
 
 @pytest.mark.parametrize("policy", ["hold_last", "brake", "zero_torque"])
@@ -118,8 +132,8 @@ def test_a_failing_and_a_bad_controller_give_the_same_bits_batched(tmp_path, pol
     second = "nan" if first == "raise" else "raise"
     who = {"raise": "r2", "nan": "r3"}
     faulty = {who[first]: (60, first), who[second]: (150, second)}
-    a, rec_a, ticks = _run(sc, tmp_path / "batch", True, faulty)
-    b, rec_b, _ = _run(sc, tmp_path / "general", False, faulty)
+    a, rec_a, ticks, _ = _run(sc, tmp_path / "batch", True, faulty)
+    b, rec_b, _, _ = _run(sc, tmp_path / "general", False, faulty)
     assert a == b == "finished"
     assert not differences(rec_a, rec_b)
     reason = {"raise": "error", "nan": "bad_command"}
@@ -137,8 +151,29 @@ def test_a_failing_and_a_bad_controller_give_the_same_bits_batched(tmp_path, pol
 
 def test_a_healthy_fleet_runs_every_tick_batched(tmp_path):
     sc = fleet("brake", duration=0.8)
-    outcome, rec, ticks = _run(sc, tmp_path / "batch", True, {})
-    assert outcome == "finished" and ticks == list(range(800))
-    _, want, _ = _run(sc, tmp_path / "general", False, {})
+    outcome, rec, ticks, calls = _run(sc, tmp_path / "batch", True, {})
+    assert outcome == "finished" and ticks == list(range(800)) and calls == 800
+    _, want, _, _ = _run(sc, tmp_path / "general", False, {})
     assert not differences(rec, want)
     assert (rec.robots["r1"].F_meas != 0).any()  # the wall pushed, in the readings too
+
+
+@pytest.mark.parametrize("extra", [
+    {"time": {"actuation_delay": 1}},
+    {"noise": [{"kind": "wrist_noise", "std": [0.2, 0.1]}], "seed": 3},
+    {"channel": {"sensors": {"latency": 1, "jitter": 2, "loss": 0.1},
+                 "commands": {"latency": 1, "loss": 0.2}}, "seed": 5},
+], ids=["delay", "noise", "channel"])
+def test_delay_noise_and_a_channel_give_the_same_bits_batched(tmp_path, extra, capsys):
+    """Where the loop's batched tick does not apply, the link still batches the laws of the
+    readings that reach every robot at one time; the same bits as one by one."""
+    sc = fleet("hold_last", **extra)
+    faulty = {"r2": (200, "raise")}
+    a, rec_a, ticks, calls = _run(sc, tmp_path / "batch", True, faulty)
+    b, rec_b, _, _ = _run(sc, tmp_path / "general", False, faulty)
+    assert a == b == "finished" and ticks == []
+    # the laws batched at most ticks before the fault (at 200); with the channel's jitter
+    # and losses, at the few where every robot's reading arrives at one time
+    assert calls > (0 if "channel" in extra else 100)
+    assert not differences(rec_a, rec_b)
+    capsys.readouterr()

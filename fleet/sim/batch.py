@@ -14,7 +14,8 @@ Robot for robot the commands are those of :meth:`node.command
 (the kernel's batch equals its single calls).
 
 What is not regular goes the general way, with the same bits: a tick whose readings do not
-reach every robot (a fault, an injection, the channel) calls the nodes one by one
+reach every robot (a fault, an injection, the channel) or are not all of one time (the
+channel's delays) calls the nodes one by one
 (:meth:`InProcessLink.send`); a reference or a law that raises, or a torque that is not finite,
 leaves the tick's answers as :class:`~fleet.sim.loop.Answer` objects and faults for
 :meth:`gather`, computed robot by robot from the references already made (a stateful strategy
@@ -83,12 +84,17 @@ class BatchLink(InProcessLink):
             self.complete, self._dicts = False, True
             super().send(tick, readings, active)
             return
-        a = self.arrays
         rs = [readings[n] for n in self.names]
+        t = rs[0].t
+        if any(r.t != t for r in rs):  # readings of different times (a channel's delays)
+            self.complete, self._dicts = False, True
+            super().send(tick, readings, active)
+            return
+        a = self.arrays
         a.q[:] = [r.q for r in rs]
         a.z[:] = [r.zd for r in rs]
         a.F[:] = [r.F for r in rs]
-        self._compute(tick, rs[0].t, [r.q for r in rs], [r.zd for r in rs],
+        self._compute(tick, t, [r.q for r in rs], [r.zd for r in rs],
                       [r.F for r in rs])
         if self.complete:
             self._answers, self._faults = self._answer_dicts(), {}
