@@ -31,6 +31,12 @@ both with their ratio.
     python bench/runtime.py [--robots 1 3 6] [--duration 2] [--rounds 3]
     python bench/runtime.py --issue [--rounds 3]
     python bench/runtime.py --issue --inprocess [--baseline main] [--rounds 5]
+    python bench/runtime.py --phases 3 64
+
+``--phases`` times the phases of the in-process batched tick (the loop's own calls, wrapped;
+medians over the ticks, us per call): the true state for the controllers (``readings``), the
+references and the law batch (``controllers``), the record with its end-effector states, axle
+midpoints and the recorder's calls inside, and the physics with the guard (``physics``).
 """
 
 from __future__ import annotations
@@ -240,6 +246,61 @@ def inprocess_ab(args: argparse.Namespace) -> int:
     return 0
 
 
+def phases(robots: list[int]) -> int:
+    """Per-phase medians of the batched in-process tick (module docstring, ``--phases``)."""
+    import time
+
+    import fleet.recording.mcap_file as mcap
+    import fleet.sim.bank as bank
+    import fleet.sim.batch as batch
+    import fleet.sim.world as world
+
+    spans: dict[str, list[float]] = {}
+    clock = time.perf_counter
+
+    def wrap(cls: type, name: str, label: str) -> None:
+        f = getattr(cls, name)
+        times = spans.setdefault(label, [])
+
+        def timed(*a, **k):
+            t = clock()
+            out = f(*a, **k)
+            times.append(clock() - t)
+            return out
+
+        setattr(cls, name, timed)
+
+    wrap(world.World, "true_arrays", "readings (true state as arrays)")
+    wrap(batch.BatchLink, "compute", "controllers (references + one law batch)")
+    wrap(batch.BatchLink, "keep", "keep the commands (for a later fault)")
+    wrap(world.World, "record_batch", "record (all of it)")
+    wrap(bank.RobotBank, "ee_states", "  of which end-effector states")
+    wrap(bank.RobotBank, "axle_midpoints", "  of which axle midpoints")
+    wrap(mcap.Recorder, "robot_tick", "  of which Recorder.robot_tick (per robot)")
+    wrap(world.World, "advance_array", "physics (one PlantArrays step, guard)")
+    print("| phase | " + " | ".join(f"{n} robots (us)" for n in robots) + " |")
+    print("|---|" + "---:|" * len(robots))
+    table: dict[str, list[str]] = {}
+    ticks = []
+    for n in robots:
+        for v in spans.values():
+            v.clear()
+        with tempfile.TemporaryDirectory(prefix="fleet-bench-") as d:
+            s = run(fleet_scenario(n, {1: 2.0, 3: 2.0, 16: 1.0}.get(n, 0.5)), d,
+                    progress=False).summary
+        ticks.append(f"{s['step_median_s'] * 1e6:,.0f} (load {os.getloadavg()[0]:.1f})")
+        for label, v in spans.items():
+            per = statistics.median(v) if v else float("nan")
+            if "per robot" in label:
+                per *= n
+                label = label.replace("(per robot)", "(all robots)")
+            table.setdefault(label, []).append(f"{per * 1e6:,.1f}")
+    print("| tick (median) | " + " | ".join(ticks) + " |")
+    for label, cells in table.items():
+        print(f"| {label} | " + " | ".join(cells) + " |")
+    return 0
+
+
 def issue(args: argparse.Namespace) -> int:
     """The issue's measurements, interleaved rounds, medians (see the module docstring)."""
     configs: list[tuple[str, int]] = [("inprocess", n) for n in (1, 3, 16, 64)]
@@ -311,7 +372,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baseline", metavar="REV",
                     help="with --inprocess: also run revision REV (a temporary worktree), "
                          "interleaved")
+    ap.add_argument("--phases", type=int, nargs="+", metavar="N",
+                    help="the phases of the batched in-process tick for N robots")
     args = ap.parse_args(argv)
+    if args.phases:
+        return phases(args.phases)
     if args.baseline and not args.inprocess:
         ap.error("--baseline needs --inprocess")
     if args.issue and args.inprocess:

@@ -28,6 +28,7 @@ import struct
 import sys
 import traceback
 from collections.abc import Mapping, Sequence
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -151,6 +152,13 @@ class BatchLink(InProcessLink):
         self.tick = tick
         flat: list[float] = []
         failed: dict[str, str] = {}
+        if qs is None:  # plans only (no state): all at once, robot by robot if one raises
+            try:
+                flat = list(chain.from_iterable([p(t, None, None, None) for p in self._packers]))
+            except Exception:
+                flat = []
+            else:
+                return self._laws(tick, t, flat, failed)
         for i, pack in enumerate(self._packers):
             try:
                 row = pack(t, qs[i], zs[i], Fs[i]) if qs is not None and zs is not None \
@@ -162,6 +170,11 @@ class BatchLink(InProcessLink):
                 failed[name] = "error"
                 row = (np.nan,) * REF_SIZE
             flat.extend(row)
+        self._laws(tick, t, flat, failed)
+
+    def _laws(self, tick: int, t: float, flat: list[float], failed: dict[str, str]) -> None:
+        """The laws of every robot for the references ``flat`` (robot after robot, 13 each),
+        the robots in ``failed`` faulted already."""
         self._pack_refs(self._ref_bytes, 0, *flat)  # type: ignore[arg-type]  # n > 0 here
         a = self.arrays
         if not failed:
