@@ -177,3 +177,16 @@ def test_delay_noise_and_a_channel_give_the_same_bits_batched(tmp_path, extra, c
     assert calls > (0 if "channel" in extra else 100)
     assert not differences(rec_a, rec_b)
     capsys.readouterr()
+
+
+def test_the_runner_batches_its_own_nodes_only(tmp_path):
+    """A node that is not the runner's own kind, or whose command is replaced, is called as it
+    is: the runner then takes the general path for the run."""
+    sc = fleet("brake", duration=0.05)
+    nodes = build_nodes(sc)
+    assert BatchLink.takes(nodes)
+    patched = build_nodes(sc)
+    patched["r1"].command = patched["r1"].command  # type: ignore[method-assign]
+    assert not BatchLink.takes(patched)
+    wrapped = {**nodes, "r2": Faulty(nodes["r2"], 1e-3, 10**9, "raise")}
+    assert not BatchLink.takes(wrapped)

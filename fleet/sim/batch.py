@@ -35,6 +35,7 @@ import numpy as np
 
 from fleet.sim.guard import RUNAWAY
 from fleet.sim.loop import Answer, InProcessLink
+from fleet.sim.node import RobotNode, TransportNode
 from fleet.sim.status import CommandStatus
 from robot.controller import Reference
 from robot.kernel import REF_SIZE, ControllerArrays
@@ -50,6 +51,16 @@ class BatchLink(InProcessLink):
     ``packed_reference``) computed as one batch; see the module docstring."""
 
     batched = True  # the loop's batched tick may call compute() instead of send()
+
+    @staticmethod
+    def takes(nodes: Mapping[str, Any]) -> bool:
+        """Whether every node is one the batch computes as its :meth:`command` would: a
+        :class:`~fleet.sim.node.RobotNode` or :class:`~fleet.sim.node.TransportNode` whose
+        ``command`` and ``packed_reference`` are its class's own (a node wrapped or patched,
+        as a test does, is called as it is, one by one)."""
+        return bool(nodes) and all(
+            type(node) in (RobotNode, TransportNode) and "command" not in vars(node)
+            and "packed_reference" not in vars(node) for node in nodes.values())
 
     def __init__(self, nodes: Mapping[str, Any], names: Sequence[str]) -> None:
         super().__init__(nodes)

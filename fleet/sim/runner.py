@@ -56,8 +56,9 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
     recording and summary are written up to that point and ``complete`` is False).
     ``monitor_for(world)``, if given, makes the run's :class:`fleet.sim.loop.Monitor` (telemetry,
     events, pause/resume/stop: the live view's link). ``batched``: the controllers as one batch
-    (:class:`fleet.sim.batch.BatchLink`, the loop's batched tick) or called one by one
-    (:class:`fleet.sim.loop.InProcessLink`, the general path); the same bits."""
+    (:class:`fleet.sim.batch.BatchLink`, the loop's batched tick, when it takes the nodes) or
+    called one by one (:class:`fleet.sim.loop.InProcessLink`, the general path); the same
+    bits."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     world = World(scenario)
@@ -65,7 +66,8 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
     bar = Progress(scenario.duration, scenario.name, enabled=progress)
     with world.open_recorder(out) as rec:
         monitor = monitor_for(world) if monitor_for is not None else None
-        link = BatchLink(nodes, world.names) if batched else InProcessLink(nodes)
+        link = (BatchLink(nodes, world.names) if batched and BatchLink.takes(nodes)
+                else InProcessLink(nodes))
         loop = WorldLoop(world, rec, link, scenario, progress=bar,
                          monitor=monitor)
         outcome = loop.run()
