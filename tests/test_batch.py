@@ -190,3 +190,28 @@ def test_the_runner_batches_its_own_nodes_only(tmp_path):
     assert not BatchLink.takes(patched)
     wrapped = {**nodes, "r2": Faulty(nodes["r2"], 1e-3, 10**9, "raise")}
     assert not BatchLink.takes(wrapped)
+
+
+def test_rows_of_every_robot_at_once_record_the_same_bits(tmp_path, monkeypatch):
+    """The batched tick's record as one array of every robot's rows (from
+    fleet.sim.record.ROWS_FROM robots; here from one) equals the general path's records, with
+    a wall's force and penetration, clipped torques and the scene's ticks (dicts) between."""
+    from fleet.recording import Recorder
+    from fleet.sim import record
+
+    monkeypatch.setattr(record, "ROWS_FROM", 1)
+    taken = []
+    rows = Recorder.robot_rows
+
+    def spy(self, t, array):
+        taken.append(t)
+        return rows(self, t, array)
+
+    monkeypatch.setattr(Recorder, "robot_rows", spy)
+    sc = fleet("brake", duration=0.8)
+    outcome, rec, _, _ = _run(sc, tmp_path / "rows", True, {})
+    assert outcome == "finished"
+    assert 700 < len(taken) < 800  # all but the first tick and the scene's samples (30 Hz)
+    _, want, _, _ = _run(sc, tmp_path / "general", False, {})
+    assert not differences(rec, want)
+    assert (rec.robots["r1"].wall_pen > 0).any() and (rec.robots["r2"].cmd_status == 1).any()

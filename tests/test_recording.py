@@ -475,3 +475,43 @@ def test_differences_finds_one_changed_bit(tmp_path):
     q2[17, 4] = np.nextafter(q2[17, 4], np.inf)
     c = write(tmp_path / "c", q2)
     assert differences(a, c) == ["robot r1: field 'q' differs"]
+
+
+def test_robot_rows_write_the_same_file_as_robot_tick(tmp_path):
+    """Every robot's rows of a tick at once (the batched tick's path) give the same file, byte
+    for byte, as a tick per robot, however the two take turns, across chunks and with a
+    track between."""
+    n = 1200
+    data = synthetic(n, seed=5)
+    keys = list(SHAPES)
+
+    def row(name: str, k: int) -> np.ndarray:
+        return np.concatenate([[k * DT]] + [data[name][key][k].ravel() for key in keys])
+
+    files, batched = {}, 0
+    for kind in ("ticks", "mixed"):
+        with Recorder(tmp_path / kind, SCENARIO, robots=ROBOTS, walls=WALLS, tracks=["payload"],
+                      chunk_interval=0.1) as rec:
+            for k in range(n):
+                t = k * DT
+                width = rec.takes_rows(t)
+                if kind == "mixed" and width and (k // 37) % 3 != 1:
+                    assert width == len(row(ROBOTS[0], k))
+                    rec.robot_rows(t, np.stack([row(name, k) for name in ROBOTS]))
+                    batched += 1
+                else:
+                    for name in ROBOTS:
+                        rec.robot_tick(name, t, {key: data[name][key][k] for key in keys})
+                rec.track_tick("payload", t, {"pose": np.array([t, -t, 0.5 * t])})
+        files[kind] = (tmp_path / kind / RECORDING_FILE).read_bytes()
+    assert n / 2 < batched < n
+    assert files["mixed"] == files["ticks"]
+    with pytest.raises(ValueError, match="shape"):
+        with Recorder(tmp_path / "bad", SCENARIO, robots=ROBOTS, walls=WALLS) as rec:
+            for name in ROBOTS:
+                rec.robot_tick(name, 0.0, {key: data[name][key][0] for key in keys})
+            rec.robot_rows(DT, np.zeros((len(ROBOTS), 3)))
+    with Recorder(tmp_path / "rows", SCENARIO, robots=ROBOTS, layout="rows") as rec:
+        for name in ROBOTS:
+            rec.robot_tick(name, 0.0, {key: data[name][key][0] for key in keys})
+        assert rec.takes_rows(DT) == 0  # one message per tick: nothing to gain

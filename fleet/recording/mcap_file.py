@@ -238,6 +238,12 @@ class Recorder:
             # Only then: the full-rate hot path stays as it is.
             self.robot_tick = self._sparse_tick  # type: ignore[method-assign]
         self._robots: dict[str, _RobotChannel | None] = dict.fromkeys(robots)
+        # robot_rows: every robot's rows of the ticks since they were last handed to the
+        # channels (one (n_robots, width) array a tick), their first and last log times, and
+        # the row width all robot channels share (0: not every one is open, or they differ)
+        self._mats: list[np.ndarray] = []
+        self._mats_ns = (0, 0)
+        self._rows_width = 0
         # other per-tick streams (e.g. the payload) share the robots' machinery under a key
         # that no robot name can take (names never contain ':')
         self.track_names = tuple(str(n) for n in tracks)
@@ -324,6 +330,8 @@ class Recorder:
         ch = self._robots.get(name)
         if ch is None:
             ch = self._open_robot(name, fields)
+        if self._mats and not name.startswith(_TRACK):
+            self._settle()  # the rows robot_rows kept go first: a channel's rows in tick order
         t = float(t)
         log_ns = round(t * 1e9)
         if log_ns >= self._deadline or self._pos >= self._chunk_size:
@@ -340,6 +348,50 @@ class Recorder:
         ch.last_ns = log_ns
         rows.append(row)
         self._pos += ch.row_size
+
+    def takes_rows(self, t: float) -> int:
+        """The row width (values, ``t`` included) :meth:`robot_rows` takes for the tick at ``t``
+        (s), or 0 when it takes none: not the column layout, not every robot's channel open
+        yet (their first tick goes through :meth:`robot_tick`), ``keep_every`` set, or a tick
+        the tap samples (whose fields it needs)."""
+        if self._rows_width and round(t * 1e9) < self._tap_due and not self._closed:
+            return self._rows_width
+        return 0
+
+    def robot_rows(self, t: float, rows: np.ndarray) -> None:
+        """Record one tick of every robot at once: ``rows`` (n_robots, width) float64, robot
+        order, each row what :meth:`robot_tick` writes for the same fields (``t`` first, then
+        the fields in the channel's order, flattened): the same recording, bit for bit,
+        without a dict and a pack per field and robot. Only where :meth:`takes_rows` says so;
+        ``rows`` is kept (not copied) until its chunk closes."""
+        log_ns = round(float(t) * 1e9)
+        if log_ns >= self._chunk_deadline or self._pos >= self._chunk_size:
+            self._settle()
+            self._roll(log_ns)
+        if rows.shape != (len(self.robot_names), self._rows_width) or rows.dtype != _F64:
+            raise ValueError(f"robot rows of shape {rows.shape} and type {rows.dtype}, not "
+                             f"({len(self.robot_names)}, {self._rows_width}) float64")
+        if not self._mats:
+            self._mats_ns = (log_ns, log_ns)
+        else:
+            self._mats_ns = (self._mats_ns[0], log_ns)
+        self._mats.append(rows)
+        self._pos += rows.nbytes
+
+    def _settle(self) -> None:
+        """Hand the rows kept by :meth:`robot_rows` to their channels."""
+        if not self._mats:
+            return
+        stacked = np.stack(self._mats)  # (ticks, robots, width)
+        first, last = self._mats_ns
+        for i, name in enumerate(self.robot_names):
+            ch = self._robots[name]
+            assert ch is not None
+            if not ch.rows:
+                ch.first_ns = first
+            ch.last_ns = last
+            ch.rows.append(stacked[:, i, :].tobytes())
+        self._mats = []
 
     def _sparse_tick(self, name: str, t: float, fields: Mapping[str, Any]) -> None:
         """:meth:`robot_tick` with ``keep_every``: the ticks in between are left out."""
@@ -453,6 +505,10 @@ class Recorder:
         ch = _RobotChannel(channel_id, keys, convert, len(layout), data_len)
         self._robots[name] = ch
         self._layouts[name] = layout
+        robots = [self._robots[n] for n in self.robot_names]
+        if self.layout == "columns" and self._keep_period == 0 and all(robots):
+            widths = {r.row_size for r in robots if r is not None}
+            self._rows_width = widths.pop() // 8 if len(widths) == 1 else 0
         return ch
 
     # -- events ---------------------------------------------------------------------------
@@ -535,13 +591,14 @@ class Recorder:
     def _blocks(self) -> int:
         """The open chunk's rows of every channel as one column block each, appended to the
         chunk; returns the log time (ns) of the last row, -1 if none."""
+        self._settle()
         last = -1
         for ch in self._robots.values():
             if ch is None or not ch.rows:
                 continue
-            n = len(ch.rows)
-            block = encode_block(np.frombuffer(b"".join(ch.rows), dtype=_F64)
-                                 .reshape(n, ch.row_size // 8))
+            data = b"".join(ch.rows)
+            block = encode_block(np.frombuffer(data, dtype=_F64)
+                                 .reshape(len(data) // ch.row_size, ch.row_size // 8))
             prefix = _MSG_PREFIX.pack(Opcode.MESSAGE, _MSG_FIXED + len(block), ch.id, 0)
             self._parts.append(prefix + _MSG_TIMES.pack(ch.first_ns, ch.first_ns) + block)
             last = max(last, ch.last_ns)

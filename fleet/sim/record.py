@@ -28,10 +28,16 @@ import numpy as np
 from fleet.sim.loop import STATUS_OK, STATUS_SATURATED
 from fleet.sim.sensors import TrueState
 
-__all__ = ["REFERENCE_FIELDS", "RecordLayout"]
+__all__ = ["REFERENCE_FIELDS", "ROWS_FROM", "RecordLayout"]
 
 REFERENCE_FIELDS = ("ee_des", "ee_vel_des", "F_des", "axle_des")
 _NO_REFERENCE = (float("nan"), float("nan"))
+# From this many robots write_batch hands the recorder one array of rows a tick: filling it
+# costs a fixed ~20 numpy calls, more than packing a few robots' dicts (bench/runtime.py, in
+# process: 3 robots 53 us per tick with dicts, 55 with rows; 64 robots 569 against 361).
+ROWS_FROM = 8
+# where write_batch's reference fields are in robot.kernel.pack_reference's 13 numbers
+_REF_COLUMNS = {"ee_des": (0, 2), "ee_vel_des": (2, 4), "F_des": (6, 8), "axle_des": (8, 10)}
 
 Vec = tuple[float, float]
 
@@ -41,6 +47,10 @@ class RecordLayout:
 
     def __init__(self, names: Sequence[str]) -> None:
         self.names = list(names)
+        # the row layout of write_batch's records, learnt from its first: (key, first column,
+        # end) per nonempty field, and the row width with t
+        self._plan: list[tuple[str, int, int]] = []
+        self._width = 0
 
     def write(self, rec: Any, truth: TrueState, ee_states: tuple[list[Vec], list[Vec]],
               axles: Sequence[Vec], commands: Mapping[str, Sequence[float]],
@@ -85,16 +95,36 @@ class RecordLayout:
                     axles: Sequence[Vec], taus: Sequence[Sequence[float]],
                     saturated: np.ndarray,
                     refs: np.ndarray, coupled: Sequence[Mapping[str, Any]],
-                    tracks: Mapping[str, Mapping[str, Any]]) -> None:
+                    tracks: Mapping[str, Mapping[str, Any]], q_array: Any = None,
+                    zd_array: Any = None) -> None:
         """:meth:`write` of a tick where every robot applies the command its controller
         computed from this tick's reading: torques ``taus`` (n rows of 4, N m), ``saturated``
         (n,),
         the references ``refs`` (n, 13, as :func:`robot.kernel.pack_reference`: ``x_d``,
         ``xd_d``, ``xdd_d``, ``F_d``, base ``x, y, phi, v, w``). The same records as
         :meth:`write` with the loop's ``extra`` of such a tick (``cmd_age`` 0, ``cmd_status``
-        OK or saturated, the references), field for field, in the same order."""
+        OK or saturated, the references), field for field, in the same order.
+
+        Once the recorder has every robot's channel (the first such tick goes as dicts, which
+        fix its layout) and where it takes rows (:meth:`fleet.recording.Recorder.takes_rows`:
+        the column layout, not a tick its scene samples), the tick goes as one array of every
+        robot's rows instead: the same bits, without a dict and a pack per field and robot.
+        ``q_array``, ``zd_array``: the bank's state as arrays (n, 7), (n, 4), when it has them.
+        """
         t = truth.t
         ees, vels = ee_states
+        width = (rec.takes_rows(t) if self._plan and len(self.names) >= ROWS_FROM
+                 and hasattr(rec, "takes_rows") else 0)
+        if width == self._width and width:
+            rows = np.empty((len(self.names), width))
+            rows[:, 0] = t
+            for key, a, b in self._plan:
+                rows[:, a:b] = self._column(key, truth, ees, vels, axles, taus, saturated, refs,
+                                            coupled, q_array, zd_array)
+            rec.robot_rows(t, rows)
+            for track, values in tracks.items():
+                rec.track_tick(track, t, values)
+            return
         ok, sat = STATUS_OK, STATUS_SATURATED
         for i, (name, q, zd, f, tau, s, r) in enumerate(zip(
                 self.names, truth.q, truth.zd, truth.forces, taus,
@@ -119,5 +149,52 @@ class RecordLayout:
             fields["cmd_age"] = 0.0
             fields["cmd_status"] = sat if s else ok
             rec.robot_tick(name, t, fields)
+            if not self._plan:
+                self._learn(fields)
         for track, values in tracks.items():
             rec.track_tick(track, t, values)
+
+    def _learn(self, fields: Mapping[str, Any]) -> None:
+        """The columns of a row (``t`` at 0, then each nonempty field), from a record as
+        :meth:`write_batch` builds it: what :meth:`_column` fills in the same order."""
+        plan, at = [], 1
+        for key, value in fields.items():
+            size = int(np.asarray(value, dtype=np.float64).size)
+            if size:
+                plan.append((key, at, at + size))
+                at += size
+        self._plan, self._width = plan, at
+
+    def _column(self, key: str, truth: TrueState, ees: list[Vec], vels: list[Vec],
+                axles: Sequence[Vec], taus: Any, saturated: np.ndarray, refs: np.ndarray,
+                coupled: Sequence[Mapping[str, Any]], q_array: Any, zd_array: Any) -> Any:
+        """Field ``key`` of every robot's record (n rows), the values :meth:`write_batch`
+        puts in its records."""
+        if key == "q":
+            return truth.q if q_array is None else q_array
+        if key == "zd":
+            return truth.zd if zd_array is None else zd_array
+        if key in _REF_COLUMNS:
+            a, b = _REF_COLUMNS[key]
+            return refs[:, a:b]
+        if key == "ee":
+            return ees
+        if key == "ee_vel":
+            return vels
+        if key == "axle":
+            return axles
+        if key == "tau":
+            return taus
+        if key == "F_meas":
+            return [f.measured for f in truth.forces]
+        if key == "F_dist":
+            return [f.unmeasured for f in truth.forces]
+        if key == "wall_force":
+            return [[c for w in f.walls for c in w] for f in truth.forces]
+        if key == "wall_pen":
+            return [f.penetration for f in truth.forces]
+        if key == "cmd_age":
+            return 0.0
+        if key == "cmd_status":
+            return np.where(saturated, STATUS_SATURATED, STATUS_OK)[:, None]
+        return [np.asarray(c[key], dtype=np.float64).reshape(-1) for c in coupled]

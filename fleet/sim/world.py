@@ -175,8 +175,10 @@ class World:
         saturated, the references recorded), bit for bit."""
         truth = self.true_state()
         c = self.coupling
+        arrays = self.bank.arrays
         self.layout.write_batch(rec, truth, self.bank.ee_states(), self.bank.axle_midpoints(),
-                                taus, saturated, refs, c.robot_fields(), c.track_fields(truth.t))
+                                taus, saturated, refs, c.robot_fields(), c.track_fields(truth.t),
+                                *((arrays.q, arrays.z) if arrays is not None else ()))
 
     def advance(self, commands: dict[str, tuple[float, ...]]) -> None:
         """One control period with each robot's motor torques held (zero-order hold).
