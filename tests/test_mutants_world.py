@@ -1,0 +1,57 @@
+"""The world's and the metrics' edges against their stated contracts and closed forms, for
+one-line bugs bench/mutate.py found unnoticed: a physics step that blows up is a divergence
+at the next tick (the world is then at that tick), and the internal part of pin forces with a
+known squeeze and a known net force."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fleet.scenario import load
+from fleet.sim.guard import DivergenceError
+from fleet.sim.world import World
+from payload.metrics import pin_metrics
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_physics_blowing_up_mid_step_is_a_divergence_at_the_next_tick():
+    sc = load(ROOT / "scenarios" / "multi" / "three_lines.yaml", ("duration=0.6", "metrics.settle_time=0.3"))
+    world = World(sc)
+    rest = {name: (0.0, 0.0, 0.0, 0.0) for name in world.names}
+    for _ in range(3):
+        world.advance(rest)
+    tick = world.tick
+
+    def blow_up(*args, **kwargs):
+        raise FloatingPointError("overflow in the middle of a step")
+
+    world.coupling.advance = blow_up  # type: ignore[method-assign]
+    with pytest.raises(DivergenceError) as err:
+        world.advance(rest)
+    assert err.value.tick == tick + 1 == world.tick
+    assert err.value.robot == "world" and "FloatingPointError" in err.value.quantity
+    assert math.isnan(err.value.value)
+
+
+@pytest.mark.parametrize("net", [(0.0, 0.0), (3.0, -1.0), (-7.5, 2.0)])
+def test_pin_metrics_split_a_known_squeeze_from_a_known_net_force(net):
+    """Anchors at (+-L, 0): forces ``(-S, 0)`` and ``(S, 0)`` pull the payload apart (internal,
+    norm ``S sqrt 2``); a net force ``F`` shared evenly on top of it is all manipulating."""
+    L, S = 0.7, 12.0
+    rel = np.array([(L, 0.0), (-L, 0.0)])
+    forces = np.array([(S + net[0] / 2, net[1] / 2), (-S + net[0] / 2, net[1] / 2)])
+    internal, share = pin_metrics(forces, rel)
+    assert internal == pytest.approx(S * math.sqrt(2.0))
+    mags = np.hypot(forces[:, 0], forces[:, 1])
+    assert share == pytest.approx(mags / mags.sum())
+
+
+def test_pin_metrics_of_no_force_and_of_no_pins():
+    internal, share = pin_metrics(np.zeros((2, 2)), np.array([(0.5, 0.0), (-0.5, 0.0)]))
+    assert internal == 0.0 and np.isnan(share).all()
+    assert pin_metrics(np.empty((0, 2)), np.empty((0, 2)))[0] == 0.0
