@@ -11,14 +11,16 @@ Run by hand (never by the test suite: a campaign takes minutes):
 
 ``--map`` runs the test files in ``MAP_TESTS`` (and ``tests/test_mutants_*.py``) once under
 coverage with one context per test (``bench/mutation/coverage_plugin.py``) and keeps, for every
-line of the mutated modules, the tests that ran it, with each test's duration. A mutant runs those tests, fastest first and at most ``--budget`` seconds of them, with
-``pytest -x`` and ``FLEET_KERNEL=python`` (so that the generated Python, which the mutants touch,
-is what runs; the compiled kernel is still there for the tests that compare the two); a line
-outside any function (run at import) gets every test of its module. Results: killed (a test
-failed, or the module would not import), timed out (counted as killed), survived, equivalent
-(listed in ``bench/mutation/equivalent.txt`` with the reason), and the score
-killed / (mutants - equivalent). ``--rerun FILE`` runs again the survivors in a results file
-(after new tests). The worktree is never written: mutants live in copies under a temporary folder.
+line of the mutated modules, the tests that ran it, with each test's duration. A mutant runs
+those tests, fastest first and at most ``--budget`` seconds of them, with ``pytest -x`` and
+``FLEET_KERNEL=python`` (so that the generated Python, which the mutants touch, is what runs;
+the compiled kernel is still there for the tests that compare the two); a line outside any
+function (run at import) gets every test of its module. Results: killed (a test failed, or the
+module would not import), timed out (counted as killed), survived, equivalent (listed in
+``bench/mutation/equivalent.txt`` with the reason), and the score killed / (mutants -
+equivalent). ``--rerun FILE`` runs again the survivors in a results file (after new tests),
+``--report A B`` merges results files into one table. The worktree is never written: mutants
+live in copies under a temporary folder.
 """
 
 from __future__ import annotations
@@ -151,7 +153,8 @@ def select(m: Mutant, source: str, cov: dict, inside: set[int], budget: float) -
     else:
         tests = {t for ts in lines.values() for t in ts}
     tests -= set(cov["failing"])
-    out, spent = [], 0.0
+    out: list[str] = []
+    spent = 0.0
     for t in sorted(tests, key=lambda t: (cov["durations"].get(t, 1e9), t)):
         spent += cov["durations"].get(t, 5.0)
         if out and spent > budget:
@@ -301,6 +304,24 @@ def render(records: list[dict], info: dict, modules: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def merged_report(files: list[str], modules: list[str]) -> str:
+    """One table from results files, a later file's status of a mutant replacing an earlier
+    one's (a campaign, then its reruns), with today's list of equivalent mutants."""
+    equivalent = load_equivalent()
+    by_id: dict[str, dict] = {}
+    infos = []
+    for name in files:
+        data = json.loads(Path(name).read_text())
+        infos.append(data["info"])
+        for r in data["mutants"]:
+            by_id[r["mid"]] = r
+    for mid, r in by_id.items():
+        if mid in equivalent:
+            r.update(status="equivalent", reason=equivalent[mid])
+    info = dict(infos[0], seconds=sum(i["seconds"] for i in infos))
+    return render(list(by_id.values()), info, modules)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--map", action="store_true", help="build the line -> tests map and stop")
@@ -317,11 +338,15 @@ def main() -> None:
                     help="seconds of tests (their mapped durations, fastest first) per mutant")
     ap.add_argument("--rerun", help="a results.json: run its survivors again")
     ap.add_argument("--list", action="store_true", help="print the mutants and stop")
+    ap.add_argument("--report", nargs="+", metavar="RESULTS",
+                    help="print one table of results files (later ones override) and stop")
     args = ap.parse_args()
     if args.map:
         build_map(args.out)
     elif args.map_add:
         build_map(args.out, args.map_add)
+    elif args.report:
+        print(merged_report(args.report, args.modules or MODULES))
     elif args.list:
         for path in args.modules or MODULES:
             for m in mutants(path, (ROOT / path).read_text()):

@@ -63,6 +63,10 @@ def test_the_floor_holds_any_pure_force_below_mu_m_g(feet):
         fx, fy = 0.99 * math.cos(a), 0.99 * math.sin(a)
         assert sup.sticks(fx, fy, cx * fy - cy * fx), a
         assert not sup.sticks(1.01 * math.cos(a), 1.01 * math.sin(a), cx * fy - cy * fx)
+    # the translation wrenches are vertices of the polyhedron: 0.9999 of one is inside it
+    for a in np.linspace(0.0, 2 * math.pi, 32, endpoint=False):
+        fx, fy = 0.9999 * math.cos(a), 0.9999 * math.sin(a)
+        assert sup.sticks(fx, fy, cx * fy - cy * fx), a
 
 
 def test_noise_that_adds_nothing_draws_nothing():

@@ -100,7 +100,7 @@ def test_each_robot_s_share_matrix_is_its_rows_of_the_distribution():
     plan = LinePose(start=(0.0, 0.0, 0.0), velocity=(0.1, 0.0))
     wrench = np.array((3.0, -1.0, 0.7))
     rel = np.array(anchors) - np.array(belief.com)
-    f = distribute(rel, wrench)
+    f = distribute(rel, wrench.tolist())
     for i in range(3):
         ctx = SharingContext(i, plan, belief, anchors, (0.0, 0.0, 0.0))
         assert ctx.share_matrix() @ wrench == pytest.approx(f[i])

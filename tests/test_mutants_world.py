@@ -20,9 +20,10 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_physics_blowing_up_mid_step_is_a_divergence_at_the_next_tick():
-    sc = load(ROOT / "scenarios" / "multi" / "three_lines.yaml", ("duration=0.6", "metrics.settle_time=0.3"))
+    sc = load(ROOT / "scenarios" / "multi" / "three_lines.yaml",
+              ("duration=0.6", "metrics.settle_time=0.3"))
     world = World(sc)
-    rest = {name: (0.0, 0.0, 0.0, 0.0) for name in world.names}
+    rest: dict[str, tuple[float, ...]] = {name: (0.0, 0.0, 0.0, 0.0) for name in world.names}
     for _ in range(3):
         world.advance(rest)
     tick = world.tick

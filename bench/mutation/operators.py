@@ -195,7 +195,8 @@ def mutants(path: str, source: str) -> list[Mutant]:
                 add(node, "neg", s, e, f"({source[os_:oe]})")
             elif isinstance(node.op, ast.Not):
                 add(node, "not", s, e, f"({source[os_:oe]})")
-        elif isinstance(node, ast.Constant) and type(node.value) in (int, float):
+        elif isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) \
+                and not isinstance(node.value, bool):
             s, e = off.span(node)
             for v in _number(node.value):
                 add(node, "const", s, e, _literal(v))
