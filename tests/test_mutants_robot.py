@@ -19,20 +19,24 @@ from robot.sensors import BasePoseNoise, JointEncoders
 
 
 @pytest.mark.parametrize("normal", [(0.0, -1.0), (-0.6, -0.8), (1.0, 0.0)])
-def test_the_plant_feels_the_wall_where_the_model_puts_the_end_effector(normal):
+@pytest.mark.parametrize("moving", [False, True])
+def test_the_plant_feels_the_wall_where_the_model_puts_the_end_effector(normal, moving):
     """derivatives with a wall == derivatives without it under ``F_ext`` = the wall's law
-    ``k delta n`` at the model's end-effector position (``delta`` its depth behind the wall)."""
+    ``(k delta - c v.n) n`` at the model's end-effector position and velocity ``J zdot``
+    (``delta`` its depth behind the wall)."""
     params = WMMParams()
     q = np.array([0.3, -0.4, 0.7, 0.0, 0.0, 0.9, 1.6])  # y != phi: a swapped index shows
     ee = WMM(params).ee_position(q)
     n = np.array(normal)
     depth = 0.02
     point = ee + depth * n  # the surface 2 cm in front of the end-effector, along the normal
-    k = 1500.0
-    walled = Plant(params, walls=[Wall(tuple(point), normal, k)])
+    k, c = 1500.0, 30.0
+    walled = Plant(params, walls=[Wall(tuple(point), normal, k, c)])
     free = Plant(params)
-    zd, tau = [0.0] * 4, [0.5, -0.3, 0.2, 0.1]
-    F = k * depth * n
+    zd, tau = ([0.2, -0.1, 0.3, -0.4] if moving else [0.0] * 4), [0.5, -0.3, 0.2, 0.1]
+    v = WMM(params).ee_velocity(q, np.array(zd))
+    F = (k * depth - c * float(v @ n)) * n
+    assert k * depth - c * float(v @ n) > 0  # pressing, not clamped
     got = walled.derivatives(0.0, list(q), zd, tau)
     want = free.derivatives(0.0, list(q), zd, tau, (float(F[0]), float(F[1])))
     assert got[1] == pytest.approx(want[1], rel=1e-12, abs=1e-12)
