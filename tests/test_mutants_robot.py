@@ -13,6 +13,7 @@ import pytest
 from robot.base_tracking import wrap_angle
 from robot.body import BodyParams, poses, yaw_quaternions
 from robot.floor import FloorSupport
+from robot.footprint import Footprint
 from robot.model import WMM, WMMParams
 from robot.plant import Plant, Wall
 from robot.sensors import BasePoseNoise, JointEncoders
@@ -151,3 +152,15 @@ def test_yaw_quaternions_point_the_x_axis_along_yaw_and_pitch(yaw, pitch):
     assert rotate(quat, np.array((1.0, 0.0, 0.0))) == pytest.approx(want)
     # and the y axis stays horizontal (pitch is about the rotated y)
     assert rotate(quat, np.array((0.0, 1.0, 0.0)))[2] == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("phi", [0.0, 0.6, 2.2, -1.3])
+def test_the_footprint_is_a_rectangle_along_the_heading_listed_counter_clockwise(phi):
+    fp = Footprint(length=0.5, width=0.44)
+    q = (1.0, -2.0, phi, 0.0, 0.0, 0.0, 0.0)
+    v = np.array(fp.vertices(q))
+    h = np.array((math.cos(phi), math.sin(phi)))
+    left = np.array((-h[1], h[0]))
+    assert v[1] - v[0] == pytest.approx(0.5 * h)
+    assert v[2] - v[1] == pytest.approx(0.44 * left)
+    assert v.mean(axis=0) == pytest.approx(q[:2])
