@@ -17,6 +17,7 @@ from robot.footprint import Footprint
 from robot.model import WMM, WMMParams
 from robot.plant import Plant, Wall
 from robot.sensors import BasePoseNoise, JointEncoders
+from robot.trajectory import Circle, Line, Sine
 
 
 @pytest.mark.parametrize("normal", [(0.0, -1.0), (-0.6, -0.8), (1.0, 0.0)])
@@ -164,3 +165,19 @@ def test_the_footprint_is_a_rectangle_along_the_heading_listed_counter_clockwise
     assert v[1] - v[0] == pytest.approx(0.5 * h)
     assert v[2] - v[1] == pytest.approx(0.44 * left)
     assert v.mean(axis=0) == pytest.approx(q[:2])
+
+
+@pytest.mark.parametrize("path", [
+    Circle(center=(1.0, -0.5), radius=0.8, angular_velocity=0.35, phase=0.4),
+    Circle(center=(0.0, 0.0), radius=2.0, angular_velocity=-1.7),
+    Sine(start=(0.2, 0.1), speed=0.3, amplitude=0.25, wavenumber=2.5, phase=0.3),
+    Line(start=(0.5, 0.5), velocity=(0.2, -0.1)),
+])
+def test_a_path_s_derivatives_are_those_of_its_positions(path):
+    """Velocity and acceleration against central differences of the sampled positions."""
+    dt = 1e-4
+    for t in (0.0, 0.7, 3.1):
+        p0, p1, p2 = (np.array(path.sample(s)[0]) for s in (t - dt, t, t + dt))
+        _, v, a = path.sample(t)
+        assert v == pytest.approx((p2 - p0) / (2 * dt), rel=1e-6, abs=1e-9)
+        assert a == pytest.approx((p0 - 2 * p1 + p2) / dt**2, rel=1e-4, abs=1e-5)
