@@ -6,11 +6,13 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from payload.friction import FloorFriction, Friction
 from payload.geometry import segment_polygon_distance, shape_overlap
 from payload.obstacles import BoxObstacle, SegmentObstacle
+from payload.shape import convex_hull, polygon_area
 from robot.floor import FloorSupport
 
 SQUARE = ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0))
@@ -99,3 +101,24 @@ def test_a_thin_wall_s_bounding_box_grows_by_its_thickness():
     o = wall.outline()
     assert math.hypot(o[3][0] - o[0][0], o[3][1] - o[0][1]) == pytest.approx(0.2)
     assert math.hypot(o[1][0] - o[0][0], o[1][1] - o[0][1]) == pytest.approx(math.sqrt(10.0))
+
+
+def test_segments_crossing_a_polygon_away_from_the_origin_touch_it():
+    """Crossings through a square at (2..3, 1..2), endpoints outside: distance 0."""
+    sq = ((2.0, 1.0), (3.0, 1.0), (3.0, 2.0), (2.0, 2.0))
+    for a, b in (((1.5, 1.2), (3.5, 1.9)), ((2.4, 0.2), (2.7, 2.9)), ((1.0, 2.5), (3.5, 0.5))):
+        assert segment_polygon_distance(a, b, sq) == 0.0
+        assert segment_polygon_distance(b, a, sq) == 0.0
+    # and one that passes by: 0.5 m right of the square's right side
+    assert segment_polygon_distance((3.5, 0.0), (3.5, 3.0), sq) == pytest.approx(0.5)
+
+
+def test_the_convex_hull_of_a_ring_and_its_inside_is_the_ring_counter_clockwise():
+    ring = [(2.0 + math.cos(a), -1.0 + 0.5 * math.sin(a))
+            for a in np.linspace(0.0, 2 * math.pi, 24, endpoint=False)]
+    inside = [(2.0 + 0.3 * math.cos(a), -1.0 + 0.2 * math.sin(a)) for a in np.linspace(0, 6, 17)]
+    hull = convex_hull(ring + inside + ring[:5])
+    assert np.array(sorted(hull)) == pytest.approx(np.array(sorted(ring)))
+    assert polygon_area(hull) > 0  # counter-clockwise
+    # the ellipse's inscribed 24-gon: area (n / 2) a b sin(2 pi / n)
+    assert polygon_area(hull) == pytest.approx(12 * 0.5 * math.sin(2 * math.pi / 24))
