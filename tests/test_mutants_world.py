@@ -14,7 +14,7 @@ import pytest
 from fleet.scenario import load
 from fleet.sim.guard import DivergenceError
 from fleet.sim.world import World
-from payload.metrics import pin_metrics
+from payload.metrics import TransportMetrics, pin_metrics, transport_summary
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -56,3 +56,34 @@ def test_pin_metrics_of_no_force_and_of_no_pins():
     internal, share = pin_metrics(np.zeros((2, 2)), np.array([(0.5, 0.0), (-0.5, 0.0)]))
     assert internal == 0.0 and np.isnan(share).all()
     assert pin_metrics(np.empty((0, 2)), np.empty((0, 2)))[0] == 0.0
+
+
+def test_the_transport_summary_by_hand():
+    """rms, max and mean over a five-tick record, and over ``t >= settle_time``; with no
+    settle time the settled figures are the whole run's."""
+    t = np.array([0.0, 0.5, 1.0, 1.5, 2.0])
+    forces = np.zeros((5, 2, 2))
+    forces[:, 0, 0] = [3.0, 4.0, 0.0, 0.0, 5.0]  # robot a pushes along x
+    forces[:, 1, 1] = [4.0, 3.0, 0.0, 0.0, 0.0]  # robot b along y
+    pos = np.array([0.0, 0.1, 0.2, 0.1, 0.0])
+    share = np.array([[3 / 7, 4 / 7], [4 / 7, 3 / 7], [np.nan, np.nan], [np.nan, np.nan],
+                      [1.0, 0.0]])
+    fe = np.array([[1.0, np.nan], [2.0, np.nan], [2.0, np.nan], [1.0, np.nan], [0.0, 3.0]])
+    tm = TransportMetrics(t=t, names=["a", "b"], forces=forces, net_wrench=np.zeros((5, 3)),
+                          manipulating=forces, internal=np.zeros_like(forces),
+                          internal_norm=np.array([0.0, 1.0, 2.0, 1.0, 0.0]), load_share=share,
+                          force_error=fe, position_error=pos, heading_error=np.zeros(5))
+    whole = transport_summary(tm)
+    late = transport_summary(tm, settle_time=1.0)
+    assert whole["payload"]["position_error_max"] == whole["payload"][
+        "position_error_max_settled"] == pytest.approx(0.2)
+    assert whole["payload"]["position_error_rms"] == pytest.approx(math.sqrt(0.06 / 5))
+    assert late["payload"]["position_error_rms_settled"] == pytest.approx(math.sqrt(0.05 / 3))
+    assert late["internal_force_max_settled"] == 2.0
+    a, b = whole["robots"]["a"], late["robots"]["b"]
+    assert a["wrist_force_rms"] == a["wrist_force_rms_settled"] == pytest.approx(
+        math.sqrt(50 / 5))
+    assert a["load_share_mean"] == pytest.approx((3 / 7 + 4 / 7 + 1.0) / 3)
+    assert a["force_error_rms"] == pytest.approx(math.sqrt(10 / 5))
+    assert b["force_error_rms"] == b["force_error_rms_settled"] == pytest.approx(3.0)
+    assert b["wrist_force_max_settled"] == 0.0 and b["load_share_mean_settled"] == 0.0
