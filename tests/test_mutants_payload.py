@@ -12,7 +12,8 @@ import pytest
 from payload.friction import FloorFriction, Friction
 from payload.geometry import segment_polygon_distance, shape_overlap
 from payload.obstacles import BoxObstacle, SegmentObstacle
-from payload.shape import convex_hull, polygon_area
+from payload.shape import Box, convex_hull, polygon_area
+from payload.world import PayloadBody, PayloadWorld, PinJoint
 from robot.floor import FloorSupport
 
 SQUARE = ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0))
@@ -122,3 +123,28 @@ def test_the_convex_hull_of_a_ring_and_its_inside_is_the_ring_counter_clockwise(
     assert polygon_area(hull) > 0  # counter-clockwise
     # the ellipse's inscribed 24-gon: area (n / 2) a b sin(2 pi / n)
     assert polygon_area(hull) == pytest.approx(12 * 0.5 * math.sin(2 * math.pi / 24))
+
+
+def test_a_snapshot_is_not_exact_while_pymunk_may_still_cache_a_contact():
+    """pymunk keeps a contact ``collision_persistence`` steps after its last arbiter: snapshots
+    from a drift with an arbiter to ``persist`` drifts after it are not exact, the others are
+    (centre of mass at the frame origin). The arbiters are read from pymunk's body itself."""
+    body = PayloadBody(Box((1.6, 0.4)), mass=8.0)
+    wall = SegmentObstacle("wall", (1.2, -2.0), (1.2, 2.0), radius=0.05)
+    pins = (PinJoint((-0.7, 0.05)), PinJoint((0.6, -0.1)))
+    pw = PayloadWorld(body, (0.1, -0.2, 0.0), pins, Friction(mu=0.2), [wall])
+    persist = pw.space.collision_persistence
+    h, touched, exact = 1e-3, [], []
+    for k in range(1000):
+        push = [(-60.0 if k < 600 else 60.0, 0.0)] * 2
+        pw.kick(push, 0.5 * h)
+        pw.apply_friction(h)
+        pw.drift(h)
+        pw.kick(push, 0.5 * h)
+        arbiters: list[object] = []
+        pw.body.each_arbiter(arbiters.append)
+        touched.append(bool(arbiters))
+        exact.append(pw.save().exact)
+    assert any(touched) and not touched[-1]  # it touched the wall, then left it
+    want = [not any(touched[max(0, k - persist):k + 1]) for k in range(len(touched))]
+    assert exact == want
