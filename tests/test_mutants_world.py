@@ -87,3 +87,22 @@ def test_the_transport_summary_by_hand():
     assert a["force_error_rms"] == pytest.approx(math.sqrt(10 / 5))
     assert b["force_error_rms"] == b["force_error_rms_settled"] == pytest.approx(3.0)
     assert b["wrist_force_max_settled"] == 0.0 and b["load_share_mean_settled"] == 0.0
+
+
+def test_a_blow_up_that_left_a_robot_s_state_not_finite_names_that_robot():
+    sc = load(ROOT / "scenarios" / "multi" / "three_lines.yaml",
+              ("duration=0.6", "metrics.settle_time=0.3"))
+    world = World(sc)
+    rest: dict[str, tuple[float, ...]] = {name: (0.0, 0.0, 0.0, 0.0) for name in world.names}
+    world.advance(rest)
+    tick = world.tick
+
+    def blow_up(*args, **kwargs):
+        world.bank.zd[1][2] = math.inf  # the second robot's first link rate overflowed
+        raise FloatingPointError("overflow")
+
+    world.coupling.advance = blow_up  # type: ignore[method-assign]
+    with pytest.raises(DivergenceError) as err:
+        world.advance(rest)
+    assert (err.value.robot, err.value.quantity) == (world.names[1], "zd")
+    assert err.value.tick == tick + 1 and err.value.value == math.inf
