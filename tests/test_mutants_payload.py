@@ -133,7 +133,7 @@ def test_a_snapshot_is_not_exact_while_pymunk_may_still_cache_a_contact():
     wall = SegmentObstacle("wall", (1.2, -2.0), (1.2, 2.0), radius=0.05)
     pins = (PinJoint((-0.7, 0.05)), PinJoint((0.6, -0.1)))
     pw = PayloadWorld(body, (0.1, -0.2, 0.0), pins, Friction(mu=0.2), [wall])
-    persist = pw.space.collision_persistence
+    persist = int(pw.space.collision_persistence)
     h, touched, exact = 1e-3, [], []
     for k in range(1000):
         push = [(-60.0 if k < 600 else 60.0, 0.0)] * 2
