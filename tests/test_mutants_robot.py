@@ -16,6 +16,7 @@ from robot.floor import FloorSupport
 from robot.footprint import Footprint
 from robot.model import WMM, WMMParams
 from robot.plant import Plant, Wall
+from robot.pose_path import WaypointsPose
 from robot.sensors import BasePoseNoise, JointEncoders
 from robot.trajectory import Circle, Line, Sine
 
@@ -181,3 +182,16 @@ def test_a_path_s_derivatives_are_those_of_its_positions(path):
         _, v, a = path.sample(t)
         assert v == pytest.approx((p2 - p0) / (2 * dt), rel=1e-6, abs=1e-9)
         assert a == pytest.approx((p0 - 2 * p1 + p2) / dt**2, rel=1e-4, abs=1e-5)
+
+
+@pytest.mark.parametrize("vmax", [0.4, 1.6])
+def test_a_two_pose_waypoint_path_is_the_rest_to_rest_cubic_at_the_speed_limit(vmax):
+    """From rest to rest over ``L`` in ``T`` a clamped cubic is ``L (3u^2 - 2u^3)``, peak speed
+    ``1.5 L / T``: the shortest ``T`` within ``vmax`` is ``1.5 L / vmax``."""
+    L = 2.0
+    path = WaypointsPose(poses=((1.0, 1.0, 0.0), (1.0 + L, 1.0, 0.0)), max_speed=vmax,
+                         max_turn_rate=0.5)
+    T = 1.5 * L / vmax
+    assert path.duration == pytest.approx(T)
+    (x, _, _), (vx, _, _), _ = path.sample(T / 2)
+    assert (x, vx) == pytest.approx((1.0 + L / 2, vmax))

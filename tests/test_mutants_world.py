@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -14,7 +15,9 @@ import pytest
 from fleet.scenario import load
 from fleet.sim.guard import DivergenceError
 from fleet.sim.world import World
-from payload.metrics import TransportMetrics, pin_metrics, transport_summary
+from payload.metrics import TransportMetrics, pin_metrics, transport_metrics, transport_summary
+from robot.base_tracking import unicycle_setpoints
+from robot.trajectory import Unicycle
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -106,3 +109,36 @@ def test_a_blow_up_that_left_a_robot_s_state_not_finite_names_that_robot():
         world.advance(rest)
     assert (err.value.robot, err.value.quantity) == (world.names[1], "zd")
     assert err.value.tick == tick + 1 and err.value.value == math.inf
+
+
+def test_transport_metrics_of_a_hand_made_record():
+    """Two ticks of two robots: pin forces on the payload are minus the recorded ``F_pin``,
+    the position error is the distance to the plan, the heading error wraps to (0, pi]."""
+    anchors = np.array([[0.5, 0.0, -0.5, 0.0]] * 2)
+    payload = SimpleNamespace(
+        t=np.array([0.0, 0.1]), anchors=anchors, com=np.zeros((2, 2)),
+        pose=np.array([[0.0, 0.0, 0.1], [0.3, 0.4, 3.0]]),
+        pose_des=np.array([[0.0, 0.0, 0.1], [0.0, 0.0, -3.0]]))
+    robots = {"a": SimpleNamespace(t=payload.t, F_pin=np.array([[-3.0, 0.0], [-1.0, 0.0]]),
+                                   F_des=np.array([[3.0, 0.0], [0.0, 0.0]])),
+              "b": SimpleNamespace(t=payload.t, F_pin=np.array([[3.0, 0.0], [-1.0, 0.0]]),
+                                   F_des=np.array([[-3.0, 0.0], [1.0, 0.0]]))}
+    rec = SimpleNamespace(tracks={"payload": payload}, robot_names=["a", "b"], robots=robots)
+    tm = transport_metrics(rec)
+    assert tm.forces[0] == pytest.approx(np.array([[3.0, 0.0], [-3.0, 0.0]]))
+    assert tm.position_error == pytest.approx((0.0, 0.5))
+    assert tm.heading_error == pytest.approx((0.0, 2 * math.pi - 6.0))
+    assert tm.internal_norm == pytest.approx((3.0 * math.sqrt(2.0), 0.0), abs=1e-12)
+    assert tm.load_share[1] == pytest.approx((0.5, 0.5))
+    assert tm.force_error == pytest.approx(np.array([[0.0, 0.0], [1.0, 0.0]]))
+
+
+def test_the_unicycle_set_points_are_eq_21_of_the_paper():
+    """Eq. 21 of the paper at a known error, with ``k1 = 2 xi sqrt(w_r^2 + b v_r^2)``."""
+    ref = Unicycle(0.1, 0.05, 0.2, 0.3, 0.1)
+    e1, e2, e3 = 0.1, 0.05, 0.2  # the robot at the origin, heading 0
+    k2, xi = 5.0, 2.0
+    k1 = 2 * xi * math.sqrt(0.1**2 + k2 * 0.3**2)
+    v_s, w_s = unicycle_setpoints(0.0, 0.0, 0.0, ref, 1.0, k2, xi)
+    assert v_s == pytest.approx(0.3 * math.cos(e3) + k1 * e1)
+    assert w_s == pytest.approx(0.1 + k2 * 0.3 * math.sin(e3) / e3 * e2 + k1 * e3)
