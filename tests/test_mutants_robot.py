@@ -195,3 +195,15 @@ def test_a_two_pose_waypoint_path_is_the_rest_to_rest_cubic_at_the_speed_limit(v
     assert path.duration == pytest.approx(T)
     (x, _, _), (vx, _, _), _ = path.sample(T / 2)
     assert (x, vx) == pytest.approx((1.0 + L / 2, vmax))
+
+
+@pytest.mark.parametrize("wmax", [0.3, 2.0])
+def test_a_turn_in_place_waypoint_path_is_the_cubic_at_the_turn_rate_limit(wmax):
+    """The same cubic in the heading: a turn by ``A`` in place takes ``1.5 A / wmax``."""
+    A = 1.0
+    path = WaypointsPose(poses=((0.5, 0.5, 0.2), (0.5, 0.5, 0.2 + A)), max_speed=0.5,
+                         max_turn_rate=wmax)
+    T = 1.5 * A / wmax
+    assert path.duration == pytest.approx(T)
+    (_, _, th), (_, _, w), _ = path.sample(T / 2)
+    assert (th, w) == pytest.approx((0.2 + A / 2, wmax))
