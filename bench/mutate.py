@@ -279,7 +279,7 @@ def render(records: list[dict], info: dict, modules: list[str]) -> str:
 
     def row(name: str, c: list[int]) -> str:
         live = c[0] - c[4]
-        score = f"{100 * (c[1] + c[2]) / live:.0f} %" if live else "-"
+        score = f"{100 * (c[1] + c[2]) / live:.1f} %" if live else "-"
         return f"| {name} | {' | '.join(map(str, c))} | {score} |"
 
     for path in modules:
@@ -293,9 +293,9 @@ def render(records: list[dict], info: dict, modules: list[str]) -> str:
         rows.append(row(f"`{path}`", c))
     rows.append(row("**all**", totals))
     lines = [f"{info['seconds']} s with {info['jobs']} jobs, load average "
-             f"{info['load_before'][0]:.1f} before and {info['load_after'][0]:.1f} after; "
-             f"sample {info['sample'] or 'all'} per module, seed {info['seed']}, "
-             f"{info['budget']:.0f} s of tests per mutant. Score ="
+             f"{info['load_before'][0]:.1f} before and {info['load_after'][0]:.1f} after (of the"
+             f" first run); sample {info['sample'] or 'all'} per module, seed {info['seed']}, "
+             f"up to {info['budget']:.0f} s of tests per mutant. Score ="
              " (killed + timed out) / (mutants - equivalent).", "", *rows, "", "Survivors:", ""]
     for r in records:
         if r["status"] in ("survived", "no tests"):
@@ -318,7 +318,9 @@ def merged_report(files: list[str], modules: list[str]) -> str:
     for mid, r in by_id.items():
         if mid in equivalent:
             r.update(status="equivalent", reason=equivalent[mid])
-    info = dict(infos[0], seconds=sum(i["seconds"] for i in infos))
+    info = dict(infos[0], seconds=sum(i["seconds"] for i in infos),
+                seed=", ".join(sorted({str(i["seed"]) for i in infos})),
+                budget=max(i.get("budget", 30.0) for i in infos))
     return render(list(by_id.values()), info, modules)
 
 
