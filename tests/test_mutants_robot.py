@@ -46,12 +46,12 @@ def test_the_plant_feels_the_wall_where_the_model_puts_the_end_effector(normal, 
     assert got[0] == pytest.approx(want[0], rel=1e-12, abs=1e-12)
 
 
-@pytest.mark.parametrize("angle", np.linspace(0.05, 6.2, 40))
-def test_a_unit_wall_normal_is_kept_to_the_bit(angle):
+UNIT = [(math.cos(a), math.sin(a)) for a in np.linspace(0.05, 6.2, 40)]
+
+
+@pytest.mark.parametrize("n", [n for n in UNIT if math.hypot(*n) == 1.0])
+def test_a_unit_wall_normal_is_kept_to_the_bit(n):
     """A normal of norm 1 (math.hypot gives exactly 1.0) is its own normalisation."""
-    n = (math.cos(angle), math.sin(angle))
-    if math.hypot(*n) != 1.0:
-        pytest.skip("not of norm exactly 1 in floating point")
     assert Wall((0.0, 0.0), n).normal == n
 
 
