@@ -14,9 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from payload.running import Mean, RmsMax
 from robot.sharing import grasp_matrix
 
-__all__ = ["TransportMetrics", "pin_metrics", "transport_metrics", "transport_summary"]
+__all__ = ["TransportMetrics", "TransportStats", "pin_metrics", "transport_metrics",
+           "transport_summary"]
 
 
 @dataclass(frozen=True)
@@ -55,20 +57,40 @@ def pin_metrics(forces: np.ndarray, rel: np.ndarray) -> tuple[float, np.ndarray]
     return float(np.linalg.norm(internal)), share
 
 
+def _common_ticks(times: list[np.ndarray]) -> list[np.ndarray] | None:
+    """Per stream, the indices of the ticks (times, s, increasing) that every stream has, or
+    None when they all have the same ticks: robot and payload tracks are written at the same
+    ticks, but a cut-short file may end one stream a tick early and a damaged chunk may take
+    out a tick of some streams only."""
+    if all(len(t) == len(times[0]) for t in times) and all(
+            np.array_equal(t, times[0]) for t in times[1:]):
+        return None
+    common = times[0]
+    for t in times[1:]:
+        common = np.intersect1d(common, t, assume_unique=True)
+    return [np.searchsorted(t, common) for t in times]
+
+
 def transport_metrics(rec) -> TransportMetrics:
-    """Metrics of a recorded transport run (:func:`fleet.recording.load`)."""
+    """Metrics of a recorded transport run (:func:`fleet.recording.load`), at the ticks that
+    the payload and every robot have."""
     pay = rec.tracks["payload"]
     names = list(rec.robot_names)
-    n = len(pay.t)
     N = len(names)
-    # robot and payload tracks are written at the same ticks; a cut-short file may end early
-    m = min([n] + [len(rec.robots[k].t) for k in names])
-    F = np.stack([-rec.robots[k].F_pin[:m] for k in names] or [np.zeros((m, 2))],
+    tracks = [pay] + [rec.robots[k] for k in names]
+    picks = _common_ticks([tr.t for tr in tracks])
+
+    def col(i: int, key: str) -> np.ndarray:  # stream i's field at the common ticks
+        return tracks[i][key] if picks is None else tracks[i][key][picks[i]]
+
+    m = len(pay.t) if picks is None else len(picks[0])
+    robots = range(1, N + 1)
+    F = np.stack([-col(i, "F_pin") for i in robots] or [np.zeros((m, 2))],
                  axis=1)[:, :N]  # on the payload; (m, 0, 2) for a passive payload
-    Fd = np.stack([rec.robots[k].F_des[:m] for k in names] or [np.zeros((m, 2))],
-                  axis=1)[:, :N]
-    anchors = pay.anchors[:m].reshape(m, N, 2)
-    rel = anchors - pay.com[:m, None, :]
+    Fd = np.stack([col(i, "F_des") for i in robots] or [np.zeros((m, 2))], axis=1)[:, :N]
+    pose, pose_des = col(0, "pose"), col(0, "pose_des")
+    anchors = col(0, "anchors").reshape(m, N, 2)
+    rel = anchors - col(0, "com")[:, None, :]
     G = grasp_matrix(rel)
     f = F.reshape(m, 2 * N)
     w = np.einsum("nij,nj->ni", G, f)
@@ -78,60 +100,86 @@ def transport_metrics(rec) -> TransportMetrics:
     mag = np.linalg.norm(F, axis=2)
     tot = mag.sum(axis=1, keepdims=True)
     share = np.divide(mag, tot, out=np.full_like(mag, np.nan), where=tot > 0)
-    pos_err = np.linalg.norm(pay.pose[:m, :2] - pay.pose_des[:m, :2], axis=1)
-    dth = pay.pose[:m, 2] - pay.pose_des[:m, 2]
+    pos_err = np.linalg.norm(pose[:, :2] - pose_des[:, :2], axis=1)
+    dth = pose[:, 2] - pose_des[:, 2]
     head_err = np.abs((dth + np.pi) % (2 * np.pi) - np.pi)
     return TransportMetrics(
-        t=pay.t[:m], names=names, forces=F, net_wrench=w, manipulating=manip,
+        t=col(0, "t"), names=names, forces=F, net_wrench=w, manipulating=manip,
         internal=internal, internal_norm=np.linalg.norm(internal.reshape(m, -1), axis=1),
         load_share=share, force_error=np.linalg.norm(F - Fd, axis=2),
         position_error=pos_err, heading_error=head_err,
     )
 
 
-def _rms(x: np.ndarray) -> float | None:
-    return float(np.sqrt(np.mean(np.square(x)))) if x.size else None
+class TransportStats:
+    """The transport part of ``summary.json`` accumulated over batches of ticks (a recording
+    read a time window at a time): :meth:`add` each batch's :class:`TransportMetrics`,
+    :meth:`result` gives what :func:`transport_summary` gives for all the ticks at once, bit for
+    bit, however they were split (:mod:`payload.running`). ``settle_time`` in s."""
 
+    def __init__(self, settle_time: float = 0.0) -> None:
+        self.settle_time = float(settle_time)
+        self.names: list[str] = []
+        self._stats: dict[tuple[str, str, bool], Any] = {}
 
-def _max(x: np.ndarray) -> float | None:
-    return float(np.max(x)) if x.size else None
+    def _stat(self, where: str, name: str, late: bool, kind: type) -> Any:
+        key = (where, name, late)
+        st = self._stats.get(key)
+        if st is None:
+            st = self._stats[key] = kind()
+        return st
 
+    def add(self, tm: TransportMetrics) -> TransportStats:
+        late = tm.t >= self.settle_time
+        for name in tm.names:
+            if name not in self.names:
+                self.names.append(name)
+        mag = np.linalg.norm(tm.forces, axis=2)
+        fe = tm.force_error
+        for settled in (False, True):
+            pick = late if settled else slice(None)
+            for key, x in (("position_error", tm.position_error),
+                           ("heading_error", tm.heading_error)):
+                self._stat("payload", key, settled, RmsMax).add(x[pick])
+            self._stat("", "internal_force", settled, RmsMax).add(tm.internal_norm[pick])
+            for i, name in enumerate(tm.names):
+                self._stat(name, "wrist_force", settled, RmsMax).add(mag[pick, i])
+                self._stat(name, "load_share_mean", settled, Mean).add(tm.load_share[pick, i])
+                # over the ticks where it is defined (a robot without a command has no F_d)
+                has = np.isfinite(fe[:, i]) & (late if settled else True)
+                self._stat(name, "force_error", settled, RmsMax).add(fe[has, i])
+        return self
 
-def _mean(x: np.ndarray) -> float | None:
-    x = x[np.isfinite(x)]
-    return float(np.mean(x)) if x.size else None
+    def _both(self, out: dict[str, Any], where: str, name: str, what: str) -> None:
+        for settled, suffix in ((False, ""), (True, "_settled")):
+            st = self._stat(where, name, settled, Mean if what == "mean" else RmsMax)
+            value = st.value() if what == "mean" else (st.rms() if what == "rms" else st.max())
+            out[f"{name}_{what}{suffix}" if what != "mean" else f"{name}{suffix}"] = value
+
+    def result(self) -> dict[str, Any]:
+        payload: dict[str, Any] = {}
+        for key in ("position_error", "heading_error"):
+            self._both(payload, "payload", key, "rms")
+            self._both(payload, "payload", key, "max")
+        out: dict[str, Any] = {"payload": payload}
+        self._both(out, "", "internal_force", "rms")
+        self._both(out, "", "internal_force", "max")
+        robots: dict[str, dict[str, float | None]] = {}
+        for name in self.names:
+            r: dict[str, Any] = {}
+            self._both(r, name, "wrist_force", "rms")
+            self._both(r, name, "wrist_force", "max")
+            self._both(r, name, "load_share_mean", "mean")
+            self._both(r, name, "force_error", "rms")
+            robots[name] = r
+        out["robots"] = robots
+        return out
 
 
 def transport_summary(tm: TransportMetrics, settle_time: float = 0.0) -> dict[str, Any]:
     """The transport part of ``summary.json``: every metric over the whole run as ``<name>``
     and over ``t >= settle_time`` (s) as ``<name>_settled``, the same names that
-    ``fleet compare`` tabulates (:data:`fleet.output.compare.COLUMNS`)."""
-    late = tm.t >= settle_time
-    mag = np.linalg.norm(tm.forces, axis=2)
-    fe = tm.force_error
-
-    def both(out: dict[str, Any], name: str, how: Any, x: np.ndarray) -> None:
-        out[name] = how(x)
-        out[f"{name}_settled"] = how(x[late[: len(x)]])
-
-    payload: dict[str, Any] = {}
-    both(payload, "position_error_rms", _rms, tm.position_error)
-    both(payload, "position_error_max", _max, tm.position_error)
-    both(payload, "heading_error_rms", _rms, tm.heading_error)
-    both(payload, "heading_error_max", _max, tm.heading_error)
-    out: dict[str, Any] = {"payload": payload}
-    both(out, "internal_force_rms", _rms, tm.internal_norm)
-    both(out, "internal_force_max", _max, tm.internal_norm)
-    robots: dict[str, dict[str, float | None]] = {}
-    for i, name in enumerate(tm.names):
-        r: dict[str, Any] = {}
-        both(r, "wrist_force_rms", _rms, mag[:, i])
-        both(r, "wrist_force_max", _max, mag[:, i])
-        both(r, "load_share_mean", _mean, tm.load_share[:, i])
-        # over the ticks where it is defined (a robot without a command has no F_d)
-        has = np.isfinite(fe[:, i])
-        r["force_error_rms"] = _rms(fe[has, i])
-        r["force_error_rms_settled"] = _rms(fe[has & late, i])
-        robots[name] = r
-    out["robots"] = robots
-    return out
+    ``fleet compare`` tabulates (:data:`fleet.output.compare.COLUMNS`). Root mean squares are
+    ``sqrt(fsum(x*x) / n)`` and means ``fsum(x) / n`` (exactly rounded sums), so that
+    :class:`TransportStats` over any split of the ticks gives the same bits."""
+    return TransportStats(settle_time).add(tm).result()

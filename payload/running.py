@@ -1,0 +1,137 @@
+"""Exact running statistics: sums, root mean squares, means and maxima that come out the same,
+bit for bit, however the values are split into batches and in whatever order the batches come.
+
+A run's summary is computed from its recording a time window at a time
+(:mod:`fleet.recording.summary`), so that memory does not grow with the run, and must equal
+the summary of the whole recording at once. A float sum depends on its order; :class:`ExactSum`
+keeps the exact sum of every value added (as an integer multiple of the smallest float step)
+and rounds once, when asked, so its value is that of ``math.fsum`` over all the values.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["ExactSum", "Peak", "RmsMax", "Mean"]
+
+# Every finite float64 is an integer times 2**-_SCALE: frexp gives the smallest subnormal,
+# 2**-1074, as 0.5 * 2**-1073, whose 53-bit integer mantissa 2**52 is at 2**-1126.
+_SCALE = 1126
+_PIECE = 18  # the 53-bit mantissas summed in three 18-bit pieces: exact in float64 bincount
+_MASK = (1 << _PIECE) - 1
+_BATCH = 1 << 30  # values per bincount, so a piece's sum stays below 2**53
+
+
+class ExactSum:
+    """The exact sum of float64 values added in batches; :meth:`value` is its correctly
+    rounded float (``math.fsum`` over all the values, whatever the batches and their order).
+    A NaN, or both infinities, make it NaN; an infinity, that infinity."""
+
+    __slots__ = ("_total", "_nan", "_pinf", "_ninf")
+
+    def __init__(self) -> None:
+        self._total = 0  # the sum, in units of 2**-_SCALE
+        self._nan = self._pinf = self._ninf = False
+
+    def add(self, x: np.ndarray) -> None:
+        x = np.asarray(x, dtype=np.float64).reshape(-1)
+        finite = np.isfinite(x)
+        if not finite.all():
+            bad = x[~finite]
+            self._nan |= bool(np.isnan(bad).any())
+            self._pinf |= bool((bad == np.inf).any())
+            self._ninf |= bool((bad == -np.inf).any())
+            x = x[finite]
+        for at in range(0, len(x), _BATCH):
+            self._add_finite(x[at:at + _BATCH])
+
+    def _add_finite(self, x: np.ndarray) -> None:
+        if not len(x):
+            return
+        m, e = np.frexp(x)
+        mant = np.ldexp(m, 53).astype(np.int64)  # exact: |mant| < 2**53, x = mant * 2**(e-53)
+        e0 = int(e.min())
+        k = e - e0
+        total = 0
+        # mant = hi * 2**36 + mid * 2**18 + lo (two's complement: hi carries the sign)
+        pieces = ((mant & _MASK, 0), ((mant >> _PIECE) & _MASK, _PIECE), (mant >> 2 * _PIECE,
+                                                                          2 * _PIECE))
+        for piece, shift in pieces:
+            sums = np.bincount(k, weights=piece.astype(np.float64))
+            for i in np.flatnonzero(sums).tolist():
+                total += int(sums[i]) << (e0 + i - 53 + shift + _SCALE)
+        self._total += total
+
+    def value(self) -> float:
+        if self._nan or (self._pinf and self._ninf):
+            return math.nan
+        if self._pinf:
+            return math.inf
+        if self._ninf:
+            return -math.inf
+        try:
+            return self._total / (1 << _SCALE)  # int / int: correctly rounded
+        except OverflowError:
+            return math.inf if self._total > 0 else -math.inf
+
+
+class Peak:
+    """The largest value added (NaN if any was NaN, as ``numpy.max``), elementwise over the
+    trailing shape; None before any value."""
+
+    __slots__ = ("value",)
+
+    def __init__(self) -> None:
+        self.value: np.ndarray | None = None
+
+    def add(self, x: np.ndarray) -> None:
+        """``x`` (n, *shape): n more values."""
+        if len(x) == 0:
+            return
+        m = np.max(x, axis=0)
+        self.value = m if self.value is None else np.maximum(self.value, m)
+
+
+class RmsMax:
+    """Root mean square and maximum of the values added: ``sqrt(fsum(x*x) / n)`` and
+    ``max(x)`` over all of them (None while there are none)."""
+
+    __slots__ = ("n", "_sq", "_max")
+
+    def __init__(self) -> None:
+        self.n = 0
+        self._sq = ExactSum()
+        self._max = Peak()
+
+    def add(self, x: np.ndarray) -> None:
+        x = np.asarray(x, dtype=np.float64).reshape(-1)
+        self.n += len(x)
+        self._sq.add(x * x)
+        self._max.add(x)
+
+    def rms(self) -> float | None:
+        return math.sqrt(self._sq.value() / self.n) if self.n else None
+
+    def max(self) -> float | None:
+        return None if self._max.value is None else float(self._max.value)
+
+
+class Mean:
+    """Mean ``fsum(x) / n`` of the finite values added (None while there are none)."""
+
+    __slots__ = ("n", "_sum")
+
+    def __init__(self) -> None:
+        self.n = 0
+        self._sum = ExactSum()
+
+    def add(self, x: np.ndarray) -> None:
+        x = np.asarray(x, dtype=np.float64).reshape(-1)
+        x = x[np.isfinite(x)]
+        self.n += len(x)
+        self._sum.add(x)
+
+    def value(self) -> float | None:
+        return self._sum.value() / self.n if self.n else None
