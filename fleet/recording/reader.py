@@ -22,14 +22,16 @@ from __future__ import annotations
 
 import json
 import math
+import mmap
 import os
 import struct
 import zlib
 from collections import defaultdict
+from collections.abc import Generator
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import yaml
@@ -50,6 +52,7 @@ from fleet.recording.mcap_file import (
 __all__ = ["Recording", "RecordingError", "RobotTrack", "differences", "load"]
 
 _COMPRESSIONS = ("zstd", "lz4", "")
+_T = TypeVar("_T")
 _CHUNK_FIXED = 8 + 8 + 8 + 4 + 4  # start, end, uncompressed size, crc, compression length
 
 
@@ -221,7 +224,7 @@ class _Sink:
         scratch = _Sink()  # parse into a scratch sink first so a bad chunk adds nothing
         view = memoryview(data)
         try:
-            stop, _ = _parse_records(view, 0, len(view), scratch, top=False)
+            stop, _ = _drain(_parse_records(view, 0, len(view), scratch, top=False))
         except Exception as e:
             raise _CorruptError(f"chunk records unreadable ({e})") from None
         if stop != len(view):
@@ -233,12 +236,26 @@ class _Sink:
         self.add_good(start_ns, end_ns)
 
 
+_Walk = Generator[int, None, _T]
+
+
+def _drain(walk: _Walk[_T]) -> _T:
+    """Run a walk to its end (nothing done between its chunks); its result."""
+    while True:
+        try:
+            next(walk)
+        except StopIteration as stop:
+            return stop.value
+
+
 def _parse_records(buf: memoryview, pos: int, end: int, sink: _Sink, top: bool
-                   ) -> tuple[int, bool]:
+                   ) -> _Walk[tuple[int, bool]]:
     """Walk the records in ``buf[pos:end]``; return where it stopped and whether a footer ended
     it. Stops before the first record that is cut short. At the top level a damaged chunk is
     noted in ``sink`` and skipped; a record whose length runs past the end of the file (the
-    walk lost its place, or the file is cut short) stops the walk."""
+    walk lost its place, or the file is cut short) stops the walk. A generator: after each
+    top-level chunk it yields the offset the walk has reached, so that the reader can take
+    what the chunk added to ``sink`` before the walk goes on."""
     while pos + 9 <= end:
         opcode, length = _REC_HEAD.unpack_from(buf, pos)
         body, nxt = pos + 9, pos + 9 + length
@@ -252,6 +269,7 @@ def _parse_records(buf: memoryview, pos: int, end: int, sink: _Sink, top: bool
                 sink.chunk(buf[body:nxt])
             except _CorruptError as e:
                 sink.add_bad(pos, nxt, f"a damaged chunk at byte {pos} skipped ({e})")
+            yield nxt
         elif opcode == Opcode.CHANNEL:
             ch = Channel.read(ReadDataStream(BytesIO(buf[body:nxt])))
             if top:
@@ -275,7 +293,7 @@ _KNOWN_OPCODES = frozenset(int(o) for o in Opcode)
 def _next_chunk(buf: memoryview, pos: int) -> int | None:
     """The offset of the first plausible chunk record after ``pos`` (its compression name
     where a chunk header has it, a length that stays within the file), or None."""
-    raw = buf.obj if isinstance(buf.obj, bytes) else bytes(buf)
+    raw = buf.obj if isinstance(buf.obj, bytes | mmap.mmap) else bytes(buf)
     best: int | None = None
     for comp in ("zstd", "lz4"):
         marker = struct.pack("<I", len(comp)) + comp.encode()
@@ -297,13 +315,14 @@ def _next_chunk(buf: memoryview, pos: int) -> int | None:
     return best
 
 
-def _walk(buf: memoryview, sink: _Sink) -> bool:
+def _walk(buf: memoryview, sink: _Sink) -> _Walk[bool]:
     """Walk the whole file from after its magic, resynchronising on the next chunk after a
-    stretch the walk cannot read; returns whether it ended at a valid footer."""
+    stretch the walk cannot read; returns whether it ended at a valid footer. Yields after
+    each chunk, as :func:`_parse_records`."""
     pos, end = 8, len(buf)
     while True:
         try:
-            stop, footer = _parse_records(buf, pos, end, sink, top=True)
+            stop, footer = yield from _parse_records(buf, pos, end, sink, top=True)
         except Exception:  # a damaged record the walk cannot step over: find where it is
             stop, footer = _last_good(buf, pos, end), False
         if footer:
@@ -386,6 +405,23 @@ def _scenario(out_dir: Path, meta: dict[str, str], problems: list[str]) -> dict[
     return data if isinstance(data, dict) else {}
 
 
+def _header(out_dir: Path, sink: _Sink, problems: list[str]
+            ) -> tuple[dict[str, Any], list[str], list[str], Any]:
+    """The scenario, robot and wall names and view of the ``fleet`` metadata the walk found."""
+    meta = sink.metadata.get("fleet", {})
+    scenario = _scenario(out_dir, meta, problems)
+    robot_names: list[str] = []
+    wall_names: list[str] = []
+    view = None
+    try:
+        robot_names = [str(n) for n in json.loads(meta["robots"])] if "robots" in meta else []
+        wall_names = [str(n) for n in json.loads(meta["walls"])] if "walls" in meta else []
+        view = json.loads(meta["view"]) if "view" in meta else None
+    except (ValueError, TypeError):
+        problems.append("the recording's metadata is unreadable")
+    return scenario, robot_names, wall_names, view
+
+
 def load(out_dir: str | os.PathLike[str]) -> Recording:
     """Read the recording in ``out_dir``: every chunk that passes its CRC, the damaged ones
     skipped and named in :attr:`Recording.lost` and :attr:`Recording.problems`; up to its last
@@ -405,22 +441,12 @@ def load(out_dir: str | os.PathLike[str]) -> Recording:
     if len(raw) >= len(_MAGIC):
         if bytes(buf[:8]) != _MAGIC:
             raise RecordingError(f"{path} is not an MCAP file (no MCAP magic at its start)")
-        footer = _walk(buf, sink)
+        footer = _drain(_walk(buf, sink))
         sink.close()
     elif not _MAGIC.startswith(raw):  # a writer killed within its magic leaves a prefix of it
         raise RecordingError(f"{path} is not an MCAP file ({len(raw)} bytes)")
     problems = list(sink.problems)
-    meta = sink.metadata.get("fleet", {})
-    scenario = _scenario(out_dir, meta, problems)
-    robot_names: list[str] = []
-    wall_names: list[str] = []
-    view = None
-    try:
-        robot_names = [str(n) for n in json.loads(meta["robots"])] if "robots" in meta else []
-        wall_names = [str(n) for n in json.loads(meta["walls"])] if "walls" in meta else []
-        view = json.loads(meta["view"]) if "view" in meta else None
-    except (ValueError, TypeError):
-        problems.append("the recording's metadata is unreadable")
+    scenario, robot_names, wall_names, view = _header(out_dir, sink, problems)
 
     robots: dict[str, RobotTrack] = {}
     tracks: dict[str, RobotTrack] = {}

@@ -1,9 +1,11 @@
 """Metrics of a recorded run, written to ``summary.json`` in the run folder.
 
 :func:`compute_summary` reduces a :class:`fleet.recording.Recording` with numpy, without a loop
-over ticks. SI units throughout (m, N, N m, s). A metric with no samples (a robot with no ticks,
-no tick after the settle time) is ``None``, written as ``null``; so is a non-finite value (a run
-that diverged), since JSON has no NaN.
+over ticks; :func:`stream_summary` gives the same bits from the recording read a time window at
+a time, in memory that does not grow with the run (what a run writes at its end). SI units
+throughout (m, N, N m, s). A metric with no samples (a robot with no ticks, no tick after the
+settle time) is ``None``, written as ``null``; so is a non-finite value (a run that diverged),
+since JSON has no NaN.
 """
 
 from __future__ import annotations
@@ -17,22 +19,20 @@ from typing import Any
 
 import numpy as np
 
-from fleet.recording import Recording, RobotTrack
+from fleet.recording.reader import Recording, RobotTrack
+from fleet.recording.stream import DEFAULT_WINDOW, RecordingStream
+from payload.running import ExactSum, Peak, RmsMax
 
-__all__ = ["compute_summary", "write_summary", "SUMMARY_FILE"]
+__all__ = ["SummaryStats", "compute_summary", "stream_summary", "write_summary", "SUMMARY_FILE"]
 
 SUMMARY_FILE = "summary.json"
 
 
 def _float(x: Any) -> float | None:
+    if x is None:
+        return None
     x = float(x)
     return x if math.isfinite(x) else None
-
-
-def _rms_max(norms: np.ndarray) -> tuple[float | None, float | None]:
-    if norms.size == 0:
-        return None, None
-    return _float(np.sqrt(np.mean(norms**2))), _float(np.max(norms))
 
 
 def _error_norms(track: RobotTrack, actual: str, desired: str
@@ -52,55 +52,149 @@ def _row_norms(a: np.ndarray) -> np.ndarray:
     return np.sqrt(np.sum(a * a, axis=tuple(range(1, a.ndim))))
 
 
-def _robot_summary(track: RobotTrack, settle_time: float) -> dict[str, Any]:
-    out: dict[str, Any] = {"ticks": len(track)}
-    settled = track.t >= settle_time
-    for label, actual, desired in (("ee", "ee", "ee_des"), ("axle", "axle", "axle_des")):
-        found = _error_norms(track, actual, desired)
-        norms, ticks = found if found is not None else (np.empty(0), np.zeros(0, bool))
-        rms, peak = _rms_max(norms)
-        rms_s, peak_s = _rms_max(norms[settled[ticks]] if norms.size else norms)
-        out[f"{label}_error_rms"] = rms
-        out[f"{label}_error_max"] = peak
-        out[f"{label}_error_rms_settled"] = rms_s
-        out[f"{label}_error_max_settled"] = peak_s
-    if "tau" in track and len(track):
-        out["tau_max"] = [_float(v) for v in np.max(np.abs(track.tau), axis=0)]
-    else:
-        out["tau_max"] = None
-    # the channel's losses (fleet.sim.channel), where the run had a channel
-    for field, key in (("sensor_lost", "sensor_lost"), ("cmd_lost", "command_lost")):
-        if field in track:
-            out[key] = int(np.sum(track[field]))
-    if "F_meas" in track and len(track):
-        out["ee_force_max"] = _float(np.max(_row_norms(track.F_meas)))
-    else:
-        out["ee_force_max"] = None
-    return out
+_ERRORS = (("ee", "ee", "ee_des"), ("axle", "axle", "axle_des"))
+# the channel's losses (fleet.sim.channel), where the run had a channel
+_LOSSES = (("sensor_lost", "sensor_lost"), ("cmd_lost", "command_lost"))
 
 
-def _wall_summary(rec: Recording) -> dict[str, dict[str, float | None]]:
-    n_walls = len(rec.wall_names)
-    pen = np.zeros(n_walls)
-    force = np.zeros(n_walls)
-    seen = False
-    for track in rec.robots.values():
-        if not len(track):
-            continue
+class _RobotStats:
+    """One robot's metrics over the ticks added so far (see :func:`compute_summary`)."""
+
+    def __init__(self) -> None:
+        self.ticks = 0
+        self.errors = {(label, settled): RmsMax() for label, _, _ in _ERRORS
+                       for settled in (False, True)}
+        self.tau = Peak()
+        self.losses: dict[str, ExactSum] = {}
+        self.force = Peak()
+
+    def add(self, track: RobotTrack, settle_time: float) -> None:
+        self.ticks += len(track)
+        settled = track.t >= settle_time
+        for label, actual, desired in _ERRORS:
+            found = _error_norms(track, actual, desired)
+            if found is None:
+                continue
+            norms, ticks = found
+            self.errors[label, False].add(norms)
+            self.errors[label, True].add(norms[settled[ticks]])
+        if "tau" in track:
+            self.tau.add(np.abs(track.tau))
+        for field, key in _LOSSES:
+            if field in track:
+                self.losses.setdefault(key, ExactSum()).add(track[field])
+        if "F_meas" in track and len(track):
+            self.force.add(_row_norms(track.F_meas))
+
+    def result(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"ticks": self.ticks}
+        for label, _, _ in _ERRORS:
+            whole, late = self.errors[label, False], self.errors[label, True]
+            out[f"{label}_error_rms"] = _float(whole.rms())
+            out[f"{label}_error_max"] = _float(whole.max())
+            out[f"{label}_error_rms_settled"] = _float(late.rms())
+            out[f"{label}_error_max_settled"] = _float(late.max())
+        tau = self.tau.value
+        out["tau_max"] = None if tau is None else [_float(v) for v in tau]
+        for key, total in self.losses.items():
+            out[key] = int(total.value())
+        out["ee_force_max"] = _float(self.force.value)
+        return out
+
+
+class _WallStats:
+    """Per wall, the largest penetration and force over every robot's ticks added so far."""
+
+    def __init__(self, names: list[str]) -> None:
+        self.names = names
+        self.pen = np.zeros(len(names))
+        self.force = np.zeros(len(names))
+        self.seen = False
+
+    def add(self, track: RobotTrack) -> None:
+        n_walls = len(self.names)
         if "wall_pen" in track and track.wall_pen.shape[1:] == (n_walls,):
-            pen = np.maximum(pen, np.max(track.wall_pen, axis=0))
-            seen = True
+            if len(track):
+                self.pen = np.maximum(self.pen, np.max(track.wall_pen, axis=0))
+            self.seen = True
         if "wall_force" in track and track.wall_force.shape[1:] == (2 * n_walls,):
-            per_wall = track.wall_force.reshape(len(track), n_walls, 2)
-            force = np.maximum(force, np.max(np.sqrt(np.sum(per_wall**2, axis=2)), axis=0))
-            seen = True
-    return {
-        name: {
-            "max_penetration": _float(pen[i]) if seen else None,
-            "peak_force": _float(force[i]) if seen else None,
+            if len(track):
+                per_wall = track.wall_force.reshape(len(track), n_walls, 2)
+                self.force = np.maximum(self.force,
+                                        np.max(np.sqrt(np.sum(per_wall**2, axis=2)), axis=0))
+            self.seen = True
+
+    def result(self) -> dict[str, dict[str, float | None]]:
+        return {
+            name: {
+                "max_penetration": _float(self.pen[i]) if self.seen else None,
+                "peak_force": _float(self.force[i]) if self.seen else None,
+            }
+            for i, name in enumerate(self.names)
         }
-        for i, name in enumerate(rec.wall_names)
-    }
+
+
+class SummaryStats:
+    """The metrics of :func:`compute_summary` accumulated over parts of a recording (the
+    :class:`Recording` windows of :class:`fleet.recording.reader.RecordingStream`, each a time
+    range of every stream): :meth:`add` each part, :meth:`result` the summary, the same bits
+    as :func:`compute_summary` of the whole recording however it was split (sums exactly
+    rounded, :mod:`payload.running`). ``settle_time`` in s."""
+
+    def __init__(self, settle_time: float) -> None:
+        self.settle_time = float(settle_time)
+        self.robots: dict[str, _RobotStats] = {}
+        self.walls: _WallStats | None = None
+        self.transport: Any = None  # payload.metrics.TransportStats, with a payload
+        self.last_t = 0.0
+        self.tick_counts: dict[str, int] = {}
+
+    def add(self, rec: Recording) -> None:
+        if self.walls is None:
+            self.walls = _WallStats(list(rec.wall_names))
+        for name, track in rec.robots.items():
+            self.robots.setdefault(name, _RobotStats()).add(track, self.settle_time)
+            if len(track):
+                self.walls.add(track)
+            self._count(f"robot:{name}", track)
+        for name, track in rec.tracks.items():
+            self._count(f"track:{name}", track)
+        if "payload" in rec.tracks and len(rec.tracks["payload"]):
+            from payload.metrics import TransportStats, transport_metrics
+
+            if self.transport is None:
+                self.transport = TransportStats(self.settle_time)
+            self.transport.add(transport_metrics(rec))
+
+    def _count(self, key: str, track: RobotTrack) -> None:
+        self.tick_counts[key] = self.tick_counts.get(key, 0) + len(track)
+        if len(track):
+            self.last_t = max(self.last_t, float(np.max(track.t)))
+
+    def result(self, events: list[dict[str, Any]], complete: bool,
+               wall_names: list[str] | None = None) -> dict[str, Any]:
+        """The summary, with the recording's ``events`` (all of them, in time order) and
+        whether it is ``complete``."""
+        robots = {name: st.result() for name, st in self.robots.items()}
+        walls = self.walls or _WallStats(list(wall_names or []))
+        last_times = [self.last_t] + [float(e["t"]) for e in events if "t" in e]
+        transport: dict[str, Any] = {}
+        if self.transport is not None:
+            transport = self.transport.result()
+            for name, extra in transport.pop("robots").items():
+                robots[name].update(extra)
+            transport["collisions"] = [dict(e) for e in events if e.get("kind") == "collision"]
+        return {
+            "duration_s": max(last_times),
+            "ticks": max(self.tick_counts.values(), default=0),
+            "complete": bool(complete),
+            "settle_time_s": self.settle_time,
+            "robots": robots,
+            "walls": walls.result(),
+            "events": [{"t": e.get("t"), "kind": e.get("kind")} for e in events],
+            "faults": [dict(e) for e in events if e.get("kind") == "fault"],
+            **transport,
+        }
 
 
 def compute_summary(rec: Recording, settle_time: float) -> dict[str, Any]:
@@ -119,31 +213,27 @@ def compute_summary(rec: Recording, settle_time: float) -> dict[str, Any]:
     and ``_max`` (N), ``collisions``, and per robot ``wrist_force_rms``/``_max``,
     ``load_share_mean``, ``force_error_rms``; each transport metric also ``_settled``, over
     ``t >= settle_time``, as ``fleet compare`` names them.
-    """
-    robots = {name: _robot_summary(track, settle_time) for name, track in rec.robots.items()}
-    last_times = [float(track.t[-1]) for track in rec.robots.values() if len(track)]
-    last_times += [float(track.t[-1]) for track in rec.tracks.values() if len(track)]
-    last_times += [float(e["t"]) for e in rec.events if "t" in e]
-    transport: dict[str, Any] = {}
-    if "payload" in rec.tracks and len(rec.tracks["payload"]):
-        from payload.metrics import transport_metrics, transport_summary
 
-        transport = transport_summary(transport_metrics(rec), settle_time)
-        for name, extra in transport.pop("robots").items():
-            robots[name].update(extra)
-        transport["collisions"] = [dict(e) for e in rec.events if e.get("kind") == "collision"]
-    return {
-        "duration_s": max(last_times, default=0.0),
-        "ticks": max([len(track) for track in rec.robots.values()]
-                     + [len(track) for track in rec.tracks.values()], default=0),
-        "complete": bool(rec.complete),
-        "settle_time_s": float(settle_time),
-        "robots": robots,
-        "walls": _wall_summary(rec),
-        "events": [{"t": e.get("t"), "kind": e.get("kind")} for e in rec.events],
-        "faults": [dict(e) for e in rec.events if e.get("kind") == "fault"],
-        **transport,
-    }
+    A root mean square is ``sqrt(fsum(x*x) / n)`` (an exactly rounded sum), so that
+    :func:`stream_summary`, which reads the recording a window at a time, gives the same bits.
+    """
+    stats = SummaryStats(settle_time)
+    stats.add(rec)
+    return stats.result(rec.events, rec.complete)
+
+
+def stream_summary(out_dir: str | os.PathLike[str], settle_time: float,
+                   window: float = DEFAULT_WINDOW) -> tuple[dict[str, Any], RecordingStream]:
+    """:func:`compute_summary` of the recording in ``out_dir``, read ``window`` s of simulation
+    time at a time (:class:`fleet.recording.reader.RecordingStream`), so that memory does not
+    grow with the run's length; the same bits as ``compute_summary(load(out_dir), ...)``.
+    Returns the summary and the stream read (its ``events``, ``complete``, ``lost``,
+    ``problems``)."""
+    stream = RecordingStream(out_dir, window)
+    stats = SummaryStats(settle_time)
+    for part in stream:
+        stats.add(part)
+    return stats.result(stream.events, stream.complete, stream.wall_names), stream
 
 
 def _finite(obj: Any) -> Any:
