@@ -348,7 +348,8 @@ def run_distributed(scenario: Scenario, out_dir: str | Path, *, mode: str | None
     """Run ``scenario`` with one world and one controller process per robot (``external``
     robots are left to ``fleet robot`` commands started elsewhere); ``mode`` defaults to the
     scenario's ``time.mode`` (lockstep or realtime)."""
-    from fleet.recording import RECORDING_FILE, load
+    from fleet.recording import RECORDING_FILE
+    from fleet.recording.stream import load_events
     from fleet.recording.summary import SUMMARY_FILE
     from fleet.sim.loop import finish_run
 
@@ -364,7 +365,7 @@ def run_distributed(scenario: Scenario, out_dir: str | Path, *, mode: str | None
     events: list = []
     if (out / SUMMARY_FILE).exists():
         summary = json.loads((out / SUMMARY_FILE).read_text())
-        events = load(out).events
+        events = load_events(out)
     elif (out / RECORDING_FILE).exists():  # the world died before it wrote the summary
         summary, rec = finish_run(out, scenario, mode, None, False, {
             "run_id": sup.run_id, "error": f"the world process exited with {res.exit_code}"})

@@ -40,14 +40,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-import numpy as np
-
 from fleet.scenario import Scenario
 from fleet.sim.channel import RowDelay, make_channel
 from fleet.sim.faults import policy_torques
 from fleet.sim.guard import DivergenceError
 from fleet.sim.inject import Injector
 from fleet.sim.status import CommandStatus
+from fleet.sim.timing import StepTimes
 
 __all__ = [
     "STATUS_FAULT",
@@ -178,8 +177,8 @@ class WorldLoop:
         self.inject = Injector(f.inject, self.period, world.n_ticks)
         self.wall_time = 0.0
         self.cpu_time = 0.0  # CPU time (s) of this process over the loop, all its threads
-        # wall time (s, perf_counter) at the end of every tick, for the step-time statistics
-        self.tick_ends = np.zeros(world.n_ticks + 1)
+        # wall time (s) of every tick, for the step-time statistics, in a bounded histogram
+        self.step_timer = StepTimes()
         self.ticks_done = 0
         self.channel = make_channel(scenario, world.names, self.period)
 
@@ -265,8 +264,8 @@ class WorldLoop:
         outcome = "finished"
         wall0 = time.perf_counter()
         cpu0 = time.process_time()
-        ends = self.tick_ends
-        ends[0] = wall0
+        steps = self.step_timer
+        last_end = wall0
         pending: dict[str, Answer] = {}
         held: _HeldRow | None = None  # a tick's row waiting for its references (delay)
         chan = self.channel
@@ -346,7 +345,9 @@ class WorldLoop:
                     self.progress.update(world.t)
                 if self.pace is not None:
                     self.pace(k + 1)
-                ends[k + 1] = time.perf_counter()
+                now = time.perf_counter()
+                steps.add(now - last_end)
+                last_end = now
                 self.ticks_done = k + 1
             if rows is not None:
                 rows.flush(rec)
@@ -393,15 +394,13 @@ class WorldLoop:
         return out
 
     def step_times(self) -> dict[str, float | None]:
-        """Wall time per tick (s): ``step_median_s``, ``step_p99_s``, ``step_max_s`` (pauses
-        included); ``loop_cpu_s``, the CPU time of the process running the loop (all its
-        threads: in the distributed modes, the bus's too)."""
-        d = np.diff(self.tick_ends[: self.ticks_done + 1])
-        if d.size == 0:
-            return {"step_median_s": None, "step_p99_s": None, "step_max_s": None,
-                    "loop_cpu_s": self.cpu_time}
-        return {"step_median_s": float(np.median(d)), "step_p99_s": float(np.quantile(d, 0.99)),
-                "step_max_s": float(d.max()), "loop_cpu_s": self.cpu_time}
+        """Wall time per tick (s): ``step_median_s``, ``step_p99_s`` (within 0.6 %:
+        :mod:`fleet.sim.timing`), ``step_max_s`` (pauses included); ``loop_cpu_s``, the CPU
+        time of the process running the loop (all its threads: in the distributed modes, the
+        bus's too)."""
+        st = self.step_timer
+        return {"step_median_s": st.quantile(0.5), "step_p99_s": st.quantile(0.99),
+                "step_max_s": st.max if st.n else None, "loop_cpu_s": self.cpu_time}
 
 
 def _finite_torques(tau: Sequence[float]) -> bool:
@@ -439,24 +438,25 @@ class _HeldRow:
 def finish_run(out: str | Path, scenario: Scenario, mode: str, wall_time: float | None,
                complete: bool, extra: Mapping[str, Any] | None = None
                ) -> tuple[dict[str, Any], Any]:
-    """Read the run's recording back, compute its summary and write ``summary.json``: the
-    metrics plus ``scenario``, ``mode``, ``wall_time_s``, ``real_time_factor`` (simulated
-    seconds per wall second, over the world loop), ``complete`` and ``faults``. Returns the
-    summary and the :class:`fleet.recording.Recording`."""
-    from fleet.recording import load
-    from fleet.recording.summary import compute_summary, write_summary
+    """Compute the run's summary from its recording and write ``summary.json``: the metrics
+    plus ``scenario``, ``mode``, ``wall_time_s``, ``real_time_factor`` (simulated seconds per
+    wall second, over the world loop), ``complete`` and ``faults``. The recording is read a
+    time window at a time (:func:`fleet.recording.summary.stream_summary`: the same bits as
+    from the loaded recording), so that memory does not grow with the run's length. Returns the
+    summary and the :class:`fleet.recording.stream.RecordingStream` read (its ``events``,
+    ``complete``, ``lost``, ``problems``)."""
+    from fleet.recording.summary import stream_summary, write_summary
 
-    recording = load(out)
-    summary = compute_summary(recording, scenario.metrics.settle_time)
+    summary, stream = stream_summary(out, scenario.metrics.settle_time)
     sim_t = summary.get("duration_s") or 0.0
     summary.update({
         "scenario": scenario.name,
         "mode": mode,
         "wall_time_s": wall_time,
         "real_time_factor": sim_t / wall_time if wall_time else None,
-        "complete": bool(complete and recording.complete),
+        "complete": bool(complete and stream.complete),
     })
     if extra:
         summary.update(extra)
     write_summary(out, summary)
-    return summary, recording
+    return summary, stream

@@ -65,6 +65,6 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
                          monitor=monitor)
         outcome = loop.run()
     complete = outcome == "finished"
-    summary, recording = finish_run(out, scenario, "inprocess", loop.wall_time, complete,
-                                    {**loop.step_times(), **loop.outcome_fields(outcome)})
-    return RunResult(out, summary, complete, recording.events, outcome)
+    summary, stream = finish_run(out, scenario, "inprocess", loop.wall_time, complete,
+                                 {**loop.step_times(), **loop.outcome_fields(outcome)})
+    return RunResult(out, summary, complete, stream.events, outcome)
