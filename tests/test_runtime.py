@@ -5,6 +5,7 @@ the wall clock; telemetry goes out and control comes in."""
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
@@ -15,6 +16,7 @@ import pytest
 
 from fleet.recording import differences
 from fleet.recording import load as load_recording
+from fleet.recording.summary import SUMMARY_FILE, _finite, compute_summary
 from fleet.runtime.bus import Keys, MemoryBus, MemoryNetwork
 from fleet.runtime.messages import PROTOCOL, Control, ControlAction, Telemetry
 from fleet.runtime.robot_process import RobotConfig, build_node
@@ -121,6 +123,10 @@ def test_lockstep_records_exactly_what_inprocess_records(tmp_path, path, sets):
     same_bits(a, b)
     tr = a.robots[a.robot_names[0]]
     assert len(tr) == round(0.3 / sc.time.control_period)
+    # the world process's summary (from its recording streamed) is the loaded recording's
+    written = json.loads((tmp_path / "lock" / SUMMARY_FILE).read_text())
+    whole = json.loads(json.dumps(_finite(compute_summary(a, sc.metrics.settle_time))))
+    assert {k: written[k] for k in whole} == whole
 
 
 def _bits(x) -> bytes:

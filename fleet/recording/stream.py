@@ -220,7 +220,8 @@ class RecordingStream:
         if self._pending or not self._last:  # a stream not decoded yet could hold its rows
             return None
         end = min(self._last.values())
-        if end <= self._start or end - max(self._start, self._first) < self.window:
+        begin = max(self._start, self._first)
+        if end <= begin or end - begin < self.window:  # no row, or less than a window
             return None
         return self._part(end)
 

@@ -43,7 +43,7 @@ def _error_norms(track: RobotTrack, actual: str, desired: str
     if actual not in track or desired not in track:
         return None
     want = track[desired]
-    has = np.all(np.isfinite(want.reshape(len(want), -1)), axis=1)
+    has = np.all(np.isfinite(want), axis=tuple(range(1, want.ndim)))
     return _row_norms(track[actual][has] - want[has]), has
 
 
