@@ -200,7 +200,7 @@ def test_a_protocol_version_mismatch_is_refused_on_both_sides(tmp_path, monkeypa
 
     monkeypatch.setattr(world_process, "PROTOCOL", world_v)
     monkeypatch.setattr(robot_process, "PROTOCOL", robot_v)
-    statuses = []
+    statuses: list[dict] = []
     rc, codes, _ = run_memory(scenario(TEST4), tmp_path, status=statuses.append)
     assert rc == world_process.EXIT_JOIN
     assert codes == {"wmm": robot_process.EXIT_PROTOCOL}
@@ -233,7 +233,7 @@ def test_actuation_delay_applies_each_command_one_tick_later(tmp_path):
 
 def test_a_controller_that_dies_is_faulted_at_once_and_the_policy_applied(tmp_path):
     sc = scenario(THREE, "time.deadline=30")  # a deadline would take 30 s: liveliness it is
-    net_bus = {}
+    net_bus: dict = {}
     period = sc.time.control_period
 
     def die():
