@@ -400,7 +400,8 @@ class WorldLoop:
         bus's too)."""
         st = self.step_timer
         return {"step_median_s": st.quantile(0.5), "step_p99_s": st.quantile(0.99),
-                "step_max_s": st.max if st.n else None, "loop_cpu_s": self.cpu_time}
+                "step_max_s": st.max if self.ticks_done else None,
+                "loop_cpu_s": self.cpu_time}
 
 
 def _finite_torques(tau: Sequence[float]) -> bool:

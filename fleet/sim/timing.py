@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 __all__ = ["BINS_PER_DECADE", "HIGH", "LOW", "StepTimes"]
 
 BINS_PER_DECADE = 200
@@ -18,25 +20,51 @@ LOW = 1e-7  # s; shorter ticks count in the lowest bin
 HIGH = 1e3  # s; longer ticks (a pause) count in the highest bin
 _LOG_LOW = math.log10(LOW)
 _BINS = round((math.log10(HIGH) - _LOG_LOW) * BINS_PER_DECADE)
+_BLOCK = 4096  # ticks held before they are binned
 
 
 class StepTimes:
-    """Tick durations (s) added one at a time; :meth:`quantile` and :attr:`max` of them."""
+    """Tick durations (s) added one at a time; :meth:`quantile` and :attr:`max` of them.
 
-    __slots__ = ("counts", "n", "max")
+    :meth:`add` only appends to a list (the loop's hot path); every :data:`_BLOCK` ticks the
+    list is folded into the histogram at once."""
+
+    __slots__ = ("counts", "_n", "_max", "_new")
 
     def __init__(self) -> None:
-        self.counts = [0] * _BINS
-        self.n = 0
-        self.max = 0.0
+        self.counts = np.zeros(_BINS, dtype=np.int64)
+        self._n = 0
+        self._max = 0.0
+        self._new: list[float] = []
 
     def add(self, d: float) -> None:
         """One tick that took ``d`` s."""
-        if d > self.max:
-            self.max = d
-        i = int((math.log10(d) - _LOG_LOW) * BINS_PER_DECADE) if d > LOW else 0
-        self.counts[i if i < _BINS else _BINS - 1] += 1
-        self.n += 1
+        new = self._new
+        new.append(d)
+        if len(new) >= _BLOCK:
+            self._fold()
+
+    def _fold(self) -> None:
+        if not self._new:
+            return
+        d = np.array(self._new)
+        self._new = []
+        self._n += len(d)
+        self._max = max(self._max, float(d.max()))
+        i = ((np.log10(np.maximum(d, LOW)) - _LOG_LOW) * BINS_PER_DECADE).astype(np.int64)
+        self.counts += np.bincount(np.minimum(i, _BINS - 1), minlength=_BINS)
+
+    @property
+    def n(self) -> int:
+        """How many ticks were added."""
+        self._fold()
+        return self._n
+
+    @property
+    def max(self) -> float:
+        """The longest tick (s), exact; 0 before any."""
+        self._fold()
+        return self._max
 
     def quantile(self, q: float) -> float | None:
         """The ``q`` quantile (0 to 1) of the durations added (s), within half a bin (see the
@@ -44,10 +72,6 @@ class StepTimes:
         if not self.n:
             return None
         rank = q * (self.n - 1)  # the durations' index, sorted, of the one wanted
-        seen = 0
-        for i, c in enumerate(self.counts):
-            seen += c
-            if seen > rank:
-                mid = 10 ** (_LOG_LOW + (i + 0.5) / BINS_PER_DECADE)
-                return min(mid, self.max)
-        return self.max
+        i = int(np.searchsorted(np.cumsum(self.counts), rank, side="right"))
+        mid = 10 ** (_LOG_LOW + (i + 0.5) / BINS_PER_DECADE)
+        return min(mid, self._max)
