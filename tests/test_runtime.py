@@ -5,6 +5,7 @@ the wall clock; telemetry goes out and control comes in."""
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
@@ -15,6 +16,7 @@ import pytest
 
 from fleet.recording import differences
 from fleet.recording import load as load_recording
+from fleet.recording.summary import SUMMARY_FILE, _finite, compute_summary
 from fleet.runtime.bus import Keys, MemoryBus, MemoryNetwork
 from fleet.runtime.messages import PROTOCOL, Control, ControlAction, Telemetry
 from fleet.runtime.robot_process import RobotConfig, build_node
@@ -121,6 +123,10 @@ def test_lockstep_records_exactly_what_inprocess_records(tmp_path, path, sets):
     same_bits(a, b)
     tr = a.robots[a.robot_names[0]]
     assert len(tr) == round(0.3 / sc.time.control_period)
+    # the world process's summary (from its recording streamed) is the loaded recording's
+    written = json.loads((tmp_path / "lock" / SUMMARY_FILE).read_text())
+    whole = json.loads(json.dumps(_finite(compute_summary(a, sc.metrics.settle_time))))
+    assert {k: written[k] for k in whole} == whole
 
 
 def _bits(x) -> bytes:
@@ -194,7 +200,7 @@ def test_a_protocol_version_mismatch_is_refused_on_both_sides(tmp_path, monkeypa
 
     monkeypatch.setattr(world_process, "PROTOCOL", world_v)
     monkeypatch.setattr(robot_process, "PROTOCOL", robot_v)
-    statuses = []
+    statuses: list[dict] = []
     rc, codes, _ = run_memory(scenario(TEST4), tmp_path, status=statuses.append)
     assert rc == world_process.EXIT_JOIN
     assert codes == {"wmm": robot_process.EXIT_PROTOCOL}
@@ -227,7 +233,7 @@ def test_actuation_delay_applies_each_command_one_tick_later(tmp_path):
 
 def test_a_controller_that_dies_is_faulted_at_once_and_the_policy_applied(tmp_path):
     sc = scenario(THREE, "time.deadline=30")  # a deadline would take 30 s: liveliness it is
-    net_bus = {}
+    net_bus: dict = {}
     period = sc.time.control_period
 
     def die():
