@@ -103,7 +103,8 @@ def transport_metrics(rec) -> TransportMetrics:
     picks = _common_ticks([tr.t for tr in tracks])
 
     def col(i: int, key: str) -> np.ndarray:  # stream i's field at the common ticks
-        return tracks[i][key] if picks is None else tracks[i][key][picks[i]]
+        a = getattr(tracks[i], key)  # a RobotTrack, or any record with the fields as attributes
+        return a if picks is None else a[picks[i]]
 
     m = len(pay.t) if picks is None else len(picks[0])
     robots = range(1, N + 1)
