@@ -23,10 +23,16 @@ reverse it and never add energy. It is computed three ways, the cheapest that ap
   line search (a result below ``1e-9`` of ``V`` is a stop).
 
 The viscous part ``-c A X`` is linear and integrated implicitly first (``(M + h c A) X = M V``).
+
+All three run in C where the support's law is compiled (``fk_floor_step``); the Python here is
+the reference, in Python floats and in a fixed order (every sum over the support in index
+order, the 3 x 3 solve :func:`robot.floor.solve_spd3`), which the C repeats operation by
+operation.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -34,7 +40,7 @@ import numpy as np
 
 from payload.shape import Shape
 from robot import kernel
-from robot.floor import FloorSupport
+from robot.floor import FloorSupport, solve_spd3
 from robot.spec import SpecError, param
 
 __all__ = ["EXPLICIT", "Friction", "FloorFriction"]
@@ -84,8 +90,10 @@ class Friction:
 class FloorFriction:
     """The floor friction of one payload of ``mass`` (kg) and ``moment`` (kg m^2 about its
     centre of mass) on ``support``, stepped by :meth:`step` (or :meth:`apply`). Where the
-    support's law is compiled (:class:`robot.floor.FloorSupport`), so is the explicit step
-    (``fk_floor_step``); the steps it declines (the payload nearly stops) are the Python's."""
+    support's law is compiled (:class:`robot.floor.FloorSupport`), so is the whole step
+    (``fk_floor_step``: explicit, stop check, Newton's method); the steps it declines (the
+    first of a viscous step ``h`` or the first stop check, which build their matrices in
+    Python, and results with a floating-point exception or not finite) are the Python's."""
 
     def __init__(self, friction: Friction, support: FloorSupport, mass: float,
                  moment: float) -> None:
@@ -139,41 +147,54 @@ class FloorFriction:
             return vx + dx, vy + dy, w + dw
         if sup.sticks(m * vx / k, m * vy / k, I * w / k):
             return 0.0, 0.0, 0.0
-        return self._implicit(np.array((vx, vy, w)), np.array((vx + dx, vy + dy, w + dw)), k)
+        return self._implicit((vx, vy, w), (vx + dx, vy + dy, w + dw), k)
 
-    def _implicit(self, V: np.ndarray, X: np.ndarray, k: float) -> tuple[float, float, float]:
-        """Newton on ``f(X) = 1/2 |X - V|_M^2 + k sum p_i |u_i(X)|`` (convex), from ``X``."""
-        M, sup = self.M, self.support
-        scale = float(np.sqrt(M @ (V * V)))
+    def _norm2(self, a: float, b: float, c: float) -> float:
+        """``|(a, b, c)|_M^2``, summed left to right."""
+        m = self._m
+        return (m * (a * a) + m * (b * b)) + self._I * (c * c)
 
-        def f(x: np.ndarray) -> float:
-            d = x - V
-            return 0.5 * float(M @ (d * d)) + k * sup.dissipation(*x)
+    def _implicit(self, V: tuple[float, float, float], X: tuple[float, float, float],
+                  k: float) -> tuple[float, float, float]:
+        """Newton on ``f(X) = 1/2 |X - V|_M^2 + k sum p_i |u_i(X)|`` (convex), from ``X``, in
+        Python floats in a fixed order (``fk_floor_implicit`` in C does the same
+        operations; the support's sums are in index order, the 3 x 3 solve is
+        :func:`robot.floor.solve_spd3`)."""
+        m, I, sup, norm2 = self._m, self._I, self.support, self._norm2
+        v0, v1, v2 = V
+        x0, x1, x2 = X
+        scale = math.sqrt(norm2(v0, v1, v2))
 
-        if float(M @ (X * V)) <= 0.0:  # the explicit step reversed it: start halfway
-            X = 0.5 * V
-        fX = f(X)
+        def f(a: float, b: float, c: float) -> float:
+            return 0.5 * norm2(a - v0, b - v1, c - v2) + k * sup.dissipation(a, b, c)
+
+        if (m * (x0 * v0) + m * (x1 * v1)) + I * (x2 * v2) <= 0.0:
+            x0, x1, x2 = 0.5 * v0, 0.5 * v1, 0.5 * v2  # the explicit step reversed it
+        fX = f(x0, x1, x2)
         for _ in range(60):
-            g = M * (X - V) - k * np.array(sup.coulomb(*X))
-            H = np.diag(M) + k * sup.coulomb_hessian(X)
-            step = -np.linalg.solve(H, g)
-            slope = float(g @ step)
+            c0, c1, c2 = sup.coulomb(x0, x1, x2)
+            g = (m * (x0 - v0) - k * c0, m * (x1 - v1) - k * c1, I * (x2 - v2) - k * c2)
+            h00, h01, h02, h11, h12, h22 = sup.coulomb_hessian(x0, x1, x2)
+            s0, s1, s2 = solve_spd3((m + k * h00, k * h01, k * h02, m + k * h11, k * h12,
+                                     I + k * h22), g)
+            s0, s1, s2 = -s0, -s1, -s2
+            slope = (g[0] * s0 + g[1] * s1) + g[2] * s2
             t = 1.0
             while True:
-                Y = X + t * step
-                fY = f(Y)
+                y0, y1, y2 = x0 + t * s0, x1 + t * s1, x2 + t * s2
+                fY = f(y0, y1, y2)
                 if fY <= fX + 1e-4 * t * slope or t < 1e-12:
                     break
                 t *= 0.5
-            moved = float(np.sqrt(M @ ((Y - X) ** 2)))
-            X, fX = Y, fY
-            if float(np.sqrt(M @ (X * X))) <= 1e-9 * scale:
+            moved = math.sqrt(norm2(y0 - x0, y1 - x1, y2 - x2))
+            x0, x1, x2, fX = y0, y1, y2, fY
+            if math.sqrt(norm2(x0, x1, x2)) <= 1e-9 * scale:
                 return 0.0, 0.0, 0.0
             if moved <= 1e-14 * scale:
                 break
         if fX >= 0.5 * scale * scale:  # no better than stopping (f(0) = |V|^2 / 2)
             return 0.0, 0.0, 0.0
-        return float(X[0]), float(X[1]), float(X[2])
+        return x0, x1, x2
 
 
 class _FloorKernel:

@@ -30,10 +30,30 @@ import numpy as np
 
 from robot import kernel
 
-__all__ = ["FloorSupport"]
+__all__ = ["FloorSupport", "solve_spd3"]
 
 Vec = tuple[float, float]
 TINY = 1e-300  # added to the points' speeds: a point at rest feels no definite force
+
+
+def solve_spd3(h: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
+    """``x`` with ``H x = b`` for a symmetric positive definite ``H`` given by its upper
+    triangle ``h = (h00, h01, h02, h11, h12, h22)``: ``H = L D L^T`` without pivoting, in
+    Python floats in a fixed order (``fk_solve_spd3`` in C does the same operations)."""
+    a00, a01, a02, a11, a12, a22 = h
+    l10 = a01 / a00
+    l20 = a02 / a00
+    d1 = a11 - l10 * a01
+    e21 = a12 - l20 * a01
+    l21 = e21 / d1
+    d2 = (a22 - l20 * a02) - l21 * e21
+    y0 = b[0]
+    y1 = b[1] - l10 * y0
+    y2 = (b[2] - l20 * y0) - l21 * y1
+    x2 = y2 / d2
+    x1 = y1 / d1 - l21 * x2
+    x0 = (y0 / a00 - l10 * x1) - l20 * x2
+    return x0, x1, x2
 
 
 class FloorSupport:
@@ -61,6 +81,9 @@ class FloorSupport:
         self._ry = np.ascontiguousarray(rel[:, 1])
         self._neg_shares = np.ascontiguousarray(self._neg_shares)
         self._terms = np.empty((3, len(pts)))  # the law's per-point terms, summed in order
+        self._hterms = np.empty((6, len(pts)))  # the Hessian's
+        self._rxrx, self._rxry, self._ryry = self._rx * self._rx, self._rx * self._ry, \
+            self._ry * self._ry
         use_c = kernel.mode() == "c" if compiled is None else compiled
         self._kernel = _SupportKernel(self) if use_c else None
         # the law of every physics step, C or numpy (see _coulomb_python)
@@ -97,26 +120,37 @@ class FloorSupport:
 
     def dissipation(self, vx: float, vy: float, w: float) -> float:
         """``sum p_k |u_k|`` (m/s) at the twist: the Coulomb friction's power is minus that,
-        times ``mu m g``."""
-        P = self._P
-        return float(self.shares @ np.hypot(vx + w * P[0], vy + w * P[1]))
+        times ``mu m g``. Elementwise, then summed in index order (as ``fk_support_dissipation``
+        in C: the same bits)."""
+        rx, ry = self._rx, self._ry
+        ux = vx - w * ry
+        uy = vy + w * rx
+        t = self.shares * np.sqrt(ux * ux + uy * uy)
+        return float(np.cumsum(t)[-1])
 
-    def coulomb_hessian(self, X: np.ndarray) -> np.ndarray:
-        """The Hessian (3, 3) of the dissipation ``sum p_k |u_k|`` at the twist ``X``: how the
-        Coulomb wrench (per unit ``mu m g``) changes with the twist, sign reversed."""
-        P = self._P
-        ux = X[0] + X[2] * P[0]
-        uy = X[1] + X[2] * P[1]
-        n = np.hypot(ux, uy) + TINY
+    def coulomb_hessian(self, vx: float, vy: float, w: float) -> tuple[float, ...]:
+        """The Hessian of the dissipation ``sum p_k |u_k|`` at the twist ``(vx, vy, w)``: how
+        the Coulomb wrench (per unit ``mu m g``) changes with the twist, sign reversed. Its
+        upper triangle ``(h00, h01, h02, h11, h12, h22)`` (1/(m/s), 1, m): per point
+        ``p_k / |u_k| B_k^T (I - a a^T) B_k`` (``a = u_k / |u_k|``, ``B_k = [[1, 0, -y_k],
+        [0, 1, x_k]]``), elementwise, then summed in index order (as ``fk_support_hessian``)."""
+        rx, ry = self._rx, self._ry
+        ux = vx - w * ry
+        uy = vy + w * rx
+        n = np.sqrt(ux * ux + uy * uy)
+        n += TINY
         q = self.shares / n
         ax, ay = ux / n, uy / n
-        # B_k^T (I - a a^T) B_k, B_k = [[1, 0, P0], [0, 1, P1]]
-        pxx, pxy, pyy = q * (1 - ax * ax), -q * ax * ay, q * (1 - ay * ay)
-        h00, h01, h11 = pxx.sum(), pxy.sum(), pyy.sum()
-        h02 = pxx @ P[0] + pxy @ P[1]
-        h12 = pxy @ P[0] + pyy @ P[1]
-        h22 = pxx @ (P[0] * P[0]) + 2 * (pxy @ (P[0] * P[1])) + pyy @ (P[1] * P[1])
-        return np.array([[h00, h01, h02], [h01, h11, h12], [h02, h12, h22]])
+        t = self._hterms
+        pxx, pxy, pyy = t[0], t[1], t[3]
+        np.multiply(q, 1.0 - ax * ax, out=pxx)
+        np.multiply(-q * ax, ay, out=pxy)
+        np.multiply(q, 1.0 - ay * ay, out=pyy)
+        np.subtract(pxy * rx, pxx * ry, out=t[2])
+        np.subtract(pyy * rx, pxy * ry, out=t[4])
+        np.add(pxx * self._ryry - (2.0 * pxy) * self._rxry, pyy * self._rxrx, out=t[5])
+        h00, h01, h02, h11, h12, h22 = np.cumsum(t, axis=1)[:, -1].tolist()
+        return h00, h01, h02, h11, h12, h22
 
     def spin_arm(self) -> float:
         """The moment (m, per unit ``mu m g``) of a pure spin about the centre of mass:
@@ -127,11 +161,15 @@ class FloorSupport:
     def sticks(self, fx: float, fy: float, tz: float) -> bool:
         """Whether the wrench ``(fx, fy, tz)`` per unit ``mu m g`` (1, 1, m) lies inside the
         inner polyhedron of the static limit (so certainly inside the limit; a wrench near its
-        boundary may be inside the limit but not this polyhedron)."""
+        boundary may be inside the limit but not this polyhedron). Every facet's
+        ``(n0 fx + n1 fy) + n2 tz / R`` against its offset, as ``fk_support_sticks``."""
         if self._hull is None:
             self._hull = self._inner_hull()
+            if self._kernel is not None:
+                self._kernel.set_hull(self._hull, self._scale)
         normals, offsets = self._hull
-        s = normals @ np.array((fx, fy, tz / self._scale))
+        t = tz / self._scale
+        s = normals[:, 0] * fx + normals[:, 1] * fy + normals[:, 2] * t
         return bool((s <= offsets).all())
 
     def _inner_hull(self) -> tuple[np.ndarray, np.ndarray]:
@@ -155,7 +193,7 @@ class FloorSupport:
         pts[:, 2] /= R
         hull = ConvexHull(pts)
         normals, offsets = hull.equations[:, :3], -hull.equations[:, 3]
-        return np.ascontiguousarray(normals), offsets - 1e-9
+        return np.ascontiguousarray(normals), np.ascontiguousarray(offsets - 1e-9)
 
 
 class _SupportKernel:
@@ -163,11 +201,14 @@ class _SupportKernel:
 
     def __init__(self, support: FloorSupport) -> None:
         ffi, lib = kernel._lib()
-        self._keep = (support._rx, support._ry, support._neg_shares)
+        self._ffi, self._lib = ffi, lib
+        self._keep: tuple[np.ndarray, ...] = (support._rx, support._ry, support._neg_shares,
+                                              support.shares)
         self.ptr = ffi.new("fk_support *")
         self.ptr.k = len(support._rx)
-        self.ptr.rx, self.ptr.ry, self.ptr.negp = (ffi.cast("double *", a.ctypes.data)
-                                                    for a in self._keep)
+        self.ptr.rx, self.ptr.ry, self.ptr.negp, self.ptr.p = (
+            ffi.cast("double *", a.ctypes.data) for a in self._keep)
+        self.ptr.nf = 0  # the polyhedron: built on the first stop check (set_hull)
         self._out = ffi.new("double[3]")
         values = cast("Callable[[], list[float]]",
                       memoryview(ffi.buffer(self._out)).cast("d").tolist)
@@ -179,3 +220,37 @@ class _SupportKernel:
 
         coulomb.__doc__ = FloorSupport._coulomb_python.__doc__
         self.coulomb = coulomb
+
+    def set_hull(self, hull: tuple[np.ndarray, np.ndarray], scale: float) -> None:
+        """Hand the support's inner polyhedron (:meth:`FloorSupport.sticks`) to the C."""
+        normals, offsets = hull
+        self._hull = (np.ascontiguousarray(normals, float), np.ascontiguousarray(offsets, float))
+        self.ptr.normals, self.ptr.offsets = (self._ffi.cast("double *", a.ctypes.data)
+                                              for a in self._hull)
+        self.ptr.scale = scale
+        self.ptr.nf = len(offsets)
+
+    def dissipation(self, vx: float, vy: float, w: float) -> float:
+        """:meth:`FloorSupport.dissipation` in C (``fk_support_dissipation``)."""
+        return float(self._lib.fk_support_dissipation(self.ptr, vx, vy, w))
+
+    def coulomb_hessian(self, vx: float, vy: float, w: float) -> tuple[float, ...]:
+        """:meth:`FloorSupport.coulomb_hessian` in C (``fk_support_hessian``)."""
+        out = self._ffi.new("double[6]")
+        self._lib.fk_support_hessian(self.ptr, vx, vy, w, out)
+        return tuple(out)
+
+    def sticks(self, fx: float, fy: float, tz: float) -> bool:
+        """:meth:`FloorSupport.sticks` in C (``fk_support_sticks``), once the polyhedron is
+        built."""
+        if self.ptr.nf == 0:
+            raise RuntimeError("the support's polyhedron is not built yet")
+        return bool(self._lib.fk_support_sticks(self.ptr, fx, fy, tz))
+
+
+def solve_spd3_c(h: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
+    """:func:`solve_spd3` in C (``fk_solve_spd3``; the compiled kernel must be available)."""
+    ffi, lib = kernel._lib()
+    x = ffi.new("double[3]")
+    lib.fk_solve_spd3(ffi.new("double[6]", list(h)), ffi.new("double[3]", list(b)), x)
+    return x[0], x[1], x[2]

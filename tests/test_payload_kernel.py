@@ -207,3 +207,148 @@ def test_compiled_kick_rate_and_ee_state_are_the_python_ones_bit_for_bit():
         Plant.ee_state(plant, bad, [0.0] * 4)
     with pytest.raises(ValueError):
         plant.ee_state(bad, [0.0] * 4)
+
+
+# ---------------------------------------------------------------- the implicit steps near rest
+def near_rest(rng: np.random.Generator, n: int) -> list[tuple[float, float, float]]:
+    """Twists from 1e-5 to 0.2 m/s (and rad/s): the payload sticks, slips (Newton's method)
+    or slides (the explicit step) in a step of 1 ms at mu = 0.3; some purely sliding or
+    purely spinning."""
+    out = []
+    for i in range(n):
+        t = rng.normal(size=3) * 10.0 ** rng.uniform(-5, -0.7)
+        if i % 6 == 0:
+            t[2] = 0.0
+        if i % 11 == 0:
+            t[:2] = 0.0
+        out.append((float(t[0]), float(t[1]), float(t[2])))
+    return out
+
+
+def path(floor, vx: float, vy: float, w: float, h: float) -> str:
+    """Which of the three steps FloorFriction takes at the body-frame twist (no viscous
+    part): the same tests as FloorFriction._coulomb."""
+    m, I, k = floor._m, floor._I, h * floor.weight
+    fx, fy, tz = floor.support.coulomb(vx, vy, w)
+    dx, dy, dw = k * fx / m, k * fy / m, k * tz / I
+    if m * (dx * dx + dy * dy) + I * dw * dw <= 0.05 ** 2 * (m * (vx * vx + vy * vy)
+                                                              + I * w * w):
+        return "explicit"
+    return "stick" if floor.support.sticks(m * vx / k, m * vy / k, I * w / k) else "newton"
+
+
+@needs_c
+@pytest.mark.parametrize("com", COMS)
+def test_compiled_dissipation_hessian_and_stop_check_are_the_python_ones(com):
+    rng = np.random.default_rng(31)
+    c, py = supports(com, True), supports(com, False)
+    for name in c:
+        kc = c[name]._kernel
+        assert kc is not None
+        for tw in near_rest(rng, 150) + twists(rng, 100):
+            assert kc.dissipation(*tw) == py[name].dissipation(*tw), (name, tw)
+            assert kc.coulomb_hessian(*tw) == py[name].coulomb_hessian(*tw)
+        assert py[name].sticks(0.0, 0.0, 0.0) and c[name].sticks(0.0, 0.0, 0.0)  # builds both
+        inside = 0
+        for _ in range(300):  # wrenches (per unit mu m g) inside and outside the limit
+            fx, fy, tz = (rng.normal(size=3) * [0.6, 0.6, 0.6 * c[name].reach]).tolist()
+            want = py[name].sticks(fx, fy, tz)
+            assert kc.sticks(fx, fy, tz) == want
+            inside += want
+        assert 0 < inside < 300
+
+
+def test_the_hessian_is_the_derivative_of_the_friction_law():
+    """``coulomb_hessian`` is minus the Jacobian of ``coulomb`` (central differences), and
+    ``dissipation`` is ``-coulomb . X`` (the law is the gradient of a function homogeneous
+    of degree 1)."""
+    rng = np.random.default_rng(37)
+    for sup in supports((0.08, -0.05), False).values():
+        for tw in near_rest(rng, 30):
+            X = np.array(tw)
+            if np.linalg.norm(X[:2]) + sup.reach * abs(X[2]) < 1e-4:
+                continue
+            e = 1e-6 * (np.linalg.norm(X[:2]) + sup.reach * abs(X[2]))
+            J = np.empty((3, 3))
+            for j, d in enumerate((e, e, e / sup.reach)):
+                dX = np.zeros(3)
+                dX[j] = d
+                J[:, j] = (np.array(sup.coulomb(*(X + dX))) - np.array(sup.coulomb(*(X - dX)))
+                           ) / (2 * d)
+            h00, h01, h02, h11, h12, h22 = sup.coulomb_hessian(*tw)
+            H = np.array([[h00, h01, h02], [h01, h11, h12], [h02, h12, h22]])
+            scale = np.abs(H).max()
+            assert np.allclose(H, -J, rtol=0, atol=1e-5 * scale), (tw, H, -J)
+            assert sup.dissipation(*tw) == pytest.approx(-float(np.dot(sup.coulomb(*tw), X)),
+                                                         rel=1e-12, abs=1e-300)
+
+
+def test_the_fixed_order_solve_solves_symmetric_positive_definite_systems():
+    from robot.floor import solve_spd3
+
+    rng = np.random.default_rng(41)
+    for _ in range(300):
+        A = rng.normal(size=(3, 3)) * 10.0 ** rng.uniform(-3, 3, size=3)
+        H = A @ A.T + np.diag(10.0 ** rng.uniform(-2, 2, size=3))
+        b = rng.normal(size=3).tolist()
+        h = [float(H[i, j]) for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))]
+        x: np.ndarray = np.array(solve_spd3(h, b))
+        assert np.linalg.norm(H @ x - b) <= 1e-9 * (np.linalg.norm(H) * np.linalg.norm(x)
+                                                    + np.linalg.norm(b))
+        if kernel.available():
+            from robot.floor import solve_spd3_c
+
+            assert solve_spd3_c(h, b) == solve_spd3(h, b)
+
+
+@needs_c
+@pytest.mark.parametrize("viscous", [0.0, 2.0])
+@pytest.mark.parametrize("name", sorted(SHAPES) + ["feet"])
+def test_compiled_implicit_steps_are_the_python_ones_bit_for_bit(name, viscous):
+    """Near rest: the payload sticks (the stop check), slips (Newton's method) or slides;
+    the C takes all three once the support's polyhedron is built and the viscous matrix is
+    set (the first step of each), and gives the Python's bits."""
+    rng = np.random.default_rng(43)
+    com = COMS[1] if name != "circle" else COMS[0]
+    shape = SHAPES["box" if name == "feet" else name]
+
+    def floor(compiled: bool):
+        body = PayloadBody(shape=shape, mass=7.0, com=com)
+        fr = Friction(mu=0.3, viscous=viscous, supports=FEET if name == "feet" else ())
+        pw = PayloadWorld(body, (0.3, -0.2, 0.4), [], fr)
+        pw.use_compiled(compiled)
+        assert pw.floor is not None
+        return pw.floor
+
+    c, py = floor(True), floor(False)
+    h = 1e-3
+    c.apply(0.0, 0.0, 1e-6, 1.0, 0.0, h)  # the first step: K and the polyhedron, in Python
+    assert c.support._kernel.ptr.nf > 0
+    paths = {"explicit": 0, "stick": 0, "newton": 0}
+    for vx, vy, w in near_rest(rng, 400):
+        th = float(rng.uniform(-4, 4))
+        args = (vx, vy, w, math.cos(th), math.sin(th), h)
+        assert c._kernel._step(c._kernel.ptr, *args, c._kernel._out) == 0, args
+        got = c.apply(*args)
+        assert got == py.apply(*args), args
+        if viscous == 0.0:
+            bx, by = args[3] * vx + args[4] * vy, -args[4] * vx + args[3] * vy
+            paths[path(py, bx, by, w, h)] += 1
+            if path(py, bx, by, w, h) == "stick":
+                assert got[:3] == (0.0, 0.0, 0.0)
+    if viscous == 0.0:
+        assert min(paths.values()) >= 20, paths
+
+
+@needs_c
+def test_a_step_the_c_cannot_finish_is_the_pythons():
+    """A twist that is not finite raises a floating-point exception in C: the Python's
+    answer stands."""
+    c = floors(SHAPES["box"], COMS[1], 0.0, True)
+    py = floors(SHAPES["box"], COMS[1], 0.0, False)
+    c.apply(0.0, 0.0, 1e-6, 1.0, 0.0, 1e-3)
+    for bad in ((float("nan"), 0.0, 0.0), (0.0, float("inf"), 1.0)):
+        args = (*bad, 0.6, 0.8, 1e-3)
+        assert c._kernel._step(c._kernel.ptr, *args, c._kernel._out) == 1
+        with np.errstate(invalid="ignore"):
+            assert str(c.apply(*args)) == str(py.apply(*args))

@@ -7,7 +7,10 @@
 
 typedef struct {
     int k;
-    const double *rx, *ry, *negp;
+    const double *rx, *ry, *negp, *p;
+    int nf;
+    const double *normals, *offsets;
+    double scale;
 } fk_support;
 
 typedef struct {
@@ -55,9 +58,156 @@ void fk_support_coulomb(const fk_support *s, double vx, double vy, double w, dou
     out[2] = Mz;
 }
 
+double fk_support_dissipation(const fk_support *s, double vx, double vy, double w)
+{
+    const double *rx = s->rx, *ry = s->ry, *p = s->p;
+    double D = 0.0;
+    for (int i = 0; i < s->k; i++) {
+        double ux = vx - (w * ry[i]);
+        double uy = vy + (w * rx[i]);
+        double t = p[i] * sqrt((ux * ux) + (uy * uy));
+        D = i == 0 ? t : D + t;
+    }
+    return D;
+}
+
+void fk_support_hessian(const fk_support *s, double vx, double vy, double w, double *out)
+{
+    const double *rx = s->rx, *ry = s->ry, *p = s->p;
+    double h[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    for (int i = 0; i < s->k; i++) {
+        double x = rx[i], y = ry[i];
+        double ux = vx - (w * y);
+        double uy = vy + (w * x);
+        double n = sqrt((ux * ux) + (uy * uy)) + FK_TINY;
+        double q = p[i] / n;
+        double ax = ux / n, ay = uy / n;
+        double pxx = q * (1.0 - (ax * ax));
+        double pxy = ((-q) * ax) * ay;
+        double pyy = q * (1.0 - (ay * ay));
+        double t[6];
+        t[0] = pxx;
+        t[1] = pxy;
+        t[2] = (pxy * x) - (pxx * y);
+        t[3] = pyy;
+        t[4] = (pyy * x) - (pxy * y);
+        t[5] = ((pxx * (y * y)) - ((2.0 * pxy) * (x * y))) + (pyy * (x * x));
+        for (int j = 0; j < 6; j++)
+            h[j] = i == 0 ? t[j] : h[j] + t[j];
+    }
+    for (int j = 0; j < 6; j++)
+        out[j] = h[j];
+}
+
+int fk_support_sticks(const fk_support *s, double fx, double fy, double tz)
+{
+    const double *nm = s->normals, *off = s->offsets;
+    double t = tz / s->scale;
+    for (int j = 0; j < s->nf; j++) {
+        double v = ((nm[3 * j] * fx) + (nm[3 * j + 1] * fy)) + (nm[3 * j + 2] * t);
+        if (!(v <= off[j]))
+            return 0;
+    }
+    return 1;
+}
+
+void fk_solve_spd3(const double *h, const double *b, double *x)
+{
+    double a00 = h[0], a01 = h[1], a02 = h[2], a11 = h[3], a12 = h[4], a22 = h[5];
+    double l10 = a01 / a00, l20 = a02 / a00;
+    double d1 = a11 - (l10 * a01);
+    double e21 = a12 - (l20 * a01);
+    double l21 = e21 / d1;
+    double d2 = (a22 - (l20 * a02)) - (l21 * e21);
+    double y0 = b[0];
+    double y1 = b[1] - (l10 * y0);
+    double y2 = (b[2] - (l20 * y0)) - (l21 * y1);
+    double x2 = y2 / d2;
+    double x1 = (y1 / d1) - (l21 * x2);
+    double x0 = ((y0 / a00) - (l10 * x1)) - (l20 * x2);
+    x[0] = x0;
+    x[1] = x1;
+    x[2] = x2;
+}
+
+static double fk_norm2(double m, double I, double a, double b, double c)
+{
+    return ((m * (a * a)) + (m * (b * b))) + (I * (c * c));
+}
+
+static double fk_newton_f(const fk_support *s, double m, double I, double k, const double *V,
+                          double a, double b, double c)
+{
+    return (0.5 * fk_norm2(m, I, a - V[0], b - V[1], c - V[2]))
+        + (k * fk_support_dissipation(s, a, b, c));
+}
+
+/* FloorFriction._implicit: Newton's method from X on the implicit step's objective; the
+ * result in out (3). */
+static void fk_floor_implicit(const fk_floor *f, const double *V, const double *X, double k,
+                              double *out)
+{
+    const fk_support *sup = f->support;
+    double m = f->m, I = f->I;
+    double scale = sqrt(fk_norm2(m, I, V[0], V[1], V[2]));
+    double x0 = X[0], x1 = X[1], x2 = X[2];
+    if (((m * (x0 * V[0])) + (m * (x1 * V[1]))) + (I * (x2 * V[2])) <= 0.0) {
+        x0 = 0.5 * V[0];
+        x1 = 0.5 * V[1];
+        x2 = 0.5 * V[2];
+    }
+    double fX = fk_newton_f(sup, m, I, k, V, x0, x1, x2);
+    for (int it = 0; it < 60; it++) {
+        double C[3], hs[6], g[3], H[6], st[3];
+        fk_support_coulomb(sup, x0, x1, x2, C);
+        g[0] = (m * (x0 - V[0])) - (k * C[0]);
+        g[1] = (m * (x1 - V[1])) - (k * C[1]);
+        g[2] = (I * (x2 - V[2])) - (k * C[2]);
+        fk_support_hessian(sup, x0, x1, x2, hs);
+        H[0] = m + (k * hs[0]);
+        H[1] = k * hs[1];
+        H[2] = k * hs[2];
+        H[3] = m + (k * hs[3]);
+        H[4] = k * hs[4];
+        H[5] = I + (k * hs[5]);
+        fk_solve_spd3(H, g, st);
+        double s0 = -st[0], s1 = -st[1], s2 = -st[2];
+        double slope = ((g[0] * s0) + (g[1] * s1)) + (g[2] * s2);
+        double t = 1.0, y0, y1, y2, fY;
+        for (;;) {
+            y0 = x0 + (t * s0);
+            y1 = x1 + (t * s1);
+            y2 = x2 + (t * s2);
+            fY = fk_newton_f(sup, m, I, k, V, y0, y1, y2);
+            if (fY <= fX + ((1e-4 * t) * slope) || t < 1e-12)
+                break;
+            t *= 0.5;
+        }
+        double moved = sqrt(fk_norm2(m, I, y0 - x0, y1 - x1, y2 - x2));
+        x0 = y0;
+        x1 = y1;
+        x2 = y2;
+        fX = fY;
+        if (sqrt(fk_norm2(m, I, x0, x1, x2)) <= 1e-9 * scale) {
+            out[0] = out[1] = out[2] = 0.0;
+            return;
+        }
+        if (moved <= 1e-14 * scale)
+            break;
+    }
+    if (fX >= (0.5 * scale) * scale) {
+        out[0] = out[1] = out[2] = 0.0;
+        return;
+    }
+    out[0] = x0;
+    out[1] = x1;
+    out[2] = x2;
+}
+
 int fk_floor_step(const fk_floor *f, double vx, double vy, double w, double c, double s,
                   double h, double *out)
 {
+    fk_clear();
     double w0 = w;
     double bx = (c * vx) + (s * vy), by = ((-s) * vx) + (c * vy);
     if (f->has_viscous) {
@@ -76,11 +226,24 @@ int fk_floor_step(const fk_floor *f, double vx, double vy, double w, double c, d
         fk_support_coulomb(f->support, bx, by, w, F);
         double dx = (k * F[0]) / m, dy = (k * F[1]) / m, dw = (k * F[2]) / I;
         double e = (m * ((bx * bx) + (by * by))) + ((I * w) * w);
-        if (!((m * ((dx * dx) + (dy * dy))) + ((I * dw) * dw) <= f->explicit2 * e))
-            return 1;
-        bx = bx + dx;
-        by = by + dy;
-        w = w + dw;
+        if ((m * ((dx * dx) + (dy * dy))) + ((I * dw) * dw) <= f->explicit2 * e) {
+            bx = bx + dx;
+            by = by + dy;
+            w = w + dw;
+        } else {
+            const fk_support *sup = f->support;
+            if (sup->nf == 0)
+                return 1;  /* the polyhedron is built in Python, on the first stop check */
+            if (fk_support_sticks(sup, (m * bx) / k, (m * by) / k, (I * w) / k)) {
+                bx = by = w = 0.0;
+            } else {
+                double V[3] = {bx, by, w}, X[3] = {bx + dx, by + dy, w + dw}, Y[3];
+                fk_floor_implicit(f, V, X, k, Y);
+                bx = Y[0];
+                by = Y[1];
+                w = Y[2];
+            }
+        }
     }
     double nx = (c * bx) - (s * by), ny = (s * bx) + (c * by);
     out[0] = nx;
@@ -89,10 +252,7 @@ int fk_floor_step(const fk_floor *f, double vx, double vy, double w, double c, d
     out[3] = (f->m * (nx - vx)) / h;
     out[4] = (f->m * (ny - vy)) / h;
     out[5] = (f->I * (w - w0)) / h;
-    for (int i = 0; i < 6; i++)
-        if (!isfinite(out[i]))
-            return 1;
-    return 0;
+    return fk_raised() || !fk_finite(out, 6);
 }
 
 /* ------------------------------------------------------------------ pins */
