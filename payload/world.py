@@ -191,6 +191,8 @@ class PayloadWorld:
         fr, b = self.friction, self.body
         self.floor = FloorFriction(fr, fr.support(self.spec.shape, self._cog_tuple, compiled),
                                    b.mass, b.moment) if fr.active else None
+        if self.floor is not None and fr.mu > 0.0:
+            self.floor.support.build_static_limit()  # with the world, not in its first stop
         self._kernel: _PinsKernel | None = _PinsKernel(self) if compiled and self.pins else None
         if hasattr(self, "_com"):
             self.sync()

@@ -158,15 +158,22 @@ class FloorSupport:
         return float(self.shares @ np.hypot(self.rel[:, 0], self.rel[:, 1]))
 
     # ------------------------------------------------------------------ the static limit
+    def build_static_limit(self) -> None:
+        """Build the inner polyhedron of the static limit now (a few tens of ms, else on the
+        first :meth:`sticks`): a world that will step builds it with itself, not in a tick."""
+        if self._hull is None:
+            self._hull = self._inner_hull()
+            if self._kernel is not None:
+                self._kernel.set_hull(self._hull, self._scale)
+
     def sticks(self, fx: float, fy: float, tz: float) -> bool:
         """Whether the wrench ``(fx, fy, tz)`` per unit ``mu m g`` (1, 1, m) lies inside the
         inner polyhedron of the static limit (so certainly inside the limit; a wrench near its
         boundary may be inside the limit but not this polyhedron). Every facet's
         ``(n0 fx + n1 fy) + n2 tz / R`` against its offset, as ``fk_support_sticks``."""
         if self._hull is None:
-            self._hull = self._inner_hull()
-            if self._kernel is not None:
-                self._kernel.set_hull(self._hull, self._scale)
+            self.build_static_limit()
+        assert self._hull is not None
         normals, offsets = self._hull
         t = tz / self._scale
         s = normals[:, 0] * fx + normals[:, 1] * fy + normals[:, 2] * t
@@ -239,6 +246,14 @@ class _SupportKernel:
         out = self._ffi.new("double[6]")
         self._lib.fk_support_hessian(self.ptr, vx, vy, w, out)
         return tuple(out)
+
+    def build_static_limit(self) -> None:
+        """Build the inner polyhedron of the static limit now (a few tens of ms, else on the
+        first :meth:`sticks`): a world that will step builds it with itself, not in a tick."""
+        if self._hull is None:
+            self._hull = self._inner_hull()
+            if self._kernel is not None:
+                self._kernel.set_hull(self._hull, self._scale)
 
     def sticks(self, fx: float, fy: float, tz: float) -> bool:
         """:meth:`FloorSupport.sticks` in C (``fk_support_sticks``), once the polyhedron is

@@ -89,7 +89,8 @@ def floors(shape, com, viscous: float, compiled: bool):
 @pytest.mark.parametrize("name", sorted(SHAPES))
 def test_compiled_friction_step_is_the_python_one_bit_for_bit(name, viscous):
     """The whole step (to the body frame, viscous part, Coulomb impulse or its stop, back),
-    from fast sliding to nearly at rest, where the C hands the step to the Python."""
+    from fast sliding to nearly at rest; the C hands only the first viscous step (which sets
+    the viscous matrix) to the Python (the world builds the static limit's polyhedron)."""
     rng = np.random.default_rng(23)
     com = COMS[1] if name != "circle" else COMS[0]
     c, py = floors(SHAPES[name], com, viscous, True), floors(SHAPES[name], com, viscous, False)
@@ -100,7 +101,7 @@ def test_compiled_friction_step_is_the_python_one_bit_for_bit(name, viscous):
         args = (vx, vy, w, math.cos(th), math.sin(th), 1e-3)
         declined += c._kernel._step(c._kernel.ptr, *args, c._kernel._out)
         assert c.apply(*args) == py.apply(*args), args
-    assert 0 < declined < 300  # both the C's explicit steps and the Python's were compared
+    assert declined == (1 if viscous else 0)
 
 
 def pin_worlds(com, n: int = 5):
@@ -322,8 +323,8 @@ def test_compiled_implicit_steps_are_the_python_ones_bit_for_bit(name, viscous):
 
     c, py = floor(True), floor(False)
     h = 1e-3
-    c.apply(0.0, 0.0, 1e-6, 1.0, 0.0, h)  # the first step: K and the polyhedron, in Python
-    assert c.support._kernel.ptr.nf > 0
+    c.apply(0.0, 0.0, 1e-6, 1.0, 0.0, h)  # the first step: K (viscous), in Python
+    assert c.support._kernel is not None and c.support._kernel.ptr.nf > 0
     paths = {"explicit": 0, "stick": 0, "newton": 0}
     for vx, vy, w in near_rest(rng, 400):
         th = float(rng.uniform(-4, 4))
@@ -346,7 +347,7 @@ def test_a_step_the_c_cannot_finish_is_the_pythons():
     answer stands."""
     c = floors(SHAPES["box"], COMS[1], 0.0, True)
     py = floors(SHAPES["box"], COMS[1], 0.0, False)
-    c.apply(0.0, 0.0, 1e-6, 1.0, 0.0, 1e-3)
+    assert c._kernel is not None
     for bad in ((float("nan"), 0.0, 0.0), (0.0, float("inf"), 1.0)):
         args = (*bad, 0.6, 0.8, 1e-3)
         assert c._kernel._step(c._kernel.ptr, *args, c._kernel._out) == 1
