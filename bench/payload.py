@@ -350,8 +350,8 @@ def main() -> None:
     fleets = [Fleet(n, args.ticks, compiled) for n in (3, 8) for compiled in (True, False)]
     for f, g in zip(fleets[0::2], fleets[1::2]):
         assert f.final == g.final, f"{f.n} robots: the C and Python payload paths differ"
-    kinds = ("tick", "tick mean", "steps", "closed", "run", "collisions", "friction",
-             "old friction", "in situ", *IN_SITU)
+    kinds = ("tick", "tick mean", "steps", "closed", "closed mean", "run", "run mean",
+             "collisions", "friction", "old friction", "in situ", "in situ mean", *IN_SITU)
     Key = tuple[int, str]
     per_round: dict[tuple[Key, str], list[float]] = {(f.key, k): [] for f in fleets
                                                      for k in kinds}
@@ -362,6 +362,7 @@ def main() -> None:
             per_round[f.key, "tick"].append(statistics.median(adv) / 1e3)
             per_round[f.key, "tick mean"].append(statistics.mean(adv) / 1e3)
             per_round[f.key, "closed"].append(statistics.median(whole) / 1e3)
+            per_round[f.key, "closed mean"].append(statistics.mean(whole) / 1e3)
         return job
 
     def in_situ(f: Fleet) -> Callable[[], None]:
@@ -369,6 +370,8 @@ def main() -> None:
             for key, ns in f.time_steps_in_situ().items():
                 stat = statistics.mean if key == "collisions" else statistics.median
                 per_round[f.key, key].append(stat(ns) / 1e3)
+                if key == "in situ":
+                    per_round[f.key, "in situ mean"].append(statistics.mean(ns) / 1e3)
         return job
 
     def steps(f: Fleet) -> Callable[[], None]:
@@ -378,7 +381,9 @@ def main() -> None:
 
     def run(f: Fleet) -> Callable[[], None]:
         def job() -> None:
-            per_round[f.key, "run"].append(statistics.median(f.time_run()) / 1e3)
+            ns = f.time_run()
+            per_round[f.key, "run"].append(statistics.median(ns) / 1e3)
+            per_round[f.key, "run mean"].append(statistics.mean(ns) / 1e3)
         return job
 
     def friction(f: Fleet) -> Callable[[], None]:
@@ -437,6 +442,15 @@ def main() -> None:
     row("run tick (closed loop + recording)", of("run"))
     runs = {k: over[k] / med(k, "run") for k in keys}
     row("  payload + pins, % of it", {k: 100 * runs[k] for k in keys}, " %")
+    print(f"{'mean us per tick (what a run pays)':<{w}}")
+    row("World.advance (tick), mean", of("tick mean"))
+    row("  robots' steps, in situ, mean", of("in situ mean"))
+    over_m = {k: med(k, "tick mean") - med(k, "in situ mean") for k in keys}
+    row("  payload + pins, means", over_m)
+    row("closed-loop tick, mean", of("closed mean"))
+    row("run tick (closed loop + recording), mean", of("run mean"))
+    runs_m = {k: over_m[k] / med(k, "run mean") for k in keys}
+    row("  payload + pins, % of it (means)", {k: 100 * runs_m[k] for k in keys}, " %")
     print()
     for n in (3, 8):
         c, p = (n, "C"), (n, "Python")
@@ -444,7 +458,8 @@ def main() -> None:
         print(f"{n} robots: payload + pins {over[c]:.1f} us with the C path, {over[p]:.1f} us "
               f"with the Python path ({over[c] / over[p]:.2f}x); {100 * runs[c]:.1f} % of a "
               f"recorded run's tick with C {verdict} the {100 * TARGET:.0f} % target "
-              f"({100 * runs[p]:.1f} % with Python); tick round medians "
+              f"({100 * runs[p]:.1f} % with Python); by the means {100 * runs_m[c]:.1f} % "
+              f"with C, {100 * runs_m[p]:.1f} % with Python; tick round medians "
               f"{min(per_round[c, 'tick']):.1f}..{max(per_round[c, 'tick']):.1f} us (C)")
     if args.profile:
         for f in fleets:
