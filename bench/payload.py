@@ -32,7 +32,12 @@ robots' own steps compiled in both. ``payload + pins = tick - robot steps (in si
 payload world's overhead; the target is that it stays under 25 % of a recorded run's tick. The
 measurements are interleaved: every round times each kind once for each fleet, in an order
 that rotates from round to round, so a burst of load on the machine hits all kinds alike; the
-table shows medians over the rounds of the per-round medians.
+table shows medians over the rounds of the per-round medians. The medians leave out the rare
+expensive ticks (the payload nearly at rest: the stop check, Newton's method); the second
+table gives the means, which is what a run pays, in this thread's CPU time
+(``time.thread_time_ns``: on a loaded machine the wall clock's mean is dominated by the ticks in
+which the process was preempted): ``World.advance`` and the robots' steps per call, the
+closed-loop and the run tick over the whole loop.
 
     python bench/payload.py [--rounds 10] [--ticks 1000] [--profile]
 """
@@ -203,31 +208,39 @@ class Fleet:
     def _state(world: World) -> tuple:
         return (world.payload.pose(), tuple(tuple(q) for q in world.bank.q))
 
-    def time_ticks(self) -> tuple[list[int], list[int]]:
+    def time_ticks(self) -> tuple[list[int], list[int], list[int], int]:
         """A closed-loop run from the start: per tick, ns of ``World.advance`` and of the whole
-        tick (readings, controllers, advance)."""
+        tick (readings, controllers, advance) on the wall clock, ns of this thread's CPU time
+        in ``World.advance``; and the thread's CPU time of the whole loop (ns)."""
         world, nodes = self._build()
-        clock = time.perf_counter_ns
+        clock, cpu = time.perf_counter_ns, time.thread_time_ns
         advance, command = world.advance, self._commands
-        t_adv, t_tick = [], []
+        t_adv, t_tick, c_adv = [], [], []
+        c_start = cpu()
         for _ in range(self.ticks):
             t0 = clock()
             commands = command(world, nodes)
+            c1 = cpu()
             t1 = clock()
             advance(commands)
             t2 = clock()
+            c2 = cpu()
             t_adv.append(t2 - t1)
             t_tick.append(t2 - t0)
+            c_adv.append(c2 - c1)
+        c_all = cpu() - c_start
         assert self._state(world) == self.final, "the run is not deterministic"
-        return t_adv, t_tick
+        return t_adv, t_tick, c_adv, c_all
 
-    def time_run(self) -> list[int]:
+    def time_run(self) -> tuple[list[int], int]:
         """The in-process runner's loop (readings, controllers, recording, advance, events),
-        recording into a temporary folder: ns per tick."""
+        recording into a temporary folder: ns per tick (wall clock), and the thread's CPU time
+        of the whole loop (ns)."""
         world, nodes = self._build()
         clock = time.perf_counter_ns
         out = []
         with tempfile.TemporaryDirectory() as tmp, world.open_recorder(tmp) as rec:
+            c_start = time.thread_time_ns()
             for _ in range(self.ticks):
                 t0 = clock()
                 commands = self._commands(world, nodes)
@@ -236,7 +249,8 @@ class Fleet:
                 for kind, data in world.pop_events():
                     rec.event(world.t, kind, **data)
                 out.append(clock() - t0)
-        return out
+            c_all = time.thread_time_ns() - c_start
+        return out, c_all
 
     def time_steps_in_situ(self) -> dict[str, list[int]]:
         """A closed-loop run from the start with ``RobotBank.step``, ``RobotBank.kick_rates``
@@ -244,8 +258,8 @@ class Fleet:
         ``World.advance`` (the last two are the robots' side of the pin coupling: the kick rate
         ``H^-1 J^T F`` and the end-effector state for the pin force, once per robot and physics
         step)."""
-        clock = time.perf_counter_ns
-        spent = dict.fromkeys(["in situ", *IN_SITU, "collisions"], 0)
+        clock, cpu = time.perf_counter_ns, time.thread_time_ns
+        spent = dict.fromkeys(["in situ", "in situ cpu", *IN_SITU, "collisions"], 0)
         originals = {key: getattr(RobotBank, attr) for key, attr in IN_SITU.items()}
         bank_step = RobotBank.step
 
@@ -257,11 +271,21 @@ class Fleet:
                 return out
             return wrapper
 
+        def timed_cpu(method: Callable) -> Callable:  # the robots' steps, also in CPU time
+            def wrapper(*args):
+                c0 = cpu()
+                t0 = clock()
+                out = method(*args)
+                spent["in situ"] += clock() - t0
+                spent["in situ cpu"] += cpu() - c0
+                return out
+            return wrapper
+
         out: dict[str, list[int]] = {key: [] for key in spent}
         try:
             for key, attr in IN_SITU.items():
                 setattr(RobotBank, attr, timed(key, originals[key]))
-            RobotBank.step = timed("in situ", bank_step)  # type: ignore[method-assign]
+            RobotBank.step = timed_cpu(bank_step)  # type: ignore[method-assign]
             world, nodes = self._build()
             collisions = world.collisions
             assert isinstance(collisions, Collisions), "a transport"
@@ -358,20 +382,21 @@ def main() -> None:
 
     def ticks(f: Fleet) -> Callable[[], None]:
         def job() -> None:
-            adv, whole = f.time_ticks()
+            adv, whole, cpu_adv, cpu_all = f.time_ticks()
             per_round[f.key, "tick"].append(statistics.median(adv) / 1e3)
-            per_round[f.key, "tick mean"].append(statistics.mean(adv) / 1e3)
+            per_round[f.key, "tick mean"].append(statistics.mean(cpu_adv) / 1e3)
             per_round[f.key, "closed"].append(statistics.median(whole) / 1e3)
-            per_round[f.key, "closed mean"].append(statistics.mean(whole) / 1e3)
+            per_round[f.key, "closed mean"].append(cpu_all / len(whole) / 1e3)
         return job
 
     def in_situ(f: Fleet) -> Callable[[], None]:
         def job() -> None:
             for key, ns in f.time_steps_in_situ().items():
+                if key == "in situ cpu":
+                    per_round[f.key, "in situ mean"].append(statistics.mean(ns) / 1e3)
+                    continue
                 stat = statistics.mean if key == "collisions" else statistics.median
                 per_round[f.key, key].append(stat(ns) / 1e3)
-                if key == "in situ":
-                    per_round[f.key, "in situ mean"].append(statistics.mean(ns) / 1e3)
         return job
 
     def steps(f: Fleet) -> Callable[[], None]:
@@ -381,9 +406,9 @@ def main() -> None:
 
     def run(f: Fleet) -> Callable[[], None]:
         def job() -> None:
-            ns = f.time_run()
+            ns, cpu_all = f.time_run()
             per_round[f.key, "run"].append(statistics.median(ns) / 1e3)
-            per_round[f.key, "run mean"].append(statistics.mean(ns) / 1e3)
+            per_round[f.key, "run mean"].append(cpu_all / len(ns) / 1e3)
         return job
 
     def friction(f: Fleet) -> Callable[[], None]:
@@ -421,7 +446,6 @@ def main() -> None:
           + "".join(f"{f'{n} {path}':>11}" for n, path in keys))
     tick = of("tick")
     row("World.advance (tick)", tick)
-    row("  mean (the ticks with implicit friction steps)", of("tick mean"))
     row("  robots' steps (RobotBank.step), in situ", of("in situ"))
     over = {k: tick[k] - med(k, "in situ") for k in keys}
     row("  payload + pins", over)
@@ -442,7 +466,7 @@ def main() -> None:
     row("run tick (closed loop + recording)", of("run"))
     runs = {k: over[k] / med(k, "run") for k in keys}
     row("  payload + pins, % of it", {k: 100 * runs[k] for k in keys}, " %")
-    print(f"{'mean us per tick (what a run pays)':<{w}}")
+    print(f"{'mean CPU us per tick (what a run pays)':<{w}}")
     row("World.advance (tick), mean", of("tick mean"))
     row("  robots' steps, in situ, mean", of("in situ mean"))
     over_m = {k: med(k, "tick mean") - med(k, "in situ mean") for k in keys}
