@@ -44,7 +44,7 @@ Pure: no processes, no files. Forces in N, world frame; a pin force ``F_i`` acts
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -64,6 +64,48 @@ NO_FRICTION = Friction()
 # of pymunk's (a typing helper) before it reaches them, a Python call per step for nothing
 _SET_VELOCITY = pymunk.Body.velocity.fset  # type: ignore[attr-defined]
 _SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset  # type: ignore[attr-defined]
+try:  # the chipmunk functions behind pymunk's Body properties: the same doubles, no Vec2d
+    from pymunk import _chipmunk_cffi
+
+    _CHIPMUNK = _chipmunk_cffi.lib
+except (ImportError, AttributeError):  # a pymunk without them: its properties
+    _CHIPMUNK = None
+
+State = tuple[float, float, float, float, float, float]
+
+
+def body_io(body: pymunk.Body) -> tuple[Callable[[], State],
+                                        Callable[[float, float, float], None]]:
+    """``read()``: the body's ``(x, y, angle, vx, vy, w)`` as pymunk keeps them (position of
+    its frame, m, rad; velocity of its centre of mass, m/s, rad/s), and ``write(vx, vy, w)``:
+    its velocity, through chipmunk's accessors where this pymunk has them (what its properties
+    call, one Python call each instead of a property and a Vec2d), else its properties."""
+    handle = getattr(body, "_body", None)
+    if _CHIPMUNK is not None and handle is not None:
+        lib = _CHIPMUNK
+        gp, ga = lib.cpBodyGetPosition, lib.cpBodyGetAngle
+        gv, gw = lib.cpBodyGetVelocity, lib.cpBodyGetAngularVelocity
+        sv, sw = lib.cpBodySetVelocity, lib.cpBodySetAngularVelocity
+
+        def read() -> State:
+            p, v = gp(handle), gv(handle)
+            return p.x, p.y, ga(handle), v.x, v.y, gw(handle)
+
+        def write(vx: float, vy: float, w: float) -> None:
+            sv(handle, (vx, vy))
+            sw(handle, w)
+
+        return read, write
+
+    def read_props() -> State:
+        p, v = body.position, body.velocity
+        return p.x, p.y, body.angle, v.x, v.y, body.angular_velocity
+
+    def write_props(vx: float, vy: float, w: float) -> None:
+        _SET_VELOCITY(body, (vx, vy))
+        _SET_ANGULAR_VELOCITY(body, w)
+
+    return read_props, write_props
 
 
 @dataclass(frozen=True)
@@ -159,6 +201,10 @@ class PayloadWorld:
             shape.elasticity = 0.0
         self.space.add(b, *shapes)
         self.body, self.shapes = b, tuple(shapes)
+        self._read, self._write = body_io(b)
+        self._pending = False  # the kept velocity not handed to pymunk yet (kick_kept)
+        self._told: tuple[float, float, float] = (0.0, 0.0, 0.0)  # pymunk's velocity, as last
+        # handed to it or read from it
         # constants of the hot loop, as pymunk stores them
         self._mass, self._moment = b.mass, b.moment
         self._cog = b.center_of_gravity
@@ -200,11 +246,18 @@ class PayloadWorld:
     def sync(self) -> None:
         """Recompute what depends on the body's position alone (the anchors' and the centre of
         mass's world positions) and forget the velocities kept. The drift calls it; call it
-        after moving the body or changing its velocity by hand."""
-        self._vel: tuple[float, float, float] | None = None
+        after moving the body or changing its velocity by hand (which then wins over what a
+        :meth:`kick_kept` kept; else pymunk is handed that)."""
         b = self.body
-        x, y = b.position
-        th = b.angle
+        x, y, th, vx, vy, w = self._read()
+        if self._pending:
+            self._pending = False
+            if (vx, vy, w) == self._told:  # untouched since the kick: the kick's velocity
+                vx, vy, w = self._vel  # type: ignore[misc]
+                self._write(vx, vy, w)
+        self._told = (vx, vy, w)
+        self._vel: tuple[float, float, float] | None = None  # read from pymunk when asked
+        self._synced = (vx, vy, w)  # pymunk's now, for the drift
         c, s = math.cos(th), math.sin(th)
         self._cs = (c, s)  # for the friction, which works in the body frame
         cgx, cgy = self._cog
@@ -226,17 +279,16 @@ class PayloadWorld:
     # ---------------------------------------------------------------- state
     def pose(self) -> tuple[float, float, float]:
         """Pose of the payload frame ``(x, y, theta)``."""
-        p = self.body.position
-        return (p.x, p.y, self.body.angle)
+        x, y, th = self._read()[:3]
+        return (x, y, th)
 
     def _velocity(self) -> tuple[float, float, float]:
         """``(vx, vy, omega)`` of the centre of mass: as kept by the friction or the drift
         (until the next kick), else read from the body."""
         if self._vel is not None:
             return self._vel
-        b = self.body
-        vx, vy = b.velocity
-        return (vx, vy, b.angular_velocity)
+        vx, vy, w = self._read()[3:]
+        return (vx, vy, w)
 
     def com_state(self) -> tuple[Vec, Vec, float]:
         """Centre-of-mass position, its velocity, and the angular velocity."""
@@ -311,14 +363,26 @@ class PayloadWorld:
         return vx, vy, w
 
     def _set_velocity(self, vel: tuple[float, float, float]) -> None:
-        b = self.body
-        _SET_VELOCITY(b, (vel[0], vel[1]))
-        _SET_ANGULAR_VELOCITY(b, vel[2])
-        self._vel = vel  # pymunk keeps these very numbers
+        self._write(vel[0], vel[1], vel[2])
+        self._vel = self._told = vel  # pymunk keeps these very numbers
+        self._pending = False
+
+    def _flush(self) -> None:
+        """Hand pymunk the velocity :meth:`kick_kept` kept."""
+        if self._pending:
+            self._set_velocity(self._vel)  # type: ignore[arg-type]
 
     def kick(self, forces: Sequence[Vec], h: float) -> None:
         """Apply the pins' impulses ``-F_i h`` to the payload at the anchors."""
         self._set_velocity(self._kicked(forces, h))
+
+    def kick_kept(self, forces: Sequence[Vec], h: float) -> None:
+        """:meth:`kick`, the new velocity kept here and handed to pymunk only when pymunk
+        needs it (the next drift, :meth:`sync`, :meth:`save`), or never if the next
+        :meth:`kick_and_friction` replaces it first (the same bits, two pymunk calls fewer
+        per physics step). The body's own velocity properties lag until then."""
+        self._vel = self._kicked(forces, h)
+        self._pending = True
 
     def kick_and_friction(self, forces: Sequence[Vec], h_kick: float, h: float) -> None:
         """:meth:`kick` by ``h_kick``, then :meth:`apply_friction` over ``h`` (s), the
@@ -354,6 +418,7 @@ class PayloadWorld:
         the contact torque about the centre of mass is the angular-momentum change of the step
         (pymunk does not report per-point impulses, and nothing else acts during a drift).
         """
+        self._flush()
         b = self.body
         w0 = self._velocity()[2]
         self.space.step(h)
@@ -374,7 +439,7 @@ class PayloadWorld:
             b.each_arbiter(collect)
         self._apart = 0 if touched else self._apart + 1
         self.sync()
-        self._vel = vel = self._velocity()  # for the pin forces, until the kick
+        self._vel = vel = self._synced  # for the pin forces, until the kick
         self._contact = [jx / h, jy / h, self._moment * (vel[2] - w0) / h]
 
     @property
@@ -391,15 +456,16 @@ class PayloadWorld:
     def save(self) -> PayloadState:
         """A copy of the payload's state, for :meth:`restore` (see the module docstring for
         when restoring it is exact)."""
-        b = self.body
-        vx, vy = b.velocity
+        self._flush()
+        vx, vy, w = self._read()[3:]
         persist = self.space.collision_persistence
-        return PayloadState(self.pose(), (vx, vy, b.angular_velocity), self._vel,
+        return PayloadState(self.pose(), (vx, vy, w), self._vel,
                             tuple(self._fric), tuple(self._contact),  # type: ignore[arg-type]
                             self._cog_zero and (not self.static or self._apart > persist))
 
     def restore(self, state: PayloadState) -> None:
         """Put the payload back in ``state``; pymunk forgets its cached contacts."""
+        self._pending = False  # the state replaces what a kick kept
         b = self.body
         b.angle = state.pose[2]  # first: setting the position places the centre of mass
         b.position = (state.pose[0], state.pose[1])
@@ -415,6 +481,7 @@ class PayloadWorld:
         self._apart = self.space.collision_persistence + 1  # no contact cached now
 
     def kinetic_energy(self) -> float:
+        self._flush()
         b = self.body
         v = b.velocity
         return 0.5 * b.mass * (v.x * v.x + v.y * v.y) + 0.5 * b.moment * b.angular_velocity**2

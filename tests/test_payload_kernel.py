@@ -353,3 +353,69 @@ def test_a_step_the_c_cannot_finish_is_the_pythons():
         assert c._kernel._step(c._kernel.ptr, *args, c._kernel._out) == 1
         with np.errstate(invalid="ignore"):
             assert str(c.apply(*args)) == str(py.apply(*args))
+
+
+# ---------------------------------------------------------------- fewer pymunk calls
+@pytest.mark.parametrize("chipmunk", [True, False])
+def test_body_io_reads_and_writes_what_pymunks_properties_do(chipmunk, monkeypatch):
+    """The state read through chipmunk's accessors is pymunk's properties', bit for bit, and
+    a velocity written through them is what the properties then return (and the properties
+    themselves where this pymunk has no accessors)."""
+    from payload import world
+
+    if not chipmunk:
+        monkeypatch.setattr(world, "_CHIPMUNK", None)
+    rng = np.random.default_rng(47)
+    for com in COMS:
+        b = pymunk.Body(5.0, 2.0)
+        b.center_of_gravity = com
+        read, write = world.body_io(b)
+        for _ in range(100):
+            b.angle = float(rng.uniform(-7, 7))
+            b.position = tuple(rng.normal(size=2) * 3)
+            b.velocity = tuple(rng.normal(size=2))
+            b.angular_velocity = float(rng.normal())
+            assert read() == (b.position.x, b.position.y, b.angle, b.velocity.x,
+                              b.velocity.y, b.angular_velocity)
+            v = tuple(float(x) for x in rng.normal(size=3))
+            write(*v)
+            assert (b.velocity.x, b.velocity.y, b.angular_velocity) == v
+
+
+def test_a_kept_kick_ends_in_the_bits_of_a_kick():
+    """kick_kept (pymunk told later) then friction, drift and save give the same payload,
+    bit for bit, as kick (pymunk told at once)."""
+    rng = np.random.default_rng(53)
+    kept, told = pin_worlds(COMS[1])[1], pin_worlds(COMS[1])[1]
+    for _ in range(100):
+        forces = [tuple(float(x) for x in rng.normal(size=2) * 30) for _ in kept.pins]
+        kept.kick_kept(forces, 5e-4)
+        told.kick(forces, 5e-4)
+        assert kept.com_state() == told.com_state()
+        if rng.uniform() < 0.5:
+            kept.kick_and_friction(forces, 5e-4, 1e-3)
+            told.kick_and_friction(forces, 5e-4, 1e-3)
+        else:
+            assert kept.save() == told.save()  # hands pymunk the kept velocity
+        kept.drift(1e-3)
+        told.drift(1e-3)
+        assert kept.save() == told.save()
+        assert (kept.body.velocity, kept.body.angular_velocity, kept.body.position) == \
+            (told.body.velocity, told.body.angular_velocity, told.body.position)
+
+
+def test_a_velocity_set_by_hand_after_a_kept_kick_wins():
+    """sync() after kick_kept hands pymunk the kick's velocity, unless the body's velocity
+    was set by hand since (the documented way: set it, then sync)."""
+    pw = pin_worlds(COMS[1])[1]
+    forces = [(30.0, -20.0)] * len(pw.pins)
+    pw.kick_kept(forces, 5e-4)
+    kicked = pw.com_state()
+    pw.sync()
+    assert pw.com_state() == kicked
+    assert (*pw.body.velocity, pw.body.angular_velocity) == (*kicked[1], kicked[2])
+    pw.kick_kept(forces, 5e-4)
+    pw.body.velocity = (0.5, 0.25)
+    pw.body.angular_velocity = -0.125
+    pw.sync()
+    assert pw.com_state()[1:] == ((0.5, 0.25), -0.125)

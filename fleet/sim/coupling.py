@@ -129,7 +129,7 @@ class PinCoupling:
             F, wr2 = pw.pin_forces_wrench(ees, vels)
             rates = bank.kick_rates(F)
             bank.kick(rates, half)
-            pw.kick(F, half)
+            pw.kick_kept(F, half)  # pymunk told in the next kick_and_friction (or drift)
             fr, ct = pw.last_friction, pw.last_contact
             a0 += 0.5 * (wr[0] + wr2[0])
             a1 += 0.5 * (wr[1] + wr2[1])
