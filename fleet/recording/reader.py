@@ -391,11 +391,20 @@ def _lost_ranges(sink: _Sink) -> list[tuple[float, float | None]]:
     return out
 
 
+# libyaml's parser where PyYAML was built with it (the same data, about ten times faster: a
+# 64-robot scenario's file took most of a second in the pure-Python one)
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def _yaml_load(text: str) -> Any:
+    return yaml.load(text, Loader=_YAML_LOADER)  # noqa: S506 - a safe loader
+
+
 def _scenario(out_dir: Path, meta: dict[str, str], problems: list[str]) -> dict[str, Any]:
     path = out_dir / SCENARIO_FILE
     if path.exists():
         try:
-            data = yaml.safe_load(path.read_text(encoding="utf-8"))
+            data = _yaml_load(path.read_text(encoding="utf-8"))
             if isinstance(data, dict):
                 return data
             problems.append(f"{path} is not a scenario mapping; the recording's copy is used")
@@ -403,7 +412,7 @@ def _scenario(out_dir: Path, meta: dict[str, str], problems: list[str]) -> dict[
             problems.append(f"{path} is unreadable ({type(e).__name__}); the recording's copy "
                             "is used")
     try:
-        data = yaml.safe_load(meta.get("scenario", "")) or {}
+        data = _yaml_load(meta.get("scenario", "")) or {}
     except yaml.YAMLError:
         problems.append("the recording's copy of the scenario is unreadable")
         return {}
