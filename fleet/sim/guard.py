@@ -16,7 +16,8 @@ comparison for all robots of a batched bank), nothing beside the physics of a pe
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -40,7 +41,7 @@ class DivergenceError(Exception):
                 "value": repr(self.value)}
 
 
-def _bad(values: Sequence[float]) -> float | None:
+def _bad(values: Iterable[float]) -> float | None:
     """The first value that is NaN, infinite or beyond the runaway bound, else None."""
     lim = RUNAWAY
     for x in values:
@@ -72,11 +73,18 @@ class Guard:
         """The state reached at the start of tick ``tick``: every robot's ``q`` and ``zd``,
         the coupling's pin forces (N) and the payload's pose."""
         arrays = getattr(bank, "arrays", None)
-        # a few robots: their lists (made for the next reading anyway); many: the arrays
-        if arrays is None or len(self.names) < 16 or not (
-                np.abs(arrays.q).max() <= RUNAWAY and np.abs(arrays.z).max() <= RUNAWAY):
-            self._robots(tick, bank)
         pins = getattr(coupling, "pins", None)
+        # a few robots: their lists (made for the next reading anyway) and the payload's values
+        # in one pass; many: the arrays. The checks one by one, which name the culprit, run
+        # only when that finds something.
+        if arrays is None or len(self.names) < 16:
+            values = chain(*bank.q, *bank.zd, *pins, coupling.payload.pose()) \
+                if pins is not None else chain(*bank.q, *bank.zd)
+            if _bad(values) is None:
+                return
+            self._robots(tick, bank)
+        elif not (np.abs(arrays.q).max() <= RUNAWAY and np.abs(arrays.z).max() <= RUNAWAY):
+            self._robots(tick, bank)
         if pins is not None:
             for name, f in zip(self.names, pins):
                 x = _bad(f)
