@@ -1,0 +1,134 @@
+"""The column layout's side of :class:`fleet.recording.mcap_file.Recorder`: a tick's row kept
+with its channel's others of the open chunk, every robot's rows of a tick at once
+(:meth:`ColumnRows.robot_rows`), and the chunk's rows of each channel turned into one column
+block (:mod:`fleet.recording.columns`) when the chunk closes."""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from mcap.opcode import Opcode
+
+from fleet.recording.columns import encode_block
+from fleet.recording.packing import _MSG_FIXED, _MSG_PREFIX, _RobotChannel
+
+__all__ = ["ColumnRows"]
+
+_TRACK = "track:"  # key prefix of non-robot streams in the recorder's channel table
+_MSG_TIMES = struct.Struct("<QQ")
+_ROW_AT = 9 + _MSG_FIXED  # where a row message's data (its row) starts in its record
+_F64_1 = struct.Struct("<d")
+_F64 = np.dtype(np.float64)
+
+
+class ColumnRows:
+    """The column layout's methods of the recorder (its state is the recorder's)."""
+
+    robot_names: tuple[str, ...]
+    _robots: dict[str, _RobotChannel | None]
+    _parts: list[bytes]
+    _pos: int
+    _deadline: float
+    _chunk_deadline: int
+    _chunk_size: int
+    _tap_due: float
+    _closed: bool
+    _mats: list[np.ndarray]
+    _mats_ns: tuple[int, int]
+    _rows_width: int
+
+    if TYPE_CHECKING:
+        def _open_robot(self, name: str, fields: Mapping[str, Any]) -> _RobotChannel: ...
+        def _due(self, log_ns: int, name: str, t: float, fields: Mapping[str, Any]) -> None: ...
+        def _slow_record(self, name: str, ch: _RobotChannel, t: float, log_ns: int,
+                         fields: Mapping[str, Any]) -> bytes: ...
+        def _roll(self, log_ns: int) -> None: ...
+
+    def _column_tick(self, name: str, t: float, fields: Mapping[str, Any]) -> None:
+        """:meth:`robot_tick` with ``layout="columns"``: the row is kept with its channel's
+        others of the open chunk, written as one block when the chunk closes."""
+        ch = self._robots.get(name)
+        if ch is None:
+            ch = self._open_robot(name, fields)
+        if self._mats and not name.startswith(_TRACK):
+            self._settle()  # the rows robot_rows kept go first: a channel's rows in tick order
+        t = float(t)
+        log_ns = round(t * 1e9)
+        if log_ns >= self._deadline or self._pos >= self._chunk_size:
+            self._due(log_ns, name, t, fields)
+        try:
+            row = _F64_1.pack(t) + b"".join(ch.getter(fields))
+        except (TypeError, BufferError, KeyError, struct.error):
+            row = self._slow_record(name, ch, t, log_ns, fields)[_ROW_AT:]
+        if len(row) != ch.row_size or len(fields) != ch.nkeys or log_ns < 0:
+            row = self._slow_record(name, ch, t, log_ns, fields)[_ROW_AT:]
+        rows = ch.rows
+        if not rows:
+            ch.first_ns = log_ns
+        ch.last_ns = log_ns
+        rows.append(row)
+        self._pos += ch.row_size
+
+    def takes_rows(self, t: float) -> int:
+        """The row width (values, ``t`` included) :meth:`robot_rows` takes for the tick at ``t``
+        (s), or 0 when it takes none: not the column layout, not every robot's channel open
+        yet (their first tick goes through :meth:`robot_tick`), ``keep_every`` set, or a tick
+        the tap samples (whose fields it needs)."""
+        if self._rows_width and round(t * 1e9) < self._tap_due and not self._closed:
+            return self._rows_width
+        return 0
+
+    def robot_rows(self, t: float, rows: np.ndarray) -> None:
+        """Record one tick of every robot at once: ``rows`` (n_robots, width) float64, robot
+        order, each row what :meth:`robot_tick` writes for the same fields (``t`` first, then
+        the fields in the channel's order, flattened): the same recording, bit for bit,
+        without a dict and a pack per field and robot. Only where :meth:`takes_rows` says so;
+        ``rows`` is kept (not copied) until its chunk closes."""
+        log_ns = round(float(t) * 1e9)
+        if log_ns >= self._chunk_deadline or self._pos >= self._chunk_size:
+            self._settle()
+            self._roll(log_ns)
+        if rows.shape != (len(self.robot_names), self._rows_width) or rows.dtype != _F64:
+            raise ValueError(f"robot rows of shape {rows.shape} and type {rows.dtype}, not "
+                             f"({len(self.robot_names)}, {self._rows_width}) float64")
+        if not self._mats:
+            self._mats_ns = (log_ns, log_ns)
+        else:
+            self._mats_ns = (self._mats_ns[0], log_ns)
+        self._mats.append(rows)
+        self._pos += rows.nbytes
+
+    def _settle(self) -> None:
+        """Hand the rows kept by :meth:`robot_rows` to their channels."""
+        if not self._mats:
+            return
+        stacked = np.stack(self._mats)  # (ticks, robots, width)
+        first, last = self._mats_ns
+        for i, name in enumerate(self.robot_names):
+            ch = self._robots[name]
+            assert ch is not None
+            if not ch.rows:
+                ch.first_ns = first
+            ch.last_ns = last
+            ch.rows.append(stacked[:, i, :].tobytes())
+        self._mats = []
+
+    def _blocks(self) -> int:
+        """The open chunk's rows of every channel as one column block each, appended to the
+        chunk; returns the log time (ns) of the last row, -1 if none."""
+        self._settle()
+        last = -1
+        for ch in self._robots.values():
+            if ch is None or not ch.rows:
+                continue
+            data = b"".join(ch.rows)
+            block = encode_block(np.frombuffer(data, dtype=_F64)
+                                 .reshape(len(data) // ch.row_size, ch.row_size // 8))
+            prefix = _MSG_PREFIX.pack(Opcode.MESSAGE, _MSG_FIXED + len(block), ch.id, 0)
+            self._parts.append(prefix + _MSG_TIMES.pack(ch.first_ns, ch.first_ns) + block)
+            last = max(last, ch.last_ns)
+            ch.rows = []
+        return last
