@@ -247,14 +247,6 @@ class _SupportKernel:
         self._lib.fk_support_hessian(self.ptr, vx, vy, w, out)
         return tuple(out)
 
-    def build_static_limit(self) -> None:
-        """Build the inner polyhedron of the static limit now (a few tens of ms, else on the
-        first :meth:`sticks`): a world that will step builds it with itself, not in a tick."""
-        if self._hull is None:
-            self._hull = self._inner_hull()
-            if self._kernel is not None:
-                self._kernel.set_hull(self._hull, self._scale)
-
     def sticks(self, fx: float, fy: float, tz: float) -> bool:
         """:meth:`FloorSupport.sticks` in C (``fk_support_sticks``), once the polyhedron is
         built."""

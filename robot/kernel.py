@@ -324,12 +324,7 @@ class ControllerBatch:
                 python = python + [i for j, i in enumerate(self._c) if self._flags[j]]
             if sel:
                 out[idx] = oc
-        for i in python:
-            o = self.controllers[i]._compute_packed(t, q[i].tolist(), z[i].tolist(),
-                                                    refs[i].tolist(),
-                                                    (float(F[i, 0]), float(F[i, 1])))
-            out[i, :8] = (*o.tau_m, *o.u, o.v[0], o.v[1])
-            out[i, 8] = float(o.saturated)
+        _python_rows(self.controllers, python, t, q, z, refs, F, out)
         v = np.zeros((n, 4))
         v[:, :2] = out[:, 6:8]
         return out[:, :4].copy(), out[:, 4:6].copy(), v, out[:, 8] != 0.0
@@ -444,12 +439,19 @@ class ControllerArrays:
                 python = python + [i for j, i in enumerate(b._c) if b._flags[j]]
             if sub is not None:
                 out[b._idx] = sub[4]
-        for i in python:
-            o = b.controllers[i]._compute_packed(t, q[i].tolist(), z[i].tolist(),
-                                                 ref[i].tolist(),
-                                                 (float(F[i, 0]), float(F[i, 1])))
-            out[i, :8] = (*o.tau_m, *o.u, o.v[0], o.v[1])
-            out[i, 8] = float(o.saturated)
+        _python_rows(b.controllers, python, t, q, z, ref, F, out)
+
+
+def _python_rows(controllers: Sequence, rows: Sequence[int], t: float, q: np.ndarray,
+                 z: np.ndarray, refs: np.ndarray, F: np.ndarray, out: np.ndarray) -> None:
+    """The laws of the robots ``rows`` on the Python path (where the C is not used or declined
+    the call), written into ``out``'s rows as the C writes them: ``tau_m``, ``u``, ``v[:2]``,
+    ``saturated``."""
+    for i in rows:
+        o = controllers[i]._compute_packed(t, q[i].tolist(), z[i].tolist(), refs[i].tolist(),
+                                           (float(F[i, 0]), float(F[i, 1])))
+        out[i, :8] = (*o.tau_m, *o.u, o.v[0], o.v[1])
+        out[i, 8] = float(o.saturated)
 
 
 def step_batch(plants: Sequence, t0: float, q, z, tau_m, dt: float, F=None,

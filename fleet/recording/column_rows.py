@@ -13,14 +13,12 @@ import numpy as np
 from mcap.opcode import Opcode
 
 from fleet.recording.columns import encode_block
-from fleet.recording.packing import _MSG_FIXED, _MSG_PREFIX, _RobotChannel
+from fleet.recording.packing import _F64_1, _MSG_FIXED, _MSG_PREFIX, _MSG_TIMES, _RobotChannel
 
 __all__ = ["ColumnRows"]
 
 _TRACK = "track:"  # key prefix of non-robot streams in the recorder's channel table
-_MSG_TIMES = struct.Struct("<QQ")
 _ROW_AT = 9 + _MSG_FIXED  # where a row message's data (its row) starts in its record
-_F64_1 = struct.Struct("<d")
 _F64 = np.dtype(np.float64)
 
 

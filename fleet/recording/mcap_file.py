@@ -67,6 +67,7 @@ from fleet.recording.mcap_records import _MAGIC, write_chunk, write_summary
 from fleet.recording.packing import (
     _MSG_FIXED,
     _MSG_PREFIX,
+    _MSG_TIMES,
     _json_default,
     _packer,
     _plain,
@@ -86,7 +87,6 @@ FLUSH_EVENT_KINDS = frozenset({"fault", "finished"})  # written to the OS at onc
 # A message record (its head: fleet.recording.packing): opcode, record length, channel id,
 # sequence | log time, publish time | data. A robot's data starts with the float64 t, packed
 # with the times.
-_MSG_TIMES = struct.Struct("<QQ")
 _MSG_TIMES_T = struct.Struct("<QQd")
 _REC_HEAD = struct.Struct("<BQ")
 _FIELD_NAME = re.compile(r"^[a-zA-Z](?:_?[a-zA-Z0-9]+)*$")  # what Foxglove's ros1msg parser takes

@@ -19,6 +19,7 @@ from mcap.opcode import Opcode
 _MSG_PREFIX = struct.Struct("<BQHI")
 _MSG_FIXED = 2 + 4 + 8 + 8  # channel id .. publish time, the record bytes before the data
 _F64_1 = struct.Struct("<d")
+_MSG_TIMES = struct.Struct("<QQ")  # a message record's log and publish times (ns)
 
 
 def _json_default(obj: Any) -> Any:
