@@ -1,20 +1,20 @@
 """Benchmark: the per-tick cost of the payload world, next to the robots' own steps.
 
 Not a test. A transport tick of the world (``World.advance``, i.e. ``PinCoupling.advance`` of
-:mod:`fleet.sim.coupling` around the robot bank) is the robots' ``Plant.step_lists`` plus the
-payload world around them: pin forces, the two half kicks of the pin impulses on every robot
-and on the payload, floor friction, pymunk's drift (collisions included), the pin wrench and
-the force averages the recording keeps. This script
-times, in one process, for 3 robots around a triangular payload and for 8 around an octagonal
-one (both on a rough floor between walls, carried along a line by ``equal_share``):
+:mod:`fleet.sim.coupling` around the robot bank) is the robots' steps (``RobotBank.step``)
+plus the payload world around them: pin forces, the two half kicks of the pin impulses on
+every robot and on the payload, floor friction, pymunk's drift (collisions included), the pin
+wrench and the force averages the recording keeps, and the world's checks of the state. This
+script times, in one process, for 3 robots around a triangular payload and for 8 around an
+octagonal one (both on a rough floor between walls, carried along a line by ``equal_share``):
 
 - ``tick``: ``World.advance`` of a closed-loop run from the start (the controllers run between
   the timed calls, as in the in-process runner);
-- ``robot steps, in situ``: the robots' ``Plant.step_lists`` calls inside ``World.advance``,
-  each timed where it runs (a second closed-loop run, its ``step_lists`` wrapped in a clock);
-- ``robot steps, replayed``: the same calls alone in a tight loop, with the very inputs the
-  world gave them (captured once, in a warm-up run). They run faster there than in situ (warm
-  caches), so this bounds the robots' part from below;
+- ``robot steps, in situ``: the robots' ``RobotBank.step`` calls inside ``World.advance``,
+  each timed where it runs (a second closed-loop run, ``RobotBank.step`` wrapped in a clock);
+- ``robot steps, replayed``: the same calls alone, with the very inputs the world gave them
+  (captured once, in a warm-up run). They run faster there than in situ (warm caches), so
+  this bounds the robots' part from below;
 - ``closed-loop tick``: ``World.readings`` + every controller + ``World.advance``, the whole
   in-process tick without the recording;
 - ``run tick``: the closed-loop tick plus the recording, as ``fleet run`` does it in process;
@@ -25,11 +25,19 @@ one (both on a rough floor between walls, carried along a line by ``equal_share`
   laws, force ``mu m g`` and torque ``mu m g radius``), both on the very velocities the world
   gave the friction in the warm-up run, in a tight loop, interleaved.
 
-Every fleet runs twice, its payload side on the compiled path (the friction, the pins, the
-kicks and the robots' kick rates and end-effector states in C, ``robot/csrc/fk_payload.c``) and
-on the Python one (the reference, same bits: the two runs must end in the same state), the
-robots' own steps compiled in both. ``payload + pins = tick - robot steps (in situ)`` is the
-payload world's overhead; the target is that it stays under 25 % of a recorded run's tick. The
+Every fleet runs three times, its payload side on each path (``Fleet._world``):
+
+- ``fused``: what a transport's world does by default, the coupling's fused steps (two C
+  calls per physics step around the robots' step, chipmunk's step inside the second;
+  ``fleet.sim.coupling._FusedSteps``);
+- ``C``: step by step, every part its own call into C (``robot/csrc/fk_payload.c``) with
+  pymunk's ``space.step`` between them, the robots' bank robot by robot: the default before
+  the fused steps;
+- ``Python``: the reference, the payload side in Python.
+
+All three give the same bits: the runs must end in the same state. The robots' own steps are
+compiled on every path. ``payload + pins = tick - robot steps (in situ)`` is the payload
+world's overhead; the target is that it stays under 25 % of a recorded run's tick. The
 measurements are interleaved: every round times each kind once for each fleet, in an order
 that rotates from round to round, so a burst of load on the machine hits all kinds alike; the
 table shows medians over the rounds of the per-round medians. The medians leave out the rare
@@ -66,14 +74,17 @@ import pymunk  # noqa: E402
 from fleet.scenario import Scenario, from_dict  # noqa: E402
 from fleet.sim.bank import RobotBank  # noqa: E402
 from fleet.sim.collisions import Collisions  # noqa: E402
+from fleet.sim.parts import build_parts  # noqa: E402
 from fleet.sim.runner import build_nodes  # noqa: E402
 from fleet.sim.world import World  # noqa: E402
 
 TARGET = 0.25  # payload + pins, as a fraction of a tick
+PATHS = ("fused", "C", "Python")  # the payload side's paths (Fleet._world)
 IN_SITU = {"kick": "kick_rates", "ee": "ee_states"}  # timed RobotBank methods
 # the robots' steps are timed around RobotBank.step, their kick rates and end-effector states
-# around the bank's calls (a plant holds its step_lists, kick and ee_state as instance
-# attributes, the compiled kernel's or the Python ones, so the class cannot wrap them)
+# around the bank's calls on the step-by-step paths (a plant holds its step_lists, kick and
+# ee_state as instance attributes, the compiled kernel's or the Python ones, so the class
+# cannot wrap them; the fused steps compute them inside their C)
 GAINS = {"kv": 20, "kp": 100, "kf": 0.2}
 ARM_OUT = 0.55  # m, from the anchor out to the arm mount
 MOUNT = 0.216  # m, axle midpoint to arm mount along the heading (d + L_a of the defaults)
@@ -145,23 +156,27 @@ def old_friction(pw, vel: tuple[float, float, float], h: float) -> tuple[float, 
 class Fleet:
     """One benchmark fleet: its scenario, and the ``step_lists`` inputs of a warm-up run."""
 
-    def __init__(self, n: int, ticks: int, compiled: bool = True) -> None:
+    def __init__(self, n: int, ticks: int, path: str = "fused") -> None:
+        assert path in PATHS
         self.n = n
-        self.compiled = compiled  # the payload world's path (PayloadWorld.use_compiled)
-        self.key = (n, "C" if compiled else "Python")
+        self.path = path  # the payload side's path (see _world)
+        self.key = (n, path)
         self.scenario: Scenario = from_dict(fleet_scenario(n, duration=ticks * 1e-3))
-        self.calls: list[list[tuple[Callable, tuple]]] = []  # per tick: (step_lists, args)
+        # per tick, the robots' steps: (time, q, zd, torques, h) of each RobotBank.step call
+        self.calls: list[list[tuple[float, list, list, list, float]]] = []
         world, nodes = self._build()
+        world.coupling.fused = False  # the warm-up step by step: its friction calls captured
         self.ticks = world.n_ticks
-        current: list[tuple[Callable, tuple]] = []
-        for plant in world.plants.values():
-            step = plant.step_lists
+        current: list[tuple[float, list, list, list, float]] = []
+        bank = world.bank
+        step = bank.step
 
-            def capture(*args, _step=step):
-                current.append((_step, args))
-                return _step(*args)
+        def capture(t0: float, taus, h: float, _step=step) -> None:
+            current.append((t0, [list(q) for q in bank.q], [list(z) for z in bank.zd],
+                            np.asarray(taus, float).tolist(), h))
+            _step(t0, taus, h)
 
-            plant.step_lists = capture  # type: ignore[method-assign]
+        bank.step = capture  # type: ignore[method-assign]
         pw = world.payload
         self.friction_inputs: list[tuple[tuple[float, float, float], float]] = []
         apply = pw._friction_from  # what apply_friction and kick_and_friction call
@@ -183,14 +198,20 @@ class Fleet:
         return self._world(), build_nodes(self.scenario)
 
     def _world(self) -> World:
-        """A world of this fleet, its payload side on this fleet's path: the payload world's
-        friction and pins (``PayloadWorld.use_compiled``) and the robots' side of the pins
-        (each plant's ``kick`` and ``ee_state``, compiled with the robot kernel, or the
-        class's Python); the robots' own steps compiled either way."""
-        world = World(self.scenario)
+        """A world of this fleet, its payload side on this fleet's path: ``fused`` (the
+        coupling's fused steps, :class:`fleet.sim.coupling._FusedSteps`: two C calls per
+        physics step around the robots' step, pymunk's in the second; the robot bank
+        batched, as they need and a transport's world has by default), ``C`` (step by step,
+        each of the payload world's friction and pins (``PayloadWorld.use_compiled``) and the
+        robots' side of the pins (each plant's ``kick`` and ``ee_state``) its own call into
+        C, the bank robot by robot: a transport's world before the fused steps), or ``Python``
+        (those in Python, the bank robot by robot); the robots' own steps compiled on every
+        path."""
+        world = World(self.scenario, build_parts(self.scenario, batch=self.path == "fused"))
         assert world.payload is not None, "a transport"
-        world.payload.use_compiled(self.compiled)
-        if not self.compiled:
+        world.payload.use_compiled(self.path != "Python")
+        world.coupling.fused = self.path == "fused"
+        if self.path == "Python":
             bank = world.bank
             for plant in bank.plants:
                 for attr in ("kick", "ee_state"):
@@ -306,15 +327,21 @@ class Fleet:
         return out
 
     def time_steps(self) -> list[int]:
-        """Per tick, ns of the robots' ``Plant.step_lists`` calls alone, on the inputs the
-        world gave them."""
+        """Per tick, ns of the robots' steps alone (``RobotBank.step`` of a bank of this
+        path's kind), on the inputs the world gave them, each call timed on its own (the
+        state put back in the bank before it, untimed)."""
+        bank = self._world().bank
         clock = time.perf_counter_ns
+        step = bank.step
         out = []
         for calls in self.calls:
-            t0 = clock()
-            for step, args in calls:
-                step(*args)
-            out.append(clock() - t0)
+            ns = 0
+            for t, q, z, taus, h in calls:
+                bank._set([list(x) for x in q], [list(x) for x in z])
+                t0 = clock()
+                step(t, taus, h)
+                ns += clock() - t0
+            out.append(ns)
         return out
 
 
@@ -371,9 +398,10 @@ def main() -> None:
     args = parser.parse_args()
 
     load0 = os.getloadavg()
-    fleets = [Fleet(n, args.ticks, compiled) for n in (3, 8) for compiled in (True, False)]
-    for f, g in zip(fleets[0::2], fleets[1::2]):
-        assert f.final == g.final, f"{f.n} robots: the C and Python payload paths differ"
+    fleets = [Fleet(n, args.ticks, path) for n in (3, 8) for path in PATHS]
+    for f in fleets:
+        assert f.final == fleets[0 if f.n == 3 else len(PATHS)].final, \
+            f"{f.n} robots: the {f.path} payload path differs from the fused one"
     kinds = ("tick", "tick mean", "steps", "closed", "closed mean", "run", "run mean",
              "collisions", "friction", "old friction", "in situ", "in situ mean", *IN_SITU)
     Key = tuple[int, str]
@@ -436,8 +464,11 @@ def main() -> None:
     keys = [f.key for f in fleets]
     w = 44
 
-    def row(label: str, values: dict[Key, float], unit: str = "") -> None:
-        print(f"{label:<{w}}" + "".join(f"{values[k]:9.1f}{unit:<2}" for k in keys))
+    def row(label: str, values: dict[Key, float], unit: str = "",
+            only: list[Key] | None = None) -> None:
+        print(f"{label:<{w}}" + "".join(
+            f"{values[k]:9.1f}{unit:<2}" if only is None or k in only else f"{'-':>9}  "
+            for k in keys))
 
     def of(kind: str) -> dict[Key, float]:
         return {k: med(k, kind) for k in keys}
@@ -450,16 +481,17 @@ def main() -> None:
     over = {k: tick[k] - med(k, "in situ") for k in keys}
     row("  payload + pins", over)
     row("  payload + pins, % of the tick", {k: 100 * over[k] / tick[k] for k in keys}, " %")
-    row("    of which robots' kick rate H^-1 J^T F", of("kick"))
-    row("    of which robots' ee_state", of("ee"))
+    step_by_step = [k for k in keys if k[1] != "fused"]  # the fused path has them in C
+    row("    of which robots' kick rate H^-1 J^T F", of("kick"), only=step_by_step)
+    row("    of which robots' ee_state", of("ee"), only=step_by_step)
     row("    of which the rest (pymunk, pins)",
-        {k: over[k] - med(k, "kick") - med(k, "ee") for k in keys})
+        {k: over[k] - med(k, "kick") - med(k, "ee") for k in keys}, only=step_by_step)
     row(f"collision checks (1 tick in {World.COLLISION_EVERY}), mean", of("collisions"))
     row("floor friction, coupled (per step)", of("friction"))
     row("floor friction, the old law (per step)", of("old friction"))
     row("  coupled - old, % of the tick",
         {k: 100 * (med(k, "friction") - med(k, "old friction")) / tick[k] for k in keys}, " %")
-    row("robots' Plant.step_lists, replayed", of("steps"))
+    row("robots' steps (RobotBank.step), replayed", of("steps"))
     row("closed-loop tick (with controllers)", of("closed"))
     closed = {k: over[k] / med(k, "closed") for k in keys}
     row("  payload + pins, % of it", {k: 100 * closed[k] for k in keys}, " %")
@@ -477,14 +509,16 @@ def main() -> None:
     row("  payload + pins, % of it (means)", {k: 100 * runs_m[k] for k in keys}, " %")
     print()
     for n in (3, 8):
-        c, p = (n, "C"), (n, "Python")
-        verdict = "meets" if runs[c] < TARGET else "misses"
-        print(f"{n} robots: payload + pins {over[c]:.1f} us with the C path, {over[p]:.1f} us "
-              f"with the Python path ({over[c] / over[p]:.2f}x); {100 * runs[c]:.1f} % of a "
-              f"recorded run's tick with C {verdict} the {100 * TARGET:.0f} % target "
-              f"({100 * runs[p]:.1f} % with Python); by the means {100 * runs_m[c]:.1f} % "
-              f"with C, {100 * runs_m[p]:.1f} % with Python; tick round medians "
-              f"{min(per_round[c, 'tick']):.1f}..{max(per_round[c, 'tick']):.1f} us (C)")
+        f, c, p = (n, "fused"), (n, "C"), (n, "Python")
+        verdict = "meets" if runs[f] < TARGET else "misses"
+        print(f"{n} robots: payload + pins {over[f]:.1f} us fused, {over[c]:.1f} us with C "
+              f"step by step ({over[f] / over[c]:.2f}x), {over[p]:.1f} us with Python; "
+              f"{100 * runs[f]:.1f} % of a recorded run's tick fused {verdict} the "
+              f"{100 * TARGET:.0f} % target ({100 * runs[c]:.1f} % C step by step, "
+              f"{100 * runs[p]:.1f} % Python); by the means {100 * runs_m[f]:.1f} % fused, "
+              f"{100 * runs_m[c]:.1f} % C step by step, {100 * runs_m[p]:.1f} % Python; tick "
+              f"round medians {min(per_round[f, 'tick']):.1f}..{max(per_round[f, 'tick']):.1f}"
+              " us (fused)")
     if args.profile:
         for f in fleets:
             profile(f)

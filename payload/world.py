@@ -35,7 +35,10 @@ forces and their wrench, the kicks) runs in C where the robot kernel is compiled
 (``robot/csrc/fk_payload.c``, chosen by ``FLEET_KERNEL`` as the robots' kernel is, or by
 :meth:`PayloadWorld.use_compiled`), the Python here being the reference with the same bits. The
 kicks are applied with pymunk's own arithmetic and handed to pymunk as one velocity, not as one
-``apply_impulse_at_world_point`` per pin.
+``apply_impulse_at_world_point`` per pin. A whole step can also be computed outside, pymunk's
+step included (the coupling's fused steps, :mod:`fleet.sim.coupling`): :meth:`PayloadWorld.chipmunk`
+hands out chipmunk's functions, :meth:`PayloadWorld.fused_state` takes back the state such a step
+leaves.
 
 Pure: no processes, no files. Forces in N, world frame; a pin force ``F_i`` acts on robot
 ``i``'s end-effector, ``-F_i`` on the payload at its anchor.
@@ -72,6 +75,11 @@ except (ImportError, AttributeError):  # a pymunk without them: its properties
     _CHIPMUNK = None
 
 State = tuple[float, float, float, float, float, float]
+# the chipmunk functions a step computed outside calls, in fk_chipmunk's order
+_CHIPMUNK_FUNCTIONS = ("cpSpaceStep", "cpBodyGetPosition", "cpBodyGetAngle", "cpBodyGetVelocity",
+                       "cpBodyGetAngularVelocity", "cpBodySetVelocity",
+                       "cpBodySetAngularVelocity", "cpBodyEachArbiter", "cpArbiterGetShapes",
+                       "cpArbiterTotalImpulse", "cpShapeGetBody", "cpBodyLocalToWorld")
 
 
 def body_io(body: pymunk.Body) -> tuple[Callable[[], State],
@@ -383,6 +391,53 @@ class PayloadWorld:
         per physics step). The body's own velocity properties lag until then."""
         self._vel = self._kicked(forces, h)
         self._pending = True
+
+    def chipmunk(self) -> tuple[int, int, list[int]] | None:
+        """For a step computed outside (the coupling's fused steps, ``fk_couple_drift``): the
+        addresses of the chipmunk space and body and of the chipmunk functions pymunk calls
+        (in ``fk_chipmunk``'s order, robot/csrc/fk_payload.cdef); None where this pymunk does
+        not hand them out or its space is threaded."""
+        if _CHIPMUNK is None or self.space.threaded:
+            return None
+        from pymunk import _chipmunk_cffi
+
+        ffi = _chipmunk_cffi.ffi
+
+        def address(x) -> int:
+            return int(ffi.cast("uintptr_t", x))
+
+        return (address(self.space._space), address(self.body._body),
+                [address(ffi.addressof(_CHIPMUNK, name)) for name in _CHIPMUNK_FUNCTIONS])
+
+    def space_clean(self) -> bool:
+        """Whether pymunk's ``space.step`` would do nothing but chipmunk's (no body to check,
+        nothing added, removed or to call after the step), so that calling chipmunk's step
+        alone is the same step."""
+        sp = self.space
+        return not (sp._bodies_to_check or sp._add_later or sp._remove_later
+                    or sp._post_step_callbacks or sp._removed_shapes)
+
+    def fused_state(self, vel: tuple[float, float, float], friction: Sequence[float],
+                    synced: tuple[float, float, float], cs: tuple[float, float],
+                    contact: Sequence[float], apart: int) -> None:
+        """The state a physics step computed outside (the coupling's fused steps) leaves:
+        ``vel``, the twist a second :meth:`kick_kept` kept; the friction wrench; what the
+        drift's :meth:`sync` read (``synced``, the twist in pymunk; ``cs``, cos and sin of the
+        angle; the anchors and centres of mass are in the pins' kernel, placed there); the
+        contact wrench of the drift and the drifts since the last contact."""
+        self._vel = vel
+        self._pending = True
+        self._fric = list(friction)
+        self._told = self._synced = synced
+        self._cs = cs
+        k = self._kernel
+        assert k is not None
+        ptr = k.ptr
+        self._g = (ptr.gx, ptr.gy)
+        self._com = (ptr.comx, ptr.comy)
+        self._anchor_pos = None
+        self._contact = list(contact)
+        self._apart = apart
 
     def kick_and_friction(self, forces: Sequence[Vec], h_kick: float, h: float) -> None:
         """:meth:`kick` by ``h_kick``, then :meth:`apply_friction` over ``h`` (s), the

@@ -154,7 +154,8 @@ class RobotBank:
         torques held, no pin force: in one kernel call when batched."""
         a = self.arrays
         if a is not None:
-            a.tau[:] = taus
+            if taus is not a.tau:
+                a.tau[:] = taus
             a.step(t0, h, steps)
             self._q = self._zd = None
             return
@@ -173,6 +174,11 @@ class RobotBank:
         if taus is not a.tau:
             a.tau[:] = taus
         a.step(t0, h, steps)
+        self._q = self._zd = None
+
+    def changed(self) -> None:
+        """Tell a batched bank that its arrays were changed in place (by a fused step of the
+        coupling): the lists are made anew when next asked."""
         self._q = self._zd = None
 
     def kick_rates(self, forces: Sequence[Vec]) -> list[list[float]]:

@@ -12,7 +12,9 @@ and never asks whether there is a payload.
   new positions, kick ``h/2`` again. The pin forces and kick rates of the end of one step are
   those of the start of the next (the positions are the same), so they are kept. The pin,
   friction and contact wrenches on the payload are averaged over the control period for the
-  recording.
+  recording. Where the robot kernel is compiled and the bank batched (a transport's default),
+  each step's pins and payload run in two C calls around the robots' step, pymunk's step
+  inside the second (:class:`_FusedSteps`), with the same bits as the step-by-step calls.
 - :class:`NoCoupling`: the robots alone, each its own RK4.
 
 Forces in N, world frame; a pin force acts on its robot's end-effector, its opposite on the
@@ -21,6 +23,7 @@ payload.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -29,6 +32,7 @@ import numpy as np
 
 from fleet.sim.bank import RobotBank
 from payload.world import PayloadState, PayloadWorld
+from robot import kernel
 from robot.plant import EEForces
 
 __all__ = ["NoCoupling", "PinCoupling", "PinState"]
@@ -99,6 +103,9 @@ class PinCoupling:
         self.bank = bank
         self.payload = payload
         self.plan = plan
+        self.fused = True  # PinCoupling.advance in C where it can be (False: step by step)
+        self._fused: _FusedSteps | None = None  # built at the first advance that can use it
+        self._in_c = False  # whether the fused steps' buffers hold the kept forces and rates
         self._reset()
 
     def _reset(self) -> None:
@@ -106,7 +113,28 @@ class PinCoupling:
         ees, vels = self.bank.ee_states()
         self._pin, self._wrench = self.payload.pin_forces_wrench(ees, vels)
         self._rates = self.bank.kick_rates(self._pin)
+        self._in_c = False
         self._average = [0.0] * 9  # pins, friction, contact: (Fx, Fy, Mz) averaged per tick
+
+    def _kept(self) -> None:
+        """The kept pin wrench and kick rates back from the fused steps' buffers, if they
+        hold them (the pin forces are copied out after every fused advance)."""
+        if self._in_c:
+            assert self._fused is not None
+            self._wrench, self._rates = self._fused.kept()
+            self._in_c = False
+
+    def _fused_steps(self) -> _FusedSteps | None:
+        """The fused steps for the bank and payload as they are now, or None where they
+        cannot run: the bank not batched, a plant, the pins or the floor friction without
+        their compiled kernel (``FLEET_KERNEL=python``, :meth:`PayloadWorld.use_compiled`)."""
+        f = self._fused
+        pw = self.payload
+        if f is not None and f.pins is pw._kernel and f.floor is pw.floor:
+            return f
+        self._kept()
+        self._fused = f = _FusedSteps.build(self.bank, pw) if self.fused else None
+        return f
 
     @property
     def pins(self) -> list[Vec]:
@@ -115,7 +143,17 @@ class PinCoupling:
 
     def advance(self, t0: float, taus: Sequence[Tau], h: float, steps: int) -> None:
         """``steps`` kick-drift-kick steps of ``h`` (s) from ``t0`` (s), motor torques held;
-        the wrenches on the payload averaged over them."""
+        the wrenches on the payload averaged over them (the pins and the payload's side in C
+        where it can be, :class:`_FusedSteps`; the same bits)."""
+        if self.fused:
+            fused = self._fused_steps()
+            if fused is not None and self.payload.space_clean():
+                if not self._in_c:
+                    fused.load(self._pin, self._wrench, self._rates)
+                    self._in_c = True
+                self._pin, self._average = fused.advance(t0, taus, h, steps)
+                return
+        self._kept()
         bank, pw = self.bank, self.payload
         F, wr, rates = self._pin, self._wrench, self._rates
         a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = a8 = 0.0
@@ -185,6 +223,7 @@ class PinCoupling:
 
     def snapshot(self) -> PinState:
         """A copy of the coupling's state (the bank's is the bank's own)."""
+        self._kept()
         w = self._wrench
         return PinState(self.payload.save(), tuple(self._pin), (w[0], w[1], w[2]),
                         tuple(tuple(r) for r in self._rates), tuple(self._average))
@@ -194,4 +233,160 @@ class PinCoupling:
         self._pin = list(state.pins)
         self._wrench = state.wrench
         self._rates = [list(r) for r in state.rates]
+        self._in_c = False
         self._average = list(state.averages)
+
+
+_ZEROS9 = [0.0] * 9
+
+
+class _FusedSteps:
+    """:meth:`PinCoupling.advance` with the pins' and the payload's parts of every physics
+    step in two C calls (robot/csrc/fk_payload.c) around the robots' step:
+
+    1. ``fk_couple_kick``: the first half kick of the pin impulses on every robot (in the
+       bank's arrays, in place) and on the payload, then the floor friction;
+    2. :meth:`RobotBank.step` (batched), as on the step-by-step path;
+    3. ``fk_couple_drift``: the payload's drift (chipmunk's step, called through pymunk's own
+       functions, its contacts summed, the anchors placed), every end-effector's state, the
+       pin forces and their wrench, the kick rates, the second half kick of the robots and
+       the payload, the wrenches summed for the averages.
+
+    The C does operation for operation what the step-by-step path's calls do, so the bits are
+    the same (``tests/test_coupling_fused.py``). Where it declines a part of a step (the
+    friction's first stop check or first viscous step, a floating-point exception), that part
+    runs the step-by-step path's own calls. While the fused steps run, the kept pin forces,
+    wrench and kick rates live in the C's buffers (:meth:`load`, :meth:`kept`), and the
+    payload world's own record of the state is brought up to date at the end of every advance
+    (:meth:`PayloadWorld.fused_state`)."""
+
+    @classmethod
+    def build(cls, bank: RobotBank, pw: PayloadWorld) -> _FusedSteps | None:
+        """The fused steps of ``bank`` holding ``pw``, or None where they cannot run (see
+        :meth:`PinCoupling._fused_steps`)."""
+        a = bank.arrays
+        if a is None or a._call is None or a._sub is not None or pw._kernel is None:
+            return None
+        if pw.floor is not None and pw.floor._kernel is None:
+            return None
+        chipmunk = pw.chipmunk()
+        if chipmunk is None:
+            return None
+        return cls(bank, pw, chipmunk)
+
+    def __init__(self, bank: RobotBank, pw: PayloadWorld,
+                 chipmunk: tuple[int, int, list[int]]) -> None:
+        ffi, lib = kernel._lib()
+        a = bank.arrays
+        assert a is not None and pw._kernel is not None
+        self.bank, self.pw = bank, pw
+        self.pins, self.floor = pw._kernel, pw.floor  # what the struct points to
+        n = self.n = len(bank)
+        p = self.ptr = ffi.new("fk_couple *")
+        new = ffi.new
+        self._F, self._rates, self._wrench = new("double[]", 2 * n), new("double[]", 4 * n), \
+            new("double[3]")
+        self._scratch = (new("double[]", 4 * n), new("double[]", 2 * n), new("double[]", 4 * n))
+        self._state = (ffi.from_buffer("double[]", a.q), ffi.from_buffer("double[]", a.z))
+        p.n, p.plants = n, a.batch._ptrs
+        p.q, p.z = self._state
+        p.pins = pw._kernel.ptr
+        p.floor = pw.floor._kernel.ptr if pw.floor is not None else ffi.NULL  # type: ignore[union-attr]
+        p.F, p.rates, p.wrench = self._F, self._rates, self._wrench
+        p.ee, p.F_new, p.rates_new = self._scratch
+        space, body, functions = chipmunk
+        cp = self._cp = new("fk_chipmunk *")
+        for (name, field), address in zip(ffi.typeof("fk_chipmunk").fields, functions):
+            setattr(cp, name, ffi.cast(field.type, address))
+        p.cp = cp
+        p.space, p.body = ffi.cast("void *", space), ffi.cast("void *", body)
+        p.has_static = int(bool(pw.static))
+        p.cog_zero = int(pw._cog_zero)
+        p.cog = (pw._cog.x, pw._cog.y)
+        p.moment = pw._moment
+
+        def values(buf):
+            return memoryview(ffi.buffer(buf)).cast("d").tolist
+
+        self._F_values, self._rates_values = values(self._F), values(self._rates)
+        self._wrench_values = values(self._wrench)
+        self._vel_values, self._fric_values = values(p.vel), values(p.fric)
+        self._acc_values = values(p.acc)
+        self._cs_values, self._synced_values = values(p.cs), values(p.synced)
+        self._contact_values = values(p.contact)
+        self._kick, self._drift = lib.fk_couple_kick, lib.fk_couple_drift
+
+    def load(self, forces: Sequence[Vec], wrench: Sequence[float],
+             rates: Sequence[Sequence[float]]) -> None:
+        """Put the kept pin forces (N), pin wrench and kick rates in the C's buffers."""
+        n = self.n
+        self._F[0:2 * n] = [float(x) for f in forces for x in f]
+        self._wrench[0:3] = [float(x) for x in wrench]
+        self._rates[0:4 * n] = [float(x) for r in rates for x in r]
+
+    def kept(self) -> tuple[tuple[float, float, float], list[list[float]]]:
+        """The kept pin wrench and kick rates, from the C's buffers."""
+        fx, fy, mz = self._wrench_values()
+        r = self._rates_values()
+        return (fx, fy, mz), [r[4 * i:4 * i + 4] for i in range(self.n)]
+
+    def advance(self, t0: float, taus, h: float, steps: int
+                ) -> tuple[list[Vec], list[float]]:
+        """:meth:`PinCoupling.advance` from the kept forces in the buffers: the pin forces at
+        the end (N, on the robots) and the nine wrenches averaged over the steps."""
+        bank, pw, p = self.bank, self.pw, self.ptr
+        a = bank.arrays
+        assert a is not None
+        if taus is not a.tau:
+            a.tau[:] = taus
+        taus = a.tau
+        p.vel = pw._velocity()  # the payload's twist now (kept by the last kick, or by hand)
+        p.cs = pw._cs
+        p.apart = pw._apart
+        p.acc = _ZEROS9
+        half = 0.5 * h
+        kick, drift, step = self._kick, self._drift, bank.step
+        space = pw.space
+        space._locked = True  # as in pymunk's step: no change to the space in its callbacks
+        try:
+            for k in range(steps):
+                if kick(p, half, h):  # the friction declined: the Python's, from the kick
+                    pw._cs = tuple(self._cs_values())
+                    pw._friction_from(tuple(self._vel_values()), h)
+                    p.vel, p.fric = pw._vel, pw._fric
+                step(t0 + k * h, taus, h)
+                if drift(p, half, h):
+                    self._drift_python(half)
+        finally:
+            space._locked = False
+        bank.changed()  # the kicks changed zd in place
+        pw.fused_state(tuple(self._vel_values()), self._fric_values(),
+                       tuple(self._synced_values()), tuple(self._cs_values()),
+                       self._contact_values(), p.apart)
+        f = self._F_values()
+        return list(zip(f[0::2], f[1::2])), [x / steps for x in self._acc_values()]
+
+    def _drift_python(self, half: float) -> None:
+        """The rest of step 3 by the step-by-step path's calls, where the C declined it after
+        the drift (an end-effector state or a kick rate: the pins; an infinite angle: the
+        payload world's sync, which raises), into the buffers as the C would have left them."""
+        bank, pw, p = self.bank, self.pw, self.ptr
+        synced = tuple(self._synced_values())
+        pw.fused_state(tuple(self._vel_values()), self._fric_values(),
+                       synced, tuple(self._cs_values()),
+                       self._contact_values(), p.apart)
+        if not math.isfinite(pw.pose()[2]):
+            pw.sync()  # raises, as math.cos does on the step-by-step path
+        pw._vel = synced  # what the drift keeps for the pin forces
+        ees, vels = bank.ee_states()
+        F, wr = pw.pin_forces_wrench(ees, vels)
+        rates = bank.kick_rates(F)
+        bank.kick(rates, half)
+        pw.kick_kept(F, half)
+        acc, w0, fr, ct = p.acc, p.wrench, p.fric, p.contact
+        for j in range(3):
+            acc[j] += 0.5 * (w0[j] + wr[j])
+            acc[3 + j] += fr[j]
+            acc[6 + j] += ct[j]
+        self.load(F, wr, rates)
+        p.vel = pw._vel

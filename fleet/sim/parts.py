@@ -17,6 +17,7 @@ from fleet.sim.coupling import NoCoupling, PinCoupling
 from fleet.sim.guard import Guard
 from fleet.sim.record import RecordLayout
 from fleet.sim.sensors import SensorModel
+from robot import kernel
 from robot.plant import Wall
 
 __all__ = ["COLLISION_EVERY", "WorldParts", "build_parts"]
@@ -47,13 +48,15 @@ def build_parts(scenario: Scenario, *, batch: bool | None = None) -> WorldParts:
     """The world's parts for ``scenario``: with a payload, the pin coupling and footprint
     collisions among its obstacles; without, the robots alone on their task plans. ``batch``:
     whether the robot bank steps all robots in one kernel call (else robot by robot; same
-    bits; None: batched without a payload, else :class:`fleet.sim.bank.RobotBank`'s
-    default)."""
+    bits; None: batched, except a payload's bank without the compiled kernel, which takes
+    :class:`fleet.sim.bank.RobotBank`'s default)."""
     setup = scenario.setup
     walls = setup.walls
     names = setup.names
-    if batch is None and not setup.transport:
-        batch = True  # nothing coupled: a batch pays from one robot on (steps in one call)
+    if batch is None and (not setup.transport or kernel.mode() == "c"):
+        # nothing coupled: a batch pays from one robot on (steps in one call); a payload: the
+        # coupling's fused steps (fleet.sim.coupling) work on the batch's arrays
+        batch = True
     bank = RobotBank([r.plant(walls) for r in setup.robots], [r.q0 for r in setup.robots],
                      batch=batch)
     coupling: NoCoupling | PinCoupling

@@ -340,3 +340,180 @@ int fk_ee_state(const fk_plant *p, double q0, double q1, double phi, double t1, 
     out[3] = ((((v * s) + (dw * c)) + ((la * c) * w)) + ((l1 * c1) * z2)) + ((l2 * c2) * z3);
     return fk_raised() || !fk_finite(out, 4);
 }
+
+/* ------------------------------------------------------------------ a coupled step */
+/* fleet/sim/coupling.py's PinCoupling.advance, its pin and payload parts fused; see
+ * fk_payload.cdef. Chipmunk (pymunk's build of it) is called through the function pointers
+ * pymunk's module hands out, the very functions pymunk's Python calls. */
+typedef struct { double x, y; } fk_vect;
+
+typedef struct {
+    void (*space_step)(void *space, double dt);
+    fk_vect (*get_position)(void *body);
+    double (*get_angle)(void *body);
+    fk_vect (*get_velocity)(void *body);
+    double (*get_angular_velocity)(void *body);
+    void (*set_velocity)(void *body, fk_vect v);
+    void (*set_angular_velocity)(void *body, double w);
+    void (*each_arbiter)(void *body, void (*f)(void *, void *, void *), void *data);
+    void (*arbiter_get_shapes)(void *arb, void **a, void **b);
+    fk_vect (*arbiter_total_impulse)(void *arb);
+    void *(*shape_get_body)(void *shape);
+    fk_vect (*local_to_world)(void *body, fk_vect p);
+} fk_chipmunk;
+
+typedef struct {
+    int n;
+    fk_plant **plants;
+    double *q, *z;
+    fk_pins *pins;
+    const fk_floor *floor;
+    double *F, *rates, *wrench;
+    double *ee, *F_new, *rates_new;
+    double vel[3], fric[3], acc[9];
+    const fk_chipmunk *cp;
+    void *space, *body;
+    int has_static, cog_zero, apart;
+    double cog[2], moment;
+    double cs[2], synced[3], contact[3];
+    int decline;
+} fk_couple;
+
+int fk_couple_kick(fk_couple *c, double half, double h)
+{
+    int n = c->n;
+    double *z = c->z;
+    const double *r = c->rates;
+    for (int i = 0; i < 4 * n; i++)  /* RobotBank.kick: z + h * rate */
+        z[i] = z[i] + (half * r[i]);
+    fk_pins_kick(c->pins, c->F, half, c->vel);  /* PayloadWorld._kicked */
+    if (c->floor == 0) {
+        c->fric[0] = c->fric[1] = c->fric[2] = 0.0;
+        return 0;
+    }
+    if (c->decline & 1)
+        return 1;
+    double out[6];
+    if (fk_floor_step(c->floor, c->vel[0], c->vel[1], c->vel[2], c->cs[0], c->cs[1], h, out))
+        return 1;  /* c->vel holds the kicked twist, for the Python friction */
+    for (int j = 0; j < 3; j++) {
+        c->vel[j] = out[j];
+        c->fric[j] = out[3 + j];
+    }
+    return 0;
+}
+
+typedef struct {
+    const fk_chipmunk *cp;
+    void *body;
+    double jx, jy;
+    int touched;
+} fk_contacts;
+
+static void fk_collect(void *body, void *arb, void *data)
+{
+    /* PayloadWorld.drift's collect: the impulse on the arbiter's first shape, made the
+     * payload's */
+    fk_contacts *k = (fk_contacts *) data;
+    void *a, *b;
+    (void) body;
+    k->touched = 1;
+    k->cp->arbiter_get_shapes(arb, &a, &b);
+    double sign = k->cp->shape_get_body(a) == k->body ? 1.0 : -1.0;
+    fk_vect j = k->cp->arbiter_total_impulse(arb);
+    k->jx += sign * j.x;
+    k->jy += sign * j.y;
+}
+
+static int fk_couple_pins(fk_couple *c, double half)
+{
+    int n = c->n;
+    const double *q = c->q;
+    double *z = c->z, *ee = c->ee, *eev = c->ee + 2 * n, *Fn = c->F_new, *rn = c->rates_new;
+    double vx = c->synced[0], vy = c->synced[1], w = c->synced[2];
+    double wr[3], st[4], d[4];
+    for (int i = 0; i < n; i++) {  /* RobotBank.ee_states */
+        const double *qi = q + 7 * i, *zi = z + 4 * i;
+        if (fk_ee_state(c->plants[i], qi[0], qi[1], qi[2], qi[5], qi[6], zi[0], zi[1], zi[2],
+                        zi[3], st))
+            return 1;
+        ee[2 * i] = st[0];
+        ee[2 * i + 1] = st[1];
+        eev[2 * i] = st[2];
+        eev[2 * i + 1] = st[3];
+    }
+    fk_pins_forces(c->pins, ee, eev, vx, vy, w, Fn, wr);  /* PayloadWorld.pin_forces_wrench */
+    for (int i = 0; i < n; i++) {  /* RobotBank.kick_rates: Plant.kick from rest over 1 s */
+        const double *qi = q + 7 * i;
+        if (fk_kick_rate(c->plants[i], qi[2], qi[5], qi[6], Fn[2 * i], Fn[2 * i + 1], d))
+            return 2;
+        for (int j = 0; j < 4; j++)
+            rn[4 * i + j] = 0.0 + (1.0 * d[j]);
+    }
+    /* every call went through: the step's second half kick, kept */
+    for (int i = 0; i < 4 * n; i++) {
+        c->rates[i] = rn[i];
+        z[i] = z[i] + (half * rn[i]);
+    }
+    for (int i = 0; i < 2 * n; i++)
+        c->F[i] = Fn[i];
+    c->vel[0] = vx;
+    c->vel[1] = vy;
+    c->vel[2] = w;
+    fk_pins_kick(c->pins, c->F, half, c->vel);
+    double *a = c->acc, *w0 = c->wrench, *ct = c->contact;
+    a[0] += 0.5 * (w0[0] + wr[0]);
+    a[1] += 0.5 * (w0[1] + wr[1]);
+    a[2] += 0.5 * (w0[2] + wr[2]);
+    a[3] += c->fric[0];
+    a[4] += c->fric[1];
+    a[5] += c->fric[2];
+    a[6] += ct[0];
+    a[7] += ct[1];
+    a[8] += ct[2];
+    w0[0] = wr[0];
+    w0[1] = wr[1];
+    w0[2] = wr[2];
+    return 0;
+}
+
+int fk_couple_drift(fk_couple *c, double half, double h)
+{
+    const fk_chipmunk *cp = c->cp;
+    void *body = c->body;
+    /* PayloadWorld.drift: pymunk told the twist, its step, the contacts */
+    fk_vect v = {c->vel[0], c->vel[1]};
+    cp->set_velocity(body, v);
+    cp->set_angular_velocity(body, c->vel[2]);
+    double w0 = c->vel[2];
+    cp->space_step(c->space, h);
+    fk_contacts k = {cp, body, 0.0, 0.0, 0};
+    if (c->has_static)
+        cp->each_arbiter(body, fk_collect, &k);
+    c->apart = k.touched ? 0 : c->apart + 1;
+    /* PayloadWorld.sync */
+    fk_vect p = cp->get_position(body), u = cp->get_velocity(body);
+    double x = p.x, y = p.y, th = cp->get_angle(body), w = cp->get_angular_velocity(body);
+    c->synced[0] = u.x;
+    c->synced[1] = u.y;
+    c->synced[2] = w;
+    c->contact[0] = k.jx / h;
+    c->contact[1] = k.jy / h;
+    c->contact[2] = (c->moment * (w - w0)) / h;
+    if (isinf(th))
+        return 3;  /* math.cos raises: the Python's sync */
+    double cs = cos(th), sn = sin(th), cgx = c->cog[0], cgy = c->cog[1];
+    c->cs[0] = cs;
+    c->cs[1] = sn;
+    double gx = (x + (cs * cgx)) - (sn * cgy), gy = (y + (sn * cgx)) + (cs * cgy);
+    double comx = x, comy = y;
+    if (!c->cog_zero) {
+        fk_vect cg = {cgx, cgy}, m = cp->local_to_world(body, cg);
+        comx = m.x;
+        comy = m.y;
+    }
+    fk_pins_place(c->pins, x, y, cs, sn, gx, gy, comx, comy);
+    if (c->decline & 2)
+        return 1;
+    return fk_couple_pins(c, half);
+}
