@@ -318,10 +318,12 @@ class PayloadWorld:
         return [((ax, ay), (vx - w * (ay - gy), vy + w * (ax - gx)))
                 for ax, ay in self._anchors_world()]
 
-    def pin_forces(self, ees: Sequence[Vec], ee_vels: Sequence[Vec]) -> list[Vec]:
+    def pin_forces(self, ees: Sequence[Vec], ee_vels: Sequence[Vec],
+                   twist: tuple[float, float, float] | None = None) -> list[Vec]:
         """Force on each robot's end-effector (N) from its pin: :meth:`PinJoint.force`,
-        inlined (the Python reference of :meth:`pin_forces_wrench`)."""
-        vx, vy, w = self._velocity()
+        inlined (the Python reference of :meth:`pin_forces_wrench`), the anchors moving with
+        the payload's twist (default: its own)."""
+        vx, vy, w = self._velocity() if twist is None else twist
         gx, gy = self._g
         out = []
         for (ax, ay), (k, c), e, v in zip(self._anchors_world(), self._pin_kc, ees, ee_vels):
@@ -340,15 +342,20 @@ class PayloadWorld:
             mz -= (ax - cx) * f[1] - (ay - cy) * f[0]
         return fx, fy, mz
 
-    def pin_forces_wrench(self, ees: Sequence[Vec], ee_vels: Sequence[Vec]
-             ) -> tuple[list[Vec], tuple[float, float, float]]:
+    def pin_forces_wrench(self, ees: Sequence[Vec], ee_vels: Sequence[Vec],
+                          twist: tuple[float, float, float] | None = None
+                          ) -> tuple[list[Vec], tuple[float, float, float]]:
         """:meth:`pin_forces` and their :meth:`pin_wrench` in one call (this runs every
         physics step: in C where the kernel is compiled, same bits)."""
         k = self._kernel
         if k is None:
-            forces = self.pin_forces(ees, ee_vels)
+            forces = self.pin_forces(ees, ee_vels, twist)
             return forces, self.pin_wrench(forces)
-        return k.forces(ees, ee_vels, self._velocity())
+        return k.forces(ees, ee_vels, self._velocity() if twist is None else twist)
+
+    def kicked(self, forces: Sequence[Vec], h: float) -> tuple[float, float, float]:
+        """The twist :meth:`kick` by ``forces`` over ``h`` would leave (the body unchanged)."""
+        return self._kicked(forces, h)
 
     # ---------------------------------------------------------------- stepping
     def _kicked(self, forces: Sequence[Vec], h: float) -> tuple[float, float, float]:

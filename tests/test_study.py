@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -125,7 +126,10 @@ def test_a_diverging_run_is_a_row_that_says_why_and_the_sweep_finishes(tmp_path)
     assert [r["payload.mass"] for r in rows] == [12.0, 0.01, 6.0]
     # the world's guard stops the run: a row that says which robot and quantity diverged
     assert [r["status"] for r in rows] == ["ok", "diverged", "ok"]
-    assert "F_pin" in rows[1]["error"] and "rear" in rows[1]["error"]
+    said = re.match(r"diverged: (\w+) of (\w+) not finite or beyond bounds at tick \d+",
+                    rows[1]["error"])
+    assert said is not None, rows[1]["error"]
+    assert said[1] in ("tau", "q", "zd", "F_pin") and said[2] in ("rear", "front")
     assert rows[0]["internal_force_rms"] is not None
 
 

@@ -157,10 +157,8 @@ def test_strategies_differ_where_the_robots_disagree(tmp_path):
 
     - motion: each end-effector holds its believed anchor (the decoupling law cancels the
       measured force), so the two pins in series take the whole 1 cm: ``f = k 0.01 / 2``
-      (250 N, 354 N internal). With the pins' damping (100 N s/m) the run shows 258 N per pin,
-      not 250: the damper acts on the velocities of the coupling's half kicks (an artefact of
-      the time stepping, proportional to the damping; it is zero without damping, which this
-      prediction checks).
+      (250 N, 354 N internal), the dampers carrying nothing (both ends of a pin move together;
+      :func:`test_a_damper_whose_ends_move_together_carries_nothing`).
     - equal_share: at rest on the cruise ``k_p e + k_f (F_d + F) = 0``: each end-effector is a
       ``k_p / k_f = 500 N/m`` spring on its target, in series with its pin: ``f = 0.01 /
       (2 (k_f / k_p + 1 / k))`` (2.475 N, 3.50 N internal).
@@ -172,7 +170,6 @@ def test_strategies_differ_where_the_robots_disagree(tmp_path):
     d = beam(**GRASP_ERROR)
     for r in d["robots"]:
         r["strategy"] = {"kind": "motion"}
-        r["pin"] = {"stiffness": PIN_K, "damping": 0.0}
     _, _, mo = run_metrics(tmp_path, d, "motion")
     _, _, eq = strategy_run(tmp_path, {"kind": "equal_share"}, {"kind": "equal_share"}, "eq")
     # the follower (rear) drags with its admittance damping: a tension D v along the beam
@@ -189,6 +186,64 @@ def test_strategies_differ_where_the_robots_disagree(tmp_path):
         sign = -1.0 if name == "leader_follower" else 1.0
         assert (sign * tm.internal[late, 0, 0] > 0).all()
         assert (sign * tm.internal[late, 1, 0] < 0).all()
+
+
+@pytest.mark.parametrize("damping", [0.0, 100.0, 200.0])
+def test_a_damper_whose_ends_move_together_carries_nothing(tmp_path, damping):
+    """The 1 cm grasp error under motion control (each end-effector held on its believed
+    anchor while the beam cruises): whatever the pins' damping, each pin carries its spring's
+    ``k 0.01 / 2`` = 250 N. (Evaluated on the velocities the drift leaves, before the second
+    half kick, the damper would act on that half kick: 258 N at 100 N s/m, 266 N at 200.)"""
+    d = beam(**GRASP_ERROR)
+    for r in d["robots"]:
+        r["strategy"] = {"kind": "motion"}
+        r["pin"] = {"stiffness": PIN_K, "damping": damping}
+    _, _, tm = run_metrics(tmp_path, d, "motion")
+    late = tm.t >= 3.0  # the cruise's slow settling within 0.05 %
+    per_pin = np.abs(tm.internal[late, :, 0])
+    np.testing.assert_allclose(per_pin, PIN_K * 0.01 / 2, rtol=1e-3)
+
+
+def test_damped_pins_dissipate_what_their_dampers_take(tmp_path):
+    """No damping but the pins' (100 N s/m), no friction, zero torques, the payload pushed:
+    the energy of robots, payload and pin springs falls by the integral of the dampers' power
+    ``c |v_anchor - v_ee|^2`` (trapezoid over the ticks), within the 0.5 % that the undamped
+    system's energy wanders (:func:`test_passive_system_energy_bounded`)."""
+    d = beam(duration=3.0)
+    for r in d["robots"]:
+        r["params"] = {"c_R": 0.0, "c_L": 0.0, "c1": 0.0, "c2": 0.0}
+        r["pin"] = {"stiffness": 5.0e4, "damping": 100.0}
+        r["strategy"] = {"kind": "motion"}
+    d["plan"] = {"kind": "hold", "pose": [0.0, 0.0, 0.0]}
+    world = World(from_dict(d))
+    pw = world.payload
+    pw.body.velocity = (0.3, -0.2)
+    pw.body.angular_velocity = 0.4
+    pw.sync()
+    world.coupling._reset()  # the kept pin forces at the new velocities
+
+    def energy_and_power() -> tuple[float, float]:
+        e, power, ees = pw.kinetic_energy(), 0.0, []
+        bank = world.bank
+        for pl, q, zd, (_, va), pin in zip(bank.plants, bank.q, bank.zd, pw.anchors(),
+                                           pw.pins):
+            e += pl.dyn.kinetic_energy(q, zd)
+            ee, vee = pl.ee_state(q, zd)
+            ees.append(ee)
+            power += pin.damping * ((va[0] - vee[0]) ** 2 + (va[1] - vee[1]) ** 2)
+        return e + pw.pin_energy(ees), power
+
+    e0, p0 = energy_and_power()
+    zero = {n: (0.0, 0.0, 0.0, 0.0) for n in world.names}
+    taken, worst = 0.0, 0.0
+    for _ in range(world.n_ticks):
+        world.advance(zero)
+        e, p = energy_and_power()
+        taken += 0.5 * (p0 + p) * world.control_period
+        p0 = p
+        worst = max(worst, abs((e0 - e) - taken) / e0)
+    assert taken > 0.2 * e0  # the dampers did work
+    assert worst < 5e-3, worst
 
 
 def test_squeeze_tracks_its_internal_force_setpoint(tmp_path):

@@ -193,11 +193,21 @@ class RobotBank:
                          for z, d in zip(self.zd, rates)])
 
     # ---------------------------------------------------------------- state
-    def ee_states(self) -> tuple[list[Vec], list[Vec]]:
-        """Every robot's end-effector position (m) and velocity (m/s), world frame."""
+    def ee_states(self, rates: Sequence[Sequence[float]] | None = None, h: float = 0.0
+                  ) -> tuple[list[Vec], list[Vec]]:
+        """Every robot's end-effector position (m) and velocity (m/s), world frame; with
+        ``rates``, the velocity as :meth:`kick` by ``rates`` over ``h`` (s) would leave it (the
+        state itself unchanged)."""
         ees, vels = [], []
-        for ee_state, q, zd in zip(self._ee_state, self.q, self.zd):
-            e, v = ee_state(q, zd)
+        if rates is None:
+            for ee_state, q, zd in zip(self._ee_state, self.q, self.zd):
+                e, v = ee_state(q, zd)
+                ees.append(e)
+                vels.append(v)
+            return ees, vels
+        for ee_state, q, z, d in zip(self._ee_state, self.q, self.zd, rates):
+            e, v = ee_state(q, [z[0] + h * d[0], z[1] + h * d[1], z[2] + h * d[2],
+                                z[3] + h * d[3]])
             ees.append(e)
             vels.append(v)
         return ees, vels

@@ -10,7 +10,15 @@ and never asks whether there is a payload.
   impulses on every robot (``zd += h/2 H^-1 J^T F``) and on the payload, floor friction, the
   drift (the bank's RK4 without pin force, the payload's ``space.step``), the pin forces at the
   new positions, kick ``h/2`` again. The pin forces and kick rates of the end of one step are
-  those of the start of the next (the positions are the same), so they are kept. The pin,
+  those of the start of the next (the positions are the same), so they are kept. A pin's
+  damper acts on the relative velocity of its two ends at the step's end; the velocities after
+  the drift lag that by the second half kick, so they are taken as that kick by the kept forces
+  would leave them (by the new forces, they would have to be solved for). With the drift's
+  velocities the damper would act on the half kick itself, ``c h/2`` times the accelerations
+  the pins cause: a first-order error that showed as 3 % more squeeze on a beam whose two ends
+  move together (258 N instead of 250 at 100 N s/m and h = 1 ms, twice that at 200 N s/m,
+  half that at h/2); the prediction's error is of the order of the forces' change over a
+  step. The pin,
   friction and contact wrenches on the payload are averaged over the control period for the
   recording. Where the robot kernel is compiled and the bank batched (a transport's default),
   each step's pins and payload run in two C calls around the robots' step, pymunk's step
@@ -163,8 +171,10 @@ class PinCoupling:
             pw.kick_and_friction(F, half, h)
             bank.step(t0 + k * h, taus, h)
             pw.drift(h)
-            ees, vels = bank.ee_states()
-            F, wr2 = pw.pin_forces_wrench(ees, vels)
+            # the dampers at the step's end: the velocities as the second half kick would
+            # leave them, predicted with the kept forces (see the module docstring)
+            ees, vels = bank.ee_states(rates, half)
+            F, wr2 = pw.pin_forces_wrench(ees, vels, pw.kicked(F, half))
             rates = bank.kick_rates(F)
             bank.kick(rates, half)
             pw.kick_kept(F, half)  # pymunk told in the next kick_and_friction (or drift)
@@ -378,8 +388,10 @@ class _FusedSteps:
         if not math.isfinite(pw.pose()[2]):
             pw.sync()  # raises, as math.cos does on the step-by-step path
         pw._vel = synced  # what the drift keeps for the pin forces
-        ees, vels = bank.ee_states()
-        F, wr = pw.pin_forces_wrench(ees, vels)
+        f = self._F_values()
+        kept = list(zip(f[0::2], f[1::2]))
+        ees, vels = bank.ee_states(self.kept()[1], half)
+        F, wr = pw.pin_forces_wrench(ees, vels, pw.kicked(kept, half))
         rates = bank.kick_rates(F)
         bank.kick(rates, half)
         pw.kick_kept(F, half)

@@ -432,17 +432,21 @@ static int fk_couple_pins(fk_couple *c, double half)
     double *z = c->z, *ee = c->ee, *eev = c->ee + 2 * n, *Fn = c->F_new, *rn = c->rates_new;
     double vx = c->synced[0], vy = c->synced[1], w = c->synced[2];
     double wr[3], st[4], d[4];
-    for (int i = 0; i < n; i++) {  /* RobotBank.ee_states */
-        const double *qi = q + 7 * i, *zi = z + 4 * i;
-        if (fk_ee_state(c->plants[i], qi[0], qi[1], qi[2], qi[5], qi[6], zi[0], zi[1], zi[2],
-                        zi[3], st))
+    const double *r = c->rates;
+    for (int i = 0; i < n; i++) {  /* RobotBank.ee_states(rates, half): the kept kick ahead */
+        const double *qi = q + 7 * i, *zi = z + 4 * i, *ri = r + 4 * i;
+        if (fk_ee_state(c->plants[i], qi[0], qi[1], qi[2], qi[5], qi[6],
+                        zi[0] + (half * ri[0]), zi[1] + (half * ri[1]),
+                        zi[2] + (half * ri[2]), zi[3] + (half * ri[3]), st))
             return 1;
         ee[2 * i] = st[0];
         ee[2 * i + 1] = st[1];
         eev[2 * i] = st[2];
         eev[2 * i + 1] = st[3];
     }
-    fk_pins_forces(c->pins, ee, eev, vx, vy, w, Fn, wr);  /* PayloadWorld.pin_forces_wrench */
+    double ahead[3] = {vx, vy, w};  /* PayloadWorld.kicked(kept forces, half) */
+    fk_pins_kick(c->pins, c->F, half, ahead);
+    fk_pins_forces(c->pins, ee, eev, ahead[0], ahead[1], ahead[2], Fn, wr);
     for (int i = 0; i < n; i++) {  /* RobotBank.kick_rates: Plant.kick from rest over 1 s */
         const double *qi = q + 7 * i;
         if (fk_kick_rate(c->plants[i], qi[2], qi[5], qi[6], Fn[2 * i], Fn[2 * i + 1], d))
