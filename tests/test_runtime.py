@@ -196,10 +196,10 @@ def test_the_follower_records_the_reference_its_controller_used(tmp_path):
 @pytest.mark.parametrize("world_v, robot_v", [(PROTOCOL, PROTOCOL + 1), (PROTOCOL + 1, PROTOCOL)])
 def test_a_protocol_version_mismatch_is_refused_on_both_sides(tmp_path, monkeypatch, capsys,
                                                               world_v, robot_v):
-    from fleet.runtime import robot_process, world_process
+    from fleet.runtime import robot_process, serving, world_process
 
     monkeypatch.setattr(world_process, "PROTOCOL", world_v)
-    monkeypatch.setattr(robot_process, "PROTOCOL", robot_v)
+    monkeypatch.setattr(serving, "PROTOCOL", robot_v)  # the controllers' join and refusal
     statuses: list[dict] = []
     rc, codes, _ = run_memory(scenario(TEST4), tmp_path, status=statuses.append)
     assert rc == world_process.EXIT_JOIN

@@ -22,34 +22,22 @@ JSON from standard input).
 
 from __future__ import annotations
 
-import os
-import socket
 import sys
-import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digest
+from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys
 from fleet.runtime.messages import (
     BATCH_TAG,
-    PROTOCOL,
     Command,
-    CommandStatus,
     MessageError,
-    Ready,
     Sensors,
     Shutdown,
     pack_batch,
-    protocol_of,
     unpack_batch,
 )
-from fleet.runtime.robot_process import (
-    _FAILED,
-    EXIT_NO_WORLD,
-    close_handles,
-    refuse_protocol,
-)
+from fleet.runtime.serving import Answer, join_and_serve
 
 __all__ = ["HostConfig", "host_groups", "host_name", "main"]
 
@@ -99,63 +87,14 @@ def main(cfg: HostConfig, bus: Bus | None = None, nodes: Sequence[Any] | None = 
     if nodes is None:
         built = build_nodes(scenario, names)
         nodes = [built[n] for n in names]
+    served = nodes
     keys = Keys(cfg.run_id)
-    own_bus = bus is None
-    if bus is None:
-        bus = ZenohBus(cfg.endpoints)
     host = cfg.host
-    handles: list[Any] = []
-    try:
-        inbox = bus.subscribe(keys.host_sensors(host))
-        pub = bus.publisher(keys.host_command(host))
-        world_protocol: list[int | None] = []
-
-        def stop(reason: str) -> None:
-            try:
-                bus.put(keys.host_sensors(host), Shutdown(0, reason).encode(), local=True)
-            except Exception:  # this process is closing its session already
-                pass
-
-        for name in names:
-            ready = Ready(0, PROTOCOL, name, os.getpid(), socket.gethostname(),
-                          robot_digest(scenario, name)).encode()
-
-            def on_query(payload: bytes, ready: bytes = ready) -> bytes:
-                theirs = protocol_of(payload)
-                if theirs != PROTOCOL and not world_protocol:
-                    world_protocol.append(theirs)
-                    stop("protocol")
-                return ready
-
-            handles.append(bus.queryable(keys.ready(name), on_query))
-        seen_world: list[bool] = []
-
-        def on_world(key: str, alive: bool) -> None:
-            if alive:
-                seen_world.append(True)
-            elif seen_world:  # the world went away: stop as if told to
-                stop("world lost")
-
-        handles.append(bus.watch_tokens(keys.world_alive, on_world))
-        if not pub.wait_matching(cfg.join_timeout):
-            print(f"error: controller host {host}: no world of run {cfg.run_id} found within "
-                  f"{cfg.join_timeout:g} s (endpoints {list(cfg.endpoints.connect)})",
-                  file=sys.stderr)
-            return EXIT_NO_WORLD
-        for name in names:
-            handles.append(bus.declare_token(keys.alive(name)))
-        if cfg.verbose:
-            print(f"controller host {host} ({', '.join(names)}): joined run {cfg.run_id}",
-                  file=sys.stderr)
-        code = serve(nodes, names, inbox, pub)
-        if world_protocol:
-            return refuse_protocol(f"controller host {host}", "this host", cfg.run_id,
-                                   world_protocol[0])
-        return code
-    except KeyboardInterrupt:
-        return 130
-    finally:
-        close_handles(handles, bus if own_bus else None)
+    return join_and_serve(
+        cfg, bus, scenario, names, keys.host_sensors(host), keys.host_command(host),
+        lambda inbox, pub: serve(served, names, inbox, pub),
+        who=f"controller host {host}", me="this host",
+        joined=f"controller host {host} ({', '.join(names)})")
 
 
 SENSORS_SIZE = Sensors._struct.size
@@ -166,10 +105,8 @@ def serve(nodes: Sequence[Any], names: Sequence[str], inbox: Any, pub: Any) -> i
     """Answer every batch of sensors on ``inbox`` with one batch of the nodes' commands on
     ``pub`` (robot ``i`` of the host is ``nodes[i]``, ``names[i]``), until a Shutdown."""
     recv, put = inbox.recv, pub.put
-    unpack, pack = Sensors.unpack_fields, Command.pack
-    ok, sat, err = int(CommandStatus.OK), int(CommandStatus.SATURATED), int(CommandStatus.ERROR)
     count = len(nodes)
-    failed = [False] * count
+    answers = [Answer(node, name) for node, name in zip(nodes, names)]
     while True:
         _key, data = recv()
         if data[0] == BATCH_TAG:
@@ -181,25 +118,9 @@ def serve(nodes: Sequence[Any], names: Sequence[str], inbox: Any, pub: Any) -> i
                 continue
             out = []
             for i, msg in items:
-                try:
-                    tick, t, q, zd, F = unpack(msg)
-                except MessageError as e:
-                    print(f"controller {names[i]}: a malformed sensors message ignored ({e})",
-                          file=sys.stderr)
-                    continue
-                if failed[i]:
-                    out.append((i, pack(tick, *_FAILED, err)))
-                    continue
-                try:
-                    o = nodes[i].command(t, q, zd, F)
-                except Exception:
-                    print(f"controller {names[i]} failed at tick {tick}:\n"
-                          f"{traceback.format_exc()}", file=sys.stderr)
-                    failed[i] = True
-                    out.append((i, pack(tick, *_FAILED, err)))
-                    continue
-                out.append((i, pack(tick, o.tau_m, o.x_d, o.xd_d, o.F_d, o.axle_d,
-                                    sat if o.saturated else ok)))
+                answer = answers[i](msg)
+                if answer is not None:
+                    out.append((i, answer))
             put(pack_batch(out))
         elif data[0] == Shutdown.TAG:
             return 0

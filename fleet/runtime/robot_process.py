@@ -24,29 +24,15 @@ or when its parent dies (started by ``fleet run``).
 
 from __future__ import annotations
 
-import os
-import socket
 import sys
-import traceback
 from dataclasses import dataclass, field
 from typing import Any
 
-from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digest
-from fleet.runtime.messages import (
-    PROTOCOL,
-    Command,
-    CommandStatus,
-    MessageError,
-    Ready,
-    Sensors,
-    Shutdown,
-    protocol_of,
-)
+from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys
+from fleet.runtime.messages import Sensors, Shutdown
+from fleet.runtime.serving import EXIT_NO_WORLD, EXIT_PROTOCOL, Answer, join_and_serve
 
 __all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "RobotConfig", "main"]
-
-EXIT_NO_WORLD = 2
-EXIT_PROTOCOL = 3  # the world speaks another wire protocol version
 
 
 @dataclass
@@ -83,119 +69,29 @@ def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
     scenario.robot(cfg.name)  # KeyError with the known names
     if node is None:
         node = build_node(scenario, cfg.name)
-    digest = robot_digest(scenario, cfg.name)
-    keys = Keys(cfg.run_id)
-    own_bus = bus is None
-    if bus is None:
-        bus = ZenohBus(cfg.endpoints)
     name = cfg.name
-    handles: list[Any] = []
-    try:
-        inbox = bus.subscribe(keys.sensors(name))
-        pub = bus.publisher(keys.command(name))
-        ready = Ready(0, PROTOCOL, name, os.getpid(), socket.gethostname(), digest).encode()
-        world_protocol: list[int | None] = []  # the version of a world that speaks another
-
-        def on_query(payload: bytes) -> bytes:
-            theirs = protocol_of(payload)
-            if theirs != PROTOCOL and not world_protocol:
-                world_protocol.append(theirs)
-                try:  # stop serving; the world refuses this controller too (it reads ours)
-                    bus.put(keys.sensors(name), Shutdown(0, "protocol").encode(), local=True)
-                except Exception:  # this process is closing its session already
-                    pass
-            return ready
-
-        handles.append(bus.queryable(keys.ready(name), on_query))
-        seen_world = []
-
-        def on_world(key: str, alive: bool) -> None:
-            if alive:
-                seen_world.append(True)
-            elif seen_world:  # the world went away: stop as if told to
-                try:
-                    bus.put(keys.sensors(name), Shutdown(0, "world lost").encode(), local=True)
-                except Exception:  # this process is closing its session already
-                    pass
-
-        handles.append(bus.watch_tokens(keys.world_alive, on_world))
-        if not pub.wait_matching(cfg.join_timeout):
-            print(f"error: robot {name}: no world of run {cfg.run_id} found (or FLEET_SECRET "
-                  f"is not the run's secret) within "
-                  f"{cfg.join_timeout:g} s (endpoints {list(cfg.endpoints.connect)})",
-                  file=sys.stderr)
-            return EXIT_NO_WORLD
-        handles.append(bus.declare_token(keys.alive(name)))
-        if cfg.verbose:
-            print(f"robot {name}: joined run {cfg.run_id}", file=sys.stderr)
-        code = _serve(node, inbox, pub, name)
-        if world_protocol:
-            return refuse_protocol(f"robot {name}", "this controller", cfg.run_id,
-                                   world_protocol[0])
-        return code
-    except KeyboardInterrupt:
-        return 130
-    finally:
-        close_handles(handles, bus if own_bus else None)
-
-
-def refuse_protocol(who: str, me: str, run_id: str, theirs: int | None) -> int:
-    """Say that the world of ``run_id`` speaks another wire protocol (``theirs``; None: none
-    at all) than ``me``, and return :data:`EXIT_PROTOCOL`."""
-    print(f"error: {who}: the world of run {run_id} speaks wire protocol version "
-          f"{'none' if theirs is None else theirs}, {me} speaks version {PROTOCOL}; start the "
-          "world and every controller from the same version of fleet", file=sys.stderr)
-    return EXIT_PROTOCOL
-
-
-def close_handles(handles: list[Any], bus: Any = None) -> None:
-    """Undeclare ``handles`` (newest first) and close ``bus`` (if given, the process's own),
-    whatever fails on the way: the process is ending."""
-    for h in reversed(handles):
-        try:
-            h.undeclare()
-        except Exception:
-            pass
-    if bus is not None:
-        bus.close()
-
-
-_NAN2 = (float("nan"), float("nan"))
-_FAILED = ((0.0, 0.0, 0.0, 0.0), _NAN2, _NAN2, _NAN2, _NAN2)  # the fields of an ERROR command
+    keys = Keys(cfg.run_id)
+    return join_and_serve(
+        cfg, bus, scenario, [name], keys.sensors(name), keys.command(name),
+        lambda inbox, pub: _serve(node, inbox, pub, name),
+        who=f"robot {name}", me="this controller", joined=f"robot {name}",
+        no_world_hint=" (or FLEET_SECRET is not the run's secret)")
 
 
 def _serve(node: Any, inbox: Any, pub: Any, name: str) -> int:
     """Answer every Sensors on ``inbox`` with ``node``'s Command on ``pub`` until a Shutdown;
     the codecs are the messages' generated ones."""
     recv, put = inbox.recv, pub.put
-    s_tag, unpack = Sensors.TAG, Sensors.unpack_fields
-    pack = Command.pack
-    ok, sat, err = int(CommandStatus.OK), int(CommandStatus.SATURATED), int(CommandStatus.ERROR)
-    failed = False
+    s_tag = Sensors.TAG
+    answer = Answer(node, name)
     while True:
         _key, data = recv()
         if not data:
             continue
         if data[0] == s_tag:
-            try:
-                tick, t, q, zd, F = unpack(data)
-            except MessageError as e:  # only the world publishes here: a bug, not an attack
-                print(f"controller {name}: a malformed sensors message ignored ({e})",
-                      file=sys.stderr)
-                continue
-            if failed:
-                put(pack(tick, *_FAILED, err))
-                continue
-            try:
-                out = node.command(t, q, zd, F)
-            except Exception:
-                print(f"controller {name} failed at tick {tick}:\n{traceback.format_exc()}",
-                      file=sys.stderr)
-                failed = True
-                put(pack(tick, *_FAILED, err))
-                continue
-            put(pack(tick, out.tau_m, out.x_d, out.xd_d, out.F_d, out.axle_d,
-                     sat if out.saturated else ok))
+            out = answer(data)
+            if out is not None:
+                put(out)
         elif data[0] == Shutdown.TAG:
             return 0
 

@@ -1,0 +1,172 @@
+"""What a robot's controller process (:mod:`fleet.runtime.robot_process`) and a controller
+host (:mod:`fleet.runtime.host_process`) share: joining a run for some robots, answering each
+robot's sensors with its controller's command, and leaving.
+
+:func:`join_and_serve` does the join in the order the world trusts (the sensors subscriber,
+the command publisher and a ready queryable per robot first, then the wait for the world's
+command subscriber, then a liveliness token per robot), hands the bus over to the caller's
+serve loop, and undeclares everything on the way out. :class:`Answer` is one robot's answer
+to one sensors message, as both serve loops give it.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import sys
+import traceback
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
+
+from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
+from fleet.runtime.messages import (
+    PROTOCOL,
+    Command,
+    CommandStatus,
+    MessageError,
+    Ready,
+    Sensors,
+    Shutdown,
+    protocol_of,
+)
+
+__all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "Answer", "close_handles", "join_and_serve",
+           "refuse_protocol"]
+
+EXIT_NO_WORLD = 2
+EXIT_PROTOCOL = 3  # the world speaks another wire protocol version
+
+
+class JoinConfig(Protocol):
+    """The fields of a controller's or a host's config that the join reads."""
+
+    run_id: str
+    endpoints: Endpoints
+    join_timeout: float
+    verbose: bool
+
+
+def join_and_serve(cfg: JoinConfig, bus: Bus | None, scenario: Any, names: Sequence[str],
+                   sensors_key: str, command_key: str, serve: Callable[[Any, Any], int], *,
+                   who: str, me: str, joined: str, no_world_hint: str = "") -> int:
+    """Join run ``cfg.run_id`` for robots ``names`` of ``scenario``, listening on
+    ``sensors_key`` and answering on ``command_key``, then return ``serve(inbox, publisher)``
+    (the run ended: 0), or an exit code: :data:`EXIT_NO_WORLD` (no world within
+    ``cfg.join_timeout`` s), :data:`EXIT_PROTOCOL` (the world speaks another protocol
+    version), 130 (interrupted). ``bus`` None: a Zenoh session of this process's own, closed
+    at the end. ``who`` names this process in its messages (``robot r1``), ``me`` in the
+    protocol refusal (``this controller``), ``joined`` in the verbose join notice."""
+    keys = Keys(cfg.run_id)
+    own_bus = bus is None
+    if bus is None:
+        bus = ZenohBus(cfg.endpoints)
+    handles: list[Any] = []
+    try:
+        inbox = bus.subscribe(sensors_key)
+        pub = bus.publisher(command_key)
+        world_protocol: list[int | None] = []  # the version of a world that speaks another
+
+        def stop(reason: str) -> None:
+            try:  # stop serving as if the world had said so
+                bus.put(sensors_key, Shutdown(0, reason).encode(), local=True)
+            except Exception:  # this process is closing its session already
+                pass
+
+        for name in names:
+            ready = Ready(0, PROTOCOL, name, os.getpid(), socket.gethostname(),
+                          robot_digest(scenario, name)).encode()
+
+            def on_query(payload: bytes, ready: bytes = ready) -> bytes:
+                theirs = protocol_of(payload)
+                if theirs != PROTOCOL and not world_protocol:
+                    world_protocol.append(theirs)
+                    stop("protocol")  # the world refuses us too (it reads our version)
+                return ready
+
+            handles.append(bus.queryable(keys.ready(name), on_query))
+        seen_world: list[bool] = []
+
+        def on_world(key: str, alive: bool) -> None:
+            if alive:
+                seen_world.append(True)
+            elif seen_world:  # the world went away: stop as if told to
+                stop("world lost")
+
+        handles.append(bus.watch_tokens(keys.world_alive, on_world))
+        if not pub.wait_matching(cfg.join_timeout):
+            print(f"error: {who}: no world of run {cfg.run_id} found{no_world_hint} within "
+                  f"{cfg.join_timeout:g} s (endpoints {list(cfg.endpoints.connect)})",
+                  file=sys.stderr)
+            return EXIT_NO_WORLD
+        for name in names:
+            handles.append(bus.declare_token(keys.alive(name)))
+        if cfg.verbose:
+            print(f"{joined}: joined run {cfg.run_id}", file=sys.stderr)
+        code = serve(inbox, pub)
+        if world_protocol:
+            return refuse_protocol(who, me, cfg.run_id, world_protocol[0])
+        return code
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        close_handles(handles, bus if own_bus else None)
+
+
+def refuse_protocol(who: str, me: str, run_id: str, theirs: int | None) -> int:
+    """Say that the world of ``run_id`` speaks another wire protocol (``theirs``; None: none
+    at all) than ``me``, and return :data:`EXIT_PROTOCOL`."""
+    print(f"error: {who}: the world of run {run_id} speaks wire protocol version "
+          f"{'none' if theirs is None else theirs}, {me} speaks version {PROTOCOL}; start the "
+          "world and every controller from the same version of fleet", file=sys.stderr)
+    return EXIT_PROTOCOL
+
+
+def close_handles(handles: list[Any], bus: Any = None) -> None:
+    """Undeclare ``handles`` (newest first) and close ``bus`` (if given, the process's own),
+    whatever fails on the way: the process is ending."""
+    for h in reversed(handles):
+        try:
+            h.undeclare()
+        except Exception:
+            pass
+    if bus is not None:
+        bus.close()
+
+
+_NAN2 = (float("nan"), float("nan"))
+_FAILED = ((0.0, 0.0, 0.0, 0.0), _NAN2, _NAN2, _NAN2, _NAN2)  # the fields of an ERROR command
+_OK, _SATURATED, _ERROR = (int(CommandStatus.OK), int(CommandStatus.SATURATED),
+                           int(CommandStatus.ERROR))
+_unpack, _pack = Sensors.unpack_fields, Command.pack  # the messages' generated codecs
+
+
+class Answer:
+    """Robot ``name``'s controller ``node`` answering its sensors: called with a Sensors
+    message's bytes, the Command's bytes with the same tick (None for a malformed message,
+    said on standard error). After the node raises once (the traceback on standard error),
+    every answer is an ERROR command for the rest of the run."""
+
+    __slots__ = ("failed", "name", "node")
+
+    def __init__(self, node: Any, name: str) -> None:
+        self.node, self.name, self.failed = node, name, False
+
+    def __call__(self, data: bytes | memoryview) -> bytes | None:
+        pack = _pack
+        try:
+            tick, t, q, zd, F = _unpack(data)
+        except MessageError as e:  # only the world publishes here: a bug, not an attack
+            print(f"controller {self.name}: a malformed sensors message ignored ({e})",
+                  file=sys.stderr)
+            return None
+        if self.failed:
+            return pack(tick, *_FAILED, _ERROR)
+        try:
+            out = self.node.command(t, q, zd, F)
+        except Exception:
+            print(f"controller {self.name} failed at tick {tick}:\n{traceback.format_exc()}",
+                  file=sys.stderr)
+            self.failed = True
+            return pack(tick, *_FAILED, _ERROR)
+        return pack(tick, out.tau_m, out.x_d, out.xd_d, out.F_d, out.axle_d,
+                    _SATURATED if out.saturated else _OK)
