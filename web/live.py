@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from fleet.runtime.listen import RUN_OVER, robot_rows, subscribe
 from fleet.sim.plans import Plan
 from fleet.sim.plans import on_body as _on_body
 from robot.body import BodyParams, poses
@@ -165,10 +166,7 @@ class LiveViewer(Viewer):
                          force_scale=arrow_scale(expected_force(scenario.setup)),
                          settle_time=float(scenario.metrics.settle_time))
         self._control = bus.publisher(self.keys.control)
-        self._subs = [
-            bus.subscribe_callback(self.keys.telemetry, self._on_telemetry),
-            bus.subscribe_callback(self.keys.events, self._on_event),
-        ]
+        self._subs = subscribe(bus, self.keys, self._on_telemetry, self._on_event)
 
     # -- panel -------------------------------------------------------------------------------
 
@@ -192,27 +190,13 @@ class LiveViewer(Viewer):
 
     # -- from the bus (a bus thread: quick, no drawing) --------------------------------------
 
-    def _on_telemetry(self, key: str, data: bytes) -> None:
-        from fleet.runtime.messages import MessageError, Telemetry
-
-        try:
-            msg = Telemetry.decode(data)
-        except MessageError:
-            return
-        n = len(self.names)
-        q = np.zeros((n, 7))
-        ee = np.zeros((n, 2))
-        status = ["ok"] * n
-        seen = np.zeros(n, bool)
-        for r in msg.robots:
-            i = self._index.get(r.name)
-            if i is None:
-                continue
-            q[i], ee[i], seen[i] = r.q, r.ee, True
-            if r.faulted:
-                status[i] = "fault"
-        if not seen.all():
+    def _on_telemetry(self, msg: Any) -> None:
+        rows = robot_rows(msg, self._index)
+        if rows is None:
             return  # another scenario on this key, or a partial sample: not ours to draw
+        q, ee, faulted = rows
+        n = len(self.names)
+        status = ["fault" if f else "ok" for f in faulted]
         extra = msg.extra
         ee_des, axle_des, pose_des = self.plan.at(msg.t)
         axle = poses(q, self.body).axle
@@ -257,13 +241,7 @@ class LiveViewer(Viewer):
         self._latest_wall = time.monotonic()
         self.samples += 1
 
-    def _on_event(self, key: str, payload: bytes) -> None:
-        from fleet.runtime.messages import Event, MessageError
-
-        try:
-            ev = Event.decode(payload)
-        except MessageError:
-            return
+    def _on_event(self, ev: Any) -> None:
         try:
             data = json.loads(ev.data) if ev.data else {}
         except ValueError:
@@ -274,7 +252,7 @@ class LiveViewer(Viewer):
             robot = entry.get("robot") or entry.get("name")
             if robot:
                 self._faults[str(robot)] = str(entry.get("reason", "fault"))
-        if ev.kind in ("finished", "interrupted", "stopped"):
+        if ev.kind in RUN_OVER:
             self.finished.set()
         self._redraw()
 

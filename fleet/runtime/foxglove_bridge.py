@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from fleet.runtime.view_process import ListenerProcess
+from fleet.runtime.listen import RUN_OVER, robot_rows, subscribe
+from fleet.runtime.view_process import ListenerProcess, start_beside
 
 __all__ = ["Bridge", "BridgeProcess", "main", "sample_from_telemetry"]
 
@@ -38,16 +39,11 @@ def sample_from_telemetry(msg: Any, names: Sequence[str], plan: Any,
     from fleet.recording.scene import Sample
     from fleet.sim.plans import on_body
 
-    index = {n: i for i, n in enumerate(names)}
-    n = len(names)
-    q, ee = np.zeros((n, 7)), np.zeros((n, 2))
-    seen = np.zeros(n, bool)
-    for r in msg.robots:
-        i = index.get(r.name)
-        if i is not None:
-            q[i], ee[i], seen[i] = r.q, r.ee, True
-    if not seen.all():
+    rows = robot_rows(msg, {n: i for i, n in enumerate(names)})
+    if rows is None:
         return None
+    q, ee, _ = rows
+    n = len(names)
     extra = msg.extra
     force = np.array([extra.get(f"pin.{name}", (0.0, 0.0)) for name in names], float)
     ee_des, axle_des, _ = plan.at(msg.t)
@@ -93,21 +89,14 @@ class Bridge:
         self.finished = threading.Event()
         self._t = 0.0
         self.send_static()
-        self._subs = [bus.subscribe_callback(self.keys.telemetry, self._on_telemetry),
-                      bus.subscribe_callback(self.keys.events, self._on_event)]
+        self._subs = subscribe(bus, self.keys, self._on_telemetry, self._on_event)
 
     def send_static(self) -> None:
         with self._lock:
             for topic, data in self.encoder.static(self._t):
                 self.channels[topic].log(data, log_time=round(self._t * 1e9))
 
-    def _on_telemetry(self, key: str, payload: bytes) -> None:
-        from fleet.runtime.messages import MessageError, Telemetry
-
-        try:
-            msg = Telemetry.decode(payload)
-        except MessageError:
-            return
+    def _on_telemetry(self, msg: Any) -> None:
         s = sample_from_telemetry(msg, self.setup.names, self.plan, self.setup.anchors)
         if s is None or not math.isfinite(s.t):
             return
@@ -117,14 +106,8 @@ class Bridge:
                 self.channels[topic].log(data, log_time=round(s.t * 1e9))
             self.samples += 1
 
-    def _on_event(self, key: str, payload: bytes) -> None:
-        from fleet.runtime.messages import Event, MessageError
-
-        try:
-            ev = Event.decode(payload)
-        except MessageError:
-            return
-        if ev.kind in ("finished", "interrupted", "stopped"):
+    def _on_event(self, ev: Any) -> None:
+        if ev.kind in RUN_OVER:
             self.finished.set()
 
     def close(self) -> None:
@@ -150,17 +133,9 @@ class BridgeProcess(ListenerProcess):
 def start(scenario: Any, run_id: str, port: int) -> tuple[Any, BridgeProcess | None]:
     """For ``fleet run --foxglove``: make the scenario joinable, start the bridge and print its
     address; ``(scenario to run, bridge or None if it could not start)``."""
-    from fleet.runtime.view_process import joinable
-
-    scenario, connect = joinable(scenario)
-    bridge = BridgeProcess(scenario, run_id, connect, port)
-    url = bridge.wait_url()
-    if url is None:
-        bridge.close()
-        print("warning: the Foxglove bridge did not start; running without it", file=sys.stderr)
-        return scenario, None
-    print(f"foxglove: {url}  (Foxglove: Open connection, Foxglove WebSocket)", flush=True)
-    return scenario, bridge
+    return start_beside(scenario, lambda sc, connect: BridgeProcess(sc, run_id, connect, port),
+                        "Foxglove bridge", "foxglove",
+                        "Foxglove: Open connection, Foxglove WebSocket")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

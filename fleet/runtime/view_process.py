@@ -23,11 +23,11 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
 
-__all__ = ["ViewProcess", "finish", "joinable", "monitor", "start"]
+__all__ = ["ViewProcess", "finish", "joinable", "monitor", "start", "start_beside"]
 
 
 def joinable(scenario: Any) -> tuple[Any, tuple[str, ...]]:
@@ -130,15 +130,28 @@ def start(scenario: Any, run_id: str, port: int | None, out_dir: str | os.PathLi
           ) -> tuple[Any, ViewProcess | None]:
     """For ``fleet run``: make the scenario joinable, start its viewer and print the page's
     address; ``(scenario to run, viewer or None if it could not start)``."""
+    return start_beside(scenario, lambda sc, connect: ViewProcess(sc, run_id, connect, port,
+                                                                  Path(out_dir)),
+                        "live view", "live view", "--headless runs without it")
+
+
+_L = TypeVar("_L", bound=ListenerProcess)
+
+
+def start_beside(scenario: Any, make: Callable[[Any, tuple[str, ...]], _L], what: str,
+                 label: str, note: str) -> tuple[Any, _L | None]:
+    """Make ``scenario`` joinable, start the listener ``make(scenario, endpoints)`` and print
+    its address (``<label>: <url>  (<note>)``); ``(scenario to run, the listener or None if it
+    could not start, said as the ``what`` that did not start)``."""
     scenario, connect = joinable(scenario)
-    view = ViewProcess(scenario, run_id, connect, port, Path(out_dir))
-    url = view.wait_url()
+    listener = make(scenario, connect)
+    url = listener.wait_url()
     if url is None:
-        view.close()
-        print("warning: the live view did not start; running without it", file=sys.stderr)
+        listener.close()
+        print(f"warning: the {what} did not start; running without it", file=sys.stderr)
         return scenario, None
-    print(f"live view: {url}  (--headless runs without it)", flush=True)
-    return scenario, view
+    print(f"{label}: {url}  ({note})", flush=True)
+    return scenario, listener
 
 
 def finish(view: ViewProcess | None, complete: bool) -> None:
