@@ -17,7 +17,15 @@ import pytest
 from fleet.recording import load
 from fleet.scenario import load as load_scenario
 from fleet.sim.runner import run
-from web._browser import Browser, TopCamera, chromium_missing, hue_distance, hue_of
+from web._browser import (
+    Browser,
+    TopCamera,
+    body_points,
+    chromium_missing,
+    hue_matches,
+    hue_of,
+    wait_for,
+)
 from web.replay import ReplayViewer
 from web.scene import ARM_Z, BODY_TOP, EE_RADIUS, LINK_H
 from web.server import start_server, url
@@ -48,27 +56,11 @@ def _robot_hues(viewer) -> np.ndarray:
     return hue_of(viewer.scene.colors)[0]
 
 
-def _body_points(frame, i: int) -> np.ndarray:
-    """Floor points on robot i's body top, clear of the arm and the heading mark."""
-    c, phi = frame.q[i, :2], frame.q[i, 2]
-    h = np.array([np.cos(phi), np.sin(phi)])
-    n = np.array([-h[1], h[0]])
-    return np.array([c - 0.19 * h + 0.07 * n, c - 0.19 * h - 0.07 * n, c - 0.15 * h + 0.1 * n])
-
-
-def _matches(img: np.ndarray, px: np.ndarray, hue: float, tol: float = 25.0) -> np.ndarray:
-    """For each pixel position, whether most of its 5x5 patch has the robot's hue."""
-    out = []
+def _shown(img, viewer, frame, i: int) -> np.ndarray:
+    """Whether robot i's body colour is on the canvas at its body points in ``frame``."""
     h, w = img.shape[:2]
-    for col, row in np.round(px).astype(int):
-        if not (2 <= col < w - 2 and 2 <= row < h - 2):
-            out.append(False)
-            continue
-        patch = img[row - 2: row + 3, col - 2: col + 3].reshape(-1, 3)
-        hh, ss = hue_of(patch)
-        ok = (hue_distance(hh, hue) < tol) & (ss > 0.3)
-        out.append(ok.mean() > 0.5)
-    return np.array(out)
+    body = body_points(frame.q[i])
+    return hue_matches(img, CAMERA.project(body, BODY_TOP, w, h), _robot_hues(viewer)[i])
 
 
 def _check_poses(img, viewer, frame) -> list[str]:
@@ -77,12 +69,12 @@ def _check_poses(img, viewer, frame) -> list[str]:
     h, w = img.shape[:2]
     problems = []
     for i, name in enumerate(viewer.names):
-        body = _body_points(frame, i)
         tr = viewer.recording.robots[name]  # the recorded end-effector, not recomputed
         k = int(np.clip(np.searchsorted(tr.t, frame.t, side="right") - 1, 0, len(tr) - 1))
         ee = tr.ee[k].reshape(1, 2)
-        got_body = _matches(img, CAMERA.project(body, BODY_TOP, w, h), hues[i])
-        got_ee = _matches(img, CAMERA.project(ee, ARM_Z + LINK_H + EE_RADIUS, w, h), hues[i])
+        got_body = _shown(img, viewer, frame, i)
+        got_ee = hue_matches(img, CAMERA.project(ee, ARM_Z + LINK_H + EE_RADIUS, w, h),
+                             hues[i])
         if not got_body.all():
             problems.append(f"{name} body at t={frame.t:.3f}: {got_body}")
         if not got_ee.all():
@@ -92,24 +84,12 @@ def _check_poses(img, viewer, frame) -> list[str]:
 
 def _absent(img, viewer, frame) -> list[str]:
     """The robots' body colours are gone from where the frame had them."""
-    hues = _robot_hues(viewer)
-    h, w = img.shape[:2]
     problems = []
     for i, name in enumerate(viewer.names):
-        body = _body_points(frame, i)
-        got = _matches(img, CAMERA.project(body, BODY_TOP, w, h), hues[i])
+        got = _shown(img, viewer, frame, i)
         if got.any():
             problems.append(f"{name} still shown at its t={frame.t:.3f} pose: {got}")
     return problems
-
-
-def _wait_for(check, timeout: float = 30.0):
-    deadline = time.monotonic() + timeout
-    while True:
-        problems = check()
-        if not problems or time.monotonic() > deadline:
-            return problems
-        time.sleep(0.3)
 
 
 def test_timeline_slider_shows_the_recorded_poses(browser, recording, tmp_path):
@@ -137,7 +117,7 @@ def test_timeline_slider_shows_the_recorded_poses(browser, recording, tmp_path):
                 time.sleep(0.05)
             assert viewer.t == pytest.approx(t), "the server never heard the slider"
             frame = viewer.frames.frame(t)
-            problems = _wait_for(shot_and(_check_poses, frame))
+            problems = wait_for(shot_and(_check_poses, frame))
             assert not problems, f"{problems}; see {shots[-1]}"
             page.get_by_text(f"t = {t:.3f} s").wait_for(timeout=10_000)
             if previous is not None:

@@ -10,11 +10,8 @@ second tab comes and goes without the run noticing, and Stop ends the run.
 
 from __future__ import annotations
 
-import os
 import re
-import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -22,7 +19,15 @@ import numpy as np
 import pytest
 
 from fleet.recording import load
-from web._browser import Browser, TopCamera, chromium_missing, hue_distance, hue_of
+from web._browser import (
+    Browser,
+    TopCamera,
+    body_points,
+    chromium_missing,
+    hue_matches,
+    hue_of,
+    live_run,
+)
 from web.scene import BODY_TOP, robot_colors
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,49 +75,35 @@ def test_live_run_in_the_browser_pause_resume_stop(tmp_path, mode):
     sc = tmp_path / "live.yaml"
     sc.write_text(SCENARIO)
     out = tmp_path / "run"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "fleet.cli", "run", str(sc), "--port", "0", "--out", str(out),
-         "--mode", mode, "-q"], cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True, start_new_session=True)
-    browser = None
-    try:
-        line = _wait(proc.stdout.readline, 90, "the live view's address")
-        assert line.startswith("live view: http://127.0.0.1:"), line
-        url = line.split()[2]
-        browser = Browser(width=960, height=640)
-        page = browser.open(url + CAMERA.query(), timeout=90)
-        t1 = _wait(lambda: _sim_time(page), 90, "the simulation time in the page")
-        t2 = _wait(lambda: (t := _sim_time(page)) is not None and t > t1 + 0.2 and t, 90,
-                   "the simulation time to advance")
-        assert t2 > t1
+    args = [str(sc), "--port", "0", "--out", str(out), "--mode", mode, "-q"]
+    with live_run(args, ROOT, stderr=subprocess.PIPE) as (proc, url):
+        assert url.startswith("http://127.0.0.1:"), url
+        with Browser(width=960, height=640) as browser:
+            page = browser.open(url + CAMERA.query(), timeout=90)
+            t1 = _wait(lambda: _sim_time(page), 90, "the simulation time in the page")
+            t2 = _wait(lambda: (t := _sim_time(page)) is not None and t > t1 + 0.2 and t, 90,
+                       "the simulation time to advance")
+            assert t2 > t1
 
-        # a second tab comes and goes; the run does not notice
-        other = browser.context.new_page()
-        other.goto(url)
-        other.get_by_text("sim time").first.wait_for(timeout=60_000)
-        other.close()
+            # a second tab comes and goes; the run does not notice
+            other = browser.context.new_page()
+            other.goto(url)
+            other.get_by_text("sim time").first.wait_for(timeout=60_000)
+            other.close()
 
-        page.get_by_role("button", name="Pause").click()
-        page.get_by_text("paused").first.wait_for(timeout=30_000)
-        held = _sim_time(page)
-        time.sleep(2.0)
-        assert _sim_time(page) == held, "the simulation time moved while paused"
-        img = browser.canvas(tmp_path / "live-paused.png")
+            page.get_by_role("button", name="Pause").click()
+            page.get_by_text("paused").first.wait_for(timeout=30_000)
+            held = _sim_time(page)
+            time.sleep(2.0)
+            assert _sim_time(page) == held, "the simulation time moved while paused"
+            img = browser.canvas(tmp_path / "live-paused.png")
 
-        page.get_by_role("button", name="Resume").click()
-        _wait(lambda: (t := _sim_time(page)) is not None and t > held + 0.2, 60,
-              "the simulation time to go on after resume")
-        browser.canvas(tmp_path / "live-running.png")
-        page.get_by_role("button", name="Stop").click()
-        proc.wait(timeout=120)
-        browser.close()
-        browser = None
-    finally:
-        if browser is not None:
-            browser.close()
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+            page.get_by_role("button", name="Resume").click()
+            _wait(lambda: (t := _sim_time(page)) is not None and t > held + 0.2, 60,
+                  "the simulation time to go on after resume")
+            browser.canvas(tmp_path / "live-running.png")
+            page.get_by_role("button", name="Stop").click()
+            proc.wait(timeout=120)
     stderr = proc.stderr.read()
     rec = load(out)
     kinds = [e["kind"] for e in rec.events]
@@ -129,13 +120,6 @@ def test_live_run_in_the_browser_pause_resume_stop(tmp_path, mode):
     for i, name in enumerate(rec.robot_names):
         tr = rec.robots[name]
         k = int(np.searchsorted(tr.t, held, side="right") - 1)
-        c, phi = tr.q[k, :2], tr.q[k, 2]
-        hd = np.array([np.cos(phi), np.sin(phi)])
-        n = np.array([-hd[1], hd[0]])
-        pts = np.array([c - 0.19 * hd + 0.07 * n, c - 0.19 * hd - 0.07 * n])
-        for col, row in np.round(CAMERA.project(pts, BODY_TOP, w, h)).astype(int):
-            patch = img[row - 2: row + 3, col - 2: col + 3].reshape(-1, 3)
-            hh, ss = hue_of(patch)
-            ok = ((hue_distance(hh, hues[i]) < 25) & (ss > 0.3)).mean()
-            assert ok > 0.5, f"{name} not drawn at ({col}, {row}); see {tmp_path}"
-    assert not (browser and browser.errors)
+        px = CAMERA.project(body_points(tr.q[k])[:2], BODY_TOP, w, h)
+        drawn = hue_matches(img, px, hues[i])
+        assert drawn.all(), f"{name} not drawn at {px.round()[~drawn]}; see {tmp_path}"

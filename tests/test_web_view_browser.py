@@ -21,7 +21,15 @@ import pytest
 from fleet.recording import load
 from fleet.scenario import load as load_scenario
 from fleet.sim.runner import run
-from web._browser import Browser, TopCamera, chromium_missing, hue_distance, hue_of
+from web._browser import (
+    Browser,
+    TopCamera,
+    body_points,
+    chromium_missing,
+    hue_matches,
+    hue_of,
+    wait_for,
+)
 from web.compare import CompareViewer
 from web.frame import Frame
 from web.framing import parse_camera
@@ -54,34 +62,6 @@ def runs(tmp_path_factory):
         run(load_scenario(STRATEGIES / f"{s}.yaml", GRASP_ERROR), base / s, progress=False)
         out[s] = base / s
     return out
-
-
-def _matches(img, px, hue, tol=25.0, sat=0.3) -> np.ndarray:
-    out = []
-    h, w = img.shape[:2]
-    for col, row in np.round(px).astype(int):
-        if not (2 <= col < w - 2 and 2 <= row < h - 2):
-            out.append(False)
-            continue
-        hh, ss = hue_of(img[row - 2: row + 3, col - 2: col + 3].reshape(-1, 3))
-        out.append(((hue_distance(hh, hue) < tol) & (ss > sat)).mean() > 0.5)
-    return np.array(out)
-
-
-def _body_points(q) -> np.ndarray:
-    c, phi = q[:2], q[2]
-    h = np.array([np.cos(phi), np.sin(phi)])
-    n = np.array([-h[1], h[0]])
-    return np.array([c - 0.19 * h + 0.07 * n, c - 0.19 * h - 0.07 * n])
-
-
-def _wait(check, timeout=30.0):
-    deadline = time.monotonic() + timeout
-    while True:
-        problems = check()
-        if not problems or time.monotonic() > deadline:
-            return problems
-        time.sleep(0.3)
 
 
 class _Magnitudes(Viewer):
@@ -127,7 +107,7 @@ def test_tick_labels_from_micro_to_kilo_are_distinct_and_carry_units(browser):
             got = _chart_labels(page)
             return [t for t in want if len(got.get(t, [])) < 3]
 
-        assert not _wait(check), _chart_labels(page)
+        assert not wait_for(check), _chart_labels(page)
         for title, labels in _chart_labels(page).items():
             unit = title[-2]
             assert len(set(labels)) == len(labels), (title, labels)
@@ -159,14 +139,14 @@ def test_the_start_camera_shows_every_robot_and_the_payload(browser, tmp_path):
             cam = viewer.camera_preset("frame robots", w / h)
             problems = []
             for i, name in enumerate(viewer.names):
-                px = cam.project(np.column_stack([_body_points(first.q[i]),
+                px = cam.project(np.column_stack([body_points(first.q[i])[:2],
                                                   np.full(2, BODY_TOP)]), w, h)
-                if not _matches(img, px, hues[i]).all():
+                if not hue_matches(img, px, hues[i]).all():
                     problems.append(f"{name} at {px.round()}")
             # the payload: its centre, clear of the arms (the slab's top at arm height)
             c = np.asarray(first.payload.pose[:2])[None]
             px = cam.project(np.column_stack([c, [ARM_Z + LINK_H + 0.01]]), w, h)
-            if not _matches(img, px, pay_hue, tol=20, sat=0.2).all():
+            if not hue_matches(img, px, pay_hue, tol=20, sat=0.2).all():
                 problems.append(f"payload at {px.round()}")
             # everything inside the frame, with a margin
             pts = viewer.floor_points(first)
@@ -175,7 +155,7 @@ def test_the_start_camera_shows_every_robot_and_the_payload(browser, tmp_path):
                 problems.append("a robot point outside the frame")
             return problems
 
-        problems = _wait(check)
+        problems = wait_for(check)
         assert not problems, f"{problems}; see {shot}"
     finally:
         viewer.stop()
@@ -210,12 +190,12 @@ def test_two_runs_side_by_side_each_show_their_robots_and_one_slider_moves_both(
                 for k, (scene, fr) in enumerate(zip(viewer.group.scenes, runs_fr)):
                     hues = hue_of(scene.colors)[0]
                     for i in range(len(fr.q)):
-                        xy = _body_points(fr.q[i]) + viewer.group.offsets[k]
-                        if not _matches(img, cam.project(xy, BODY_TOP, w, h), hues[i]).all():
+                        xy = body_points(fr.q[i])[:2] + viewer.group.offsets[k]
+                        if not hue_matches(img, cam.project(xy, BODY_TOP, w, h), hues[i]).all():
                             problems.append(f"run {k} robot {i} at t={fr.t:.2f}")
                 return problems
 
-            problems = _wait(check)
+            problems = wait_for(check)
             assert not problems, problems
             if previous is not None:  # both runs moved on
                 for a, b in zip(previous, runs_fr):

@@ -5,17 +5,22 @@ that Playwright downloads. Each :class:`Browser` has a fresh profile folder, and
 checks that no process of that profile is left (and kills any straggler, by pid).
 
 Also the camera arithmetic of a straight-down view, so that a test knows which pixel shows a
-given floor point.
+given floor point, the colour checks of the pixels there, and ``fleet run`` with its live view
+in a process of its own (:func:`live_run`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import shutil
 import signal
+import subprocess
+import sys
 import tempfile
 import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,7 +28,8 @@ from urllib.parse import urlencode
 
 import numpy as np
 
-__all__ = ["CHROMIUM", "Browser", "TopCamera", "chromium_missing", "hue_distance", "hue_of"]
+__all__ = ["CHROMIUM", "Browser", "TopCamera", "body_points", "chromium_missing", "hue_distance",
+           "hue_matches", "hue_of", "live_run", "wait_for"]
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = [
@@ -104,6 +110,64 @@ def hue_of(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def hue_distance(a: np.ndarray, b: float) -> np.ndarray:
     d = np.abs(np.asarray(a, float) - b) % 360.0
     return np.minimum(d, 360.0 - d)
+
+
+def hue_matches(img: np.ndarray, px: np.ndarray, hue: float, tol: float = 25.0,
+                sat: float = 0.3) -> np.ndarray:
+    """For each pixel position (column, row) of ``px`` in ``img`` (H, W, 3), whether most of
+    its 5x5 patch has hue ``hue`` (degrees, within ``tol``) and a saturation over ``sat``;
+    False for a position too near the edge for its patch."""
+    out = []
+    h, w = img.shape[:2]
+    for col, row in np.round(px).astype(int):
+        if not (2 <= col < w - 2 and 2 <= row < h - 2):
+            out.append(False)
+            continue
+        hh, ss = hue_of(img[row - 2: row + 3, col - 2: col + 3].reshape(-1, 3))
+        out.append(((hue_distance(hh, hue) < tol) & (ss > sat)).mean() > 0.5)
+    return np.array(out)
+
+
+def body_points(q: np.ndarray) -> np.ndarray:
+    """Three floor points (3, 2; m) on the top of the body of a robot at joint state ``q``
+    (base pose first), clear of the arm and the heading mark: two behind the axle on either
+    side, and one to the left."""
+    c, phi = np.asarray(q[:2], float), q[2]
+    h = np.array([np.cos(phi), np.sin(phi)])
+    n = np.array([-h[1], h[0]])
+    return np.array([c - 0.19 * h + 0.07 * n, c - 0.19 * h - 0.07 * n, c - 0.15 * h + 0.1 * n])
+
+
+def wait_for(check: Callable[[], list[str]], timeout: float = 30.0) -> list[str]:
+    """Call ``check`` (what does not match yet, empty if all does) until it finds nothing or
+    ``timeout`` s have passed; what it found last."""
+    deadline = time.monotonic() + timeout
+    while True:
+        problems = check()
+        if not problems or time.monotonic() > deadline:
+            return problems
+        time.sleep(0.3)
+
+
+@contextlib.contextmanager
+def live_run(args: Sequence[str], cwd: str | os.PathLike[str], stderr: int | None = None
+             ) -> Iterator[tuple[subprocess.Popen[str], str]]:
+    """``python -m fleet.cli run ARGS`` (with ``--port 0`` among ARGS) in a process group of
+    its own, and the address of its live view (the first line it prints); on leaving, its
+    group is killed (by the run's pid) if the run is still going."""
+    proc = subprocess.Popen([sys.executable, "-m", "fleet.cli", "run", *args], cwd=cwd,
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=stderr,
+                            text=True, start_new_session=True)
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        if not line.startswith("live view: "):
+            raise RuntimeError(f"fleet run printed {line!r}, not its live view's address")
+        yield proc, line.split()[2]
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
 
 
 class Browser:

@@ -10,10 +10,7 @@ of the robots at the time shown, in headless chromium (software WebGL).
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -33,11 +30,24 @@ def _framing(viewer, t: float) -> str:
     return viewer.camera_preset("frame robots", (1400 - 320) / 820).query()
 
 
+def _shoot(viewer, address: str, path: Path) -> None:
+    """A screenshot of the page at ``address`` (served by ``viewer``) to ``path``, once it
+    has drawn; the viewer stopped."""
+    from web._browser import Browser
+
+    try:
+        with Browser(1400, 820) as browser:
+            browser.open(address)
+            time.sleep(3)
+            browser.page.screenshot(path=str(path))
+    finally:
+        viewer.stop()
+
+
 def replay_shot(path: Path, tmp: Path) -> str:
     from fleet.recording import load
     from fleet.scenario import load as load_scenario
     from fleet.sim.runner import run
-    from web._browser import Browser
     from web.replay import ReplayViewer
     from web.server import start_server, url
 
@@ -46,15 +56,7 @@ def replay_shot(path: Path, tmp: Path) -> str:
     server = start_server(0)
     viewer = ReplayViewer(server, load(out)).start()
     live_camera = _framing(viewer, LIVE_AT)
-    camera = _framing(viewer, 12.0)
-    browser = Browser(1400, 820)
-    try:
-        browser.open(url(server) + camera)
-        time.sleep(3)
-        browser.page.screenshot(path=str(path))
-    finally:
-        browser.close()
-        viewer.stop()
+    _shoot(viewer, url(server) + _framing(viewer, 12.0), path)
     return live_camera
 
 
@@ -62,7 +64,6 @@ def compare_shot(path: Path, tmp: Path) -> None:
     from fleet.recording import load
     from fleet.scenario import load as load_scenario
     from fleet.sim.runner import run
-    from web._browser import Browser
     from web.compare import CompareViewer
     from web.server import start_server, url
 
@@ -72,30 +73,14 @@ def compare_shot(path: Path, tmp: Path) -> None:
         recs.append(load(tmp / s))
     server = start_server(0)
     viewer = CompareViewer(server, recs, ["equal_share", "motion"]).start()
-    camera = _framing(viewer, 5.0)
-    browser = Browser(1400, 820)
-    try:
-        browser.open(url(server) + camera)
-        time.sleep(3)
-        browser.page.screenshot(path=str(path))
-    finally:
-        browser.close()
-        viewer.stop()
+    _shoot(viewer, url(server) + _framing(viewer, 5.0), path)
 
 
 def live_shot(path: Path, tmp: Path, camera: str) -> None:
-    from web._browser import Browser
+    from web._browser import Browser, live_run
 
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "fleet.cli", "run", str(SCENARIO), "--mode", "lockstep",
-         "--port", "0", "--out", str(tmp / "live"), "-q"], cwd=ROOT, stdin=subprocess.DEVNULL,
-        stdout=subprocess.PIPE, text=True, start_new_session=True)
-    browser = None
-    try:
-        assert proc.stdout is not None
-        line = proc.stdout.readline()
-        url = line.split()[2]
-        browser = Browser(1400, 820)
+    args = [str(SCENARIO), "--mode", "lockstep", "--port", "0", "--out", str(tmp / "live"), "-q"]
+    with live_run(args, ROOT) as (proc, url), Browser(1400, 820) as browser:
         page = browser.open(url + camera, timeout=120)
         sim = re.compile(r"sim time ([0-9.]+) s")
         deadline = time.monotonic() + 300
@@ -108,12 +93,6 @@ def live_shot(path: Path, tmp: Path, camera: str) -> None:
         page.screenshot(path=str(path))
         page.get_by_role("button", name="Stop").click()
         proc.wait(timeout=60)
-    finally:
-        if browser is not None:
-            browser.close()
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
 
 
 def main() -> int:
