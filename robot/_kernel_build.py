@@ -16,7 +16,9 @@ that :mod:`robot.kernel` can refuse a build that is older than its sources.
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 CSRC = Path(__file__).resolve().with_name("csrc")
 SOURCES = ("fk_kernel.cdef", "fk_kernel.c", "fk_terms.h", "fk_payload.cdef", "fk_payload.c")
@@ -24,30 +26,42 @@ CFLAGS = ["-O2", "-ffp-contract=off", "-fno-fast-math", "-fno-builtin-sin", "-fn
           "-fno-builtin-sincos", "-fno-builtin-pow", "-std=gnu11"]
 
 
-def source_hash(csrc: Path = CSRC) -> str:
-    """SHA-256 of the kernel's C sources, in a fixed order."""
+def source_hash(csrc: Path = CSRC, sources: Sequence[str] = SOURCES) -> str:
+    """SHA-256 of the C sources ``sources`` in ``csrc``, in that order (the kernel's by
+    default)."""
     h = hashlib.sha256()
-    for name in SOURCES:
+    for name in sources:
         h.update((csrc / name).read_bytes())
     return h.hexdigest()
 
 
-def make_ffi():
-    """The cffi builder of ``robot._kernel_c`` (cffi is needed only here, at build time)."""
+def cffi_builder(module: str, csrc: Path, cdefs: Sequence[str], includes: Sequence[str],
+                 hash_function: str, sources: Sequence[str], cflags: Sequence[str]) -> Any:
+    """The cffi builder of extension ``module``: the declarations of files ``cdefs`` and the
+    code of files ``includes`` (all in ``csrc``), compiled with ``cflags``, and a C function
+    ``hash_function`` returning the :func:`source_hash` of ``sources`` at build time, so that
+    the module using the extension can refuse one older than its sources. Shared with
+    ``fleet/recording/_columns_build.py``, which loads this file by its path."""
     from cffi import FFI
 
     ffi = FFI()
-    ffi.cdef((CSRC / "fk_kernel.cdef").read_text() + (CSRC / "fk_payload.cdef").read_text()
-             + "\nconst char *fk_source_hash(void);\n")
+    ffi.cdef("".join((csrc / name).read_text() for name in cdefs)
+             + f"\nconst char *{hash_function}(void);\n")
     ffi.set_source(
-        "robot._kernel_c",
-        '#include "fk_kernel.c"\n#include "fk_payload.c"\n'
-        f'const char *fk_source_hash(void) {{ return "{source_hash()}"; }}\n',
-        include_dirs=[str(CSRC)],
-        extra_compile_args=CFLAGS,
+        module,
+        "".join(f'#include "{name}"\n' for name in includes)
+        + f'const char *{hash_function}(void) {{ return "{source_hash(csrc, sources)}"; }}\n',
+        include_dirs=[str(csrc)],
+        extra_compile_args=list(cflags),
         libraries=["m"],
     )
     return ffi
+
+
+def make_ffi() -> Any:
+    """The cffi builder of ``robot._kernel_c`` (cffi is needed only here, at build time)."""
+    return cffi_builder("robot._kernel_c", CSRC, ("fk_kernel.cdef", "fk_payload.cdef"),
+                        ("fk_kernel.c", "fk_payload.c"), "fk_source_hash", SOURCES, CFLAGS)
 
 
 ffibuilder = make_ffi  # what setup.py's cffi_modules names (a callable returning the builder)

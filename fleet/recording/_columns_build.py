@@ -9,37 +9,39 @@ would round the prediction differently from numpy's separate products and sums.
 
 from __future__ import annotations
 
-import hashlib
+import importlib.util
 from pathlib import Path
+from typing import Any
 
 CSRC = Path(__file__).resolve().with_name("csrc")
 SOURCES = ("columns.cdef", "columns.c")
 CFLAGS = ["-O2", "-ffp-contract=off", "-fno-fast-math", "-std=gnu11"]
 
 
+def _load_kernel_build() -> Any:
+    """``robot/_kernel_build.py``, whose source hash and cffi set-up this build shares, loaded
+    by its path: the package build runs this file by its path too (``setup.py``'s
+    ``cffi_modules``), before the project can be imported."""
+    path = Path(__file__).resolve().parents[2] / "robot" / "_kernel_build.py"
+    spec = importlib.util.spec_from_file_location("_fleet_kernel_build", path)
+    assert spec is not None and spec.loader is not None, path
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_KERNEL_BUILD = _load_kernel_build()
+
+
 def source_hash(csrc: Path = CSRC) -> str:
     """SHA-256 of the codec's C sources, in a fixed order."""
-    h = hashlib.sha256()
-    for name in SOURCES:
-        h.update((csrc / name).read_bytes())
-    return h.hexdigest()
+    return str(_KERNEL_BUILD.source_hash(csrc, SOURCES))
 
 
-def make_ffi():
+def make_ffi() -> Any:
     """The cffi builder of ``fleet.recording._columns_c``."""
-    from cffi import FFI
-
-    ffi = FFI()
-    ffi.cdef((CSRC / "columns.cdef").read_text() + "\nconst char *fc_source_hash(void);\n")
-    ffi.set_source(
-        "fleet.recording._columns_c",
-        '#include "columns.c"\n'
-        f'const char *fc_source_hash(void) {{ return "{source_hash()}"; }}\n',
-        include_dirs=[str(CSRC)],
-        extra_compile_args=CFLAGS,
-        libraries=["m"],
-    )
-    return ffi
+    return _KERNEL_BUILD.cffi_builder("fleet.recording._columns_c", CSRC, ("columns.cdef",),
+                                      ("columns.c",), "fc_source_hash", SOURCES, CFLAGS)
 
 
 ffibuilder = make_ffi
