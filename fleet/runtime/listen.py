@@ -9,13 +9,15 @@ listener draws what it can rather than stop the run's picture for one bad sample
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from fleet.runtime.messages import Event, MessageError, Telemetry
 
 __all__ = ["RUN_OVER", "robot_rows", "subscribe"]
+
+_M = TypeVar("_M", Telemetry, Event)
 
 RUN_OVER = ("finished", "interrupted", "stopped")  # the event kinds that end a run
 
@@ -25,23 +27,21 @@ def subscribe(bus: Any, keys: Any, on_telemetry: Callable[[Telemetry], None],
     """Subscribe to run ``keys``' telemetry and events on ``bus``: ``on_telemetry`` and
     ``on_event`` get each decoded message (on a bus thread); the subscriptions (undeclare
     them to stop)."""
+    return [bus.subscribe_callback(keys.telemetry, _decoded(Telemetry, on_telemetry)),
+            bus.subscribe_callback(keys.events, _decoded(Event, on_event))]
 
-    def telemetry(key: str, payload: bytes) -> None:
+
+def _decoded(cls: type[_M], fn: Callable[[_M], None]) -> Callable[[str, bytes], None]:
+    """A bus callback handing ``fn`` each payload decoded as a ``cls``, dropping the others."""
+
+    def on(key: str, payload: bytes) -> None:
         try:
-            msg = Telemetry.decode(payload)
+            msg = cls.decode(payload)
         except MessageError:
             return
-        on_telemetry(msg)
+        fn(msg)
 
-    def event(key: str, payload: bytes) -> None:
-        try:
-            ev = Event.decode(payload)
-        except MessageError:
-            return
-        on_event(ev)
-
-    return [bus.subscribe_callback(keys.telemetry, telemetry),
-            bus.subscribe_callback(keys.events, event)]
+    return on
 
 
 def robot_rows(msg: Telemetry, index: Mapping[str, int]
