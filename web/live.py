@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import threading
 import time
@@ -27,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from fleet.runtime.listen import RUN_OVER, robot_rows, subscribe
+from fleet.runtime.listen import RUN_OVER, robot_rows, start_listening, subscribe
 from fleet.sim.plans import Plan
 from fleet.sim.plans import on_body as _on_body
 from robot.body import BodyParams, poses
@@ -353,9 +352,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     into the replay of ``--replay-dir``."""
     import signal
 
-    from fleet.runtime import proc
     from fleet.runtime.bus import Endpoints, ZenohBus
-    from fleet.scenario import load, loads
 
     p = argparse.ArgumentParser(prog="python -m web.live", description=main.__doc__)
     p.add_argument("scenario", help="the run's resolved scenario file, or - for stdin")
@@ -365,17 +362,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--port", type=int)
     p.add_argument("--replay-dir", help="the run's folder, replayed on SIGUSR1")
     args = p.parse_args(argv)
-    proc.adopt_parent()
-    # Below the world and the controllers: on a busy machine the view skips frames rather
-    # than take CPU time from the run (it still draws every frame on an idle one).
-    try:
-        os.nice(10)
-    except OSError:
-        pass
-    if args.scenario == "-":
-        scenario = loads(sys.stdin.read(), source="<stdin>")
-    else:
-        scenario = load(args.scenario)
+    scenario = start_listening(args.scenario)
     stop = threading.Event()
     to_replay = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

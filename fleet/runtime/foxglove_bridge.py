@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import signal
 import sys
 import threading
@@ -22,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from fleet.runtime.listen import RUN_OVER, robot_rows, subscribe
+from fleet.runtime.listen import RUN_OVER, robot_rows, start_listening, subscribe
 from fleet.runtime.view_process import ListenerProcess, start_beside
 
 __all__ = ["Bridge", "BridgeProcess", "main", "sample_from_telemetry"]
@@ -143,9 +142,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     [--port P] [--host H]``: the bridge process of a run (SCENARIO ``-``: the resolved scenario
     as YAML on standard input). Prints ``foxglove bridge at ws://HOST:PORT``, then serves until
     SIGTERM or Ctrl-C."""
-    from fleet.runtime import proc
     from fleet.runtime.bus import Endpoints, ZenohBus
-    from fleet.scenario import load, loads
 
     p = argparse.ArgumentParser(prog="python -m fleet.runtime.foxglove_bridge",
                                 description=main.__doc__)
@@ -157,15 +154,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--host", default="127.0.0.1",
                    help="address to serve on (default 127.0.0.1: this machine only)")
     args = p.parse_args(argv)
-    proc.adopt_parent()
-    try:
-        os.nice(10)  # below the world and the controllers, like the viewer
-    except OSError:
-        pass
-    if args.scenario == "-":
-        scenario = loads(sys.stdin.read(), source="<stdin>")
-    else:
-        scenario = load(args.scenario)
+    scenario = start_listening(args.scenario)
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     bus = ZenohBus(Endpoints(mode=args.mode, connect=tuple(args.connect)))

@@ -8,6 +8,7 @@ listener draws what it can rather than stop the run's picture for one bad sample
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
@@ -15,11 +16,31 @@ import numpy as np
 
 from fleet.runtime.messages import Event, MessageError, Telemetry
 
-__all__ = ["RUN_OVER", "robot_rows", "subscribe"]
+__all__ = ["RUN_OVER", "robot_rows", "start_listening", "subscribe"]
 
 _M = TypeVar("_M", Telemetry, Event)
 
 RUN_OVER = ("finished", "interrupted", "stopped")  # the event kinds that end a run
+
+
+def start_listening(scenario: str) -> Any:
+    """In a listener process started beside a run: die with the process that started it,
+    run below the world and the controllers (on a busy machine a listener skips samples
+    rather than take CPU time from the run), and read the run's scenario from file
+    ``scenario`` (``-``: the resolved scenario as YAML on standard input)."""
+    import sys
+
+    from fleet.runtime import proc
+    from fleet.scenario import load, loads
+
+    proc.adopt_parent()
+    try:
+        os.nice(10)
+    except OSError:
+        pass
+    if scenario == "-":
+        return loads(sys.stdin.read(), source="<stdin>")
+    return load(scenario)
 
 
 def subscribe(bus: Any, keys: Any, on_telemetry: Callable[[Telemetry], None],
