@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import cache
 from pathlib import Path
 
@@ -345,6 +345,8 @@ class PlantArrays:
         self.tau, self.F = np.zeros((n, 4)), np.zeros((n, 2))
         self._qo, self._zo = np.zeros((n, 7)), np.zeros((n, 4))
         self._call = None
+        # the end-effector states' C call and its output's reader (robots all compiled)
+        self._ee: tuple[Callable[[], int], Callable[[], list]] | None = None
         if b._c:
             ffi, lib = b._ffi, b._lib
             whole = len(b._c) == n
@@ -364,6 +366,39 @@ class PlantArrays:
                 return step(m, plants_c, t0, dt, substeps, *ptrs, flags)
 
             self._call = call
+            if whole:  # the end-effector states from the state arrays themselves
+                out = self._ee_out = np.zeros((n, 6))
+                out_ptr = ffi.from_buffer("double[]", out)
+                ee_flags = self._ee_flags = ffi.new("int[]", m)
+                ee, q_ptr, z_ptr = lib.fk_ee_batch, ptrs[0], ptrs[1]
+
+                def ee_call() -> int:
+                    return ee(m, plants_c, q_ptr, z_ptr, out_ptr, ee_flags)
+
+                self._ee = (ee_call, out.tolist)
+
+    def ee_rows(self) -> list[list[float]]:
+        """Every robot's end-effector position and velocity and its axle midpoint at the state
+        :attr:`q`, :attr:`z`: rows ``[x, y, vx, vy, axle_x, axle_y]`` (m, m/s, world frame),
+        robot for robot the bits of :meth:`Plant.ee_state` and :meth:`Plant.axle_midpoint`
+        (one C call for the robots with a kernel, the Python for the others and for the calls
+        the C reports)."""
+        b = self.batch
+        python = b._py
+        rows: list[list[float]]
+        if self._ee is not None:
+            ee_call, values = self._ee
+            if ee_call():
+                python = python + [i for j, i in enumerate(b._c) if self._ee_flags[j]]
+            rows = values()
+        else:
+            rows = [[0.0] * 6 for _ in b.plants]
+        for i in python:
+            plant, qi, zi = b.plants[i], self.q[i].tolist(), self.z[i].tolist()
+            (x, y), (vx, vy) = plant.ee_state(qi, zi)
+            ax, ay = plant.axle_midpoint(qi)
+            rows[i] = [x, y, vx, vy, ax, ay]
+        return rows
 
     def step(self, t0: float, dt: float, substeps: int = 1) -> None:
         """``substeps`` RK4 steps of ``dt`` (s) from ``t0`` (s) of every robot, from and into

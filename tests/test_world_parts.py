@@ -66,6 +66,31 @@ def test_the_bank_steps_every_robot_as_its_plant_alone_bit_for_bit():
     assert bank.zd == [p.kick(q, z, f, 0.5 * H) for p, (q, z), f in zip(plants, alone, F)]
 
 
+def test_a_batched_bank_reads_every_end_effector_and_axle_as_its_plant_does():
+    """The batched bank's end-effector states and axle midpoints (one kernel call for all,
+    kept until the state changes) against each plant's own, bit for bit, at every step and
+    kick, and where a state is not finite (the C reports, the plant's Python answers)."""
+    rng = np.random.default_rng(8)
+    plants, q0 = three_plants(rng)
+    zd0 = [[float(x) for x in rng.uniform(-0.5, 0.5, 4)] for _ in plants]
+    bank = RobotBank(plants, q0, zd0, batch=True)
+
+    def alone() -> tuple:
+        states = [p.ee_state(q, z) for p, q, z in zip(plants, bank.q, bank.zd)]
+        return ([e for e, _ in states], [v for _, v in states],
+                [p.axle_midpoint(q) for p, q in zip(plants, bank.q)])
+
+    for k in range(50):
+        bank.step(k * H, random_taus(rng, len(plants)), H)
+        assert (*bank.ee_states(), bank.axle_midpoints()) == alone()
+        bank.kick(bank.kick_rates([(1.0, -2.0)] * len(plants)), 0.5 * H)
+        assert (*bank.ee_states(), bank.axle_midpoints()) == alone()
+    q = bank.q
+    q[1] = q[1][:6] + [math.nan]  # the second arm link's angle
+    bank._set(q, None)
+    assert repr((*bank.ee_states(), bank.axle_midpoints())) == repr(alone())
+
+
 def test_a_restored_bank_steps_on_to_the_same_bits_and_a_snapshot_copies_a_bank():
     rng = np.random.default_rng(5)
     plants, q0 = three_plants(rng)

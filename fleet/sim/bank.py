@@ -85,6 +85,7 @@ class RobotBank:
         self.batched = bool(batch and self.plants)
         self._q: list[list[float]] | None = q
         self._zd: list[list[float]] | None = zd
+        self._ee: list[list[float]] | None = None  # a batched bank's ee_rows of this state
         self.arrays: PlantArrays | None = None
         if self.batched:
             self.arrays = PlantArrays(self.plants)
@@ -141,6 +142,7 @@ class RobotBank:
         if zd is not None:
             a.z[:] = zd
             self._zd = None
+        self._ee = None
 
     # ---------------------------------------------------------------- stepping
     def step(self, t0: float, taus: Sequence[Tau], h: float) -> None:
@@ -157,7 +159,7 @@ class RobotBank:
             if taus is not a.tau:
                 a.tau[:] = taus
             a.step(t0, h, steps)
-            self._q = self._zd = None
+            self._q = self._zd = self._ee = None
             return
         q, zd = list(self.q), list(self.zd)
         for k in range(steps):
@@ -174,12 +176,12 @@ class RobotBank:
         if taus is not a.tau:
             a.tau[:] = taus
         a.step(t0, h, steps)
-        self._q = self._zd = None
+        self._q = self._zd = self._ee = None
 
     def changed(self) -> None:
         """Tell a batched bank that its arrays were changed in place (by a fused step of the
         coupling): the lists are made anew when next asked."""
-        self._q = self._zd = None
+        self._q = self._zd = self._ee = None
 
     def kick_rates(self, forces: Sequence[Vec]) -> list[list[float]]:
         """Every robot's ``H^-1 J^T F`` (rate of ``zd``) under the end-effector force
@@ -200,6 +202,9 @@ class RobotBank:
         state itself unchanged)."""
         ees, vels = [], []
         if rates is None:
+            rows = self._ee_rows()
+            if rows is not None:
+                return [(r[0], r[1]) for r in rows], [(r[2], r[3]) for r in rows]
             for ee_state, q, zd in zip(self._ee_state, self.q, self.zd):
                 e, v = ee_state(q, zd)
                 ees.append(e)
@@ -214,7 +219,19 @@ class RobotBank:
 
     def axle_midpoints(self) -> list[Vec]:
         """Every robot's axle midpoint (m, world frame)."""
+        rows = self._ee_rows()
+        if rows is not None:
+            return [(r[4], r[5]) for r in rows]
         return [p.axle_midpoint(q) for p, q in zip(self.plants, self.q)]
+
+    def _ee_rows(self) -> list[list[float]] | None:
+        """A batched bank's end-effector states and axle midpoints of the current state, in one
+        kernel call (:meth:`robot.kernel.PlantArrays.ee_rows`, the same bits as the plants'
+        own calls), kept until the state changes; None robot by robot."""
+        rows = self._ee
+        if rows is None and self.arrays is not None:
+            rows = self._ee = self.arrays.ee_rows()
+        return rows
 
     def env_forces(self, t: float) -> list[EEForces]:
         """Every robot's wall and disturbance forces on its end-effector at time ``t`` (s)

@@ -341,6 +341,25 @@ int fk_ee_state(const fk_plant *p, double q0, double q1, double phi, double t1, 
     return fk_raised() || !fk_finite(out, 4);
 }
 
+int fk_ee_batch(int n, fk_plant **p, const double *q, const double *z, double *out,
+                int *flags)
+{
+    int bad = 0;
+    for (int i = 0; i < n; i++) {
+        const double *qi = q + 7 * i, *zi = z + 4 * i;
+        double *o = out + 6 * i;
+        int f = fk_ee_state(p[i], qi[0], qi[1], qi[2], qi[5], qi[6], zi[0], zi[1], zi[2],
+                            zi[3], o);
+        double d = p[i]->K.d;  /* Plant.axle_midpoint */
+        o[4] = qi[0] - (d * cos(qi[2]));
+        o[5] = qi[1] - (d * sin(qi[2]));
+        f = f || !fk_finite(o + 4, 2);
+        flags[i] = f;
+        bad += f;
+    }
+    return bad;
+}
+
 /* ------------------------------------------------------------------ a coupled step */
 /* fleet/sim/coupling.py's PinCoupling.advance, its pin and payload parts fused; see
  * fk_payload.cdef. Chipmunk (pymunk's build of it) is called through the function pointers
