@@ -7,12 +7,15 @@ from __future__ import annotations
 
 import math
 import tempfile
+from pathlib import Path
 from typing import Any
 
 import pytest
+from mcap.reader import make_reader
 
-from fleet.recording import differences
+from fleet.recording import RECORDING_FILE, differences
 from fleet.recording import load as load_recording
+from fleet.recording.scene import TOPICS as SCENE_TOPICS
 from fleet.scenario import from_dict, load
 from fleet.sim.batch import BatchLink
 from fleet.sim.loop import InProcessLink, WorldLoop
@@ -195,7 +198,8 @@ def test_the_runner_batches_its_own_nodes_only(tmp_path):
 def test_rows_of_every_robot_at_once_record_the_same_bits(tmp_path, monkeypatch):
     """The batched tick's record as one array of every robot's rows (from
     fleet.sim.record.ROWS_FROM robots; here from one) equals the general path's records, with
-    a wall's force and penetration, clipped torques and the scene's ticks (dicts) between."""
+    a wall's force and penetration and clipped torques; the scene's samples (30 Hz), which
+    take each robot's fields from its row, are the general path's byte for byte."""
     from fleet.recording import Recorder
     from fleet.sim import record
 
@@ -211,7 +215,38 @@ def test_rows_of_every_robot_at_once_record_the_same_bits(tmp_path, monkeypatch)
     sc = fleet("brake", duration=0.8)
     outcome, rec, _, _ = _run(sc, tmp_path / "rows", True, {})
     assert outcome == "finished"
-    assert 700 < len(taken) < 800  # all but the first tick and the scene's samples (30 Hz)
+    assert len(taken) == 799  # every tick but the first (its dicts fix the layout)
     _, want, _, _ = _run(sc, tmp_path / "general", False, {})
     assert not differences(rec, want)
     assert (rec.robots["r1"].wall_pen > 0).any() and (rec.robots["r2"].cmd_status == 1).any()
+
+    def scene(run: str) -> list[tuple[str, int, bytes]]:
+        with open(tmp_path / run / RECORDING_FILE, "rb") as f:
+            return [(c.topic, m.log_time, m.data) for _, c, m in make_reader(f).iter_messages()
+                    if c.topic in SCENE_TOPICS]
+
+    rows_scene = scene("rows")
+    assert len({t for _, t, _ in rows_scene}) == 24  # 0 s, then k/30 s for k = 1 .. 23
+    assert rows_scene == scene("general")
+
+
+def test_a_transport_recorded_as_rows_has_the_same_scene(tmp_path, monkeypatch):
+    """The scene's samples of a transport (the robots' fields from their rows, the payload's
+    from its track) are those of the general path, byte for byte."""
+    from fleet.sim import record
+
+    monkeypatch.setattr(record, "ROWS_FROM", 1)
+    sc = load(Path(__file__).resolve().parents[1] / "scenarios/transport/triangle_arc.yaml",
+              ["duration=0.5", "metrics.settle_time=0.2"])
+    _, rec, _, _ = _run(sc, tmp_path / "rows", True, {})
+    _, want, _, _ = _run(sc, tmp_path / "general", False, {})
+    assert not differences(rec, want)
+
+    def scene(run: str) -> list[tuple[str, int, bytes]]:
+        with open(tmp_path / run / RECORDING_FILE, "rb") as f:
+            return [(c.topic, m.log_time, m.data) for _, c, m in make_reader(f).iter_messages()
+                    if c.topic in SCENE_TOPICS]
+
+    rows_scene = scene("rows")
+    assert {"/scene/forces", "/plot"} <= {t for t, _, _ in rows_scene}
+    assert rows_scene == scene("general")

@@ -5,6 +5,7 @@ block (:mod:`fleet.recording.columns`) when the chunk closes."""
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
@@ -38,7 +39,11 @@ class ColumnRows:
     _mats_ns: tuple[int, int]
     _rows_width: int
 
+    _layouts: dict[str, list[tuple[str, tuple[int, ...]]]]
+
     if TYPE_CHECKING:
+        def _tap_take(self, t: float, log_ns: int,
+                      streams: Mapping[str, Mapping[str, Any]]) -> None: ...
         def _open_robot(self, name: str, fields: Mapping[str, Any]) -> _RobotChannel: ...
         def _due(self, log_ns: int, name: str, t: float, fields: Mapping[str, Any]) -> None: ...
         def _slow_record(self, name: str, ch: _RobotChannel, t: float, log_ns: int,
@@ -73,9 +78,8 @@ class ColumnRows:
     def takes_rows(self, t: float) -> int:
         """The row width (values, ``t`` included) :meth:`robot_rows` takes for the tick at ``t``
         (s), or 0 when it takes none: not the column layout, not every robot's channel open
-        yet (their first tick goes through :meth:`robot_tick`), ``keep_every`` set, or a tick
-        the tap samples (whose fields it needs)."""
-        if self._rows_width and round(t * 1e9) < self._tap_due and not self._closed:
+        yet (their first tick goes through :meth:`robot_tick`), or ``keep_every`` set."""
+        if self._rows_width and not self._closed:
             return self._rows_width
         return 0
 
@@ -98,6 +102,20 @@ class ColumnRows:
             self._mats_ns = (self._mats_ns[0], log_ns)
         self._mats.append(rows)
         self._pos += rows.nbytes
+        if log_ns >= self._tap_due:  # the tap's tick: every robot's fields, from its row
+            self._tap_take(float(t), log_ns, {name: self._row_fields(name, row)
+                                              for name, row in zip(self.robot_names, rows)})
+
+    def _row_fields(self, name: str, row: np.ndarray) -> dict[str, Any]:
+        """The fields of robot ``name``'s record that ``row`` holds (``t`` first, then each
+        field's values in its channel's layout), as Python floats and lists."""
+        fields: dict[str, Any] = {}
+        at = 1
+        for key, shape in self._layouts[name]:
+            size = math.prod(shape)
+            fields[key] = row[at:at + size].reshape(shape).tolist()
+            at += size
+        return fields
 
     def _settle(self) -> None:
         """Hand the rows kept by :meth:`robot_rows` to their channels."""

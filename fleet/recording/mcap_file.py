@@ -339,22 +339,29 @@ class Recorder(ColumnRows):
         if log_ns >= self._chunk_deadline or self._pos >= self._chunk_size:
             self._roll(log_ns)
         if log_ns >= self._tap_due:
-            if log_ns != self._tap_ns:
-                self._tap_ns = log_ns
-                self._tap_robots, self._tap_tracks = {}, {}
-            if name.startswith(_TRACK):
-                self._tap_tracks[name[len(_TRACK):]] = dict(fields)
-            else:
-                self._tap_robots[name] = dict(fields)
-            if len(self._tap_robots) + len(self._tap_tracks) == len(self._robots):
-                # the next multiple of the period strictly after this tick
-                k = math.floor(log_ns / self._tap_period + 1e-9) + 1
-                self._tap_due = round(k * self._tap_period)
-                robots, tracks = self._tap_robots, self._tap_tracks
-                self._tap_robots, self._tap_tracks = {}, {}
-                assert self._tap is not None
-                self._tap.sample(t, robots, tracks)
+            self._tap_take(t, log_ns, {name: dict(fields)})
         self._deadline = min(self._chunk_deadline, self._tap_due)
+
+    def _tap_take(self, t: float, log_ns: int, streams: Mapping[str, Mapping[str, Any]]
+                  ) -> None:
+        """Some streams' fields of the tap's tick (by channel name); the tap is handed every
+        stream's once the last has come."""
+        if log_ns != self._tap_ns:
+            self._tap_ns = log_ns
+            self._tap_robots, self._tap_tracks = {}, {}
+        for name, fields in streams.items():
+            if name.startswith(_TRACK):
+                self._tap_tracks[name[len(_TRACK):]] = fields
+            else:
+                self._tap_robots[name] = fields
+        if len(self._tap_robots) + len(self._tap_tracks) == len(self._robots):
+            # the next multiple of the period strictly after this tick
+            k = math.floor(log_ns / self._tap_period + 1e-9) + 1
+            self._tap_due = round(k * self._tap_period)
+            robots, tracks = self._tap_robots, self._tap_tracks
+            self._tap_robots, self._tap_tracks = {}, {}
+            assert self._tap is not None
+            self._tap.sample(t, robots, tracks)
 
     def track_tick(self, name: str, t: float, fields: Mapping[str, Any]) -> None:
         """Record one tick of the non-robot stream ``name`` (declared in ``tracks``), e.g. the

@@ -107,7 +107,7 @@ class RecordLayout:
 
         Once the recorder has every robot's channel (the first such tick goes as dicts, which
         fix its layout) and where it takes rows (:meth:`fleet.recording.Recorder.takes_rows`:
-        the column layout, not a tick its scene samples), the tick goes as one array of every
+        the column layout), the tick goes as one array of every
         robot's rows instead: the same bits, without a dict and a pack per field and robot.
         ``q_array``, ``zd_array``: the bank's state as arrays (n, 7), (n, 4), when it has them.
         """
