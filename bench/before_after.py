@@ -7,7 +7,8 @@ the old commit and everything else from the new side (to time one module's chang
 side is the working tree, or ``--new REV`` checked out the same way. The same script (the new
 side's copy, put into each tree's ``bench/``) runs in each tree with ``PYTHONPATH`` set to it,
 so each side imports its own code. A checked-out tree gets its compiled robot kernel built
-first where it has one (``robot/_kernel_build.py``; ``--no-build``: the Python path there).
+first where it has one (``robot/_kernel_build.py``, and the column codec,
+``fleet/recording/_columns_build.py``; ``--no-build``: the Python path there).
 
 Each round runs both sides once, the order alternating. Every output line's numbers are
 matched by the line's text around them, round by round, and printed as their medians, the
@@ -43,10 +44,16 @@ def checkout(rev: str, where: Path) -> Path:
     return where
 
 
+BUILDS = ("robot/_kernel_build.py", "fleet/recording/_columns_build.py")  # compiled parts
+
+
 def build_kernel(tree: Path) -> None:
-    if (tree / "robot" / "_kernel_build.py").exists():
-        subprocess.run([sys.executable, "robot/_kernel_build.py"], cwd=tree, check=True,
-                       capture_output=True, start_new_session=True)
+    """Build the compiled parts a checked-out tree has (the robot kernel; the column codec
+    since it exists), so that each side runs as its own checkout would once installed."""
+    for build in BUILDS:
+        if (tree / build).exists():
+            subprocess.run([sys.executable, build], cwd=tree, check=True,
+                           capture_output=True, start_new_session=True)
 
 
 def run_side(tree: Path, script: Path, args: list[str], timeout: float) -> str:

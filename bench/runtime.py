@@ -24,7 +24,7 @@ load average at its rounds.
 
 ``--inprocess`` (with ``--issue``) runs only the in-process rows; ``--baseline REV`` runs them
 for a second checkout too (``git worktree add`` of revision ``REV`` into a temporary folder,
-removed at the end; the compiled kernel copied over when ``robot/csrc`` is the same), each run in
+removed at the end; its robot kernel and column codec built there), each run in
 a fresh process of its checkout, the two checkouts alternating within every round, and prints
 both with their ratio.
 
@@ -174,19 +174,17 @@ def measure_in(root: Path, sc: Scenario) -> dict[str, float]:
 
 
 def checkout(rev: str, into: Path) -> Path:
-    """A worktree of revision ``rev`` at ``into`` (``git worktree add --detach``), with this
-    checkout's compiled kernel when its ``robot/csrc`` is the same."""
-    import filecmp
-    import shutil
+    """A worktree of revision ``rev`` at ``into`` (``git worktree add --detach``), its compiled
+    parts built as its own install would build them (the robot kernel; the column codec where
+    it has one)."""
     import subprocess
 
     subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(into),
                     rev], check=True)
-    ours, theirs = ROOT / "robot" / "csrc", into / "robot" / "csrc"
-    same = theirs.is_dir() and not filecmp.dircmp(ours, theirs).diff_files
-    for so in (ROOT / "robot").glob("_kernel_c*"):
-        if same:
-            shutil.copy2(so, into / "robot" / so.name)
+    for build in ("robot/_kernel_build.py", "fleet/recording/_columns_build.py"):
+        if (into / build).exists():
+            subprocess.run([sys.executable, build], cwd=into, check=True, capture_output=True,
+                           start_new_session=True)
     return into
 
 
