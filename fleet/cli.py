@@ -237,8 +237,7 @@ def cmd_robot(args: argparse.Namespace) -> int:
               "prints it) or zenoh.listen/connect in the scenario", file=sys.stderr)
         return 2
     cfg = RobotConfig(scenario.to_dict(), args.name, args.run_id,
-                      Endpoints(mode=z.mode, listen=(), connect=connect,
-                                lowlatency=z.lowlatency),
+                      Endpoints.of(z, connect=connect),
                       join_timeout=args.join_timeout, verbose=not args.quiet)
     from fleet.runtime import proc
 

@@ -106,7 +106,8 @@ def test_defaults_are_filled_in():
                          "hosts": 1}
     assert d["faults"] == {"policy": "zero_torque", "on_fault": "continue", "brake_gain": 2.0,
                            "inject": []}
-    assert d["zenoh"] == {"mode": "peer", "listen": [], "connect": [], "lowlatency": True}
+    assert d["zenoh"] == {"mode": "peer", "listen": [], "connect": [], "lowlatency": True,
+                          "tls": None}
     assert d["telemetry"] == {"rate": 30.0}
     assert d["metrics"] == {"settle_time": 2.0}
     r = d["robots"][0]

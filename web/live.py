@@ -371,7 +371,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         stop.set()
 
     signal.signal(signal.SIGUSR1, _on_usr1)
-    bus = ZenohBus(Endpoints(mode=args.mode, connect=tuple(args.connect)))
+    bus = ZenohBus(Endpoints.of(scenario.zenoh, connect=args.connect, mode=args.mode))
     viewer: Viewer | None = None
     try:
         viewer = open_live(scenario, bus, args.run_id, port=args.port)

@@ -41,6 +41,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol
 
+from fleet.scenario.tls import TlsFiles
+
 __all__ = [
     "Bus",
     "Endpoints",
@@ -247,18 +249,28 @@ class Endpoints:
     """Where a Zenoh session listens and connects (Zenoh locators such as
     ``tcp/127.0.0.1:7447``), in ``mode`` ``peer`` or ``client``; ``lowlatency`` selects
     Zenoh's low-latency transport (no QoS priorities; both ends negotiate it, a peer without
-    it still connects)."""
+    it still connects); ``tls`` the certificates of ``tls/`` endpoints."""
 
     mode: str = "peer"
     listen: tuple[str, ...] = ()
     connect: tuple[str, ...] = ()
     lowlatency: bool = True
+    tls: TlsFiles | None = None
+
+    @classmethod
+    def of(cls, zenoh: Any, *, listen: Sequence[str] = (), connect: Sequence[str] = (),
+           mode: str | None = None) -> Endpoints:
+        """These endpoints with the rest of a scenario's ``zenoh`` block (its mode unless
+        ``mode`` is given, low latency, TLS): what every process of a run shares."""
+        return cls(mode=mode or zenoh.mode, listen=tuple(listen), connect=tuple(connect),
+                   lowlatency=zenoh.lowlatency, tls=zenoh.tls_files)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Endpoints:
         """The inverse of ``dataclasses.asdict`` (JSON lists back to tuples)."""
+        tls = d.get("tls")
         return cls(mode=d["mode"], listen=tuple(d["listen"]), connect=tuple(d["connect"]),
-                   lowlatency=d["lowlatency"])
+                   lowlatency=d["lowlatency"], tls=None if tls is None else TlsFiles(**tls))
 
     def to_config(self, secret: str = "", users_file: str = "") -> Any:
         """The Zenoh configuration; with ``secret``, user-password authentication (the
@@ -278,6 +290,8 @@ class Endpoints:
         if self.lowlatency:
             c.insert_json5("transport/unicast/lowlatency", "true")
             c.insert_json5("transport/unicast/qos/enabled", "false")
+        if self.tls is not None:
+            c.insert_json5("transport/link/tls", json.dumps(self.tls.zenoh_config()))
         if secret:
             auth: dict[str, str] = {"user": ZENOH_USER, "password": secret}
             if users_file:

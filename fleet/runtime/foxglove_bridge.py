@@ -157,7 +157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     scenario = start_listening(args.scenario)
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    bus = ZenohBus(Endpoints(mode=args.mode, connect=tuple(args.connect)))
+    bus = ZenohBus(Endpoints.of(scenario.zenoh, connect=args.connect, mode=args.mode))
     bridge: Bridge | None = None
     try:
         bridge = Bridge(scenario, bus, args.run_id, host=args.host, port=args.port)

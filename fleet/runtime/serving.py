@@ -29,6 +29,7 @@ from fleet.runtime.messages import (
     Shutdown,
     protocol_of,
 )
+from fleet.scenario.tls import join_hint
 
 __all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "Answer", "close_handles", "join_and_serve",
            "refuse_protocol"]
@@ -95,7 +96,8 @@ def join_and_serve(cfg: JoinConfig, bus: Bus | None, scenario: Any, names: Seque
         handles.append(bus.watch_tokens(keys.world_alive, on_world))
         if not pub.wait_matching(cfg.join_timeout):
             print(f"error: {who}: no world of run {cfg.run_id} found{no_world_hint} within "
-                  f"{cfg.join_timeout:g} s (endpoints {list(cfg.endpoints.connect)})",
+                  f"{cfg.join_timeout:g} s (endpoints {list(cfg.endpoints.connect)})"
+                  f"{join_hint(cfg.endpoints.connect)}",
                   file=sys.stderr)
             return EXIT_NO_WORLD
         for name in names:

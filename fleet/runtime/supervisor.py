@@ -69,8 +69,7 @@ def world_endpoints(scenario: Scenario) -> Endpoints:
     listen = tuple(z.listen)
     if z.mode == "peer" and not listen:
         listen = (private_socket(),)
-    return Endpoints(mode=z.mode, listen=listen, connect=tuple(z.connect),
-                     lowlatency=z.lowlatency)
+    return Endpoints.of(z, listen=listen, connect=z.connect)
 
 
 def robot_endpoints(scenario: Scenario, world: Endpoints) -> Endpoints:
@@ -78,7 +77,7 @@ def robot_endpoints(scenario: Scenario, world: Endpoints) -> Endpoints:
     to where the world listens."""
     z = scenario.zenoh
     connect = tuple(z.connect) or loopback_endpoints(world.listen)
-    return Endpoints(mode=z.mode, listen=(), connect=connect, lowlatency=z.lowlatency)
+    return Endpoints.of(z, connect=connect)
 
 
 @dataclass

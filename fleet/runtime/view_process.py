@@ -185,8 +185,7 @@ def monitor(view: Any, scenario: Any, run_id: str | None
     from fleet.runtime.world_process import BusMonitor
 
     z = scenario.zenoh
-    bus = ZenohBus(Endpoints(mode=z.mode, listen=tuple(z.listen), connect=tuple(z.connect),
-                             lowlatency=z.lowlatency))
+    bus = ZenohBus(Endpoints.of(z, listen=z.listen, connect=z.connect))
     try:
         yield lambda world: BusMonitor(bus, Keys(run_id), world, scenario.telemetry.rate)
     finally:

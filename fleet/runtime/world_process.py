@@ -53,6 +53,7 @@ from fleet.runtime.messages import (
     unpack_batch,
 )
 from fleet.runtime.world_monitor import BusMonitor, RealtimeClock
+from fleet.scenario.tls import join_hint
 from fleet.sim.loop import Answer, WorldLoop, finish_run
 
 __all__ = ["BusLink", "BusMonitor", "JoinError", "RealtimeClock", "WorldConfig",
@@ -483,7 +484,8 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
             link.join(cfg.join_timeout, digests, on_join=lambda n, r: status(
                 {"event": "joined", "robot": n, "pid": r.pid, "host": r.host}))
         except JoinError as e:
-            print(f"error: {e}", file=sys.stderr)
+            ep = cfg.endpoints
+            print(f"error: {e}{join_hint((*ep.listen, *ep.connect))}", file=sys.stderr)
             status({"event": "error", "what": "join", "message": str(e)})
             link.shutdown(0, "error")
             return EXIT_JOIN

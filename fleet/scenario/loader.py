@@ -19,7 +19,7 @@ from typing import Annotated, Any, Union, get_args, get_origin
 
 from pydantic import BaseModel, ValidationError
 
-from fleet.scenario import compose
+from fleet.scenario import compose, tls
 from fleet.scenario.base import Issue, PathError, ScenarioError, format_path
 from fleet.scenario.limits import MAX_MAGNITUDE, find_huge
 from fleet.scenario.models import FAMILIES
@@ -242,6 +242,7 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: dict[Any,
         applied += [(p, text) for p in paths]
     if problems:
         raise ScenarioError(source, problems)
+    tls.absolute_paths(data, lambda path: _folder_of(path, where, applied))
     huge = find_huge(data)
     if huge is not None:  # before the models: their own checks compute with the values
         path, value = huge
@@ -267,6 +268,21 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: dict[Any,
         issues = list(dict.fromkeys(_issue(err, lines, applied) for err in errors))
         issues.sort(key=lambda i: math.inf if i.line is None else i.line)
         raise ScenarioError(source, issues) from None
+
+
+def _folder_of(path: tuple[str | int, ...], where: compose.Where,
+               applied: list[tuple[tuple[str | int, ...], str]]) -> Path:
+    """The folder a relative file path at key ``path`` is relative to: the scenario file's that
+    gives it (a base file's, for a key that comes from there), else (an override, a scenario
+    that is no file) the working directory."""
+    if not any(path[: len(p)] == p for p, _ in applied):
+        for n in range(len(path), 0, -1):
+            if path[:n] in where:
+                f = Path(where[path[:n]][0])
+                if f.is_file():
+                    return f.parent
+                break
+    return Path.cwd()
 
 
 def _issue(err: Any, lines: _Lines, applied: list[tuple[tuple[str | int, ...], str]],

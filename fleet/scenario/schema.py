@@ -15,7 +15,7 @@ Layout (SI units, world frame; see :func:`fleet.scenario.json_schema` for the fu
            actuation_delay: 0}
     metrics: {settle_time: 2.0}
     faults: {policy: zero_torque, on_fault: continue, brake_gain: 2.0}
-    zenoh: {mode: peer, listen: [], connect: [], lowlatency: true}
+    zenoh: {mode: peer, listen: [], connect: [], lowlatency: true, tls: null}
     telemetry: {rate: 30.0}   # Hz of wall time
     robots:
       - name: r1

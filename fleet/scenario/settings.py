@@ -4,7 +4,7 @@ telemetry and the live view."""
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal, TypeAlias
 
 from annotated_types import Ge, Gt, Le, Lt
 from pydantic import (
@@ -18,6 +18,8 @@ from pydantic import (
 )
 
 from fleet.scenario.base import NonNegativeFloat, PathError, PositiveFloat, Spec
+from fleet.scenario.models import spec_model
+from fleet.scenario.tls import TlsFiles, is_tls
 
 __all__ = ["ChannelSpec", "FaultsSpec", "InjectSpec", "LinkSpec", "MetricsSpec", "RecordingSpec",
            "TelemetrySpec", "TimeSpec", "ViewerSpec", "ZenohSpec"]
@@ -165,6 +167,10 @@ class ChannelSpec(_Spec):
 
 
 _Locator = Annotated[str, Strict(), StringConstraints(pattern=r"^[a-z][a-z0-9-]*/\S+$")]
+if TYPE_CHECKING:  # a generated model (as in fleet.scenario.schema)
+    TlsSpec: TypeAlias = Any
+else:
+    TlsSpec = spec_model(TlsFiles, name="TlsSpec")
 
 
 class ZenohSpec(_Spec):
@@ -185,9 +191,12 @@ class ZenohSpec(_Spec):
     lowlatency: Annotated[bool, Strict()] = Field(
         True, description="Zenoh's low-latency transport (no QoS priorities): shorter round "
         "trips; a peer or router without it still connects.")
+    tls: TlsSpec | None = Field(
+        None, description="The certificates of tls/ endpoints (null: no TLS endpoint).")
 
     @model_validator(mode="after")
     def _check(self) -> ZenohSpec:
+        self._check_tls()
         if self.mode == "client" and self.listen:
             raise _PathError(("listen",), "a client does not listen; use mode: peer, or "
                              "give only connect")
@@ -195,6 +204,31 @@ class ZenohSpec(_Spec):
             raise _PathError(("connect",), "a client needs a router to connect to, e.g. "
                              "[tcp/127.0.0.1:7447]")
         return self
+
+    def _check_tls(self) -> None:
+        ends = [(k, i, ep) for k in ("listen", "connect")
+                for i, ep in enumerate(getattr(self, k))]
+        tls = self.tls_files
+        if tls is None:
+            for k, i, ep in ends:
+                if is_tls(ep):
+                    raise _PathError((k, i), f"the TLS endpoint {ep} needs a zenoh.tls block "
+                                     "(root_ca_certificate; certificate and private_key to "
+                                     "listen)")
+            return
+        if not any(is_tls(ep) for _, _, ep in ends):
+            raise _PathError(("tls",), "a tls block, but no tls/ endpoint in listen or "
+                             "connect (e.g. listen: [tls/localhost:7447]): the links would "
+                             "not be encrypted")
+        for ep in self.listen:
+            if is_tls(ep) and not tls.can_listen:
+                raise _PathError(("tls", "certificate"), f"listening on {ep} needs this "
+                                 "host's certificate and private_key")
+
+    @property
+    def tls_files(self) -> TlsFiles | None:
+        """The runtime TLS settings (None: no TLS)."""
+        return None if self.tls is None else self.tls.build()
 
 
 class TelemetrySpec(_Spec):
