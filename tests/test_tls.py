@@ -22,9 +22,11 @@ from fleet.recording import load as load_recording
 from fleet.runtime.bus import Endpoints, free_tcp_port
 from fleet.runtime.robot_process import RobotConfig
 from fleet.scenario import ScenarioError, load, loads
+from fleet.scenario.tls import TlsFiles
 
-x509 = pytest.importorskip("cryptography.x509", reason="the test extra installs cryptography "
-                           "(pip install -e '.[test]'): it makes the test certificates")
+pytest.importorskip("cryptography", reason="the test extra installs cryptography (pip install "
+                    "-e '.[test]'): it makes the test certificates")
+from cryptography import x509  # noqa: E402
 from cryptography.hazmat.primitives import hashes, serialization  # noqa: E402
 from cryptography.hazmat.primitives.asymmetric import ec  # noqa: E402
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID  # noqa: E402
@@ -110,6 +112,12 @@ def _write_scenario(folder: Path, text: str) -> Path:
     return p
 
 
+def files_of(path: Path, overrides: list[str] | None = None) -> TlsFiles:
+    tls = load(path, overrides or []).zenoh.tls_files
+    assert tls is not None
+    return tls
+
+
 def test_relative_paths_are_relative_to_the_file_that_gives_them(certs, tmp_path,
                                                                   monkeypatch):
     good = {k: Path(v) for k, v in certs["good"].items()}
@@ -124,7 +132,7 @@ def test_relative_paths_are_relative_to_the_file_that_gives_them(certs, tmp_path
     # a file elsewhere that extends it: the base's keys stay relative to the base's folder
     child = _write_scenario(tmp_path / "elsewhere", f"extends: {base}\nduration: 5.0\n")
     for f in (base, child):
-        tls = load(f).zenoh.tls_files
+        tls = files_of(f)
         assert tls.root_ca_certificate == str(here / "pki" / "ca_good.pem")
         assert tls.certificate == str(here / "pki" / "host_good.pem")
         assert tls.private_key == str(here / "pki" / "host_good.key")
@@ -133,7 +141,7 @@ def test_relative_paths_are_relative_to_the_file_that_gives_them(certs, tmp_path
     assert again.zenoh.tls_files == load(base).zenoh.tls_files
     # an override is relative to the working directory, as any command-line path
     monkeypatch.chdir(here / "pki")
-    tls = load(base, ["zenoh.tls.private_key=host_good.key"]).zenoh.tls_files
+    tls = files_of(base, ["zenoh.tls.private_key=host_good.key"])
     assert tls.private_key == str(here / "pki" / "host_good.key")
 
 
