@@ -82,6 +82,7 @@ def test_full_scenario_loads_and_round_trips():
     assert s.name == "paper-test1" and s.seed == 3 and s.time.mode == "lockstep"
     assert s.n_steps == 5000 and s.control_every == 2
     r1, r2 = s.robots
+    assert r1.task is not None and r2.task is not None
     assert r1.task.ee.kind == "sine" and r2.task.base.kind == "hold"
     assert isinstance(r1.task.build().ee, Sine) and isinstance(r2.task.build().base, Hold)
     assert [type(d.build()) for d in r1.disturbances] == [
@@ -417,6 +418,7 @@ def test_good_overrides():
     assert s.robots[0].controller.gains.kv == 20.0
     assert s.robots[1].controller.gains.kp == 49.0
     assert s.robots[1].initial.phi == 0.1
+    assert s.robots[1].task is not None
     assert isinstance(s.robots[1].task.build().base, Line)
     assert s.description == "with = sign"
 
@@ -621,6 +623,7 @@ def test_random_valid_scenarios_round_trip(g, force, amp, base, heading, rho, an
     s = sc.from_dict(data)
     r = s.robots[0]
     assert r.controller.gains.model_dump() == g
+    assert r.task is not None
     assert r.task.force == force and r.disturbances[0].amplitude == amp
     assert math.hypot(*s.environment.walls[0].build().normal) == pytest.approx(1.0)
     d = s.to_dict()

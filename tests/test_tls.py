@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 from test_distributed import procs, same_bits, sets, wait_line  # noqa: F401
+from test_scenario import MINIMAL
 
 from fleet.recording import load as load_recording
 from fleet.runtime.bus import Endpoints, free_tcp_port
@@ -95,14 +96,7 @@ def tls_sets(files: dict[str, str], mutual: bool = False) -> list[str]:
 
 
 # ------------------------------------------------------------------- checks before any run
-BASE = """\
-name: t
-robots:
-  - name: r1
-    task:
-      ee: {kind: hold, point: [0.7, 0.0]}
-      base: {kind: hold, point: [0.0, 0.0]}
-"""
+BASE = MINIMAL  # one robot holding still
 
 
 def _write_scenario(folder: Path, text: str) -> Path:
