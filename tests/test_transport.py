@@ -74,18 +74,28 @@ def test_newton_pin_friction_and_contact_forces_balance(tmp_path):
     assert np.abs(pay.friction[:, :2]).max() > 10.0  # and slid on the floor
 
 
-def test_passive_system_energy_bounded(tmp_path):
-    """No damping anywhere, no friction, zero torques, the payload pushed: robots + payload +
-    pin springs keep their energy (kick-drift-kick of the pin impulses is symplectic)."""
-    d = beam(duration=10.0)
+def passive_beam(duration: float, damping: float) -> World:
+    """The beam's world with no damping but the pins' (``damping``, N s/m) and no friction, its
+    payload pushed (0.3, -0.2) m/s and 0.4 rad/s, for runs at zero torques."""
+    d = beam(duration=duration)
     for r in d["robots"]:
         r["params"] = {"c_R": 0.0, "c_L": 0.0, "c1": 0.0, "c2": 0.0}
-        r["pin"] = {"stiffness": 5.0e4, "damping": 0.0}
+        r["pin"] = {"stiffness": 5.0e4, "damping": damping}
         r["strategy"] = {"kind": "motion"}
     d["plan"] = {"kind": "hold", "pose": [0.0, 0.0, 0.0]}
     world = World(from_dict(d))
-    world.payload.body.velocity = (0.3, -0.2)
-    world.payload.body.angular_velocity = 0.4
+    pw = world.payload
+    pw.body.velocity = (0.3, -0.2)
+    pw.body.angular_velocity = 0.4
+    pw.sync()
+    world.coupling._reset()  # the kept pin forces at the new velocities
+    return world
+
+
+def test_passive_system_energy_bounded(tmp_path):
+    """No damping anywhere, no friction, zero torques, the payload pushed: robots + payload +
+    pin springs keep their energy (kick-drift-kick of the pin impulses is symplectic)."""
+    world = passive_beam(10.0, 0.0)
 
     def energy():
         e = world.payload.kinetic_energy()
@@ -209,18 +219,8 @@ def test_damped_pins_dissipate_what_their_dampers_take(tmp_path):
     the energy of robots, payload and pin springs falls by the integral of the dampers' power
     ``c |v_anchor - v_ee|^2`` (trapezoid over the ticks), within the 0.5 % that the undamped
     system's energy wanders (:func:`test_passive_system_energy_bounded`)."""
-    d = beam(duration=3.0)
-    for r in d["robots"]:
-        r["params"] = {"c_R": 0.0, "c_L": 0.0, "c1": 0.0, "c2": 0.0}
-        r["pin"] = {"stiffness": 5.0e4, "damping": 100.0}
-        r["strategy"] = {"kind": "motion"}
-    d["plan"] = {"kind": "hold", "pose": [0.0, 0.0, 0.0]}
-    world = World(from_dict(d))
+    world = passive_beam(3.0, 100.0)
     pw = world.payload
-    pw.body.velocity = (0.3, -0.2)
-    pw.body.angular_velocity = 0.4
-    pw.sync()
-    world.coupling._reset()  # the kept pin forces at the new velocities
 
     def energy_and_power() -> tuple[float, float]:
         e, power, ees = pw.kinetic_energy(), 0.0, []
