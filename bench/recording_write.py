@@ -6,12 +6,14 @@ a temporary folder, through the runtime's own path: ``fleet.sim.record.RecordLay
 (what ``World.record`` calls) with the state as the world holds it (Python floats in lists and
 tuples, which the recorder packs with its precompiled per-field structs). For comparison, the
 same ticks as float64 arrays straight into ``Recorder.robot_tick`` (the recorder's other
-path). Each round writes once with each kind, in an order that rotates; medians over the
-rounds. Prints the write cost per robot tick (the time inside the writes and ``close``: chunk
-indexing, compression and I/O included), the file size and the time ``load`` takes to read it
-back.
+path). Both in each of the recorder's layouts (``--layouts``: ``columns``, the default, a
+block per channel and chunk; ``rows``, a message per tick). Each round writes once with each
+kind and layout, in an order that rotates; medians over the rounds. Prints the write cost per
+robot tick (the time inside the writes and ``close``: chunk indexing, compression and I/O
+included), the file size and the time ``load`` takes to read it back.
 
-    python bench/recording_write.py [--robots 6] [--seconds 10] [--dt 0.001] [--rounds 5]
+    python bench/recording_write.py [--robots 6] [--seconds 10] [--dt 0.001] [--rounds 5] \
+        [--layouts columns rows]
 """
 
 from __future__ import annotations
@@ -95,12 +97,14 @@ def write_arrays(rec: Recorder, names: list[str], arrays: dict[str, list], n_tic
             rec.robot_tick(name, t, arrays[name][k])
 
 
-def one_round(kind: str, names: list[str], data: dict[str, list], n_ticks: int, dt: float,
-              options: dict[str, Any]) -> tuple[float, float, float]:
-    """us per robot tick written, file size (MB), load time (ms)."""
+def one_round(kind: str, layout: str, names: list[str], data: dict[str, list], n_ticks: int,
+              dt: float, options: dict[str, Any]) -> tuple[float, float, float]:
+    """us per robot tick written, file size (MB), load time (ms), the recorder writing
+    ``layout`` (``columns``: a block per channel and chunk; ``rows``: a message per tick)."""
     total = n_ticks * len(names)
     with tempfile.TemporaryDirectory() as out:
-        rec = Recorder(out, {"name": "bench"}, robots=names, walls=["wall"], **options)
+        rec = Recorder(out, {"name": "bench"}, robots=names, walls=["wall"], layout=layout,
+                       **options)
         rec.event(0.0, "started")
         # the runtime kind builds its per-tick truth object inside the timed part, as the
         # world does every tick
@@ -125,6 +129,8 @@ def main() -> None:
     parser.add_argument("--compression", default="zstd", choices=["zstd", "lz4", ""])
     parser.add_argument("--level", type=int, default=None, help="zstd level")
     parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds")
+    parser.add_argument("--layouts", nargs="+", default=["columns", "rows"],
+                        choices=["columns", "rows"], help="the recorder's layouts to time")
     args = parser.parse_args()
 
     n_ticks = round(args.seconds / args.dt)
@@ -136,21 +142,23 @@ def main() -> None:
     options: dict[str, Any] = {"compression": args.compression}
     if args.level is not None:
         options["compression_level"] = args.level
-    kinds = list(data)
-    results: dict[str, list[tuple[float, float, float]]] = {k: [] for k in kinds}
+    kinds = [(kind, layout) for layout in args.layouts for kind in data]
+    results: dict[tuple[str, str], list[tuple[float, float, float]]] = {k: [] for k in kinds}
     for r in range(args.rounds):
         order = kinds[r % len(kinds):] + kinds[: r % len(kinds)]  # rotates round by round
-        for kind in order:
-            results[kind].append(one_round(kind, names, data[kind], n_ticks, args.dt, options))
+        for kind, layout in order:
+            results[kind, layout].append(one_round(kind, layout, names, data[kind], n_ticks,
+                                                   args.dt, options))
     total = n_ticks * len(names)
     print(f"{total} robot ticks ({len(names)} robots x {n_ticks}), compression "
           f"{args.compression or 'none'!r}, {args.rounds} interleaved rounds, medians:")
-    for kind in kinds:
-        costs = [c for c, _, _ in results[kind]]
-        print(f"  {kind:8s} {statistics.median(costs):6.2f} us per robot tick written "
+    for key in kinds:
+        costs = [c for c, _, _ in results[key]]
+        kind = f"{key[0]}, {key[1]}"
+        print(f"  {kind:17s} {statistics.median(costs):6.2f} us per robot tick written "
               f"(rounds {min(costs):.2f}..{max(costs):.2f}), file "
-              f"{statistics.median(s for _, s, _ in results[kind]):.1f} MB, load "
-              f"{statistics.median(m for _, _, m in results[kind]):.0f} ms")
+              f"{statistics.median(s for _, s, _ in results[key]):.1f} MB, load "
+              f"{statistics.median(m for _, _, m in results[key]):.0f} ms")
 
 
 if __name__ == "__main__":
