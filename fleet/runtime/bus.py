@@ -16,11 +16,13 @@ off, the low-latency transport on (see :class:`Endpoints`).
 
 A closed bus: a run's own processes only. By default the world listens on a Unix socket in a
 private directory (mode 0700: :func:`private_socket`), which no other user's process can open,
-and every session authenticates with Zenoh's user-password scheme and the run's secret
-(:func:`run_secret`: ``FLEET_SECRET`` in the environment of the run's processes, never on a
-command line; the accepting side reads it from a dictionary file of mode 0600 that is deleted
-once the session is open). A process without the secret, of this user or another, over the
-socket or over TCP, is refused by the handshake: it reads nothing and delivers nothing. See
+and every session authenticates with Zenoh's user-password scheme as its own user, with a
+password derived from the run's secret (:func:`run_secret`: ``FLEET_SECRET``, never on a
+command line; :mod:`fleet.runtime.access`); the accepting side reads the expected users from a
+dictionary file of mode 0600 that is deleted once the session is open, and lets each only put
+and declare on its own keys (Zenoh's access control). A process without a credential of the
+run, of this user or another, over the socket or over TCP, is refused by the handshake: it
+reads nothing and delivers nothing. See
 ``docs/distributed.md`` (Security) for what this protects and what not. :class:`MemoryBus`
 implements the same interface in one process (sessions on a shared :class:`MemoryNetwork`), so
 the world loop and the controllers are tested without a network; closing a memory session drops
@@ -41,6 +43,18 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol
 
+from fleet.runtime.access import (
+    CONTROL,
+    CREDENTIAL_ENV,
+    SECRET_ENV,
+    Credential,
+    Roster,
+    acl_config,
+    credential,
+    private_socket,
+    run_secret,
+    users_file,
+)
 from fleet.scenario.tls import TlsFiles
 
 __all__ = [
@@ -61,43 +75,7 @@ __all__ = [
     "run_secret",
 ]
 
-SECRET_ENV = "FLEET_SECRET"  # the run's secret, inherited by its processes
-ZENOH_USER = "fleet"
 
-
-def run_secret(create: bool = False) -> str:
-    """The run's secret (``FLEET_SECRET``); with ``create``, a new random one is put there
-    first when there is none (by ``fleet run``, before it starts any process)."""
-    import os
-    import secrets
-
-    value = os.environ.get(SECRET_ENV, "")
-    if not value and create:
-        value = os.environ[SECRET_ENV] = secrets.token_hex(16)
-    return value
-
-
-def _private_dir() -> str:
-    """A new directory only this user can enter (0700), removed when this process exits."""
-    import atexit
-    import os
-    import shutil
-    import tempfile
-
-    base = tempfile.gettempdir()
-    if len(base) > 60:  # a Unix socket path is at most 107 bytes
-        base = "/tmp"
-    d = tempfile.mkdtemp(prefix="fleet-", dir=base)
-    os.chmod(d, 0o700)
-    atexit.register(shutil.rmtree, d, True)
-    return d
-
-
-def private_socket() -> str:
-    """A Zenoh endpoint on a Unix socket in a new private directory (``unixsock-stream/...``)."""
-    import os
-
-    return f"unixsock-stream/{os.path.join(_private_dir(), 'zenoh.sock')}"
 
 _RUN_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
@@ -272,9 +250,11 @@ class Endpoints:
         return cls(mode=d["mode"], listen=tuple(d["listen"]), connect=tuple(d["connect"]),
                    lowlatency=d["lowlatency"], tls=None if tls is None else TlsFiles(**tls))
 
-    def to_config(self, secret: str = "", users_file: str = "") -> Any:
-        """The Zenoh configuration; with ``secret``, user-password authentication (the
-        accepting side checks against ``users_file``, ``user:password`` lines)."""
+    def to_config(self, cred: Credential | None = None, users_file: str = "",
+                  acl: dict[str, Any] | None = None) -> Any:
+        """The Zenoh configuration; with ``cred``, user-password authentication as that user
+        (the accepting side checks against ``users_file``, ``user:password`` lines); ``acl``
+        its ``access_control`` (:func:`fleet.runtime.access.acl_config`)."""
         import zenoh
 
         c = zenoh.Config()
@@ -292,11 +272,13 @@ class Endpoints:
             c.insert_json5("transport/unicast/qos/enabled", "false")
         if self.tls is not None:
             c.insert_json5("transport/link/tls", json.dumps(self.tls.zenoh_config()))
-        if secret:
-            auth: dict[str, str] = {"user": ZENOH_USER, "password": secret}
+        if cred is not None:
+            auth: dict[str, str] = {"user": cred.user, "password": cred.password}
             if users_file:
                 auth["dictionary_file"] = users_file
             c.insert_json5("transport/auth/usrpwd", json.dumps(auth))
+        if acl is not None:
+            c.insert_json5("access_control", json.dumps(acl))
         return c
 
 
@@ -361,18 +343,33 @@ class _ZPublisher:
 
 
 class ZenohBus:
-    """A Zenoh session configured by ``endpoints``."""
+    """A Zenoh session configured by ``endpoints``, authenticated as Zenoh user ``user``
+    (:mod:`fleet.runtime.access`) with the password derived from ``secret`` (None: the
+    environment's ``FLEET_CREDENTIAL`` or ``FLEET_SECRET``; ``""``: no authentication).
 
-    def __init__(self, endpoints: Endpoints, secret: str | None = None) -> None:
+    A session that listens (peer mode) checks who connects: with the run's secret it accepts
+    the users of ``roster`` (the processes of its run) under their access control, or, without
+    a roster, only ``control`` without access control (a session that is not a run's)."""
+
+    def __init__(self, endpoints: Endpoints, secret: str | None = None, *,
+                 user: str = CONTROL, roster: Roster | None = None) -> None:
+        import os
+
         import zenoh
 
         self._z = zenoh
         self.endpoints = endpoints
-        secret = run_secret() if secret is None else secret
-        if secret and endpoints.listen and endpoints.mode != "client":
-            self.session = _open_accepting(zenoh, endpoints, secret)
+        listening = bool(endpoints.listen) and endpoints.mode != "client"
+        if listening and secret is None:
+            secret = run_secret()
+            if not secret and os.environ.get(CREDENTIAL_ENV):
+                raise ValueError(f"a session that listens checks every user of the run: it "
+                                 f"needs {SECRET_ENV}, not one user's {CREDENTIAL_ENV}")
+        cred = credential(user, secret)
+        if listening and secret:
+            self.session = _open_accepting(zenoh, endpoints, secret, cred, roster)
         else:
-            self.session = zenoh.open(endpoints.to_config(secret))
+            self.session = zenoh.open(endpoints.to_config(cred))
         self._keep: list[Any] = []
 
     def publisher(self, key: str, *, drop: bool = False) -> _ZPublisher:
@@ -423,23 +420,12 @@ class ZenohBus:
             self.session.close()
 
 
-def _open_accepting(zenoh: Any, endpoints: Endpoints, secret: str) -> Any:
-    """A session that accepts connections: its dictionary of the one user, in a private file
-    that lives only while Zenoh reads it (at open)."""
-    import os
-    import shutil
-
-    d = _private_dir()
-    users = os.path.join(d, "users")
-    fd = os.open(users, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    try:
-        os.write(fd, f"{ZENOH_USER}:{secret}\n".encode())
-    finally:
-        os.close(fd)
-    try:
-        return zenoh.open(endpoints.to_config(secret, users))
-    finally:
-        shutil.rmtree(d, ignore_errors=True)
+def _open_accepting(zenoh: Any, endpoints: Endpoints, secret: str, cred: Credential | None,
+                    roster: Roster | None) -> Any:
+    """A session that accepts connections: the users it expects and their access control."""
+    with users_file(secret, roster) as users:
+        acl = acl_config(roster, Keys(roster.run_id)) if roster is not None else None
+        return zenoh.open(endpoints.to_config(cred, users, acl))
 
 
 # ----------------------------------------------------------------------- in-memory double

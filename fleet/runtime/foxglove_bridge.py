@@ -142,6 +142,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     [--port P] [--host H]``: the bridge process of a run (SCENARIO ``-``: the resolved scenario
     as YAML on standard input). Prints ``foxglove bridge at ws://HOST:PORT``, then serves until
     SIGTERM or Ctrl-C."""
+    from fleet.runtime.access import BRIDGE
     from fleet.runtime.bus import Endpoints, ZenohBus
 
     p = argparse.ArgumentParser(prog="python -m fleet.runtime.foxglove_bridge",
@@ -157,7 +158,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     scenario = start_listening(args.scenario)
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    bus = ZenohBus(Endpoints.of(scenario.zenoh, connect=args.connect, mode=args.mode))
+    bus = ZenohBus(Endpoints.of(scenario.zenoh, connect=args.connect, mode=args.mode),
+                   user=BRIDGE)
     bridge: Bridge | None = None
     try:
         bridge = Bridge(scenario, bus, args.run_id, host=args.host, port=args.port)

@@ -27,6 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from fleet.runtime.access import host_user
 from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys
 from fleet.runtime.messages import (
     BATCH_TAG,
@@ -93,7 +94,7 @@ def main(cfg: HostConfig, bus: Bus | None = None, nodes: Sequence[Any] | None = 
     return join_and_serve(
         cfg, bus, scenario, names, keys.host_sensors(host), keys.host_command(host),
         lambda inbox, pub: serve(served, names, inbox, pub),
-        who=f"controller host {host}", me="this host",
+        user=host_user(host), who=f"controller host {host}", me="this host",
         joined=f"controller host {host} ({', '.join(names)})")
 
 

@@ -28,6 +28,7 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any
 
+from fleet.runtime.access import robot_user
 from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys
 from fleet.runtime.messages import Sensors, Shutdown
 from fleet.runtime.serving import EXIT_NO_WORLD, EXIT_PROTOCOL, Answer, join_and_serve
@@ -74,8 +75,9 @@ def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
     return join_and_serve(
         cfg, bus, scenario, [name], keys.sensors(name), keys.command(name),
         lambda inbox, pub: _serve(node, inbox, pub, name),
-        who=f"robot {name}", me="this controller", joined=f"robot {name}",
-        no_world_hint=" (or FLEET_SECRET is not the run's secret)")
+        user=robot_user(name), who=f"robot {name}", me="this controller",
+        joined=f"robot {name}",
+        no_world_hint=" (or FLEET_SECRET / FLEET_CREDENTIAL is not the run's)")
 
 
 def _serve(node: Any, inbox: Any, pub: Any, name: str) -> int:

@@ -49,18 +49,19 @@ class JoinConfig(Protocol):
 
 def join_and_serve(cfg: JoinConfig, bus: Bus | None, scenario: Any, names: Sequence[str],
                    sensors_key: str, command_key: str, serve: Callable[[Any, Any], int], *,
-                   who: str, me: str, joined: str, no_world_hint: str = "") -> int:
+                   user: str, who: str, me: str, joined: str, no_world_hint: str = "") -> int:
     """Join run ``cfg.run_id`` for robots ``names`` of ``scenario``, listening on
     ``sensors_key`` and answering on ``command_key``, then return ``serve(inbox, publisher)``
     (the run ended: 0), or an exit code: :data:`EXIT_NO_WORLD` (no world within
     ``cfg.join_timeout`` s), :data:`EXIT_PROTOCOL` (the world speaks another protocol
-    version), 130 (interrupted). ``bus`` None: a Zenoh session of this process's own, closed
-    at the end. ``who`` names this process in its messages (``robot r1``), ``me`` in the
-    protocol refusal (``this controller``), ``joined`` in the verbose join notice."""
+    version), 130 (interrupted). ``bus`` None: a Zenoh session of this process's own as Zenoh
+    user ``user`` (:mod:`fleet.runtime.access`), closed at the end. ``who`` names this
+    process in its messages (``robot r1``), ``me`` in the protocol refusal (``this
+    controller``), ``joined`` in the verbose join notice."""
     keys = Keys(cfg.run_id)
     own_bus = bus is None
     if bus is None:
-        bus = ZenohBus(cfg.endpoints)
+        bus = ZenohBus(cfg.endpoints, user=user)
     handles: list[Any] = []
     try:
         inbox = bus.subscribe(sensors_key)

@@ -33,8 +33,8 @@ from pathlib import Path
 from typing import Any
 
 from fleet.runtime import proc
+from fleet.runtime.access import CREDENTIAL_ENV, SECRET_ENV, Credential, host_user, robot_user
 from fleet.runtime.bus import (
-    SECRET_ENV,
     Endpoints,
     loopback_endpoints,
     private_socket,
@@ -135,17 +135,23 @@ class Supervisor:
         self.reports: list[dict[str, Any]] = []
 
     # -- processes --------------------------------------------------------------------
-    def _env(self) -> dict[str, str]:
+    def _env(self, user: str | None) -> dict[str, str]:
+        """The environment of a child: the run's secret for the world (``user`` None, it
+        checks everyone), only its own credential for a controller (Zenoh user ``user``)."""
         env = dict(os.environ)
+        env.pop(CREDENTIAL_ENV, None)
+        if user is not None:
+            env.pop(SECRET_ENV, None)
+            env[CREDENTIAL_ENV] = Credential.of(self.secret, user).env()
         env[proc.PARENT_ENV] = str(os.getpid())
         env.setdefault("PYTHONUNBUFFERED", "1")
         return env
 
-    def _spawn(self, module: str, config: str, label: Sequence[str], **kw: Any
-               ) -> subprocess.Popen:
+    def _spawn(self, module: str, config: str, label: Sequence[str], user: str | None = None,
+               **kw: Any) -> subprocess.Popen:
         # ``label`` only names the process in ps and top; the configuration comes on stdin
         p = subprocess.Popen([sys.executable, "-m", module, *label], stdin=subprocess.PIPE,
-                             env=self._env(), close_fds=True, **kw)
+                             env=self._env(user), close_fds=True, **kw)
         assert p.stdin is not None
         p.stdin.write(config.encode())
         p.stdin.close()
@@ -165,7 +171,7 @@ class Supervisor:
                           self.join_timeout, os.getpid())
         self.robots[name] = self._spawn(
             "fleet.runtime.robot_process", cfg.to_json(), ["--name", name, "--run-id", self.run_id],
-            stdout=subprocess.DEVNULL, process_group=self.pgid)
+            robot_user(name), stdout=subprocess.DEVNULL, process_group=self.pgid)
 
     def _start_host(self, host: str, names: list[str], endpoints: Endpoints) -> None:
         from fleet.runtime.host_process import HostConfig
@@ -174,7 +180,7 @@ class Supervisor:
                          self.join_timeout, os.getpid())
         self.robots[host] = self._spawn(
             "fleet.runtime.host_process", cfg.to_json(), ["--host", host, "--run-id", self.run_id],
-            stdout=subprocess.DEVNULL, process_group=self.pgid)
+            host_user(host), stdout=subprocess.DEVNULL, process_group=self.pgid)
 
     def kill_all(self) -> None:
         """SIGKILL the whole group and reap every child (idempotent)."""
@@ -321,9 +327,10 @@ class Supervisor:
         src = self.source or "SCENARIO.yaml"
         sets = "".join(f" --set {o}" for o in self.overrides)
         conn = "".join(f" --connect {c}" for c in ep.connect)
-        for name in self.external:
+        for name in self.external:  # its own credential, not the run's secret
+            cred = Credential.of(self.secret, robot_user(name)).env()
             print(f"waiting for robot {name}: start its controller with\n"
-                  f"  {SECRET_ENV}={self.secret} fleet robot {src} --name {name} "
+                  f"  {CREDENTIAL_ENV}={cred} fleet robot {src} --name {name} "
                   f"--run-id {self.run_id}{conn}{sets}",
                   file=sys.stderr)
 

@@ -181,11 +181,14 @@ def monitor(view: Any, scenario: Any, run_id: str | None
     if view is None or run_id is None:
         yield None
         return
+    from fleet.runtime.access import WORLD, Roster
     from fleet.runtime.bus import Endpoints, Keys, ZenohBus
     from fleet.runtime.world_process import BusMonitor
 
     z = scenario.zenoh
-    bus = ZenohBus(Endpoints.of(z, listen=z.listen, connect=z.connect))
+    # the world of this run, without remote controllers: the views connect as operators
+    bus = ZenohBus(Endpoints.of(z, listen=z.listen, connect=z.connect), user=WORLD,
+                   roster=Roster(run_id))
     try:
         yield lambda world: BusMonitor(bus, Keys(run_id), world, scenario.telemetry.rate)
     finally:

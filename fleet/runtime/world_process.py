@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from fleet.runtime.access import WORLD, Roster
 from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digest
 from fleet.runtime.messages import (
     BATCH_TAG,
@@ -463,7 +464,9 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
     own_bus = bus is None
     if bus is None:
         try:
-            bus = ZenohBus(cfg.endpoints)
+            hosts = controller_hosts(scenario)
+            roster = Roster(cfg.run_id, () if hosts else tuple(world.names), hosts or {})
+            bus = ZenohBus(cfg.endpoints, user=WORLD, roster=roster)
         except Exception as e:
             status({"event": "error", "what": "bus", "message": str(e)})
             print(f"error: cannot open the Zenoh session ({cfg.endpoints}): {e}",
