@@ -238,7 +238,7 @@ def test_a_separate_controller_joins_with_only_the_printed_credential(procs, tmp
                   *sets(0.5))
     procs.env = {**env, CREDENTIAL_ENV: "robot.other:" + cred.split(":", 1)[1]}
     wrong = procs.run(*robot_args, timeout=60)
-    assert wrong.returncode != 0 and "credential of Zenoh user 'robot.other'" in wrong.stderr
+    assert wrong.returncode == 2 and "credential of Zenoh user 'robot.other'" in wrong.stderr
     procs.env = {**env, CREDENTIAL_ENV: cred}
     robot = procs.start(*robot_args)
     _, err = world.communicate(timeout=120)

@@ -61,7 +61,11 @@ def join_and_serve(cfg: JoinConfig, bus: Bus | None, scenario: Any, names: Seque
     keys = Keys(cfg.run_id)
     own_bus = bus is None
     if bus is None:
-        bus = ZenohBus(cfg.endpoints, user=user)
+        try:
+            bus = ZenohBus(cfg.endpoints, user=user)
+        except ValueError as e:  # FLEET_CREDENTIAL is not this process's
+            print(f"error: {who}: {e}", file=sys.stderr)
+            return EXIT_NO_WORLD
     handles: list[Any] = []
     try:
         inbox = bus.subscribe(sensors_key)
