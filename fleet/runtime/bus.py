@@ -75,8 +75,6 @@ __all__ = [
     "run_secret",
 ]
 
-
-
 _RUN_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
