@@ -381,17 +381,17 @@ class PlantArrays:
         """Every robot's end-effector position and velocity and its axle midpoint at the state
         :attr:`q`, :attr:`z`: rows ``[x, y, vx, vy, axle_x, axle_y]`` (m, m/s, world frame),
         robot for robot the bits of :meth:`Plant.ee_state` and :meth:`Plant.axle_midpoint`
-        (one C call for the robots with a kernel, the Python for the others and for the calls
-        the C reports)."""
+        (one C call when every robot has a kernel, each plant's own calls for the robots the C
+        reports; each plant's own calls for all in a bank that mixes both)."""
         b = self.batch
-        python = b._py
+        python: Sequence[int]
         rows: list[list[float]]
         if self._ee is not None:
             ee_call, values = self._ee
-            if ee_call():
-                python = python + [i for j, i in enumerate(b._c) if self._ee_flags[j]]
+            python = [i for j, i in enumerate(b._c) if self._ee_flags[j]] if ee_call() else ()
             rows = values()
         else:
+            python = range(len(b.plants))
             rows = [[0.0] * 6 for _ in b.plants]
         for i in python:
             plant, qi, zi = b.plants[i], self.q[i].tolist(), self.z[i].tolist()

@@ -66,12 +66,16 @@ def test_the_bank_steps_every_robot_as_its_plant_alone_bit_for_bit():
     assert bank.zd == [p.kick(q, z, f, 0.5 * H) for p, (q, z), f in zip(plants, alone, F)]
 
 
-def test_a_batched_bank_reads_every_end_effector_and_axle_as_its_plant_does():
+@pytest.mark.parametrize("mixed", [False, True])
+def test_a_batched_bank_reads_every_end_effector_and_axle_as_its_plant_does(mixed):
     """The batched bank's end-effector states and axle midpoints (one kernel call for all,
     kept until the state changes) against each plant's own, bit for bit, at every step and
-    kick, and where a state is not finite (the C reports, the plant's Python answers)."""
+    kick, and where a state is not finite (the C reports, the plant's Python answers); also in
+    a bank whose first robot has no kernel (each plant's own calls then)."""
     rng = np.random.default_rng(8)
     plants, q0 = three_plants(rng)
+    if mixed:
+        plants[0]._kernel = None  # stepped by its Python path in the batch
     zd0 = [[float(x) for x in rng.uniform(-0.5, 0.5, 4)] for _ in plants]
     bank = RobotBank(plants, q0, zd0, batch=True)
 

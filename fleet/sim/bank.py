@@ -55,6 +55,13 @@ class BankState:
     zd: tuple[tuple[float, ...], ...]
 
 
+def _kicked(zds: Sequence[Sequence[float]], rates: Sequence[Sequence[float]], h: float
+            ) -> list[list[float]]:
+    """Every robot's ``zd + h * rate`` (new lists)."""
+    return [[z[0] + h * d[0], z[1] + h * d[1], z[2] + h * d[2], z[3] + h * d[3]]
+            for z, d in zip(zds, rates)]
+
+
 class RobotBank:
     """The plants of all robots and their states ``q``, ``zd`` (robot order).
 
@@ -191,8 +198,7 @@ class RobotBank:
 
     def kick(self, rates: Sequence[Sequence[float]], h: float) -> None:
         """``zd += h * rate`` for every robot (the configuration held)."""
-        self._set(None, [[z[0] + h * d[0], z[1] + h * d[1], z[2] + h * d[2], z[3] + h * d[3]]
-                         for z, d in zip(self.zd, rates)])
+        self._set(None, _kicked(self.zd, rates, h))
 
     # ---------------------------------------------------------------- state
     def ee_states(self, rates: Sequence[Sequence[float]] | None = None, h: float = 0.0
@@ -200,19 +206,16 @@ class RobotBank:
         """Every robot's end-effector position (m) and velocity (m/s), world frame; with
         ``rates``, the velocity as :meth:`kick` by ``rates`` over ``h`` (s) would leave it (the
         state itself unchanged)."""
-        ees, vels = [], []
+        zds = self.zd
         if rates is None:
             rows = self._ee_rows()
             if rows is not None:
                 return [(r[0], r[1]) for r in rows], [(r[2], r[3]) for r in rows]
-            for ee_state, q, zd in zip(self._ee_state, self.q, self.zd):
-                e, v = ee_state(q, zd)
-                ees.append(e)
-                vels.append(v)
-            return ees, vels
-        for ee_state, q, z, d in zip(self._ee_state, self.q, self.zd, rates):
-            e, v = ee_state(q, [z[0] + h * d[0], z[1] + h * d[1], z[2] + h * d[2],
-                                z[3] + h * d[3]])
+        else:
+            zds = _kicked(zds, rates, h)
+        ees, vels = [], []
+        for ee_state, q, zd in zip(self._ee_state, self.q, zds):
+            e, v = ee_state(q, zd)
             ees.append(e)
             vels.append(v)
         return ees, vels
