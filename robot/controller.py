@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 from robot import kernel
 from robot.base_tracking import unicycle_setpoints, wheel_rate_loop
@@ -35,10 +35,12 @@ from robot.codegen import PARAMS
 from robot.dynamics import FastDynamics, cholesky4, solve4
 from robot.kernel import ControllerKernel
 from robot.model import WMMParams
+from robot.registry import Registry
 from robot.spec import param
 from robot.trajectory import Unicycle
 
-__all__ = ["Gains", "Reference", "ControlOutput", "RedundancyController"]
+__all__ = ["CONTROLLERS", "Controller", "ControllerKind", "ControlOutput", "Gains",
+           "RedundancyController", "RedundancyResolution", "Reference"]
 
 Vec = tuple[float, float]
 
@@ -107,7 +109,7 @@ class RedundancyController:
         # stabilisation (k5, k6) stays in Python: it needs math.hypot, CPython's own algorithm
         g = self.gains
         self._kernel = None
-        if kernel.mode() == "c" and not (g.k5 or g.k6):
+        if kernel.mode() == "c" and not (g.k5 or g.k6) and own_laws(type(self)):
             self._kernel = ControllerKernel(
                 [getattr(self.params, n) for n in PARAMS],
                 (g.kv, g.kp, g.kf, g.k2, g.xi, g.kpv, g.kpw), self.torque_limits, ControlOutput)
@@ -222,3 +224,59 @@ def _eq16(H: Sequence[float], h: Sequence[float], J: Sequence[float], Jdz: Seque
         h02 * v0 + h12 * v1 + h22 * v2 + h23 * v3 + h[2] + j2 * f0 + j6 * f1,
         h03 * v0 + h13 * v1 + h23 * v2 + h33 * v3 + h[3] + j3 * f0 + j7 * f1,
     )
+
+
+_LAWS = ("compute", "_compute_python", "_compute_packed", "task_law", "null_law", "ee_state")
+
+
+def own_laws(cls: type) -> bool:
+    """Whether ``cls`` computes :class:`RedundancyController`'s law unchanged (none of its law
+    methods overridden), so that the compiled kernel computes it (a plugin's subclass that
+    changes a law runs its own Python)."""
+    return all(getattr(cls, m) is getattr(RedundancyController, m) for m in _LAWS)
+
+
+# ---------------------------------------------------------------------------------- kinds
+class Controller(Protocol):
+    """What a robot's controller node calls, every tick: the end-effector as the controller's
+    model sees it, and the motor torques for a reading and a reference."""
+
+    def ee_state(self, q: Sequence[float], zd: Sequence[float]) -> tuple[Vec, Vec]:
+        """End-effector position (m) and velocity (m/s), world frame."""
+        ...
+
+    def compute(self, t: float, q: Sequence[float], zd: Sequence[float], ref: Reference,
+                F: Vec = (0.0, 0.0)) -> ControlOutput:
+        """Motor torques ``[tau_R, tau_L, tau_1, tau_2]`` (N m) at time ``t`` (s) for the state
+        ``q`` (7), ``zd`` (4), the reference ``ref`` and the wrist force ``F`` (N, on the
+        robot)."""
+        ...
+
+
+class ControllerKind:
+    """Base of a controller kind: a dataclass of its own parameters (its scenario keys beside
+    the ``gains``, ``model`` and ``torque_limits`` every controller block has), registered in
+    :data:`CONTROLLERS`. :meth:`make` builds one robot's controller from the controller's
+    model of the robot (its belief of the parameters), the gains (after the strategy's
+    changes) and the motor torque limits (N m; None: none)."""
+
+    kind: str  # set by the registry
+
+    def make(self, model: WMMParams, gains: Gains,
+             torque_limits: tuple[float, float, float, float] | None) -> Controller:
+        raise NotImplementedError
+
+
+CONTROLLERS: Registry[type[ControllerKind]] = Registry("controller")
+"""Every controller kind (the paper's ``redundancy_resolution``, and the plugins')."""
+
+
+@CONTROLLERS.register("redundancy_resolution")
+@dataclass(frozen=True)
+class RedundancyResolution(ControllerKind):
+    """The paper's dynamic redundancy resolution: impedance control of the end-effector, the
+    base tracking its path in the null space."""
+
+    def make(self, model: WMMParams, gains: Gains,
+             torque_limits: tuple[float, float, float, float] | None) -> Controller:
+        return RedundancyController(model, gains, torque_limits)

@@ -5,7 +5,8 @@ group of robots written once), both turned into a plain scenario before it is va
 names them) starts from the base scenario, itself resolved first, then lays the file's own
 keys over it: mappings merge key by key, except a tagged block whose ``kind`` changes, which
 is replaced; ``robots`` merge by name (a robot of the same name is merged, a new one is
-appended); any other value or list replaces the base's. ``set:`` then changes single values
+appended), ``plugins`` lists add up (each entry relative to the file that gives it); any other
+value or list replaces the base's. ``set:`` then changes single values
 by the paths of ``--set`` (``robots.rear.strategy.kind: motion``; a robot may be named instead
 of numbered, ``*`` is every item). A missing base, a base that is not a scenario mapping and a
 cycle are errors at the ``extends`` line; a problem inside a base names the base file and its
@@ -106,7 +107,14 @@ def _merge_into(dst: dict[str, Any], where: Where, src: dict[str, Any], swhere: 
     for key, value in src.items():
         dp, sp = dpath + (key,), spath + (key,)
         old = dst.get(key)
-        if dp == ("robots",) and isinstance(value, list) and isinstance(old, list):
+        if dp == ("plugins",) and isinstance(value, list) and isinstance(old, list):
+            # plugin lists add up: a base's kinds stay known to the scenarios built on it
+            if sp in swhere:
+                where[dp] = swhere[sp]
+            for c in range(len(value)):
+                _copy(where, swhere, sp + (c,), dp + (len(old),))
+                old.append(copy.deepcopy(value[c]))
+        elif dp == ("robots",) and isinstance(value, list) and isinstance(old, list):
             if sp in swhere:
                 where[dp] = swhere[sp]
             _merge_robots(old, where, value, swhere, dp, sp)

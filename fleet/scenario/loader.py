@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import difflib
 import math
+import os
 import re
 import types
 from collections.abc import Mapping, Sequence
@@ -19,10 +20,10 @@ from typing import Annotated, Any, Union, get_args, get_origin
 
 from pydantic import BaseModel, ValidationError
 
-from fleet.scenario import compose, tls
+from fleet.scenario import compose, plugins, tls
 from fleet.scenario.base import Issue, PathError, ScenarioError, format_path
 from fleet.scenario.limits import MAX_MAGNITUDE, find_huge
-from fleet.scenario.models import FAMILIES
+from fleet.scenario.models import KindUnion
 from fleet.scenario.schema import Scenario
 from fleet.scenario.yaml_io import Lines as _Lines
 from fleet.scenario.yaml_io import parse_yaml as _parse_yaml
@@ -243,6 +244,7 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: dict[Any,
     if problems:
         raise ScenarioError(source, problems)
     tls.absolute_paths(data, lambda path: _folder_of(path, where, applied))
+    _load_plugins(data, source, lines, lambda path: _folder_of(path, where, applied))
     huge = find_huge(data)
     if huge is not None:  # before the models: their own checks compute with the values
         path, value = huge
@@ -268,6 +270,50 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: dict[Any,
         issues = list(dict.fromkeys(_issue(err, lines, applied) for err in errors))
         issues.sort(key=lambda i: math.inf if i.line is None else i.line)
         raise ScenarioError(source, issues) from None
+
+
+def _load_plugins(data: dict[str, Any], source: str, lines: _Lines,
+                  folder: Any) -> None:
+    """Load the entry-point plugins and those of the scenario's ``plugins`` list (in place:
+    relative file paths made absolute, relative to ``folder(key_path)``, duplicates dropped),
+    so that the validation sees their kinds. :class:`ScenarioError` naming the entry (and the
+    plugin's file and line) for one that cannot be loaded."""
+    specs = data.get(plugins.KEY, [])
+    if isinstance(specs, str):  # one plugin
+        specs = [specs]
+    if not isinstance(specs, list) or not all(isinstance(s, str) and s for s in specs):
+        raise ScenarioError(source, [Issue(plugins.KEY, "expected a list of Python files "
+                                           "(.py, relative to this file) or module names, got "
+                                           f"{_describe(specs)}", _line(lines, (plugins.KEY,)),
+                                           _file(lines, (plugins.KEY,)))])
+    resolved: list[str] = []
+    for k, spec in enumerate(specs):
+        if plugins.is_file_spec(spec):
+            try:
+                spec = os.path.abspath(folder((plugins.KEY, k)) / Path(spec).expanduser())
+            except (OSError, ValueError) as e:  # a NUL byte, a name too long
+                raise ScenarioError(source, [_plugin_issue(lines, k, f"bad file name: {e}")]
+                                    ) from None
+        if spec not in resolved:
+            resolved.append(spec)
+        try:
+            plugins.load([spec])
+        except plugins.PluginError as e:
+            if e.spec is None:  # an entry point's: no entry of this file
+                raise ScenarioError(source, [Issue("", str(e))]) from None
+            raise ScenarioError(source, [_plugin_issue(lines, k, str(e))]) from None
+    if plugins.KEY in data:
+        data[plugins.KEY] = resolved
+    else:
+        try:
+            plugins.entry_point_plugins()
+        except plugins.PluginError as e:
+            raise ScenarioError(source, [Issue("", str(e))]) from None
+
+
+def _plugin_issue(lines: _Lines, k: int, message: str) -> Issue:
+    path = (plugins.KEY, k)
+    return Issue(format_path(path), message, _line(lines, path), _file(lines, path))
 
 
 def _folder_of(path: tuple[str | int, ...], where: compose.Where,
@@ -325,12 +371,14 @@ def _message(kind: str, err: Any, ctx: Mapping[str, Any], loc: tuple[str | int, 
     if kind == "missing":
         return "required key missing"
     if kind in ("union_tag_invalid", "union_tag_not_found"):
-        expected = re.findall(r"'([^']*)'", ctx.get("expected_tags", ""))
-        if not expected:
-            expected = [k for k in map(_kind_of, _union_members(_unwrap(tp))) if k]
-        family, known = FAMILIES.get(frozenset(expected), ("", tuple(expected)))
+        family = ctx.get("family", "")
+        known = list(ctx.get("known") or re.findall(r"'([^']*)'", ctx.get("expected_tags", "")))
+        if not known:
+            known = [k for k in map(_kind_of, _union_members(_unwrap(tp))) if k]
         what = f"{family} kind" if family else "kind"
-        listing = f"known {what}s: {', '.join(known)}"
+        plugins = ctx.get("plugins") or {}
+        listing = f"known {what}s: " + ", ".join(
+            f"{k} (plugin {plugins[k]})" if k in plugins else k for k in known)
         if kind == "union_tag_not_found":
             return f"'kind' missing; {listing}"
         tag = str(ctx.get("tag"))
@@ -441,6 +489,8 @@ def _kind_of(tp: Any) -> str | None:
 
 
 def _union_members(tp: Any) -> tuple[Any, ...]:
+    if isinstance(tp, type) and issubclass(tp, KindUnion):
+        return tp.members()
     if get_origin(tp) in (Union, types.UnionType):
         return tuple(_unwrap(a) for a in get_args(tp) if a is not type(None))
     return ()

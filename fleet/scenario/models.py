@@ -25,22 +25,23 @@ from annotated_types import Ge, Gt, Le, Lt
 from pydantic import (
     AllowInfNan,
     Field,
+    GetCoreSchemaHandler,
+    GetJsonSchemaHandler,
     PrivateAttr,
+    SerializationInfo,
     Strict,
     StringConstraints,
+    ValidationError,
     create_model,
     model_validator,
 )
+from pydantic_core import PydanticCustomError, core_schema
 
 from fleet.scenario.base import PathError, Spec, Tagged
 from robot.registry import Registry
 from robot.spec import SpecError
 
-__all__ = ["Runtime", "FAMILIES", "spec_model", "tagged_union", "schema_type"]
-
-FAMILIES: dict[frozenset[str], tuple[str, tuple[str, ...]]] = {}
-"""The kinds of each tagged union, by the set of its tags: ``(family, kinds in order)``, for the
-error messages ("unknown trajectory kind 'sin'; known trajectory kinds: ...")."""
+__all__ = ["KindUnion", "Runtime", "kind_unions", "spec_model", "tagged_union", "schema_type"]
 
 
 class Runtime(Spec):
@@ -71,6 +72,12 @@ class _TaggedRuntime(Runtime, Tagged):
     pass
 
 
+class _DefaultTaggedRuntime(Runtime):
+    """A member of a union whose ``kind`` may be left out (it has a default kind)."""
+
+    kind: str
+
+
 def _runtime_value(value: Any) -> Any:
     if isinstance(value, Runtime):
         return value.build()
@@ -80,7 +87,7 @@ def _runtime_value(value: Any) -> Any:
 
 
 _MODELS: dict[tuple[type, str | None], type[Runtime]] = {}
-_UNIONS: dict[type, Any] = {}  # a registry's base class -> its tagged union
+_UNIONS: dict[type, type[KindUnion]] = {}  # a registry's base class -> its union
 
 
 def _bounds(meta: Mapping[str, Any]) -> list[Any]:
@@ -125,7 +132,8 @@ def schema_type(tp: Any, meta: Mapping[str, Any] = {}) -> Any:  # noqa: B006 - n
 
 
 def spec_model(cls: type, kind: str | None = None, name: str | None = None,
-               extra: Mapping[str, Any] | None = None) -> type[Runtime]:
+               extra: Mapping[str, Any] | None = None, kind_required: bool = True
+               ) -> type[Runtime]:
     """The strict scenario model of the runtime dataclass ``cls`` (with ``kind`` as its tag
     when it is a member of a tagged union). Made once per class and kind. ``extra``: more
     scenario keys of the block, ``{key: (type, Field(...))}``, that are not arguments of the
@@ -161,7 +169,8 @@ def spec_model(cls: type, kind: str | None = None, name: str | None = None,
     fields.update(extra or {})
     model: Any = cast(Any, create_model)(
         name or cls.__name__,
-        __base__=_TaggedRuntime if kind is not None else Runtime,
+        __base__=(Runtime if kind is None else _TaggedRuntime if kind_required
+                  else _DefaultTaggedRuntime),
         __doc__=cls.__doc__,
         __module__=__name__,
         **fields,
@@ -172,16 +181,131 @@ def spec_model(cls: type, kind: str | None = None, name: str | None = None,
     return model
 
 
-def tagged_union(registry: Registry[Any], base: type, family: str, suffix: str) -> Any:
-    """The tagged union of every kind registered in ``registry`` (kinds in registration
-    order), a field type for any runtime field annotated with ``base``. Models are named
-    ``<Kind><suffix>`` (``CirclePath``, ``BoxShape``)."""
-    kinds = tuple(registry.items())
-    members = tuple(
-        spec_model(cls, kind, "".join(w.title() for w in kind.split("_")) + suffix)
-        for kind, cls in kinds)
-    union = Annotated[Union[members], Field(discriminator="kind")]  # type: ignore[valid-type]  # noqa: UP007
-    _UNIONS[base] = union
-    FAMILIES[frozenset(k for k, _ in kinds)] = (family, tuple(k for k, _ in kinds))
-    return union
+def _prefixed(e: ValidationError, kind: str) -> ValidationError:
+    """``e`` with ``kind`` in front of every location, as pydantic's own tagged unions put the
+    tag of the member that failed."""
+    details: list[Any] = []
+    for err in e.errors():
+        d: dict[str, Any] = {"type": err["type"], "loc": (kind, *err["loc"]),
+                             "input": err["input"]}
+        if "ctx" in err:
+            d["ctx"] = err["ctx"]
+        try:
+            ValidationError.from_exception_data(e.title, [d])
+        except (KeyError, TypeError, ValueError):  # an error type of its own: keep its text
+            d["type"] = PydanticCustomError(err["type"], err["msg"].replace("{", "{{")
+                                            .replace("}", "}}"), err.get("ctx"))
+            d.pop("ctx", None)
+        details.append(d)
+    return ValidationError.from_exception_data(e.title, details)
 
+
+class KindUnion:
+    """A tagged union of every kind of a registry, discriminated by ``kind``, read from the
+    registry each time a block is validated (and each time a JSON Schema is made), so kinds
+    registered after import (plugins) are members like the built-in ones. Subclasses (one per
+    registry, :func:`tagged_union`) are field types; :meth:`members` are the current member
+    models."""
+
+    registry: ClassVar[Registry[Any]]
+    base: ClassVar[type]
+    family: ClassVar[str]
+    suffix: ClassVar[str]
+    extra: ClassVar[Mapping[str, Any]] = {}
+    default: ClassVar[str | None] = None  # the kind of a block that names none
+
+    @classmethod
+    def kinds(cls) -> tuple[str, ...]:
+        """The current kinds, in registration order."""
+        return tuple(k for k, _ in cls.registry.items())
+
+    @classmethod
+    def member(cls, kind: str) -> type[Runtime]:
+        """The model of ``kind`` (KeyError if it is no kind of the registry)."""
+        return spec_model(cls.registry[kind], kind,
+                          "".join(w.title() for w in kind.split("_")) + cls.suffix,
+                          extra=cls.extra or None, kind_required=cls.default is None)
+
+    @classmethod
+    def members(cls) -> tuple[type[Runtime], ...]:
+        return tuple(cls.member(k) for k in cls.kinds())
+
+    @classmethod
+    def plugin_kinds(cls) -> dict[str, str]:
+        """The kinds that plugins registered, with the plugin that did (its file's name, or its
+        module)."""
+        reg = cls.registry
+        return {k: label for k in cls.kinds() if (label := reg.plugin(k)) is not None}
+
+    @classmethod
+    def _known(cls) -> dict[str, Any]:
+        """The context of an unknown or missing kind's error: the family, the kinds known now
+        and the plugins that registered some of them."""
+        kinds = cls.kinds()
+        return {"discriminator": "'kind'", "family": cls.family, "known": list(kinds),
+                "expected_tags": ", ".join(f"'{k}'" for k in kinds),
+                "plugins": cls.plugin_kinds()}
+
+    @classmethod
+    def _validate(cls, value: Any) -> Any:
+        if isinstance(value, Tagged) and value.kind in cls.registry and (
+                type(value) is cls.member(value.kind)):
+            return value  # a block validated already (a default)
+        if not isinstance(value, Mapping):
+            raise PydanticCustomError("model_type", "Input should be a mapping of keys")
+        if "kind" not in value:
+            if cls.default is None:
+                raise PydanticCustomError("union_tag_not_found", "'kind' missing",
+                                          cls._known())
+            value = {"kind": cls.default, **value}
+        kind = value["kind"]
+        if not isinstance(kind, str) or kind not in cls.registry:
+            raise PydanticCustomError("union_tag_invalid", "unknown {family} kind {tag}",
+                                      {**cls._known(), "tag": str(kind)})
+        try:
+            return cls.member(kind).model_validate(value)
+        except ValidationError as e:
+            raise _prefixed(e, kind) from None
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler
+                                     ) -> core_schema.CoreSchema:
+        return core_schema.no_info_plain_validator_function(
+            cls._validate, serialization=core_schema.plain_serializer_function_ser_schema(
+                _dump, info_arg=True))
+
+    @classmethod
+    def __get_pydantic_json_schema__(cls, schema: core_schema.CoreSchema,
+                                     handler: GetJsonSchemaHandler) -> Any:
+        members = cls.members()
+        union = core_schema.tagged_union_schema(
+            {m.model_fields["kind"].default: m.__pydantic_core_schema__ for m in members},
+            discriminator="kind")
+        return handler(union)
+
+
+def _dump(value: Any, info: SerializationInfo) -> Any:
+    return value.model_dump(mode=info.mode, by_alias=bool(info.by_alias),
+                            exclude_none=info.exclude_none, round_trip=info.round_trip)
+
+
+def kind_unions() -> list[type[KindUnion]]:
+    """Every tagged union made so far (one per registry whose kinds a scenario names)."""
+    return list(_UNIONS.values())
+
+
+def tagged_union(registry: Registry[Any], base: type, family: str, suffix: str,
+                 extra: Mapping[str, Any] | None = None, default: str | None = None
+                 ) -> type[KindUnion]:
+    """The tagged union of every kind registered in ``registry``, now and later (kinds in
+    registration order; :class:`KindUnion`), also the field type of any runtime field
+    annotated with ``base``. Models are named ``<Kind><suffix>`` (``CirclePath``,
+    ``BoxShape``); ``extra`` are keys every member has besides its class's fields;
+    ``default`` the kind of a block without ``kind`` (None: a block must name its kind)."""
+    union = type(f"{suffix}Kinds", (KindUnion,), {
+        "registry": registry, "base": base, "family": family, "suffix": suffix, "extra": dict(extra or {}),
+        "default": default,
+        "__doc__": f"A {family}, tagged by ``kind``: one of the kinds registered in its "
+                   "registry when it is read."})
+    _UNIONS[base] = union
+    return union

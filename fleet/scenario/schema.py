@@ -69,7 +69,7 @@ from fleet.scenario.base import (
     Spec,
     Vec2,
 )
-from fleet.scenario.models import FAMILIES, spec_model, tagged_union
+from fleet.scenario.models import spec_model, tagged_union
 from fleet.scenario.placement import Placement
 from fleet.scenario.settings import (
     ChannelSpec,
@@ -84,7 +84,7 @@ from fleet.scenario.settings import (
 from payload.obstacles import OBSTACLES, Obstacle
 from payload.shape import SHAPES, Shape
 from payload.world import Friction, PayloadBody, PinJoint
-from robot.controller import Gains
+from robot.controller import CONTROLLERS, ControllerKind, Gains
 from robot.footprint import Footprint
 from robot.model import WMMParams
 from robot.plan import TaskPlan
@@ -143,7 +143,7 @@ else:
     FrictionSpec = spec_model(Friction, name="FrictionSpec")
     FootprintSpec = spec_model(Footprint, name="FootprintSpec")
     PlacementSpec = spec_model(Placement, name="PlacementSpec")
-_EQUAL_SHARE = spec_model(STRATEGIES["equal_share"], "equal_share")
+_EQUAL_SHARE = StrategySpec.member("equal_share")
 TRAJECTORY_KINDS: tuple[str, ...] = tuple(k for k, _ in TRAJECTORIES.items())
 DISTURBANCE_KINDS: tuple[str, ...] = tuple(k for k, _ in DISTURBANCES.items())
 
@@ -252,34 +252,30 @@ ParamOverrides = create_model(  # type: ignore[call-overload]
 
 
 # ---------------------------------------------------------------------------------- controllers
-class RedundancyResolutionController(_Spec):
-    """The paper's dynamic redundancy resolution: impedance control of the end-effector, the
-    base tracking its path in the null space."""
-
-    kind: Literal["redundancy_resolution"] = "redundancy_resolution"
-    gains: GainsSpec = Field(default_factory=GainsSpec,
-                             description="Controller gains.")
-    model: ParamOverrides = Field(
+_CONTROLLER_KEYS = {
+    "gains": (GainsSpec, Field(default_factory=GainsSpec, description="Controller gains.")),
+    "model": (ParamOverrides, Field(
         default_factory=ParamOverrides,
         description="The controller's belief: WMMParams changes on top of the plant's params "
-        "({} = the exact plant model).",
-    )
-    torque_limits: tuple[PositiveFloat, PositiveFloat, PositiveFloat, PositiveFloat] | None = (
-        Field(None, description="Motor torque limits [tau_R, tau_L, tau_1, tau_2] (N m); "
-              "null: no limits.")
-    )
-
-
-ControllerSpec = Annotated[
-    Union[RedundancyResolutionController],  # noqa: UP007 - a one-member union grows by kind
-    Field(discriminator="kind"),
-]
-"""A robot's controller, tagged by ``kind`` (default ``redundancy_resolution``)."""
+        "({} = the exact plant model).")),
+    "torque_limits": (tuple[PositiveFloat, PositiveFloat, PositiveFloat, PositiveFloat] | None,
+                      Field(None, description="Motor torque limits [tau_R, tau_L, tau_1, tau_2] "
+                            "(N m); null: no limits.")),
+}
+if TYPE_CHECKING:
+    ControllerSpec: TypeAlias = Any
+else:
+    ControllerSpec = tagged_union(CONTROLLERS, ControllerKind, "controller", "Controller",
+                                  extra=_CONTROLLER_KEYS, default="redundancy_resolution")
+"""A robot's controller, tagged by ``kind`` (default ``redundancy_resolution``); every kind
+has ``gains``, ``model`` and ``torque_limits`` besides its own parameters."""
 
 _DEFAULT_CONTROLLER = "redundancy_resolution"
-CONTROLLER_KINDS: tuple[str, ...] = (_DEFAULT_CONTROLLER,)
-FAMILIES[frozenset(CONTROLLER_KINDS)] = ("controller", CONTROLLER_KINDS)
+CONTROLLER_KINDS: tuple[str, ...] = tuple(k for k, _ in CONTROLLERS.items())
 
+
+def _default_controller() -> Any:
+    return ControllerSpec.member(_DEFAULT_CONTROLLER)()
 
 
 # --------------------------------------------------------------------------- payload transport
@@ -323,7 +319,7 @@ class RobotSpec(_Spec):
         description="The simulated plant: WMMParams fields ({} = the defaults).",
     )
     controller: ControllerSpec = Field(
-        default_factory=RedundancyResolutionController, description="The robot's controller."
+        default_factory=_default_controller, description="The robot's controller."
     )
     task: TaskSpec | None = Field(None, description="Desired paths and force (single-robot "
                                   "tasks; with a payload the plan sets them).")
@@ -362,13 +358,6 @@ class RobotSpec(_Spec):
             if v == "auto":
                 return None
             raise ValueError(f"expected [x, y, heading] or auto, got the string {v!r}")
-        return v
-
-    @field_validator("controller", mode="before")
-    @classmethod
-    def _default_kind(cls, v: Any) -> Any:
-        if isinstance(v, Mapping) and "kind" not in v:
-            return {"kind": _DEFAULT_CONTROLLER, **v}
         return v
 
     def plant_params(self) -> WMMParams:
@@ -469,6 +458,11 @@ class Scenario(_Spec):
         description="Scenario name ([A-Za-z0-9_.-]+)."
     )
     description: Annotated[str, Strict()] = Field("", description="Free text.")
+    plugins: tuple[Annotated[str, Strict(), StringConstraints(min_length=1)], ...] = Field(
+        (), description="The user's own kinds (strategies, controllers, sensor noise models, "
+        "payload shapes, plans...): Python files, relative to the scenario file that names "
+        "them, or importable module names (see docs/plugins.md); extends merges the lists. "
+        "The resolved scenario gives each file's absolute path.")
     duration: PositiveFloat = Field(10.0, description="Simulated time (s).")
     seed: Annotated[int, Strict(), Ge(0)] = Field(0, description="Random seed (integer >= 0).")
     time: TimeSpec = Field(default_factory=TimeSpec, description="Time stepping.")
