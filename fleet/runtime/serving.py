@@ -14,7 +14,6 @@ from __future__ import annotations
 import os
 import socket
 import sys
-import traceback
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
@@ -30,6 +29,7 @@ from fleet.runtime.messages import (
     protocol_of,
 )
 from fleet.scenario.tls import join_hint
+from fleet.sim.node import failure_message
 
 __all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "Answer", "close_handles", "join_and_serve",
            "refuse_protocol"]
@@ -150,8 +150,9 @@ _unpack, _pack = Sensors.unpack_fields, Command.pack  # the messages' generated 
 class Answer:
     """Robot ``name``'s controller ``node`` answering its sensors: called with a Sensors
     message's bytes, the Command's bytes with the same tick (None for a malformed message,
-    said on standard error). After the node raises once (the traceback on standard error),
-    every answer is an ERROR command for the rest of the run."""
+    said on standard error). After the node raises once (one line on standard error, see
+    :func:`fleet.sim.node.failure_message`), every answer is an ERROR command for the rest of
+    the run."""
 
     __slots__ = ("failed", "name", "node")
 
@@ -170,9 +171,8 @@ class Answer:
             return pack(tick, *_FAILED, _ERROR)
         try:
             out = self.node.command(t, q, zd, F)
-        except Exception:
-            print(f"controller {self.name} failed at tick {tick}:\n{traceback.format_exc()}",
-                  file=sys.stderr)
+        except Exception as e:
+            print(failure_message(self.name, tick, t, e), file=sys.stderr)
             self.failed = True
             return pack(tick, *_FAILED, _ERROR)
         return pack(tick, out.tau_m, out.x_d, out.xd_d, out.F_d, out.axle_d,

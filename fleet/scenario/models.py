@@ -191,7 +191,7 @@ def _prefixed(e: ValidationError, kind: str) -> ValidationError:
         if "ctx" in err:
             d["ctx"] = err["ctx"]
         try:
-            ValidationError.from_exception_data(e.title, [d])
+            ValidationError.from_exception_data(e.title, [cast(Any, d)])
         except (KeyError, TypeError, ValueError):  # an error type of its own: keep its text
             d["type"] = PydanticCustomError(err["type"], err["msg"].replace("{", "{{")
                                             .replace("}", "}}"), err.get("ctx"))
@@ -303,8 +303,8 @@ def tagged_union(registry: Registry[Any], base: type, family: str, suffix: str,
     ``BoxShape``); ``extra`` are keys every member has besides its class's fields;
     ``default`` the kind of a block without ``kind`` (None: a block must name its kind)."""
     union = type(f"{suffix}Kinds", (KindUnion,), {
-        "registry": registry, "base": base, "family": family, "suffix": suffix, "extra": dict(extra or {}),
-        "default": default,
+        "registry": registry, "base": base, "family": family, "suffix": suffix,
+        "extra": dict(extra or {}), "default": default,
         "__doc__": f"A {family}, tagged by ``kind``: one of the kinds registered in its "
                    "registry when it is read."})
     _UNIONS[base] = union

@@ -23,7 +23,7 @@ import numpy as np
 from fleet.scenario.placement import PlacementError, place, plan_heading
 from payload.obstacles import Obstacle
 from payload.world import Friction, PayloadBody, PayloadWorld, PinJoint
-from robot.controller import Gains, RedundancyController
+from robot.controller import Controller, ControllerKind, Gains, RedundancyResolution
 from robot.footprint import Footprint
 from robot.ik import UnreachableError, initial_q
 from robot.model import WMMParams
@@ -62,7 +62,8 @@ class RobotSetup:
     """One robot, compiled: its plant (``params``) and the controller's model of it
     (``model``), the gains its controller runs with (after its strategy's changes), its start
     ``q0`` (7), and either its own ``task`` or, in a transport, its ``strategy`` (unbound) and
-    what it knows (``context``), its true ``pin`` (with the true anchor)."""
+    what it knows (``context``), its true ``pin`` (with the true anchor); ``law``: its
+    controller kind, which makes its controller."""
 
     index: int
     name: str
@@ -78,14 +79,16 @@ class RobotSetup:
     strategy: Strategy | None = None
     context: SharingContext | None = None
     pin: PinJoint | None = None
+    law: ControllerKind = RedundancyResolution()
 
     def plant(self, walls: Sequence[Wall]) -> Plant:
         """A fresh simulated plant of this robot."""
         return Plant(self.params, walls, self.disturbances)
 
-    def controller(self) -> RedundancyController:
-        """A fresh controller with the robot's model, gains and limits."""
-        return RedundancyController(self.model, self.gains, self.torque_limits)
+    def controller(self) -> Controller:
+        """A fresh controller of the robot's controller kind (``law``) with its model, gains
+        and limits."""
+        return self.law.make(self.model, self.gains, self.torque_limits)
 
     def strategy_for(self) -> Strategy:
         """This robot's strategy, bound to what it knows (a new one each call: it may keep
@@ -266,7 +269,8 @@ def compile_setup(sc: Scenario) -> Setup:
                 gains=r.controller.gains.build(), torque_limits=r.controller.torque_limits,
                 q0=_robot_task_start(r, task), footprint=r.footprint.build(),
                 disturbances=tuple(d.build() for d in r.disturbances),
-                sensors=tuple(n.build() for n in r.sensors), task=task))
+                sensors=tuple(n.build() for n in r.sensors), task=task,
+                law=r.controller.build()))
         return Setup(tuple(robots), walls, obstacles, sc.duration)
 
     plan: PosePath = sc.plan.build()  # type: ignore[union-attr]
@@ -293,6 +297,7 @@ def compile_setup(sc: Scenario) -> Setup:
             torque_limits=r.controller.torque_limits, q0=q0[i],
             footprint=r.footprint.build(), disturbances=tuple(d.build() for d in r.disturbances),
             sensors=tuple(n.build() for n in r.sensors), strategy=strategy, context=ctx,
-            pin=replace(r.pin.build(), anchor=tuple(r.anchor))))  # type: ignore[arg-type]
+            pin=replace(r.pin.build(), anchor=tuple(r.anchor)),  # type: ignore[arg-type]
+            law=r.controller.build()))
     return Setup(tuple(robots), walls, obstacles, sc.duration, plan=plan, payload=body,
                  friction=friction, belief=belief, pose0=pose0)

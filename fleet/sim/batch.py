@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import struct
 import sys
-import traceback
 from collections.abc import Mapping, Sequence
 from itertools import chain
 from typing import Any
@@ -35,9 +34,9 @@ import numpy as np
 
 from fleet.sim.guard import RUNAWAY
 from fleet.sim.loop import Answer, InProcessLink
-from fleet.sim.node import RobotNode, TransportNode
+from fleet.sim.node import RobotNode, TransportNode, failure_message
 from fleet.sim.status import CommandStatus
-from robot.controller import Reference
+from robot.controller import RedundancyController, Reference
 from robot.kernel import REF_SIZE, ControllerArrays
 from robot.trajectory import Unicycle
 
@@ -57,10 +56,12 @@ class BatchLink(InProcessLink):
         """Whether every node is one the batch computes as its :meth:`command` would: a
         :class:`~fleet.sim.node.RobotNode` or :class:`~fleet.sim.node.TransportNode` whose
         ``command`` and ``packed_reference`` are its class's own (a node wrapped or patched,
-        as a test does, is called as it is, one by one)."""
+        as a test does, is called as it is, one by one) and whose controller is the paper's
+        (a plugin's controller kind computes its own law)."""
         return bool(nodes) and all(
             type(node) in (RobotNode, TransportNode) and "command" not in vars(node)
-            and "packed_reference" not in vars(node) for node in nodes.values())
+            and "packed_reference" not in vars(node)
+            and type(node.controller) is RedundancyController for node in nodes.values())
 
     def __init__(self, nodes: Mapping[str, Any], names: Sequence[str]) -> None:
         super().__init__(nodes)
@@ -174,10 +175,9 @@ class BatchLink(InProcessLink):
             try:
                 row = pack(t, qs[i], zs[i], Fs[i]) if qs is not None and zs is not None \
                     and Fs is not None else pack(t, None, None, None)
-            except Exception:  # a failing controller is a fault of its robot, not of the run
+            except Exception as e:  # a failing controller is a fault of its robot, not the run's
                 name = self.names[i]
-                print(f"controller {name} failed at tick {tick}:\n{traceback.format_exc()}",
-                      file=sys.stderr)
+                print(failure_message(name, tick, t, e), file=sys.stderr)
                 failed[name] = "error"
                 row = (np.nan,) * REF_SIZE
             flat.extend(row)
@@ -221,9 +221,8 @@ class BatchLink(InProcessLink):
             try:
                 out = self.nodes[name].controller.compute(t, q[i], z[i], reference,
                                                           (F[i][0], F[i][1]))
-            except Exception:
-                print(f"controller {name} failed at tick {tick}:\n{traceback.format_exc()}",
-                      file=sys.stderr)
+            except Exception as e:
+                print(failure_message(name, tick, t, e), file=sys.stderr)
                 failed[name] = "error"
                 continue
             status = _SAT if out.saturated else _OK

@@ -34,7 +34,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-import traceback
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,6 +44,7 @@ from fleet.sim.channel import RowDelay, make_channel
 from fleet.sim.faults import policy_torques
 from fleet.sim.guard import DivergenceError
 from fleet.sim.inject import Injector
+from fleet.sim.node import failure_message
 from fleet.sim.status import CommandStatus
 from fleet.sim.timing import StepTimes
 
@@ -131,9 +131,8 @@ class InProcessLink:
             r = readings[name]
             try:
                 out = self.nodes[name].command(r.t, r.q, r.zd, r.F)
-            except Exception:  # a failing controller is a fault of its robot, not of the run
-                print(f"controller {name} failed at tick {tick}:\n{traceback.format_exc()}",
-                      file=sys.stderr)
+            except Exception as e:  # a failing controller is a fault of its robot, not the run's
+                print(failure_message(name, tick, r.t, e), file=sys.stderr)
                 faults[name] = "error"
                 continue
             status = CommandStatus.SATURATED if out.saturated else CommandStatus.OK

@@ -11,16 +11,42 @@ robot's law in one call.
 
 from __future__ import annotations
 
+import math
+import os
+import traceback
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path as FilePath
 
-from robot.controller import ControlOutput, RedundancyController, Reference
+from robot.controller import Controller, ControlOutput, Reference
 from robot.kernel import pack_reference
 from robot.plan import TaskPlan
-from robot.sharing import Strategy
+from robot.registry import is_builtin
+from robot.sharing import STRATEGIES, Strategy
 from robot.trajectory import Path
 
-__all__ = ["NodeOutput", "RobotNode", "TransportNode"]
+__all__ = ["NodeOutput", "RobotNode", "StrategyError", "TransportNode", "failure_message"]
+
+
+class StrategyError(RuntimeError):
+    """A plugin strategy's reference that no controller can track (not finite)."""
+
+
+def failure_message(name: str, tick: int, t: float, exc: BaseException) -> str:
+    """One line for robot ``name``'s controller that raised ``exc`` at ``tick`` (its reading's
+    time ``t``, s): what and where, the innermost line of the user's own code when the error is
+    in a plugin (``FLEET_DEBUG=1`` adds the whole traceback)."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    mine = [f for f in frames if not is_builtin(os.path.abspath(f.filename))]
+    where = mine[-1] if mine else (frames[-1] if frames else None)
+    if isinstance(exc, StrategyError):  # it says what and whose already
+        where = None
+    at = f" ({FilePath(where.filename).name}:{where.lineno}, in {where.name})" if where else ""
+    text = (f"controller {name} failed at tick {tick} (t = {t:.3f} s): "
+            f"{type(exc).__name__}: {exc}{at}")
+    if os.environ.get("FLEET_DEBUG"):
+        text += "\n" + "".join(traceback.format_exception(exc))
+    return text
 
 Vec = tuple[float, float]
 
@@ -54,7 +80,7 @@ class RobotNode:
     """Computes a robot's motor torques from its sensor reading and the shared plan."""
 
     name: str
-    controller: RedundancyController
+    controller: Controller
     plan: TaskPlan
 
     def command(self, t: float, q: Sequence[float], zd: Sequence[float],
@@ -83,8 +109,15 @@ class TransportNode:
     its own measurements into its reference."""
 
     name: str
-    controller: RedundancyController
+    controller: Controller
     strategy: Strategy
+    # a plugin's strategy: its references are checked (a built-in one's are tested)
+    checked: bool = field(init=False, default=False)
+
+    def __post_init__(self) -> None:
+        kind = getattr(self.strategy, "kind", None)
+        self.checked = not (isinstance(kind, str) and kind in STRATEGIES
+                            and is_builtin(STRATEGIES.origin(kind)))
 
     def command(self, t: float, q: Sequence[float], zd: Sequence[float],
                 F: tuple[float, float]) -> NodeOutput:
@@ -93,6 +126,8 @@ class TransportNode:
         places it."""
         ee, ee_vel = self.controller.ee_state(q, zd)
         ref = self.strategy.reference(t, ee, ee_vel, F)
+        if self.checked:
+            self._check(t, pack_reference(ref))
         return NodeOutput.of(self.controller.compute(t, q, zd, ref, F), ref)
 
     def packed_reference(self, t: float, q: Sequence[float], zd: Sequence[float],
@@ -101,4 +136,23 @@ class TransportNode:
         :func:`robot.kernel.pack_reference` packs it (a stateful strategy steps on: call it
         once per reading, in place of :meth:`command`)."""
         ee, ee_vel = self.controller.ee_state(q, zd)
-        return pack_reference(self.strategy.reference(t, ee, ee_vel, F))
+        out = pack_reference(self.strategy.reference(t, ee, ee_vel, F))
+        if self.checked:
+            self._check(t, out)
+        return out
+
+    def _check(self, t: float, packed: tuple[float, ...]) -> None:
+        try:
+            ok = math.isfinite(math.fsum(packed))
+        except (TypeError, OverflowError):
+            ok = False
+        if not ok:
+            names = ("x_d", "xd_d", "xdd_d", "F_d", "base")
+            bad = [n for n, part in zip(names, (packed[0:2], packed[2:4], packed[4:6],
+                                                 packed[6:8], packed[8:13]))
+                   if not all(isinstance(x, float) and math.isfinite(x) for x in part)]
+            kind = self.strategy.kind
+            label = STRATEGIES.plugin(kind) if kind in STRATEGIES else None
+            raise StrategyError(f"strategy {kind!r}{f' ({label})' if label else ''} returned a "
+                                f"reference that is not finite at t = {t:.6g} s "
+                                f"({', '.join(bad)})")
