@@ -280,7 +280,10 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
-    from fleet.scenario import json_schema
+    from fleet.scenario import json_schema, load_plugins
+
+    for f in args.scenario or ():
+        load_plugins(f)  # its plugins' kinds join the built-in ones
 
     text = json.dumps(json_schema(), indent=2)
     if args.out:
@@ -391,6 +394,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("schema", help="print the JSON Schema of scenario files")
     s.add_argument("--out", help="write to this file instead of standard output")
+    s.add_argument("--scenario", action="append", metavar="FILE",
+                   help="include the kinds of this scenario's plugins (repeatable)")
     s.set_defaults(func=cmd_schema)
 
     cp = sub.add_parser("compare", help="run transport scenarios and tabulate internal "

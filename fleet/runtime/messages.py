@@ -75,7 +75,7 @@ __all__ = [
     "unpack_batch",
 ]
 
-PROTOCOL = 2  # 2: batches of a controller host's robots (pack_batch)
+PROTOCOL = 3  # 2: batches of a controller host's robots (pack_batch); 3: Ready.plugins
 """The wire protocol version (see the module docstring); bump it when a message changes."""
 
 
@@ -489,8 +489,10 @@ class Ready(_Message):
     ``fleet/<run>/robot/<name>/ready``: the controller speaks wire protocol ``protocol``, is
     subscribed to its sensors and can answer from ``tick`` on. ``digest`` identifies the
     scenario it was built from (see :func:`fleet.runtime.bus.robot_digest`), so a controller
-    started with another file is refused. ``tick`` and ``protocol`` stay first in every
-    version (see :func:`protocol_of`)."""
+    started with another file is refused; ``plugins`` the plugins it loaded, by name and source
+    hash (:func:`fleet.scenario.plugins.fingerprint`), so one started with another version of a
+    plugin file is refused too. ``tick`` and ``protocol`` stay first in every version (see
+    :func:`protocol_of`)."""
 
     tick: int
     protocol: int
@@ -498,6 +500,7 @@ class Ready(_Message):
     pid: int
     host: str
     digest: str
+    plugins: str = ""
 
 
 @message(4)

@@ -28,6 +28,7 @@ from fleet.runtime.messages import (
     Shutdown,
     protocol_of,
 )
+from fleet.scenario.plugins import fingerprint
 from fleet.scenario.tls import join_hint
 from fleet.sim.node import failure_message
 
@@ -78,9 +79,10 @@ def join_and_serve(cfg: JoinConfig, bus: Bus | None, scenario: Any, names: Seque
             except Exception:  # this process is closing its session already
                 pass
 
+        loaded = fingerprint(scenario.plugins)
         for name in names:
             ready = Ready(0, PROTOCOL, name, os.getpid(), socket.gethostname(),
-                          robot_digest(scenario, name)).encode()
+                          robot_digest(scenario, name), loaded).encode()
 
             def on_query(payload: bytes, ready: bytes = ready) -> bytes:
                 theirs = protocol_of(payload)

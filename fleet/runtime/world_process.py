@@ -54,6 +54,7 @@ from fleet.runtime.messages import (
     unpack_batch,
 )
 from fleet.runtime.world_monitor import BusMonitor, RealtimeClock
+from fleet.scenario.plugins import fingerprint, fingerprint_difference
 from fleet.scenario.tls import join_hint
 from fleet.sim.loop import Answer, WorldLoop, finish_run
 
@@ -186,9 +187,11 @@ class BusLink:
 
     # -- start-up -------------------------------------------------------------------
     def join(self, timeout: float, digests: Mapping[str, str],
-             on_join: Callable[[str, Ready], None] | None = None) -> None:
+             on_join: Callable[[str, Ready], None] | None = None, plugins: str = "") -> None:
         """Wait until every robot has joined (see the module docstring); :class:`JoinError`
-        after ``timeout`` s, naming the robots still missing."""
+        after ``timeout`` s, naming the robots still missing, or for a controller built from
+        another scenario (``digests``) or with other plugins (``plugins``, the world's
+        :func:`fleet.scenario.plugins.fingerprint`)."""
         end = time.monotonic() + timeout
         while True:
             with self._cond:
@@ -211,6 +214,12 @@ class BusLink:
                 if ready is None:
                     retry = True
                     continue
+                if ready.plugins != plugins:
+                    raise JoinError(
+                        f"robot {name}'s controller (pid {ready.pid} on {ready.host}) was "
+                        f"started with other plugins: "
+                        f"{fingerprint_difference(plugins, ready.plugins)}; give it the same "
+                        "plugin files as the world's")
                 if ready.digest != digests[name]:
                     raise JoinError(
                         f"robot {name}'s controller (pid {ready.pid} on {ready.host}) was "
@@ -485,7 +494,8 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
         digests = {n: robot_digest(scenario, n) for n in world.names}
         try:
             link.join(cfg.join_timeout, digests, on_join=lambda n, r: status(
-                {"event": "joined", "robot": n, "pid": r.pid, "host": r.host}))
+                {"event": "joined", "robot": n, "pid": r.pid, "host": r.host}),
+                plugins=fingerprint(scenario.plugins))
         except JoinError as e:
             ep = cfg.endpoints
             print(f"error: {e}{join_hint((*ep.listen, *ep.connect))}", file=sys.stderr)

@@ -3,7 +3,7 @@ checks of a transport. The lowest layer of ``fleet``: it imports ``robot`` and `
 nothing else of the project."""
 
 from fleet.scenario.base import Issue, ScenarioError
-from fleet.scenario.loader import from_dict, json_schema, load, loads
+from fleet.scenario.loader import from_dict, json_schema, load, load_plugins, loads
 from fleet.scenario.schema import (
     CONTROLLER_KINDS,
     DISTURBANCE_KINDS,
@@ -16,4 +16,4 @@ from fleet.scenario.view import view_of
 
 __all__ = ["CONTROLLER_KINDS", "DISTURBANCE_KINDS", "TRAJECTORY_KINDS", "AssemblyError", "Issue",
            "RobotSetup", "RobotSpec", "Scenario", "ScenarioError", "Setup", "from_dict",
-           "json_schema", "load", "loads", "view_of"]
+           "json_schema", "load", "load_plugins", "loads", "view_of"]

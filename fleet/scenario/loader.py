@@ -29,7 +29,8 @@ from fleet.scenario.yaml_io import Lines as _Lines
 from fleet.scenario.yaml_io import parse_yaml as _parse_yaml
 from fleet.scenario.yaml_io import safe_yaml
 
-__all__ = ["load", "loads", "from_dict", "json_schema", "parse_override", "apply_override"]
+__all__ = ["load", "loads", "from_dict", "json_schema", "load_plugins", "parse_override",
+           "apply_override"]
 
 
 # ---------------------------------------------------------------------------------- public API
@@ -41,14 +42,17 @@ def load(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
     indices are numbers (``robots.0.controller.gains.kv=20``; ``robots[0]....`` also works).
     Raises :class:`ScenarioError` for any problem.
     """
+    return loads(_read(path), source=str(path), overrides=overrides)
+
+
+def _read(path: str | Path) -> str:
     source = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        return Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ScenarioError(source, [Issue("", "scenario file not found")]) from None
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(source, [Issue("", f"cannot read the scenario file: {e}")]) from None
-    return loads(text, source=source, overrides=overrides)
 
 
 def loads(text: str, source: str = "<string>", overrides: Sequence[str] = ()) -> Scenario:
@@ -65,13 +69,30 @@ def from_dict(
     return _validate(copy.deepcopy(dict(data)), source, overrides, {})
 
 
+def load_plugins(path: str | Path, overrides: Sequence[str] = ()) -> list[plugins.Plugin]:
+    """Load the plugins of the scenario file at ``path`` (its ``plugins``, those of the files
+    it extends, and the entry points) without validating the rest of it, e.g. for the JSON
+    Schema with its plugin kinds. Raises :class:`ScenarioError`."""
+    source = str(path)
+    text = _read(path)
+    data, lines = _parse_yaml(text, source)
+    data, _, _ = _prepare(data, source, overrides, lines)
+    return plugins.load(data.get(plugins.KEY, []))
+
+
 def json_schema() -> dict[str, Any]:
     """JSON Schema (draft 2020-12) of a scenario file, with a description (and unit) on every
     field, for editors to complete and check YAML: the scenario's keys, and what a file may
     add (``extends``, ``set``, formation items of ``robots``). Checks that JSON Schema cannot
     express (reach, finiteness, period multiples, unique names) are only done by
-    :func:`load`."""
+    :func:`load`. The kinds are those registered now: the built-in ones, the installed
+    packages' entry points and the plugins loaded so far (:func:`load_plugins`)."""
     from pydantic.json_schema import models_json_schema
+
+    try:
+        plugins.entry_point_plugins()
+    except plugins.PluginError as e:
+        raise ScenarioError("the fleet.plugins entry points", [Issue("", str(e))]) from None
 
     group, _ = compose.file_schema_models()
     refs, defs = models_json_schema([(Scenario, "validation"), (group, "validation")],
@@ -106,7 +127,9 @@ def parse_override(text: str) -> tuple[tuple[Segment, ...], Any]:
     """``"robots.0.controller.gains.kv=20"`` -> ``(("robots", 0, ...), 20)``.
 
     In a list, a number is an index, ``*`` every item (``robots.*.strategy.kind=squeeze``) and
-    any other segment the item of that ``name`` (``robots.rear.anchor_belief=[-0.7, 0]``)."""
+    any other segment the item of that ``name`` (``robots.rear.anchor_belief=[-0.7, 0]``).
+    Setting the ``kind`` of a tagged block to another kind replaces the block (its old kind's
+    keys go, as ``extends`` replaces a block whose kind changes)."""
     key, eq, raw = text.partition("=")
     if not eq:
         raise ValueError("expected KEY.PATH=VALUE")
@@ -179,6 +202,8 @@ def _apply(node: Any, path: tuple[Segment, ...], value: Any, here: tuple[Segment
     if not isinstance(node, dict):
         raise ValueError(f"{where} is not a mapping, so it has no key {part!r}")
     if not rest:
+        if part == "kind" and node.get("kind", value) != value:
+            node.clear()  # another kind: its block anew, as extends replaces it
         node[part] = value
         done.append(here + (part,))
         return
@@ -216,6 +241,32 @@ def _compose_issues(e: compose.CompositionError, lines: _Lines,
 
 def _validate(data: Any, source: str, overrides: Sequence[str], lines: dict[Any, int]
               ) -> Scenario:
+    data, lines, applied = _prepare(data, source, overrides, lines)
+    try:
+        data, lines.expansion = compose.expand(data)
+    except compose.CompositionError as e:
+        raise ScenarioError(source, _compose_issues(e, lines, applied)) from None
+    try:
+        return Scenario.model_validate(data)
+    except (ArithmeticError, RecursionError) as e:  # a value the checks' arithmetic cannot take
+        raise ScenarioError(source, [Issue("", f"a value is out of range for the checks "
+                                           f"({type(e).__name__}: {e})")]) from None
+    except ValidationError as e:
+        errors = e.errors()
+        # A list whose items failed also reports "too short" (no valid items); drop that echo.
+        nested = {tuple(err["loc"][:n]) for err in errors for n in range(len(err["loc"]))}
+        errors = [err for err in errors
+                  if not (err["type"] == "too_short" and tuple(err["loc"]) in nested)]
+        issues = list(dict.fromkeys(_issue(err, lines, applied) for err in errors))
+        issues.sort(key=lambda i: math.inf if i.line is None else i.line)
+        raise ScenarioError(source, issues) from None
+
+
+def _prepare(data: Any, source: str, overrides: Sequence[str], lines: dict[Any, int]
+             ) -> tuple[dict[str, Any], _Lines, list[tuple[tuple[str | int, ...], str]]]:
+    """``data`` with its extends, set and ``overrides`` applied, its relative file paths made
+    absolute and its plugins loaded (before any model reads a registry); its lines and the
+    paths the overrides set."""
     lines = lines if isinstance(lines, _Lines) else _Lines(lines)
     if isinstance(overrides, str):
         raise TypeError("overrides must be a sequence of 'KEY.PATH=VALUE' strings, not one string")
@@ -252,24 +303,7 @@ def _validate(data: Any, source: str, overrides: Sequence[str], lines: dict[Any,
                 isinstance(value, float) and not math.isfinite(value) else
                 f"must be at most {MAX_MAGNITUDE:g} in magnitude, got {_describe(value)}")
         raise ScenarioError(source, [Issue(format_path(path), what, _line(lines, path))])
-    try:
-        data, lines.expansion = compose.expand(data)
-    except compose.CompositionError as e:
-        raise ScenarioError(source, _compose_issues(e, lines, applied)) from None
-    try:
-        return Scenario.model_validate(data)
-    except (ArithmeticError, RecursionError) as e:  # a value the checks' arithmetic cannot take
-        raise ScenarioError(source, [Issue("", f"a value is out of range for the checks "
-                                           f"({type(e).__name__}: {e})")]) from None
-    except ValidationError as e:
-        errors = e.errors()
-        # A list whose items failed also reports "too short" (no valid items); drop that echo.
-        nested = {tuple(err["loc"][:n]) for err in errors for n in range(len(err["loc"]))}
-        errors = [err for err in errors
-                  if not (err["type"] == "too_short" and tuple(err["loc"]) in nested)]
-        issues = list(dict.fromkeys(_issue(err, lines, applied) for err in errors))
-        issues.sort(key=lambda i: math.inf if i.line is None else i.line)
-        raise ScenarioError(source, issues) from None
+    return data, lines, applied
 
 
 def _load_plugins(data: dict[str, Any], source: str, lines: _Lines,

@@ -6,10 +6,13 @@ are the same bits whichever ran them (a run is deterministic).
 
 from __future__ import annotations
 
+import hashlib
 import multiprocessing
 import os
-from collections.abc import Iterator, Sequence
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
 from typing import Any, Protocol
 
 from fleet.study.worker import run_task, warm
@@ -69,21 +72,36 @@ class RayExecutor:
     """Runs as Ray tasks: on a local Ray instance started here (``address`` None: ``ray.init()``
     with this machine's cores, stopped again by :meth:`close`) or on the cluster at
     ``address`` (``auto``, ``ray://host:10001``...). Ray keeps its worker processes across
-    tasks. The cluster's workers need fleet installed (the same version)."""
+    tasks. The cluster's workers need fleet installed (the same version); the runs' plugin
+    files (``plugin_sources``, by path) go to them through Ray's runtime environment: a
+    working directory holding each file as ``<sha256[:16]>/<name>``, where a worker finds the
+    file its machine lacks (:func:`fleet.study.worker.local_plugins`). A Ray session started
+    before (by the caller) keeps its own runtime environment: its workers read the plugin
+    files at their paths."""
 
-    def __init__(self, address: str | None = None, jobs: int | None = None) -> None:
+    def __init__(self, address: str | None = None, jobs: int | None = None,
+                 plugin_sources: Mapping[str, bytes] | None = None) -> None:
         try:
             import ray
         except ImportError:
             raise RuntimeError("the ray backend needs Ray: pip install 'fleet[ray]'") from None
         self.ray = ray
         self.own = not ray.is_initialized()
+        self._shipped: tempfile.TemporaryDirectory[str] | None = None
+        env: dict[str, Any] = {}
+        if plugin_sources and self.own:  # a runtime environment is the job's: ray.init's
+            self._shipped = tempfile.TemporaryDirectory(prefix="fleet-plugins-")
+            for path, source in plugin_sources.items():
+                folder = Path(self._shipped.name) / hashlib.sha256(source).hexdigest()[:16]
+                folder.mkdir(exist_ok=True)
+                (folder / Path(path).name).write_bytes(source)
+            env["runtime_env"] = {"working_dir": self._shipped.name}
         if self.own:
             if address:
-                ray.init(address=address, log_to_driver=False)
+                ray.init(address=address, log_to_driver=False, **env)
             else:
                 ray.init(num_cpus=jobs or os.cpu_count() or 1, include_dashboard=False,
-                         log_to_driver=False, object_store_memory=80 * 1024 * 1024)
+                         log_to_driver=False, object_store_memory=80 * 1024 * 1024, **env)
         self.remote = ray.remote(num_cpus=1, max_retries=0)(run_task)
         self.jobs = jobs or max(1, int(ray.cluster_resources().get("CPU", 1)))
 
@@ -101,12 +119,16 @@ class RayExecutor:
     def close(self) -> None:
         if self.own:
             self.ray.shutdown()
+        if self._shipped is not None:
+            self._shipped.cleanup()
 
 
-def make_executor(backend: str, jobs: int, address: str | None = None) -> Executor:
-    """``local`` (``jobs`` worker processes; 0: in this process) or ``ray``."""
+def make_executor(backend: str, jobs: int, address: str | None = None,
+                  plugin_sources: Mapping[str, bytes] | None = None) -> Executor:
+    """``local`` (``jobs`` worker processes; 0: in this process) or ``ray`` (the plugin
+    files, ``plugin_sources``, shipped to its workers)."""
     if backend == "ray":
-        return RayExecutor(address, jobs or None)
+        return RayExecutor(address, jobs or None, plugin_sources)
     if backend != "local":
         raise ValueError(f"unknown backend {backend!r}; known: local, ray")
     return InlineExecutor() if jobs == 0 else LocalExecutor(jobs)

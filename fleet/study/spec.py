@@ -47,9 +47,10 @@ import yaml
 from annotated_types import Ge
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator
 
-from fleet.scenario import ScenarioError
+from fleet.scenario import ScenarioError, plugins
 from fleet.scenario.loader import apply_override, from_dict, parse_override
 from fleet.scenario.loader import load as load_scenario
+from fleet.scenario.plugins import fingerprint
 
 __all__ = ["Param", "Run", "Sweep", "SweepError", "SweepSpec", "load_sweep", "resolve",
            "scenario_digest"]
@@ -153,7 +154,9 @@ class Run:
 
 @dataclass(frozen=True)
 class Sweep:
-    """A validated sweep: its file, spec, parameters (in column order) and runs."""
+    """A validated sweep: its file, spec, parameters (in column order) and runs;
+    ``plugin_sources``: the source of every plugin file its runs load, by absolute path, as
+    read when the sweep was resolved (what is shipped to workers on other machines)."""
 
     path: Path
     spec: SweepSpec
@@ -161,14 +164,19 @@ class Sweep:
     runs: tuple[Run, ...]
     robots: tuple[str, ...]  # every robot name of the resolved scenarios, first seen first
     transport: bool
+    plugin_sources: dict[str, bytes] = field(default_factory=dict, repr=False)
 
     @property
     def name(self) -> str:
         return self.spec.name
 
 
-def scenario_digest(data: Mapping[str, Any]) -> str:
-    """The digest (hex sha256) of a resolved scenario's data: the key a run is stored by."""
+def scenario_digest(data: Mapping[str, Any], plugins: str = "") -> str:
+    """The digest (hex sha256) of a resolved scenario's data and, if any, of the plugins it
+    loads (their :func:`fleet.scenario.plugins.fingerprint`: a run with another version of a
+    plugin is another run): the key a run is stored by."""
+    if plugins:
+        data = {**data, "plugins loaded": plugins}
     text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -256,6 +264,7 @@ def resolve(spec: SweepSpec, path: Path) -> Sweep:
         raise SweepError(f"{where}: a parameter is given twice: {names}")
     seeds = list(range(spec.seeds)) if isinstance(spec.seeds, int) else list(spec.seeds)
     runs: list[Run] = []
+    sources: dict[str, bytes] = {}
     robots: dict[str, None] = {}
     transport = False
     points = _points(spec)
@@ -288,7 +297,10 @@ def resolve(spec: SweepSpec, path: Path) -> Sweep:
                 robots.update(dict.fromkeys(r.name for r in sc.robots))
                 transport = transport or sc.payload is not None
                 runs.append(Run(i, seed, file, dict(point), resolved,
-                                scenario_digest(resolved)))
+                                scenario_digest(resolved, fingerprint(sc.plugins))))
+                for entry in sc.plugins:
+                    if plugins.is_file_spec(entry) and entry not in sources:
+                        sources[entry] = Path(entry).read_bytes()
     # point numbers across files: file by file, the points of one file together
     n = len(points)
     runs = [Run(spec.scenarios.index(r.file) * n + r.point, r.seed, r.file, r.params,
@@ -301,7 +313,7 @@ def resolve(spec: SweepSpec, path: Path) -> Sweep:
             raise SweepError(f"{where}: points {other.point} (seed {other.seed}) and {r.point} "
                              f"(seed {r.seed}) resolve to the same scenario")
         seen[r.digest] = r
-    return Sweep(path, spec, params, tuple(runs), tuple(robots), transport)
+    return Sweep(path, spec, params, tuple(runs), tuple(robots), transport, sources)
 
 
 def load_sweep(path: str | Path, overrides: Sequence[str] = ()) -> Sweep:

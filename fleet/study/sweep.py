@@ -17,6 +17,7 @@ new ones.
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 import sys
@@ -180,11 +181,14 @@ def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "l
 
     _write_csv(csv_path, cols, ordered())  # the header (and the rows done before)
     bar = SweepProgress(sweep.name, len(sweep.runs), len(done), enabled=progress)
-    tasks = [{"index": i, "scenario": r.scenario, "out": str(out / "runs" / r.key),
-              "mode": sweep.spec.mode, "keep": keep, "columns": metrics}
+    hashes = {path: hashlib.sha256(src).hexdigest() for path, src in
+              sweep.plugin_sources.items()}
+    tasks = [{"index": i, "scenario": r.scenario, "out": str((out / "runs" / r.key).absolute()),
+              "mode": sweep.spec.mode, "keep": keep, "columns": metrics,
+              "plugins": {p: hashes[p] for p in r.scenario.get("plugins", ()) if p in hashes}}
              for i, r in enumerate(todo)]
     last_parquet = time.perf_counter()
-    executor = make_executor(backend, jobs, address) if tasks else None
+    executor = make_executor(backend, jobs, address, sweep.plugin_sources) if tasks else None
     try:
         for result in (executor.run(tasks) if executor is not None else ()):
             r = todo[result.pop("index")]

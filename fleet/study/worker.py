@@ -8,6 +8,7 @@ costs only its own loop, its recording and its summary.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import sys
@@ -16,7 +17,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["RUN_FILES_KEPT", "run_task", "warm"]
+__all__ = ["RUN_FILES_KEPT", "local_plugins", "run_task", "warm"]
 
 RUN_FILES_KEPT = ("summary.json", "scenario.yaml")  # what --keep summary leaves of a run
 
@@ -40,6 +41,34 @@ def _status(summary: dict[str, Any]) -> tuple[str, str]:
     return "ok", ""
 
 
+def local_plugins(task: dict[str, Any]) -> dict[str, Any]:
+    """The task's scenario with each plugin file (``task["plugins"]``: path -> sha256) where
+    this machine has it: at its path if that file has that content, else as shipped into the
+    working directory (``<sha256[:16]>/<name>``, Ray's runtime environment). A file found
+    nowhere stays as it is, and the scenario's validation names it."""
+    wanted: dict[str, str] = task.get("plugins") or {}
+    if not wanted:
+        return task["scenario"]
+
+    def have(path: Path, sha: str) -> bool:
+        try:
+            return path.is_file() and hashlib.sha256(path.read_bytes()).hexdigest() == sha
+        except OSError:
+            return False
+
+    out = dict(task["scenario"])
+    entries = []
+    for entry in out.get("plugins", []):
+        sha = wanted.get(entry)
+        if sha is not None and not have(Path(entry), sha):
+            shipped = Path.cwd() / sha[:16] / Path(entry).name
+            if have(shipped, sha):
+                entry = str(shipped)
+        entries.append(entry)
+    out["plugins"] = entries
+    return out
+
+
 def run_task(task: dict[str, Any]) -> dict[str, Any]:
     """Run ``task`` (``scenario``: resolved data, ``out``: its folder, ``mode``,
     ``keep``: ``all`` or ``summary``, ``columns``: the metric columns, ``index``) and return its
@@ -57,7 +86,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     try:
         if out.exists():
             shutil.rmtree(out)  # a run cut short before: start it anew
-        scenario = from_dict(task["scenario"], source=f"run {out.name}")
+        scenario = from_dict(local_plugins(task), source=f"run {out.name}")
         if task.get("mode", "inprocess") == "inprocess":
             from fleet.sim.runner import run
 
