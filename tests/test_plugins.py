@@ -58,9 +58,9 @@ class MyShare(Strategy):
         th = ctx.plan.sample(t)[0][2]
         c, s = math.cos(th), math.sin(th)
         bx, by = c * fx + s * fy, -s * fx + c * fy
-        S = self._share
-        f0 = self.scale * (S[0, 0] * bx + S[0, 1] * by + S[0, 2] * tz) + self.squeeze * self._squeeze[0]
-        f1 = self.scale * (S[1, 0] * bx + S[1, 1] * by + S[1, 2] * tz) + self.squeeze * self._squeeze[1]
+        S, k, q = self._share, self.scale, self.squeeze
+        f0 = k * (S[0, 0] * bx + S[0, 1] * by + S[0, 2] * tz) + q * self._squeeze[0]
+        f1 = k * (S[1, 0] * bx + S[1, 1] * by + S[1, 2] * tz) + q * self._squeeze[1]
         return (c * f0 - s * f1, s * f0 + c * f1)
 
     def internal_setpoint(self, t):
