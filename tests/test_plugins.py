@@ -528,7 +528,7 @@ def test_fleet_schema_with_a_scenario_includes_its_plugin_kinds(project):
     assert "MyShareStrategy" not in fleet("schema").stdout
 
 
-def test_the_report_draws_a_plugin_strategy_s_setpoint(project):
+def test_the_report_and_the_replay_draw_a_plugin_strategy_s_setpoint(project):
     out = project / "run"
     r = fleet("run", str(project / "my_scenario.yaml"), "--headless", "-q", "--mode",
               "inprocess", "--out", str(out), "--report",
@@ -541,6 +541,17 @@ def test_the_report_draws_a_plugin_strategy_s_setpoint(project):
     curves = _setpoints(rec, t)
     assert [names for names, _ in curves] == [["rear", "front"]]
     assert np.array_equal(curves[0][1], np.full(5, 5.0))
+    assert (out / "report" / "payload_internal.png").is_file()
+    # the plugin file gone, the recording still says what the strategy declared
+    (project / "my_share.py").rename(project / "moved.py")
+    assert [(n, list(y)) for n, y in _setpoints(rec, t)] == [(["rear", "front"], [5.0] * 5)]
+    from web.frame import RecordingFrames
+
+    frames = RecordingFrames(rec)
+    assert frames.series_labels["internal"] == ["internal", "setpoint"]
+    _, (measured, setpoint) = frames.window("internal", 1.0, 0.5)
+    assert np.array_equal(setpoint, np.full(len(setpoint), 5.0))
+    assert np.nanmean(measured) == pytest.approx(5.0, rel=0.05)  # the beam is squeezed so
 
 
 def test_results_csv_names_the_plugin_kind(project):

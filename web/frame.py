@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["Frame", "PayloadFrame", "RecordingFrames", "SERIES", "TRANSPORT_SERIES",
-           "obstacle_outlines", "payload_outline", "payload_outlines"]
+           "obstacle_outlines", "payload_outline", "payload_outlines", "setpoint_lines"]
 
 # The plotted time series, one line per robot: key -> (title, unit).
 SERIES: dict[str, tuple[str, str]] = {
@@ -44,6 +44,20 @@ def payload_outlines(view: Mapping[str, Any] | None) -> list[np.ndarray] | None:
     if pay is None:
         return None
     return [np.asarray(p, float).reshape(-1, 2) for p in pay.get("outlines") or [pay["outline"]]]
+
+
+def setpoint_lines(view: Mapping[str, Any] | None) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """``(label, times (s), internal force (N))`` of each internal-force setpoint the run's
+    strategies declare, from its view data (``setpoints``): one line per group of robots that
+    command the same ("setpoint", or "setpoint rear, front" when groups differ)."""
+    view = view or {}
+    curves = view.get("setpoints") or []
+    ts = np.asarray(view.get("t", ()), float)
+    out = []
+    for c in curves:
+        label = "setpoint" if len(curves) == 1 else f"setpoint {', '.join(c['robots'])}"
+        out.append((label, ts, np.asarray(c["internal"], float)))
+    return out
 
 
 def obstacle_outlines(view: Mapping[str, Any] | None) -> list[tuple[str, np.ndarray]]:
@@ -129,6 +143,9 @@ class RecordingFrames:
             self.series.update(TRANSPORT_SERIES)
             self.series_labels["share"] = self.names
             self.series_labels["internal"] = ["internal"]
+            for label, ts, y in setpoint_lines(self.view):
+                self._series["internal"].append((ts, y))
+                self.series_labels["internal"].append(label)
 
     @property
     def settle_time(self) -> float | None:

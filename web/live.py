@@ -37,6 +37,7 @@ from web.frame import (
     PayloadFrame,
     obstacle_outlines,
     payload_outlines,
+    setpoint_lines,
 )
 from web.framing import arrow_scale
 from web.server import start_server, url
@@ -144,9 +145,11 @@ class LiveViewer(Viewer):
                      if self.plan.transport else None)
         series = dict(SERIES)
         labels: dict[str, list[str]] = dict.fromkeys(SERIES, names)
+        self._setpoints = setpoint_lines(view)  # what the strategies declare, over the run
         if self.plan.transport:
             series.update(TRANSPORT_SERIES)
-            labels.update({"share": names, "internal": ["internal"]})
+            labels.update({"share": names,
+                           "internal": ["internal", *(s[0] for s in self._setpoints)]})
         # A plot window's worth of samples, twice over (at the scenario's telemetry rate).
         keep = int(max(200, 2 * self.plot_span * float(scenario.telemetry.rate)))
         self.history = _History({k: len(v) for k, v in labels.items()}, window=keep)
@@ -166,6 +169,10 @@ class LiveViewer(Viewer):
                          settle_time=float(scenario.metrics.settle_time))
         self._control = bus.publisher(self.keys.control)
         self._subs = subscribe(bus, self.keys, self._on_telemetry, self._on_event)
+
+    def _setpoints_at(self, t: float) -> list[float]:
+        """Each declared internal-force setpoint (N) at simulation time ``t`` (s)."""
+        return [float(np.interp(t, ts, y)) for _, ts, y in self._setpoints]
 
     # -- panel -------------------------------------------------------------------------------
 
@@ -222,11 +229,12 @@ class LiveViewer(Viewer):
             shares = mag / tot if tot > 0 else np.full(n, np.nan)
             payload = PayloadFrame(pose=pose, anchors=anchors, forces=forces, shares=shares)
             values["share"] = shares
-            values["internal"] = np.array([_internal(anchors, forces, pose, self._com)])
+            values["internal"] = np.array([_internal(anchors, forces, pose, self._com),
+                                           *self._setpoints_at(msg.t)])
             pay_xy = pose[:2]
         elif self.plan.transport:
             values["share"] = np.full(n, np.nan)
-            values["internal"] = np.array([np.nan])
+            values["internal"] = np.array([np.nan, *self._setpoints_at(msg.t)])
         for i, st in enumerate(status):
             if st == "ok" and self.names[i] in self._faults:
                 status[i] = "fault"

@@ -356,20 +356,21 @@ def _obstacles(view: Mapping[str, Any]) -> list[tuple[str, np.ndarray]]:
 
 def _setpoints(rec: Recording, t: np.ndarray) -> list[tuple[list[str], np.ndarray]]:
     """The internal-force setpoints the robots' strategies command over ``t``: one curve per
-    group of robots that command the same, with their names."""
+    group of robots that command the same, with their names. Exact from the scenario compiled
+    again (a plugin strategy's too); where that cannot be (a plugin file gone since the run),
+    from the view data's samples (:meth:`fleet.scenario.Setup.view`), interpolated."""
     from fleet.scenario import from_dict
 
     try:
-        setup = from_dict(rec.scenario).setup
-    except Exception:  # a scenario this version cannot read: no setpoints to draw
+        return from_dict(rec.scenario).setup.setpoints(t)
+    except Exception:  # a scenario this version cannot read, or a plugin that is gone
+        pass
+    view = getattr(rec, "view", None) or {}
+    if "setpoints" not in view:
         return []
-    curves: dict[bytes, tuple[list[str], np.ndarray]] = {}
-    for r in setup.robots:
-        if r.strategy is None or r.strategy.internal_setpoint(0.0) is None:
-            continue
-        y = np.array([r.strategy.internal_setpoint(float(x)) for x in t], dtype=float)
-        curves.setdefault(y.tobytes(), ([], y))[0].append(r.name)
-    return list(curves.values())
+    ts = np.asarray(view["t"], dtype=float)
+    return [(list(c["robots"]), np.interp(t, ts, np.asarray(c["internal"], dtype=float)))
+            for c in view["setpoints"]]
 
 
 def _on_body(pose: np.ndarray, local: np.ndarray) -> np.ndarray:

@@ -153,7 +153,8 @@ class Setup:
         each robot believes of the payload (``beliefs``: mass, inertia, com, mu, anchor,
         resolved), the obstacles' outlines,
         every robot's planned end-effector and axle paths and the payload's planned path, each
-        sampled at ``points`` times over the run."""
+        sampled at ``points`` times over the run, and the internal-force setpoints the
+        strategies declare (``setpoints``: per group of robots, at those times; [] if none)."""
         ts = np.linspace(0.0, self.duration, points)
         samples = [self.planned(float(t)) for t in ts]
         out: dict[str, Any] = {
@@ -172,7 +173,22 @@ class Setup:
                               "path": [list(s[2]) for s in samples]}  # type: ignore[arg-type]
             out["beliefs"] = {r.name: r.context.resolved()  # type: ignore[union-attr]
                               for r in self.robots}
+            out["setpoints"] = [{"robots": names, "internal": y.tolist()}
+                                for names, y in self.setpoints(ts)]
         return out
+
+    def setpoints(self, t: np.ndarray) -> list[tuple[list[str], np.ndarray]]:
+        """The internal-force setpoints (N) the robots' strategies declare over the times
+        ``t`` (s; :meth:`robot.sharing.Strategy.internal_setpoint`, a plugin's too): one curve
+        per group of robots that command the same, with their names; none for strategies that
+        command no squeeze."""
+        curves: dict[bytes, tuple[list[str], np.ndarray]] = {}
+        for r in self.robots:
+            if r.strategy is None or r.strategy.internal_setpoint(0.0) is None:
+                continue
+            y = np.array([r.strategy.internal_setpoint(float(x)) for x in t], dtype=float)
+            curves.setdefault(y.tobytes(), ([], y))[0].append(r.name)
+        return list(curves.values())
 
 
 # -------------------------------------------------------------------------------- compiling
