@@ -118,9 +118,15 @@ class FloorFriction:
         """``(M + h c A)^-1 M`` (row-major, 9): the implicit step ``h`` of the viscous part."""
         K = self._viscous.get(h)
         if K is None:
-            M = np.diag(self.M)
-            K = self._viscous[h] = tuple(np.linalg.solve(
-                M + h * self.friction.viscous * self.support.A, M).reshape(-1).tolist())
+            # column by column in Python floats (solve_spd3): LAPACK's solve adds in an order
+            # of its CPU's kernels, and these numbers go into every step
+            m = [float(x) for x in self.M]
+            hc = h * self.friction.viscous
+            A = self.support.A
+            H = tuple(m[i] * (i == j) + hc * float(A[i][j])
+                      for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)))
+            cols = [solve_spd3(H, tuple(m[i] * (i == j) for i in range(3))) for j in range(3)]
+            K = self._viscous[h] = tuple(cols[j][i] for i in range(3) for j in range(3))
         return K
 
     def step(self, vx: float, vy: float, w: float, c: float, s: float, h: float

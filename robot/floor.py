@@ -89,13 +89,17 @@ class FloorSupport:
         # the law of every physics step, C or numpy (see _coulomb_python)
         self.coulomb: Callable[[float, float, float], list[float]] = (
             self._kernel.coulomb if self._kernel else self._coulomb_python)
-        p = self.shares
-        cx, cy = float(p @ rel[:, 0]), float(p @ rel[:, 1])
-        r2 = float(p @ (rel[:, 0] ** 2 + rel[:, 1] ** 2))
+        # sums in Python (math.fsum: correctly rounded), not BLAS's dot, whose order of adding
+        # is its CPU kernel's: these numbers go into every step and must be the same anywhere
+        p = self.shares.tolist()
+        rxs, rys = rel[:, 0].tolist(), rel[:, 1].tolist()
+        cx = math.fsum(a * x for a, x in zip(p, rxs))
+        cy = math.fsum(a * y for a, y in zip(p, rys))
+        r2 = math.fsum(a * (x * x + y * y) for a, x, y in zip(p, rxs, rys))
         self.centroid = (cx, cy)  # of the pressure, from the centre of mass (m)
         # viscous: wrench -c A X per unit c (N s/m)
         self.A = np.array([[1.0, 0.0, -cy], [0.0, 1.0, cx], [-cy, cx, r2]])
-        self.reach = float(np.max(np.hypot(rel[:, 0], rel[:, 1])))
+        self.reach = max(math.hypot(x, y) for x, y in zip(rxs, rys))
         self._hull: tuple[np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ the law
@@ -155,7 +159,9 @@ class FloorSupport:
     def spin_arm(self) -> float:
         """The moment (m, per unit ``mu m g``) of a pure spin about the centre of mass:
         ``sum p_k |r_k|``."""
-        return float(self.shares @ np.hypot(self.rel[:, 0], self.rel[:, 1]))
+        return math.fsum(a * math.hypot(x, y) for a, x, y in
+                         zip(self.shares.tolist(), self.rel[:, 0].tolist(),
+                             self.rel[:, 1].tolist()))
 
     # ------------------------------------------------------------------ the static limit
     def build_static_limit(self) -> None:

@@ -128,6 +128,91 @@ class ArcPose(PosePath):
         return (x[0], x[1], th), (v[0], v[1], thd), (acc[0], acc[1], thdd)
 
 
+def _real_roots(c: Sequence[float]) -> list[float]:
+    """The real roots of the polynomial ``c`` (highest power first, degree at most 3), in
+    Python floats: closed forms, each root polished by Newton's method. (``np.roots`` goes
+    through LAPACK's eigenvalues, whose bits depend on the CPU's kernels.)"""
+    c = [float(x) for x in c]
+    while c and c[0] == 0.0:
+        c = c[1:]
+    n = len(c) - 1
+    if n < 1:
+        return []
+    if n == 1:
+        return [-c[1] / c[0]]
+    if n == 2:
+        a, b, d = c
+        disc = b * b - 4.0 * a * d
+        if disc < 0.0:
+            return []
+        q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+        roots = [q / a] + ([d / q] if q != 0.0 else [])
+        return roots
+    a, b, cc, d = c
+    p3, q3 = b / a, cc / a
+    r3 = d / a
+    # depressed cubic x = y - p3 / 3: y^3 + P y + Q = 0
+    P = q3 - p3 * p3 / 3.0
+    Q = 2.0 * p3 ** 3 / 27.0 - p3 * q3 / 3.0 + r3
+    disc = (Q / 2.0) ** 2 + (P / 3.0) ** 3
+    if disc >= 0.0:
+        sq = math.sqrt(disc)
+        y = math.cbrt(-Q / 2.0 + sq) + math.cbrt(-Q / 2.0 - sq)
+        ys = [y]
+    else:
+        m = 2.0 * math.sqrt(-P / 3.0)
+        th = math.acos(max(-1.0, min(1.0, 3.0 * Q / (P * m))))
+        ys = [m * math.cos((th - 2.0 * math.pi * k) / 3.0) for k in range(3)]
+    out = []
+    for y in ys:
+        x = y - p3 / 3.0
+        for _ in range(3):  # Newton, on the polynomial itself
+            f = ((a * x + b) * x + cc) * x + d
+            df = (3.0 * a * x + 2.0 * b) * x + cc
+            if df == 0.0 or not math.isfinite(f):
+                break
+            x -= f / df
+        out.append(x)
+    return out
+
+
+def _clamped_spline(t: Sequence[float] | np.ndarray, P: np.ndarray) -> object:
+    """The clamped cubic spline through ``P`` (n, 3) at times ``t`` (n), at rest at both ends:
+    scipy's ``PPoly`` of the coefficients solved here, in Python floats (the tridiagonal system
+    of the knot slopes, by elimination in index order), the same spline as
+    ``CubicSpline(t, P, bc_type="clamped")`` without LAPACK's banded solve."""
+    from scipy.interpolate import PPoly
+
+    t = [float(x) for x in t]
+    n = len(t)
+    h = [t[i + 1] - t[i] for i in range(n - 1)]
+    coef = np.empty((4, n - 1, P.shape[1]))
+    for k in range(P.shape[1]):
+        y = [float(v) for v in P[:, k]]
+        delta = [(y[i + 1] - y[i]) / h[i] for i in range(n - 1)]
+        m = [0.0] * n  # slopes; clamped: m_0 = m_{n-1} = 0
+        if n > 2:  # h_i m_{i-1} + 2 (h_{i-1} + h_i) m_i + h_{i-1} m_{i+1} = 3 (h_i d_{i-1} + ...)
+            sub = [h[i] for i in range(1, n - 1)]
+            diag = [2.0 * (h[i - 1] + h[i]) for i in range(1, n - 1)]
+            sup = [h[i - 1] for i in range(1, n - 1)]
+            rhs = [3.0 * (h[i] * delta[i - 1] + h[i - 1] * delta[i]) for i in range(1, n - 1)]
+            for j in range(1, n - 2):
+                w = sub[j] / diag[j - 1]
+                diag[j] -= w * sup[j - 1]
+                rhs[j] -= w * rhs[j - 1]
+            x = [0.0] * (n - 2)
+            x[-1] = rhs[-1] / diag[-1]
+            for j in range(n - 4, -1, -1):
+                x[j] = (rhs[j] - sup[j] * x[j + 1]) / diag[j]
+            m[1:n - 1] = x
+        for i in range(n - 1):
+            coef[0, i, k] = (m[i] + m[i + 1] - 2.0 * delta[i]) / (h[i] * h[i])
+            coef[1, i, k] = (3.0 * delta[i] - 2.0 * m[i] - m[i + 1]) / h[i]
+            coef[2, i, k] = m[i]
+            coef[3, i, k] = y[i]
+    return PPoly(coef, np.array(t))
+
+
 def _peak_rates(sp) -> tuple[float, float]:
     """Exact peak speed (m/s) and turn rate (rad/s) of a cubic spline of poses: at a knot, or
     inside a segment where the speed (``v . a = 0``) or the turn rate (``alpha = 0``) is
@@ -137,12 +222,10 @@ def _peak_rates(sp) -> tuple[float, float]:
         h = sp.x[i + 1] - sp.x[i]
         vel = [np.polyder(sp.c[:, i, k]) for k in range(3)]  # in the segment's local time
         acc = [np.polyder(v) for v in vel]
-        stationary = np.concatenate([
-            np.roots(np.polyadd(np.polymul(vel[0], acc[0]), np.polymul(vel[1], acc[1]))),
-            np.roots(acc[2]),
-        ])
-        inside = stationary[(np.abs(stationary.imag) < 1e-12) & (stationary.real > 0)
-                            & (stationary.real < h)].real
+        stationary = (_real_roots(np.polyadd(np.polymul(vel[0], acc[0]),
+                                             np.polymul(vel[1], acc[1])))
+                      + _real_roots(acc[2]))
+        inside = [tau for tau in stationary if 0.0 < tau < h]
         for tau in (0.0, h, *inside):
             vx, vy, w = (float(np.polyval(v, tau)) for v in vel)
             best_v = max(best_v, math.hypot(vx, vy))
@@ -164,13 +247,11 @@ class WaypointsPose(PosePath):
     _spline: object = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        from scipy.interpolate import CubicSpline
-
         P = np.array(self.poses, float)
         if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2:
             raise ValueError("waypoints needs at least two poses [x, y, theta]")
         P[:, 2] = np.unwrap(P[:, 2])
-        seg = np.hypot(*np.diff(P[:, :2], axis=0).T)
+        seg = np.array([math.hypot(dx, dy) for dx, dy in np.diff(P[:, :2], axis=0).tolist()])
         turn = np.abs(np.diff(P[:, 2]))
         if np.any((seg == 0) & (turn == 0)):
             raise ValueError("waypoints: two consecutive poses are equal")
@@ -178,7 +259,7 @@ class WaypointsPose(PosePath):
         dt = np.maximum(1.5 * seg / self.max_speed, 1.5 * turn / self.max_turn_rate)
         for _ in range(50):
             t = np.concatenate([[0.0], np.cumsum(dt)])
-            sp = CubicSpline(t, P, bc_type="clamped")
+            sp = _clamped_spline(t, P)
             speed, turn_rate = _peak_rates(sp)
             over = max(speed / self.max_speed, turn_rate / self.max_turn_rate)
             if over <= 1.0 + 1e-9:

@@ -33,6 +33,7 @@ from robot.trajectory import Unicycle
 
 __all__ = [
     "grasp_matrix",
+    "grasp_pinv",
     "PayloadBelief",
     "SharingContext",
     "Strategy",
@@ -41,6 +42,40 @@ __all__ = [
 ]
 
 Vec = tuple[float, float]
+
+
+def grasp_pinv(anchors: np.ndarray | Sequence[Vec]) -> np.ndarray:
+    """``G+`` (2N x 3), the pseudo-inverse of the grasp matrix of anchors ``(N, 2)`` relative
+    to the centre of mass (m), in Python floats in a fixed order: ``G^T (G G^T)^-1`` (``G G^T``
+    is 3 x 3, inverted by its cofactors) when the anchors are not all at one point, ``(G^T
+    G)^-1 G^T`` for one anchor. Not LAPACK's ``pinv``: its sums run in its CPU kernels' order,
+    so the same scenario would record other bits on another CPU."""
+    a = [(float(x), float(y)) for x, y in np.asarray(anchors, float).reshape(-1, 2)]
+    n = len(a)
+    if n == 1:
+        (x, y), = a  # G = [[1, 0], [0, 1], [-y, x]]; G^T G = [[1 + y^2, -x y], [-x y, 1 + x^2]]
+        det = 1.0 + x * x + y * y
+        return np.array([[(1.0 + x * x) / det, x * y / det, -y / det],
+                         [x * y / det, (1.0 + y * y) / det, x / det]])
+    sx = math.fsum(x for x, _ in a)
+    sy = math.fsum(y for _, y in a)
+    sr = math.fsum(x * x + y * y for x, y in a)
+    # G G^T = [[n, 0, -sy], [0, n, sx], [-sy, sx, sr]]; det = n (n sr - sx^2 - sy^2)
+    spread = n * sr - sx * sx - sy * sy  # n times the anchors' second moment about their centroid
+    if not spread > 1e-12 * max(n * sr, 1e-300):
+        return np.linalg.pinv(grasp_matrix(np.array(a)))  # all at one point: rank 2
+    det = n * spread
+    i00 = (n * sr - sx * sx) / det
+    i01 = -(sx * sy) / det
+    i02 = n * sy / det
+    i11 = (n * sr - sy * sy) / det
+    i12 = -n * sx / det
+    i22 = n * n / det
+    out = np.empty((2 * n, 3))
+    for k, (x, y) in enumerate(a):  # rows of G^T: [1, 0, -y] and [0, 1, x]
+        out[2 * k] = (i00 - y * i02, i01 - y * i12, i02 - y * i22)
+        out[2 * k + 1] = (i01 + x * i02, i11 + x * i12, i12 + x * i22)
+    return out
 
 
 def grasp_matrix(anchors: np.ndarray) -> np.ndarray:
@@ -95,7 +130,9 @@ class PayloadBelief:
             k = self.mu * self.mass * self.g
             fx, fy, tz = (k * x for x in floor.coulomb(bx, by, w))
         if self.viscous > 0.0:
-            vfx, vfy, vtz = floor.A @ np.array((bx, by, w))
+            (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = floor.A.tolist()
+            vfx, vfy, vtz = (a00 * bx + a01 * by + a02 * w, a10 * bx + a11 * by + a12 * w,
+                             a20 * bx + a21 * by + a22 * w)
             fx, fy, tz = (fx - self.viscous * vfx, fy - self.viscous * vfy,
                           tz - self.viscous * vtz)
         return c * fx - s * fy, s * fx + c * fy, tz
@@ -137,21 +174,29 @@ class SharingContext:
     def share_matrix(self) -> np.ndarray:
         """Rows of ``G+`` (2 x 3) for this robot, payload frame."""
         rel = np.array(self.anchors) - np.array(self.belief.com)
-        Gp = np.linalg.pinv(grasp_matrix(rel))
-        return Gp[2 * self.index: 2 * self.index + 2]
+        return grasp_pinv(rel)[2 * self.index: 2 * self.index + 2]
 
     def internal_direction(self) -> np.ndarray:
         """Unit internal-force direction (2N, payload frame): every end-effector pushing toward
         the anchors' centroid, projected on the null space of ``G`` and normalised."""
-        a = np.array(self.anchors)
-        d = a.mean(axis=0) - a
-        n = np.linalg.norm(d, axis=1, keepdims=True)
-        d = np.where(n > 0, d / np.maximum(n, 1e-12), 0.0).reshape(-1)
-        rel = a - np.array(self.belief.com)
-        G = grasp_matrix(rel)
-        P = np.eye(len(d)) - np.linalg.pinv(G) @ G
-        v = P @ d
-        nv = np.linalg.norm(v)
+        # in Python floats in a fixed order, as grasp_pinv (the same bits on any CPU)
+        a = [(float(x), float(y)) for x, y in self.anchors]
+        n = len(a)
+        mx, my = math.fsum(x for x, _ in a) / n, math.fsum(y for _, y in a) / n
+        d: list[float] = []
+        for x, y in a:
+            dx, dy = mx - x, my - y
+            r = math.hypot(dx, dy)
+            d += [dx / max(r, 1e-12), dy / max(r, 1e-12)] if r > 0 else [0.0, 0.0]
+        cx, cy = (float(c) for c in self.belief.com)
+        rel = [(x - cx, y - cy) for x, y in a]
+        # v = (I - G+ G) d, with G d = [sum dx, sum dy, sum (x dy - y dx)]
+        gd = (math.fsum(d[0::2]), math.fsum(d[1::2]),
+              math.fsum(x * d[2 * k + 1] - y * d[2 * k] for k, (x, y) in enumerate(rel)))
+        Gp = grasp_pinv(np.array(rel)).tolist()
+        v = np.array([d[i] - (Gp[i][0] * gd[0] + Gp[i][1] * gd[1] + Gp[i][2] * gd[2])
+                      for i in range(2 * n)])
+        nv = math.sqrt(math.fsum(x * x for x in v.tolist()))
         if nv < 1e-9:
             raise ValueError("these anchors admit no internal (squeeze) force")
         return v / nv
@@ -222,4 +267,6 @@ STRATEGIES: Registry[type[Strategy]] = Registry("force-sharing strategy")
 def distribute(anchors: Sequence[Vec], wrench: Sequence[float]) -> np.ndarray:
     """Minimum-norm forces (N, 2) on the payload at ``anchors`` (relative to the centre of
     mass) that produce ``wrench``."""
-    return (np.linalg.pinv(grasp_matrix(np.asarray(anchors))) @ np.asarray(wrench)).reshape(-1, 2)
+    Gp = grasp_pinv(np.asarray(anchors, float)).tolist()
+    w0, w1, w2 = (float(x) for x in wrench)
+    return np.array([r[0] * w0 + r[1] * w1 + r[2] * w2 for r in Gp]).reshape(-1, 2)

@@ -153,3 +153,20 @@ def test_share_matrix_rows_are_the_robots_rows_of_the_pseudoinverse():
     Gp = np.linalg.pinv(grasp_matrix(a - np.array(com)))
     for i in range(3):
         np.testing.assert_allclose(context(a, i, com).share_matrix(), Gp[2 * i: 2 * i + 2])
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(point, min_size=1, max_size=8))
+def test_the_closed_form_pseudoinverse_is_lapacks_and_a_moore_penrose_inverse(anchors):
+    """robot.sharing.grasp_pinv (Python floats in a fixed order, the same bits on any CPU)
+    against numpy's SVD-based pinv and the four Penrose conditions."""
+    from robot.sharing import grasp_pinv
+
+    a = np.array(anchors, float)
+    G = grasp_matrix(a)
+    P = grasp_pinv(a)
+    np.testing.assert_allclose(P, np.linalg.pinv(G), rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(G @ P @ G, G, atol=1e-9)
+    np.testing.assert_allclose(P @ G @ P, P, atol=1e-9)
+    np.testing.assert_allclose((G @ P).T, G @ P, atol=1e-9)
+    np.testing.assert_allclose((P @ G).T, P @ G, atol=1e-9)

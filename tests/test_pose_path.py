@@ -248,3 +248,38 @@ def test_point_on_body_of_any_motion(pose0, vel, acc, p, dt):
     x, v, a = at(dt)
     np.testing.assert_allclose(v, (at(dt + h)[0] - at(dt - h)[0]) / (2 * h), atol=1e-6)
     np.testing.assert_allclose(a, (at(dt + h)[1] - at(dt - h)[1]) / (2 * h), atol=1e-5)
+
+
+def test_the_waypoint_spline_is_scipys_clamped_cubic_spline():
+    """The spline's coefficients are solved in Python floats (not LAPACK's banded solve, whose
+    bits depend on the CPU): the same curve as scipy's CubicSpline(bc_type="clamped")."""
+    from scipy.interpolate import CubicSpline
+
+    from robot.pose_path import _clamped_spline
+
+    rng = np.random.default_rng(7)
+    for n in (2, 3, 4, 9):
+        t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.3, 2.0, n - 1))])
+        P = rng.normal(size=(n, 3))
+        ref, mine = CubicSpline(t, P, bc_type="clamped"), _clamped_spline(t, P)
+        ts = np.linspace(0.0, t[-1], 301)
+        for d in (0, 1, 2):
+            np.testing.assert_allclose(mine(ts, d), ref(ts, d), rtol=1e-10, atol=1e-10)
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.lists(st.floats(-10.0, 10.0, allow_nan=False), min_size=2, max_size=4))
+def test_the_real_roots_are_numpys(coefficients):
+    from robot.pose_path import _real_roots
+
+    c = np.array(coefficients)
+    if abs(c[0]) < 1e-3:
+        c[0] = 1e-3 if c[0] >= 0 else -1e-3  # a well-defined degree
+    want = sorted(r.real for r in np.roots(c) if abs(r.imag) < 1e-7 * max(1.0, abs(r)))
+    got = sorted(_real_roots(c.tolist()))
+    # near a double root the two computations may see one root, two or none: compare values
+    for r in got:
+        assert abs(np.polyval(c, r)) <= 1e-7 * max(1.0, np.abs(c).max() * max(1.0, abs(r)) ** 3)
+    if all(abs(a - b) > 1e-4 for a in want for b in want if a is not b):
+        assert len(got) == len(want)
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-8)

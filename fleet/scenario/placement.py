@@ -78,9 +78,11 @@ def _edges(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _point_segments(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distances (m) of points ``p`` (B, n, 2) to segments ``a``-``b`` (B, m, 2): (B, n, m)."""
     d = b - a
-    L2 = np.einsum("bmj,bmj->bm", d, d)[:, None, :]
+    # products added in one order (not einsum's, which its CPU's SIMD may change)
+    L2 = (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])[:, None, :]
     rel = p[:, :, None, :] - a[:, None, :, :]
-    t = np.einsum("bnmj,bmj->bnm", rel, d) / np.where(L2 > 0, L2, 1.0)
+    t = (rel[..., 0] * d[:, None, :, 0] + rel[..., 1] * d[:, None, :, 1]) / np.where(
+        L2 > 0, L2, 1.0)
     t = np.clip(np.where(L2 > 0, t, 0.0), 0.0, 1.0)
     diff = rel - t[..., None] * d[:, None, :, :]
     return np.hypot(diff[..., 0], diff[..., 1])
@@ -185,8 +187,10 @@ def place(placement: Placement, params: WMMParams, footprint: Footprint, anchor:
     def search(bearings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each bearing's footprint clearances (B, 1 + bases + obstacles), m, and axle
         midpoint (B, 2), world frame."""
-        mount = np.stack([anchor_w[0] + reach * np.cos(bearings),
-                          anchor_w[1] + reach * np.sin(bearings)], axis=1)
+        # libm's cos and sin (math): numpy's may be vector code of its own on some CPUs
+        cos_b = np.array([math.cos(b) for b in bearings.tolist()])
+        sin_b = np.array([math.sin(b) for b in bearings.tolist()])
+        mount = np.stack([anchor_w[0] + reach * cos_b, anchor_w[1] + reach * sin_b], axis=1)
         centre = mount - back * np.array([cp, sp])
         feet = centre[:, None, :] + corners[None, :, :]
         gaps = [_distances(feet, outline_w), *[_distances(feet, f) for f in others],
