@@ -293,6 +293,41 @@ def cmd_schema(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_new(args: argparse.Namespace) -> int:
+    from fleet.templates import TemplateError, new_strategy
+
+    try:
+        written = new_strategy(args.name, args.out, force=args.force)
+    except TemplateError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    name = args.name
+    print(f"wrote {written.plugin} (the strategy {name}: edit it)")
+    print(f"wrote {written.scenario} (the beam-tow task, both robots on {name})")
+    equal = _bundled("scenarios/transport/strategies/equal_share.yaml")
+    compare = (f"fleet compare {written.scenario} {equal}" if equal else
+               f"fleet compare {written.scenario} EQUAL.yaml   (EQUAL.yaml: extends: "
+               f"{written.scenario.name}, set: {{robots.*.strategy: {{kind: equal_share}}}})")
+    print("next:")
+    print(f"  fleet check {written.scenario}")
+    print(f"  fleet run {written.scenario} --headless --out runs/{name} --report")
+    print(f"  {compare}")
+    print("docs/plugins.md walks through it, up to a sweep against equal_share")
+    return 0
+
+
+def _bundled(rel: str) -> str | None:
+    """A file of fleet's source checkout (``scenarios/...``), as a path from the current
+    folder if it is below it; None where fleet is installed without its scenarios."""
+    path = Path(__file__).resolve().parents[1] / rel
+    if not path.is_file():
+        return None
+    try:
+        return str(path.relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def _print_transport(summary: dict) -> None:
     """After a transport run: load shares, internal force and payload errors, whole run and
     settled (``summary.json``'s names)."""
@@ -328,6 +363,8 @@ def _zenoh_args(p: argparse.ArgumentParser, listen_help: str | None) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from fleet.templates import KINDS
+
     p = argparse.ArgumentParser(
         prog="fleet",
         description="Simulate cooperative transport by wheeled mobile manipulators.",
@@ -397,6 +434,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--scenario", action="append", metavar="FILE",
                    help="include the kinds of this scenario's plugins (repeatable)")
     s.set_defaults(func=cmd_schema)
+
+    nw = sub.add_parser("new", help="write a template of your own kind and a scenario that "
+                        "uses it (fleet new strategy NAME; docs/plugins.md)")
+    nw.add_argument("what", choices=list(KINDS), help="the kind of template")
+    nw.add_argument("name", help="the kind's name (letters, digits, underscores), also the "
+                    "files' names: NAME.py and NAME.yaml")
+    nw.add_argument("--out", default=".", metavar="DIR",
+                    help="the folder to write them in (default: the current one)")
+    nw.add_argument("--force", action="store_true", help="overwrite files that exist")
+    nw.set_defaults(func=cmd_new)
 
     cp = sub.add_parser("compare", help="run transport scenarios and tabulate internal "
                         "force, load shares and force errors")
