@@ -43,6 +43,7 @@ from fleet.runtime.bus import (
 from fleet.runtime.robot_process import RobotConfig
 from fleet.runtime.world_process import EXIT_BUS, WorldConfig, controller_hosts
 from fleet.scenario import Scenario
+from fleet.sim.outcomes import LaunchError
 from fleet.sim.runner import RunResult
 
 __all__ = [
@@ -110,10 +111,10 @@ class Supervisor:
         names = [r.name for r in scenario.robots]
         unknown = [n for n in external if n not in names]
         if unknown:
-            raise ValueError(f"--external: no robot {', '.join(unknown)} in the scenario "
+            raise LaunchError(f"--external: no robot {', '.join(unknown)} in the scenario "
                              f"(robots: {', '.join(names)})")
         if external and scenario.time.controllers == "grouped":
-            raise ValueError("--external needs time.controllers: per_robot (a robot started "
+            raise LaunchError("--external needs time.controllers: per_robot (a robot started "
                              "elsewhere has its controller to itself)")
         self.scenario = scenario
         self.out = Path(out_dir)

@@ -172,13 +172,13 @@ def finish(view: ViewProcess | None, complete: bool) -> None:
 
 
 @contextlib.contextmanager
-def monitor(view: Any, scenario: Any, run_id: str | None
+def monitor(listened: bool, scenario: Any, run_id: str | None
             ) -> Iterator[Callable[[Any], Any] | None]:
-    """For an ``inprocess`` run with a listener (``view``: a live view, or a Foxglove bridge,
-    :mod:`fleet.runtime.foxglove_bridge`): a Zenoh session of the ``fleet run``
-    process, where the scenario says the world listens, and the factory of the world loop's
-    monitor on it (telemetry out, events out, control in); None without a view."""
-    if view is None or run_id is None:
+    """For an ``inprocess`` run that is ``listened`` to (by a live view, or a Foxglove bridge,
+    :mod:`fleet.runtime.foxglove_bridge`): a Zenoh session of the running process, where the
+    scenario says the world listens, and the factory of the world loop's monitor on it
+    (telemetry out, events out, control in); None without a listener or a run id."""
+    if not listened or run_id is None:
         yield None
         return
     from fleet.runtime.access import WORLD, Roster

@@ -15,7 +15,7 @@ code   meaning
 from __future__ import annotations
 
 __all__ = ["EXIT_DIVERGED", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_USAGE",
-           "exit_code"]
+           "LaunchError", "exit_code"]
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -31,3 +31,10 @@ def exit_code(outcome: str) -> int:
     """The exit code of a run that ended with ``outcome`` (:class:`fleet.sim.loop.WorldLoop`'s,
     or ``error``)."""
     return _BY_OUTCOME.get(outcome, EXIT_FAILED)
+
+
+class LaunchError(ValueError):
+    """A run that cannot start as asked: what it was given contradicts the scenario (robots
+    left to ``--external`` that it does not have, or that its time mode or its grouped
+    controllers cannot leave out). Raised before any process starts; ``fleet run`` says it and
+    exits with ``EXIT_USAGE``."""
