@@ -138,12 +138,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     view = None  # the live view: a viewer process on the run's bus (fleet.runtime.view_process)
     if not args.headless:
-        from fleet.runtime import view_process as launch
+        from fleet.runtime import view_process
         from fleet.runtime.supervisor import new_run_id
 
         args.run_id = args.run_id or new_run_id()
         port = args.port if args.port is not None else scenario.viewer.port
-        scenario, view = launch.start(scenario, args.run_id, port, out)
+        scenario, view = view_process.start(scenario, args.run_id, port, out)
     bridge = None  # the live Foxglove bridge: another listener on the run's bus
     if args.foxglove is not None:
         from fleet.runtime import foxglove_bridge
@@ -159,35 +159,28 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
-    from fleet.sim.outcomes import EXIT_DIVERGED, EXIT_INTERRUPTED, exit_code
+    from fleet.runtime.launch import LaunchError, run_scenario
+    from fleet.sim.outcomes import EXIT_DIVERGED, EXIT_INTERRUPTED
 
-    if scenario.time.mode == "inprocess":
-        from fleet.runtime.view_process import monitor
-        from fleet.sim.runner import run
-
-        # telemetry for whoever listens: the live view, the Foxglove bridge
-        with monitor(view or bridge, scenario, args.run_id) as monitor_for:
-            result = run(scenario, out, progress=not args.quiet, monitor_for=monitor_for)
-        code = exit_code(result.outcome)
-    else:
-        from fleet.runtime.supervisor import run_distributed
-
-        try:
-            result = run_distributed(
-                scenario, out, run_id=args.run_id, external=args.external or (),
-                progress=not args.quiet, join_timeout=args.join_timeout, source=args.file,
-                overrides=list(args.set or []) + _zenoh_overrides(args))
-        except ValueError as e:  # e.g. --external names no robot
-            print(f"error: {e}", file=sys.stderr)
-            return 2
-        code = result.exit_code
-        if not result.summary:
-            if result.outcome == "interrupted":
-                print("run interrupted before it started; nothing recorded", file=sys.stderr)
-                return EXIT_INTERRUPTED
-            print(f"error: the run did not start ({result.outcome}); nothing recorded",
-                  file=sys.stderr)
-            return code or 1
+    try:
+        # in process, telemetry for whoever listens (the live view, the Foxglove bridge); a
+        # distributed world publishes it anyway
+        result = run_scenario(
+            scenario, out, progress=not args.quiet,
+            telemetry=view is not None or bridge is not None, run_id=args.run_id,
+            external=args.external or (), join_timeout=args.join_timeout, source=args.file,
+            overrides=list(args.set or []) + _zenoh_overrides(args))
+    except LaunchError as e:  # e.g. --external names no robot
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    code = result.exit_code
+    if not result.summary:  # only a distributed run can end before its world recorded
+        if result.outcome == "interrupted":
+            print("run interrupted before it started; nothing recorded", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        print(f"error: the run did not start ({result.outcome}); nothing recorded",
+              file=sys.stderr)
+        return code or 1
     print(f"wrote {out}/ (recording.mcap, scenario.yaml, summary.json)")
     for name, r in result.summary.get("robots", {}).items():
         if r.get("ee_error_rms") is None:
@@ -212,9 +205,9 @@ def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
         print("run stopped before the end" if result.summary else "run failed",
               file=sys.stderr)
     if view is not None:
-        from fleet.runtime import view_process as launch
+        from fleet.runtime import view_process
 
-        launch.finish(view, code == 0)
+        view_process.finish(view, code == 0)
     return code
 
 
