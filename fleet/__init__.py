@@ -58,16 +58,10 @@ def run(scenario: str | Path | Scenario | dict[str, Any], overrides: list[str] |
         sc = load(scenario, sets)
     folder = Path(out) if out is not None else (
         Path("runs") / f"{sc.name}-{time.strftime('%Y%m%d-%H%M%S')}")
-    if sc.time.mode == "inprocess":
-        from fleet.sim.runner import run as run_inprocess
-
-        summary = run_inprocess(sc, folder, progress=progress).summary
-    else:
-        from fleet.runtime.supervisor import run_distributed
-
-        summary = run_distributed(sc, folder, progress=progress).summary
     from fleet.recording import load as load_recording
+    from fleet.runtime.launch import run_scenario
 
+    summary = run_scenario(sc, folder, progress=progress).summary
     return RunOutput(summary, load_recording(folder), folder)
 
 

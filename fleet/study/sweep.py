@@ -181,7 +181,7 @@ def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "l
     _write_csv(csv_path, cols, ordered())  # the header (and the rows done before)
     bar = SweepProgress(sweep.name, len(sweep.runs), len(done), enabled=progress)
     tasks = [{"index": i, "scenario": r.scenario, "out": str(out / "runs" / r.key),
-              "mode": sweep.spec.mode, "keep": keep, "columns": metrics}
+              "keep": keep, "columns": metrics}
              for i, r in enumerate(todo)]
     last_parquet = time.perf_counter()
     executor = make_executor(backend, jobs, address) if tasks else None

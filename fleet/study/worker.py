@@ -24,7 +24,7 @@ RUN_FILES_KEPT = ("summary.json", "scenario.yaml")  # what --keep summary leaves
 def warm() -> None:
     """Import what every run needs (called once per worker process)."""
     import fleet.recording.summary  # noqa: F401
-    import fleet.sim.runner  # noqa: F401
+    import fleet.runtime.launch  # noqa: F401
     import payload.metrics  # noqa: F401
 
 
@@ -41,11 +41,12 @@ def _status(summary: dict[str, Any]) -> tuple[str, str]:
 
 
 def run_task(task: dict[str, Any]) -> dict[str, Any]:
-    """Run ``task`` (``scenario``: resolved data, ``out``: its folder, ``mode``,
-    ``keep``: ``all`` or ``summary``, ``columns``: the metric columns, ``index``) and return its
-    row: ``index``, ``status`` (ok, diverged, stopped, error), ``error``, ``wall_time_s`` (the
-    whole run in the worker), ``run_wall_s`` (its world loop), ``worker`` (pid) and the metric
-    columns."""
+    """Run ``task`` (``scenario``: resolved data, run in its ``time.mode``, the sweep's
+    ``mode``; ``out``: its folder, ``keep``: ``all`` or ``summary``, ``columns``: the metric
+    columns, ``index``) and return its row: ``index``, ``status`` (ok, diverged, stopped,
+    error), ``error``, ``wall_time_s`` (the whole run in the worker), ``run_wall_s`` (its world
+    loop), ``worker`` (pid) and the metric columns."""
+    from fleet.runtime.launch import run_scenario
     from fleet.scenario import from_dict
     from fleet.study.metrics import extract
 
@@ -58,14 +59,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         if out.exists():
             shutil.rmtree(out)  # a run cut short before: start it anew
         scenario = from_dict(task["scenario"], source=f"run {out.name}")
-        if task.get("mode", "inprocess") == "inprocess":
-            from fleet.sim.runner import run
-
-            summary = run(scenario, out, progress=False).summary
-        else:
-            from fleet.runtime.supervisor import run_distributed
-
-            summary = run_distributed(scenario, out, progress=False).summary
+        summary = run_scenario(scenario, out, progress=False).summary
         row["status"], row["error"] = _status(summary)
         row["run_wall_s"] = summary.get("wall_time_s")
     except Exception as e:  # a run that raises is a row that says why
