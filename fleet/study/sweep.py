@@ -184,7 +184,7 @@ def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "l
     hashes = {path: hashlib.sha256(src).hexdigest() for path, src in
               sweep.plugin_sources.items()}
     tasks = [{"index": i, "scenario": r.scenario, "out": str((out / "runs" / r.key).absolute()),
-              "mode": sweep.spec.mode, "keep": keep, "columns": metrics,
+              "keep": keep, "columns": metrics,
               "plugins": {p: hashes[p] for p in r.scenario.get("plugins", ()) if p in hashes}}
              for i, r in enumerate(todo)]
     last_parquet = time.perf_counter()
