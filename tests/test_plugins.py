@@ -566,3 +566,21 @@ def test_results_csv_names_the_plugin_kind(project):
         rows = list(csv.DictReader(f))
     assert [r["robots.*.strategy.scale"] for r in rows] == ["0.5", "1.0"]
     assert all(r["status"] == "ok" for r in rows)
+
+
+def test_a_strategy_that_cannot_start_is_the_scenarios_error(tmp_path):
+    """fleet check binds every robot's strategy once: an error in start names the robot's
+    strategy key and the plugin's line, before anything runs."""
+    (tmp_path / "early.py").write_text(
+        "from dataclasses import dataclass\n"
+        "from fleet.plugins import Strategy, register_strategy\n"
+        "@register_strategy('early')\n@dataclass\nclass Early(Strategy):\n"
+        "    def start(self):\n        self._x = self.ctx.anchors[5]\n")
+    (tmp_path / "sc.yaml").write_text(
+        f"extends: {BEAM_TOW}\nname: early\nplugins: [early.py]\n"
+        "set:\n  robots.front.strategy: {kind: early}\n")
+    r = fleet("check", str(tmp_path / "sc.yaml"))
+    assert r.returncode == 2
+    assert ("robots[1].strategy: the early strategy failed to start: IndexError: tuple index "
+            "out of range (early.py:7)") in r.stderr, r.stderr
+    no_traceback(r)

@@ -14,8 +14,10 @@ as plain data; it goes into the recording's metadata, so a recording says how to
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -29,6 +31,7 @@ from robot.ik import UnreachableError, initial_q
 from robot.model import WMMParams
 from robot.plan import TaskPlan
 from robot.plant import Disturbance, Plant, Wall
+from robot.registry import is_builtin
 from robot.pose_path import PosePath
 from robot.sensors import Noise
 from robot.sharing import PayloadBelief, SharingContext, Strategy
@@ -270,6 +273,18 @@ def _belief(sc: Scenario, i: int, body: PayloadBody, friction: Friction) -> Payl
         support=(tuple(map(tuple, support.points.tolist())), tuple(support.shares.tolist())))
 
 
+def _failure(strategy: Strategy, e: Exception) -> str:
+    """Why ``strategy`` could not start, and where in a plugin's file."""
+    import traceback
+
+    frames = [f for f in traceback.extract_tb(e.__traceback__)
+              if not is_builtin(os.path.abspath(f.filename))]
+    where = f" ({Path(frames[-1].filename).name}:{frames[-1].lineno})" if frames else ""
+    if isinstance(e, ValueError) and not frames:
+        return f"the {strategy.kind} strategy cannot start here: {e}"
+    return f"the {strategy.kind} strategy failed to start: {type(e).__name__}: {e}{where}"
+
+
 def compile_setup(sc: Scenario) -> Setup:
     """Compile a validated scenario; :class:`AssemblyError` if a robot cannot reach its
     anchor or no slot meets a robot's ``slot: auto`` placement. The slots placed here are the
@@ -307,9 +322,14 @@ def compile_setup(sc: Scenario) -> Setup:
         ctx = SharingContext(index=i, plan=plan, belief=_belief(sc, i, body, friction),
                              anchors=mine,  # type: ignore[arg-type]
                              slot=slots[i])
+        try:  # what a run does first, here: a strategy that cannot start is the scenario's error
+            gains = strategy.gains(r.controller.gains.build())
+            strategy.bind(ctx)
+        except Exception as e:
+            raise AssemblyError(("robots", i, "strategy"), _failure(strategy, e)) from None
         robots.append(RobotSetup(
             index=i, name=r.name, params=r.plant_params(), model=r.model_params(),
-            gains=strategy.gains(r.controller.gains.build()),
+            gains=gains,
             torque_limits=r.controller.torque_limits, q0=q0[i],
             footprint=r.footprint.build(), disturbances=tuple(d.build() for d in r.disturbances),
             sensors=tuple(n.build() for n in r.sensors), strategy=strategy, context=ctx,
