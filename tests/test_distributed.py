@@ -297,8 +297,9 @@ def test_a_robot_built_from_another_scenario_is_refused(procs, tmp_path):
                         f"tcp/127.0.0.1:{port}", *sets(1.0, "robots.0.controller.gains.kv=11"))
     _, err = world.communicate(timeout=60)
     assert world.returncode == 2 and "different scenario" in err
-    robot.communicate(timeout=30)
-    assert robot.returncode == 0  # told to shut down
+    _, rerr = robot.communicate(timeout=30)
+    assert robot.returncode == 2, rerr  # told why it was refused, and says so
+    assert "the world refused this controller" in rerr and "different scenario" in rerr
 
 
 def test_realtime_run_over_zenoh(procs, tmp_path):

@@ -358,14 +358,18 @@ def test_fleet_robot_from_another_folder_joins_with_the_same_plugin_and_is_refus
         robot = procs.start("robot", str(other / "my_scenario.yaml"), "--name", "rear",
                             "--run-id", run_id, "--connect", f"tcp/127.0.0.1:{port}", *sets())
         _, err = world.communicate(timeout=120)
-        robot.communicate(timeout=60)
+        _, rerr = robot.communicate(timeout=60)
         if ok:
             assert world.returncode == 0, err
+            assert robot.returncode == 0, rerr
             assert differences(load_recording(out), load_recording(ref)) == []
         else:
             assert world.returncode == 2, err
             assert "other plugins" in err and "my_share.py differs" in err, err
-            assert "Traceback" not in err
+            # and the controller is told why, and says so
+            assert robot.returncode == 2, rerr
+            assert "the world refused this controller" in rerr and "my_share.py" in rerr
+            assert "Traceback" not in err + rerr
 
 
 # ----------------------------------------------------------------------- bad plugins

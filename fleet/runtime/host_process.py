@@ -38,7 +38,7 @@ from fleet.runtime.messages import (
     pack_batch,
     unpack_batch,
 )
-from fleet.runtime.serving import Answer, join_and_serve
+from fleet.runtime.serving import Answer, join_and_serve, shutdown_code
 
 __all__ = ["HostConfig", "host_groups", "host_name", "main"]
 
@@ -124,7 +124,7 @@ def serve(nodes: Sequence[Any], names: Sequence[str], inbox: Any, pub: Any) -> i
                     out.append((i, answer))
             put(pack_batch(out))
         elif data[0] == Shutdown.TAG:
-            return 0
+            return shutdown_code(data, "controller host")
 
 
 def _run_from_stdin() -> int:

@@ -60,6 +60,7 @@ __all__ = [
     "Floats",
     "Len",
     "Join",
+    "REFUSED",
     "MessageError",
     "Ready",
     "RobotTelemetry",
@@ -503,10 +504,16 @@ class Ready(_Message):
     plugins: str = ""
 
 
+REFUSED = "refused: "
+"""How a :class:`Shutdown`'s ``reason`` begins when the world refused that controller at the
+join (the rest says why: another scenario, other plugins)."""
+
+
 @message(4)
 class Shutdown(_Message):
     """World -> robot on its sensors key: the run is over at ``tick`` (``reason``: finished,
-    interrupted, stopped, fault); the controller exits. Also delivered locally when the world's
+    interrupted, stopped, fault, error; :data:`REFUSED` and why, to a controller the world
+    turned away at the join); the controller exits. Also delivered locally when the world's
     liveliness token goes away."""
 
     tick: int

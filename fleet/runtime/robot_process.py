@@ -31,7 +31,13 @@ from typing import Any
 from fleet.runtime.access import robot_user
 from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys
 from fleet.runtime.messages import Sensors, Shutdown
-from fleet.runtime.serving import EXIT_NO_WORLD, EXIT_PROTOCOL, Answer, join_and_serve
+from fleet.runtime.serving import (
+    EXIT_NO_WORLD,
+    EXIT_PROTOCOL,
+    Answer,
+    join_and_serve,
+    shutdown_code,
+)
 
 __all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "RobotConfig", "main"]
 
@@ -95,7 +101,7 @@ def _serve(node: Any, inbox: Any, pub: Any, name: str) -> int:
             if out is not None:
                 put(out)
         elif data[0] == Shutdown.TAG:
-            return 0
+            return shutdown_code(data, f"robot {name}")
 
 
 def _run_from_stdin() -> int:

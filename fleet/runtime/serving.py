@@ -20,6 +20,7 @@ from typing import Any, Protocol
 from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
 from fleet.runtime.messages import (
     PROTOCOL,
+    REFUSED,
     Command,
     CommandStatus,
     MessageError,
@@ -32,10 +33,11 @@ from fleet.scenario.plugins import fingerprint
 from fleet.scenario.tls import join_hint
 from fleet.sim.node import failure_message
 
-__all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "Answer", "close_handles", "join_and_serve",
-           "refuse_protocol"]
+__all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "EXIT_REFUSED", "Answer", "close_handles",
+           "join_and_serve", "refuse_protocol", "shutdown_code"]
 
 EXIT_NO_WORLD = 2
+EXIT_REFUSED = 2  # the world refused this controller (another scenario, other plugins)
 EXIT_PROTOCOL = 3  # the world speaks another wire protocol version
 
 
@@ -119,6 +121,21 @@ def join_and_serve(cfg: JoinConfig, bus: Bus | None, scenario: Any, names: Seque
         return 130
     finally:
         close_handles(handles, bus if own_bus else None)
+
+
+def shutdown_code(data: bytes | memoryview, who: str) -> int:
+    """The exit code of a controller told :class:`Shutdown` (``data``): 0, or
+    :data:`EXIT_REFUSED` with the world's reason on standard error if the world refused it at
+    the join."""
+    try:
+        reason = Shutdown.decode(bytes(data)).reason
+    except MessageError:
+        return 0
+    if reason.startswith(REFUSED):
+        print(f"error: {who}: the world refused this controller: {reason[len(REFUSED):]}",
+              file=sys.stderr)
+        return EXIT_REFUSED
+    return 0
 
 
 def refuse_protocol(who: str, me: str, run_id: str, theirs: int | None) -> int:

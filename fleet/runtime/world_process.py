@@ -42,6 +42,7 @@ from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_
 from fleet.runtime.messages import (
     BATCH_TAG,
     PROTOCOL,
+    REFUSED,
     Command,
     Join,
     MessageError,
@@ -67,8 +68,13 @@ EXIT_BUS = 3  # the bus session could not be opened (e.g. the port is taken)
 
 
 class JoinError(RuntimeError):
-    """A robot did not join the run in time, or joined with another scenario or another wire
-    protocol version."""
+    """A robot did not join the run in time, or joined with another scenario, other plugins
+    or another wire protocol version; ``refused``: the robot whose controller the world turned
+    away (it is told why)."""
+
+    def __init__(self, message: str, refused: str | None = None) -> None:
+        super().__init__(message)
+        self.refused = refused
 
 
 @dataclass
@@ -219,12 +225,13 @@ class BusLink:
                         f"robot {name}'s controller (pid {ready.pid} on {ready.host}) was "
                         f"started with other plugins: "
                         f"{fingerprint_difference(plugins, ready.plugins)}; give it the same "
-                        "plugin files as the world's")
+                        "plugin files as the world's", refused=name)
                 if ready.digest != digests[name]:
                     raise JoinError(
                         f"robot {name}'s controller (pid {ready.pid} on {ready.host}) was "
                         "started from a different scenario (its robot entry or time settings "
-                        "differ); start it from the same file and --set overrides")
+                        "differ); start it from the same file and --set overrides",
+                        refused=name)
                 if not self.pubs[name].wait_matching(min(5.0, left)):
                     retry = True
                     continue
@@ -424,6 +431,13 @@ class BusLink:
         return answers, faults
 
     # -- the end --------------------------------------------------------------------
+    def refuse(self, name: str, why: str) -> None:
+        """Tell robot ``name``'s controller that the world refused it, and ``why``."""
+        try:
+            self.pubs[name].put(Shutdown(0, REFUSED + why).encode())
+        except Exception:
+            pass
+
     def shutdown(self, tick: int, reason: str) -> None:
         """Tell every controller the run is over."""
         data = Shutdown(tick, reason).encode()
@@ -500,6 +514,8 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
             ep = cfg.endpoints
             print(f"error: {e}{join_hint((*ep.listen, *ep.connect))}", file=sys.stderr)
             status({"event": "error", "what": "join", "message": str(e)})
+            if e.refused is not None:  # that controller is told why, the others only that
+                link.refuse(e.refused, str(e))
             link.shutdown(0, "error")
             return EXIT_JOIN
         clock = None

@@ -31,8 +31,8 @@ from robot.ik import UnreachableError, initial_q
 from robot.model import WMMParams
 from robot.plan import TaskPlan
 from robot.plant import Disturbance, Plant, Wall
-from robot.registry import is_builtin
 from robot.pose_path import PosePath
+from robot.registry import is_builtin
 from robot.sensors import Noise
 from robot.sharing import PayloadBelief, SharingContext, Strategy
 
