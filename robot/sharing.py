@@ -62,9 +62,11 @@ def grasp_pinv(anchors: np.ndarray | Sequence[Vec]) -> np.ndarray:
     sr = math.fsum(x * x + y * y for x, y in a)
     # G G^T = [[n, 0, -sy], [0, n, sx], [-sy, sx, sr]]; det = n (n sr - sx^2 - sy^2)
     spread = n * sr - sx * sx - sy * sy  # n times the anchors' second moment about their centroid
-    if not spread > 1e-12 * max(n * sr, 1e-300):
-        return np.linalg.pinv(grasp_matrix(np.array(a)))  # all at one point: rank 2
     det = n * spread
+    # rank 2 (every anchor at one point) as numpy's pinv decides it: the smallest singular value
+    # of G below 1e-15 of the largest, i.e. det(G G^T) below 1e-30 of trace(G G^T)^3 or so
+    if not det > 1e-30 * (2 * n + sr) ** 3:
+        return np.linalg.pinv(grasp_matrix(np.array(a)))
     i00 = (n * sr - sx * sx) / det
     i01 = -(sx * sy) / det
     i02 = n * sy / det

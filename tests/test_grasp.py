@@ -163,6 +163,7 @@ def test_the_closed_form_pseudoinverse_is_lapacks_and_a_moore_penrose_inverse(an
     from robot.sharing import grasp_pinv
 
     a = np.array(anchors, float)
+    assume(len(a) == 1 or spread(a) >= 1e-6)  # anchors a micrometre apart at least
     G = grasp_matrix(a)
     P = grasp_pinv(a)
     np.testing.assert_allclose(P, np.linalg.pinv(G), rtol=1e-8, atol=1e-9)
@@ -170,3 +171,11 @@ def test_the_closed_form_pseudoinverse_is_lapacks_and_a_moore_penrose_inverse(an
     np.testing.assert_allclose(P @ G @ P, P, atol=1e-9)
     np.testing.assert_allclose((G @ P).T, G @ P, atol=1e-9)
     np.testing.assert_allclose((P @ G).T, P @ G, atol=1e-9)
+
+
+def test_anchors_at_one_point_give_numpys_rank_2_pseudoinverse():
+    from robot.sharing import grasp_pinv
+
+    for a in ([(0.0, 0.0), (0.0, 1e-126)], [(0.3, -0.2), (0.3, -0.2), (0.3, -0.2)]):
+        np.testing.assert_allclose(grasp_pinv(np.array(a)), np.linalg.pinv(grasp_matrix(
+            np.array(a))), rtol=1e-12, atol=1e-12)
