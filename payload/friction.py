@@ -33,14 +33,13 @@ operation.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from payload.shape import Shape
 from robot import kernel
-from robot.floor import FloorSupport, solve_spd3
+from robot.floor import FloorSupport, SupportError, contact_shares, solve_spd3
 from robot.spec import SpecError, param
 
 __all__ = ["EXPLICIT", "Friction", "FloorFriction"]
@@ -54,19 +53,30 @@ is taken at the step's start (else the implicit step is solved)."""
 @dataclass(frozen=True)
 class Friction:
     """Floor friction on the payload: Coulomb coefficient ``mu``, viscous coefficient
-    ``viscous`` (N s/m), over a uniform pressure on the shape or over the given ``supports``
-    ``[x, y, share]`` (payload frame, m; shares of the weight, normalised to sum 1)."""
+    ``viscous`` (N s/m), over its footprint or over the given ``supports`` (feet) ``[x, y]`` or
+    ``[x, y, share]`` (payload frame, m; shares of the weight, normalised to sum 1). The
+    pressure is the rigid floor's: linear over the contact and with its resultant through the
+    centre of mass (:func:`robot.floor.contact_shares`; uniform when the centre of mass is the
+    centroid); feet without shares get theirs from the same law, and given shares must put the
+    resultant at the centre of mass."""
 
     mu: float = param(0.0, ge=0, doc="Coulomb coefficient (1).")
     viscous: float = param(0.0, ge=0, doc="Viscous coefficient (N s/m), per unit of weight "
                            "share at each point of the support.")
-    supports: tuple[tuple[float, float, float], ...] = param(
-        (), doc="Support points [x, y, share] (m, m, 1) in the payload frame, the shares of "
-        "the weight each carries (normalised to sum 1); []: a uniform pressure over the shape.")
+    supports: tuple[tuple[float, ...], ...] = param(
+        (), doc="Support points (feet) [x, y] or [x, y, share] (m, m, 1) in the payload frame: "
+        "without shares they carry the weight as a rigid floor does (linear pressure through "
+        "the centre of mass), with shares those (normalised to sum 1; their resultant must be "
+        "the centre of mass); []: the whole footprint, the same law.")
     g: float = param(9.81, gt=0, doc="Gravity (m/s^2) pressing it on the floor.")
 
     def __post_init__(self) -> None:
-        shares = [s[2] for s in self.supports]
+        sizes = {len(s) for s in self.supports}
+        if sizes - {2, 3}:
+            raise SpecError("supports", "each support is [x, y] or [x, y, share]")
+        if len(sizes) > 1:
+            raise SpecError("supports", "give a share for every support or for none")
+        shares = [s[2] for s in self.supports if len(s) == 3]
         if any(s < 0 for s in shares):
             raise SpecError("supports", "every share must be >= 0")
         if shares and sum(shares) <= 0:
@@ -78,13 +88,34 @@ class Friction:
 
     def support(self, shape: Shape, com: Vec, compiled: bool | None = None) -> FloorSupport:
         """The support on the floor of a payload of ``shape`` with its centre of mass at
-        ``com`` (payload frame, m); ``compiled`` as :class:`FloorSupport`'s."""
-        if self.supports:
-            pts: Sequence[Vec] = [(s[0], s[1]) for s in self.supports]
-            shares: Sequence[float] = [s[2] for s in self.supports]
-        else:
-            pts, shares = shape.quadrature()
+        ``com`` (payload frame, m); ``compiled`` as :class:`FloorSupport`'s.
+        :class:`robot.floor.SupportError` for a centre of mass the support cannot carry, or
+        given shares whose resultant is elsewhere."""
+        pts, shares = self.shares(shape, com)
         return FloorSupport(pts, shares, com, compiled)
+
+    def shares(self, shape: Shape, com: Vec) -> tuple[tuple[Vec, ...], tuple[float, ...]]:
+        """The support's points (payload frame, m) and their shares of the weight for the
+        centre of mass ``com`` (see the class)."""
+        if self.supports and len(self.supports[0]) == 3:
+            pts = tuple((float(s[0]), float(s[1])) for s in self.supports)
+            given = tuple(float(s[2]) for s in self.supports)
+            total = math.fsum(given)
+            rx = math.fsum(p * x for p, (x, _) in zip(given, pts)) / total
+            ry = math.fsum(p * y for p, (_, y) in zip(given, pts)) / total
+            if math.hypot(rx - com[0], ry - com[1]) > 1e-6:
+                raise SupportError(
+                    f"the supports' shares put the weight at ({rx:.6g}, {ry:.6g}) m, but the "
+                    f"centre of mass is at ({com[0]:.6g}, {com[1]:.6g}) m: a body resting on "
+                    "its feet has its weight's resultant through its centre of mass; give "
+                    "shares that put it there, or none ([x, y]) to have them follow from it")
+            return pts, given
+        if self.supports:
+            pts = tuple((float(s[0]), float(s[1])) for s in self.supports)
+            weights: tuple[float, ...] = (1.0,) * len(pts)
+        else:
+            pts, weights = shape.quadrature()
+        return pts, contact_shares(pts, weights, com)
 
 
 class FloorFriction:

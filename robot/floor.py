@@ -30,10 +30,100 @@ import numpy as np
 
 from robot import kernel
 
-__all__ = ["FloorSupport", "solve_spd3"]
+__all__ = ["FloorSupport", "SupportError", "contact_shares", "solve_spd3"]
 
 Vec = tuple[float, float]
 TINY = 1e-300  # added to the points' speeds: a point at rest feels no definite force
+
+
+class SupportError(ValueError):
+    """A centre of mass that the support cannot carry (outside its contact points' hull)."""
+
+
+def contact_shares(points: Sequence[Vec], weights: Sequence[float], com: Vec,
+                   tol: float = 1e-12) -> tuple[float, ...]:
+    """The shares of the weight carried by the support ``points`` (body frame, m) of a rigid
+    body resting on a rigid floor with its centre of mass at ``com``: the pressure is linear
+    over the contact, ``p(x) = max(0, a + b . x)`` (a plane, clipped where the body would lift
+    off), and its resultant passes through the centre of mass. ``weights`` are the points'
+    areas (a quadrature of the footprint) or equal (feet); the shares are ``w_k p(x_k)``
+    with ``sum = 1`` and ``sum x_k = com``.
+
+    With the centre of mass at the weights' centroid (within ``tol`` m) the pressure is uniform
+    and the shares are the weights exactly. Else the plane through the centre of mass, if it
+    is positive at every point; else (the centre of mass outside the section's core: part of
+    the footprint lifts off) the clipped plane, found by Newton's method on the convex
+    ``1/2 sum w_k max(0, theta . phi_k)^2 - theta . (1, com - c)`` (``phi_k = (1, x_k - c)``,
+    its gradient the two conditions), with a backtracking line search. Python floats in a fixed
+    order: the same bits anywhere. :class:`SupportError` if ``com`` is not strictly inside the
+    points' convex hull (no contact can carry it)."""
+    pts = [(float(x), float(y)) for x, y in points]
+    w0 = [float(v) for v in weights]
+    total = math.fsum(w0)
+    w = [v / total for v in w0]
+    cx = math.fsum(a * x for a, (x, _) in zip(w, pts))
+    cy = math.fsum(a * y for a, (_, y) in zip(w, pts))
+    dx, dy = float(com[0]) - cx, float(com[1]) - cy
+    if math.hypot(dx, dy) <= tol:
+        return tuple(w0)  # uniform: the weights as given (FloorSupport normalises them)
+    rel = [(x - cx, y - cy) for x, y in pts]
+    sxx = math.fsum(a * x * x for a, (x, _) in zip(w, rel))
+    sxy = math.fsum(a * x * y for a, (x, y) in zip(w, rel))
+    syy = math.fsum(a * y * y for a, (_, y) in zip(w, rel))
+    det = sxx * syy - sxy * sxy
+    if not det > 0.0:
+        raise SupportError("the support's points are on a line: it cannot carry a centre of "
+                           "mass off its centroid")
+    bx = (syy * dx - sxy * dy) / det
+    by = (sxx * dy - sxy * dx) / det
+    theta = [1.0, bx, by]
+
+    def plane(th: Sequence[float]) -> list[float]:
+        return [th[0] + th[1] * x + th[2] * y for x, y in rel]
+
+    p = plane(theta)
+    if min(p) >= 0.0:  # the plane carries it: no lift-off
+        return tuple(a * v for a, v in zip(w, p))
+    g = (1.0, dx, dy)
+
+    def objective(th: Sequence[float]) -> float:
+        return 0.5 * math.fsum(a * v * v for a, v in zip(w, plane(th)) if v > 0.0) - (
+            th[0] * g[0] + th[1] * g[1] + th[2] * g[2])
+
+    for _ in range(200):
+        p = plane(theta)
+        act = [(a, v, x, y) for a, v, (x, y) in zip(w, p, rel) if v > 0.0]
+        F = (math.fsum(a * v for a, v, _, _ in act) - g[0],
+             math.fsum(a * v * x for a, v, x, _ in act) - g[1],
+             math.fsum(a * v * y for a, v, _, y in act) - g[2])
+        if max(abs(F[0]), abs(F[1]), abs(F[2])) <= 1e-15:
+            break
+        H = (math.fsum(a for a, _, _, _ in act), math.fsum(a * x for a, _, x, _ in act),
+             math.fsum(a * y for a, _, _, y in act), math.fsum(a * x * x for a, _, x, _ in act),
+             math.fsum(a * x * y for a, _, x, y in act), math.fsum(a * y * y for a, _, _, y in act))
+        if len(act) < 3 or not (H[0] * H[3] - H[1] * H[1]) > 0.0:
+            raise SupportError(f"the centre of mass ({com[0]:.6g}, {com[1]:.6g}) is outside "
+                               "the support: no contact can carry it")
+        try:
+            step = solve_spd3(H, (-F[0], -F[1], -F[2]))
+        except ZeroDivisionError:
+            raise SupportError(f"the centre of mass ({com[0]:.6g}, {com[1]:.6g}) is outside "
+                               "the support: no contact can carry it") from None
+        f0, s = objective(theta), 1.0
+        while s > 1e-12:
+            trial = [theta[i] + s * step[i] for i in range(3)]
+            if objective(trial) <= f0 + 1e-4 * s * (F[0] * step[0] + F[1] * step[1]
+                                                     + F[2] * step[2]):
+                break
+            s *= 0.5
+        theta = trial
+    else:
+        raise SupportError(f"the centre of mass ({com[0]:.6g}, {com[1]:.6g}) is outside the "
+                           "support: no contact can carry it")
+    if max(abs(F[0]), abs(F[1]), abs(F[2])) > 1e-9:
+        raise SupportError(f"the centre of mass ({com[0]:.6g}, {com[1]:.6g}) is outside the "
+                           "support: no contact can carry it")
+    return tuple(a * max(0.0, v) for a, v in zip(w, plane(theta)))
 
 
 def solve_spd3(h: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:

@@ -99,7 +99,7 @@ def test_the_quadrature_equals_a_fine_integration_of_coulomb_friction(name):
 
 def test_support_points_are_summed_exactly_with_their_shares():
     feet = ((-0.7, -0.3, 1.0), (0.7, -0.3, 1.0), (0.7, 0.3, 2.0), (-0.7, 0.3, 2.0))
-    com = (0.05, 0.1)
+    com = (0.0, 0.1)  # where these shares put the weight's resultant
     support = Friction(mu=MU, supports=feet).support(Box((1.6, 0.8)), com)
     pts = np.array([f[:2] for f in feet])
     w = np.array([f[2] for f in feet]) / 6.0
@@ -108,16 +108,28 @@ def test_support_points_are_summed_exactly_with_their_shares():
                                    rtol=0, atol=1e-14)
 
 
+def test_feet_whose_shares_put_the_weight_elsewhere_than_the_centre_of_mass_are_refused():
+    from robot.floor import SupportError
+
+    feet = ((-0.7, -0.3, 1.0), (0.7, -0.3, 1.0), (0.7, 0.3, 2.0), (-0.7, 0.3, 2.0))
+    with pytest.raises(SupportError, match=r"put the weight at \(0, 0.1\) m, but the centre "
+                       r"of mass is at \(0.05, 0.1\) m"):
+        Friction(mu=MU, supports=feet).support(Box((1.6, 0.8)), (0.05, 0.1))
+
+
 @pytest.mark.parametrize("name", sorted(SHAPES))
-def test_pure_sliding_gives_mu_m_g_and_the_moment_of_the_pressure_centroid(name):
+def test_pure_sliding_gives_mu_m_g_through_the_centre_of_mass(name):
+    """The rigid floor's pressure has its resultant at the centre of mass wherever that is:
+    sliding without turning, the friction has no moment about it (a uniform pressure off the
+    centre of mass would give (centroid - com) x F, a moment a body resting on the floor
+    cannot feel)."""
     shape = SHAPES[name]
-    com = (0.03, -0.02)  # off the centroid: the moment is (centroid - com) x F
+    com = (0.03, -0.02)  # off the centroid
     support = Friction(mu=MU).support(shape, com)
-    cx, cy = np.array(shape.centroid()) - com
     for th in np.linspace(0, 2 * np.pi, 7):
         f = support.coulomb(0.4 * math.cos(th), 0.4 * math.sin(th), 0.0)
         np.testing.assert_allclose(f[:2], [-math.cos(th), -math.sin(th)], atol=1e-12)
-        assert f[2] == pytest.approx(cx * f[1] - cy * f[0], abs=1e-12)
+        assert abs(f[2]) < 1e-12
 
 
 def test_pure_spin_of_a_disc_gives_two_thirds_of_its_radius():

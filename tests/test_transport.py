@@ -356,13 +356,13 @@ def _sideways(anchors, shape, mass, com=None, strategy="motion"):
 
 def _predicted_shares(sc) -> np.ndarray:
     """The minimum-norm distribution G+ w of the wrench w that balances the floor friction of
-    a pure translation along +y: mu m g against it, at the pressure centroid (uniform over the
-    shape: its area centroid), independent of the simulation."""
+    a pure translation along +y: mu m g against it, through the centre of mass (a body resting
+    on a rigid floor presses it with its weight's resultant there, whatever its shape),
+    independent of the simulation."""
     body = sc.setup.payload
     com = np.array(body.center_of_mass())
-    c = np.array(body.shape.centroid()) - com
     F = 0.3 * body.mass * 9.81
-    w = np.array([0.0, F, c[0] * F])  # the pins balance -F y at c: moment c x (F y)
+    w = np.array([0.0, F, 0.0])  # the pins balance -F y at the centre of mass: no moment
     rel = np.array([r.pin.anchor for r in sc.setup.robots]) - com
     from robot.sharing import distribute
 
@@ -371,21 +371,34 @@ def _predicted_shares(sc) -> np.ndarray:
     return mag / mag.sum()
 
 
-@pytest.mark.parametrize("case", ["beam", "polygon"])
+@pytest.mark.parametrize("case", ["beam", "polygon", "trapezoid", "L"])
 @pytest.mark.parametrize("strategy", ["motion", "equal_share"])
 def test_pushed_at_constant_velocity_the_load_shares_are_the_minimum_norm_ones(tmp_path, case,
                                                                                strategy):
-    """A beam pushed sideways by three robots at unequal spacing, and an asymmetric polygon
-    with an off-centre mass: the shares are those of G+ w within 0.005 (two independent
-    Coulomb laws, the spin part acting as stiction, gave equal shares and no heading error)."""
+    """A beam pushed sideways by three robots at unequal spacing, and an asymmetric polygon, a
+    trapezoid and an L with their centres of mass off their centroids: the shares are those of
+    G+ w within 0.005 (two independent Coulomb laws, the spin part acting as stiction, gave
+    equal shares and no heading error; a uniform pressure off the centre of mass, a moment
+    about it that a body resting on the floor cannot feel)."""
     if case == "beam":
         d = _sideways([(-0.8, -0.1), (-0.3, -0.1), (0.8, -0.1)],
                       {"kind": "box", "size": [2.0, 0.2]}, 12.0, strategy=strategy)
-    else:
+    elif case == "polygon":
         d = _sideways([(-0.6, -0.2), (0.1, -0.25), (0.7, -0.2)],
                       {"kind": "polygon", "vertices": [[-0.8, -0.3], [0.9, -0.3], [0.5, 0.6],
                                                        [-0.6, 0.4]]}, 10.0, com=[0.15, 0.05],
                       strategy=strategy)
+    elif case == "trapezoid":  # its centre of mass far off the centroid: part of it lifts off
+        d = _sideways([(-0.8, -0.2), (0.2, -0.2), (1.1, -0.2)],
+                      {"kind": "polygon", "vertices": [[-1.2, -0.25], [1.4, -0.25], [0.9, 0.6],
+                                                       [-0.7, 0.6]]}, 12.0, com=[0.6, -0.05],
+                      strategy=strategy)
+    else:  # an L with its centre of mass off the area centroid
+        d = _sideways([(-0.6, -0.25), (0.0, -0.25), (0.6, -0.25)],
+                      {"kind": "compound", "pieces": [
+                          [[-0.8, -0.3], [0.8, -0.3], [0.8, 0.0], [-0.8, 0.0]],
+                          [[0.4, 0.0], [0.8, 0.0], [0.8, 0.7], [0.4, 0.7]]]}, 10.0,
+                      com=[0.3, 0.05], strategy=strategy)
     sc = from_dict(d)
     _, _, tm = run_metrics(tmp_path, d)
     late = tm.t > 3.5

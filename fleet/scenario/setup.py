@@ -26,6 +26,7 @@ from fleet.scenario.placement import PlacementError, place, plan_heading
 from payload.obstacles import Obstacle
 from payload.world import Friction, PayloadBody, PayloadWorld, PinJoint
 from robot.controller import Controller, ControllerKind, Gains, RedundancyResolution
+from robot.floor import SupportError
 from robot.footprint import Footprint
 from robot.ik import UnreachableError, initial_q
 from robot.model import WMMParams
@@ -265,12 +266,25 @@ def _belief(sc: Scenario, i: int, body: PayloadBody, friction: Friction) -> Payl
     truth = {"mass": body.mass, "inertia": body.moment(), "com": body.center_of_mass(),
              "mu": friction.mu}
     got = {k: own.get(k, shared.get(k, v)) for k, v in truth.items()}
-    support = friction.support(body.shape, (0.0, 0.0))
+    com = (float(got["com"][0]), float(got["com"][1]))
+    try:  # the floor's pressure as this robot believes it: through its believed centre of mass
+        points, shares = friction.shares(body.shape, com)
+    except SupportError as e:
+        key = (("robots", i, "belief", "com") if "com" in own else
+               ("payload", "belief", "com") if "com" in shared else ("payload", "com"))
+        raise AssemblyError(key, f"{e}{_support_hint(friction)}") from None
+    w = np.asarray(shares, float)
     return PayloadBelief(
-        mass=got["mass"], inertia=got["inertia"],
-        com=(float(got["com"][0]), float(got["com"][1])),
+        mass=got["mass"], inertia=got["inertia"], com=com,
         mu=got["mu"], viscous=friction.viscous, g=friction.g,
-        support=(tuple(map(tuple, support.points.tolist())), tuple(support.shares.tolist())))
+        support=(tuple(points), tuple((w / w.sum()).tolist())))
+
+
+def _support_hint(friction: Friction) -> str:
+    if friction.supports:
+        return " (payload.friction.supports are its feet)"
+    return (" (the footprint's contact points are a quadrature of payload.shape; a centre of "
+            "mass near its edge may need payload.friction.supports)")
 
 
 def _failure(strategy: Strategy, e: Exception) -> str:
@@ -308,6 +322,12 @@ def compile_setup(sc: Scenario) -> Setup:
     pose0 = sc.plan.build().initial_pose()  # type: ignore[union-attr]
     body: PayloadBody = sc.payload.build()
     friction: Friction = sc.payload.friction.build()
+    try:  # the true pressure, through the true centre of mass
+        friction.shares(body.shape, body.center_of_mass())
+    except SupportError as e:
+        key = ("payload", "friction", "supports") if (
+            friction.supports and len(friction.supports[0]) == 3) else ("payload", "com")
+        raise AssemblyError(key, f"{e}{_support_hint(friction)}") from None
     belief = _belief(sc, -1, body, friction)  # the shared one
     # where everyone believes each anchor is; a robot's own belief of its anchor replaces its
     # entry in its own context only
