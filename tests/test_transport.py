@@ -54,7 +54,9 @@ def run_metrics(tmp_path, data, name="run"):
 def test_newton_pin_friction_and_contact_forces_balance(tmp_path):
     """Every tick: the pin, friction and contact forces on the payload sum to m dv/dt, and
     their moments to I domega/dt (the payload is pushed into a box obstacle, on a rough
-    floor)."""
+    floor). The recorded twist is centred on its tick (half the step's friction impulse taken
+    back, test_the_recorded_twist_is_the_poses_rate_at_its_tick); the momentum balance holds for the twist the step
+    leaves, which the recording gives back exactly."""
     d = beam(duration=3.0, plan__velocity=[0.4, 0.0])
     d["payload"]["friction"] = {"mu": 0.3}
     d["environment"] = {"obstacles": [
@@ -65,7 +67,8 @@ def test_newton_pin_friction_and_contact_forces_balance(tmp_path):
     T = 1e-3
     m = 10.0
     I = m * (1.6**2 + 0.2**2) / 12
-    dv = np.diff(pay.vel, axis=0) / T
+    left = pay.vel - 0.5 * T * pay.friction / np.array([m, m, I])  # the step's end
+    dv = np.diff(left, axis=0) / T
     total = pay.pin_wrench[1:] + pay.friction[1:] + pay.contact[1:]
     scale = np.abs(total).max()
     np.testing.assert_allclose(m * dv[:, :2], total[:, :2], rtol=0, atol=1e-9 * scale)
@@ -462,3 +465,26 @@ def test_a_passive_payload_slides_to_rest_with_no_robots(tmp_path):
     assert np.all(pay.vel[-1] == 0.0)
     names = {f.name for f in make_report(tmp_path)}
     assert names == {"payload_path.png", "payload_friction.png", "payload_tracking.png"}
+
+
+@pytest.mark.parametrize("plan", ["line", "arc"])
+def test_the_recorded_twist_is_the_poses_rate_at_its_tick(tmp_path, plan):
+    """The payload's recorded velocity and spin are those of the pose at the same tick (the
+    centred difference of the recorded poses): on a steady tow the spin is 0 while the heading
+    is constant (it read -5e-4 rad/s, the twist between the half steps, before)."""
+    d = beam(duration=4.0, plan__velocity=[0.3, 0.0])
+    d["payload"]["friction"] = {"mu": 0.3}
+    if plan == "arc":
+        d["plan"] = {"kind": "arc", "center": [0.0, 3.0], "radius": 3.0,
+                     "start_angle": -math.pi / 2, "angular_speed": 0.1, "rotate": True}
+    _, rec, _ = run_metrics(tmp_path, d)
+    pay = rec.tracks["payload"]
+    t, th, com = pay.t, pay.pose[:, 2], pay.com
+    steady = slice(2500, len(t) - 2)
+    rate_th = (th[2:] - th[:-2]) / (t[2:] - t[:-2])
+    rate_com = (com[2:] - com[:-2]) / (t[2:, None] - t[:-2, None])
+    v = pay.vel[1:-1]
+    # the centred difference is the rate to O(h^2): on the arc (a = v^2 / r) 1e-7 m/s
+    tol = 1e-9 if plan == "line" else 2e-7
+    np.testing.assert_allclose(v[steady, :2], rate_com[steady], rtol=0, atol=tol)
+    np.testing.assert_allclose(v[steady, 2], rate_th[steady], rtol=0, atol=tol)

@@ -112,6 +112,7 @@ class PinCoupling:
         self.payload = payload
         self.plan = plan
         self.fused = True  # PinCoupling.advance in C where it can be (False: step by step)
+        self._h = 0.0  # the physics step of the last advance (s)
         self._fused: _FusedSteps | None = None  # built at the first advance that can use it
         self._in_c = False  # whether the fused steps' buffers hold the kept forces and rates
         self._reset()
@@ -153,6 +154,7 @@ class PinCoupling:
         """``steps`` kick-drift-kick steps of ``h`` (s) from ``t0`` (s), motor torques held;
         the wrenches on the payload averaged over them (the pins and the payload's side in C
         where it can be, :class:`_FusedSteps`; the same bits)."""
+        self._h = h
         if self.fused:
             fused = self._fused_steps()
             if fused is not None and self.payload.space_clean():
@@ -205,11 +207,20 @@ class PinCoupling:
 
     def track_fields(self, t: float) -> dict[str, dict[str, Any]]:
         """The ``payload`` track at time ``t`` (s): pose ``[x, y, theta]`` and desired pose,
-        centre of mass, its velocity and the angular velocity, anchors (world frame), and the
+        centre of mass, its velocity and the angular velocity at that time (``vel``, centred on
+        the tick: see below), anchors (world frame), and the
         pin, friction and contact wrenches ``[Fx, Fy, Mz]`` on the payload averaged over the
         last control period (N, N m about the centre of mass)."""
         pw = self.payload
         (cx, cy), (vx, vy), w = pw.com_state()
+        # the twist at the tick, which the pose belongs to: the step leaves the velocity after
+        # its second half kick of the pins, but the floor's friction is one impulse before the
+        # drift; half of the last step's friction impulse taken back centres it (the mean of
+        # the drift velocities before and after the tick, to O(h^2); steady: exactly)
+        fx, fy, tz = pw.last_friction
+        if fx or fy or tz:
+            half, b = 0.5 * self._h, pw.body
+            vx, vy, w = vx + half * fx / b.mass, vy + half * fy / b.mass, w + half * tz / b.moment
         anchors = [a for a, _ in pw.anchors()]
         avg = self._average
         return {"payload": {
