@@ -55,8 +55,8 @@ def test_newton_pin_friction_and_contact_forces_balance(tmp_path):
     """Every tick: the pin, friction and contact forces on the payload sum to m dv/dt, and
     their moments to I domega/dt (the payload is pushed into a box obstacle, on a rough
     floor). The recorded twist is centred on its tick (half the step's friction impulse taken
-    back, test_the_recorded_twist_is_the_poses_rate_at_its_tick); the momentum balance holds for the twist the step
-    leaves, which the recording gives back exactly."""
+    back: test_the_recorded_twist_is_the_poses_rate_at_its_tick); the momentum balance holds
+    for the twist the step leaves, which the recording gives back exactly."""
     d = beam(duration=3.0, plan__velocity=[0.4, 0.0])
     d["payload"]["friction"] = {"mu": 0.3}
     d["environment"] = {"obstacles": [
