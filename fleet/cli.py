@@ -189,8 +189,7 @@ def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
               f" axle error rms {r['axle_error_rms']:.4g} m")
     _print_transport(result.summary)
     for f in result.summary.get("faults", []):
-        print(f"  fault: robot {f.get('robot')} ({f.get('reason')}) at t = {f.get('t'):.3f} s,"
-              f" policy {f.get('policy')}")
+        print(f"  fault: {_fault_line(f)}")
     if args.report:
         from fleet.output.report import make_report
 
@@ -319,6 +318,19 @@ def _bundled(rel: str) -> str | None:
         return str(path.relative_to(Path.cwd().resolve()))
     except ValueError:
         return str(path)
+
+
+def _fault_line(f: dict) -> str:
+    """One fault of ``summary.json`` in words: robot, kind, when, and what drove the robot."""
+    t = f.get("t")
+    when = f"at t = {t:.3f} s" if isinstance(t, (int, float)) else "at an unknown time"
+    if f.get("policy") is not None:
+        return f"robot {f.get('robot')} ({f.get('kind')}) {when}, policy {f.get('policy')}"
+    extra = f", motor {f['motor']}" if f.get("motor") else ""
+    until = f.get("ended")
+    span = f" to t = {until:.3f} s" if isinstance(until, (int, float)) else " to the end"
+    return (f"robot {f.get('robot')} ({f.get('kind')}{extra}, injected) {when}{span}; its "
+            "controller ran on")
 
 
 def _print_transport(summary: dict) -> None:

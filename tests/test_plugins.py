@@ -570,6 +570,7 @@ def test_results_csv_names_the_plugin_kind(project):
         rows = list(csv.DictReader(f))
     assert [r["robots.*.strategy.scale"] for r in rows] == ["0.5", "1.0"]
     assert all(r["status"] == "ok" for r in rows)
+    assert [r["faults"] for r in rows] == ["0", "0"]  # the table counts every run's faults
 
 
 def test_a_strategy_that_cannot_start_is_the_scenarios_error(tmp_path):

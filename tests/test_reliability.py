@@ -272,3 +272,50 @@ def test_the_live_view_refuses_other_hosts_and_origins():
                        "Origin": f"http://127.0.0.1:{port}"}) == 101
     finally:
         stop_server(server)
+
+
+@pytest.mark.parametrize("mode", ["inprocess", "lockstep"])
+def test_every_injected_fault_is_in_the_summary_and_on_the_terminal(tmp_path, mode):
+    """A motor failure, a sensor fault and a crash: each in summary.json's faults with its
+    robot, kind, time and policy, said on the terminal as it happens and listed at the end;
+    the crashed robot's metrics say where its controller stopped; fleet compare counts them."""
+    import json
+    import subprocess
+    import sys
+
+    inject = ("[{robot: left, t: 0.2, kind: motor_failure, motor: '1', duration: 0.2}, "
+              "{robot: right, t: 0.3, kind: sensor_dropout}, {robot: left, t: 0.6, kind: crash}]")
+    out = tmp_path / mode
+    r = subprocess.run([sys.executable, "-m", "fleet.cli", "run", str(BEAM), "--headless", "-q",
+                        "--mode", mode, "--out", str(out), "--set", "duration=1.0",
+                        "--set", "metrics.settle_time=0.5", "--set", "time.deadline=30",
+                        "--set", f"faults.inject={inject}"], cwd=ROOT, capture_output=True,
+                       text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    got = [(f["robot"], f["kind"], f["t"], f["policy"], f["source"]) for f in summary["faults"]]
+    assert got == [("left", "motor_failure", 0.2, None, "injected"),
+                   ("right", "sensor_dropout", 0.3, None, "injected"),
+                   ("left", "injected_crash", 0.6, "zero_torque", "injected")]
+    assert summary["faults"][0]["ended"] == pytest.approx(0.4)
+    assert summary["robots"]["left"]["fault"] == {"t": 0.6, "kind": "injected_crash"}
+    assert summary["robots"]["left"]["tracked_until"] == pytest.approx(0.599)
+    assert summary["robots"]["right"]["tracked_until"] == pytest.approx(0.999)
+    # as it happens (stderr, from whichever process runs the world) ...
+    assert ("fault: robot left (motor_failure, motor 1, for 0.2 s) injected at tick 200 "
+            "(t = 0.200 s); its controller runs on") in r.stderr
+    assert "fault: robot right (sensor_dropout) injected at tick 300" in r.stderr
+    assert "fault: robot left (injected_crash) at tick 600 (t = 0.600 s); policy zero_torque" \
+        in r.stderr
+    # ... and at the end
+    assert ("fault: robot left (motor_failure, motor 1, injected) at t = 0.200 s to t = 0.400 "
+            "s; its controller ran on") in r.stdout
+    assert "fault: robot left (injected_crash) at t = 0.600 s, policy zero_torque" in r.stdout
+    if mode == "inprocess":
+        c = subprocess.run([sys.executable, "-m", "fleet.cli", "compare", str(BEAM), "--json",
+                            "--out", str(tmp_path / "cmp"), "--set", "duration=1.0",
+                            "--set", "metrics.settle_time=0.5",
+                            "--set", f"faults.inject={inject}"], cwd=ROOT, capture_output=True,
+                           text=True, timeout=180)
+        assert c.returncode == 0, c.stderr
+        assert json.loads(c.stdout)[0]["faults"] == 3

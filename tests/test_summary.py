@@ -119,12 +119,9 @@ def test_top_level_events_and_faults():
     assert s["duration_s"] == 1.0  # the finished event comes after the last tick
     assert s["ticks"] == N
     assert s["complete"] is False
-    assert s["events"] == [
-        {"t": 0.0, "kind": "started"},
-        {"t": 0.42, "kind": "fault"},
-        {"t": 1.0, "kind": "finished"},
-    ]
-    assert s["faults"] == [fault]
+    assert s["events"] == events  # every event in full: which robot, why
+    assert s["faults"] == [{"robot": "r1", "kind": "deadline", "reason": "deadline", "t": 0.42,
+                            "tick": None, "policy": None, "source": "detected"}]
     assert s["robots"]["r2"]["ee_error_rms"] is None and s["robots"]["r2"]["tau_max"] is None
     empty = compute_summary(recording({"r1": RobotTrack(t=np.empty(0))}), settle_time=0.0)
     assert empty["duration_s"] == 0.0 and empty["ticks"] == 0
@@ -175,3 +172,33 @@ def test_summary_of_a_recorded_run(tmp_path):
     assert s["walls"]["wall"]["peak_force"] == pytest.approx(3 * 0.199)
     assert s["walls"]["wall"]["max_penetration"] == pytest.approx(0.003 * 0.199)
     assert s["complete"] and s["duration_s"] == 0.2 and s["ticks"] == 200
+
+
+def test_every_fault_injected_or_detected_is_reported_with_its_robot_kind_time_and_policy():
+    events = [
+        {"t": 0.0, "kind": "started"},
+        {"t": 0.2, "kind": "injected", "robot": "r1", "fault": "motor_failure", "tick": 200,
+         "duration": 0.3, "motor": "1"},
+        {"t": 0.3, "kind": "injected", "robot": "r2", "fault": "sensor_dropout", "tick": 300,
+         "duration": None, "motor": None},
+        {"t": 0.4, "kind": "injected", "robot": "r2", "fault": "crash", "tick": 400,
+         "duration": None, "motor": None},
+        {"t": 0.4, "kind": "fault", "robot": "r2", "reason": "injected_crash",
+         "policy": "brake", "tick": 400},
+        {"t": 0.5, "kind": "injected_end", "robot": "r1", "fault": "motor_failure",
+         "tick": 500},
+        {"t": 0.7, "kind": "fault", "robot": "r1", "reason": "deadline", "policy": "brake",
+         "tick": 700},
+    ]
+    rec = recording({"r1": track(), "r2": track()}, events=events, complete=True)
+    s = compute_summary(rec, settle_time=0.5)
+    got = [(f["robot"], f["kind"], f["t"], f["policy"], f["source"]) for f in s["faults"]]
+    assert got == [("r1", "motor_failure", 0.2, None, "injected"),
+                   ("r2", "sensor_dropout", 0.3, None, "injected"),
+                   ("r2", "injected_crash", 0.4, "brake", "injected"),
+                   ("r1", "deadline", 0.7, "brake", "detected")]
+    assert s["faults"][0]["ended"] == 0.5 and s["faults"][0]["motor"] == "1"
+    assert s["faults"][1]["ended"] is None
+    # each robot whose controller was faulted says when and why
+    assert s["robots"]["r1"]["fault"] == {"t": 0.7, "kind": "deadline"}
+    assert s["robots"]["r2"]["fault"] == {"t": 0.4, "kind": "injected_crash"}

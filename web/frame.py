@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 
 __all__ = ["Frame", "PayloadFrame", "RecordingFrames", "SERIES", "TRANSPORT_SERIES",
-           "obstacle_outlines", "payload_outline", "payload_outlines", "setpoint_lines"]
+           "fault_lines", "obstacle_outlines", "payload_outline", "payload_outlines",
+           "setpoint_lines"]
 
 # The plotted time series, one line per robot: key -> (title, unit).
 SERIES: dict[str, tuple[str, str]] = {
@@ -44,6 +45,29 @@ def payload_outlines(view: Mapping[str, Any] | None) -> list[np.ndarray] | None:
     if pay is None:
         return None
     return [np.asarray(p, float).reshape(-1, 2) for p in pay.get("outlines") or [pay["outline"]]]
+
+
+def fault_lines(events: Sequence[Mapping[str, Any]], t: float) -> list[str]:
+    """What went wrong by simulation time ``t`` (s), one line per fault of the run's
+    ``events`` (:func:`fleet.recording.summary.fault_reports`: detected and injected), for a
+    robot status block: ``r1: fault (deadline) at 0.420 s``, ``r2: motor_failure (motor 1) since
+    0.200 s`` (or ``0.200-0.500 s`` once over)."""
+    from fleet.recording.summary import fault_reports
+
+    out = []
+    for f in fault_reports([dict(e) for e in events]):
+        t0 = f.get("t")
+        if not isinstance(t0, (int, float)) or t0 > t + 1e-12:
+            continue
+        if f.get("policy") is not None:
+            out.append(f"{f.get('robot')}: fault ({f['kind']}) at {t0:.3f} s")
+            continue
+        what = f["kind"] + (f" (motor {f['motor']})" if f.get("motor") else "")
+        end = f.get("ended")
+        span = (f"{t0:.3f}-{end:.3f} s" if isinstance(end, (int, float)) and end <= t
+                else f"since {t0:.3f} s")
+        out.append(f"{f.get('robot')}: {what} {span}")
+    return out
 
 
 def setpoint_lines(view: Mapping[str, Any] | None) -> list[tuple[str, np.ndarray, np.ndarray]]:

@@ -35,6 +35,7 @@ from web.frame import (
     TRANSPORT_SERIES,
     Frame,
     PayloadFrame,
+    fault_lines,
     obstacle_outlines,
     payload_outlines,
     setpoint_lines,
@@ -287,8 +288,7 @@ class LiveViewer(Viewer):
         text = (f"sim time {frame.t:.3f} s of {self.scenario_model.duration:g} s<br>"
                 f"real-time factor {ex.get('rtf', 0.0):.2f}<br>{state}")
         self._time.content = text
-        faults = "".join(f"{n}: {r}<br>" for n, r in self._faults.items())
-        return faults
+        return "".join(f"{line}<br>" for line in fault_lines(list(self.events), frame.t))
 
     def stop(self) -> None:
         for s in getattr(self, "_subs", []):

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from web.frame import Frame, RecordingFrames, obstacle_outlines, payload_outlines
+from web.frame import Frame, RecordingFrames, fault_lines, obstacle_outlines, payload_outlines
 from web.framing import arrow_scale
 from web.server import start_server, url
 from web.viewer import Viewer
@@ -153,12 +153,8 @@ class ReplayViewer(Viewer):
                 f.payload_path("pose", f.t_start, self._t, 200))
 
     def status_html(self, frame: Frame) -> str:
-        faults = [e for e in self.recording.events
-                  if e.get("kind") == "fault" and e.get("t", 0.0) <= frame.t]
-        if not faults:
-            return ""
-        last = faults[-1]
-        return f"<b>fault</b> at {last.get('t', 0.0):.3f} s: {last.get('reason', '')}<br>"
+        lines = fault_lines(self.recording.events, frame.t)
+        return "".join(f"<b>{line}</b><br>" for line in lines)
 
 
 def open_replay(run_dir: str | os.PathLike[str], port: int | None = None,

@@ -19,6 +19,7 @@ from fleet.sim.runner import run
 __all__ = ["compare", "flat_rows", "format_csv", "format_json", "format_table"]
 
 COLUMNS = (
+    ("faults", "faults"),
     ("internal_force_rms_settled", "internal force rms (N, settled)"),
     ("load_share_mean_settled", "load share mean per robot (settled)"),
     ("force_error_rms_settled", "force error rms per robot (N, settled)"),
@@ -36,7 +37,9 @@ def _row(name: str, out: Path) -> dict:
     names = list(robots)
     row: dict = {"scenario": name, "robots": names, "run": str(out)}
     for key, _ in COLUMNS:
-        if key in summary:
+        if key == "faults":  # how many, injected or detected (summary.json says which)
+            row[key] = len(summary.get("faults") or [])
+        elif key in summary:
             row[key] = summary[key]
         elif key in summary.get("payload", {}):
             row[key] = summary["payload"][key]
@@ -64,6 +67,8 @@ def format_table(rows: Sequence[dict]) -> str:
     def fmt(v):
         if isinstance(v, list):
             return " / ".join(fmt(x) for x in v)
+        if isinstance(v, int):
+            return str(v)
         return "-" if v is None else f"{v:.3g}"
 
     head = "| scenario | " + " | ".join(label for _, label in COLUMNS) + " |"

@@ -76,16 +76,30 @@ def _title(rec: Recording, text: str) -> str:
 
 
 def _mark_events(ax: Axes, events: Iterable[Mapping[str, Any]], robot: str | None) -> None:
-    """Faults (of this robot or of the run; of any robot for ``None``) as red dashed lines:
-    when something went wrong is often the first question about a run."""
-    labelled = False
-    for e in events:
-        if e.get("kind") == "fault" and "t" in e and (
-            robot is None or e.get("robot", robot) == robot
-        ):
-            label = None if labelled else "fault"
-            ax.axvline(float(e["t"]), color="tab:red", linestyle="--", lw=0.8, label=label)
-            labelled = True
+    """Faults (of this robot; of any robot for ``None``), every one ``summary.json`` reports
+    (:func:`fleet.recording.summary.fault_reports`): a fault that took the robot's controller
+    away as a red dashed line, an injected fault that left it running (a motor failure, a
+    frozen controller, a stuck or dropped-out sensor) as an orange band over its duration.
+    When something went wrong is often the first question about a run."""
+    from fleet.recording.summary import fault_reports
+
+    labelled: set[str] = set()
+    for f in fault_reports([dict(e) for e in events]):
+        t = f.get("t")
+        if not isinstance(t, (int, float)) or (robot is not None and f.get("robot") != robot):
+            continue
+        who = "" if robot is not None else f"{f.get('robot')}: "
+        if f.get("policy") is not None:
+            label = f"{who}fault ({f['kind']})"
+            ax.axvline(float(t), color="tab:red", linestyle="--", lw=0.8,
+                       label=None if label in labelled else label)
+        else:
+            end = f.get("ended")
+            end = float(end) if isinstance(end, (int, float)) else max(float(t), ax.dataLim.x1)
+            label = f"{who}injected {f['kind']}" + (f" ({f['motor']})" if f.get("motor") else "")
+            ax.axvspan(float(t), end, color="tab:orange", alpha=0.15, lw=0,
+                       label=None if label in labelled else label)
+        labelled.add(label)
 
 
 def _walls(scenario: Any, names: list[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:

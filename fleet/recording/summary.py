@@ -23,7 +23,8 @@ from fleet.recording.reader import Recording, RobotTrack
 from fleet.recording.stream import DEFAULT_WINDOW, RecordingStream
 from payload.running import ExactSum, Peak, RmsMax
 
-__all__ = ["SummaryStats", "compute_summary", "stream_summary", "write_summary", "SUMMARY_FILE"]
+__all__ = ["SummaryStats", "compute_summary", "fault_reports", "stream_summary", "write_summary",
+           "SUMMARY_FILE"]
 
 SUMMARY_FILE = "summary.json"
 
@@ -67,6 +68,7 @@ class _RobotStats:
         self.tau = Peak()
         self.losses: dict[str, ExactSum] = {}
         self.force = Peak()
+        self.tracked_until: float | None = None  # the last tick with a controller's reference
 
     def add(self, track: RobotTrack, settle_time: float) -> None:
         self.ticks += len(track)
@@ -76,6 +78,8 @@ class _RobotStats:
             if found is None:
                 continue
             norms, ticks = found
+            if label == "ee" and ticks.any():
+                self.tracked_until = float(track.t[ticks][-1])
             self.errors[label, False].add(norms)
             self.errors[label, True].add(norms[settled[ticks]])
         if "tau" in track:
@@ -96,6 +100,7 @@ class _RobotStats:
             out[f"{label}_error_max_settled"] = _float(late.max())
         tau = self.tau.value
         out["tau_max"] = None if tau is None else [_float(v) for v in tau]
+        out["tracked_until"] = self.tracked_until
         for key, total in self.losses.items():
             out[key] = int(total.value())
         out["ee_force_max"] = _float(self.force.value)
@@ -176,6 +181,11 @@ class SummaryStats:
         """The summary, with the recording's ``events`` (all of them, in time order) and
         whether it is ``complete``."""
         robots = {name: st.result() for name, st in self.robots.items()}
+        faults = fault_reports(events)
+        for f in faults:  # a robot's metrics say where its controller stopped, and why
+            r = robots.get(str(f.get("robot")))
+            if r is not None and f.get("policy") is not None and "fault" not in r:
+                r["fault"] = {"t": f["t"], "kind": f["kind"]}
         walls = self.walls or _WallStats(list(wall_names or []))
         last_times = [self.last_t] + [float(e["t"]) for e in events if "t" in e]
         transport: dict[str, Any] = {}
@@ -191,10 +201,41 @@ class SummaryStats:
             "settle_time_s": self.settle_time,
             "robots": robots,
             "walls": walls.result(),
-            "events": [{"t": e.get("t"), "kind": e.get("kind")} for e in events],
-            "faults": [dict(e) for e in events if e.get("kind") == "fault"],
+            "events": [dict(e) for e in events],
+            "faults": faults,
             **transport,
         }
+
+
+def fault_reports(events: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Every fault of a run, from its events, in time order: each with its ``robot``, its
+    ``kind`` (``reason`` too: the same), its time ``t`` (s) and ``tick``, the fault ``policy``
+    that drove the robot from then on (None for an injected fault that leaves the controller
+    running: a motor failure, a frozen controller, a stuck or dropped-out sensor) and its
+    ``source``: ``detected`` (the controller died, missed its deadline, reported an error or
+    sent a command that was not finite) or ``injected`` (``faults.inject``, with its
+    ``duration``, ``motor`` and the time it ``ended``, None if it lasted to the end)."""
+    out: list[dict[str, Any]] = []
+    ended: dict[tuple[Any, Any], list[Any]] = {}
+    for e in events:
+        if e.get("kind") == "injected_end":
+            ended.setdefault((e.get("robot"), e.get("fault")), []).append(e.get("t"))
+    for e in events:
+        kind = e.get("kind")
+        if kind == "fault":
+            reason = str(e.get("reason"))
+            injected = reason.startswith("injected_")
+            out.append({"robot": e.get("robot"), "kind": reason, "reason": reason,
+                        "t": e.get("t"), "tick": e.get("tick"), "policy": e.get("policy"),
+                        "source": "injected" if injected else "detected"})
+        elif kind == "injected" and e.get("fault") != "crash":  # a crash is its fault event
+            ends = ended.get((e.get("robot"), e.get("fault")), [])
+            until = next((t for t in ends if t is not None and t >= (e.get("t") or 0.0)), None)
+            out.append({"robot": e.get("robot"), "kind": e.get("fault"),
+                        "reason": e.get("fault"), "t": e.get("t"), "tick": e.get("tick"),
+                        "policy": None, "source": "injected", "duration": e.get("duration"),
+                        "motor": e.get("motor"), "ended": until})
+    return out
 
 
 def compute_summary(rec: Recording, settle_time: float) -> dict[str, Any]:
@@ -208,7 +249,10 @@ def compute_summary(rec: Recording, settle_time: float) -> dict[str, Any]:
     Per wall (``walls: {name: {...}}``): ``max_penetration`` (m) and ``peak_force`` (N, the
     largest norm of the wall's force on an end-effector), over all robots. Top level:
     ``duration_s`` (the last simulated time), ``ticks`` (of the robot or track with the most),
-    ``complete``, ``events`` (``[{t, kind}]``), ``faults`` (the ``fault`` events in full).
+    ``complete``, ``events`` (every event, in full), ``faults`` (:func:`fault_reports`: every
+    fault, detected or injected, with its robot, kind, time and policy); per robot
+    ``tracked_until`` (s: the last tick with its controller's reference, where its tracking
+    metrics stop) and, for a robot whose controller was faulted, ``fault`` (its time and kind).
     With a payload (:mod:`payload.metrics`): ``payload`` tracking errors, ``internal_force_rms``
     and ``_max`` (N), ``collisions``, and per robot ``wrist_force_rms``/``_max``,
     ``load_share_mean``, ``force_error_rms``; each transport metric also ``_settled``, over

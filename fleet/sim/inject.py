@@ -22,6 +22,7 @@ kind, tick, duration, motor) and an ``injected_end`` event when it ends.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -66,13 +67,22 @@ class Injector:
         """Tick ``k`` starts: announce the injections that start or end, fault the crashes."""
         for inj in self.items:
             if inj.start == k:
+                motor = None if inj.motor is None else "RL12"[inj.motor]
                 loop.event(k, "injected", robot=inj.robot, fault=inj.kind, tick=k,
-                           duration=inj.duration,
-                           motor=None if inj.motor is None else "RL12"[inj.motor])
+                           duration=inj.duration, motor=motor)
                 if inj.kind == "crash":
                     loop.fault(k, inj.robot, "injected_crash")
+                else:  # said as it happens, as a detected fault is
+                    what = inj.kind + (f", motor {motor}" if motor else "") + (
+                        f", for {inj.duration:g} s" if inj.duration is not None else "")
+                    print(f"fault: robot {inj.robot} ({what}) injected at tick {k} "
+                          f"(t = {k * loop.period:.3f} s); its controller runs on",
+                          file=sys.stderr)
             elif inj.end == k:
                 loop.event(k, "injected_end", robot=inj.robot, fault=inj.kind, tick=k)
+                if inj.kind != "crash":
+                    print(f"fault: robot {inj.robot} ({inj.kind}) ends at tick {k} "
+                          f"(t = {k * loop.period:.3f} s)", file=sys.stderr)
                 if inj.kind == "sensor_stuck":
                     self._stuck.pop(inj.robot, None)
         self._now = [i for i in self.items if i.start <= k < i.end and i.kind != "crash"]

@@ -38,7 +38,7 @@ __all__ = ["RESULTS", "SweepProgress", "metric_columns", "read_rows", "run_sweep
 RESULTS = "results"  # DIR/results.{jsonl,csv,parquet}
 PARQUET_EVERY = 5.0  # s of wall time between rewrites of the parquet file while runs finish
 FIXED = ("point", "seed", "file")
-TAIL = ("status", "error", "wall_time_s", "run_wall_s", "digest", "run")
+TAIL = ("status", "faults", "error", "wall_time_s", "run_wall_s", "digest", "run")
 
 
 def metric_columns(sweep: Sweep) -> list[str]:

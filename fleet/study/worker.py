@@ -81,8 +81,8 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
 
     start = time.perf_counter()
     out = Path(task["out"])
-    row: dict[str, Any] = {"index": task["index"], "status": "error", "error": "",
-                           "run_wall_s": None, "worker": os.getpid()}
+    row: dict[str, Any] = {"index": task["index"], "status": "error", "faults": None,
+                           "error": "", "run_wall_s": None, "worker": os.getpid()}
     summary: dict[str, Any] = {}
     try:
         if out.exists():
@@ -90,6 +90,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         scenario = from_dict(local_plugins(task), source=f"run {out.name}")
         summary = run_scenario(scenario, out, progress=False).summary
         row["status"], row["error"] = _status(summary)
+        row["faults"] = len(summary.get("faults") or [])  # injected or detected
         row["run_wall_s"] = summary.get("wall_time_s")
     except Exception as e:  # a run that raises is a row that says why
         where = traceback.extract_tb(e.__traceback__)[-1]
