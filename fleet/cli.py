@@ -343,6 +343,17 @@ def _print_transport(summary: dict) -> None:
     def g(x: float | None) -> str:
         return "-" if x is None else f"{x:.4g}"
 
+    if "stop_time_translation" in pay:  # a passive payload: how it moved, when it stopped
+        def when(x: float | None) -> str:
+            return "still moving at the end" if x is None else f"at {x:.4g} s"
+
+        print(f"  payload: slid {g(pay.get('distance'))} m and turned {g(pay.get('turn'))} rad "
+              f"(in all {g(pay.get('turn_total'))} rad); stopped sliding "
+              f"{when(pay.get('stop_time_translation'))} and turning "
+              f"{when(pay.get('stop_time_rotation'))}; "
+              f"{g(pay.get('energy_dissipated'))} J dissipated")
+        return
+
     print(f"  payload: position error max {g(pay.get('position_error_max'))} m (settled "
           f"{g(pay.get('position_error_max_settled'))}), heading error max "
           f"{g(pay.get('heading_error_max'))} rad (settled "

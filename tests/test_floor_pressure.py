@@ -176,3 +176,45 @@ def test_a_disc_with_its_centre_of_mass_off_its_centre_slides_and_turns_as_its_p
     uniform = _integrate(rel_u - np.array([c, 0.0]), p_u, m, I, v0, w0)
     assert abs(uniform[-1, 3] - want[-1, 3]) > 0.05 or math.hypot(
         uniform[-1, 1] - want[-1, 1], uniform[-1, 2] - want[-1, 2]) > 0.02
+
+
+def test_the_passive_disc_reports_when_it_stopped_how_far_it_went_and_turned(tmp_path):
+    """scenarios/transport/passive_disc.yaml (no robot): summary.json says when it stopped
+    sliding and turning, the distance, the turn and the energy it lost, as an independent
+    integration of the uniform pressure's Coulomb friction says (a fine polar grid, RK4)."""
+    from pathlib import Path
+
+    from fleet.scenario import load
+    from fleet.sim.runner import run
+
+    sc = load(Path(__file__).parents[1] / "scenarios" / "transport" / "passive_disc.yaml")
+    res = run(sc, tmp_path, progress=False)
+    pay = res.summary["payload"]
+    R, m = 0.45, 10.0
+    I = m * R * R / 2
+    want = _integrate(*_disc_law(R, 0.0), m, I, 1.0, 4.0, h=2e-4)
+    stop = want[-1, 0]
+    # uniform friction stops a uniform disc's sliding and spinning at the same instant
+    # (the code integrates over a quadrature of 128 cells: within 1 % of the continuum)
+    assert pay["stop_time_translation"] == pytest.approx(stop, rel=1e-2)
+    assert pay["stop_time_rotation"] == pytest.approx(stop, rel=1e-2)
+    path = np.hypot(*np.diff(want[:, 1:3], axis=0).T).sum()
+    assert pay["distance"] == pytest.approx(path, rel=5e-3)
+    assert pay["turn"] == pytest.approx(want[-1, 3], rel=5e-3)
+    assert pay["turn_total"] == pytest.approx(want[-1, 3], rel=5e-3)  # one way round
+    assert pay["energy_dissipated"] == pytest.approx(0.5 * m * 1.0 + 0.5 * I * 16.0, rel=1e-12)
+    assert "position_error_max" not in pay  # no plan to track: not reported as an error
+    # and fleet run says so
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "fleet.cli", "run", str(
+        Path(__file__).parents[1] / "scenarios" / "transport" / "passive_disc.yaml"),
+        "--headless", "-q", "--mode", "inprocess", "--out", str(tmp_path / "cli")],
+        capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert (f"payload: slid {pay['distance']:.4g} m and turned {pay['turn']:.4g} rad (in all "
+            f"{pay['turn_total']:.4g} rad); stopped sliding at "
+            f"{pay['stop_time_translation']:.4g} s and turning at "
+            f"{pay['stop_time_rotation']:.4g} s; {pay['energy_dissipated']:.4g} J "
+            "dissipated") in r.stdout

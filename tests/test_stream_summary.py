@@ -24,6 +24,7 @@ from payload.running import ExactSum, Mean, RmsMax
 ROOT = Path(__file__).resolve().parents[1]
 TRANSPORT = ROOT / "scenarios" / "transport" / "triangle_arc.yaml"  # 3 robots and a payload
 ROBOTS = ROOT / "scenarios" / "multi" / "three_lines.yaml"  # 3 robots, no payload
+PASSIVE = ROOT / "scenarios" / "transport" / "passive_disc.yaml"  # a payload, no robot
 SETTLE = 0.5
 CHUNK_S = 0.05  # s of simulation time per chunk: many chunks in a short run
 CHUNK_BYTES = 6000  # small enough that a tick's rows are split between chunks
@@ -39,7 +40,7 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(scene_setup, "recorder_options", lambda sc: {
             **options(sc), "chunk_interval": CHUNK_S, "chunk_size": CHUNK_BYTES})
-        for key, path in (("transport", TRANSPORT), ("robots", ROBOTS)):
+        for key, path in (("transport", TRANSPORT), ("robots", ROBOTS), ("passive", PASSIVE)):
             sc = load_scenario(path, ["duration=1.2", f"metrics.settle_time={SETTLE}"])
             folder = tmp_path_factory.mktemp(key)
             assert run(sc, folder, progress=False).complete
@@ -56,7 +57,7 @@ def chunk_count(folder: Path) -> int:
     return len(list(RecordingStream(folder, 0.0)))
 
 
-@pytest.mark.parametrize("key", ["transport", "robots"])
+@pytest.mark.parametrize("key", ["transport", "robots", "passive"])
 @pytest.mark.parametrize("window", [0.0, 0.13, 0.5, math.inf])
 def test_the_streamed_summary_equals_the_loaded_recordings(runs, key, window):
     whole = compute_summary(load(runs[key]), SETTLE)
@@ -65,7 +66,9 @@ def test_the_streamed_summary_equals_the_loaded_recordings(runs, key, window):
     assert stream.complete and stream.events == load(runs[key]).events
     if key == "transport":
         assert whole["internal_force_rms"] is not None and whole["payload"]
-    assert chunk_count(runs[key]) > 20  # the recording is really read in many parts
+    if key == "passive":  # it stops within the run: the stop times come from a part's seam
+        assert whole["payload"]["stop_time_translation"] == pytest.approx(0.608)
+    assert chunk_count(runs[key]) > (10 if key == "passive" else 20)  # read in many parts
 
 
 @pytest.mark.parametrize("key", ["transport", "robots"])

@@ -28,6 +28,14 @@ COLUMNS = (
 )
 """The table's columns: keys of the runs' ``summary.json`` (top level, per robot, or of its
 ``payload`` block), named there the same way (``_settled``: over ``t >= settle_time``)."""
+PASSIVE_COLUMNS = (
+    ("stop_time_translation", "stopped sliding (s)"),
+    ("stop_time_rotation", "stopped turning (s)"),
+    ("distance", "distance (m)"),
+    ("turn", "turn (rad)"),
+    ("energy_dissipated", "energy dissipated (J)"),
+)
+"""With a payload no robot holds (``summary.json``'s ``payload`` block): how it moved."""
 
 
 def _row(name: str, out: Path) -> dict:
@@ -36,6 +44,9 @@ def _row(name: str, out: Path) -> dict:
     robots = summary["robots"]
     names = list(robots)
     row: dict = {"scenario": name, "robots": names, "run": str(out)}
+    for key, _ in PASSIVE_COLUMNS:
+        if key in summary.get("payload", {}):
+            row[key] = summary["payload"][key]
     for key, _ in COLUMNS:
         if key == "faults":  # how many, injected or detected (summary.json says which)
             row[key] = len(summary.get("faults") or [])
@@ -43,8 +54,10 @@ def _row(name: str, out: Path) -> dict:
             row[key] = summary[key]
         elif key in summary.get("payload", {}):
             row[key] = summary["payload"][key]
-        else:
+        elif names:
             row[key] = [robots[n].get(key) for n in names]
+        else:
+            row[key] = None
     return row
 
 
@@ -71,12 +84,14 @@ def format_table(rows: Sequence[dict]) -> str:
             return str(v)
         return "-" if v is None else f"{v:.3g}"
 
-    head = "| scenario | " + " | ".join(label for _, label in COLUMNS) + " |"
-    sep = "|---" * (len(COLUMNS) + 1) + "|"
+    cols = list(COLUMNS) + [c for c in PASSIVE_COLUMNS if any(c[0] in r for r in rows)]
+    head = "| scenario | " + " | ".join(label for _, label in cols) + " |"
+    sep = "|---" * (len(cols) + 1) + "|"
     lines = [head, sep]
     for r in rows:
-        lines.append(f"| {r['scenario']} ({' / '.join(r['robots'])}) | "
-                     + " | ".join(fmt(r[k]) for k, _ in COLUMNS) + " |")
+        who = f" ({' / '.join(r['robots'])})" if r["robots"] else " (no robot)"
+        lines.append(f"| {r['scenario']}{who} | "
+                     + " | ".join(fmt(r.get(k)) for k, _ in cols) + " |")
     return "\n".join(lines)
 
 

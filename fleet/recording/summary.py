@@ -139,6 +139,67 @@ class _WallStats:
         }
 
 
+class _PassiveStats:
+    """A payload's motion with no robot holding it, over the ticks added so far: when it
+    stopped sliding and turning, how far it went and turned, and the energy it lost (see
+    :meth:`SummaryStats.result`)."""
+
+    def __init__(self) -> None:
+        self.first: tuple[float, np.ndarray, np.ndarray] | None = None  # t, pose, vel
+        self.last: tuple[float, np.ndarray, np.ndarray] | None = None
+        self.distance = ExactSum()
+        self.turn_total = ExactSum()
+        self.turn = ExactSum()
+        self.moving_v: float | None = None  # the last tick it was still sliding (t)
+        self.moving_w: float | None = None
+        self.after: dict[str, float | None] = {"v": None, "w": None}  # the tick after it
+        self._com: np.ndarray | None = None  # the last tick's centre of mass and heading
+        self._th = 0.0
+
+    def add(self, track: RobotTrack) -> None:
+        if not len(track) or "com" not in track or "vel" not in track or "pose" not in track:
+            return
+        t, com, th = track.t, track.com, track.pose[:, 2]
+        vel = track.vel
+        if self.first is None:
+            self.first = (float(t[0]), track.pose[0], vel[0])
+        if self._com is not None:  # the step across the parts' seam
+            com = np.vstack([self._com[None, :], com])
+            th = np.concatenate([[self._th], th])
+        self.distance.add(np.hypot(*np.diff(com, axis=0).T))
+        d_th = np.diff(th)
+        self.turn.add(d_th)
+        self.turn_total.add(np.abs(d_th))
+        for key, moving in (("v", (vel[:, 0] != 0.0) | (vel[:, 1] != 0.0)),
+                            ("w", vel[:, 2] != 0.0)):
+            idx = np.nonzero(moving)[0]
+            if len(idx):
+                k = int(idx[-1])
+                setattr(self, f"moving_{key}", float(t[k]))
+                self.after[key] = float(t[k + 1]) if k + 1 < len(t) else None
+            elif getattr(self, f"moving_{key}") is not None and self.after[key] is None:
+                self.after[key] = float(t[0])  # it stopped at the seam
+        self.last = (float(t[-1]), track.pose[-1], vel[-1])
+        self._com, self._th = track.com[-1], float(track.pose[-1, 2])
+
+    def result(self, mass: float | None, inertia: float | None) -> dict[str, Any]:
+        def stop(key: str) -> float | None:
+            if getattr(self, f"moving_{key}") is None:
+                return self.first[0] if self.first is not None else None  # never moved
+            return self.after[key]  # None: still moving at the end
+
+        energy = None
+        if mass is not None and inertia is not None and self.first is not None \
+                and self.last is not None:
+            def kinetic(v: np.ndarray) -> float:
+                return 0.5 * mass * float(v[0] ** 2 + v[1] ** 2) + 0.5 * inertia * float(v[2] ** 2)
+
+            energy = _float(kinetic(self.first[2]) - kinetic(self.last[2]))
+        return {"stop_time_translation": stop("v"), "stop_time_rotation": stop("w"),
+                "distance": _float(self.distance.value()), "turn": _float(self.turn.value()),
+                "turn_total": _float(self.turn_total.value()), "energy_dissipated": energy}
+
+
 class SummaryStats:
     """The metrics of :func:`compute_summary` accumulated over parts of a recording (the
     :class:`Recording` windows of :class:`fleet.recording.reader.RecordingStream`, each a time
@@ -153,6 +214,8 @@ class SummaryStats:
         self.transport: Any = None  # payload.metrics.TransportStats, with a payload
         self.last_t = 0.0
         self.tick_counts: dict[str, int] = {}
+        self.passive: _PassiveStats | None = None  # a payload with no robot
+        self.view: dict[str, Any] | None = None
 
     def add(self, rec: Recording) -> None:
         if self.walls is None:
@@ -170,6 +233,12 @@ class SummaryStats:
             if self.transport is None:
                 self.transport = TransportStats(self.settle_time)
             self.transport.add(transport_metrics(rec))
+            if not rec.robot_names:
+                if self.passive is None:
+                    self.passive = _PassiveStats()
+                self.passive.add(rec.tracks["payload"])
+        if self.view is None:
+            self.view = getattr(rec, "view", None)
 
     def _count(self, key: str, track: RobotTrack) -> None:
         self.tick_counts[key] = self.tick_counts.get(key, 0) + len(track)
@@ -194,6 +263,9 @@ class SummaryStats:
             for name, extra in transport.pop("robots").items():
                 robots[name].update(extra)
             transport["collisions"] = [dict(e) for e in events if e.get("kind") == "collision"]
+            if self.passive is not None:  # no robot, no plan to track: how it moved instead
+                pay = (self.view or {}).get("payload") or {}
+                transport["payload"] = self.passive.result(pay.get("mass"), pay.get("inertia"))
         return {
             "duration_s": max(last_times),
             "ticks": max(self.tick_counts.values(), default=0),

@@ -153,7 +153,8 @@ class Setup:
     def view(self, points: int = VIEW_PATH_POINTS) -> dict[str, Any]:
         """What a view or a report draws, as plain data (m, world frame unless said): the
         payload's outline in its own frame (a compound's convex hull), the outlines of its
-        convex pieces (``outlines``; their union is the payload) and whether it is round, what
+        convex pieces (``outlines``; their union is the payload), whether it is round, its
+        ``mass`` (kg) and ``inertia`` (kg m^2, about its centre of mass), what
         each robot believes of the payload (``beliefs``: mass, inertia, com, mu, anchor,
         resolved), the obstacles' outlines,
         every robot's planned end-effector and axle paths and the payload's planned path, each
@@ -174,6 +175,7 @@ class Setup:
             out["payload"] = {"outline": [list(p) for p in self.payload_outline()],
                               "outlines": [[list(p) for p in piece] for piece in shape.outlines()],
                               "round": shape.round,
+                              "mass": self.payload.mass, "inertia": self.payload.moment(),
                               "path": [list(s[2]) for s in samples]}  # type: ignore[arg-type]
             out["beliefs"] = {r.name: r.context.resolved()  # type: ignore[union-attr]
                               for r in self.robots}
