@@ -318,3 +318,21 @@ def test_two_runs_on_one_timeline_each_draw_their_recording(server, two_robot_ru
     assert v.group.offsets[1][0] > 0 and v.group.offsets[1][1] == 0
     # past the shorter run's end it holds its last state; the timeline runs to the longer's
     assert v.frames.t_end == pytest.approx(max(a.robots["r1"].t[-1], b.robots["left"].t[-1]))
+
+
+def test_the_status_block_lists_every_fault_up_to_the_cursor():
+    """The live view's and the replay's status block: detected faults and injected ones (the
+    span of an injection once it is over), each with its robot, up to the time shown."""
+    from web.frame import fault_lines
+
+    events = [
+        {"t": 0.2, "kind": "injected", "robot": "left", "fault": "motor_failure", "tick": 200,
+         "duration": 0.2, "motor": "1"},
+        {"t": 0.4, "kind": "injected_end", "robot": "left", "fault": "motor_failure"},
+        {"t": 0.6, "kind": "fault", "robot": "left", "reason": "injected_crash",
+         "policy": "zero_torque", "tick": 600},
+    ]
+    assert fault_lines(events, 0.1) == []
+    assert fault_lines(events, 0.3) == ["left: motor_failure (motor 1) since 0.200 s"]
+    assert fault_lines(events, 0.7) == ["left: motor_failure (motor 1) 0.200-0.400 s",
+                                        "left: fault (injected_crash) at 0.600 s"]
