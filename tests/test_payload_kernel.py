@@ -44,7 +44,9 @@ def twists(rng: np.random.Generator, n: int) -> list[tuple[float, float, float]]
 def supports(com, compiled: bool) -> dict[str, FloorSupport]:
     out = {name: Friction(mu=0.3).support(shape, com, compiled)
            for name, shape in SHAPES.items()}
-    out["feet"] = Friction(mu=0.3, supports=FEET).support(SHAPES["box"], com, compiled)
+    # feet with arbitrary shares, seen from any centre of mass: the law's arithmetic (which a
+    # scenario's feet, whose shares put the weight at the centre of mass, also run)
+    out["feet"] = FloorSupport([f[:2] for f in FEET], [f[2] for f in FEET], com, compiled)
     return out
 
 
@@ -315,7 +317,8 @@ def test_compiled_implicit_steps_are_the_python_ones_bit_for_bit(name, viscous):
 
     def floor(compiled: bool):
         body = PayloadBody(shape=shape, mass=7.0, com=com)
-        fr = Friction(mu=0.3, viscous=viscous, supports=FEET if name == "feet" else ())
+        feet = tuple(f[:2] for f in FEET)  # their shares from the centre of mass
+        fr = Friction(mu=0.3, viscous=viscous, supports=feet if name == "feet" else ())
         pw = PayloadWorld(body, (0.3, -0.2, 0.4), [], fr)
         pw.use_compiled(compiled)
         assert pw.floor is not None
