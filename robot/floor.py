@@ -85,6 +85,8 @@ def contact_shares(points: Sequence[Vec], weights: Sequence[float], com: Vec,
     if min(p) >= 0.0:  # the plane carries it: no lift-off
         return tuple(a * v for a, v in zip(w, p))
     g = (1.0, dx, dy)
+    outside = SupportError(f"the centre of mass ({com[0]:.6g}, {com[1]:.6g}) is outside the "
+                           "support: no contact can carry it")
 
     def objective(th: Sequence[float]) -> float:
         return 0.5 * math.fsum(a * v * v for a, v in zip(w, plane(th)) if v > 0.0) - (
@@ -102,13 +104,11 @@ def contact_shares(points: Sequence[Vec], weights: Sequence[float], com: Vec,
              math.fsum(a * y for a, _, _, y in act), math.fsum(a * x * x for a, _, x, _ in act),
              math.fsum(a * x * y for a, _, x, y in act), math.fsum(a * y * y for a, _, _, y in act))
         if len(act) < 3 or not (H[0] * H[3] - H[1] * H[1]) > 0.0:
-            raise SupportError(f"the centre of mass ({com[0]:.6g}, {com[1]:.6g}) is outside "
-                               "the support: no contact can carry it")
+            raise outside
         try:
             step = solve_spd3(H, (-F[0], -F[1], -F[2]))
         except ZeroDivisionError:
-            raise SupportError(f"the centre of mass ({com[0]:.6g}, {com[1]:.6g}) is outside "
-                               "the support: no contact can carry it") from None
+            raise outside from None
         f0, s = objective(theta), 1.0
         while s > 1e-12:
             trial = [theta[i] + s * step[i] for i in range(3)]
@@ -118,11 +118,9 @@ def contact_shares(points: Sequence[Vec], weights: Sequence[float], com: Vec,
             s *= 0.5
         theta = trial
     else:
-        raise SupportError(f"the centre of mass ({com[0]:.6g}, {com[1]:.6g}) is outside the "
-                           "support: no contact can carry it")
+        raise outside
     if max(abs(F[0]), abs(F[1]), abs(F[2])) > 1e-9:
-        raise SupportError(f"the centre of mass ({com[0]:.6g}, {com[1]:.6g}) is outside the "
-                           "support: no contact can carry it")
+        raise outside
     return tuple(a * max(0.0, v) for a, v in zip(w, plane(theta)))
 
 

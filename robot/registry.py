@@ -9,14 +9,17 @@ files."""
 from __future__ import annotations
 
 import difflib
+import os
 import sys
+import traceback
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Generic, TypeVar
 
 T = TypeVar("T")
 
-__all__ = ["Registry", "UnknownNameError", "DuplicateNameError", "all_registries", "is_builtin"]
+__all__ = ["Registry", "UnknownNameError", "DuplicateNameError", "all_registries", "is_builtin",
+           "user_frame"]
 
 _ALL: list[Registry] = []  # registries are module globals: they live as long as the process
 
@@ -50,6 +53,16 @@ _OWN = tuple(str(Path(__file__).resolve().parents[1] / p) + "/"
 def is_builtin(origin: str) -> bool:
     """Whether a registration's ``origin`` (:meth:`Registry.origin`) is fleet's own code."""
     return origin.startswith(_OWN)
+
+
+def user_frame(exc: BaseException, fallback: bool = True) -> traceback.FrameSummary | None:
+    """The innermost frame of ``exc``'s traceback in code that is not fleet's own (a plugin's:
+    where to look), else (``fallback``) its innermost frame; None if there is none."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    mine = [f for f in frames if not is_builtin(os.path.abspath(f.filename))]
+    if mine:
+        return mine[-1]
+    return frames[-1] if fallback and frames else None
 
 
 def _origin(obj: object) -> str:

@@ -27,7 +27,8 @@ from fleet.scenario import ScenarioError, from_dict, json_schema, load, loads
 from fleet.scenario import plugins as loader
 from robot.registry import all_registries
 from robot.sharing import STRATEGIES, Strategy
-from tests.test_distributed import Procs, wait_line
+from tests import test_distributed
+from tests.test_distributed import wait_line
 
 ROOT = Path(__file__).resolve().parents[1]
 BEAM_TOW = (ROOT / "scenarios" / "transport" / "beam_tow.yaml").as_posix()
@@ -76,6 +77,9 @@ set:
 """
 
 
+procs = test_distributed.procs  # its processes, each in its own session, none left behind
+
+
 @pytest.fixture(autouse=True)
 def registries():
     """Each test's plugins are its own: the registries and the loader's caches as they were."""
@@ -100,16 +104,6 @@ def project(tmp_path):
     (tmp_path / "my_share.py").write_text(MY_SHARE)
     (tmp_path / "my_scenario.yaml").write_text(SCENARIO)
     return tmp_path
-
-
-@pytest.fixture
-def procs():
-    ps = Procs()
-    try:
-        yield ps
-        ps.assert_none_left()
-    finally:
-        ps.kill_all()
 
 
 def fleet(*args: str, cwd: Path = ROOT, env: dict | None = None, timeout: float = 180

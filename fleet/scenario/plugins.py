@@ -179,15 +179,17 @@ def load_module(name: str) -> Plugin:
                                   "to the scenario file, or an importable module)") from None
             raise
 
-    plugin = _run(name, name, None, "", name, run)
-    mod = sys.modules.get(name)
-    file = getattr(mod, "__file__", None)
-    sha = ""
-    if file and Path(file).is_file():
-        sha = hashlib.sha256(_read_source(Path(file))).hexdigest()
-    plugin = dataclasses.replace(plugin, file=file, sha256=sha)
+    plugin = _with_source(_run(name, name, None, "", name, run))
     _modules[name] = plugin
     return plugin
+
+
+def _with_source(plugin: Plugin) -> Plugin:
+    """``plugin`` (of a module) with its module's source file and that file's SHA-256."""
+    file = _module_file(plugin.module)
+    sha = hashlib.sha256(_read_source(Path(file))).hexdigest() if file and Path(
+        file).is_file() else ""
+    return dataclasses.replace(plugin, file=file, sha256=sha)
 
 
 def entry_point_plugins() -> list[Plugin]:
@@ -211,11 +213,7 @@ def entry_point_plugins() -> list[Plugin]:
             plugin = _run(f"{ep.name} = {ep.value}", label, None, "", ep.module, run)
         except PluginError as e:
             raise PluginError(f"the {GROUP} {label} failed: {e}") from None
-        mod = sys.modules.get(ep.module)
-        file = getattr(mod, "__file__", None)
-        sha = hashlib.sha256(Path(file).read_bytes()).hexdigest() if file and Path(
-            file).is_file() else ""
-        out.append(dataclasses.replace(plugin, file=file, sha256=sha))
+        out.append(_with_source(plugin))
     _entry_points = out
     return out
 
@@ -229,7 +227,7 @@ def _run(spec: str, label: str, file: str | None, sha: str, module: str, run: An
         run()
         kinds = _new_kinds(registries, before)
         for reg, name in kinds:
-            reg.set_plugin(name, label if file is None else Path(file).name)
+            reg.set_plugin(name, label)
         for reg, name in kinds:
             _check_kind(reg, name)
     except BaseException as e:
@@ -243,8 +241,8 @@ def _run(spec: str, label: str, file: str | None, sha: str, module: str, run: An
                               _line_in(e, file)) from None
         if isinstance(e, (KeyboardInterrupt, SystemExit)):
             raise
-        raise PluginError(f"{type(e).__name__}: {e}", file or _module_file(e, module),
-                          _line_in(e, file or _module_file(e, module))) from None
+        where = file or _module_file(module)
+        raise PluginError(f"{type(e).__name__}: {e}", where, _line_in(e, where)) from None
     return Plugin(spec, label, file, sha, module,
                   tuple((r.what, n) for r, n in kinds))
 
@@ -295,9 +293,9 @@ def _class_line(cls: Any) -> tuple[str | None, int | None]:
         return None, None
 
 
-def _module_file(e: BaseException, module: str) -> str | None:
-    mod = sys.modules.get(module)
-    return getattr(mod, "__file__", None)
+def _module_file(module: str) -> str | None:
+    """The source file of the imported ``module`` (None: it has none, or is not imported)."""
+    return getattr(sys.modules.get(module), "__file__", None)
 
 
 def _line_in(e: BaseException, file: str | None) -> int | None:

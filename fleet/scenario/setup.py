@@ -14,7 +14,6 @@ as plain data; it goes into the recording's metadata, so a recording says how to
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -33,7 +32,7 @@ from robot.model import WMMParams
 from robot.plan import TaskPlan
 from robot.plant import Disturbance, Plant, Wall
 from robot.pose_path import PosePath
-from robot.registry import is_builtin
+from robot.registry import user_frame
 from robot.sensors import Noise
 from robot.sharing import PayloadBelief, SharingContext, Strategy
 
@@ -291,13 +290,10 @@ def _support_hint(friction: Friction) -> str:
 
 def _failure(strategy: Strategy, e: Exception) -> str:
     """Why ``strategy`` could not start, and where in a plugin's file."""
-    import traceback
-
-    frames = [f for f in traceback.extract_tb(e.__traceback__)
-              if not is_builtin(os.path.abspath(f.filename))]
-    where = f" ({Path(frames[-1].filename).name}:{frames[-1].lineno})" if frames else ""
-    if isinstance(e, ValueError) and not frames:
+    frame = user_frame(e, fallback=False)
+    if isinstance(e, ValueError) and frame is None:  # a built-in kind's own check
         return f"the {strategy.kind} strategy cannot start here: {e}"
+    where = f" ({Path(frame.filename).name}:{frame.lineno})" if frame else ""
     return f"the {strategy.kind} strategy failed to start: {type(e).__name__}: {e}{where}"
 
 

@@ -21,11 +21,13 @@ from pathlib import Path as FilePath
 from robot.controller import Controller, ControlOutput, Reference
 from robot.kernel import pack_reference
 from robot.plan import TaskPlan
-from robot.registry import is_builtin
+from robot.registry import is_builtin, user_frame
 from robot.sharing import STRATEGIES, Strategy
 from robot.trajectory import Path
 
 __all__ = ["NodeOutput", "RobotNode", "StrategyError", "TransportNode", "failure_message"]
+
+Vec = tuple[float, float]
 
 
 class StrategyError(RuntimeError):
@@ -36,19 +38,14 @@ def failure_message(name: str, tick: int, t: float, exc: BaseException) -> str:
     """One line for robot ``name``'s controller that raised ``exc`` at ``tick`` (its reading's
     time ``t``, s): what and where, the innermost line of the user's own code when the error is
     in a plugin (``FLEET_DEBUG=1`` adds the whole traceback)."""
-    frames = traceback.extract_tb(exc.__traceback__)
-    mine = [f for f in frames if not is_builtin(os.path.abspath(f.filename))]
-    where = mine[-1] if mine else (frames[-1] if frames else None)
-    if isinstance(exc, StrategyError):  # it says what and whose already
-        where = None
+    # a StrategyError says what and whose already
+    where = None if isinstance(exc, StrategyError) else user_frame(exc)
     at = f" ({FilePath(where.filename).name}:{where.lineno}, in {where.name})" if where else ""
     text = (f"controller {name} failed at tick {tick} (t = {t:.3f} s): "
             f"{type(exc).__name__}: {exc}{at}")
     if os.environ.get("FLEET_DEBUG"):
         text += "\n" + "".join(traceback.format_exception(exc))
     return text
-
-Vec = tuple[float, float]
 
 
 @dataclass(slots=True)
