@@ -185,6 +185,13 @@ def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
     except LaunchError as e:  # e.g. --external names no robot
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # said as a distributed world says it
+        from fleet.recording import RECORDING_FILE, write_error
+
+        if e.filename != str(out / RECORDING_FILE):
+            raise
+        print(f"error: {write_error(e, e.filename)}", file=sys.stderr)
+        return 1
     code = result.exit_code
     if not result.summary:  # only a distributed run can end before its world recorded
         if result.outcome == "interrupted":

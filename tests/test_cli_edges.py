@@ -114,3 +114,89 @@ def test_a_world_killed_by_a_signal_is_said_to_be(tmp_path):
     while session_pids(p.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert session_pids(p.pid) == []
+
+
+def _whole_records(path: Path) -> list[int]:
+    """The opcodes of the MCAP file's records, read by their lengths: it must consist of whole
+    records, from its magic to its last byte (or to the closing magic after a footer)."""
+    import struct
+
+    data = path.read_bytes()
+    assert data[:8] == b"\x89MCAP0\r\n"
+    pos, opcodes = 8, []
+    while pos < len(data):
+        if opcodes and opcodes[-1] == 0x02:  # the footer: the closing magic follows
+            assert data[pos:] == data[:8]
+            break
+        opcode, length = struct.unpack_from("<BQ", data, pos)
+        pos += 9 + length
+        assert pos <= len(data), f"a record cut short at {pos - 9 - length}"
+        opcodes.append(opcode)
+    return opcodes
+
+
+def _file_size_limit(limit: int):
+    """For a child process: files it writes may grow to ``limit`` bytes (past it, a write fails
+    with EFBIG, as on a full disk, and the signal that would kill it is ignored)."""
+    import resource
+    import signal
+
+    def apply() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return apply
+
+
+def test_a_disk_that_fills_during_the_run_leaves_the_recording_cut_at_its_last_chunk(tmp_path):
+    """The recording's file may not grow past 300 kB (the file size limit; a full disk is the
+    same write error): in process and in lockstep the run stops with exit 1 and one line naming
+    the file and the cause; the recording ends at its last complete chunk, with its summary
+    section (every MCAP reader opens it, nothing is said to be unreadable); summary.json is
+    whole and says why the run ended; the two modes recorded the same ticks, bit for bit; no
+    process is left."""
+    from mcap.opcode import Opcode
+    from mcap.reader import make_reader
+
+    from fleet.recording import load
+    from tests.test_distributed import session_pids
+
+    limit = 300_000
+    runs = {}
+    for mode in ("inprocess", "lockstep"):
+        out = tmp_path / mode
+        p = subprocess.Popen(
+            [sys.executable, "-m", "fleet.cli", "run", TEST1, "--headless", "-q", "--mode",
+             mode, "--out", str(out), "--set", "duration=30", "--set", "time.deadline=30"],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            start_new_session=True, preexec_fn=_file_size_limit(limit))
+        try:
+            _, err = p.communicate(timeout=240)
+        finally:
+            if p.poll() is None:
+                os.killpg(p.pid, 9)
+                p.wait()
+        path = out / "recording.mcap"
+        assert p.returncode == 1, err
+        assert f"cannot write the recording {path}: File too large" in err, err
+        assert "Traceback" not in err and "internal error" not in err, err
+        assert session_pids(p.pid) == []
+        assert 0 < path.stat().st_size <= limit
+        opcodes = _whole_records(path)
+        assert opcodes.count(Opcode.CHUNK) > 1
+        if opcodes[-1] == Opcode.FOOTER:  # the summary found room after the cut
+            with open(path, "rb") as f:
+                assert make_reader(f).get_summary().statistics.chunk_count > 1
+        else:  # it ends with the last complete chunk's message indexes
+            assert opcodes[-1] == Opcode.MESSAGE_INDEX
+        rec = load(out)
+        assert rec.problems == [] and not rec.complete
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["error"] == f"cannot write the recording {path}: File too large"
+        assert summary["complete"] is False and 0 < summary["duration_s"] < 30
+        runs[mode] = rec
+    a, b = (runs[m].robots for m in ("inprocess", "lockstep"))
+    n = min(len(a["wmm"].t), len(b["wmm"].t))
+    assert n > 100
+    for name in a:
+        assert a[name].q[:n].tobytes() == b[name].q[:n].tobytes()

@@ -37,6 +37,7 @@ tests.
 from __future__ import annotations
 
 import difflib
+import errno
 import json
 import math
 import os
@@ -63,7 +64,7 @@ from mcap.records import (
 
 from fleet.recording.column_rows import _TRACK, ColumnRows
 from fleet.recording.columns import ENCODING
-from fleet.recording.mcap_records import _MAGIC, write_chunk, write_summary
+from fleet.recording.mcap_records import _MAGIC, Appender, write_chunk, write_summary
 from fleet.recording.packing import (
     _MSG_FIXED,
     _MSG_PREFIX,
@@ -120,6 +121,12 @@ class Tap(Protocol):
                tracks: Mapping[str, Mapping[str, Any]]) -> None:
         """Every robot's and track's fields of the tick at ``t`` (s), as recorded."""
         ...
+
+
+def write_error(e: OSError, path: str | os.PathLike[str]) -> str:
+    """Why the recording ``path`` could not be written, in one line (a full disk said so)."""
+    why = (e.strerror or str(e)) + (" (the disk is full)" if e.errno == errno.ENOSPC else "")
+    return f"cannot write the recording {os.fspath(path)}: {why}"
 
 
 def _did_you_mean(name: str, known: Iterable[str]) -> str:
@@ -257,7 +264,8 @@ class Recorder(ColumnRows):
         self._start_ns: int | None = None
         self._end_ns = 0
 
-        self._file = open(self.out_dir / RECORDING_FILE, "wb")  # closed by close()
+        # closed by close(); cut back to its last complete chunk after a write error
+        self._file = Appender(self.out_dir / RECORDING_FILE)
         try:
             self._file.write(_MAGIC)
             # No well-known profile: ``ros1`` would require every channel to be ROS 1, and the
@@ -526,8 +534,12 @@ class Recorder(ColumnRows):
 
     def _finish_chunk(self) -> None:
         last_row_ns = self._blocks() if self.layout == "columns" else -1
-        written = write_chunk(self._file, self._parts, self._compress, self._compression,
-                              last_row_ns)
+        try:
+            written = write_chunk(self._file, self._parts, self._compress, self._compression,
+                                  last_row_ns)
+        except OSError:
+            self._file.cut()  # the file ends at its last complete chunk
+            raise
         if written is None:
             return  # schema and channel records wait for the first message
         index, counts = written
@@ -543,9 +555,9 @@ class Recorder(ColumnRows):
         self._sync()
 
     def _sync(self) -> None:
-        self._file.flush()
         if self._fsync:
             os.fsync(self._file.fileno())
+        self._file.mark()
 
     def flush(self) -> None:
         """Close the open chunk and hand the file to the OS now."""
@@ -564,9 +576,17 @@ class Recorder(ColumnRows):
         self._closed = True
         self._deadline = self._chunk_deadline = -1  # later ticks reach _roll, which refuses
         try:
-            self._finish_chunk()
-            self._write_summary()
-            self._sync()
+            try:
+                self._finish_chunk()
+            finally:
+                # after a write error too: its space is free again, and a file with its
+                # summary opens at once in every MCAP reader
+                try:
+                    self._write_summary()
+                    self._sync()
+                except OSError:
+                    self._file.cut()
+                    raise
         finally:
             self._file.close()
 

@@ -4,6 +4,7 @@ summary section and footer at the end of the file (https://mcap.dev/spec). Writt
 
 from __future__ import annotations
 
+import os
 import struct
 import zlib
 from collections.abc import Callable, Iterable
@@ -16,10 +17,64 @@ from mcap.records import ChunkIndex, DataEnd, Footer, MetadataIndex, Statistics,
 
 from fleet.recording.packing import _record
 
-__all__ = ["write_chunk", "write_summary"]
+__all__ = ["Appender", "write_chunk", "write_summary"]
 
 _MAGIC = b"\x89MCAP0\r\n"
 _CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompressed size, crc
+
+
+class Appender:
+    """A recording file written straight to the operating system, with no buffer of its own,
+    that knows where its last complete group of records ends (:meth:`mark`). After a write
+    error (a full disk, an I/O error, a file size limit) :meth:`cut` takes the file back to
+    that point: what is left is whole records, readable, and the space of the broken write is
+    free again for the summary."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = os.fspath(path)
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC,
+                           0o666)
+        self._pos = 0
+        self._good = 0
+
+    def write(self, data: bytes | bytearray | memoryview) -> int:
+        view = memoryview(data).cast("B")
+        n = len(view)
+        while view:  # a short write is followed by the error that cut it short
+            view = view[os.write(self._fd, view):]
+        self._pos += n
+        return n
+
+    def tell(self) -> int:
+        return self._pos
+
+    def flush(self) -> None:
+        """Nothing waits here: every write went to the operating system."""
+
+    def fileno(self) -> int:
+        return self._fd
+
+    def mark(self) -> None:
+        """What is written so far is complete."""
+        self._good = self._pos
+
+    def cut(self) -> None:
+        """Drop what was written since the last :meth:`mark`."""
+        try:
+            os.ftruncate(self._fd, self._good)
+            os.lseek(self._fd, self._good, os.SEEK_SET)
+        except OSError:
+            pass  # not a file that can be cut (a device): the write's own error is what counts
+        self._pos = self._good
+
+    @property
+    def closed(self) -> bool:
+        return self._fd < 0
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            fd, self._fd = self._fd, -1
+            os.close(fd)
 
 
 def write_chunk(file: IO[bytes], parts: list[bytes], compress: Callable[[bytes], bytes] | None,

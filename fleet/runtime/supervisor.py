@@ -386,11 +386,14 @@ def run_distributed(scenario: Scenario, out_dir: str | Path, *, mode: str | None
         summary = json.loads((out / SUMMARY_FILE).read_text())
         events = load_events(out)
     elif (out / RECORDING_FILE).exists():  # the world died before it wrote the summary
+        # the world's own words when it said why (e.g. its recording could not be written)
+        said = [r["message"] for r in res.reports
+                if r.get("event") == "error" and isinstance(r.get("message"), str)]
         try:
             summary, rec = finish_run(out, scenario, mode, None, False, {
                 "run_id": sup.run_id,
                 "error": (f"the world process was killed by {res.world_signal}"
-                          if res.world_signal else
+                          if res.world_signal else said[-1] if said else
                           f"the world process exited with {res.exit_code}")})
             events = rec.events
         except (RecordingError, OSError) as e:  # nothing readable, or no room for a summary

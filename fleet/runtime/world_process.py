@@ -28,7 +28,6 @@ Telemetry goes out at ``telemetry.rate`` Hz of wall time, events as they happen,
 
 from __future__ import annotations
 
-import errno
 import json
 import sys
 import threading
@@ -38,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fleet.recording import RECORDING_FILE
+from fleet.recording import RECORDING_FILE, write_error
 from fleet.runtime.access import WORLD, Roster
 from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digest
 from fleet.runtime.messages import (
@@ -548,9 +547,7 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
                 status({"event": "started"})
                 outcome = loop.run()
         except OSError as e:  # the recording cannot be written (a full disk, a read-only dir)
-            why = (e.strerror or str(e)) + (" (the disk is full)" if e.errno == errno.ENOSPC
-                                            else "")
-            message = f"cannot write the recording {out / RECORDING_FILE}: {why}"
+            message = write_error(e, out / RECORDING_FILE)
             print(f"error: {message}", file=sys.stderr)
             status({"event": "error", "what": "write", "message": message})
             link.shutdown(world.tick, "error")

@@ -11,7 +11,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fleet.recording import RECORDING_FILE
+from fleet.recording import RECORDING_FILE, RecordingError, write_error
 from fleet.scenario import Scenario
 from fleet.sim.batch import BatchLink
 from fleet.sim.loop import InProcessLink, Monitor, WorldLoop, finish_run
@@ -77,8 +77,16 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
             outcome = loop.run()
     except OSError as e:  # a write of the recording failed: say which file
         if e.filename is None and e.errno is not None:
-            raise OSError(e.errno, e.strerror, str(out / RECORDING_FILE)) from None
-        raise
+            e = OSError(e.errno, e.strerror, str(out / RECORDING_FILE))
+        if (out / RECORDING_FILE).is_file():
+            # the recording ends at its last complete chunk: its summary, as a distributed
+            # run's supervisor writes one, if there is room for it
+            try:
+                finish_run(out, scenario, "inprocess", None, False,
+                           {"error": write_error(e, out / RECORDING_FILE)})
+            except (RecordingError, OSError):
+                pass  # nothing readable, or no room: no summary (never a partial one)
+        raise e from None
     complete = outcome == "finished"
     summary, stream = finish_run(out, scenario, "inprocess", loop.wall_time, complete,
                                  {**loop.step_times(), **loop.outcome_fields(outcome)})
