@@ -597,6 +597,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     user can give: an unexpected error is one line (``FLEET_DEBUG=1`` shows the traceback)."""
     try:
         from fleet.scenario import ScenarioError
+        from robot.files import UnreadableFileError
 
         try:
             args = build_parser().parse_args(argv)
@@ -614,6 +615,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as e:  # a path the user gave (exit 2), or a write that failed (exit 1)
         print(f"error: {_os_error(e)}", file=sys.stderr)
         return 1 if e.errno in _WRITE_ERRORS else 2
+    except UnreadableFileError as e:  # a file that is not a regular one, or too large
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -88,3 +88,28 @@ def test_read_regular_reads_a_file_to_its_size_and_names_what_it_refuses(tmp_pat
         with pytest.raises(UnreadableFileError) as e:
             read_regular(tmp_path / bad)
         assert not e.value.missing
+
+
+def test_the_outputs_fleet_reads_back_are_read_with_a_bound(tmp_path):
+    """A run folder's scenario.yaml and a sweep folder's results.jsonl that are links to
+    /dev/zero: the recording's scenario is said to be unreadable, `fleet sweep report` is exit
+    2 naming the file, at once."""
+    import shutil
+
+    from fleet.scenario import load as load_sc
+    from fleet.sim.runner import run
+
+    out = tmp_path / "run"
+    run(load_sc(TEST1, ["duration=0.05", "metrics.settle_time=0"]), out, progress=False)
+    (out / "scenario.yaml").unlink()
+    (out / "scenario.yaml").symlink_to("/dev/zero")
+    rec = load_recording(out)  # the copy inside the recording stands in
+    assert any("scenario.yaml" in p and "is a device" in p for p in rec.problems), rec.problems
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    (sweep / "results.jsonl").symlink_to("/dev/zero")
+    r = subprocess.run([sys.executable, "-m", "fleet.cli", "sweep", "report", str(sweep)],
+                       capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert r.returncode == 2, r.stderr
+    assert f"results {sweep / 'results.jsonl'} is a device, not a regular file" in r.stderr
+    shutil.rmtree(sweep)

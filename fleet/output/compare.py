@@ -15,6 +15,7 @@ from pathlib import Path
 from fleet.recording.summary import SUMMARY_FILE
 from fleet.scenario import load
 from fleet.sim.runner import run
+from robot.files import read_regular
 
 __all__ = ["compare", "flat_rows", "format_csv", "format_json", "format_table"]
 
@@ -40,7 +41,7 @@ PASSIVE_COLUMNS = (
 
 def _row(name: str, out: Path) -> dict:
     """A table row from the run's ``summary.json``."""
-    summary = json.loads((out / SUMMARY_FILE).read_text())
+    summary = json.loads(read_regular(out / SUMMARY_FILE, what="summary"))
     robots = summary["robots"]
     names = list(robots)
     row: dict = {"scenario": name, "robots": names, "run": str(out)}

@@ -8,7 +8,7 @@ import os
 import struct
 import zlib
 from collections.abc import Callable, Iterable
-from typing import IO, Any
+from typing import Any, Protocol
 
 import numpy as np
 from mcap.data_stream import RecordBuilder
@@ -21,6 +21,14 @@ __all__ = ["Appender", "write_chunk", "write_summary"]
 
 _MAGIC = b"\x89MCAP0\r\n"
 _CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompressed size, crc
+
+
+class Sink(Protocol):
+    """Where records are written: a binary file, or an :class:`Appender`."""
+
+    def write(self, data: bytes, /) -> int: ...
+
+    def tell(self) -> int: ...
 
 
 class Appender:
@@ -77,7 +85,7 @@ class Appender:
             os.close(fd)
 
 
-def write_chunk(file: IO[bytes], parts: list[bytes], compress: Callable[[bytes], bytes] | None,
+def write_chunk(file: Sink, parts: list[bytes], compress: Callable[[bytes], bytes] | None,
                 compression: str, end_at_least: int = -1
                 ) -> tuple[ChunkIndex, dict[int, int]] | None:
     """Write the records ``parts`` as one chunk and its message indexes at the file's position;
@@ -139,7 +147,7 @@ def write_chunk(file: IO[bytes], parts: list[bytes], compress: Callable[[bytes],
     return index, counts
 
 
-def write_summary(file: IO[bytes], schemas: Iterable[Any], channels: Iterable[Any],
+def write_summary(file: Sink, schemas: Iterable[Any], channels: Iterable[Any],
                   stats: Statistics, chunk_indexes: Iterable[ChunkIndex],
                   metadata_indexes: Iterable[MetadataIndex]) -> None:
     """Write the data end, the summary section (schemas, channels, statistics, chunk and

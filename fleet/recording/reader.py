@@ -405,10 +405,12 @@ def _scenario(out_dir: Path, meta: dict[str, str], problems: list[str]) -> dict[
     path = out_dir / SCENARIO_FILE
     if path.exists():
         try:
-            data = _yaml_load(path.read_text(encoding="utf-8"))
+            data = _yaml_load(read_regular(path, what="scenario").decode("utf-8"))
             if isinstance(data, dict):
                 return data
             problems.append(f"{path} is not a scenario mapping; the recording's copy is used")
+        except UnreadableFileError as e:
+            problems.append(f"{e}; the recording's copy is used")
         except (yaml.YAMLError, UnicodeDecodeError, OSError) as e:
             problems.append(f"{path} is unreadable ({type(e).__name__}); the recording's copy "
                             "is used")

@@ -45,6 +45,7 @@ from fleet.runtime.world_process import EXIT_BUS, WorldConfig, controller_hosts
 from fleet.scenario import Scenario
 from fleet.sim.outcomes import LaunchError
 from fleet.sim.runner import RunResult
+from robot.files import read_regular
 
 __all__ = [
     "DistributedRunResult",
@@ -383,7 +384,7 @@ def run_distributed(scenario: Scenario, out_dir: str | Path, *, mode: str | None
     summary: dict[str, Any] = {}
     events: list = []
     if (out / SUMMARY_FILE).exists():
-        summary = json.loads((out / SUMMARY_FILE).read_text())
+        summary = json.loads(read_regular(out / SUMMARY_FILE, what="summary"))
         events = load_events(out)
     elif (out / RECORDING_FILE).exists():  # the world died before it wrote the summary
         # the world's own words when it said why (e.g. its recording could not be written)

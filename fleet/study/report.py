@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from fleet.study.sweep import FIXED, TAIL, read_rows
+from robot.files import read_regular
 
 __all__ = ["Figure", "make_figures", "parameters_and_metrics", "summary_table", "write_report"]
 
@@ -205,7 +206,8 @@ def write_report(out: str | Path, metric: str | None = None, x: str | None = Non
     if not rows:
         raise FileNotFoundError(f"{out}: no results of a sweep here ({out}/results.jsonl)")
     spec_path = out / "sweep.yaml"
-    sweep = yaml.safe_load(spec_path.read_text()) if spec_path.exists() else None
+    sweep = (yaml.safe_load(read_regular(spec_path, what="sweep file").decode("utf-8"))
+             if spec_path.exists() else None)
     params, metrics = parameters_and_metrics(rows, sweep)
     for name, what in ((x, "parameter"), (by, "parameter"), (metric, "metric")):
         known = params if what == "parameter" else metrics

@@ -50,7 +50,7 @@ from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, fiel
 from fleet.scenario import ScenarioError, plugins
 from fleet.scenario.loader import apply_override, from_dict, parse_override
 from fleet.scenario.loader import load as load_scenario
-from fleet.scenario.plugins import fingerprint
+from fleet.scenario.plugins import MAX_SOURCE_BYTES, fingerprint
 from fleet.scenario.yaml_io import MAX_BYTES
 from robot.files import UnreadableFileError, read_regular
 
@@ -302,7 +302,7 @@ def resolve(spec: SweepSpec, path: Path) -> Sweep:
                                 scenario_digest(resolved, fingerprint(sc.plugins))))
                 for entry in sc.plugins:
                     if plugins.is_file_spec(entry) and entry not in sources:
-                        sources[entry] = Path(entry).read_bytes()
+                        sources[entry] = read_regular(entry, MAX_SOURCE_BYTES, what="plugin")
     # point numbers across files: file by file, the points of one file together
     n = len(points)
     runs = [Run(spec.scenarios.index(r.file) * n + r.point, r.seed, r.file, r.params,

@@ -31,6 +31,7 @@ import yaml
 from fleet.study.executors import make_executor
 from fleet.study.metrics import DEFAULT_METRICS, DEFAULT_TRANSPORT_METRICS, columns
 from fleet.study.spec import Sweep
+from robot.files import read_regular
 
 __all__ = ["RESULTS", "SweepProgress", "metric_columns", "read_rows", "run_sweep",
            "table_columns"]
@@ -108,7 +109,7 @@ def read_rows(out: str | Path) -> list[dict[str, Any]]:
     path = Path(out) / f"{RESULTS}.jsonl"
     rows = []
     if path.exists():
-        for line in path.read_text(encoding="utf-8").splitlines():
+        for line in read_regular(path, what="results").decode("utf-8").splitlines():
             try:
                 rows.append(json.loads(line))
             except json.JSONDecodeError:

@@ -17,6 +17,8 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from robot.files import read_regular
+
 __all__ = ["RUN_FILES_KEPT", "local_plugins", "run_task", "warm"]
 
 RUN_FILES_KEPT = ("summary.json", "scenario.yaml")  # what --keep summary leaves of a run
@@ -52,7 +54,7 @@ def local_plugins(task: dict[str, Any]) -> dict[str, Any]:
 
     def have(path: Path, sha: str) -> bool:
         try:
-            return path.is_file() and hashlib.sha256(path.read_bytes()).hexdigest() == sha
+            return path.is_file() and hashlib.sha256(read_regular(path)).hexdigest() == sha
         except OSError:
             return False
 
