@@ -54,3 +54,19 @@ def test_ctrl_c_at_any_moment_is_a_clean_exit_130(tmp_path, mode, after):
     while session_pids(p.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert session_pids(p.pid) == []
+
+
+def test_the_suite_starts_its_children_with_sigint_at_its_default():
+    """Whatever disposition the test runner inherited (tests/conftest.py): a child started
+    plainly has SIGINT neither ignored nor blocked (/proc/PID/status, bit 2 of SigIgn and
+    SigBlk)."""
+    p = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"],
+                         stdin=subprocess.PIPE, text=True)
+    try:
+        status = Path(f"/proc/{p.pid}/status").read_text()
+    finally:
+        p.communicate("")
+    masks = {k: int(v, 16) for k, v in (line.split(":\t") for line in status.splitlines()
+                                        if line.startswith(("SigIgn", "SigBlk")))}
+    bit = 1 << (signal.SIGINT - 1)
+    assert not masks["SigIgn"] & bit and not masks["SigBlk"] & bit, masks
