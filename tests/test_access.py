@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -131,6 +132,11 @@ def test_the_listener_drops_what_a_user_may_not_send():
         assert at_world.keys == [keys.command("r1")]
         assert world.query(keys.ready("r1"), timeout=5) == [b"r1 ready"]
         assert world.query(keys.ready("r2"), timeout=2) == []
+        # the forged token was declared before r1's own: when r1's is there, it would be too
+        # (the token callbacks run apart from the samples': wait for it, however loaded)
+        deadline = time.monotonic() + 20
+        while (keys.alive("r1"), True) not in tokens and time.monotonic() < deadline:
+            time.sleep(0.01)
         assert tokens == [(keys.alive("r1"), True)]
         # r1 hears its own sensors and nothing else of the run
         sensors = Sensors(0, 0.0, (0.0,) * 7, (0.0,) * 4, (0.0,) * 2).encode()

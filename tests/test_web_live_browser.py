@@ -96,7 +96,16 @@ def test_live_run_in_the_browser_pause_resume_stop(tmp_path, mode):
             held = _sim_time(page)
             time.sleep(2.0)
             assert _sim_time(page) == held, "the simulation time moved while paused"
-            img = browser.canvas(tmp_path / "live-paused.png")
+            # the canvas of the paused run: kept to the end, and checked below against the
+            # recording (on a loaded machine the last scene update may be drawn a while after
+            # the page says "paused": the drawing is taken again until it settles)
+            frames = [browser.canvas(tmp_path / "live-paused.png")]
+            for k in range(30):  # settled: the same drawing three times over 2 s
+                time.sleep(1.0)
+                frames.append(browser.canvas(tmp_path / f"live-paused-{k}.png"))
+                if len(frames) >= 3 and all(np.array_equal(frames[-1], f) for f in frames[-3:]):
+                    break
+            img = frames[-1]
 
             page.get_by_role("button", name="Resume").click()
             _wait(lambda: (t := _sim_time(page)) is not None and t > held + 0.2, 60,
