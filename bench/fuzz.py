@@ -2,8 +2,8 @@
 
 Runs ``fleet check`` in process on N fuzzed scenario cases (tests/fuzz_cases.py: structural
 and textual mutations of the shipped scenarios, ``--set`` values, YAML bombs, deep nesting,
-binary), each with a time bound, and prints the counts: valid, clean error, traceback, hang,
-by kind of mutation, with the slowest case. A traceback or a hang is a bug; the first few are
+binary, the file system's edges), each with a time bound, and prints the counts: valid, clean
+error, traceback, hang, by kind of mutation, with the slowest case and the peak memory. A traceback or a hang is a bug; the first few are
 printed with their seeds (``make_case(seed)`` gives the case back).
 """
 
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import signal
 import sys
 import tempfile
@@ -65,8 +66,9 @@ def main() -> int:
     wall = time.perf_counter() - t0
     kinds = sorted({k for k, _ in counts})
     outcomes = ("ok", "error", "traceback", "hang")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
     print(f"{args.n} cases in {wall:.1f} s (load {os.getloadavg()[0]:.1f}); slowest "
-          f"{slowest[0]:.2f} s (seed {slowest[1]})")
+          f"{slowest[0]:.2f} s (seed {slowest[1]}); peak memory {peak:.0f} MB")
     print(f"{'kind':<12}" + "".join(f"{o:>11}" for o in outcomes))
     for k in kinds:
         print(f"{k:<12}" + "".join(f"{counts[(k, o)]:>11}" for o in outcomes))

@@ -298,7 +298,10 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
     text = json.dumps(json_schema(), indent=2)
     if args.out:
-        Path(args.out).write_text(text + "\n")
+        try:
+            Path(args.out).write_text(text + "\n")
+        except OSError as e:  # the error of the final flush names no file: say which
+            raise OSError(e.errno, e.strerror, args.out) from None
     else:
         print(text)
     return 0

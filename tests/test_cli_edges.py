@@ -32,7 +32,7 @@ def fleet(*args: str) -> subprocess.CompletedProcess:
     (["sweep", "docs/studies/grasp.yaml", "--jobs", "-3"], 2, "expected a whole number >= 0"),
     (["view", LONG], 2, "File name too long"),
     (["export", LONG], 2, "File name too long"),
-    (["schema", "--out", "/dev/full"], 1, "No space left on device (the disk is full)"),
+    (["schema", "--out", "/dev/full"], 1, "/dev/full: No space left on device (the disk is full)"),
 ])
 def test_edge_inputs_and_a_full_disk_are_errors_not_internal_ones(args, code, said):
     r = fleet(*args)
