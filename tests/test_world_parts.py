@@ -257,3 +257,55 @@ def test_the_batched_bank_records_what_the_robot_by_robot_bank_records(path, mon
     want = run_digest(path)
     changed = sorted(k for k in set(want) | set(got) if want.get(k) != got.get(k))
     assert not changed, f"{scenario_key(path)}: the batched bank differs in {', '.join(changed)}"
+
+
+def test_a_restored_world_with_an_exchange_hears_and_records_what_it_did_before():
+    """A run with a network (lossy, jittery, bandwidth-bound: its generator and the messages
+    in flight) and a noisy common payload measurement (its generator): the checkpoint holds
+    the exchange (fleet.sim.exchange), so what the robots hear and what is recorded after a
+    restore is what it was, bit for bit; the robots' answers are made up from the tick (their
+    estimates and messages), so only the world's side is under test."""
+    from fleet.sim.exchange import make_exchange
+    from fleet.sim.loop import Answer
+    from robot.comms import encode_fields, encode_up
+
+    sc = load(ROOT / "scenarios/transport/decentralized/adaptive_relayed.yaml", (
+        "duration=0.6", "metrics.settle_time=0.3", "comms.jitter=0.004",
+        "comms.bandwidth=40000", "comms.loss=0.3",
+        "payload.sensors={to: all, noise: [{kind: payload_noise, pose_std: [0.002, 0.002, "
+        "0.01], twist_std: [0.02, 0.02, 0.05]}]}"))
+    world = World(sc)
+    world.exchange = ex = make_exchange(sc, world)
+    assert ex is not None and ex.network is not None and ex.sensor is not None
+    names = list(world.names)
+    sizes = dict(ex.estimates)
+
+    def answers(k: int) -> dict[str, Answer]:
+        return {n: Answer(k, (0.0,) * 4, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 0,
+                          encode_up([k * 1e-3 + i] * sizes.get(n, 0),
+                                    encode_fields({"k": float(k), "who": float(i)})))
+                for i, n in enumerate(names)}
+
+    def ticks(n: int):
+        rec, seen = Capture(), []
+        for _ in range(n):
+            k = world.tick
+            sent = ex.readings(k, world.t, world.readings(), names)
+            said = ex.take(k, answers(k))
+            taus = {name: (0.0,) * 4 for name in names}
+            world.record(rec, taus, said)
+            world.advance(taus)
+            seen.append(({n: r.extra for n, r in sent.items()}, said, ex.telemetry()))
+        return seen, rec
+
+    ticks(150)
+    state = world.checkpoint()
+    assert state.exchange is not None
+    first, rec = ticks(200)
+    heard = sum(len(extras[n]) > 0 for extras, _, _ in first for n in names)
+    assert heard > 300  # messages and measurements came (and some were lost: loss 0.3)
+    assert any(sum(f["msg_lost"]) > 0 for _, said, _ in first for f in said.values())
+    world.restore(state)
+    again, rec_again = ticks(200)
+    assert again == first
+    assert rec_again.robots == rec.robots

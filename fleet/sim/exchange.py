@@ -110,7 +110,9 @@ class Exchange:
     def snapshot(self) -> dict[str, Any]:
         return {"network": self.network.snapshot() if self.network is not None else None,
                 "sensor": self.sensor.snapshot() if self.sensor is not None else None,
-                "taken": dict(self.taken), "final": dict(self.final)}
+                "taken": dict(self.taken), "final": dict(self.final),
+                "heard": {n: list(v) for n, v in self._heard.items()},
+                "lost": {n: list(v) for n, v in self._lost.items()}}
 
     def restore(self, state: Mapping[str, Any]) -> None:
         if self.network is not None:
@@ -119,6 +121,8 @@ class Exchange:
             self.sensor.restore(state["sensor"])
         self.taken = dict(state["taken"])
         self.final = dict(state["final"])
+        self._heard = {n: list(v) for n, v in state["heard"].items()}
+        self._lost = {n: list(v) for n, v in state["lost"].items()}
 
 
 def make_exchange(scenario: Any, world: Any) -> Exchange | None:

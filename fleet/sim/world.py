@@ -43,13 +43,16 @@ __all__ = ["Reading", "World", "WorldState"]
 @dataclass(frozen=True)
 class WorldState:
     """A copy of a world's state at control tick ``tick`` (:meth:`World.checkpoint`): the
-    bank's, the coupling's, the sensor model's generator and the collisions'."""
+    bank's, the coupling's, the sensor model's generator, the collisions' and, when the run
+    has one, the exchange's (:mod:`fleet.sim.exchange`: the messages in flight, the network's
+    and the payload measurement's generators, the newest estimates)."""
 
     tick: int
     bank: BankState
     coupling: Any
     sensors: Any
     collisions: Any
+    exchange: Any = None
 
     @property
     def exact(self) -> bool:
@@ -236,7 +239,8 @@ class World:
         """A copy of the whole state of the run at this tick, for :meth:`restore` (pause,
         copy, branch)."""
         return WorldState(self.tick, self.bank.snapshot(), self.coupling.snapshot(),
-                          self.sensors.snapshot(), self.collisions.snapshot())
+                          self.sensors.snapshot(), self.collisions.snapshot(),
+                          self.exchange.snapshot() if self.exchange is not None else None)
 
     def restore(self, state: WorldState) -> None:
         """Put the run back at ``state`` (of this world, or of one built from the same
@@ -245,5 +249,9 @@ class World:
         self.coupling.restore(state.coupling)
         self.sensors.restore(state.sensors)
         self.collisions.restore(state.collisions)
+        if self.exchange is not None:
+            if state.exchange is None:
+                raise ValueError("the state is of a world without this one's exchange")
+            self.exchange.restore(state.exchange)
         self.tick = state.tick
         self._truth = None
