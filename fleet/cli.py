@@ -546,12 +546,14 @@ def build_parser() -> argparse.ArgumentParser:
     ex = sub.add_parser("export", help="tables of a recorded run: one per robot and one for "
                         "the payload, units in the column names")
     ex.add_argument("dir", help="run folder")
-    ex.add_argument("--format", choices=["csv", "parquet"], default="csv",
-                    help="csv (default) or parquet (needs: pip install 'fleet[export]')")
+    ex.add_argument("--format", choices=["csv", "parquet", "ros2"], default="csv",
+                    help="csv (default), parquet (needs: pip install 'fleet[export]') or ros2: "
+                    "one MCAP file of standard ROS 2 messages at every tick, DIR/ros2.mcap "
+                    "(needs: pip install 'fleet[ros2]')")
     ex.add_argument("--rate", type=_rate, metavar="HZ",
                     help="one row per 1/HZ s (the first tick on or after it) instead of every "
                     "tick")
-    ex.add_argument("--out", help="folder for the tables (default: DIR/tables)")
+    ex.add_argument("--out", help="folder for the tables (default: DIR/tables; ros2: DIR)")
     ex.set_defaults(func=cmd_export)
 
     v = sub.add_parser("view", help="replay a recorded run in the browser, or several side "

@@ -113,11 +113,21 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from fleet.recording.export import ExportError, export
+    from fleet.recording.ros2 import Ros2Error
 
-    out = Path(args.out) if args.out else Path(args.dir) / "tables"
     try:
-        files = export(args.dir, out, args.format, args.rate)
-    except (ExportError, ValueError) as e:
+        if args.format == "ros2":
+            if args.rate is not None:
+                print("error: --rate: a ROS 2 recording has every tick (leave --rate out)",
+                      file=sys.stderr)
+                return 2
+            from fleet.recording import ros2
+
+            files = [ros2.export(args.dir, args.out)]
+        else:
+            out = Path(args.out) if args.out else Path(args.dir) / "tables"
+            files = export(args.dir, out, args.format, args.rate)
+    except (ExportError, Ros2Error, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     for f in files:
