@@ -50,6 +50,17 @@ def _port(text: str) -> int:
     return port
 
 
+def _domain(text: str) -> int:
+    """An argparse type: a ROS 2 domain id, 0 to 232."""
+    try:
+        d = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a ROS 2 domain id, got {text!r}") from None
+    if not 0 <= d <= 232:
+        raise argparse.ArgumentTypeError(f"a ROS 2 domain id is 0 to 232, got {d}")
+    return d
+
+
 def _run_id(text: str) -> str:
     if not _RUN_ID.match(text):
         raise argparse.ArgumentTypeError(
@@ -127,6 +138,26 @@ def _select_kernel(args: argparse.Namespace) -> None:
         os.environ[ENV] = args.kernel
 
 
+def _ros2_ready(args: argparse.Namespace) -> str | None:
+    """For ``--ros2``: its domain resolved (``ROS_DOMAIN_ID`` when none is given, else 0), or
+    what is wrong (a bad ``ROS_DOMAIN_ID``, the ros2 extra not installed)."""
+    if args.ros2 is None:
+        return None
+    if args.ros2 < 0:
+        env = os.environ.get("ROS_DOMAIN_ID", "").strip() or "0"
+        try:
+            args.ros2 = _domain(env)
+        except argparse.ArgumentTypeError as e:
+            return f"--ros2: ROS_DOMAIN_ID: {e}"
+    import importlib.util
+
+    missing = [m for m in ("rosbags", "xxhash") if importlib.util.find_spec(m) is None]
+    if missing:
+        return (f"--ros2 needs the {' and '.join(map(repr, missing))} package: install the "
+                "ros2 extra, pip install 'fleet[ros2]'")
+    return None
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from fleet.scenario import load
     from fleet.sim.outcomes import EXIT_USAGE
@@ -144,7 +175,7 @@ def cmd_run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else _default_out(scenario.name)
-    bad = _out_folder(out)
+    bad = _out_folder(out) or _ros2_ready(args)
     if bad:
         print(f"error: {bad}", file=sys.stderr)
         return EXIT_USAGE
@@ -163,11 +194,21 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         args.run_id = args.run_id or new_run_id()
         scenario, bridge = foxglove_bridge.start(scenario, args.run_id, args.foxglove)
+    ros2 = None  # the live ROS 2 topics: another listener on the run's bus
     try:
-        return _run(args, scenario, out, view, bridge)
+        if args.ros2 is not None:
+            from fleet.runtime import ros2_publisher
+            from fleet.runtime.supervisor import new_run_id
+
+            args.run_id = args.run_id or new_run_id()
+            scenario, ros2 = ros2_publisher.start(
+                scenario, args.run_id, args.ros2,
+                args.ros2_connect or [ros2_publisher.DEFAULT_CONNECT])
+        return _run(args, scenario, out, view, bridge or ros2)
     finally:
-        if bridge is not None:
-            bridge.close()
+        for listener in (ros2, bridge):
+            if listener is not None:
+                listener.close()
 
 
 def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
@@ -437,6 +478,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--foxglove", type=_port, nargs="?", const=8765, metavar="PORT",
                    help="serve the run live on Foxglove's WebSocket protocol on 127.0.0.1 "
                    "(default port 8765; 0: any free one)")
+    r.add_argument("--ros2", type=_domain, nargs="?", const=-1, metavar="DOMAIN",
+                   help="publish the run live as ROS 2 topics over Zenoh, as rmw_zenoh does, "
+                   "on ROS 2 domain DOMAIN (default: ROS_DOMAIN_ID, else 0; needs: pip "
+                   "install 'fleet[ros2]')")
+    r.add_argument("--ros2-connect", action="append", type=_endpoint, metavar="ENDPOINT",
+                   help="the Zenoh router of the ROS 2 side (default tcp/127.0.0.1:7447, "
+                   "rmw_zenoh's; repeatable)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.add_argument("--run-id", type=_run_id,
                    help="the run's id on the bus (default: a new random one)")
