@@ -4,7 +4,16 @@ with rosbags' ``AnyReader`` and a ROS 2 distribution's typestore, value for valu
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -154,8 +163,6 @@ def test_tf_puts_each_base_and_the_payload_where_the_recording_has_them(exported
 
 def test_events_are_the_recordings_and_the_same_recording_gives_the_same_bytes(
         exported, corridor, tmp_path):
-    import json
-
     rec = load(corridor)
     events = [json.loads(m.data) for _, m in read_all(exported)["/events"]]
     assert [e["kind"] for e in events] == [e["kind"] for e in rec.events]
@@ -168,3 +175,167 @@ def test_export_refuses_a_rate_and_a_missing_run(corridor, tmp_path, capsys):
     assert "--rate" in capsys.readouterr().err
     assert main(["export", str(tmp_path / "none"), "--format", "ros2"]) == 2
     assert "no recording" in capsys.readouterr().err
+
+
+# -- the live topics -----------------------------------------------------------------------
+
+KEY = re.compile(r"^(?P<domain>\d+)/(?P<topic>.+)/(?P<type>[a-z0-9_]+::msg::dds_::[A-Za-z0-9]+_)"
+                 r"/(?P<hash>RIHS01_[0-9a-f]{64})$")
+# rmw_zenoh's grammar: @ros2_lv/<domain>/<zid>/<nid>/<id>/<entity>/<enclave>/<namespace>/<node>
+# and, for a publisher, /<topic>/<type>/<type hash>/<qos> (every / of a name as %)
+NODE_TOKEN = re.compile(r"^@ros2_lv/(?P<domain>\d+)/(?P<zid>[0-9a-f]{1,32})/(?P<nid>\d+)/"
+                        r"(?P<id>\d+)/NN/%/%/(?P<node>[A-Za-z0-9_]+)$")
+PUB_TOKEN = re.compile(r"^@ros2_lv/(?P<domain>\d+)/(?P<zid>[0-9a-f]{1,32})/(?P<nid>\d+)/"
+                       r"(?P<id>\d+)/MP/%/%/(?P<node>[A-Za-z0-9_]+)/(?P<topic>%[^/]+)/"
+                       r"(?P<type>[a-z0-9_]+::msg::dds_::[A-Za-z0-9]+_)/"
+                       r"(?P<hash>RIHS01_[0-9a-f]{64})/(?P<qos>[^/]*)$")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _ros_type(dds: str) -> str:
+    pkg, kind, _, name = dds.split("::")
+    return f"{pkg}/{kind}/{name[:-1]}"
+
+
+def _kill_group(p: subprocess.Popen) -> None:
+    try:
+        os.killpg(p.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    p.wait(timeout=10)
+
+
+def test_a_ros2_run_publishes_rmw_zenoh_keys_and_tokens_that_rosbags_decodes(tmp_path):
+    """A plain Zenoh session (no ROS 2 anywhere) in the place of rmw_zenoh's router: what the
+    run puts on it decodes with rosbags, equals the recording at each message's tick, carries
+    rmw_zenoh's attachment, and is announced by tokens of rmw_zenoh's grammar."""
+    import xxhash
+    import zenoh
+
+    port = _free_port()
+    c = zenoh.Config()
+    c.insert_json5("mode", '"peer"')
+    c.insert_json5("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    c.insert_json5("scouting/gossip/enabled", "false")
+    lock = threading.Lock()
+    samples: dict[str, list[tuple[bytes, bytes | None]]] = {}
+    tokens: list[tuple[str, str]] = []
+
+    def on_sample(s) -> None:
+        with lock:
+            samples.setdefault(str(s.key_expr), []).append(
+                (bytes(s.payload.to_bytes()),
+                 None if s.attachment is None else bytes(s.attachment.to_bytes())))
+
+    def on_token(s) -> None:
+        with lock:
+            tokens.append((str(s.kind).rsplit(".", 1)[-1], str(s.key_expr)))
+
+    session = zenoh.open(c)
+    out = tmp_path / "live"
+    before = time.time_ns()
+    try:
+        session.declare_subscriber("7/**", on_sample)
+        session.liveliness().declare_subscriber("@ros2_lv/7/**", on_token, history=True)
+        p = subprocess.Popen(
+            [sys.executable, "-m", "fleet.cli", "run", str(CORRIDOR), "--headless", "-q",
+             "--mode", "inprocess", "--out", str(out), "--ros2", "7", "--ros2-connect",
+             f"tcp/127.0.0.1:{port}", "--set", "duration=3", "--set", "metrics.settle_time=1"],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            start_new_session=True)
+        peers: set[str] = set()  # who joined our session while the run went on
+        try:
+            end = time.monotonic() + 300
+            while p.poll() is None and time.monotonic() < end:
+                peers |= {str(z) for z in session.info.peers_zid()}
+                time.sleep(0.05)
+            stdout, stderr = p.communicate(timeout=60)
+        finally:
+            _kill_group(p)
+        assert p.returncode == 0, stderr
+        assert f"ROS 2: domain 7 via tcp/127.0.0.1:{port}" in stdout
+        # the publisher leaves: every token it declared is withdrawn (wait on the deletes)
+        end = time.monotonic() + 30
+        while time.monotonic() < end:
+            with lock:
+                kinds = [k for k, _ in tokens]
+            if kinds and kinds.count("DELETE") == kinds.count("PUT"):
+                break
+            time.sleep(0.05)
+    finally:
+        session.close()
+    after = time.time_ns()
+
+    rec = load(out)
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    puts = [key for kind, key in tokens if kind == "PUT"]
+    assert sorted(puts) == sorted(key for kind, key in tokens if kind == "DELETE")
+    nodes = [m for m in map(NODE_TOKEN.match, puts) if m]
+    pubs = [m for m in map(PUB_TOKEN.match, puts) if m]
+    assert len(nodes) == 1 and len(nodes) + len(pubs) == len(puts), puts
+    node = nodes[0]
+    assert node["id"] == node["nid"] and node["node"] == "fleet" and node["domain"] == "7"
+    zids = {m["zid"] for m in [node, *pubs]}
+    assert len(zids) == 1 and zids <= peers  # the publisher's own session id, as zenoh says it
+    assert len({m["id"] for m in pubs}) == len(pubs)
+    by_topic = {}
+    for m in pubs:
+        assert m["nid"] == node["nid"] and m["node"] == "fleet" and m["qos"] == "::,10:,:,:,,"
+        assert m["hash"] == ts.hash_rihs01(_ros_type(m["type"]))
+        by_topic[m["topic"].replace("%", "/")] = m
+
+    topics = {}
+    for key, got in samples.items():
+        k = KEY.match(key)
+        assert k is not None and k["domain"] == "7", key
+        topic = "/" + k["topic"]
+        tok = by_topic[topic]  # every key is announced by its publisher's token
+        assert (tok["type"], tok["hash"]) == (k["type"], k["hash"])
+        gid = xxhash.xxh3_128_intdigest(tok.group(0).encode()).to_bytes(16, "little")
+        seqs = []
+        for _, att in got:
+            assert att is not None and len(att) == 33 and att[16] == 16 and att[17:] == gid
+            seqs.append(int.from_bytes(att[:8], "little", signed=True))
+            assert before <= int.from_bytes(att[8:16], "little", signed=True) <= after
+        assert seqs == sorted(set(seqs)) and seqs[0] >= 1
+        topics[topic] = [ts.deserialize_cdr(payload, _ros_type(k["type"])) for payload, _ in got]
+
+    names = rec.robot_names
+    assert set(topics) >= {f"/robot/{n}/joint_states" for n in names} | {
+        "/payload/pose", "/tf", "/clock", "/events"}
+    # each message holds the recorded values of the tick it is stamped with
+    for n in names:
+        tr = rec.robots[n]
+        row = {round(float(t) * 1e9): i for i, t in enumerate(tr.t)}
+        for m in topics[f"/robot/{n}/joint_states"]:
+            i = row[stamp_ns(m)]
+            same(m.position, tr.q[i, 3:])
+            assert list(m.name) == ["theta_R", "theta_L", "theta_1", "theta_2"]
+        for m in topics[f"/robot/{n}/pin_wrench"]:
+            same([m.wrench.force.x, m.wrench.force.y], tr.F_pin[row[stamp_ns(m)]])
+    pl = rec.tracks["payload"]
+    row = {round(float(t) * 1e9): i for i, t in enumerate(pl.t)}
+    for m in topics["/payload/pose"]:
+        same([m.pose.position.x, m.pose.position.y], pl.pose[row[stamp_ns(m)], :2])
+    kinds = [json.loads(m.data)["kind"] for m in topics["/events"]]
+    assert "finished" in kinds
+    clock = [m.clock.sec * 1_000_000_000 + m.clock.nanosec for m in topics["/clock"]]
+    assert clock == sorted(clock) and clock[-1] > 0
+
+
+def test_a_bad_domain_is_an_input_error_before_anything_starts(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("ROS_DOMAIN_ID", "999")
+    assert main(["run", str(CORRIDOR), "--headless", "--ros2", "--out",
+                 str(tmp_path / "r")]) == 2
+    assert "ROS_DOMAIN_ID" in capsys.readouterr().err
+    assert not (tmp_path / "r" / "recording.mcap").exists()
+    with pytest.raises(SystemExit) as e:
+        main(["run", str(CORRIDOR), "--headless", "--ros2", "233"])
+    assert e.value.code == 2
+    assert "0 to 232" in capsys.readouterr().err
