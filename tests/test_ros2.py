@@ -335,7 +335,5 @@ def test_a_bad_domain_is_an_input_error_before_anything_starts(tmp_path, monkeyp
                  str(tmp_path / "r")]) == 2
     assert "ROS_DOMAIN_ID" in capsys.readouterr().err
     assert not (tmp_path / "r" / "recording.mcap").exists()
-    with pytest.raises(SystemExit) as e:
-        main(["run", str(CORRIDOR), "--headless", "--ros2", "233"])
-    assert e.value.code == 2
+    assert main(["run", str(CORRIDOR), "--headless", "--ros2", "233"]) == 2
     assert "0 to 232" in capsys.readouterr().err
