@@ -91,10 +91,10 @@ def test_scene_channels_have_foxglove_schemas_and_no_ros1_profile(beam):
     for topic in ("/tf", "/scene/forces"):
         assert (schemas[topic].encoding, encodings[topic]) == ("protobuf", "protobuf")
     assert (schemas["/plot"].encoding, encodings["/plot"]) == ("jsonschema", "json")
-    # the compact channels: column blocks by default (self-describing, no schema); ROS 1 rows
-    # with recording.layout: rows, tested in test_recording.py
+    # the compact channels: column blocks by default (their schema names the specification);
+    # ROS 1 rows with recording.layout: rows, tested in test_recording.py
     for topic in ("/robot/left/state", "/payload/state"):
-        assert topic not in schemas and encodings[topic] == "fleet.columns/1"
+        assert schemas[topic].name == encodings[topic] == "fleet.columns/1"
 
 
 def test_compact_channels_are_the_same_bits_with_or_without_the_scene(beam):

@@ -171,7 +171,11 @@ def test_file_is_valid_mcap(full):
             assert k == n
         else:
             # one self-describing column block per channel and chunk, logged at its first tick
-            assert (state.message_encoding, state.schema_id) == (COLUMNS, 0)
+            schema = summary.schemas[state.schema_id]
+            assert state.message_encoding == COLUMNS
+            assert (schema.name, schema.encoding) == ("fleet.columns/1", "fleet.columns")
+            spec = json.loads(schema.data)
+            assert (spec["specification"], spec["version"]) == ("fleet.columns", 1)
             blocks = list(reader.iter_messages(topics=["/robot/r1/state"]))
             assert summary.statistics.message_count == 2 * len(blocks) + 3
             mine = [(c.message_start_time, c.message_end_time) for c in summary.chunk_indexes

@@ -23,6 +23,7 @@ zstd.
 
 from __future__ import annotations
 
+import json
 import os
 import struct
 from collections.abc import Sequence
@@ -32,10 +33,20 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ENCODING", "MAX_ORDER", "decode_blocks", "decode_blocks_py", "encode_block",
-           "encode_block_py", "compiled"]
+__all__ = ["ENCODING", "MAX_ORDER", "SCHEMA", "SCHEMA_ENCODING", "SCHEMA_NAME", "decode_blocks",
+           "decode_blocks_py", "encode_block", "encode_block_py", "compiled"]
 
 ENCODING = "fleet.columns/1"  # the channels' MCAP message encoding
+# The channels' MCAP schema record: the specification's name and version (its text:
+# docs/recording-format.md, "Column blocks"); a channel's fields are its metadata's fleet.fields.
+SCHEMA_NAME = ENCODING
+SCHEMA_ENCODING = "fleet.columns"
+SCHEMA = json.dumps({
+    "specification": "fleet.columns", "version": 1, "magic": "FCB1",
+    "document": "docs/recording-format.md, Column blocks",
+    "rows": "float64 t, then the fields of the channel metadata fleet.fields ([key, shape] "
+            "in order, flattened row-major)",
+}, indent=1).encode()
 MAX_ORDER = 4
 _MAGIC = b"FCB1"
 _HEAD = struct.Struct("<4sII")

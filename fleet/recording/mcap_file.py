@@ -12,8 +12,10 @@ File layout (MCAP, https://mcap.dev; opens in Foxglove):
   ``fleet.fields`` holds the JSON list of ``[key, shape]`` that :func:`load` reshapes with;
   zero-size fields (e.g. ``wall_pen`` with no walls) are listed there but take no bytes.
   ``layout="columns"`` (the default): one message per chunk holds all the chunk's rows of the
-  channel as a column block (message encoding ``fleet.columns/1``, no schema; lossless, several
-  times smaller: :mod:`fleet.recording.columns`), logged at its first tick's time.
+  channel as a column block (message encoding ``fleet.columns/1``, its schema record named
+  ``fleet.columns/1``, encoding ``fleet.columns``: the specification of docs/recording-format.md;
+  lossless, several times smaller: :mod:`fleet.recording.columns`), logged at its first tick's
+  time.
   ``layout="rows"``: one message per tick in ROS 1 encoding (schema encoding ``ros1msg``, each
   field a fixed array ``float64[N] <key>``, scalars ``float64 <key>``), which Foxglove plots
   field by field;
@@ -62,7 +64,7 @@ from mcap.records import (
 )
 
 from fleet.recording.column_rows import _TRACK, ColumnRows
-from fleet.recording.columns import ENCODING
+from fleet.recording.columns import ENCODING, SCHEMA, SCHEMA_ENCODING, SCHEMA_NAME
 from fleet.recording.mcap_records import _MAGIC, write_chunk, write_summary
 from fleet.recording.packing import (
     _MSG_FIXED,
@@ -422,15 +424,17 @@ class Recorder(ColumnRows):
             lines.append(f"float64 {key}" if arr.ndim == 0 else f"float64[{arr.size}] {key}")
         schema_text = ("\n".join(lines) + "\n").encode()
         rows = self.layout == "rows"
+        columns = 0 if rows else self._schema(SCHEMA_NAME, SCHEMA_ENCODING, SCHEMA)
         if name.startswith(_TRACK):
             track = name[len(_TRACK):]
             schema_id = (self._schema(f"fleet/{track.capitalize()}State", "ros1msg", schema_text)
-                         if rows else 0)
+                         if rows else columns)
             meta = {"fleet.track": track,
                     "fleet.fields": json.dumps([[k, list(s)] for k, s in layout])}
             topic = f"/{track}/state"
         else:
-            schema_id = self._schema("fleet/RobotState", "ros1msg", schema_text) if rows else 0
+            schema_id = (self._schema("fleet/RobotState", "ros1msg", schema_text) if rows
+                         else columns)
             meta = {"fleet.robot": name,
                     "fleet.fields": json.dumps([[k, list(s)] for k, s in layout])}
             topic = f"/robot/{name}/state"
