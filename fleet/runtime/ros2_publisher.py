@@ -56,7 +56,7 @@ DEFAULT_CONNECT = "tcp/127.0.0.1:7447"  # rmw_zenoh's router on this machine
 NODE = "fleet"
 QOS = "::,10:,:,:,,"  # rmw_zenoh's QoS chunk: reliable, volatile, keep last, depth 10
 CLOCK = "rosgraph_msgs/msg/Clock"
-ROUTER_WAIT = 10.0  # s to wait for the router (or a peer) before publishing anyway
+ROUTER_WAIT = 5.0  # s to wait for the router (or a peer) before publishing anyway
 
 
 def _mangle(name: str) -> str:
@@ -262,7 +262,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """``python -m fleet.runtime.ros2_publisher SCENARIO --run-id ID [--connect EP ...]
     [--domain D] [--ros2-connect EP ...]``: the ROS 2 publisher of a run (SCENARIO ``-``: the
     resolved scenario as YAML on standard input). Prints ``ros2 publisher at <domain> via
-    <endpoints>`` once its session has met a router or peer (or after 10 s without), then
+    <endpoints>`` once its session has met a router or peer (or after 5 s without), then
     publishes until SIGTERM or Ctrl-C."""
     from fleet.runtime.access import BRIDGE
     from fleet.runtime.bus import Endpoints, ZenohBus
