@@ -170,6 +170,15 @@ def test_events_are_the_recordings_and_the_same_recording_gives_the_same_bytes(
     assert (tmp_path / "ros2.mcap").read_bytes() == exported.read_bytes()
 
 
+def test_the_messages_laid_out_at_once_are_rosbags_messages_bit_for_bit(corridor):
+    """The export's fast path against its reference (every message serialized by rosbags)."""
+    rec = load(corridor)
+    enc = fleet_ros2.Encoder(rec.robot_names)
+    fast = fleet_ros2._ticks_fast(rec, enc)
+    assert fast is not None
+    assert list(fast) == list(fleet_ros2._ticks(rec, enc))
+
+
 def test_export_refuses_a_rate_and_a_missing_run(corridor, tmp_path, capsys):
     assert main(["export", str(corridor), "--format", "ros2", "--rate", "10"]) == 2
     assert "--rate" in capsys.readouterr().err

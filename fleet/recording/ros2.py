@@ -259,13 +259,12 @@ def _ns(t: float) -> int:
 
 
 def _ticks(rec: Any, enc: Encoder) -> Iterator[tuple[int, list[tuple[str, bytes]]]]:
-    """Every recorded tick's messages, in time order: ``(ns, [(topic, bytes), ...])``."""
+    """Every recorded tick's messages, in time order: ``(ns, [(topic, bytes), ...])``, each
+    serialized by rosbags (the reference of :func:`_ticks_fast`; any recording)."""
     robots = [(name, rec.robots[name]) for name in enc.robots]
     payload = rec.tracks.get("payload")
     streams = [tr for _, tr in robots] + ([payload] if payload is not None else [])
-    events = sorted(((_ns(e["t"]), json.dumps(e, sort_keys=True)) for e in rec.events
-                     if isinstance(e.get("t"), float | int) and math.isfinite(e["t"])),
-                    key=lambda e: e[0])
+    events = _events(rec, enc)
     ev = 0
     n = max((len(tr) for tr in streams), default=0)
     keys = {id(tr): [k for k in tr.keys()] for tr in streams}
@@ -274,7 +273,7 @@ def _ticks(rec: Any, enc: Encoder) -> Iterator[tuple[int, list[tuple[str, bytes]
         ns = min(_ns(tr.t[i]) for tr in here)
         msgs: list[tuple[str, bytes]] = []
         while ev < len(events) and events[ev][0] <= ns:
-            msgs.append(("/events", enc.string(events[ev][1])))
+            msgs.append(events[ev][1])
             ev += 1
         bases: dict[str, Sequence[float]] = {}
         for name, tr in robots:
@@ -289,8 +288,185 @@ def _ticks(rec: Any, enc: Encoder) -> Iterator[tuple[int, list[tuple[str, bytes]
             pose = fields.get("pose")
         msgs.append(("/tf", enc.tf(ns, bases, pose)))
         yield ns, msgs
-    for ns, text in events[ev:]:
-        yield ns, [("/events", enc.string(text))]
+    for at, msg in events[ev:]:
+        yield at, [msg]
+
+
+class _Layout:
+    """The CDR bytes of a message whose size does not depend on its values (its strings and
+    array lengths fixed): the constant bytes, and where each value goes. :meth:`fill` writes
+    the messages of many ticks at once, the bytes rosbags' serializer gives message by message
+    (XCDR1, little-endian, every value aligned to its size from the end of the 4-byte
+    encapsulation header, no padding at the end)."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray(b"\x00\x01\x00\x00")
+        self.slots: list[tuple[int, str, str]] = []  # offset, dtype, column name
+
+    def _align(self, k: int) -> None:
+        self.buf += bytes((-(len(self.buf) - 4)) % k)
+
+    def _slot(self, dtype: str, name: str | None) -> None:
+        size = np.dtype(dtype).itemsize
+        self._align(size)
+        if name is not None:
+            self.slots.append((len(self.buf), dtype, name))
+        self.buf += bytes(size)  # a constant 0 (+0.0) where no column is named
+
+    def count(self, n: int) -> None:
+        self._align(4)
+        self.buf += int(n).to_bytes(4, "little")
+
+    def string(self, text: str) -> None:
+        data = text.encode() + b"\x00"
+        self.count(len(data))
+        self.buf += data
+
+    def header(self, frame: str, stamp: str = "") -> None:
+        self._slot("<i4", stamp + "sec")
+        self._slot("<u4", stamp + "nsec")
+        self.string(frame)
+
+    def f64(self, *names: str | None) -> None:
+        for name in names:
+            self._slot("<f8", name)
+
+    def fill(self, n: int, cols: Mapping[str, np.ndarray]) -> np.ndarray:
+        """``(n, size)`` bytes: the messages of ``n`` ticks, ``cols[name]`` (n,) each."""
+        out = np.tile(np.frombuffer(bytes(self.buf), dtype=np.uint8), (n, 1))
+        for at, dtype, name in self.slots:
+            size = np.dtype(dtype).itemsize
+            out[:, at:at + size] = np.ascontiguousarray(cols[name], dtype=dtype).view(
+                np.uint8).reshape(n, size)
+        return out
+
+
+def _pose_layout(frame: str = WORLD) -> _Layout:
+    lay = _Layout()
+    lay.header(frame)
+    lay.f64("x", "y", None, None, None, "qz", "qw")
+    return lay
+
+
+def _wrench_layout() -> _Layout:
+    lay = _Layout()
+    lay.header(WORLD)
+    lay.f64("fx", "fy", None, None, None, "mz")
+    return lay
+
+
+def _half_angles(theta: np.ndarray) -> dict[str, np.ndarray]:
+    """``qz, qw`` of a rotation by each ``theta`` about ``z``, by :func:`_yaw`'s arithmetic."""
+    return {"qz": np.array([math.sin(0.5 * float(t)) for t in theta]),
+            "qw": np.array([math.cos(0.5 * float(t)) for t in theta])}
+
+
+_ROBOT_KEYS = ("q", "zd", "tau", "F_meas", "F_pin", "ee_des")
+_PAYLOAD_KEYS = ("pose", "pose_des", "vel", "pin_wrench")
+
+
+def _ticks_fast(rec: Any, enc: Encoder) -> Iterator[tuple[int, list[tuple[str, bytes]]]] | None:
+    """:func:`_ticks` for the usual recording (every stream at the same ticks, every field the
+    messages take, four joints), every topic's messages of the whole run laid out at once: the
+    same messages, bit for bit. None where it does not apply."""
+    robots = [(name, rec.robots[name]) for name in enc.robots]
+    payload = rec.tracks.get("payload")
+    streams = [tr for _, tr in robots] + ([payload] if payload is not None else [])
+    if not robots or any(not np.array_equal(tr.t, robots[0][1].t) for tr in streams):
+        return None
+    if any(k not in tr.keys() for _, tr in robots for k in _ROBOT_KEYS) or (
+            payload is not None and any(k not in payload.keys() for k in _PAYLOAD_KEYS)):
+        return None
+    if any(tr.q.shape[1] != 3 + len(JOINTS) or tr.zd.shape[1] != len(JOINTS)
+           or tr.tau.shape[1] != len(JOINTS) for _, tr in robots):
+        return None
+    t = robots[0][1].t
+    n = len(t)
+    ns = [_ns(v) for v in t]
+    sec, nsec = zip(*(divmod(v, 1_000_000_000) for v in ns)) if n else ((), ())
+    stamp = {"sec": np.array(sec, dtype=np.int64), "nsec": np.array(nsec, dtype=np.int64)}
+
+    js = _Layout()
+    js.header("")
+    js.count(len(JOINTS))
+    for j in JOINTS:
+        js.string(j)
+    for part in ("p", "v", "e"):
+        js.count(len(JOINTS))
+        js.f64(*(f"{part}{i}" for i in range(len(JOINTS))))
+    wrench, point = _wrench_layout(), _Layout()
+    point.header(WORLD)
+    point.f64("x", "y", None)
+    twist = _Layout()
+    twist.header(WORLD)
+    twist.f64("vx", "vy", None, None, None, "wz")
+    tf = _Layout()
+    children = [f"{name}/base_link" for name, _ in robots] + (["payload"]
+                                                                if payload is not None else [])
+    tf.count(len(children))
+    for i, child in enumerate(children):
+        tf.header(WORLD, stamp="")
+        tf.string(child)
+        tf.f64(f"x{i}", f"y{i}", None, None, None, f"qz{i}", f"qw{i}")
+
+    topics: list[tuple[str, np.ndarray]] = []
+    tf_cols: dict[str, np.ndarray] = dict(stamp)
+    for i, (name, tr) in enumerate(robots):
+        at = f"/robot/{name}/"
+        cols = dict(stamp)
+        for part, arr in (("p", tr.q[:, 3:]), ("v", tr.zd), ("e", tr.tau)):
+            cols |= {f"{part}{j}": arr[:, j] for j in range(len(JOINTS))}
+        topics.append((at + "joint_states", js.fill(n, cols)))
+        for key, topic in (("F_meas", "wrist_wrench"), ("F_pin", "pin_wrench")):
+            topics.append((at + topic, wrench.fill(n, stamp | {
+                "fx": tr[key][:, 0], "fy": tr[key][:, 1], "mz": np.zeros(n)})))
+        topics.append((at + "ee_des", point.fill(n, stamp | {"x": tr.ee_des[:, 0],
+                                                             "y": tr.ee_des[:, 1]})))
+        half = _half_angles(tr.q[:, 2])
+        tf_cols |= {f"x{i}": tr.q[:, 0], f"y{i}": tr.q[:, 1], f"qz{i}": half["qz"],
+                    f"qw{i}": half["qw"]}
+    if payload is not None:
+        pose = _pose_layout()
+        for key, topic in (("pose", "/payload/pose"), ("pose_des", "/payload/pose_des")):
+            v = payload[key]
+            topics.append((topic, pose.fill(n, stamp | {"x": v[:, 0], "y": v[:, 1]}
+                                            | _half_angles(v[:, 2]))))
+        v = payload.vel
+        topics.append(("/payload/twist", twist.fill(n, stamp | {
+            "vx": v[:, 0], "vy": v[:, 1], "wz": v[:, 2]})))
+        w = payload.pin_wrench
+        topics.append(("/payload/pin_wrench", wrench.fill(n, stamp | {
+            "fx": w[:, 0], "fy": w[:, 1], "mz": w[:, 2]})))
+        i = len(robots)
+        half = _half_angles(payload.pose[:, 2])
+        tf_cols |= {f"x{i}": payload.pose[:, 0], f"y{i}": payload.pose[:, 1],
+                    f"qz{i}": half["qz"], f"qw{i}": half["qw"]}
+    topics.append(("/tf", tf.fill(n, tf_cols)))
+    return _merged(rec, enc, ns, topics)
+
+
+def _merged(rec: Any, enc: Encoder, ns: Sequence[int], topics: Sequence[tuple[str, np.ndarray]]
+            ) -> Iterator[tuple[int, list[tuple[str, bytes]]]]:
+    """The ticks of :func:`_ticks_fast`: each tick's events, then its messages in topic order."""
+    events = _events(rec, enc)
+    ev = 0
+    for i, at in enumerate(ns):
+        msgs: list[tuple[str, bytes]] = []
+        while ev < len(events) and events[ev][0] <= at:
+            msgs.append(events[ev][1])
+            ev += 1
+        msgs += [(topic, rows[i].tobytes()) for topic, rows in topics]
+        yield at, msgs
+    for at, msg in events[ev:]:
+        yield at, [msg]
+
+
+def _events(rec: Any, enc: Encoder) -> list[tuple[int, tuple[str, bytes]]]:
+    """The run's events as ``/events`` messages, in time order."""
+    events = sorted(((_ns(e["t"]), json.dumps(e, sort_keys=True)) for e in rec.events
+                     if isinstance(e.get("t"), float | int) and math.isfinite(e["t"])),
+                    key=lambda e: e[0])
+    return [(at, ("/events", enc.string(text))) for at, text in events]
 
 
 def export(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str] | None = None,
@@ -326,7 +502,7 @@ def export(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str] | No
                 topic=topic, message_encoding="cdr", schema_id=schema_ids[typename],
                 metadata={"offered_qos_profiles": _QOS, "topic_type_hash": type_hash(typename)})
         seq: dict[str, int] = dict.fromkeys(topics, 0)
-        for ns, msgs in _ticks(rec, enc):
+        for ns, msgs in _ticks_fast(rec, enc) or _ticks(rec, enc):
             for topic, data in msgs:
                 w.add_message(channel_ids[topic], log_time=ns, data=data, publish_time=ns,
                               sequence=seq[topic])
