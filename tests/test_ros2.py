@@ -26,7 +26,7 @@ from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from fleet.cli import main  # noqa: E402
-from fleet.recording import load  # noqa: E402
+from fleet.recording import differences, load  # noqa: E402
 from fleet.recording import ros2 as fleet_ros2  # noqa: E402
 from fleet.scenario import load as load_scenario  # noqa: E402
 from fleet.sim.runner import run  # noqa: E402
@@ -336,6 +336,10 @@ def test_a_ros2_run_publishes_rmw_zenoh_keys_and_tokens_that_rosbags_decodes(tmp
     assert "finished" in kinds
     clock = [m.clock.sec * 1_000_000_000 + m.clock.nanosec for m in topics["/clock"]]
     assert clock == sorted(clock) and clock[-1] > 0
+    # it only listens: the run records what it records without it
+    ref = tmp_path / "ref"
+    run(load_scenario(CORRIDOR, ["duration=3", "metrics.settle_time=1"]), ref, progress=False)
+    assert differences(rec, load(ref)) == []
 
 
 def test_a_bad_domain_is_an_input_error_before_anything_starts(tmp_path, monkeypatch, capsys):
