@@ -179,6 +179,22 @@ def test_the_messages_laid_out_at_once_are_rosbags_messages_bit_for_bit(corridor
     assert list(fast) == list(fleet_ros2._ticks(rec, enc))
 
 
+def test_a_run_without_a_payload_has_the_topics_it_fills(tmp_path):
+    sc = load_scenario(ROOT / "scenarios/paper/test2.yaml", ["duration=0.3",
+                                                             "metrics.settle_time=0.1"])
+    run(sc, tmp_path, progress=False)
+    rec = load(tmp_path)
+    enc = fleet_ros2.Encoder(rec.robot_names)
+    fast = fleet_ros2._ticks_fast(rec, enc)
+    assert fast is not None and list(fast) == list(fleet_ros2._ticks(rec, enc))
+    msgs = read_all(fleet_ros2.export(tmp_path))
+    (name,) = rec.robot_names
+    assert set(msgs) == {f"/robot/{name}/joint_states", f"/robot/{name}/wrist_wrench",
+                         f"/robot/{name}/ee_des", "/tf", "/events"}
+    same([m.wrench.force.x for _, m in msgs[f"/robot/{name}/wrist_wrench"]],
+         rec.robots[name].F_meas[:, 0])
+
+
 def test_export_refuses_a_rate_and_a_missing_run(corridor, tmp_path, capsys):
     assert main(["export", str(corridor), "--format", "ros2", "--rate", "10"]) == 2
     assert "--rate" in capsys.readouterr().err

@@ -32,7 +32,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Collection, Iterator, Mapping, Sequence
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -138,12 +138,19 @@ class Encoder:
         self._string = t[STRING]
         self._zero3 = self._v3(x=0.0, y=0.0, z=0.0)
 
-    def topics(self, payload: bool = True, events: bool = True) -> dict[str, str]:
-        """Every topic and its type: the robots' (and, with ``payload``, the payload's)."""
+    def topics(self, payload: bool = True, events: bool = True,
+               fields: Mapping[str, Collection[str]] | None = None) -> dict[str, str]:
+        """Every topic and its type: the robots' (and, with ``payload``, the payload's); with
+        ``fields`` (each robot's recorded field names) only the topics they fill."""
         out: dict[str, str] = {}
         for r in self.robots:
-            out |= {f"/robot/{r}/joint_states": JOINT_STATE, f"/robot/{r}/wrist_wrench": WRENCH,
-                    f"/robot/{r}/pin_wrench": WRENCH, f"/robot/{r}/ee_des": POINT}
+            have = None if fields is None else set(fields[r])
+            out[f"/robot/{r}/joint_states"] = JOINT_STATE
+            for key, topic, typename in (("F_meas", "wrist_wrench", WRENCH),
+                                         ("F_pin", "pin_wrench", WRENCH),
+                                         ("ee_des", "ee_des", POINT)):
+                if have is None or key in have:
+                    out[f"/robot/{r}/{topic}"] = typename
         if payload:
             out |= {"/payload/pose": POSE, "/payload/pose_des": POSE, "/payload/twist": TWIST,
                     "/payload/pin_wrench": WRENCH}
@@ -361,7 +368,7 @@ def _half_angles(theta: np.ndarray) -> dict[str, np.ndarray]:
             "qw": np.array([math.cos(0.5 * float(t)) for t in theta])}
 
 
-_ROBOT_KEYS = ("q", "zd", "tau", "F_meas", "F_pin", "ee_des")
+_ROBOT_KEYS = ("q", "zd", "tau")  # and F_meas, F_pin, ee_des where recorded
 _PAYLOAD_KEYS = ("pose", "pose_des", "vel", "pin_wrench")
 
 
@@ -418,10 +425,12 @@ def _ticks_fast(rec: Any, enc: Encoder) -> Iterator[tuple[int, list[tuple[str, b
             cols |= {f"{part}{j}": arr[:, j] for j in range(len(JOINTS))}
         topics.append((at + "joint_states", js.fill(n, cols)))
         for key, topic in (("F_meas", "wrist_wrench"), ("F_pin", "pin_wrench")):
-            topics.append((at + topic, wrench.fill(n, stamp | {
-                "fx": tr[key][:, 0], "fy": tr[key][:, 1], "mz": np.zeros(n)})))
-        topics.append((at + "ee_des", point.fill(n, stamp | {"x": tr.ee_des[:, 0],
-                                                             "y": tr.ee_des[:, 1]})))
+            if key in tr.keys():
+                topics.append((at + topic, wrench.fill(n, stamp | {
+                    "fx": tr[key][:, 0], "fy": tr[key][:, 1], "mz": np.zeros(n)})))
+        if "ee_des" in tr.keys():
+            topics.append((at + "ee_des", point.fill(n, stamp | {"x": tr.ee_des[:, 0],
+                                                                 "y": tr.ee_des[:, 1]})))
         half = _half_angles(tr.q[:, 2])
         tf_cols |= {f"x{i}": tr.q[:, 0], f"y{i}": tr.q[:, 1], f"qz{i}": half["qz"],
                     f"qw{i}": half["qw"]}
@@ -486,7 +495,8 @@ def export(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str] | No
     out.mkdir(parents=True, exist_ok=True)
     path = out / FILE
     tmp = path.with_name(path.name + ".part")
-    topics = enc.topics(payload="payload" in rec.tracks)
+    topics = enc.topics(payload="payload" in rec.tracks,
+                        fields={n: rec.robots[n].keys() for n in rec.robot_names})
     with open(tmp, "wb") as f:
         w = Writer(f, compression=CompressionType.ZSTD, chunk_size=1 << 20)
         w.start(profile="ros2", library="fleet")

@@ -147,10 +147,12 @@ class Ros2Publisher:
         nid = 0
         self.node_token = session.liveliness().declare_token(
             liveliness_node(domain, self.zid, nid, node))
+        # what telemetry carries: no wrist force, no twist, pin forces only of a transport
         wanted = {topic: typename for topic, typename
                   in self.encoder.topics(payload=bool(self.plan.transport)).items()
                   if not topic.endswith(("/wrist_wrench", "/twist"))
-                  and topic != "/payload/pin_wrench"}
+                  and topic != "/payload/pin_wrench"
+                  and (self.plan.transport or not topic.endswith("/pin_wrench"))}
         wanted["/clock"] = CLOCK
         self.topics = {topic: _Topic(session, domain, self.zid, nid, eid, node, topic, typename)
                        for eid, (topic, typename) in enumerate(wanted.items(), start=nid + 1)}
