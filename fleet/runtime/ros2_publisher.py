@@ -135,6 +135,7 @@ class Ros2Publisher:
 
         self.setup = scene_setup(scenario)
         self.names = tuple(self.setup.names)
+        self._index = {n: i for i, n in enumerate(self.names)}
         self.plan = Plan(scenario)
         self.encoder = Encoder(self.names)
         self._ts = typestore()
@@ -161,8 +162,7 @@ class Ros2Publisher:
         self._subs = subscribe(bus, Keys(run_id), self._on_telemetry, self._on_event)
 
     def _on_telemetry(self, msg: Any) -> None:
-        index = {n: i for i, n in enumerate(self.names)}
-        rows = robot_rows(msg, index)
+        rows = robot_rows(msg, self._index)
         if rows is None or not np.isfinite(msg.t):
             return
         q, _, _ = rows
@@ -189,14 +189,15 @@ class Ros2Publisher:
         out.append(("/clock", bytes(self._ts.serialize_cdr(clock, CLOCK))))
         with self._lock:
             for topic, data in out:
-                if topic in self.topics:
+                if topic in self.topics:  # all of them until closed
                     self.topics[topic].put(data)
             self.samples += 1
 
     def _on_event(self, ev: Any) -> None:
         text = json.dumps({"t": ev.t, "kind": ev.kind, **ev.fields}, sort_keys=True)
         with self._lock:
-            self.topics["/events"].put(self.encoder.string(text))
+            if "/events" in self.topics:  # not yet closed
+                self.topics["/events"].put(self.encoder.string(text))
         if ev.kind in RUN_OVER:
             self.finished.set()
 
