@@ -29,6 +29,7 @@ from fleet.cli import main  # noqa: E402
 from fleet.recording import differences, load  # noqa: E402
 from fleet.recording import ros2 as fleet_ros2  # noqa: E402
 from fleet.scenario import load as load_scenario  # noqa: E402
+from fleet.scenario import loads as load_scenario_text_  # noqa: E402
 from fleet.sim.runner import run  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,6 +60,10 @@ def corridor(tmp_path_factory):
 def exported(corridor):
     assert main(["export", str(corridor), "--format", "ros2"]) == 0
     return corridor / "ros2.mcap"
+
+
+def load_scenario_text(text: str) -> dict:
+    return load_scenario_text_(text, source="<fleet metadata>").to_dict()
 
 
 def read_all(path: Path) -> dict[str, list[tuple[int, object]]]:
@@ -102,6 +107,10 @@ def test_the_file_is_a_ros2_mcap_of_standard_types_without_metadata_yaml(exporte
             name = summary.schemas[c.schema_id].name
             assert c.metadata["topic_type_hash"] == fleet_ros2.type_hash(name)
             assert "offered_qos_profiles" in c.metadata
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert metadata["rosbag2"] == {"ROS_DISTRO": "jazzy"}
+        assert load_scenario(exported.parent / "scenario.yaml").to_dict() == \
+            load_scenario_text(metadata["fleet"]["scenario"])
         names = {s.name for s in schemas}
         assert {"sensor_msgs/msg/JointState", "geometry_msgs/msg/WrenchStamped",
                 "geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/TwistStamped",

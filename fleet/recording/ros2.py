@@ -500,6 +500,8 @@ def export(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str] | No
     with open(tmp, "wb") as f:
         w = Writer(f, compression=CompressionType.ZSTD, chunk_size=1 << 20)
         w.start(profile="ros2", library="fleet")
+        # what rosbag2's MCAP storage writes and `ros2 bag info` shows as the distribution
+        w.add_metadata("rosbag2", {"ROS_DISTRO": DISTRO.removeprefix("ROS2_").lower()})
         w.add_metadata("fleet", {"robots": json.dumps(list(rec.robot_names)),
                                  "scenario": yaml.safe_dump(rec.scenario, sort_keys=False)})
         schema_ids: dict[str, int] = {}
