@@ -226,6 +226,13 @@ def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
     except LaunchError as e:  # e.g. --external names no robot
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # said as a distributed world says it
+        from fleet.recording import RECORDING_FILE, write_error
+
+        if e.filename != str(out / RECORDING_FILE):
+            raise
+        print(f"error: {write_error(e, e.filename)}", file=sys.stderr)
+        return 1
     code = result.exit_code
     if not result.summary:  # only a distributed run can end before its world recorded
         if result.outcome == "interrupted":
@@ -332,7 +339,10 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
     text = json.dumps(json_schema(), indent=2)
     if args.out:
-        Path(args.out).write_text(text + "\n")
+        try:
+            Path(args.out).write_text(text + "\n")
+        except OSError as e:  # the error of the final flush names no file: say which
+            raise OSError(e.errno, e.strerror, args.out) from None
     else:
         print(text)
     return 0
@@ -640,6 +650,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     user can give: an unexpected error is one line (``FLEET_DEBUG=1`` shows the traceback)."""
     try:
         from fleet.scenario import ScenarioError
+        from robot.files import UnreadableFileError
 
         try:
             args = build_parser().parse_args(argv)
@@ -657,6 +668,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as e:  # a path the user gave (exit 2), or a write that failed (exit 1)
         print(f"error: {_os_error(e)}", file=sys.stderr)
         return 1 if e.errno in _WRITE_ERRORS else 2
+    except UnreadableFileError as e:  # a file that is not a regular one, or too large
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
