@@ -22,6 +22,7 @@ Run ``python -m robot.kinds.omni.codegen`` after changing the model. sympy is ne
 
 from __future__ import annotations
 
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -65,24 +66,36 @@ def _build():  # pragma: no cover - exercised through generate()
     def velocity(point):
         return point.jacobian(Q) * zv
 
-    T = sp.S.Zero
-    for body, p in com.items():
-        v = velocity(p)
-        T += mass[body] * (v.T * v)[0] / 2 + inertia[body] * rate[body] ** 2 / 2
-    # the wheels: base-frame twist nu, wheel rates Jw nu
+    # the wheels: base-frame twist nu, wheel rates Jw nu; the wheel angles are extended
+    # coordinates whose rates do not integrate (they depend on phi), so, as for the WMM, the
+    # dynamics are S^T (M_e S zdd + M_e Sdot z + c_e) in the extended coordinates Q_e = (Q,
+    # wheel angles) with rates S z, M_e the Hessian of their kinetic energy, c_e its
+    # Christoffel forces
     R = sp.Matrix([[sp.cos(phi), -sp.sin(phi)], [sp.sin(phi), sp.cos(phi)]])
     vb = R.T * sp.Matrix([z[0], z[1]])
     nu = sp.Matrix([vb[0], vb[1], z[2]])
     k = a + b
     Jw = sp.Matrix([[1, -1, -k], [1, 1, k], [1, 1, -k], [1, -1, k]]) / r
     wheel = Jw * nu
-    T += P["I_w"] * (wheel.T * wheel)[0] / 2
-    M = sp.Matrix(N, N, lambda i, j: sp.simplify(sp.diff(T, z[i], z[j])))
-    # Coriolis and centrifugal: c_i = sum_jk Gamma_ijk z_j z_k
-    dM = [M.diff(Qk) for Qk in Q]
-    cor = [sp.expand(sum((sp.Rational(1, 2) * (dM[kk][i, j] + dM[j][i, kk] - dM[i][j, kk])
-                          * z[j] * z[kk] for j in range(N) for kk in range(N)), sp.S.Zero))
-           for i in range(N)]
+    wd = sp.symbols("wd0:4", real=True)  # the wheel angles' rates, as extended rates
+    wa = sp.symbols("wa0:4", real=True)  # the wheel angles (nothing depends on them)
+    Qe, ze = [*Q, *wa], sp.Matrix([*z, *wd])
+    Te = sp.S.Zero
+    for body, p in com.items():
+        v = velocity(p)
+        Te += mass[body] * (v.T * v)[0] / 2 + inertia[body] * rate[body] ** 2 / 2
+    Te += P["I_w"] * sum((x**2 for x in wd), sp.S.Zero) / 2
+    ne = N + 4
+    Me = sp.Matrix(ne, ne, lambda i, j: sp.simplify(sp.diff(Te, ze[i], ze[j])))
+    Sm = sp.Matrix.vstack(sp.eye(N), wheel.jacobian(z))  # extended rates = Sm z
+    qde = Sm * zv
+    dMe = [Me.diff(Qk) for Qk in Qe]
+    ce = sp.Matrix([sum((sp.Rational(1, 2) * (dMe[kk][i, j] + dMe[j][i, kk] - dMe[i][j, kk])
+                         * qde[j] * qde[kk] for j in range(ne) for kk in range(ne)), sp.S.Zero)
+                    for i in range(ne)])
+    Sdot = Sm.diff(phi) * z[2]
+    M = (Sm.T * Me * Sm).applyfunc(sp.simplify)
+    cor = list(Sm.T * (Me * Sdot * zv + ce))
     # viscous friction: the gradient of the Rayleigh function in the rates
     Ray = (P["c_w"] * (wheel.T * wheel)[0] + P["c1"] * (z[3] - z[2]) ** 2
            + P["c2"] * (z[4] - z[3]) ** 2) / 2
@@ -263,6 +276,10 @@ def generate_c(py_source: str) -> str:
 
     text = wmm_generate_c(py_source)
     text = text.replace("fk_", "omni_").replace("FK_", "OMNI_")
+    # no function here calls the environment force back: its declarations go
+    env = re.compile(r"typedef struct omni_env omni_env;\n.*?double \*fy\);\n\n", re.S)
+    text, n = env.subn("", text)
+    assert n == 1 and "omni_env" not in text
     return text.replace("python -m robot.codegen from robot/_terms.py",
                         "python -m robot.kinds.omni.codegen from\n * robot/kinds/omni/_terms.py"
                         ).replace("robot._terms.bind", "robot.kinds.omni._terms.bind").replace(

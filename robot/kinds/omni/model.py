@@ -19,12 +19,12 @@ Equations of motion::
     M(q) qddot + c(q, qdot) + D qdot = B(q) tau_m + Jq(q)^T F
 
 with ``M`` the inertia matrix (the bodies' kinetic energy plus the wheels' spin), ``c`` the
-Coriolis and centrifugal forces, ``D qdot`` the viscous friction of the wheels and joints, ``B``
-the input map and ``F`` the force on the end-effector. The wheels: with the base-frame twist
-``nu = [v_x, v_y, omega]`` the wheel rates are ``w = Jw nu``; the wheel torques give the
-base-frame wrench ``Jw^T tau_w`` (virtual work), and the wheels' spin energy is
-``1/2 I_w |Jw nu|^2``. The rollers' own spin is neglected; ``m_c`` and ``I_c`` include the
-wheels' mass.
+Coriolis, centrifugal and the wheels' gyroscopic forces (see :meth:`Omni.coriolis`), ``D qdot``
+the viscous friction of the wheels and joints, ``B`` the input map and ``F`` the force on the
+end-effector. The wheels: with the base-frame twist ``nu = [v_x, v_y, omega]`` the wheel rates
+are ``w = Jw nu``; the wheel torques give the base-frame wrench ``Jw^T tau_w`` (virtual work),
+and the wheels' spin energy is ``1/2 I_w |Jw nu|^2``. The rollers' own spin is neglected;
+``m_c`` and ``I_c`` include the wheels' mass.
 
 The methods below favour clarity; the generated terms (:mod:`robot.kinds.omni._terms`) are the
 fast forms, tested against these, and both against an independent numerical derivation
@@ -224,19 +224,31 @@ class Omni:
         ])
 
     def coriolis(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        """Coriolis and centrifugal forces ``c(q, qdot)`` (5,): the WMM's velocity products
-        without the wheel rows (absolute link angles leave only squared rates)."""
+        """Coriolis, centrifugal and gyroscopic forces ``c(q, qdot)`` (5,).
+
+        The bodies give the WMM's velocity products without the wheel rows (absolute link
+        angles leave only squared rates). The wheels add a gyroscopic force
+        ``(4 I_w / r^2) omega [ydot, -xdot]`` (no power: ``qdot . c`` is unchanged): the wheel
+        angles are not functions of ``q`` (their rates ``Jw R(phi)^T qdot`` do not integrate),
+        so the dynamics are ``S^T (M_e S qddot + M_e Sdot qdot + c_e)`` in the extended
+        coordinates (``q`` and the wheel angles, ``M_e`` their inertia, ``S`` the wheel rates'
+        map), as the WMM's. Lagrange's equations of the kinetic energy with the wheel rates
+        substituted miss this term; the Newton-Euler balance of the base finds it
+        (``tests/test_omni_model.py``)."""
         p = self.params
         phi, t1, t2 = q[2], q[3], q[4]
         w, w1, w2 = qdot[2], qdot[3], qdot[4]
+        gyro = 4.0 * p.I_w / p.r**2 * w
         p2 = p.L_a * (p.m1 + p.m2)
         p3 = p.m1 * p.Lcm1 + p.m2 * p.L1
         p4 = p.m2 * p.Lcm2
         K1, K2, K3 = p.L_a * p3, p.L_a * p4, p.L1 * p4
         s1p, s2p, s12 = math.sin(t1 - phi), math.sin(t2 - phi), math.sin(t1 - t2)
         return np.array([
-            -p2 * math.cos(phi) * w**2 - p3 * math.cos(t1) * w1**2 - p4 * math.cos(t2) * w2**2,
-            -p2 * math.sin(phi) * w**2 - p3 * math.sin(t1) * w1**2 - p4 * math.sin(t2) * w2**2,
+            -p2 * math.cos(phi) * w**2 - p3 * math.cos(t1) * w1**2 - p4 * math.cos(t2) * w2**2
+            + gyro * qdot[1],
+            -p2 * math.sin(phi) * w**2 - p3 * math.sin(t1) * w1**2 - p4 * math.sin(t2) * w2**2
+            - gyro * qdot[0],
             -K1 * s1p * w1**2 - K2 * s2p * w2**2,
             K1 * s1p * w**2 + K3 * s12 * w2**2,
             K2 * s2p * w**2 - K3 * s12 * w1**2,
