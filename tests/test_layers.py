@@ -35,7 +35,14 @@ ALLOWED = {
               "fleet.runtime", "fleet.output", "fleet.study"},
     # the command's entry point: above the command itself
     "fleet._entry": {"fleet.cli"},
+    # robot kinds beside the WMM (robot/kinds/<kind>/): they use the robot core; the core never
+    # imports a kind
+    "robot.kinds": {"robot"},
 }
+# whatever may import the robot core may import its kinds
+for _deps in ALLOWED.values():
+    if "robot" in _deps:
+        _deps.add("robot.kinds")
 
 
 def modules() -> dict[str, Path]:
@@ -105,6 +112,18 @@ def test_every_module_imports_only_the_layers_below_it():
             there = layer(dep)
             if there != here and there not in ALLOWED[here]:
                 bad.append(f"{name} imports {dep} ({here} may not import {there})")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_robot_core_imports_no_kind():
+    """A kind's folder is its own: the WMM's modules do not reach into it (and the kinds'
+    modules are in a layer)."""
+    g = graph()
+    kinds = [n for n in g if n.startswith("robot.kinds")]
+    assert "robot.kinds.omni.model" in kinds
+    assert all(layer(n) == "robot.kinds" for n in kinds)
+    bad = [f"{n} imports {d}" for n, deps in g.items() if layer(n) == "robot"
+           for d in deps if d.startswith("robot.kinds")]
     assert not bad, "\n".join(bad)
 
 
