@@ -21,10 +21,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from robot.ik import UnreachableError
 from robot.kinds.omni import _terms
 from robot.kinds.omni.codegen import C_TARGET, PARAMS, TARGET, generate_c
-from robot.kinds.omni.model import Omni, OmniParams
+from robot.kinds.omni.model import Omni, OmniParams, initial_q
 from robot.kinds.omni.plant import OmniPlant, OmniState
+from robot.plant import Wall
 from robot.spec import SpecError
 
 P = OmniParams()
@@ -305,6 +307,28 @@ def test_energy_lost_is_the_dissipated_power():
     assert lost == pytest.approx(dissipated, rel=1e-7)
 
 
+def test_plant_against_a_wall_keeps_its_energy_in_the_spring():
+    """Undamped robot, undamped wall: the end-effector bounces off it; kinetic plus elastic
+    energy is kept (to the integrator's error across the contact's kink)."""
+    params = replace(P, c_w=0.0, c1=0.0, c2=0.0)
+    q = np.array([0.0, 0.0, 0.0, 0.3, -0.3])
+    x = Omni(params).ee_position(q)[0]
+    wall = Wall(point=(x + 0.01, 0.0), normal=(-1.0, 0.0), stiffness=2000.0)
+    plant = OmniPlant(params, walls=[wall])
+    s = OmniState(0.0, q, np.array([0.5, 0.0, 0.0, 0.0, 0.0]))
+    e0 = plant.energy(s)
+    pen_max, back, worst = 0.0, 0.0, 0.0
+    for _ in range(1000):
+        s = plant.step(s, (0.0,) * 6, 5e-4)
+        (ex, _), (evx, _) = plant.ee_state(s.q, s.zd)
+        pen_max = max(pen_max, ex - (x + 0.01))
+        back = min(back, evx)
+        worst = max(worst, abs(plant.energy(s) - e0))
+    assert pen_max > 0.005  # it did press into the wall
+    assert back < -0.1  # and was pushed back
+    assert worst < 1e-5 * e0
+
+
 def test_params_are_checked_with_the_key():
     with pytest.raises(SpecError, match="m_c: must be > 0"):
         OmniParams(m_c=0.0)
@@ -312,6 +336,16 @@ def test_params_are_checked_with_the_key():
         OmniParams(length=0.3)
     with pytest.raises(SpecError, match="c_w: must be >= 0"):
         OmniParams(c_w=-1.0)
+
+
+def test_initial_q_puts_the_end_effector_on_its_target():
+    for elbow in (1, -1):
+        q = initial_q(P, (0.3, -0.2, 0.7), (0.9, 0.4), elbow)
+        np.testing.assert_allclose(tip(q), (0.9, 0.4), atol=1e-12)
+        assert tuple(q[:3]) == (0.3, -0.2, 0.7)
+        assert 0 < elbow * math.remainder(q[4] - q[3], 2 * math.pi) < math.pi
+    with pytest.raises(UnreachableError):
+        initial_q(P, (0.0, 0.0, 0.0), (3.0, 0.0))
 
 
 # ------------------------------------------------------------------ generated files

@@ -35,12 +35,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields, replace
+from typing import Any, cast
 
 import numpy as np
 
+from robot.ik import arm_ik
 from robot.spec import SpecError, param
 
-__all__ = ["N_M", "N_Q", "N_X", "N_Z", "Omni", "OmniParams", "MOTORS", "COORDINATES"]
+__all__ = ["N_M", "N_Q", "N_X", "N_Z", "Omni", "OmniParams", "MOTORS", "COORDINATES",
+           "initial_q"]
 
 N_Q = 5  # coordinates q (the base pose and the two absolute link angles)
 N_Z = 5  # generalized velocities zdot = qdot
@@ -306,3 +309,16 @@ class Omni:
         wr = self.wheel_rates(q, qdot)
         return float(p.c_w * wr @ wr + p.c1 * (qdot[3] - qdot[2]) ** 2
                      + p.c2 * (qdot[4] - qdot[3]) ** 2)
+
+
+def initial_q(params: OmniParams, base: tuple[float, float, float], ee: tuple[float, float],
+              elbow: int = 1) -> np.ndarray:
+    """Coordinates ``q`` (5,) with the base's C at ``base[:2]``, heading ``base[2]``, and the
+    end-effector at ``ee``, the elbow angle ``theta_2 - theta_1`` in ``(0, pi)``
+    (``elbow=+1``) or ``(-pi, 0)``: the WMM's arm inverse kinematics (:func:`robot.ik.arm_ik`,
+    which reads the arm's ``L1``, ``L2`` and ``reach``, the same here); raises
+    :class:`robot.ik.UnreachableError` out of reach."""
+    x, y, phi = base
+    mount = (x + params.L_a * math.cos(phi), y + params.L_a * math.sin(phi))
+    t1, t2 = arm_ik(cast(Any, params), mount, ee, elbow)
+    return np.array([x, y, phi, t1, t2])
