@@ -27,10 +27,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-PARAMS = ("a", "b", "r", "L_a", "L1", "L2", "Lcm1", "Lcm2", "m_c", "I_c", "I_w", "m1", "m2",
-          "I1", "I2", "c_w", "c1", "c2")
-"""The parameters the dynamics read, in the order of ``bind``'s tuple (the footprint's
-``length`` and ``width`` do not enter)."""
+from robot.kinds.omni.model import PARAMS
 
 HERE = Path(__file__).resolve().parent
 TARGET = HERE / "_terms.py"
@@ -86,7 +83,11 @@ def _build():  # pragma: no cover - exercised through generate()
         Te += mass[body] * (v.T * v)[0] / 2 + inertia[body] * rate[body] ** 2 / 2
     Te += P["I_w"] * sum((x**2 for x in wd), sp.S.Zero) / 2
     ne = N + 4
-    Me = sp.Matrix(ne, ne, lambda i, j: sp.simplify(sp.diff(Te, ze[i], ze[j])))
+    # (simplified once per entry of the upper triangle: sympy's simplify is most of the cost)
+    Me = sp.zeros(ne, ne)
+    for i in range(ne):
+        for j in range(i, ne):
+            Me[i, j] = Me[j, i] = sp.simplify(sp.diff(Te, ze[i], ze[j]))
     Sm = sp.Matrix.vstack(sp.eye(N), wheel.jacobian(z))  # extended rates = Sm z
     qde = Sm * zv
     dMe = [Me.diff(Qk) for Qk in Qe]
@@ -94,7 +95,10 @@ def _build():  # pragma: no cover - exercised through generate()
                          * qde[j] * qde[kk] for j in range(ne) for kk in range(ne)), sp.S.Zero)
                     for i in range(ne)])
     Sdot = Sm.diff(phi) * z[2]
-    M = (Sm.T * Me * Sm).applyfunc(sp.simplify)
+    # M = S^T M_e S: the bodies' block of M_e, and the wheels' spin through S's wheel rows
+    Sw = Sm[N:, :]
+    M = Me[:N, :N] + (Sw.T * Me[N:, N:] * Sw).applyfunc(sp.simplify)
+    assert all(Me[i, j] == 0 for i in range(N) for j in range(N, ne))
     cor = list(Sm.T * (Me * Sdot * zv + ce))
     # viscous friction: the gradient of the Rayleigh function in the rates
     Ray = (P["c_w"] * (wheel.T * wheel)[0] + P["c1"] * (z[3] - z[2]) ** 2

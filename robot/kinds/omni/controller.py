@@ -32,8 +32,7 @@ from typing import NamedTuple
 from robot.base_tracking import wrap_angle
 from robot.controller import Reference
 from robot.kinds.omni import _terms
-from robot.kinds.omni.codegen import PARAMS
-from robot.kinds.omni.model import N_M, N_Z, OmniParams
+from robot.kinds.omni.model import N_M, N_Z, PARAMS, OmniParams
 from robot.spec import param
 from robot.trajectory import Unicycle
 

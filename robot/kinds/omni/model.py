@@ -42,7 +42,7 @@ import numpy as np
 from robot.ik import arm_ik
 from robot.spec import SpecError, param
 
-__all__ = ["N_M", "N_Q", "N_X", "N_Z", "Omni", "OmniParams", "MOTORS", "COORDINATES",
+__all__ = ["N_M", "N_Q", "N_X", "N_Z", "Omni", "OmniParams", "MOTORS", "COORDINATES", "PARAMS",
            "initial_q"]
 
 N_Q = 5  # coordinates q (the base pose and the two absolute link angles)
@@ -53,6 +53,11 @@ N_X = 2  # the floor plane: an end-effector position, velocity or force
 COORDINATES = (("x_c", "m"), ("y_c", "m"), ("phi", "rad"), ("theta_1", "rad"),
                ("theta_2", "rad"))
 """The coordinates' names and units, in the order of ``q`` (the rates: per second)."""
+
+PARAMS = ("a", "b", "r", "L_a", "L1", "L2", "Lcm1", "Lcm2", "m_c", "I_c", "I_w", "m1", "m2",
+          "I1", "I2", "c_w", "c1", "c2")
+"""The parameters the dynamics read, in the order of the generated ``bind``'s tuple
+(:mod:`robot.kinds.omni.codegen`; the footprint's ``length`` and ``width`` do not enter)."""
 
 MOTORS = ("tau_fl", "tau_fr", "tau_rl", "tau_rr", "tau_1", "tau_2")
 """The motor torques' names (N m), in the order of ``tau_m``."""

@@ -19,8 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot.kinds.omni import _terms
-from robot.kinds.omni.codegen import PARAMS
-from robot.kinds.omni.model import N_M, N_Q, OmniParams
+from robot.kinds.omni.model import N_M, N_Q, PARAMS, OmniParams
 from robot.plant import Disturbance, Wall
 
 __all__ = ["OmniPlant", "OmniState"]
