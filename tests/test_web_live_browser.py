@@ -34,22 +34,25 @@ ROOT = Path(__file__).resolve().parents[1]
 _missing = chromium_missing()
 pytestmark = pytest.mark.skipif(_missing is not None, reason=f"no browser: {_missing}")
 
+# Each robot goes round a circle (its base on a small one inside): in view of the camera
+# however far the run has gone when the page pauses it (in process it runs many times faster
+# than real time, and a loaded machine may take a minute to open the page).
 SCENARIO = """
 name: web-live-browser
-duration: 300.0
+duration: 3000.0
 metrics: {settle_time: 1.0}
 telemetry: {rate: 20.0}
 robots:
   - name: r1
     controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}
     task:
-      ee: {kind: line, start: [0.5, 0.3], velocity: [0.01, 0.0]}
-      base: {kind: line, start: [0.0, 0.0], velocity: [0.01, 0.0]}
+      ee: {kind: circle, center: [-0.6, 0.3], radius: 0.6, angular_velocity: 0.05}
+      base: {kind: circle, center: [-0.6, 0.3], radius: 0.1, angular_velocity: 0.05}
   - name: r2
     controller: {gains: {kv: 10, kp: 25, kf: 0, k2: 5, xi: 2, kpv: 4, kpw: 8}}
     task:
-      ee: {kind: line, start: [0.5, 1.8], velocity: [0.01, 0.0]}
-      base: {kind: line, start: [0.0, 1.5], velocity: [0.01, 0.0]}
+      ee: {kind: circle, center: [1.4, 1.3], radius: 0.6, angular_velocity: 0.05}
+      base: {kind: circle, center: [1.4, 1.3], radius: 0.1, angular_velocity: 0.05}
 """
 CAMERA = TopCamera(x=0.4, y=0.75, height=3.2, fov=0.9)
 _SIM = re.compile(r"sim time ([0-9.]+) s")
@@ -121,7 +124,7 @@ def test_live_run_in_the_browser_pause_resume_stop(tmp_path, mode):
     resumed = next(e for e in rec.events if e["kind"] == "resumed")
     assert paused["t"] == resumed["t"] == pytest.approx(held, abs=2e-3)
     assert rec.robots["r1"].t[-1] > held + 0.2  # it went on after the resume
-    assert rec.robots["r1"].t[-1] < 300.0  # and Stop ended it early
+    assert rec.robots["r1"].t[-1] < 3000.0  # and Stop ended it early
 
     # the paused canvas shows each robot's body where the recording has it at that time
     hues = hue_of(robot_colors(2))[0]
