@@ -3,8 +3,9 @@
 Runs ``fleet check`` in process on N fuzzed scenario cases (tests/fuzz_cases.py: structural
 and textual mutations of the shipped scenarios, ``--set`` values, YAML bombs, deep nesting,
 binary, the file system's edges), each with a time bound, and prints the counts: valid, clean
-error, traceback, hang, by kind of mutation, with the slowest case and the peak memory. A traceback or a hang is a bug; the first few are
-printed with their seeds (``make_case(seed)`` gives the case back).
+error, traceback, hang, by kind of mutation, with the slowest case and the peak memory. A
+traceback or a hang is a bug; the first few are printed with their seeds (``make_case(seed)``
+gives the case back).
 """
 
 from __future__ import annotations

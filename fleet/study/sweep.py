@@ -105,16 +105,20 @@ def _clock(s: float) -> str:
 
 
 def read_rows(out: str | Path) -> list[dict[str, Any]]:
-    """The rows recorded in ``DIR/results.jsonl`` (a line cut short by a crash is skipped)."""
+    """The rows recorded in ``DIR/results.jsonl`` (a line cut short by a crash is skipped), one
+    per run: a run run again (``retry_failed``) appends its new row, which takes the old one's
+    place."""
     path = Path(out) / f"{RESULTS}.jsonl"
-    rows = []
+    rows: dict[Any, dict[str, Any]] = {}
     if path.exists():
-        for line in read_regular(path, what="results").decode("utf-8").splitlines():
+        for i, line in enumerate(read_regular(path, what="results").decode("utf-8")
+                                 .splitlines()):
             try:
-                rows.append(json.loads(line))
+                row = json.loads(line)
             except json.JSONDecodeError:
                 continue
-    return rows
+            rows[row.get("digest", i) if isinstance(row, dict) else i] = row
+    return list(rows.values())
 
 
 def _cell(v: Any) -> Any:
