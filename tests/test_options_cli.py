@@ -106,7 +106,8 @@ def test_sweep_backend_and_address_reach_the_sweep(tmp_path, monkeypatch):
 
 # ------------------------------------------------------------------ fleet export, view
 def test_export_rate_keeps_one_row_per_period(tmp_path):
-    """The committed recording has ticks at 0, 1, 2, 3 ms: at 500 Hz the rows of 0 and 2 ms."""
+    """The committed recording has ticks every 1 ms from 0 to 49 ms: at 100 Hz the rows of 0,
+    10, 20, 30 and 40 ms."""
     def times(out: Path) -> list[float]:
         with (out / "robot_wmm.csv").open() as f:
             rows = list(csv.DictReader(f))
@@ -114,9 +115,9 @@ def test_export_rate_keeps_one_row_per_period(tmp_path):
         return [float(r[key]) for r in rows]
 
     assert main(["export", str(FIXTURE), "--out", str(tmp_path / "every")]) == 0
-    assert main(["export", str(FIXTURE), "--rate", "500", "--out", str(tmp_path / "rate")]) == 0
-    assert times(tmp_path / "every") == [0.0, 0.001, 0.002, 0.003]
-    assert times(tmp_path / "rate") == [0.0, 0.002]
+    assert main(["export", str(FIXTURE), "--rate", "100", "--out", str(tmp_path / "rate")]) == 0
+    assert times(tmp_path / "every") == pytest.approx([k * 0.001 for k in range(50)], abs=1e-12)
+    assert times(tmp_path / "rate") == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04], abs=1e-12)
 
 
 def test_view_runs_and_layout_reach_the_view(monkeypatch):

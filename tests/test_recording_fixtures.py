@@ -2,7 +2,8 @@
 written here: a change to the reader or to the file format that alters what an existing
 recording reads back fails here, whichever code wrote the file.
 
-The two files are the paper's test 1 (``scenarios/paper/test1.yaml``) cut to 4 ticks, in process,
+The two files are the paper's test 1 (``scenarios/paper/test1.yaml``) cut to 50 ticks (enough for the column
+codec to pick prediction orders 0, 1, 2 and 4), in process,
 with no scene channels: ``columns/`` in the column layout with zstd chunks, ``rows/`` in the row
 layout (a ROS 1 message per tick) with uncompressed chunks. They were written by
 ``python -m tests.test_recording_fixtures OUT`` (``make``) and must not be rewritten to make this
@@ -29,14 +30,14 @@ FIELDS = {"q": 7, "zd": 4, "ee": 2, "ee_vel": 2, "ee_des": 2, "ee_vel_des": 2, "
           "wall_pen": 0}
 # the last tick, as the files hold it (written when the fixtures were made)
 LAST = {
-    "q": [0.11601942419085776, -7.601033671815615e-07, -6.552062847032317e-06,
-          0.0003588920848351718, 0.0004058399367312301, 2.514577296401133, 5.298573275053556],
-    "zd": [0.23971172792931345, 0.27050174515895187, 0.012834221027375808, 0.06853049391793159],
-    "tau": [2.1590136507659694, 2.705427292813211, -0.832873753440881, 2.2949050496302092],
-    "ee": [4.4786131306234767e-05, 1.121563961764549e-05],
+    "q": [0.12134508022683653, -0.00011636368643559873, -0.0009771949395340393,
+          0.10171825161316236, 0.10872019960509917, 2.518019761145017, 5.319748022287791],
+    "zd": [4.262119386694492, 4.450112727163271, 0.1091081611587236, 0.7451065541517558],
+    "tau": [2.7087249888960154, 3.3202234443753733, -2.451035806395689, 1.7142933682911747],
+    "ee": [0.010674918123208227, 0.002671516887941705],
 }
 # sha256 over every field's name and its float64 little-endian bytes, fields in sorted order
-DIGEST = "38c9106b87d646954d084832933c263ca645196438eb6dd3cc4dc3fc7b18189c"
+DIGEST = "bfdb87fb86bb9fc2f74baa72bafdf4ba4e88b02a456b4153a17673d6a52afc8c"
 
 
 def digest(track) -> str:
@@ -65,13 +66,13 @@ def test_a_committed_recording_decodes_to_its_known_values(layout):
     rec = load(FIXTURES / layout)
     assert rec.complete and not rec.problems and not rec.lost
     assert rec.robot_names == ["wmm"] and rec.wall_names == [] and dict(rec.tracks) == {}
-    assert rec.scenario["name"] == "fixture" and rec.scenario["duration"] == 0.004
+    assert rec.scenario["name"] == "fixture" and rec.scenario["duration"] == 0.05
     assert rec.events == [{"t": 0.0, "kind": "started", "robots": ["wmm"]},
-                          {"t": 0.004, "kind": "finished"}]
+                          {"t": 0.05, "kind": "finished"}]
     r = rec.robots["wmm"]
-    assert r.t.tolist() == [0.0, 0.001, 0.002, 0.003]  # tick k at k * control_period
-    assert {k: r[k].shape for k in FIELDS} == {k: (4, n) for k, n in FIELDS.items()}
-    assert r.cmd_age.tolist() == [0.0] * 4 and r.cmd_status.tolist() == [0.0] * 4
+    assert r.t.tolist() == [k * 0.001 for k in range(50)]  # tick k at k * control_period
+    assert {k: r[k].shape for k in FIELDS} == {k: (50, n) for k, n in FIELDS.items()}
+    assert r.cmd_age.tolist() == [0.0] * 50 and r.cmd_status.tolist() == [0.0] * 50
     # the task, independently: end-effector on y = 0.25 sin(x), x = t; axle on y = 0, x = t
     for k, t in enumerate(r.t):
         assert r.ee_des[k, 0] == pytest.approx(t, abs=1e-15)
@@ -91,7 +92,7 @@ def make(out: Path) -> None:
     test1 = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "test1.yaml"
     for layout, (compression, _) in LAYOUTS.items():
         run(load_scenario(test1, [
-            "name=fixture", "duration=0.004", "metrics.settle_time=0.002", "time.mode=inprocess",
+            "name=fixture", "duration=0.05", "metrics.settle_time=0.02", "time.mode=inprocess",
             f"recording.layout={layout}", f"recording.compression={compression or 'none'}",
             "recording.scene_rate=0"]), out / layout, progress=False)
 
