@@ -18,6 +18,7 @@ test mentions and a count of all of them, and exits 0."""
 from __future__ import annotations
 
 import argparse
+import bisect
 import re
 import sys
 from pathlib import Path
@@ -107,19 +108,33 @@ def _dotted_pattern(dotted: str) -> re.Pattern[str]:
     return re.compile(r"(?<![A-Za-z0-9_])" + r"\.".join(parts) + r"(?![A-Za-z0-9_])")
 
 
+_NAMES: dict[int, set[str]] = {}
+
+
+def _name_forms(text: str) -> set[str]:
+    """Every name of ``text`` in a scenario's forms (``name:``, ``"name"``, ``'name'``,
+    ``name=``, ``.name``), found once per text."""
+    got = _NAMES.get(id(text))
+    if got is None:
+        got = set(re.findall(r"(?<![A-Za-z0-9_])([A-Za-z_][A-Za-z0-9_]*)\s*:", text))
+        got |= set(re.findall(r"[\"']([A-Za-z_][A-Za-z0-9_]*)[\"']", text))
+        got |= set(re.findall(r"(?<![A-Za-z0-9_.\-])([A-Za-z_][A-Za-z0-9_]*)=", text))
+        got |= set(re.findall(r"\.([A-Za-z_][A-Za-z0-9_]*)(?![A-Za-z0-9_])", text))
+        _NAMES.clear()
+        _NAMES[id(text)] = got
+    return got
+
+
 def key_mentioned(dotted: str, text: str, strict: bool = False) -> bool:
     """Whether ``text`` mentions the scenario key ``dotted`` (module docstring)."""
     parts = [p for p in dotted.split(".") if p != "*"]
-    tail = ".".join(dotted.split(".")[-2:]) if dotted.count(".") else dotted
-    if _dotted_pattern(dotted).search(text) or (
-            "." in tail and "*" not in tail and _dotted_pattern(tail).search(text)):
+    if not strict and parts[-1] in _name_forms(text):
         return True
-    if strict and len(parts) > 1:
+    if parts[-1] not in text:
         return False
-    name = re.escape(parts[-1])
-    forms = (rf"(?<![A-Za-z0-9_]){name}\s*:", rf"[\"']{name}[\"']",
-             rf"(?<![A-Za-z0-9_.\-]){name}=", rf"\.{name}(?![A-Za-z0-9_])")
-    return any(re.search(f, text) for f in forms)
+    tail = ".".join(dotted.split(".")[-2:]) if dotted.count(".") else dotted
+    return bool(_dotted_pattern(dotted).search(text) or (
+        "." in tail and "*" not in tail and _dotted_pattern(tail).search(text)))
 
 
 def flag_mentioned(command: str, flags: tuple[str, ...], text: str, window: int = 400) -> bool:
@@ -131,9 +146,95 @@ def flag_mentioned(command: str, flags: tuple[str, ...], text: str, window: int 
         rf"(?<![A-Za-z0-9_-]){re.escape(verb)}(?![A-Za-z0-9_-])", text)] if verb else []
     for flag in flags:
         for m in re.finditer(rf"(?<![A-Za-z0-9_-]){re.escape(flag)}(?![A-Za-z0-9_-])", text):
-            if not verb or any(abs(m.start() - n) <= window for n in near):
+            if not verb:
+                return True
+            i = bisect.bisect_left(near, m.start() - window)
+            if i < len(near) and near[i] <= m.start() + window:
                 return True
     return False
+
+
+# keys whose effect is outside what a short run records, or that only say how it is run
+NO_EFFECT_EXPECTED = ("name", "description", "seed", "metrics.", "viewer.", "telemetry.",
+                      "zenoh.", "recording.", "time.mode", "time.deadline", "time.controllers",
+                      "time.hosts", "duration", "plugins")
+
+
+def numeric_leaves(data: Any, path: str = "") -> list[tuple[str, Any]]:
+    """Every number (and every vector's first number) of plain scenario data, as ``(dotted
+    path, value)``; list items by index."""
+    out: list[tuple[str, Any]] = []
+    if isinstance(data, dict):
+        for k, v in data.items():
+            out += numeric_leaves(v, f"{path}.{k}" if path else str(k))
+    elif isinstance(data, list):
+        if data and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in data):
+            out.append((f"{path}.0", data[0]))
+        else:
+            for i, v in enumerate(data):
+                out += numeric_leaves(v, f"{path}.{i}")
+    elif isinstance(data, (int, float)) and not isinstance(data, bool):
+        out.append((path, data))
+    return out
+
+
+def perturbed(value: Any, key: str = "") -> Any:
+    if key == "time.physics_dt":  # the control period stays a whole number of steps
+        return value / 2
+    if key == "time.control_period":
+        return value * 2
+    if isinstance(value, int):
+        return value + 1
+    return value * 1.1 if value != 0 else 0.01
+
+
+def perturb(file: str, duration: float) -> list[tuple[str, str]]:
+    """Each number of the scenario ``file`` (and each plant parameter as the controller's
+    ``controller.model`` belief) changed by 10 % (an integer by 1, a zero to 0.01), the run
+    repeated for ``duration`` s in process: ``(key, what happened)`` for every change that left
+    the recording as it was, or was refused. Keys of :data:`NO_EFFECT_EXPECTED` are skipped."""
+    import tempfile
+
+    import numpy as np
+
+    from fleet.recording import load as load_recording
+    from fleet.scenario import ScenarioError
+    from fleet.scenario import load as load_scenario
+    from fleet.sim.runner import run
+
+    short = [f"duration={duration}", f"metrics.settle_time={duration / 2}",
+             "time.mode=inprocess", "recording.scene_rate=0"]
+    base = load_scenario(file, short)
+    data = base.to_dict()
+    leaves = numeric_leaves(data)
+    for i, r in enumerate(data.get("robots", [])):
+        leaves += [(f"robots.{i}.controller.model.{k}", v) for k, v in r["params"].items()
+                   if isinstance(v, (int, float)) and not isinstance(v, bool)]
+
+    def arrays(sc: Any, out: Path) -> list[np.ndarray]:
+        run(sc, out, progress=False)
+        rec = load_recording(out)
+        got = [rec.robots[n][k] for n in rec.robot_names for k in rec.robots[n].keys()]
+        got += [tr[k] for tr in rec.tracks.values() for k in tr.keys()]
+        return got
+
+    found = []
+    with tempfile.TemporaryDirectory() as tmp:
+        ref = arrays(base, Path(tmp) / "ref")
+        for key, value in leaves:
+            if key.startswith(NO_EFFECT_EXPECTED):
+                continue
+            try:
+                sc = load_scenario(file, [*short, f"{key}={perturbed(value, key)!r}"])
+            except ScenarioError as e:
+                found.append((key, f"refused: {str(e).splitlines()[-1].strip()}"))
+                continue
+            got = arrays(sc, Path(tmp) / "run")
+            if len(got) == len(ref) and all(
+                    a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
+                    for a, b in zip(got, ref, strict=True)):
+                found.append((key, f"{value!r} -> {perturbed(value, key)!r}: the same recording"))
+    return found
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -141,7 +242,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tests", type=Path, default=ROOT / "tests", help="the tests' folder")
     ap.add_argument("--strict", action="store_true",
                     help="a key counts only by its dotted path (or its last two parts)")
+    ap.add_argument("--perturb", metavar="SCENARIO", action="append",
+                    help="instead: change each number of this scenario by 10 %% and list those "
+                    "whose change leaves a short run's recording as it was (repeatable)")
+    ap.add_argument("--duration", type=float, default=0.3,
+                    help="with --perturb: the runs' duration (s; default 0.3)")
     args = ap.parse_args(argv)
+    if args.perturb:
+        for file in args.perturb:
+            found = perturb(file, args.duration)
+            print(f"{file}: {len(found)} change(s) with no effect on a {args.duration:g} s run "
+                  "(or refused):")
+            for key, what in found:
+                print(f"  {key}: {what}")
+        return 0
     text = test_sources(args.tests)
     flags = cli_flags()
     keys = scenario_keys()

@@ -2,10 +2,10 @@
 written here: a change to the reader or to the file format that alters what an existing
 recording reads back fails here, whichever code wrote the file.
 
-The two files are the paper's test 1 (``scenarios/paper/test1.yaml``) cut to 50 ticks (enough for the column
-codec to pick prediction orders 0, 1, 2 and 4), in process,
-with no scene channels: ``columns/`` in the column layout with zstd chunks, ``rows/`` in the row
-layout (a ROS 1 message per tick) with uncompressed chunks. They were written by
+The two files are the paper's test 1 (``scenarios/paper/test1.yaml``) cut to 50 ticks (enough
+for the column codec to pick prediction orders 0, 1, 2 and 4), in process, with no scene
+channels: ``columns/`` in the column layout with zstd chunks, ``rows/`` in the row layout (a ROS 1
+message per tick) with uncompressed chunks. They were written by
 ``python -m tests.test_recording_fixtures OUT`` (``make``) and must not be rewritten to make this
 test pass: a recording that reads differently is the change to explain."""
 
