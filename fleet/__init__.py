@@ -22,7 +22,9 @@ if TYPE_CHECKING:
     from fleet.recording import Recording
     from fleet.scenario import Scenario
 
-__all__ = ["RunOutput", "run", "sweep"]
+__all__ = ["RunOutput", "__version__", "run", "sweep"]
+
+__version__ = "0.1.0"  # the distribution's version too (pyproject.toml reads it from here)
 
 
 @dataclass(frozen=True)

@@ -278,6 +278,8 @@ def cmd_check(args: argparse.Namespace) -> int:
 
     for f in args.files:
         s = load(f, args.set or [])
+        if args.quiet:
+            continue
         print(f"ok: {f} ({s.name}: {len(s.robots)} robot(s), {s.duration:g} s, "
               f"mode {s.time.mode})")
     return 0
@@ -288,12 +290,24 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
     for f in args.scenario or ():
         load_plugins(f)  # its plugins' kinds join the built-in ones
+    if args.sweep:
+        from fleet.study.spec import sweep_json_schema
 
-    text = json.dumps(json_schema(), indent=2)
+        schema = sweep_json_schema()
+    else:
+        schema = json_schema()
+    text = json.dumps(schema, indent=2)
     if args.out:
         Path(args.out).write_text(text + "\n")
     else:
         print(text)
+    return 0
+
+
+def cmd_completion(args: argparse.Namespace) -> int:
+    from fleet.cli_completion import script
+
+    print(script(build_parser(), args.shell), end="")
     return 0
 
 
@@ -308,6 +322,8 @@ def cmd_new(args: argparse.Namespace) -> int:
     name = args.name
     print(f"wrote {written.plugin} (the strategy {name}: edit it)")
     print(f"wrote {written.scenario} (the beam-tow task, both robots on {name})")
+    if args.quiet:
+        return 0
     equal = _bundled("scenarios/transport/strategies/equal_share.yaml")
     compare = (f"fleet compare {written.scenario} {equal}" if equal else
                f"fleet compare {written.scenario} EQUAL.yaml   (EQUAL.yaml: extends: "
@@ -414,12 +430,16 @@ def _zenoh_args(p: argparse.ArgumentParser, listen_help: str | None) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from fleet import __version__
+    from fleet.cli_completion import SHELLS
     from fleet.templates import KINDS
 
     p = argparse.ArgumentParser(
         prog="fleet",
         description="Simulate cooperative transport by wheeled mobile manipulators.",
+        allow_abbrev=False,
     )
+    p.add_argument("--version", action="version", version=f"fleet {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     r = sub.add_parser("run", help="run a scenario and write its recording and summary")
@@ -473,15 +493,21 @@ def build_parser() -> argparse.ArgumentParser:
                     help="where the world listens, e.g. tcp/127.0.0.1:7447")
     ct.add_argument("--zenoh-mode", choices=["peer", "client"])
     ct.add_argument("--timeout", type=_seconds, default=10.0, metavar="S")
+    _quiet_flag(ct)
     ct.set_defaults(func=cmd_control)
 
     c = sub.add_parser("check", help="validate scenario files")
     c.add_argument("files", nargs="+")
     c.add_argument("--set", action="append", metavar="KEY.PATH=VALUE")
+    _quiet_flag(c, "no line per valid file: only errors (the exit status says)")
     c.set_defaults(func=cmd_check)
 
-    s = sub.add_parser("schema", help="print the JSON Schema of scenario files")
+    s = sub.add_parser("schema", help="print the JSON Schema of scenario files (or of sweep "
+                       "files: --sweep)")
     s.add_argument("--out", help="write to this file instead of standard output")
+    s.add_argument("--sweep", action="store_true",
+                   help="the schema of sweep files (fleet sweep) instead of scenario files")
+    _quiet_flag(s)
     s.add_argument("--scenario", action="append", metavar="FILE",
                    help="include the kinds of this scenario's plugins (repeatable)")
     s.set_defaults(func=cmd_schema)
@@ -494,6 +520,7 @@ def build_parser() -> argparse.ArgumentParser:
     nw.add_argument("--out", default=".", metavar="DIR",
                     help="the folder to write them in (default: the current one)")
     nw.add_argument("--force", action="store_true", help="overwrite files that exist")
+    _quiet_flag(nw, "no next steps: only the files written")
     nw.set_defaults(func=cmd_new)
 
     cp = sub.add_parser("compare", help="run transport scenarios and tabulate internal "
@@ -507,19 +534,21 @@ def build_parser() -> argparse.ArgumentParser:
     fmt.add_argument("--json", action="store_true", help="print the table as JSON")
     fmt.add_argument("--csv", action="store_true", help="print the table as CSV (one column "
                      "per robot for the per-robot metrics)")
+    _quiet_flag(cp)
     cp.set_defaults(func=cmd_compare)
 
     sw = sub.add_parser("sweep", help="run a study: scenarios over parameters and seeds "
                         "(fleet sweep SPEC.yaml --out DIR), or draw its figures and table "
                         "(fleet sweep report DIR)")
-    sw.add_argument("spec", help="the sweep file (or 'report')")
+    sw.add_argument("spec", help="the sweep file, or the word report (a sweep file named "
+                    "report: ./report)")
     sw.add_argument("dir", nargs="?", help="with 'report': the sweep's folder")
     sw.add_argument("--out", help="the sweep's folder (default: runs/sweep-<name>)")
     sw.add_argument("--jobs", type=_count, default=1, metavar="N",
                     help="local worker processes, alive across runs (default 1; 0: in this "
                     "process; with --backend ray: most runs at once)")
     sw.add_argument("--backend", choices=["local", "ray"], default="local",
-                    help="local workers, or Ray (pip install 'fleet[ray]')")
+                    help="local workers, or Ray (pip install 'fleet-wmm[ray]')")
     sw.add_argument("--address", help="with --backend ray: an existing cluster (default: a "
                     "local Ray instance, started and stopped here)")
     sw.add_argument("--keep", choices=["all", "summary"], default="summary",
@@ -541,17 +570,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser("report", help="draw the figures of a recorded run")
     rp.add_argument("dir", help="run folder")
+    _quiet_flag(rp, "no line per figure written: only errors")
     rp.set_defaults(func=cmd_report)
 
     ex = sub.add_parser("export", help="tables of a recorded run: one per robot and one for "
                         "the payload, units in the column names")
     ex.add_argument("dir", help="run folder")
     ex.add_argument("--format", choices=["csv", "parquet"], default="csv",
-                    help="csv (default) or parquet (needs: pip install 'fleet[export]')")
+                    help="csv (default) or parquet (needs: pip install 'fleet-wmm[export]')")
     ex.add_argument("--rate", type=_rate, metavar="HZ",
                     help="one row per 1/HZ s (the first tick on or after it) instead of every "
                     "tick")
     ex.add_argument("--out", help="folder for the tables (default: DIR/tables)")
+    _quiet_flag(ex, "no line per table written: only errors")
     ex.set_defaults(func=cmd_export)
 
     v = sub.add_parser("view", help="replay a recorded run in the browser, or several side "
@@ -564,10 +595,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--runs", metavar="ROWS",
                    help="of a sweep: the rows of its results.csv (0-based) or run folder "
                    "names to show, comma-separated (default: all)")
+    _quiet_flag(v, "no line per run shown: only the page's address and errors")
     v.set_defaults(func=cmd_view)
 
     rn = sub.add_parser("render", help="a video or a still of a recorded run (headless "
-                        "chromium; mp4 needs pip install 'fleet[render]')")
+                        "chromium; mp4 needs pip install 'fleet-wmm[render]')")
     rn.add_argument("dir", help="run folder")
     rn.add_argument("--out", required=True, help="run.mp4, run.gif or frame.png")
     rn.add_argument("--t0", type=float, help="start (s; default: the run's start; a .png is "
@@ -581,7 +613,20 @@ def build_parser() -> argparse.ArgumentParser:
                     "internal, or none")
     rn.add_argument("-q", "--quiet", action="store_true", help="no progress")
     rn.set_defaults(func=cmd_render)
+
+    cl = sub.add_parser("completion", help="print a shell completion script: "
+                        "eval \"$(fleet completion bash)\" in ~/.bashrc (zsh: in ~/.zshrc)")
+    cl.add_argument("shell", choices=SHELLS)
+    _quiet_flag(cl)
+    cl.set_defaults(func=cmd_completion)
+    for command in sub.choices.values():  # --headles is not --headless, on every command
+        command.allow_abbrev = False
     return p
+
+
+def _quiet_flag(p: argparse.ArgumentParser, what: str = "nothing but the result and errors") \
+        -> None:
+    p.add_argument("-q", "--quiet", action="store_true", help=what)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

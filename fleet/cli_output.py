@@ -32,7 +32,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    if args.spec == "report":
+    if args.spec == "report":  # always the report: a sweep file named report is ./report
         return _sweep_report(args)
     if args.dir is not None:
         print(f"error: unexpected argument {args.dir!r} (fleet sweep SPEC.yaml --out DIR, or "
@@ -67,7 +67,9 @@ def _sweep_report(args: argparse.Namespace) -> int:
     from fleet.study.report import write_report
 
     if args.dir is None:
-        print("error: fleet sweep report DIR: which sweep folder?", file=sys.stderr)
+        also = (" (to run the sweep file named report, give it as ./report)"
+                if Path("report").is_file() else "")
+        print(f"error: fleet sweep report DIR: which sweep folder?{also}", file=sys.stderr)
         return 2
     try:
         figures, table, text = write_report(args.dir, args.metric, args.x, args.by,
@@ -107,7 +109,8 @@ def cmd_report(args: argparse.Namespace) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     for f in make_report(Path(args.dir)):
-        print(f)
+        if not args.quiet:
+            print(f)
     return 0
 
 
@@ -120,7 +123,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     except (ExportError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    for f in files:
+    for f in files if not args.quiet else ():
         print(f)
     return 0
 
@@ -136,7 +139,7 @@ def cmd_view(args: argparse.Namespace) -> int:
             print(f"error: {err}", file=sys.stderr)
             return 2
     return view_main(args.dirs, port=args.port, layout=args.layout,
-                     runs=[r for r in (args.runs or "").split(",") if r])
+                     runs=[r for r in (args.runs or "").split(",") if r], quiet=args.quiet)
 
 
 def cmd_render(args: argparse.Namespace) -> int:

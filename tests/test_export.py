@@ -93,4 +93,4 @@ def test_a_missing_optional_package_names_the_extra(beam, tmp_path, monkeypatch,
     with pytest.raises(ExportError, match=r"fleet\[export\]"):
         export(beam, tmp_path, "parquet")
     assert main(["export", str(beam), "--format", "parquet", "--out", str(tmp_path)]) == 2
-    assert "pip install 'fleet[export]'" in capsys.readouterr().err
+    assert "pip install 'fleet-wmm[export]'" in capsys.readouterr().err

@@ -30,11 +30,14 @@ ALLOWED = {
                          "fleet.runtime", "fleet.output", "fleet.study", "web", "fleet"},
     "fleet.cli": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim",
                   "fleet.runtime", "fleet.output", "fleet.study", "web", "fleet",
-                  "fleet.cli_output"},
+                  "fleet.cli_output", "fleet.cli_completion"},
+    # the completion script: made from the parser it is given
+    "fleet.cli_completion": set(),
     "fleet": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim",
               "fleet.runtime", "fleet.output", "fleet.study"},
     # the command's entry point: above the command itself
     "fleet._entry": {"fleet.cli"},
+    "fleet.__main__": {"fleet._entry"},  # python -m fleet
 }
 
 

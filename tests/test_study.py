@@ -175,7 +175,7 @@ def test_random_parameters_are_drawn_per_seed_the_same_for_every_point(tmp_path)
 
 
 def test_ray_gives_the_same_table_as_local_workers(local, tmp_path):
-    pytest.importorskip("ray", reason="the Ray backend needs ray (pip install 'fleet[ray]')")
+    pytest.importorskip("ray", reason="the Ray backend needs ray (pip install 'fleet-wmm[ray]')")
     spec, _, rows = local
     got = run_sweep(load_sweep(spec), tmp_path / "ray", backend="ray", jobs=2, progress=False)
     keys = [c for c in metric_columns(load_sweep(spec)) if c in rows[0]]

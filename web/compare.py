@@ -359,7 +359,7 @@ def open_compare(dirs: Sequence[str | os.PathLike[str]], layout: str = "overlay"
 
 
 def main(dirs: Sequence[str | os.PathLike[str]], port: int | None = None,
-         layout: str = "overlay", runs: Sequence[str] = ()) -> int:
+         layout: str = "overlay", runs: Sequence[str] = (), quiet: bool = False) -> int:
     """``fleet view DIR [DIR ...]``: one run folder is its replay (:func:`web.replay.main`);
     several, or a sweep's folder, are served side by side until Ctrl-C."""
     from web.replay import main as replay_main
@@ -372,6 +372,6 @@ def main(dirs: Sequence[str | os.PathLike[str]], port: int | None = None,
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    for lab, row in zip(viewer.labels, viewer.rows):
+    for lab, row in zip(viewer.labels, viewer.rows) if not quiet else ():
         print(f"  {lab}" + "".join(f"  {k}={v}" for k, v in row.items()), flush=True)
     return serve(viewer, f"{len(viewer.labels)} runs ({layout})")

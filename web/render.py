@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from fleet.sim.progress import Progress
 from web.framing import PRESETS, Camera, parse_camera
 
 __all__ = ["FORMATS", "frame_times", "render", "main"]
@@ -169,15 +170,20 @@ def main(run_dir: str, out: str, t0: float | None = None, t1: float | None = Non
         if fps <= 0:
             raise ValueError(f"--fps must be > 0, got {fps}")
 
-        def tell(k: int, n: int) -> None:
-            if not quiet:
-                print(f"\rframe {k}/{n}", end="", file=sys.stderr, flush=True)
+        bar: list[Progress] = []
 
-        n = render(run_dir, out, t0, t1, fps, cam, plot, progress=tell)
+        def tell(k: int, n: int) -> None:
+            if not bar:
+                bar.append(Progress(n, "render", "frames", enabled=not quiet))
+            bar[0].update(k)
+
+        try:
+            n = render(run_dir, out, t0, t1, fps, cam, plot, progress=tell)
+        finally:
+            if bar:
+                bar[0].close()
     except (ValueError, FileNotFoundError, RuntimeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    if not quiet:
-        print(file=sys.stderr)
     print(f"{out}: {n} frame{'s' if n != 1 else ''}")
     return 0

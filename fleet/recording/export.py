@@ -6,7 +6,7 @@ component of a field, named ``field.component[unit]`` (SI units, world frame): `
 ``q.x_c[m]`` ... ``q.theta_2[rad]``, ``tau.R[N m]``, ``F_pin.x[N]``, ``wall_force.<wall>_x[N]``,
 ``anchors.<robot>_y[m]``, ``msg_heard.<robot>[-]``, ``belief.mass[kg]``. CSV needs nothing
 beyond the standard library; Parquet and :meth:`to_frame` (pandas) need the ``export`` extra
-(``pip install 'fleet[export]'``).
+(``pip install 'fleet-wmm[export]'``).
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def _need(module: str, what: str) -> Any:
         return importlib.import_module(module)
     except ImportError:
         raise ExportError(f"{what} needs the {module.split('.')[0]!r} package: install the "
-                          "export extra, pip install 'fleet[export]'") from None
+                          "export extra, pip install 'fleet-wmm[export]'") from None
 
 
 

@@ -493,7 +493,7 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
     stopped, 2 a robot did not join, 3 no bus, 130 interrupted)."""
     from fleet.runtime import proc
     from fleet.scenario import from_dict
-    from fleet.sim.progress import Progress
+    from fleet.sim.progress import RunProgress
     from fleet.sim.world import World
 
     proc.adopt_parent(cfg.parent_pid)
@@ -537,8 +537,8 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
         if cfg.mode == "realtime":
             clock = link.clock = RealtimeClock(world.control_period)
         monitor = BusMonitor(bus, keys, world, scenario.telemetry.rate, clock)
-        bar = Progress(scenario.duration, f"{scenario.name} [{cfg.mode}]",
-                       enabled=cfg.progress)
+        bar = RunProgress(scenario.duration, f"{scenario.name} [{cfg.mode}]",
+                          enabled=cfg.progress)
         out = Path(cfg.out_dir)
         try:
             with world.open_recorder(out) as rec:

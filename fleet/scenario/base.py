@@ -28,7 +28,7 @@ class Issue:
     source: str | None = None
 
 
-class ScenarioError(Exception):
+class ScenarioError(ValueError):
     """An invalid scenario. ``source`` is the file (or ``<string>``), ``issues`` every problem
     found; ``str()`` gives one ``file:line: path: message`` line per issue."""
 

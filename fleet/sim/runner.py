@@ -16,7 +16,7 @@ from fleet.scenario import Scenario
 from fleet.sim.batch import BatchLink
 from fleet.sim.loop import InProcessLink, Monitor, WorldLoop, finish_run
 from fleet.sim.node import RobotNode, TransportNode
-from fleet.sim.progress import Progress
+from fleet.sim.progress import RunProgress
 from fleet.sim.world import World
 
 __all__ = ["RunResult", "build_nodes", "run"]
@@ -66,7 +66,7 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
     out.mkdir(parents=True, exist_ok=True)
     world = World(scenario)
     nodes = build_nodes(scenario)
-    bar = Progress(scenario.duration, scenario.name, enabled=progress)
+    bar = RunProgress(scenario.duration, scenario.name, enabled=progress)
     try:
         with world.open_recorder(out) as rec:
             monitor = monitor_for(world) if monitor_for is not None else None

@@ -9,15 +9,21 @@ from __future__ import annotations
 import hashlib
 import multiprocessing
 import os
+import sys
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any, Protocol
 
 from fleet.study.worker import run_task, warm
 
-__all__ = ["Executor", "InlineExecutor", "LocalExecutor", "RayExecutor", "make_executor"]
+__all__ = ["GUARD", "Executor", "InlineExecutor", "LocalExecutor", "RayExecutor", "make_executor"]
+
+
+GUARD = ("a script that runs a sweep must call it under 'if __name__ == \"__main__\":' "
+         "(each worker process imports the script: see the README), or run it with jobs=0")
 
 
 class Executor(Protocol):
@@ -62,10 +68,23 @@ class LocalExecutor:
                 running.add(self.pool.submit(run_task, todo.pop()))
             done, running = wait(running, return_when=FIRST_COMPLETED)
             for f in done:
-                yield f.result()
+                try:
+                    yield f.result()
+                except BrokenProcessPool:
+                    raise RuntimeError(_broken_pool()) from None
 
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _broken_pool() -> str:
+    """What to say when the worker processes died: a script run without a main guard, most
+    likely, if a script is running (each worker imports it)."""
+    main = sys.modules.get("__main__")
+    if getattr(main, "__file__", None) and getattr(getattr(main, "__spec__", None), "name",
+                                                      None) is None:
+        return f"the sweep's worker processes stopped as they started: {GUARD}"
+    return "the sweep's worker processes stopped as they started (see their errors above)"
 
 
 class RayExecutor:
@@ -84,7 +103,7 @@ class RayExecutor:
         try:
             import ray
         except ImportError:
-            raise RuntimeError("the ray backend needs Ray: pip install 'fleet[ray]'") from None
+            raise RuntimeError("the ray backend needs Ray: pip install 'fleet-wmm[ray]'") from None
         self.ray = ray
         self.own = not ray.is_initialized()
         self._shipped: tempfile.TemporaryDirectory[str] | None = None

@@ -55,12 +55,21 @@ from fleet.scenario.yaml_io import MAX_BYTES
 from robot.files import UnreadableFileError, read_regular
 
 __all__ = ["Param", "Run", "Sweep", "SweepError", "SweepSpec", "load_sweep", "resolve",
-           "scenario_digest"]
+           "scenario_digest", "sweep_json_schema"]
 
 
 class SweepError(ValueError):
     """An invalid sweep file or a resolved scenario that does not validate; the message names
     the sweep file, the point and the key."""
+
+
+def sweep_json_schema() -> dict[str, Any]:
+    """JSON Schema (draft 2020-12) of a sweep file (``fleet schema --sweep``), for editors to
+    complete and check it: its keys and their types. The scenarios' own keys (what ``set``,
+    ``grid`` and ``zip`` name) are checked only by :func:`load_sweep`, against each scenario."""
+    schema = SweepSpec.model_json_schema(ref_template="#/$defs/{model}")
+    schema["title"] = "fleet sweep file"
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema}
 
 
 class _Strict(BaseModel):
@@ -102,17 +111,29 @@ class ParamSpec(_Strict):
 class SweepSpec(_Strict):
     """The sweep file's keys (see the module docstring)."""
 
-    name: Annotated[str, Strict()] = Field(pattern=r"^[A-Za-z0-9_.-]+$")
-    description: str = ""
-    scenarios: list[str] = Field(min_length=1)
-    set: list[str] = Field(default_factory=list)
-    grid: dict[str, list[Any] | ParamSpec] = Field(default_factory=dict)
-    zip: dict[str, list[Any] | ParamSpec] = Field(default_factory=dict)
-    random: dict[str, RandomSpec] = Field(default_factory=dict)
-    seeds: Annotated[int, Strict(), Ge(1)] | list[Annotated[int, Ge(0)]] = 1
+    name: Annotated[str, Strict()] = Field(
+        pattern=r"^[A-Za-z0-9_.-]+$",
+        description="The sweep's name (its default folder: runs/sweep-<name>).")
+    description: str = Field("", description="What the study asks, in words.")
+    scenarios: list[str] = Field(
+        min_length=1, description="Base scenario files, relative to this file.")
+    set: list[str] = Field(default_factory=list,
+                           description="KEY.PATH=VALUE overrides applied to every run.")
+    grid: dict[str, list[Any] | ParamSpec] = Field(
+        default_factory=dict, description="Parameters varied in every combination: a key "
+        "path and its values, or a name with path and values.")
+    zip: dict[str, list[Any] | ParamSpec] = Field(
+        default_factory=dict, description="Parameters varied together (lists of one length).")
+    random: dict[str, RandomSpec] = Field(
+        default_factory=dict, description="Parameters drawn anew for every seed.")
+    seeds: Annotated[int, Strict(), Ge(1)] | list[Annotated[int, Ge(0)]] = Field(
+        1, description="How many seeds (0, 1, ...), or the list of seeds.")
     seed: Annotated[int, Strict(), Ge(0)] = Field(0, description="Seed of the random draws.")
-    metrics: list[str] | None = None
-    mode: Literal["inprocess", "lockstep"] = "inprocess"
+    metrics: list[str] | None = Field(
+        None, description="The metric columns (summary.json key paths, max(...), min(...), "
+        "mean(...), sum(...) over robots.*); default: the standard ones.")
+    mode: Literal["inprocess", "lockstep"] = Field(
+        "inprocess", description="The time mode of every run.")
 
     @field_validator("random")
     @classmethod
@@ -291,10 +312,10 @@ def resolve(spec: SweepSpec, path: Path) -> Sweep:
                     for name, value in point.items():
                         overrides += _overrides(data, by_name[name], value)
                     sc = from_dict(base_data, source=source, overrides=overrides)
+                except ScenarioError as e:  # a ValueError too: first
+                    raise SweepError(str(e)) from None
                 except ValueError as e:  # an override path that is not in the scenario
                     raise SweepError(f"{source}: {e}") from None
-                except ScenarioError as e:
-                    raise SweepError(str(e)) from None
                 resolved = sc.to_dict()
                 robots.update(dict.fromkeys(r.name for r in sc.robots))
                 transport = transport or sc.payload is not None

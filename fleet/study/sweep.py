@@ -2,7 +2,7 @@
 finish.
 
 ``DIR/results.jsonl`` gets one line per finished run at once (the sweep's record, typed);
-``DIR/results.csv`` too, and ``DIR/results.parquet`` (with pyarrow: ``fleet[export]``) is
+``DIR/results.csv`` too, and ``DIR/results.parquet`` (with pyarrow: ``fleet-wmm[export]``) is
 rewritten from all rows every few seconds and at the end. A row has the run's ``point``,
 ``seed``, ``file`` (its base scenario), every parameter (vectors as JSON text in the tables),
 every metric, ``status`` (ok, diverged, stopped, error), ``error``, ``wall_time_s`` (the whole
@@ -19,7 +19,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import math
+import multiprocessing
 import sys
 import time
 from collections.abc import Sequence
@@ -28,7 +28,8 @@ from typing import Any, TextIO
 
 import yaml
 
-from fleet.study.executors import make_executor
+from fleet.sim.progress import Progress
+from fleet.study.executors import GUARD, make_executor
 from fleet.study.metrics import DEFAULT_METRICS, DEFAULT_TRANSPORT_METRICS, columns
 from fleet.study.spec import Sweep
 
@@ -55,52 +56,28 @@ def table_columns(sweep: Sweep) -> list[str]:
     return [*FIXED, *(p.name for p in sweep.params), *metric_columns(sweep), *TAIL]
 
 
-class SweepProgress:
-    """One status line: runs done of the total, failures, time left (estimated from the runs
-    done so far and the number of workers). Redrawn in place on a terminal, a line per run
-    otherwise."""
+class SweepProgress(Progress):
+    """A sweep's runs done of the total (those done before included, not in the rate),
+    failures, time elapsed and left (:class:`fleet.sim.progress.Progress`: a bar on a terminal
+    or in a notebook, a line per run otherwise)."""
 
     def __init__(self, name: str, total: int, skipped: int, enabled: bool = True,
                  stream: TextIO | None = None) -> None:
-        self.name, self.total, self.skipped = name, total, skipped
-        self.enabled = enabled
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.start = time.perf_counter()
         self.done = 0
         self.failed = 0
+        self.skipped = skipped
+        super().__init__(total, f"sweep {name}", "runs", enabled=enabled, stream=stream,
+                         initial=skipped, every_step=True, postfix=self._said)
 
-    def line(self) -> str:
-        elapsed = time.perf_counter() - self.start
-        todo = self.total - self.skipped
-        left = (todo - self.done) * elapsed / self.done if self.done else math.nan
-        eta = "?" if math.isnan(left) else _clock(left)
-        return (f"sweep {self.name}: {self.skipped + self.done}/{self.total} runs"
-                f"{f' ({self.skipped} done before)' if self.skipped else ''}, "
-                f"{self.failed} failed, {_clock(elapsed)} elapsed, {eta} left")
+    def _said(self, done: float, elapsed: float) -> str:
+        before = f"{self.skipped} done before, " if self.skipped else ""
+        return f"{before}{self.failed} failed"
 
-    def update(self, row: dict[str, Any]) -> None:
+    def add(self, row: dict[str, Any]) -> None:
+        """One more run finished, with its ``row``."""
         self.done += 1
         self.failed += row.get("status") != "ok"
-        if not self.enabled:
-            return
-        if self.tty:
-            self.stream.write("\r" + self.line().ljust(78))
-        else:
-            self.stream.write(self.line() + "\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled and self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
-def _clock(s: float) -> str:
-    s = int(round(s))
-    if s >= 3600:
-        return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
-    return f"{s // 60}:{s % 60:02d}"
+        self.update(self.skipped + self.done)
 
 
 def read_rows(out: str | Path) -> list[dict[str, Any]]:
@@ -161,6 +138,10 @@ def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "l
     (each run's folder) or ``summary`` (its summary and scenario only)."""
     if keep not in ("all", "summary"):
         raise ValueError(f"keep must be all or summary, got {keep!r}")
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        # a worker process importing the script that started the sweep: the script has no
+        # main guard, and would start the sweep again in every worker
+        raise SystemExit(f"error: {GUARD}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.yaml").write_text(yaml.safe_dump(sweep.spec.model_dump(mode="json"),
@@ -180,7 +161,6 @@ def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "l
         return [finished[r.digest] for r in sweep.runs if r.digest in finished]
 
     _write_csv(csv_path, cols, ordered())  # the header (and the rows done before)
-    bar = SweepProgress(sweep.name, len(sweep.runs), len(done), enabled=progress)
     hashes = {path: hashlib.sha256(src).hexdigest() for path, src in
               sweep.plugin_sources.items()}
     tasks = [{"index": i, "scenario": r.scenario, "out": str((out / "runs" / r.key).absolute()),
@@ -189,6 +169,8 @@ def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "l
              for i, r in enumerate(todo)]
     last_parquet = time.perf_counter()
     executor = make_executor(backend, jobs, address, sweep.plugin_sources) if tasks else None
+    # from here: the executor's start-up (a Ray cluster's) is neither a run nor the runs' time
+    bar = SweepProgress(sweep.name, len(sweep.runs), len(done), enabled=progress)
     try:
         for result in (executor.run(tasks) if executor is not None else ()):
             r = todo[result.pop("index")]
@@ -199,7 +181,7 @@ def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "l
             with jsonl.open("a", encoding="utf-8") as f:
                 f.write(json.dumps(row) + "\n")
             _append_csv(csv_path, cols, row)
-            bar.update(row)
+            bar.add(row)
             if time.perf_counter() - last_parquet > PARQUET_EVERY:
                 write_parquet(parquet, cols, ordered())
                 last_parquet = time.perf_counter()
@@ -211,5 +193,5 @@ def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "l
         _write_csv(csv_path, cols, rows)  # in run order
         if not write_parquet(parquet, cols, rows) and progress:
             print("note: results.parquet needs pandas and pyarrow (pip install "
-                  "'fleet[export]'); wrote results.csv", file=sys.stderr)
+                  "'fleet-wmm[export]'); wrote results.csv", file=sys.stderr)
     return rows
