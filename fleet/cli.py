@@ -162,7 +162,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         from fleet.runtime.supervisor import new_run_id
 
         args.run_id = args.run_id or new_run_id()
-        scenario, bridge = foxglove_bridge.start(scenario, args.run_id, args.foxglove)
+        scenario, bridge = foxglove_bridge.start(scenario, args.run_id, args.foxglove,
+                                                 args.foxglove_origin or ())
     try:
         return _run(args, scenario, out, view, bridge)
     finally:
@@ -457,6 +458,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--foxglove", type=_port, nargs="?", const=8765, metavar="PORT",
                    help="serve the run live on Foxglove's WebSocket protocol on 127.0.0.1 "
                    "(default port 8765; 0: any free one)")
+    r.add_argument("--foxglove-origin", action="append", metavar="ORIGIN",
+                   help="with --foxglove: let the pages of this site connect too "
+                   "(scheme://host[:port]; the Foxglove web app's always may; repeatable)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.add_argument("--run-id", type=_run_id,
                    help="the run's id on the bus (default: a new random one)")

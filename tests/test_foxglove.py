@@ -260,7 +260,10 @@ def _kill_group(p: subprocess.Popen) -> None:
 
 def test_live_bridge_serves_a_lockstep_run_and_leaves_its_recording_unchanged(tmp_path):
     """A run long enough (4 s of simulation) that a client subscribed after the bridge's start
-    sees its stream even when the machine is loaded (1.5 s left it two samples once)."""
+    sees its stream even when the machine is loaded (1.5 s left it two samples once). The
+    client is a plain websockets client offering only ``foxglove.websocket.v1`` (the Foxglove
+    app's subprotocol); the bridge ends it with a close frame as the run ends."""
+    from websockets.exceptions import ConnectionClosed
     from websockets.sync.client import connect
 
     sets = ["duration=4.0", "metrics.settle_time=0.5"]
@@ -279,15 +282,18 @@ def test_live_bridge_serves_a_lockstep_run_and_leaves_its_recording_unchanged(tm
         channels: dict[int, str] = {}
         counts: Counter = Counter()
         times: dict[str, list[int]] = {}
-        with connect(url, subprotocols=["foxglove.sdk.v1"], open_timeout=30) as ws:
-            end = time.monotonic() + 120
+        closed: ConnectionClosed | None = None
+        with connect(url, subprotocols=["foxglove.websocket.v1"], open_timeout=30) as ws:
+            assert ws.subprotocol == "foxglove.websocket.v1"
+            end = time.monotonic() + 180
             info = None
-            while time.monotonic() < end and p.poll() is None:
+            while time.monotonic() < end:
                 try:
                     m = ws.recv(timeout=0.5)
                 except TimeoutError:
                     continue
-                except Exception:  # the bridge closes as the run ends
+                except ConnectionClosed as e:  # the bridge closes as the run ends
+                    closed = e
                     break
                 if isinstance(m, str):
                     d = json.loads(m)
@@ -311,6 +317,8 @@ def test_live_bridge_serves_a_lockstep_run_and_leaves_its_recording_unchanged(tm
                                           "/scene/forces", "/plot"}
         assert counts["/tf"] >= 3 and counts["/scene/robots"] >= 1, counts
         assert times["/tf"] == sorted(times["/tf"])  # simulation time, forward
+        assert closed is not None and closed.rcvd is not None, "no close frame"
+        assert closed.rcvd.code == 1001
         assert p.wait(timeout=120) == 0, p.stderr.read()
     finally:
         _kill_group(p)

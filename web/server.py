@@ -1,13 +1,10 @@
 """Starting and stopping the viser server: loopback only, a clear word about the port, and no
 other site's page let in.
 
-A page the user visits elsewhere could otherwise reach the view: by a websocket to
-``ws://127.0.0.1:8080`` (the browser sends that page's ``Origin``), or by DNS rebinding (a name
-of the attacker's that resolves to 127.0.0.1: the browser sends that name as ``Host``). Every
-HTTP request and websocket handshake is therefore checked first (:func:`allowed`): its
-``Host`` must be the address the server serves on (its host, ``localhost`` or a loopback
-address, with its port), and an ``Origin``, when there is one, must be ``http://`` that same
-address. Anything else gets 403."""
+Every HTTP request and websocket handshake is checked first by
+:func:`fleet.runtime.http_guard.refused` (the live Foxglove bridge's check too): its ``Host``
+must be the address the server serves on, an ``Origin``, when there is one, ``http://`` that
+same address, and neither header given twice. Anything else gets 403."""
 
 from __future__ import annotations
 
@@ -16,24 +13,17 @@ import io
 import sys
 from typing import Any, TextIO
 
+from fleet.runtime.http_guard import refused
+
 __all__ = ["DEFAULT_PORT", "allowed", "start_server", "stop_server", "url"]
 
 DEFAULT_PORT = 8080
-_LOOPBACK = ("127.0.0.1", "localhost", "[::1]")
 
 
 def allowed(headers: Any, bound_host: str, port: int) -> str | None:
     """Why a request with ``headers`` (``Host``, ``Origin``) must be refused by a server on
     ``bound_host``:``port``, or None if it may go on."""
-    names = {*_LOOPBACK, bound_host if ":" not in bound_host else f"[{bound_host}]"}
-    hosts = {f"{n}:{port}" for n in names}
-    host = headers.get("Host", "")
-    if host not in hosts:
-        return f"Host {host!r} is not this server's address"
-    origin = headers.get("Origin")
-    if origin is not None and origin not in {f"http://{h}" for h in hosts}:
-        return f"Origin {origin!r} is another site"
-    return None
+    return refused(headers, bound_host, port)
 
 
 def _guard_websockets() -> None:

@@ -1,5 +1,7 @@
 """The live Foxglove bridge of ``fleet run --foxglove [PORT]``: a process beside the run that
-listens to its telemetry and serves it on Foxglove's WebSocket protocol (``foxglove-sdk``).
+listens to its telemetry and serves it on Foxglove's WebSocket protocol
+(:mod:`fleet.runtime.foxglove_ws`: the subprotocols ``foxglove.websocket.v1`` and
+``foxglove.sdk.v1``, no page of another site let in).
 
 Like the viewer process it only listens: the world publishes telemetry whether or not anyone
 watches, so the run and its recording are the same with or without the bridge. It serves on
@@ -21,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from fleet.runtime.foxglove_ws import FOXGLOVE_APP_ORIGINS, ChannelSpec, FoxgloveServer
 from fleet.runtime.listen import RUN_OVER, robot_rows, start_listening, subscribe
 from fleet.runtime.view_process import ListenerProcess, start_beside
 
@@ -59,12 +62,12 @@ def sample_from_telemetry(msg: Any, names: Sequence[str], plan: Any,
 
 class Bridge:
     """Serves run ``run_id`` of ``scenario`` on Foxglove's WebSocket protocol at ``host:port``
-    (port 0: any free one; :attr:`port` is the one taken), fed from ``bus``."""
+    (port 0: any free one; :attr:`port` is the one taken), fed from ``bus``, to clients that
+    are no browser page and to the pages of ``origins`` (the Foxglove web app's by default)."""
 
     def __init__(self, scenario: Any, bus: Any, run_id: str, host: str = "127.0.0.1",
-                 port: int = DEFAULT_PORT) -> None:
-        import foxglove
-
+                 port: int = DEFAULT_PORT,
+                 origins: Sequence[str] = FOXGLOVE_APP_ORIGINS) -> None:
         from fleet.recording.scene import SceneEncoder
         from fleet.runtime.bus import Keys
         from fleet.sim.plans import Plan
@@ -75,15 +78,12 @@ class Bridge:
         self.plan = Plan(scenario)
         self.keys = Keys(run_id)
         self._lock = threading.Lock()
-        self._ctx = foxglove.Context()
-        self.server = foxglove.start_server(name=f"fleet {scenario.name} (run {run_id})",
-                                            host=host, port=port, context=self._ctx)
-        self.port = int(self.server.port)
-        self.channels = {
-            topic: foxglove.Channel(topic, schema=foxglove.Schema(name=name, encoding=enc,
-                                                                  data=data),
-                                    message_encoding=msg_enc, context=self._ctx)
-            for topic, (name, enc, data, msg_enc) in self.encoder.schemas().items()}
+        self.server = FoxgloveServer(
+            f"fleet {scenario.name} (run {run_id})",
+            [ChannelSpec(topic, msg_enc, name, enc, data)
+             for topic, (name, enc, data, msg_enc) in self.encoder.schemas().items()],
+            host=host, port=port, origins=origins)
+        self.port = self.server.port
         self.samples = 0
         self.finished = threading.Event()
         self._t = 0.0
@@ -93,7 +93,7 @@ class Bridge:
     def send_static(self) -> None:
         with self._lock:
             for topic, data in self.encoder.static(self._t):
-                self.channels[topic].log(data, log_time=round(self._t * 1e9))
+                self.server.log(topic, data, round(self._t * 1e9))
 
     def _on_telemetry(self, msg: Any) -> None:
         s = sample_from_telemetry(msg, self.setup.names, self.plan, self.setup.anchors)
@@ -102,7 +102,7 @@ class Bridge:
         with self._lock:
             self._t = s.t
             for topic, data in self.encoder.sample(s):
-                self.channels[topic].log(data, log_time=round(s.t * 1e9))
+                self.server.log(topic, data, round(s.t * 1e9))
             self.samples += 1
 
     def _on_event(self, ev: Any) -> None:
@@ -122,17 +122,23 @@ class BridgeProcess(ListenerProcess):
 
     banner = "foxglove bridge"
 
-    def __init__(self, scenario: Any, run_id: str, connect: tuple[str, ...], port: int) -> None:
+    def __init__(self, scenario: Any, run_id: str, connect: tuple[str, ...], port: int,
+                 origins: Sequence[str] = ()) -> None:
         args = ["--run-id", run_id, "--mode", scenario.zenoh.mode, "--port", str(port)]
+        for origin in origins:
+            args += ["--allow-origin", origin]
         for ep in connect:
             args += ["--connect", ep]
         super().__init__("fleet.runtime.foxglove_bridge", args, scenario)
 
 
-def start(scenario: Any, run_id: str, port: int) -> tuple[Any, BridgeProcess | None]:
-    """For ``fleet run --foxglove``: make the scenario joinable, start the bridge and print its
-    address; ``(scenario to run, bridge or None if it could not start)``."""
-    return start_beside(scenario, lambda sc, connect: BridgeProcess(sc, run_id, connect, port),
+def start(scenario: Any, run_id: str, port: int,
+          origins: Sequence[str] = ()) -> tuple[Any, BridgeProcess | None]:
+    """For ``fleet run --foxglove``: make the scenario joinable, start the bridge (its pages
+    of ``origins`` let in besides the Foxglove web app's) and print its address;
+    ``(scenario to run, bridge or None if it could not start)``."""
+    return start_beside(scenario,
+                        lambda sc, connect: BridgeProcess(sc, run_id, connect, port, origins),
                         "Foxglove bridge", "foxglove",
                         "Foxglove: Open connection, Foxglove WebSocket")
 
@@ -154,6 +160,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--port", type=int, default=DEFAULT_PORT)
     p.add_argument("--host", default="127.0.0.1",
                    help="address to serve on (default 127.0.0.1: this machine only)")
+    p.add_argument("--allow-origin", action="append", default=[], metavar="ORIGIN",
+                   help="let the pages of this site connect too (scheme://host[:port]; "
+                   f"always let in: {', '.join(FOXGLOVE_APP_ORIGINS)})")
     args = p.parse_args(argv)
     scenario = start_listening(args.scenario)
     stop = threading.Event()
@@ -162,7 +171,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                    user=BRIDGE)
     bridge: Bridge | None = None
     try:
-        bridge = Bridge(scenario, bus, args.run_id, host=args.host, port=args.port)
+        bridge = Bridge(scenario, bus, args.run_id, host=args.host, port=args.port,
+                        origins=(*FOXGLOVE_APP_ORIGINS, *args.allow_origin))
         print(f"foxglove bridge at ws://{args.host}:{bridge.port}", flush=True)
         sys.stdout = sys.stderr
         while not stop.wait(STATIC_EVERY):
