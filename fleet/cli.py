@@ -553,8 +553,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "process; with --backend ray: most runs at once)")
     sw.add_argument("--backend", choices=["local", "ray"], default="local",
                     help="local workers, or Ray (pip install 'fleet-wmm[ray]')")
-    sw.add_argument("--address", help="with --backend ray: an existing cluster (default: a "
-                    "local Ray instance, started and stopped here)")
+    sw.add_argument("--address", help="with --backend ray: an existing cluster (auto, "
+                    "HOST:PORT, ray://HOST:10001; default: RAY_ADDRESS, else a private local "
+                    "Ray instance, started and stopped here)")
     sw.add_argument("--keep", choices=["all", "summary"], default="summary",
                     help="of each run's folder, keep everything or only its summary and "
                     "scenario (default)")

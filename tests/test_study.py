@@ -23,6 +23,7 @@ from fleet.scenario import ScenarioError, load
 from fleet.study import SweepError, load_sweep, read_rows, run_sweep
 from fleet.study.metrics import columns, extract
 from fleet.study.sweep import metric_columns
+from tests.ray_private import private_ray
 
 ROOT = Path(__file__).resolve().parents[1]
 STRAT = ROOT / "scenarios" / "transport" / "strategies"
@@ -174,8 +175,12 @@ def test_random_parameters_are_drawn_per_seed_the_same_for_every_point(tmp_path)
     assert len(set(masses.values())) == 3
 
 
-def test_ray_gives_the_same_table_as_local_workers(local, tmp_path):
-    pytest.importorskip("ray", reason="the Ray backend needs ray (pip install 'fleet-wmm[ray]')")
+ray_tmp = pytest.fixture(private_ray, name="ray_tmp")
+
+
+def test_ray_gives_the_same_table_as_local_workers(local, tmp_path, ray_tmp):
+    """On a private local Ray instance (its own temporary folder, whatever another left in
+    Ray's default one); tests/test_ray.py has the clusters."""
     spec, _, rows = local
     got = run_sweep(load_sweep(spec), tmp_path / "ray", backend="ray", jobs=2, progress=False)
     keys = [c for c in metric_columns(load_sweep(spec)) if c in rows[0]]

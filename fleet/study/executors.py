@@ -17,7 +17,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any, Protocol
 
-from fleet.study.worker import run_task, warm
+from fleet.study.worker import run_task, run_task_returning_files, warm, write_run_files
 
 __all__ = ["GUARD", "Executor", "InlineExecutor", "LocalExecutor", "RayExecutor", "make_executor"]
 
@@ -88,22 +88,32 @@ def _broken_pool() -> str:
 
 
 class RayExecutor:
-    """Runs as Ray tasks: on a local Ray instance started here (``address`` None: ``ray.init()``
-    with this machine's cores, stopped again by :meth:`close`) or on the cluster at
-    ``address`` (``auto``, ``ray://host:10001``...). Ray keeps its worker processes across
-    tasks. The cluster's workers need fleet installed (the same version); the runs' plugin
-    files (``plugin_sources``, by path) go to them through Ray's runtime environment: a
-    working directory holding each file as ``<sha256[:16]>/<name>``, where a worker finds the
-    file its machine lacks (:func:`fleet.study.worker.local_plugins`). A Ray session started
-    before (by the caller) keeps its own runtime environment: its workers read the plugin
-    files at their paths."""
+    """Runs as Ray tasks: on the cluster at ``address`` (``--address``, else the environment's
+    ``RAY_ADDRESS``: ``auto``, ``HOST:PORT`` of a cluster started by ``ray start --head``,
+    ``ray://HOST:10001`` through Ray's client), joined with the resources it has; or, with no
+    address, on a private local instance started here with this machine's cores (Ray's
+    ``address="local"``, so that a ``ray_current_cluster`` file left in Ray's temporary folder
+    by a cluster that has gone is not joined), stopped again by :meth:`close`.
+
+    Ray keeps its worker processes across tasks; each imports the simulator before its first
+    run (:func:`fleet.study.worker.warm`), so that import is not a run's time. A run executes in
+    a temporary folder of the worker's machine and comes back with the files it kept
+    (:func:`fleet.study.worker.run_task_returning_files`), which are written into the sweep's
+    folder here: on a cluster of several machines the run folders are where the user asked.
+    The cluster's workers need fleet installed (the same version); the runs' plugin files
+    (``plugin_sources``, by path) go to them through Ray's runtime environment: a working
+    directory holding each file as ``<sha256[:16]>/<name>``, where a worker finds the file its
+    machine lacks (:func:`fleet.study.worker.local_plugins`). A Ray session started before (by
+    the caller) keeps its own runtime environment: its workers read the plugin files at their
+    paths."""
 
     def __init__(self, address: str | None = None, jobs: int | None = None,
                  plugin_sources: Mapping[str, bytes] | None = None) -> None:
         try:
             import ray
         except ImportError:
-            raise RuntimeError("the ray backend needs Ray: pip install 'fleet-wmm[ray]'") from None
+            raise RuntimeError("the ray backend needs Ray: pip install 'fleet-wmm[ray]'") \
+                from None
         self.ray = ray
         self.own = not ray.is_initialized()
         self._shipped: tempfile.TemporaryDirectory[str] | None = None
@@ -115,31 +125,44 @@ class RayExecutor:
                 folder.mkdir(exist_ok=True)
                 (folder / Path(path).name).write_bytes(source)
             env["runtime_env"] = {"working_dir": self._shipped.name}
+        self.address = address or os.environ.get("RAY_ADDRESS") or None
         if self.own:
-            if address:
-                ray.init(address=address, log_to_driver=False, **env)
-            else:
-                ray.init(num_cpus=jobs or os.cpu_count() or 1, include_dashboard=False,
-                         log_to_driver=False, object_store_memory=80 * 1024 * 1024, **env)
-        self.remote = ray.remote(num_cpus=1, max_retries=0)(run_task)
+            try:
+                if self.address:  # a cluster's resources are its own: Ray refuses num_cpus
+                    ray.init(address=self.address, log_to_driver=False, **env)
+                else:
+                    ray.init(address="local", num_cpus=jobs or os.cpu_count() or 1,
+                             include_dashboard=False, log_to_driver=False,
+                             object_store_memory=80 * 1024 * 1024, **env)
+            except (ConnectionError, ValueError, RuntimeError) as e:
+                self.close()
+                where = (f"the Ray cluster at {self.address}" if self.address
+                         else "a local Ray instance")
+                raise RuntimeError(f"cannot start the sweep on {where}: {e}") from None
+        self.remote = ray.remote(num_cpus=1, max_retries=0)(run_task_returning_files)
         self.jobs = jobs or max(1, int(ray.cluster_resources().get("CPU", 1)))
 
     def run(self, tasks: Sequence[dict[str, Any]]) -> Iterator[dict[str, Any]]:
         ray = self.ray
         todo = list(tasks)[::-1]
-        running: list[Any] = []
+        running: dict[Any, dict[str, Any]] = {}
         while todo or running:
             while todo and len(running) < self.jobs:
-                running.append(self.remote.remote(todo.pop()))
-            done, running = ray.wait(running, num_returns=1)
+                task = todo.pop()
+                running[self.remote.remote(task)] = task
+            done, _ = ray.wait(list(running), num_returns=1)
             for ref in done:
-                yield ray.get(ref)
+                task = running.pop(ref)
+                row = ray.get(ref)
+                write_run_files(task["out"], row.pop("files"))
+                yield row
 
     def close(self) -> None:
-        if self.own:
+        if self.own and self.ray.is_initialized():
             self.ray.shutdown()
         if self._shipped is not None:
             self._shipped.cleanup()
+            self._shipped = None
 
 
 def make_executor(backend: str, jobs: int, address: str | None = None,

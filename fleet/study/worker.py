@@ -12,12 +12,14 @@ import hashlib
 import os
 import shutil
 import sys
+import tempfile
 import time
 import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["RUN_FILES_KEPT", "local_plugins", "run_task", "warm"]
+__all__ = ["RUN_FILES_KEPT", "local_plugins", "run_task", "run_task_returning_files", "warm",
+           "write_run_files"]
 
 RUN_FILES_KEPT = ("summary.json", "scenario.yaml")  # what --keep summary leaves of a run
 
@@ -104,3 +106,37 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
                 shutil.rmtree(f) if f.is_dir() else f.unlink()
     row["wall_time_s"] = time.perf_counter() - start
     return row
+
+
+def run_task_returning_files(task: dict[str, Any]) -> dict[str, Any]:
+    """:func:`run_task` on a worker that may be another machine (a Ray task): the run goes
+    into a temporary folder of that machine (named as its own), and its row comes back with
+    ``files``, every file it kept (path relative to the run folder -> bytes), for the driver
+    to write where the sweep's folder is (:func:`write_run_files`). Imports the simulator
+    first (:func:`warm`), outside the run's time."""
+    warm()
+    with tempfile.TemporaryDirectory(prefix="fleet-run-") as tmp:
+        out = Path(tmp) / Path(task["out"]).name
+        row = run_task({**task, "out": str(out)})
+        files = {}
+        if out.is_dir():
+            for f in sorted(out.rglob("*")):
+                if f.is_file():
+                    files[f.relative_to(out).as_posix()] = f.read_bytes()
+    row["files"] = files
+    return row
+
+
+def write_run_files(out: str | Path, files: dict[str, bytes]) -> None:
+    """Write a run's ``files`` (from :func:`run_task_returning_files`) as the run folder
+    ``out``, replacing what a run cut short left there."""
+    out = Path(out)
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    for rel, data in files.items():
+        path = out / rel
+        if Path(rel).is_absolute() or not path.resolve().is_relative_to(out.resolve()):
+            raise ValueError(f"a run's file {rel!r} is outside its folder")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
