@@ -27,6 +27,7 @@ from fleet.scenario import ScenarioError, from_dict, json_schema, load, loads
 from robot.sharing import STRATEGIES, Strategy
 from tests import test_distributed
 from tests.plugin_state import kept_registries
+from tests.ray_private import private_ray
 from tests.test_distributed import wait_line
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -203,7 +204,11 @@ def test_fleet_compare_tabulates_a_plugin_strategy_beside_equal_share(project):
     assert a["position_error_max"] == pytest.approx(b["position_error_max"], rel=1e-9)
 
 
-def test_a_plugin_strategy_runs_in_a_sweep_on_local_workers_and_on_ray(project, tmp_path):
+ray_tmp = pytest.fixture(private_ray, name="ray_tmp")
+
+
+def test_a_plugin_strategy_runs_in_a_sweep_on_local_workers_and_on_ray(project, tmp_path,
+                                                                      request):
     import fleet
 
     (project / "sweep.yaml").write_text(
@@ -218,6 +223,7 @@ def test_a_plugin_strategy_runs_in_a_sweep_on_local_workers_and_on_ray(project, 
     # on Ray, the plugin file reaches the workers through the runtime environment: here it is
     # gone from its folder once the sweep is read, as on a machine that never had it
     pytest.importorskip("ray")
+    request.getfixturevalue("ray_tmp")  # a private Ray instance
     from fleet.study import load_sweep, run_sweep
 
     sw = load_sweep(project / "sweep.yaml")
