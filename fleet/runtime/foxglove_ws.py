@@ -139,17 +139,11 @@ class FoxgloveServer:
         if ws.subprotocol not in SUBPROTOCOLS:
             await ws.close(1002, f"offer the subprotocol {SUBPROTOCOLS[0]}")
             return
+        try:
+            await self._greet(ws)
+        except Exception:  # the client went away at once
+            return
         client = _Client(ws)
-        await ws.send(json.dumps({
-            "op": "serverInfo", "name": self.name, "capabilities": [],
-            "supportedEncodings": [], "metadata": {"fg-library": "fleet"},
-            "sessionId": str(time.time_ns())}))
-        await ws.send(json.dumps({"op": "advertise", "channels": [
-            {"id": i, "topic": c.topic, "encoding": c.encoding, "schemaName": c.schema_name,
-             "schemaEncoding": c.schema_encoding,
-             "schema": (c.schema.decode() if c.schema_encoding in ("jsonschema", "json")
-                        else base64.b64encode(c.schema).decode())}
-            for i, c in self.channels.items()]}))
         self._clients.add(client)
         sender = asyncio.create_task(self._send(client))
         try:
@@ -161,6 +155,19 @@ class FoxgloveServer:
         finally:
             self._clients.discard(client)
             sender.cancel()
+
+    async def _greet(self, ws: Any) -> None:
+        """The server's info and its channels, as the protocol opens."""
+        await ws.send(json.dumps({
+            "op": "serverInfo", "name": self.name, "capabilities": [],
+            "supportedEncodings": [], "metadata": {"fg-library": "fleet"},
+            "sessionId": str(time.time_ns())}))
+        await ws.send(json.dumps({"op": "advertise", "channels": [
+            {"id": i, "topic": c.topic, "encoding": c.encoding, "schemaName": c.schema_name,
+             "schemaEncoding": c.schema_encoding,
+             "schema": (c.schema.decode() if c.schema_encoding in ("jsonschema", "json")
+                        else base64.b64encode(c.schema).decode())}
+            for i, c in self.channels.items()]}))
 
     async def _on_text(self, client: _Client, text: str) -> None:
         try:
@@ -182,9 +189,12 @@ class FoxgloveServer:
 
     @staticmethod
     async def _send(client: _Client) -> None:
-        while True:
-            frame = await client.queue.get()
-            await client.ws.send(frame)
+        try:
+            while True:
+                frame = await client.queue.get()
+                await client.ws.send(frame)
+        except Exception:  # the connection closed: its reader ends the client
+            pass
 
     def _fan_out(self, channel: int, log_time: int, data: bytes) -> None:
         for client in list(self._clients):
