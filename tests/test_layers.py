@@ -30,7 +30,9 @@ ALLOWED = {
                          "fleet.runtime", "fleet.output", "fleet.study", "web", "fleet"},
     "fleet.cli": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim",
                   "fleet.runtime", "fleet.output", "fleet.study", "web", "fleet",
-                  "fleet.cli_output"},
+                  "fleet.cli_output", "fleet.cli_completion"},
+    # the completion script: made from the parser it is given
+    "fleet.cli_completion": set(),
     "fleet": {"robot", "payload", "fleet.scenario", "fleet.recording", "fleet.sim",
               "fleet.runtime", "fleet.output", "fleet.study"},
     # the command's entry point: above the command itself
@@ -38,6 +40,7 @@ ALLOWED = {
     # robot kinds beside the WMM (robot/kinds/<kind>/): they use the robot core; the core never
     # imports a kind
     "robot.kinds": {"robot"},
+    "fleet.__main__": {"fleet._entry"},  # python -m fleet
 }
 # whatever may import the robot core may import its kinds
 for _deps in ALLOWED.values():

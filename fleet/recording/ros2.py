@@ -4,7 +4,7 @@
 
 The message types, their ``ros2msg`` definitions, their CDR encoding and their type hashes
 (REP 2011, ``RIHS01_<sha256 hex>``) come from the typestore of a ROS 2 distribution in
-``rosbags`` (:data:`DISTRO`; the ``ros2`` extra: ``pip install 'fleet[ros2]'``).
+``rosbags`` (:data:`DISTRO`; the ``ros2`` extra: ``pip install 'fleet-wmm[ros2]'``).
 
 Topics (SI units; frame ``world`` unless named otherwise; the stamp is the simulation time of
 the tick):
@@ -86,7 +86,7 @@ def typestore() -> Any:
         from rosbags.typesys import Stores, get_typestore
     except ImportError:
         raise Ros2Error("ROS 2 messages need the 'rosbags' package: install the ros2 extra, "
-                        "pip install 'fleet[ros2]'") from None
+                        "pip install 'fleet-wmm[ros2]'") from None
     return get_typestore(getattr(Stores, DISTRO))
 
 
