@@ -271,7 +271,8 @@ def test_live_bridge_serves_a_lockstep_run_and_leaves_its_recording_unchanged(tm
     run(load_scenario(BEAM, [*sets, "recording.scene_rate=30.0"]), ref, progress=False)
     out = tmp_path / "live"
     p = subprocess.Popen([sys.executable, "-m", "fleet.cli", "run", str(BEAM), "--headless",
-                          "-q", "--mode", "lockstep", "--foxglove", "0", "--out", str(out),
+                          "-q", "--mode", "lockstep", "--foxglove", "0", "--foxglove-origin",
+                          "http://lab.example:3000", "--out", str(out),
                           *[a for s in sets for a in ("--set", s)]],
                          cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True)
@@ -279,6 +280,14 @@ def test_live_bridge_serves_a_lockstep_run_and_leaves_its_recording_unchanged(tm
         line = p.stdout.readline()
         assert line.startswith("foxglove: ws://127.0.0.1:"), line + p.stderr.read()
         url = line.split()[1]
+        # --foxglove-origin: that site's pages may connect, another's may not
+        from tests.test_foxglove_ws import KEY, status
+
+        port = int(url.rsplit(":", 1)[1].strip("/"))
+        ws_head = [*KEY.items(), ("Sec-WebSocket-Protocol", "foxglove.websocket.v1"),
+                   ("Host", f"127.0.0.1:{port}")]
+        assert status(port, [*ws_head, ("Origin", "http://lab.example:3000")]) == 101
+        assert status(port, [*ws_head, ("Origin", "http://other.example:3000")]) == 403
         channels: dict[int, str] = {}
         counts: Counter = Counter()
         times: dict[str, list[int]] = {}
