@@ -208,7 +208,12 @@ class Polygon(_PolygonBase):
 
     def __post_init__(self) -> None:
         if not convex_ccw(self.points):
-            raise SpecError("vertices", "must be a convex polygon listed counter-clockwise")
+            if convex_ccw(tuple(reversed(self.points))):
+                raise SpecError("vertices", "must be listed counter-clockwise: these are "
+                                "clockwise (reverse them)")
+            raise SpecError("vertices", "must be a convex polygon listed counter-clockwise; "
+                            "for a non-convex outline (an L, a U) use kind: compound, its "
+                            "convex pieces under pieces: [[[x, y], ...], ...]")
 
     def vertices(self) -> tuple[Vec, ...]:
         return tuple(self.points)

@@ -12,7 +12,7 @@ import pymunk
 import pytest
 
 from fleet.recording import load as load_recording
-from fleet.scenario import load
+from fleet.scenario import ScenarioError, load, loads
 from fleet.sim.runner import run
 from payload.obstacles import BoxObstacle, PolygonObstacle, SegmentObstacle
 from payload.shape import OUTLINE_POINTS, Box, Circle, Compound, Polygon
@@ -33,10 +33,16 @@ def test_outlines_of_each_shape():
 
 
 def test_a_polygon_must_be_convex_and_counter_clockwise():
-    with pytest.raises(SpecError, match="convex polygon listed counter-clockwise"):
+    with pytest.raises(SpecError, match="counter-clockwise: these are clockwise"):
         Polygon(tuple(reversed(TRI)))
-    with pytest.raises(SpecError):
-        Polygon(((0, 0), (2, 0), (1, 0.2), (2, 2), (0, 2)))  # a dent
+    # a dent: not convex, and the error points to the shape that takes it
+    with pytest.raises(SpecError, match="non-convex outline.*kind: compound"):
+        Polygon(((0, 0), (2, 0), (1, 0.2), (2, 2), (0, 2)))
+    # and so does the scenario's error, at the polygon's key
+    sc = (ROOT / "scenarios" / "transport" / "box_corridor.yaml").read_text()
+    with pytest.raises(ScenarioError, match=r"payload\.shape\.vertices: .*kind: compound"):
+        loads(sc, overrides=["payload.shape={kind: polygon, vertices: [[0, 0], [2, 0], "
+                             "[1, 0.2], [2, 2], [0, 2]]}"])
 
 
 @pytest.mark.parametrize("shape", [Box((1.6, 0.4)), Polygon(((-0.5, -0.2), (0.7, -0.3),
