@@ -331,6 +331,10 @@ def test_duplicate_names():
 def test_time_cross_checks():
     issue = only_issue(error_of(overrides=("metrics.settle_time=5",)))
     assert issue.path == "metrics.settle_time" and "< duration" in issue.message
+    # a shorter run than the settled window starts: one line that says what to give too
+    issue = only_issue(error_of(overrides=("duration=0.8",)))
+    assert issue.path == "metrics.settle_time"
+    assert "\n" not in issue.message and "--set metrics.settle_time=0.4" in issue.message
     issue = only_issue(error_of(overrides=("time.control_period=0.0025",)))
     assert issue.path == "time.control_period" and "integer multiple" in issue.message
     issue = only_issue(error_of(overrides=("time.control_period=0.0004",)))

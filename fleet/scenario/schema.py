@@ -523,7 +523,9 @@ class Scenario(_Spec):
         if self.metrics.settle_time >= self.duration:
             raise _PathError(
                 ("metrics", "settle_time"),
-                f"must be < duration ({self.duration!r} s), got {self.metrics.settle_time!r}",
+                f"must be < duration ({self.duration!r} s), got {self.metrics.settle_time!r}"
+                f" (a shorter run needs an earlier settled window: e.g. --set "
+                f"metrics.settle_time={self.duration / 2:g})",
             )
         if self.time.physics_dt > self.duration:
             raise _PathError(
