@@ -124,6 +124,34 @@ def test_shared_and_per_member_keys():
     assert b.controller.gains.kv == 20 and b.controller.gains.kp == 90
 
 
+def test_set_and_overrides_name_a_formations_members(tmp_path):
+    """``set:`` (and ``--set``) reach a member of a formation by the name the formation
+    gives it, as a plain robot's name: only that member changes."""
+    text = formation("{kind: circle, radius: 0.6}",
+                     "formation: {kind: ring, count: 4, offset: 0.1}\n"
+                     "    controller: {gains: {kv: 20}}")
+    base = tmp_path / "base.yaml"
+    base.write_text(text)
+    (tmp_path / "s.yaml").write_text("extends: base.yaml\nset:\n"
+                                     "  robots.r2.controller.gains.kv: 25\n")
+    sc = load(tmp_path / "s.yaml")
+    assert [(r.name, r.controller.gains.kv) for r in sc.robots] == [
+        ("r0", 20.0), ("r1", 20.0), ("r2", 25.0), ("r3", 20.0)]
+    sc = load(base, ["robots.r3.strategy={kind: motion}"])
+    assert [r.name for r in sc.robots if r.strategy.kind == "motion"] == ["r3"]
+    # names given by names: and members' own keys stay theirs
+    named = formation("{kind: circle, radius: 0.6}",
+                      "formation: {kind: ring, count: 2, offset: 0.1}\n"
+                      "    names: [left, right]\n"
+                      "    members: [{controller: {gains: {kp: 90}}}, {}]")
+    sc = loads(named, overrides=["robots.left.controller.gains.kv=7"])
+    left, right = sc.robots
+    assert (left.controller.gains.kv, left.controller.gains.kp) == (7.0, 90.0)
+    assert right.controller.gains.kv != 7.0
+    with pytest.raises(ScenarioError, match="no item named 'r9'"):
+        load(base, ["robots.r9.controller.gains.kv=1"])
+
+
 @pytest.mark.parametrize(("group", "path", "words"), [
     ("formation: {kind: ring, count: 3, radus: 2}", "robots[0].formation.radus",
      "did you mean 'radius'"),

@@ -17,7 +17,9 @@ formations`): its other keys are robot keys shared by every member, ``members`` 
 member's own keys (merged over the shared ones), ``names`` or ``prefix`` its names (default
 ``r0``, ``r1``...). It becomes one plain robot per anchor of the formation, with that anchor
 (rounded to the nanometre) and, unless a slot is given, ``slot: auto``. The loader maps an
-error in an expanded robot back to the formation's keys in the file.
+error in an expanded robot back to the formation's keys in the file. A ``set`` entry or a
+``--set`` may name a member (``robots.r2.gains.kv``): it sets that member's own keys
+(``members``), as if written there.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from fleet.scenario.models import tagged_union
 from payload.shape import Shape
 
 __all__ = ["EXTENDS", "SET", "GROUP_KEYS", "FormationGroup", "Expansion", "Problem",
+           "formation_member",
            "CompositionError", "resolve", "merge", "expand", "file_schema_models"]
 
 KeyPath = tuple[str | int, ...]
@@ -279,6 +282,30 @@ def _shape(data: dict[str, Any], i: int) -> Shape:
 
         raise CompositionError([Problem(("payload", "shape"), error=dict(err), model=Scenario)
                                 for err in e.errors()]) from None
+
+
+def formation_member(data: Any, name: str) -> tuple[int, int, int] | None:
+    """Where a formation of ``data``'s ``robots`` makes the robot ``name``: (the formation's
+    item, the member's index, the formation's number of members), or None if none does (or
+    the formation is not well formed: its expansion says why)."""
+    robots = data.get("robots") if isinstance(data, dict) else None
+    if not isinstance(robots, list):
+        return None
+    for i, item in enumerate(robots):
+        if not (isinstance(item, dict) and "formation" in item):
+            continue
+        try:
+            group = FormationGroup.model_validate({k: item[k] for k in GROUP_KEYS if k in item})
+            n = len(group.formation.build().anchors(_shape(data, i)))
+        except (ValidationError, ValueError, CompositionError):
+            continue
+        for k in range(n):
+            own = group.members[k] if k < len(group.members) else {}
+            member = own.get("name") or (group.names[k] if group.names and k < len(group.names)
+                                         else f"{group.prefix}{k}")
+            if member == name:
+                return i, k, n
+    return None
 
 
 def _nm(x: float) -> float:

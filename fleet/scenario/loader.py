@@ -171,8 +171,32 @@ def apply_override(data: Any, path: tuple[Segment, ...], value: Any) -> list[tup
     """Set ``value`` at ``path`` in ``data`` (in place); returns the indexed paths it set
     (several with ``*``). ``ValueError`` names what is not there."""
     done: list[tuple[Segment, ...]] = []
-    _apply(data, path, value, (), done)
+    _apply(data, _member_path(data, path), value, (), done)
     return done
+
+
+def _member_path(data: Any, path: tuple[Segment, ...]) -> tuple[Segment, ...]:
+    """``path`` with a robot a formation makes (``robots.NAME...``, no plain robot of that
+    name) turned into the path of that member's own keys (``robots.I.members.K...``; the
+    formation's ``members`` filled to one mapping per member)."""
+    if len(path) < 3 or path[0] != "robots" or not isinstance(path[1], str) or path[1] == "*":
+        return path
+    robots = data.get("robots") if isinstance(data, dict) else None
+    if not isinstance(robots, list) or any(
+            isinstance(r, dict) and r.get("name") == path[1] for r in robots):
+        return path
+    found = compose.formation_member(data, path[1])
+    if found is None:
+        return path
+    i, k, n = found
+    members = robots[i].get("members")
+    if not isinstance(members, list) or not members:
+        members = robots[i]["members"] = [{} for _ in range(n)]
+    if k >= len(members):  # the expansion says that the count is wrong
+        return path
+    if members[k] is None:
+        members[k] = {}
+    return ("robots", i, "members", k, *path[2:])
 
 
 def _apply(node: Any, path: tuple[Segment, ...], value: Any, here: tuple[Segment, ...],
