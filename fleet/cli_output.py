@@ -116,13 +116,20 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else Path(args.dir) / "tables"
     try:
-        files = export(args.dir, out, args.format, args.rate)
+        files = export(args.dir, out, args.format, args.rate, progress=_export_progress)
     except (ExportError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     for f in files:
         print(f)
     return 0
+
+
+def _export_progress(k: int, n: int, path: Path) -> None:
+    """``fleet export``'s progress on a terminal: the tables written so far."""
+    if sys.stderr.isatty():
+        print(f"\rtable {k}/{n}: {path.name}", end="\n" if k == n else "", file=sys.stderr,
+              flush=True)
 
 
 def cmd_view(args: argparse.Namespace) -> int:

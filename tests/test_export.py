@@ -87,6 +87,31 @@ def test_parquet_and_to_frame_hold_the_same_columns(beam, tmp_path):
         rec.to_frame("lef")
 
 
+def test_parquet_carries_the_units_and_the_scenario_and_export_tells_its_progress(
+        beam, tmp_path):
+    import json
+
+    import yaml
+
+    pq = pytest.importorskip("pyarrow.parquet")
+    seen = []
+    files = export(beam, tmp_path, "parquet", rate=50.0,
+                   progress=lambda k, n, path: seen.append((k, n, path)))
+    assert [(k, n) for k, n, _ in seen] == [(k, len(files)) for k in range(1, len(files) + 1)]
+    assert [p for _, _, p in seen] == files and len(files) == 3  # two robots, the payload
+    schema = pq.read_schema(tmp_path / "robot_right.parquet")
+    meta = {k.decode(): v.decode() for k, v in schema.metadata.items()}
+    # the resolved scenario, as the run folder holds it
+    assert yaml.safe_load(meta["fleet.scenario"]) == yaml.safe_load(
+        (beam / "scenario.yaml").read_text())
+    assert meta["fleet.table"] == "robot_right" and meta["fleet.run"] == beam.name
+    assert float(meta["fleet.rate_hz"]) == 50.0
+    units = json.loads(meta["fleet.units"])
+    assert units["t[s]"] == "s" and units["q.phi[rad]"] == "rad" and units["tau.R[N m]"] == "N m"
+    assert schema.field("F_pin.x[N]").metadata == {b"unit": b"N"}
+    assert set(units) == set(schema.names)
+
+
 def test_a_missing_optional_package_names_the_extra(beam, tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow now fails
     monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)

@@ -6,14 +6,15 @@ component of a field, named ``field.component[unit]`` (SI units, world frame): `
 ``q.x_c[m]`` ... ``q.theta_2[rad]``, ``tau.R[N m]``, ``F_pin.x[N]``, ``wall_force.<wall>_x[N]``,
 ``anchors.<robot>_y[m]``, ``msg_heard.<robot>[-]``, ``belief.mass[kg]``. CSV needs nothing
 beyond the standard library; Parquet and :meth:`to_frame` (pandas) need the ``export`` extra
-(``pip install 'fleet[export]'``).
+(``pip install 'fleet[export]'``). A Parquet file also carries each column's unit and the run's
+scenario as metadata.
 """
 
 from __future__ import annotations
 
 import csv
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +22,7 @@ import numpy as np
 
 from robot.comms import ESTIMATE_UNITS
 
-__all__ = ["ExportError", "FORMATS", "columns", "export", "sample_rows", "to_frame"]
+__all__ = ["ExportError", "FORMATS", "columns", "export", "sample_rows", "to_frame", "unit_of"]
 
 FORMATS = ("csv", "parquet")
 # field -> (component names, one unit for all or one per component)
@@ -134,21 +135,44 @@ def _write_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
             w.writerow([repr(v) for v in row])
 
 
-def _write_parquet(path: Path, cols: dict[str, np.ndarray]) -> None:
+def unit_of(column: str) -> str:
+    """The unit of a column named ``field.component[unit]`` (``-``: dimensionless)."""
+    return column.rsplit("[", 1)[1][:-1] if column.endswith("]") and "[" in column else "-"
+
+
+def _write_csv_meta(path: Path, cols: dict[str, np.ndarray], meta: dict[str, str]) -> None:
+    _write_csv(path, cols)
+
+
+def _write_parquet(path: Path, cols: dict[str, np.ndarray], meta: dict[str, str]) -> None:
+    """The table with its metadata: each column's ``unit`` (field metadata) and the file's
+    ``meta`` (schema metadata: the run, the table, the scenario, the units as JSON)."""
     pa = _need("pyarrow", "Parquet export")
     pq = _need("pyarrow.parquet", "Parquet export")
-    pq.write_table(pa.table({k: pa.array(v) for k, v in cols.items()}), path)
+    fields = [pa.field(k, pa.float64(), metadata={"unit": unit_of(k)}) for k in cols]
+    schema = pa.schema(fields, metadata=meta)
+    pq.write_table(pa.table([pa.array(v, pa.float64()) for v in cols.values()], schema=schema),
+                   path)
 
 
 def export(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str],
-           fmt: str = "csv", rate: float | None = None) -> list[Path]:
+           fmt: str = "csv", rate: float | None = None,
+           progress: Callable[[int, int, Path], None] | None = None) -> list[Path]:
     """Write ``robot_<name>.<fmt>`` for every robot and ``payload.<fmt>`` (if any) of the run
-    in ``run_dir`` into ``out_dir``; returns the files written."""
+    in ``run_dir`` into ``out_dir``; returns the files written. ``progress(k, n, path)`` is
+    called after each of the ``n`` files. A Parquet file carries its metadata: each column's
+    unit, and in the schema ``fleet.run`` (the run folder's name), ``fleet.table``,
+    ``fleet.rate_hz``, ``fleet.units`` (JSON, by column) and ``fleet.scenario`` (the resolved
+    scenario, YAML)."""
+    import json
+
+    import yaml
+
     from fleet.recording import load  # the package's: mcap_file itself imports this module
 
     if fmt not in FORMATS:
         raise ValueError(f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
-    writer = _write_csv if fmt == "csv" else _write_parquet
+    writer = _write_csv_meta if fmt == "csv" else _write_parquet
     if fmt == "parquet":
         _need("pyarrow.parquet", "Parquet export")
     rec = load(run_dir)
@@ -157,12 +181,19 @@ def export(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str],
     estimates = (getattr(rec, "view", None) or {}).get("estimates") or {}
     streams = [(f"robot_{n}", tr, estimates.get(n, ())) for n, tr in rec.robots.items()]
     streams += [(name, tr, ()) for name, tr in rec.tracks.items()]
+    scenario = yaml.safe_dump(rec.scenario or {}, sort_keys=False)
     written = []
     for stem, tr, names in streams:
         rows = sample_rows(tr.t, rate)
         cols = {k: v[rows] for k, v in columns(tr, rec.wall_names, rec.robot_names,
                                                 names).items()}
         path = out / f"{stem}.{fmt}"
-        writer(path, cols)
+        meta = {"fleet.run": Path(run_dir).resolve().name, "fleet.table": stem,
+                "fleet.rate_hz": "every tick" if rate is None else repr(float(rate)),
+                "fleet.units": json.dumps({k: unit_of(k) for k in cols}),
+                "fleet.scenario": scenario}
+        writer(path, cols, meta)
         written.append(path)
+        if progress is not None:
+            progress(len(written), len(streams), path)
     return written
