@@ -42,8 +42,9 @@ def _name(cn: str) -> x509.Name:
     return x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, cn)])
 
 
-def make_authority(folder: Path, tag: str) -> dict[str, str]:
-    """A new certificate authority and one certificate of it for localhost and 127.0.0.1
+def make_authority(folder: Path, tag: str, ips: tuple[str, ...] = ("127.0.0.1",)
+                   ) -> dict[str, str]:
+    """A new certificate authority and one certificate of it for localhost and ``ips``
     (server and client use); the PEM files in ``folder``, by scenario key."""
     now = datetime.datetime.now(datetime.UTC)
     valid = (now - datetime.timedelta(minutes=5), now + datetime.timedelta(days=1))
@@ -65,7 +66,8 @@ def make_authority(folder: Path, tag: str) -> dict[str, str]:
             .not_valid_before(valid[0]).not_valid_after(valid[1])
             .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
             .add_extension(x509.SubjectAlternativeName([
-                x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]),
+                x509.DNSName("localhost"),
+                *(x509.IPAddress(ipaddress.ip_address(ip)) for ip in ips)]),
                 critical=False)
             .add_extension(x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH,
                                                   ExtendedKeyUsageOID.CLIENT_AUTH]),
