@@ -339,3 +339,45 @@ def test_a_report_of_several_scenarios_draws_one_line_each_for_a_part_of_the_run
     assert (tmp_path / "report" / "err-vs-comms.loss-comms.latency_0.0.png").exists()
     table = (tmp_path / "report" / "summary.md").read_text()
     assert table.count("../s/") == 8  # every run's combination, the part or not
+
+
+def test_a_report_draws_a_vector_parameter_and_its_axes_carry_units(tmp_path):
+    """A sweep over an anchor (a vector): one figure, each anchor a place on the x axis in
+    the order of its components; the units of the axes come from the scenario schema (the
+    key a parameter sets, through its ``path``) and the metric's name."""
+    import yaml
+
+    from fleet.study.report import (
+        _groups,
+        default_figures,
+        metric_unit,
+        parameter_unit,
+        parameters_and_metrics,
+        write_report,
+    )
+
+    anchors = [[-0.68, 0.0], [-0.7, 0.0], [-0.69, 0.0]]
+    rows = [{"point": i, "seed": s, "robots.rear.anchor": a, "internal_force_rms": 1.0 + i + s,
+             "status": "ok"} for i, a in enumerate(anchors) for s in (0, 1)]
+    sweep = {"grid": {"robots.rear.anchor": anchors,
+                      "grasp_error": {"path": "robots.rear.anchor_belief.0", "values": [0]}}}
+    params, metrics = parameters_and_metrics(rows, sweep)
+    assert default_figures(rows, params, metrics) == [
+        ("internal_force_rms", "robots.rear.anchor", None)]
+    # ranked by their components: -0.7 first
+    assert _groups(rows, "robots.rear.anchor", None, "internal_force_rms") == {
+        "internal_force_rms": {0.0: [2.0, 3.0], 1.0: [3.0, 4.0], 2.0: [1.0, 2.0]}}
+    (tmp_path / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (tmp_path / "sweep.yaml").write_text(yaml.safe_dump(sweep))
+    paths, _, _ = write_report(tmp_path)
+    assert [p.name for p in paths] == ["internal_force_rms-vs-robots.rear.anchor.png"]
+    # units: the schema's words for the keys, SI from the metrics' names
+    assert parameter_unit("robots.rear.anchor", sweep) == "m"
+    assert parameter_unit("grasp_error", sweep) == "m"  # by its path
+    assert parameter_unit("comms.latency") == "s" and parameter_unit("payload.mass") == "kg"
+    assert parameter_unit("comms.loss") == "-"
+    assert parameter_unit("robots.*.strategy.kind") is None
+    assert [metric_unit(m) for m in ("internal_force_rms", "payload.heading_error_max",
+                                     "max(robots.*.ee_error_rms)", "robots.rear.tau_max.2",
+                                     "robots.rear.load_share_mean")] == [
+        "N", "rad", "m", "N m", "-"]

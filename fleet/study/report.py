@@ -5,7 +5,9 @@ A figure shows one metric against one parameter (``x``), one line per value of a
 a band from the smallest to the largest value and bars of one standard deviation. By default
 every metric gets a figure, against the first parameter with several numeric values, one line
 per value of the first other parameter that varies (a logarithmic y axis when the values span
-more than two decades). The summary table has one row per
+more than two decades); a parameter that is not a number (a vector, such as an anchor) has its
+values as places on the x axis. The axes carry units: a metric's from its name, a parameter's
+from the scenario schema's description of the key it sets. The summary table has one row per
 combination of the parameters (seeds pooled): the number of runs, how many were not ``ok``,
 and each metric's mean and standard deviation over the seeds.
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -22,7 +25,8 @@ import numpy as np
 
 from fleet.study.sweep import FIXED, TAIL, read_rows
 
-__all__ = ["Figure", "make_figures", "parameters_and_metrics", "summary_table", "write_report"]
+__all__ = ["Figure", "make_figures", "metric_unit", "parameter_unit", "parameters_and_metrics",
+           "summary_table", "write_report"]
 
 Figure = tuple[str, str, str | None]  # metric, x, by
 
@@ -60,22 +64,42 @@ def _varied(rows: Sequence[dict[str, Any]], col: str) -> list[Any]:
 
 def default_figures(rows: Sequence[dict[str, Any]], params: Sequence[str],
                     metrics: Sequence[str]) -> list[Figure]:
-    """One figure per metric: against the first parameter with several numeric values, a line
-    per value of the first other parameter that varies."""
+    """One figure per metric: against the first parameter with several numeric values (else
+    the first with several values of any kind, a vector's or a name's, each value a place on
+    the x axis), a line per value of the first other parameter that varies."""
     many = [p for p in params if len(_varied(rows, p)) > 1]
     numeric = [p for p in many if all(_number(v) is not None for v in _varied(rows, p))]
-    if not numeric:
+    vectors = [p for p in many if all(isinstance(v, list) for v in _varied(rows, p))]
+    if not (numeric or vectors):
         return []
-    x = numeric[0]
+    x = (numeric or vectors)[0]
     by = next((p for p in many if p != x), None)
     return [(m, x, by) for m in metrics]
+
+
+def _places(rows: Sequence[dict[str, Any]], x: str) -> dict[str, float] | None:
+    """The x place of each value of a parameter that is not a number (a vector, a name): its
+    rank, vectors in order of their components; None for a numeric parameter."""
+    values = _varied(rows, x)
+    if all(_number(v) is not None for v in values if v is not None):
+        return None
+    def order(v: Any) -> Any:
+        return (0, [float(c) if _number(c) is not None else 0.0 for c in v]) if isinstance(
+            v, list) and all(_number(c) is not None for c in v) else (1, _key(v))
+    try:
+        ranked = sorted(values, key=order)
+    except TypeError:  # vectors of different lengths or kinds: as they come
+        ranked = values
+    return {_key(v): float(i) for i, v in enumerate(ranked)}
 
 
 def _groups(rows: Sequence[dict[str, Any]], x: str, by: str | None, metric: str
             ) -> dict[str, dict[float, list[float]]]:
     out: dict[str, dict[float, list[float]]] = {}
+    places = _places(rows, x)
     for r in rows:
-        xv, y = _number(r.get(x)), _number(r.get(metric))
+        xv = _number(r.get(x)) if places is None else places.get(_key(r.get(x)))
+        y = _number(r.get(metric))
         if xv is None or y is None or r.get("status") != "ok":
             continue
         line = _key(r.get(by)) if by is not None else metric
@@ -106,10 +130,85 @@ def _where(rows: Sequence[dict[str, Any]], params: Sequence[str], where: Sequenc
     return kept
 
 
+_METRIC_UNITS = (  # the words of summary.json's metric names, and their SI units
+    ("share", "-"), ("agree", "-"), ("tau", "N m"), ("energy", "J"), ("torque", "N m"),
+    ("force", "N"), ("heading", "rad"), ("turn", "rad"), ("time", "s"), ("_s", "s"),
+    ("error", "m"), ("distance", "m"), ("penetration", "m"), ("delivered", "-"),
+    ("lost", "-"), ("sent", "-"), ("ticks", "-"))
+
+
+def metric_unit(metric: str) -> str | None:
+    """The SI unit of a sweep's metric (a path into ``summary.json``, maybe reduced over the
+    robots), from its name (``internal_force_rms``: N; ``payload.heading_error_max``: rad;
+    ``robots.rear.load_share_mean``: - ); None when the name does not tell."""
+    name = metric.lower()
+    for word, unit in _METRIC_UNITS:
+        if word in name:
+            return unit
+    return None
+
+
+# a unit in a description's brackets: (m), (N s/m), (1/s), (kg m^2), (a grasp error; m, ...)
+_UNIT = re.compile(r"^(?:kg|rad|Hz|bit|[mNsJW1]|[/^ 0-9])+$")
+_BRACKETS = re.compile(r"\(([^()]*)\)")
+
+
+def parameter_unit(param: str, sweep: dict[str, Any] | None = None) -> str | None:
+    """The unit of a sweep parameter: that of the scenario key it sets (its ``path`` in the
+    sweep file, or its name), from the scenario schema's description of that key (``Delay of
+    every message (s).``: s); None when the schema does not say."""
+    from fleet.scenario import json_schema
+
+    entry: Any = None
+    for block in ("grid", "zip"):
+        entry = ((sweep or {}).get(block) or {}).get(param, entry)
+    path = entry.get("path", param) if isinstance(entry, dict) else param
+    schema = json_schema()
+    defs = schema.get("$defs", {})
+
+    def resolve(node: Any) -> list[Any]:
+        if not isinstance(node, dict):
+            return []
+        if "$ref" in node:
+            return resolve(defs.get(node["$ref"].rsplit("/", 1)[-1]))
+        alts = [a for k in ("anyOf", "oneOf", "allOf") for a in node.get(k, [])]
+        return [n for a in alts for n in resolve(a)] if alts else [node]
+
+    nodes = resolve(schema)
+    described: str | None = None
+    for part in str(path).split("."):
+        nxt: list[Any] = []
+        for n in nodes:
+            if part in n.get("properties", {}):
+                nxt += resolve(n["properties"][part])
+                described = n["properties"][part].get("description", described)
+            elif "items" in n:
+                nxt += resolve(n["items"])
+            elif "prefixItems" in n and part.isdigit() and int(part) < len(n["prefixItems"]):
+                nxt += resolve(n["prefixItems"][int(part)])
+        nodes = nxt
+        if not nodes:
+            return None
+    for n in nodes:
+        described = n.get("description", described)
+    for group in _BRACKETS.findall(described or ""):
+        for piece in re.split(r"[;,]", group):
+            piece = piece.strip()
+            if piece and _UNIT.match(piece) and not piece.isdigit() or piece == "1":
+                return "-" if piece == "1" else piece
+    return "-" if "probability" in (described or "").lower() else None
+
+
+def _label(name: str, unit: str | None) -> str:
+    return name if unit is None else f"{name} ({unit})"
+
+
 def make_figures(rows: Sequence[dict[str, Any]], figures: Sequence[Figure], out: Path,
-                 suffix: str = "") -> list[Path]:
+                 suffix: str = "", sweep: dict[str, Any] | None = None) -> list[Path]:
     """Draw ``figures`` of ``rows`` into ``out`` (PNG, one per figure, its name ending in
-    ``suffix``); their paths."""
+    ``suffix``); their paths. The axes carry the units of the metric and of the parameter
+    (:func:`metric_unit`, :func:`parameter_unit` with the sweep file ``sweep``); a parameter
+    that is not a number (a vector) has its values as the x ticks."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -135,8 +234,13 @@ def make_figures(rows: Sequence[dict[str, Any]], figures: Sequence[Figure], out:
         ys_all = [y for pts in groups.values() for v in pts.values() for y in v]
         if min(ys_all) > 0 and max(ys_all) > 100 * min(ys_all):
             ax.set_yscale("log")  # values over more than two decades
-        ax.set_xlabel(x)
-        ax.set_ylabel(metric)
+        places = _places(rows, x)
+        if places is not None:
+            ax.set_xticks(list(places.values()), list(places), fontsize=8)
+            ax.set_xlabel(_label(x, parameter_unit(x, sweep)))
+        else:
+            ax.set_xlabel(_label(x, parameter_unit(x, sweep)))
+        ax.set_ylabel(_label(metric, metric_unit(metric)))
         ax.set_title(f"{metric} against {x}" + (f", by {by}" if by else "")
                      + (f" ({suffix[1:].replace('-', ', ')})" if suffix else "")
                      + f"\nmean over {n} seed(s); band: min to max, bars: 1 std", fontsize=9)
@@ -224,7 +328,8 @@ def write_report(out: str | Path, metric: str | None = None, x: str | None = Non
         figures = default_figures(rows, params, metrics)
     report = out / "report"
     # the figures of a part of the runs are named for it
-    paths = make_figures(drawn, figures, report, suffix="".join(f"-{w}" for w in where))
+    paths = make_figures(drawn, figures, report, suffix="".join(f"-{w}" for w in where),
+                         sweep=sweep)
     head, body = summary_table(rows, params, metrics)
     text = format_markdown(head, body)
     report.mkdir(parents=True, exist_ok=True)
