@@ -69,6 +69,38 @@ def test_the_fitted_camera_shows_every_point_with_its_margin():
         assert edge.max() > 0.55
 
 
+def test_a_camera_kept_clear_of_the_corner_plot_shows_no_robot_under_it():
+    """The render's start camera: every point (and the robots' bodies around them, at their
+    heights) in the image and none in the bottom-right corner the plot covers; the camera
+    without that corner would have put some there (so the test can fail)."""
+    rng = np.random.default_rng(7)
+    w, h = 960, 720
+    corner = (0.36 + 8 / w, 0.24 + 8 / h)
+    plain_under = 0
+    for _ in range(8):
+        # a team around its payload: the corners of a rectangle, and a robot or two between
+        a, b = rng.uniform(0.4, 2.5, 2)
+        pts = np.array([[-a, -b], [a, -b], [-a, b], [a, b], *rng.uniform(-1, 1, (2, 2))
+                        * [a, b]]) + rng.uniform(-9, 9, 2)
+        body = np.concatenate([pts + [dx, dy] for dx in (-0.15, 0.15) for dy in (-0.15, 0.15)])
+        cam = fit(pts, w / h, keep_out=corner)
+        plain = fit(pts, w / h)
+        under = []
+        for c in (cam, plain):
+            px = np.concatenate([c.project(np.column_stack([body, np.full(len(body), z)]), w, h)
+                                 for z in (0.0, 0.3)])
+            assert ((px >= 0) & (px <= [w, h])).all()
+            under.append(((px[:, 0] > w * (1 - corner[0]))
+                          & (px[:, 1] > h * (1 - corner[1]))).any())
+        assert not under[0]
+        plain_under += under[1]
+        # still the robots, not a view from afar: the box spans most of the image one way
+        px = cam.project(np.column_stack([body, np.zeros(len(body))]), w, h)
+        span = np.ptp(px, axis=0) / [w, h]
+        assert span.max() > 0.45, span
+    assert plain_under >= 6, "the plain framing would have left the corner free anyway"
+
+
 def test_camera_projection_of_its_own_look_at_point_is_the_image_centre():
     cam = Camera((1.0, -3.0, 4.0), (1.0, 0.5, 0.0))
     np.testing.assert_allclose(cam.project(np.array([[1.0, 0.5, 0.0]]), 800, 600),

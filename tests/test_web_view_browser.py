@@ -206,6 +206,34 @@ def test_two_runs_side_by_side_each_show_their_robots_and_one_slider_moves_both(
         viewer.stop()
 
 
+def test_fleet_render_with_its_defaults_draws_the_whole_run_from_t0(tmp_path):
+    """``fleet render DIR --out run.mp4``, nothing else: every frame of the run at 30 fps,
+    960 x 720, the corner plot drawn (empty at t = 0: a white box, no line in it; lines in
+    it later)."""
+    import imageio.v2 as iio
+
+    d = tmp_path / "short"
+    run(load_scenario(STRATEGIES / "motion.yaml", [*GRASP_ERROR[:2], "duration=0.4",
+                                                    "metrics.settle_time=0.2"]), d,
+        progress=False)
+    video = tmp_path / "run.mp4"
+    r = subprocess.run([sys.executable, "-m", "fleet.cli", "render", str(d), "--out",
+                        str(video)], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    with iio.get_reader(video) as reader:
+        frames = [np.asarray(f) for f in reader]
+    assert len(frames) == 12  # 0.4 s at 30 fps: t = 0 .. 11/30 s
+    assert frames[0].shape == (720, 960, 3)
+    first = frames[0].astype(float)
+    # the plot's box in the bottom-right corner: 36 % x 24 % of the frame, 8 px in
+    pw, ph = int(0.36 * 960), int(0.24 * 720)
+    box = first[720 - 8 - ph + 40: 720 - 8 - 30, 960 - 8 - pw + 60: 960 - 8 - 20]
+    assert (box.min(axis=-1) > 200).mean() > 0.97, "an empty plot is a white box at t = 0"
+    last = frames[-1].astype(float)[720 - 8 - ph + 40: 720 - 8 - 30, 960 - 8 - pw + 60: 960 - 28]
+    _, sat = hue_of(last)
+    assert (sat > 0.4).sum() > 50, "by the last frame the plot has its robots' lines"
+
+
 def test_fleet_render_writes_the_frames_and_its_still_is_the_replay(browser, runs, tmp_path):
     import imageio.v2 as iio
     from PIL import Image
@@ -231,13 +259,15 @@ def test_fleet_render_writes_the_frames_and_its_still_is_the_replay(browser, run
                         "--out", str(still), "--t0", "2.0", "--camera", camera, "--plot",
                         "none", "-q"], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    # the replay, in a page of the render's size, at the same time and camera
+    # the replay, its canvas alone in a page of the render's size, at the same time and
+    # camera, by a screenshot of the page
     server = start_server(0)
     viewer = ReplayViewer(server, load(runs["motion"])).start()
-    browser.page.set_viewport_size({"width": 1280, "height": 720})
+    browser.page.set_viewport_size({"width": 960, "height": 720})
     try:
         viewer.seek(2.0)
         browser.open(url(server) + parse_camera(camera).query())
+        browser.canvas_only()
         time.sleep(2.0)
         ref = browser.canvas(tmp_path / "replay.png").astype(float)
     finally:

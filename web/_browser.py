@@ -170,10 +170,50 @@ def live_run(args: Sequence[str], cwd: str | os.PathLike[str], stderr: int | Non
             proc.wait()
 
 
-class Browser:
-    """One headless Chromium with a fresh profile and one page."""
+# Keep what WebGL draws until the next draw, so that the page can read a frame back
+# (``toDataURL``) after it was shown; three.js asks for a buffer cleared after compositing.
+_PRESERVE_DRAWING = """(() => {
+  const get = HTMLCanvasElement.prototype.getContext;
+  HTMLCanvasElement.prototype.getContext = function (type, attrs) {
+    if (type === 'webgl2' || type === 'webgl') {
+      attrs = Object.assign({}, attrs || {}, {preserveDrawingBuffer: true});
+    }
+    return get.call(this, type, attrs);
+  };
+})();"""
 
-    def __init__(self, width: int = 960, height: int = 640) -> None:
+# The viewer's 3-D canvas (the one of most pixels) as window.__fleetCanvas, and every part of
+# the page beside it hidden, so that the canvas takes the whole page.
+_CANVAS_ONLY = r"""() => {
+  const canvas = [...document.querySelectorAll('canvas')]
+    .sort((a, b) => b.width * b.height - a.width * a.height)[0];
+  window.__fleetCanvas = canvas;
+  let bg = 'rgb(255, 255, 255)';  // what shows through the canvas: the nearest background
+  for (let a = canvas; a; a = a.parentElement) {
+    const c = getComputedStyle(a).backgroundColor;
+    if (c && c !== 'transparent' && !/rgba\(.*, 0\)$/.test(c)) { bg = c; break; }
+  }
+  window.__fleetBackground = bg;
+  let e = canvas;
+  while (e.parentElement && e.parentElement !== document.body) {
+    for (const s of e.parentElement.children) {
+      if (s !== e && s.tagName !== 'STYLE' && s.tagName !== 'SCRIPT') s.style.display = 'none';
+    }
+    e = e.parentElement;
+  }
+  for (let a = canvas.parentElement; a && a !== document.body; a = a.parentElement) {
+    a.style.width = '100vw';
+    a.style.height = '100vh';
+  }
+}"""
+
+
+class Browser:
+    """One headless Chromium with a fresh profile and one page; ``preserve_drawing`` keeps
+    each WebGL frame readable by the page until the next (for :meth:`capture`)."""
+
+    def __init__(self, width: int = 960, height: int = 640,
+                 preserve_drawing: bool = False) -> None:
         from playwright.sync_api import sync_playwright
 
         self.profile = tempfile.mkdtemp(prefix="fleet-chromium-")
@@ -187,6 +227,8 @@ class Browser:
             self._pw.stop()
             shutil.rmtree(self.profile, ignore_errors=True)
             raise
+        if preserve_drawing:
+            self.context.add_init_script(_PRESERVE_DRAWING)
         self.page = self.context.pages[0] if self.context.pages else self.context.new_page()
         self.errors: list[str] = []
         self.page.on("pageerror", lambda e: self.errors.append(str(e)))
@@ -208,11 +250,29 @@ class Browser:
 
         # A page screenshot clipped to the canvas: an element screenshot waits for the element
         # to hold still, which a canvas redrawn by a software renderer can take long to do.
-        box = self.page.locator("canvas").first.bounding_box()
+        box = self.page.evaluate("""() => {
+          const c = [...document.querySelectorAll('canvas')]
+            .filter(c => c.getClientRects().length)
+            .sort((a, b) => b.width * b.height - a.width * a.height)[0];
+          if (!c) return null;
+          const r = c.getBoundingClientRect();
+          return {x: r.x, y: r.y, width: r.width, height: r.height}; }""")
         assert box is not None, "no canvas on the page"
         self.page.screenshot(path=str(path), clip=box)
         with Image.open(path) as im:
             return np.asarray(im.convert("RGB"))
+
+    def canvas_only(self, timeout: float = 60.0) -> tuple[int, int]:
+        """Hide the panel and everything else beside the 3-D canvas, so that the canvas
+        fills the page; its size (px) once it does."""
+        page = self.page
+        size = page.viewport_size or {"width": 0, "height": 0}
+        page.evaluate(_CANVAS_ONLY)
+        page.wait_for_function(
+            "([w, h]) => window.__fleetCanvas.clientWidth === w && "
+            "window.__fleetCanvas.clientHeight === h", arg=[size["width"], size["height"]],
+            polling="raf", timeout=timeout * 1000)
+        return size["width"], size["height"]
 
     def slider(self, label: str) -> Any:
         """The thumb (role=slider) of the viser slider labelled ``label``."""

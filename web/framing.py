@@ -85,36 +85,65 @@ def _corners(lo: np.ndarray, hi: np.ndarray, z: tuple[float, float]) -> np.ndarr
 
 def fit(pts: np.ndarray, aspect: float = ASPECT, margin: float = 0.12,
         elevation: float = ELEVATION, azimuth: float = -math.pi / 2, fov: float = FOV,
-        z: tuple[float, float] = (0.0, 0.3)) -> Camera:
+        z: tuple[float, float] = (0.0, 0.3), keep_out: tuple[float, float] | None = None
+        ) -> Camera:
     """The oblique camera (from ``azimuth``, rad, about the box centre; -pi/2: from -y,
     looking +y) that shows floor points ``pts`` (M, 2), at heights ``z`` (m), inside the
-    image with ``margin`` (fraction of the half-size) on every side."""
+    image with ``margin`` (fraction of the half-size) on every side.
+
+    ``keep_out`` (fractions of the image's width and height) is a bottom-right corner the
+    box must stay clear of (a plot drawn over it): the look-at point then moves from the
+    box's centre, within half the box, to where the box is seen largest."""
     lo, hi = _box(pts)
     lo, hi = lo - 0.15, hi + 0.15  # the robots' bodies around their points
     c = (lo + hi) / 2
-    look = np.array([c[0], c[1], 0.5 * (z[0] + z[1])])
     d = np.array([math.cos(azimuth) * math.cos(elevation),
                   math.sin(azimuth) * math.cos(elevation), math.sin(elevation)])
     corners = _corners(lo, hi, z)
     w, h = 1000.0 * aspect, 1000.0
     limit = 1.0 - margin
+    # image right and image down, on the floor (the camera looks along -d)
+    right = np.array([-math.sin(azimuth), math.cos(azimuth), 0.0])
+    down = np.array([math.cos(azimuth), math.sin(azimuth), 0.0])
 
-    def fits(dist: float) -> bool:
+    def fits(look: np.ndarray, dist: float) -> bool:
         cam = Camera(tuple(look + dist * d), tuple(look), (0.0, 0.0, 1.0), fov)
         px = cam.project(corners, int(w), int(h))
         if not np.isfinite(px).all():
             return False
         u = np.abs(px[:, 0] - w / 2) / (w / 2)
         v = np.abs(px[:, 1] - h / 2) / (h / 2)
-        return bool(max(u.max(), v.max()) <= limit)
+        if max(u.max(), v.max()) > limit:
+            return False
+        if keep_out is None:
+            return True
+        # the box's image (its bounding rectangle) clear of the corner, with the margin
+        gap = margin * min(w, h) / 2
+        col0, row0 = w * (1 - keep_out[0]) - gap, h * (1 - keep_out[1]) - gap
+        return bool(px[:, 0].max() <= col0 or px[:, 1].max() <= row0)
 
-    near, far = 0.5, 2.0
-    while not fits(far) and far < 1e4:
-        far *= 2
-    for _ in range(40):
-        mid = 0.5 * (near + far)
-        near, far = (near, mid) if fits(mid) else (mid, far)
-    return Camera(tuple(look + far * d), tuple(look), (0.0, 0.0, 1.0), fov)
+    def nearest(look: np.ndarray) -> float:
+        near, far = 0.5, 2.0
+        while not fits(look, far) and far < 1e4:
+            far *= 2
+        for _ in range(40):
+            mid = 0.5 * (near + far)
+            near, far = (near, mid) if fits(look, mid) else (mid, far)
+        return far
+
+    centre = np.array([c[0], c[1], 0.5 * (z[0] + z[1])])
+    size = float(np.max(hi - lo))
+    shifts = [(0.0, 0.0)] if keep_out is None else [
+        (a, b) for a in np.linspace(0, 0.5, 6) for b in np.linspace(0, 0.5, 6)]
+    best: tuple[float, np.ndarray] | None = None
+    for a, b in shifts:  # look right of and below the centre: the box moves up and left
+        look = centre + size * (a * right + b * down)
+        dist = nearest(look)
+        if best is None or dist < best[0] - 1e-9:
+            best = (dist, look)
+    assert best is not None
+    dist, look = best
+    return Camera(tuple(look + dist * d), tuple(look), (0.0, 0.0, 1.0), fov)
 
 
 def top(pts: np.ndarray, aspect: float = ASPECT, margin: float = 0.12, fov: float = FOV

@@ -1,11 +1,14 @@
 """A video or a still of a recorded run, offline: ``fleet render DIR --out run.mp4``.
 
 The frames are the replay view itself, drawn by headless chromium (software WebGL, as in the
-browser tests): the viewer moves the scene to each time, the page draws it, and its 3-D canvas
-is captured with the run's time in the top-left corner and the main plot (the window that ends
-at that time) in the bottom-right one. So a still is what ``fleet view`` shows at the same time
-and camera. Encoders: ``.mp4`` through imageio with imageio-ffmpeg (whose wheel ships an ffmpeg
-binary), ``.gif`` and ``.png`` through Pillow.
+browser tests): the viewer moves the scene to each time, the page draws it, and the page reads its
+3-D canvas back (one round trip a frame, no screenshot; two browsers each draw every other
+frame, side by side); the run's time goes in the top-left
+corner and the main plot (the window that ends at that time, drawn here with the view's ticks;
+empty at the run's start) in the bottom-right one, which the start camera keeps clear of the
+robots. So a still is what ``fleet view`` shows at the same time and camera, the panel
+aside. Encoders: ``.mp4`` through imageio with imageio-ffmpeg (whose wheel ships an ffmpeg
+binary), written as the frames come; ``.gif`` and ``.png`` through Pillow.
 """
 
 from __future__ import annotations
@@ -31,27 +34,134 @@ def frame_times(t0: float, t1: float, fps: float) -> np.ndarray:
     return t0 + np.arange(n) / fps
 
 
-def _wait_drawn(page: Any, marker: str, timeout: float = 60.0) -> None:
-    """Wait until the page has handled every message sent before ``marker`` appeared, then
-    for two animation frames, so that the canvas shows them."""
-    page.get_by_text(marker, exact=True).wait_for(timeout=timeout * 1000)
-    page.evaluate("() => new Promise(r => requestAnimationFrame(() => "
-                  "requestAnimationFrame(() => r(null))))")
+# Frame k is in the canvas once the page shows marker k (sent after the scene's messages of
+# frame k, in the same batch) and two animation frames have passed; the page then reads the
+# canvas back itself (its drawing kept by Browser(preserve_drawing=True)): one round trip per
+# frame, no screenshot of the page.
+_CAPTURE = """([k, type, quality, timeout]) => new Promise((resolve, reject) => {
+  const start = performance.now();
+  const check = () => {
+    const e = document.getElementById('fleet-render-marker');
+    if (e && e.textContent === String(k)) {
+      requestAnimationFrame(() => requestAnimationFrame(() => {
+        // the WebGL canvas is transparent where nothing is drawn: over the page's background
+        const c = window.__fleetCanvas;
+        const out = window.__fleetFlat || (window.__fleetFlat = document.createElement('canvas'));
+        out.width = c.width;
+        out.height = c.height;
+        const g = out.getContext('2d');
+        g.fillStyle = window.__fleetBackground;
+        g.fillRect(0, 0, out.width, out.height);
+        g.drawImage(c, 0, 0);
+        resolve(out.toDataURL(type, quality));
+      }));
+    } else if (performance.now() - start > timeout) {
+      reject(new Error('frame ' + k + ' was not drawn in ' + timeout / 1000 + ' s'));
+    } else {
+      requestAnimationFrame(check);
+    }
+  };
+  check();
+})"""
+
+PLOT_SIZE = (0.36, 0.24)  # of the image's width and height: the corner plot
+
+
+def _marker(k: int) -> str:
+    return f'<span id="fleet-render-marker">{k}</span>'
+
+
+def _font(size: int) -> Any:
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1
+        return ImageFont.load_default()
+
+
+class CornerPlot:
+    """The plot of series ``key`` of ``viewer``'s recording drawn for the corner of a frame
+    (Pillow): the window of the viewer's ``plot_span`` s that ends at the frame's time, one
+    line per robot in its colour, the title with the unit, y ticks that read at any magnitude
+    (:mod:`web.ticks`, as the view's plots) and held while they fit, so frames are drawn in
+    time order. A window without data (t = 0) is the empty axes."""
+
+    def __init__(self, viewer: Any, key: str, size: tuple[int, int]) -> None:
+        from web.plots import Plot
+
+        plot: Plot = viewer._plots[key]
+        self.frames, self.span, self.key = viewer.frames, float(viewer.plot_span), key
+        self.title, self.unit, self.lines = plot.title, plot.unit, plot.lines
+        self.size = size
+        self.ticks: Any = None
+
+    def draw(self, t: float) -> Any:
+        from PIL import Image, ImageDraw
+
+        from web.ticks import format_ticks, keep_range, nice_ticks
+
+        w, h = self.size
+        img = Image.new("RGB", (w, h), (255, 255, 255))
+        d = ImageDraw.Draw(img)
+        small_px, big_px = max(9, h // 14), max(10, h // 11)
+        small, big = _font(small_px), _font(big_px)
+        d.rectangle((0, 0, w - 1, h - 1), outline=(170, 170, 170))
+        d.text((8, 4), self.title, fill=(20, 20, 20), font=big)
+        f = self.frames
+        x0 = max(f.t_start, t - self.span)
+        x1 = x0 + self.span
+        times, ys = f.window(self.key, t, self.span)
+        if len(times) < 2 or not times[-1] > times[0]:  # no time span yet: no line
+            ys = []
+        self.ticks = keep_range(self.ticks, ys, self.unit)
+        labels = self.ticks.labels if self.ticks is not None else ()
+        label_w = max((d.textlength(s, font=small) for s in labels), default=0.0)
+        left, top = int(14 + label_w), int(8 + 1.6 * big_px)
+        right, bottom = w - 10, h - int(8 + 1.6 * small_px)
+        d.rectangle((left, top, right, bottom), outline=(120, 120, 120))
+
+        def col(x: np.ndarray) -> np.ndarray:
+            return left + (np.asarray(x, float) - x0) / (x1 - x0) * (right - left)
+
+        _, _, xs = nice_ticks(x0, x1, 4)
+        for x, s in zip(xs, format_ticks(xs, "s")):
+            if x0 - 1e-9 <= x <= x1 + 1e-9:
+                c = float(col(np.array([x]))[0])
+                d.line((c, bottom, c, bottom + 3), fill=(120, 120, 120))
+                d.text((c, bottom + 4), s, fill=(60, 60, 60), font=small, anchor="ma")
+        if self.ticks is None:
+            return img
+        lo, hi = self.ticks.lo, self.ticks.hi
+
+        def row(y: np.ndarray) -> np.ndarray:
+            return bottom - (np.asarray(y, float) - lo) / max(hi - lo, 1e-300) * (bottom - top)
+
+        for v, s in zip(self.ticks.splits, labels):
+            r = float(row(np.array([v]))[0])
+            d.line((left - 3, r, left, r), fill=(120, 120, 120))
+            d.line((left + 1, r, right - 1, r), fill=(232, 232, 232))
+            d.text((left - 5, r), s, fill=(60, 60, 60), font=small, anchor="rm")
+        cs = col(times)
+        for line, y in zip(self.lines, ys):
+            rs = row(y)
+            ok = np.isfinite(rs)
+            # a line breaks where the values stop (a track cut short)
+            for seg in np.split(np.arange(len(rs)), np.flatnonzero(~ok)):
+                seg = seg[ok[seg]]
+                if len(seg) >= 2:
+                    d.line(list(zip(cs[seg], rs[seg])), fill=tuple(line.color), width=2)
+        return img
 
 
 def _compose(canvas: Any, plot: Any | None, text: str) -> Any:
-    from PIL import ImageDraw, ImageFont
+    from PIL import ImageDraw
 
     img = canvas.convert("RGB")
     if plot is not None:
-        scale = min(1.0, 0.36 * img.width / plot.width)
-        p = plot.convert("RGB").resize((int(plot.width * scale), int(plot.height * scale)))
-        img.paste(p, (img.width - p.width - 8, img.height - p.height - 8))
+        img.paste(plot, (img.width - plot.width - 8, img.height - plot.height - 8))
     draw = ImageDraw.Draw(img)
-    try:
-        font: Any = ImageFont.load_default(size=22)
-    except TypeError:  # Pillow < 10.1
-        font = ImageFont.load_default()
+    font = _font(22)
     box = draw.textbbox((12, 10), text, font=font)
     draw.rectangle((box[0] - 6, box[1] - 4, box[2] + 6, box[3] + 4), fill=(255, 255, 255))
     draw.text((12, 10), text, fill=(20, 20, 20), font=font)
@@ -61,22 +171,26 @@ def _compose(canvas: Any, plot: Any | None, text: str) -> Any:
 def render(run_dir: str | os.PathLike[str], out: str | os.PathLike[str],
            t0: float | None = None, t1: float | None = None, fps: float = 30.0,
            camera: str | Camera = PRESETS[0], plot: str | None = "force",
-           width: int = 1280, height: int = 720,
-           progress: Callable[[int, int], None] | None = None) -> int:
+           width: int = 960, height: int = 720,
+           progress: Callable[[int, int], None] | None = None, pages: int | None = None) -> int:
     """Draw the run in ``run_dir`` from ``t0`` to ``t1`` (s; default: the whole run; a
     ``.png`` is the one frame at ``t0``) at ``fps`` with ``camera`` (a preset of
-    :data:`web.framing.PRESETS` or a :class:`~web.framing.Camera`), the plot ``plot`` (a
-    series key; None: none) in the corner, into ``out`` (``.mp4``, ``.gif`` or ``.png``),
-    in a page of ``width`` x ``height`` px; the number of frames written."""
-    from PIL import Image
+    :data:`web.framing.PRESETS` or a :class:`~web.framing.Camera`; a preset keeps the robots
+    clear of the corner plot), the plot ``plot`` (a series key; None: none) in the corner,
+    into ``out`` (``.mp4``, ``.gif`` or ``.png``) of ``width`` x ``height`` px; the number of
+    frames written. ``pages`` browsers draw every ``pages``-th frame each, side by side
+    (default: one per CPU, at most 2); the frames go to the encoder in order as they come."""
+    import queue
+    import threading
 
     from fleet.recording import load
-    from web._browser import Browser, chromium_missing
+    from web._browser import chromium_missing
     from web.replay import ReplayViewer
-    from web.server import start_server, stop_server, url
+    from web.server import start_server, stop_server
 
     out = Path(out)
-    if out.suffix.lower() not in FORMATS:
+    suffix = out.suffix.lower()
+    if suffix not in FORMATS:
         raise ValueError(f"--out {out}: the format is told by the suffix, one of "
                          f"{', '.join(FORMATS)}")
     missing = chromium_missing()
@@ -84,78 +198,154 @@ def render(run_dir: str | os.PathLike[str], out: str | os.PathLike[str],
         raise RuntimeError(f"fleet render draws with headless chromium: {missing}")
     recording = load(run_dir)
     server = start_server(0)
-    browser = None
     try:
-        viewer = ReplayViewer(server, recording)  # no draw thread: frames are drawn here
+        viewer = ReplayViewer(server, recording)  # the setup: times, camera, plot
         f = viewer.frames
         a = f.t_start if t0 is None else float(np.clip(t0, f.t_start, f.t_end))
         b = f.t_end if t1 is None else float(np.clip(t1, a, f.t_end))
-        times = np.array([a]) if out.suffix.lower() == ".png" else frame_times(a, b, fps)
+        times = np.array([a]) if suffix == ".png" else frame_times(a, b, fps)
         if plot is not None and plot not in viewer._plots:
             raise ValueError(f"--plot {plot!r}: one of {', '.join(viewer._plots)}")
+        corner = None if plot is None else CornerPlot(
+            viewer, plot, (int(PLOT_SIZE[0] * width), int(PLOT_SIZE[1] * height)))
         if isinstance(camera, str):
             if camera not in PRESETS:
                 raise ValueError(f"--camera {camera!r}: a preset ({', '.join(PRESETS)}) or "
                                  "px,py,pz,lx,ly,lz")
             viewer.seek(a)
             viewer._last_frame = viewer.current_frame()
-            cam = viewer.camera_preset(camera, _canvas_aspect(width, height))
+            keep_out = None if corner is None else (
+                (corner.size[0] + 8) / width, (corner.size[1] + 8) / height)
+            cam = viewer.camera_preset(camera, width / height, keep_out=keep_out)
         else:
             cam = camera
-        marker = server.gui.add_html("render: ready")
-        browser = Browser(width, height)
-        page = browser.open(url(server) + cam.query())
-        tmp = out.with_name(f".{out.name}.frame.png")
-        images = []
-        for k, t in enumerate(times):
-            viewer.seek(float(t))
-            viewer.draw_once(force=True)
-            marker.content = f"render: frame {k}"
-            _wait_drawn(page, f"render: frame {k}")
-            browser.canvas(tmp)
-            canvas = Image.open(tmp)
-            canvas.load()
-            plot_img = None
-            if plot is not None:
-                title = viewer._plots[plot].title
-                el = page.locator(".uplot-container", has_text=title).first
-                el.screenshot(path=str(tmp))
-                plot_img = Image.open(tmp)
-                plot_img.load()
-            images.append(_compose(canvas, plot_img, f"t = {t:.2f} s"))
-            if progress is not None:
-                progress(k + 1, len(times))
-        tmp.unlink(missing_ok=True)
-        _write(out, images, fps)
-        return len(images)
     finally:
-        if browser is not None:
-            browser.close()
         stop_server(server)
+    n_pages = max(1, min(pages or min(os.cpu_count() or 1, 2), len(times)))
+    kind, quality = ("image/png", 1.0) if suffix == ".png" else ("image/jpeg", 0.92)
+    done: queue.Queue[tuple[int, Any]] = queue.Queue()
+    stop = threading.Event()
+    workers = [threading.Thread(target=_draw_frames, name=f"fleet-render-{i}", daemon=True,
+                                args=(recording, times, range(i, len(times), n_pages), cam,
+                                      (width, height), (kind, quality), done, stop))
+               for i in range(n_pages)]
+    for w in workers:
+        w.start()
+    try:
+        waiting: dict[int, bytes] = {}
+        with _Sink(out, fps) as sink:
+            for k, t in enumerate(times):
+                while k not in waiting:
+                    got, data = done.get()
+                    if isinstance(data, BaseException):
+                        raise data
+                    waiting[got] = data
+                canvas = _decoded(waiting.pop(k), (width, height))
+                sink.add(_compose(canvas, None if corner is None else corner.draw(float(t)),
+                                  f"t = {t:.2f} s"))
+                if progress is not None:
+                    progress(k + 1, len(times))
+        return len(times)
+    finally:
+        stop.set()
+        for w in workers:
+            w.join(timeout=60)
 
 
-def _canvas_aspect(width: int, height: int) -> float:
-    panel = 320  # px of the panel docked on the right
-    return max(width - panel, 1) / max(height, 1)
+def _decoded(data: bytes, size: tuple[int, int]) -> Any:
+    import io
+
+    from PIL import Image
+
+    canvas = Image.open(io.BytesIO(data))
+    canvas.load()
+    if canvas.size != size:  # the viewer lowered its resolution while the page was slow
+        canvas = canvas.resize(size)
+    return canvas
 
 
-def _write(out: Path, images: list[Any], fps: float) -> None:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    suffix = out.suffix.lower()
-    if suffix == ".png":
-        images[0].save(out)
-    elif suffix == ".gif":
-        images[0].save(out, save_all=True, append_images=images[1:],
-                       duration=int(round(1000 / fps)), loop=0)
-    else:
-        import imageio.v2 as iio
+def _draw_frames(recording: Any, times: np.ndarray, ks: range, cam: Camera,
+                 size: tuple[int, int], encoding: tuple[str, float],
+                 done: Any, stop: Any) -> None:
+    """In a thread of its own (a Playwright per thread): a viewer of ``recording`` on its own
+    server and a browser on it, drawing frames ``ks`` of ``times``; each frame's image
+    (bytes) goes to ``done`` as ``(k, image)``, an error as ``(-1, error)``."""
+    import base64
 
-        # H.264 wants even sizes: crop a pixel rather than scale
-        w, h = images[0].width // 2 * 2, images[0].height // 2 * 2
-        with iio.get_writer(out, fps=fps, codec="libx264", quality=8, pixelformat="yuv420p",
-                            macro_block_size=1) as writer:
-            for im in images:
-                writer.append_data(np.asarray(im)[:h, :w])  # type: ignore[attr-defined]
+    from web._browser import Browser
+    from web.replay import ReplayViewer
+    from web.server import start_server, stop_server, url
+
+    server = start_server(0)
+    browser = None
+    try:
+        viewer = ReplayViewer(server, recording)  # no draw thread: frames are drawn here
+        marker = server.gui.add_html(_marker(-1))
+        browser = Browser(*size, preserve_drawing=True)
+        page = browser.open(url(server) + cam.query())
+        browser.canvas_only()
+        for k in ks:
+            if stop.is_set():
+                return
+            viewer.seek(float(times[k]))
+            frame = viewer.current_frame()
+            with server.atomic():
+                viewer.scene.update(frame)
+                viewer._draw_traces(frame)
+                marker.content = _marker(k)
+            data = page.evaluate(_CAPTURE, [k, *encoding, 60_000])
+            done.put((k, base64.b64decode(data.split(",", 1)[1])))
+    except BaseException as e:  # the caller raises it
+        done.put((-1, e))
+    finally:
+        try:
+            if browser is not None:
+                browser.close()
+        finally:
+            stop_server(server)
+
+
+class _Sink:
+    """The frames into ``out``: an mp4 written as they come (imageio's ffmpeg), a gif or a png
+    (Pillow) at the end."""
+
+    def __init__(self, out: Path, fps: float) -> None:
+        self.out, self.fps = out, fps
+        self.images: list[Any] = []
+        self.writer: Any = None
+        self.size: tuple[int, int] | None = None
+
+    def __enter__(self) -> _Sink:
+        self.out.parent.mkdir(parents=True, exist_ok=True)
+        return self
+
+    def add(self, im: Any) -> None:
+        if self.out.suffix.lower() != ".mp4":
+            self.images.append(im)
+            return
+        if self.writer is None:
+            import imageio.v2 as iio
+
+            # H.264 wants even sizes: crop a pixel rather than scale
+            self.size = (im.width // 2 * 2, im.height // 2 * 2)
+            self.writer = iio.get_writer(self.out, fps=self.fps, codec="libx264", quality=8,
+                                         pixelformat="yuv420p", macro_block_size=1)
+        w, h = self.size or (im.width, im.height)
+        self.writer.append_data(np.asarray(im)[:h, :w])
+
+    def __exit__(self, exc_type: Any, *exc: Any) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            if exc_type is not None:
+                self.out.unlink(missing_ok=True)  # no half-written video
+            return
+        if exc_type is not None or not self.images:
+            return
+        if self.out.suffix.lower() == ".png":
+            self.images[0].save(self.out)
+        else:
+            self.images[0].save(self.out, save_all=True, append_images=self.images[1:],
+                                duration=int(round(1000 / self.fps)), loop=0)
 
 
 def main(run_dir: str, out: str, t0: float | None = None, t1: float | None = None,

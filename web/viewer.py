@@ -149,17 +149,19 @@ class Viewer:
 
     # -- the camera --------------------------------------------------------------------------
 
-    def camera_preset(self, name: str, aspect: float = framing.ASPECT
-                      ) -> framing.Camera:
+    def camera_preset(self, name: str, aspect: float = framing.ASPECT,
+                      keep_out: tuple[float, float] | None = None) -> framing.Camera:
         """The camera of preset ``name`` (:data:`web.framing.PRESETS`; a ``follow ...``
-        option starts from the robots' framing) for an image of ``aspect``."""
+        option starts from the robots' framing) for an image of ``aspect``; the oblique
+        ones keep what they frame clear of the bottom-right corner ``keep_out`` (fractions
+        of the width and height; :func:`web.framing.fit`)."""
         if name == "whole plan":
-            return framing.fit(self.scene.plan_points(), aspect)
+            return framing.fit(self.scene.plan_points(), aspect, keep_out=keep_out)
         frame = self._last_frame or self._first
         pts = (self.floor_points(frame) if frame is not None else self.scene.plan_points())
         if name == "top":
             return framing.top(pts, aspect)
-        return framing.fit(pts, aspect)
+        return framing.fit(pts, aspect, keep_out=keep_out)
 
     def set_camera(self, option: str) -> None:
         """Move every page's camera to ``option`` (a preset, or ``follow <name>``, which
