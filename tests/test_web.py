@@ -336,3 +336,42 @@ def test_the_status_block_lists_every_fault_up_to_the_cursor():
     assert fault_lines(events, 0.3) == ["left: motor_failure (motor 1) since 0.200 s"]
     assert fault_lines(events, 0.7) == ["left: motor_failure (motor 1) 0.200-0.400 s",
                                         "left: fault (injected_crash) at 0.600 s"]
+
+
+@pytest.fixture(scope="module")
+def long_beam_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("web-beam-long") / "run"
+    sc = load_scenario(ROOT / "scenarios" / "transport" / "beam_line.yaml",
+                       ["duration=6.0", "metrics.settle_time=2.0", "recording.scene_rate=0"])
+    run(sc, out, progress=False)
+    return out
+
+
+def test_the_start_camera_of_runs_in_a_grid_frames_every_robot_over_the_whole_run(
+        server, two_robot_run, long_beam_run):
+    """``fleet view A B --layout grid``: the camera the page starts with shows every robot
+    of both runs at every time (the beam's team travels out of its first frame's view)."""
+    from web import framing
+    from web.compare import CompareViewer
+
+    v = CompareViewer(server, [load(two_robot_run), load(long_beam_run)], ["walls", "beam"],
+                      layout="grid")
+    w, h = int(1000 * framing.ASPECT), 1000
+
+    def outside(cam: framing.Camera) -> list[str]:
+        out = []
+        for t in np.linspace(v.frames.t_start, v.frames.t_end, 13):
+            fr = v.frames.frame(float(t))
+            for k, (scene, f) in enumerate(zip(v.group.scenes, fr.extra["runs"])):
+                xy = scene.floor_points(f) + v.group.offsets[k]
+                for z in (0.0, 0.3):
+                    px = cam.project(np.column_stack([xy, np.full(len(xy), z)]), w, h)
+                    if not ((px >= 0) & (px <= [w, h])).all():
+                        out.append(f"run {k} at t = {t:.2f} s")
+                        break
+        return out
+
+    assert not outside(v.home)
+    # the first frame's framing alone loses the moving run: the test can fail
+    first = framing.fit(v.group.floor_points(v.frames.frame(v.frames.t_start)))
+    assert outside(first)

@@ -302,6 +302,18 @@ class CompareViewer(ReplayViewer):
         assert grid is not None
         return grid, ys
 
+    def floor_points(self, frame: Frame) -> np.ndarray:
+        """What the start camera frames: every run's robots and payload at ``frame`` and
+        where they go over the whole run (their axle and end-effector paths, the payload's),
+        each in its cell, so that no run leaves the picture as it moves."""
+        pts = [self.group.floor_points(frame)]
+        for f, off in zip(self.run_frames, self.group.offsets):
+            paths = [*f.path("axle", f.t_start, f.t_end, 100), *f.path("ee", f.t_start,
+                                                                       f.t_end, 100),
+                     f.payload_path("pose", f.t_start, f.t_end, 100)]
+            pts += [np.asarray(p, float).reshape(-1, 2) + off for p in paths if len(p)]
+        return np.concatenate(pts)
+
     def _draw_traces(self, frame: Frame) -> None:
         if not self.group.traces_visible:
             return
