@@ -97,14 +97,20 @@ def test_a_sweep_gives_one_row_per_run_with_its_parameters_and_metrics(local):
     assert by["motion", 0.0, 0]["internal_force_rms"] != by["motion", 0.0, 1]["internal_force_rms"]
 
 
-def test_a_sweep_run_again_runs_nothing_and_adds_only_new_seeds(local, tmp_path):
+def test_a_sweep_run_again_runs_nothing_and_adds_only_new_seeds(local, tmp_path, capsys):
     spec, out, rows = local
     before = (out / "results.jsonl").read_text()
-    again = run_sweep(load_sweep(spec), out, jobs=2, progress=False)
+    capsys.readouterr()
+    again = run_sweep(load_sweep(spec), out, jobs=2, progress=True)
     assert (out / "results.jsonl").read_text() == before  # nothing ran
     assert again == rows
+    # and it says so
+    err = capsys.readouterr().err
+    assert "skipping 12 of 12 runs done before" in err and "nothing left to run" in err, err
     more = sweep_file(spec.parent, seeds=3, name="grasp3")
-    grown = run_sweep(load_sweep(more), out, jobs=0, progress=False)
+    grown = run_sweep(load_sweep(more), out, jobs=0, progress=True)
+    err = capsys.readouterr().err
+    assert "skipping 12 of 18 runs done before" in err and "running the other 6" in err, err
     assert len(grown) == 18
     assert len((out / "results.jsonl").read_text().splitlines()) == 18  # 6 new runs only
     assert [r for r in grown if r["seed"] < 2] == rows

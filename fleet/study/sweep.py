@@ -96,6 +96,14 @@ class SweepProgress:
             self.stream.flush()
 
 
+def skipped_note(name: str, done: int, total: int, failed: int, out: Path) -> str:
+    """What a sweep run again says first: the runs it skips, having their rows already."""
+    kept = (f", {failed} of them failed (--retry-failed runs those again)" if failed else "")
+    rest = ("nothing left to run" if done == total else f"running the other {total - done}")
+    return (f"sweep {name}: skipping {done} of {total} runs done before (their rows are in "
+            f"{out / (RESULTS + '.jsonl')}){kept}; {rest}")
+
+
 def _clock(s: float) -> str:
     s = int(round(s))
     if s >= 3600:
@@ -180,6 +188,10 @@ def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "l
         return [finished[r.digest] for r in sweep.runs if r.digest in finished]
 
     _write_csv(csv_path, cols, ordered())  # the header (and the rows done before)
+    if done and progress:
+        print(skipped_note(sweep.name, len(done), len(sweep.runs),
+                           sum(by_digest[d].get("status") != "ok" for d in done), out),
+              file=sys.stderr, flush=True)
     bar = SweepProgress(sweep.name, len(sweep.runs), len(done), enabled=progress)
     hashes = {path: hashlib.sha256(src).hexdigest() for path, src in
               sweep.plugin_sources.items()}
