@@ -9,7 +9,11 @@ text, two animation frames and a screenshot of the canvas and one of the plot pe
 runs with two pages (its default on two cores) and with one. The three take turns in
 ``--rounds`` rounds (the order rotating); frames per second over the whole call (browser start
 and encoding included: what a user waits for) and after the first frame (the steady rate),
-medians over the rounds, and the ratio of the new to the old within each round.
+medians over the rounds, and the ratio of the new to the old within each round. Since the
+development machine is shared, each call's CPU time (this process and the browsers, their
+driver and ffmpeg, all ended by the call's end) per frame is reported too, and the frame rate
+that much CPU allows on the machine's cores when they are idle (an upper bound: it assumes the
+work spreads over the cores).
 
     python bench/render.py [--frames 60] [--rounds 3] [--width 960] [--height 720]
 """
@@ -33,11 +37,21 @@ sys.path[:] = [str(ROOT)] + [p for p in sys.path if Path(p or ".").resolve() != 
 import numpy as np  # noqa: E402 - after the sys.path fix above
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and of its children that have ended (the browsers, their
+    driver and ffmpeg end within each measured call)."""
+    import resource
+
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def record(out: Path, seconds: float) -> Path:
     subprocess.run([sys.executable, "-m", "fleet.cli", "run",
                     str(ROOT / "scenarios" / "transport" / "box_corridor.yaml"), "--headless",
                     "--out", str(out), "--set", f"duration={seconds}",
-                    "--set", f"metrics.settle_time={seconds / 2}"],
+                    "--set", f"metrics.settle_time={seconds / 2}", "--mode", "inprocess"],
                    cwd=ROOT, check=True, capture_output=True, timeout=600)
     return out
 
@@ -119,7 +133,7 @@ def main() -> None:
         "render, 1 page": lambda *a: new_path(*a, pages=1),
         "screenshot": screenshot_path,
     }
-    fps: dict[str, list[tuple[float, float]]] = {k: [] for k in kinds}
+    fps: dict[str, list[tuple[float, float, float]]] = {k: [] for k in kinds}
     ratios: list[float] = []
     with tempfile.TemporaryDirectory(prefix="fleet-bench-render-") as tmp:
         run = record(Path(tmp) / "run", 1.0 + args.frames / 30.0 + 0.5)
@@ -128,20 +142,26 @@ def main() -> None:
             order = list(kinds)[r % len(kinds):] + list(kinds)[:r % len(kinds)]
             got = {}
             for k in order:
-                got[k] = kinds[k](run, Path(tmp) / "out.mp4", args.frames, args.width,
-                                  args.height)
+                before = _cpu()
+                overall, steady = kinds[k](run, Path(tmp) / "out.mp4", args.frames,
+                                           args.width, args.height)
+                per_frame = (_cpu() - before) / args.frames
+                got[k] = (overall, steady, per_frame)
                 fps[k].append(got[k])
-                print(f"round {r}: {k}: {got[k][0]:.2f} frames/s overall, "
-                      f"{got[k][1]:.2f} after the first frame", flush=True)
+                print(f"round {r}: {k}: {overall:.2f} frames/s overall, {steady:.2f} after "
+                      f"the first frame, {per_frame:.3f} CPU s a frame", flush=True)
             ratios.append(got["render, 2 pages"][0] / got["screenshot"][0])
         print(f"load average after: {os.getloadavg()[0]:.1f}")
     print(f"\n{args.width} x {args.height}, {args.frames} frames, median of {args.rounds} "
           "round(s)")
-    print("| path | frames/s overall | frames/s after the first frame |")
-    print("|---|---:|---:|")
+    print("| path | frames/s overall | frames/s after the first frame | CPU s a frame | "
+          f"frames/s the CPU allows on {os.cpu_count()} idle cores |")
+    print("|---|---:|---:|---:|---:|")
     for k in kinds:
+        cpu = statistics.median(v[2] for v in fps[k])
         print(f"| {k} | {statistics.median(v[0] for v in fps[k]):.2f} | "
-              f"{statistics.median(v[1] for v in fps[k]):.2f} |")
+              f"{statistics.median(v[1] for v in fps[k]):.2f} | {cpu:.3f} | "
+              f"{(os.cpu_count() or 1) / cpu:.1f} |")
     print(f"render (2 pages) / screenshot, overall: {statistics.median(ratios):.2f}x "
           "(median of the rounds' ratios)")
 

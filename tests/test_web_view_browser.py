@@ -220,6 +220,9 @@ def test_fleet_render_with_its_defaults_draws_the_whole_run_from_t0(tmp_path):
     r = subprocess.run([sys.executable, "-m", "fleet.cli", "render", str(d), "--out",
                         str(video)], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
+    # what it says is on standard output (two pages starting their servers at once once left
+    # sys.stdout redirected for good)
+    assert r.stdout.strip() == f"{video}: 12 frames", (r.stdout, r.stderr)
     with iio.get_reader(video) as reader:
         frames = [np.asarray(f) for f in reader]
     assert len(frames) == 12  # 0.4 s at 30 fps: t = 0 .. 11/30 s

@@ -1,14 +1,14 @@
 """A video or a still of a recorded run, offline: ``fleet render DIR --out run.mp4``.
 
 The frames are the replay view itself, drawn by headless chromium (software WebGL, as in the
-browser tests): the viewer moves the scene to each time, the page draws it, and the page reads its
-3-D canvas back (one round trip a frame, no screenshot; two browsers each draw every other
-frame, side by side); the run's time goes in the top-left
-corner and the main plot (the window that ends at that time, drawn here with the view's ticks;
-empty at the run's start) in the bottom-right one, which the start camera keeps clear of the
-robots. So a still is what ``fleet view`` shows at the same time and camera, the panel
-aside. Encoders: ``.mp4`` through imageio with imageio-ffmpeg (whose wheel ships an ffmpeg
-binary), written as the frames come; ``.gif`` and ``.png`` through Pillow.
+browser tests): the viewer moves the scene to each time, the page draws it and reads its 3-D
+canvas back (one round trip a frame, no screenshot; two browsers, each with a viewer of its
+own, draw alternate frames side by side). The run's time goes in the top-left corner and the
+main plot (the window that ends at that time, drawn here with the view's ticks; empty at the
+run's start) in the bottom-right one, which the start camera keeps clear of the robots. So a
+still is what ``fleet view`` shows at the same time and camera, the panel aside. Encoders:
+``.mp4`` through imageio with imageio-ffmpeg (whose wheel ships an ffmpeg binary), written as
+the frames come; ``.gif`` and ``.png`` through Pillow.
 """
 
 from __future__ import annotations
@@ -65,6 +65,7 @@ _CAPTURE = """([k, type, quality, timeout]) => new Promise((resolve, reject) => 
 })"""
 
 PLOT_SIZE = (0.36, 0.24)  # of the image's width and height: the corner plot
+TRACE_EVERY = 0.1  # s of the run between redraws of the travelled paths
 
 
 def _marker(k: int) -> str:
@@ -257,8 +258,8 @@ def _decoded(data: bytes, size: tuple[int, int]) -> Any:
 
     from PIL import Image
 
-    canvas = Image.open(io.BytesIO(data))
-    canvas.load()
+    with Image.open(io.BytesIO(data)) as im:
+        canvas = im.convert("RGB")
     if canvas.size != size:  # the viewer lowered its resolution while the page was slow
         canvas = canvas.resize(size)
     return canvas
@@ -284,6 +285,7 @@ def _draw_frames(recording: Any, times: np.ndarray, ks: range, cam: Camera,
         browser = Browser(*size, preserve_drawing=True)
         page = browser.open(url(server) + cam.query())
         browser.canvas_only()
+        traced = -np.inf
         for k in ks:
             if stop.is_set():
                 return
@@ -291,7 +293,11 @@ def _draw_frames(recording: Any, times: np.ndarray, ks: range, cam: Camera,
             frame = viewer.current_frame()
             with server.atomic():
                 viewer.scene.update(frame)
-                viewer._draw_traces(frame)
+                # the travelled paths (200 points over the run) grow by less than a point
+                # a frame: redrawn every TRACE_EVERY s of the run, and at its last frame
+                if times[k] - traced >= TRACE_EVERY or k == len(times) - 1:
+                    viewer._draw_traces(frame)
+                    traced = float(times[k])
                 marker.content = _marker(k)
             data = page.evaluate(_CAPTURE, [k, *encoding, 60_000])
             done.put((k, base64.b64decode(data.split(",", 1)[1])))

@@ -14,6 +14,8 @@ from __future__ import annotations
 import contextlib
 import io
 import sys
+import threading
+from collections.abc import Iterator
 from typing import Any, TextIO
 
 __all__ = ["DEFAULT_PORT", "allowed", "start_server", "stop_server", "url"]
@@ -81,7 +83,7 @@ def start_server(port: int | None = None, host: str = "127.0.0.1", label: str = 
     _guard_websockets()
     requested = DEFAULT_PORT if port is None else int(port)
     # viser prints a banner with rich on standard output; the callers print their own URL.
-    with contextlib.redirect_stdout(io.StringIO()):
+    with _quiet():
         server = viser.ViserServer(host=host, port=requested, label=label, verbose=False)
     got = server.get_port()
     if requested and got != requested:
@@ -100,5 +102,16 @@ def url(server: Any) -> str:
 
 def stop_server(server: Any) -> None:
     """Stop ``server`` and its threads (quietly)."""
-    with contextlib.redirect_stdout(io.StringIO()):
+    with _quiet():
         server.stop()
+
+
+# redirect_stdout swaps the process's sys.stdout: two threads starting or stopping servers at
+# once (fleet render's pages) would otherwise leave it on one's StringIO for good
+_QUIET = threading.Lock()
+
+
+@contextlib.contextmanager
+def _quiet() -> Iterator[None]:
+    with _QUIET, contextlib.redirect_stdout(io.StringIO()):
+        yield
