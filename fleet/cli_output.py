@@ -117,6 +117,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     from fleet.recording.export import ExportError, export
     from fleet.recording.ros2 import Ros2Error
+    from fleet.sim.progress import Progress
 
     try:
         if args.format == "ros2":
@@ -129,7 +130,18 @@ def cmd_export(args: argparse.Namespace) -> int:
             files = [ros2.export(args.dir, args.out)]
         else:
             out = Path(args.out) if args.out else Path(args.dir) / "tables"
-            files = export(args.dir, out, args.format, args.rate)
+            bar: list[Progress] = []  # made once the number of tables is known
+
+            def tables(k: int, n: int, path: Path) -> None:
+                if not bar:
+                    bar.append(Progress(n, "export", "tables", enabled=sys.stderr.isatty(),
+                                        every_step=True))
+                bar[0].update(k)
+                if k == n:
+                    bar[0].close()
+
+            files = export(args.dir, out, args.format, args.rate,
+                           progress=None if args.quiet else tables)
     except (ExportError, Ros2Error, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -81,6 +81,14 @@ class SweepProgress(Progress):
         self.update(self.skipped + self.done)
 
 
+def skipped_note(name: str, done: int, total: int, failed: int, out: Path) -> str:
+    """What a sweep run again says first: the runs it skips, having their rows already."""
+    kept = (f", {failed} of them failed (--retry-failed runs those again)" if failed else "")
+    rest = ("nothing left to run" if done == total else f"running the other {total - done}")
+    return (f"sweep {name}: skipping {done} of {total} runs done before (their rows are in "
+            f"{out / (RESULTS + '.jsonl')}){kept}; {rest}")
+
+
 def read_rows(out: str | Path) -> list[dict[str, Any]]:
     """The rows recorded in ``DIR/results.jsonl`` (a line cut short by a crash is skipped), one
     per run: a run run again (``retry_failed``) appends its new row, which takes the old one's
@@ -166,6 +174,10 @@ def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "l
         return [finished[r.digest] for r in sweep.runs if r.digest in finished]
 
     _write_csv(csv_path, cols, ordered())  # the header (and the rows done before)
+    if done and progress:
+        print(skipped_note(sweep.name, len(done), len(sweep.runs),
+                           sum(by_digest[d].get("status") != "ok" for d in done), out),
+              file=sys.stderr, flush=True)
     hashes = {path: hashlib.sha256(src).hexdigest() for path, src in
               sweep.plugin_sources.items()}
     tasks = [{"index": i, "scenario": r.scenario, "out": str((out / "runs" / r.key).absolute()),
