@@ -88,7 +88,7 @@ def test_a_world_killed_by_a_signal_is_said_to_be(tmp_path):
     import signal
     import time
 
-    from tests.test_distributed import cmdline, session_pids, wait_line
+    from tests.test_distributed import process_of, session_pids, wait_line
 
     out = tmp_path / "run"
     p = subprocess.Popen([sys.executable, "-m", "fleet.cli", "run", TEST1, "--headless",
@@ -97,10 +97,8 @@ def test_a_world_killed_by_a_signal_is_said_to_be(tmp_path):
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         wait_line(p.stderr, "real time", timeout=120)  # running: its progress line
-        world = [pid for pid in session_pids(p.pid)
-                 if "fleet.runtime.world_process" in cmdline(pid)]
-        assert len(world) == 1
-        os.kill(world[0], signal.SIGKILL)
+        world = process_of(p.pid, "fleet world", "fleet.runtime.world_process")
+        os.kill(world, signal.SIGKILL)
         _, err = p.communicate(timeout=120)
     finally:
         if p.poll() is None:

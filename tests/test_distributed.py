@@ -137,12 +137,28 @@ def same_bits(a, b) -> None:
     assert all(len(a.robots[n]) > 0 for n in a.robot_names)
 
 
-def robot_pid(sid: int, name: str) -> int:
+def comm(pid: int) -> str:
+    """The process's name (``top``): a process forked from the run's template is named so,
+    ``fleet robot r1`` (15 bytes at most), its command line being the template's."""
+    try:
+        with open(f"/proc/{pid}/comm") as f:
+            return f.read().strip()
+    except FileNotFoundError:
+        return ""
+
+
+def process_of(sid: int, title: str, module: str, *args: str) -> int:
+    """The process of session ``sid`` named ``title`` (forked from the template) or started
+    as ``python -m module args`` (``FLEET_FORK=0``)."""
     for pid in session_pids(sid):
         line = cmdline(pid) + " "
-        if "fleet.runtime.robot_process" in line and f"--name {name} " in line:
+        if comm(pid) == title[:15] or (module in line and " ".join(args) + " " in line):
             return pid
-    raise AssertionError(f"no controller process of {name}")
+    raise AssertionError(f"no process {title}")
+
+
+def robot_pid(sid: int, name: str) -> int:
+    return process_of(sid, f"fleet robot {name}", "fleet.runtime.robot_process", "--name", name)
 
 
 @pytest.fixture(scope="module")
@@ -261,7 +277,8 @@ def test_a_killed_supervisor_takes_its_children_with_it(procs, tmp_path):
     p = procs.start("run", THREE, "--headless", "--mode", "lockstep", "--out", str(tmp_path),
                     *sets(10.0))
     wait_line(p.stderr, "real time")
-    assert len(session_pids(p.pid)) == 5  # supervisor, world, three controllers
+    # supervisor, the template the others are forked from, world, three controllers
+    assert len(session_pids(p.pid)) == 6
     os.kill(p.pid, signal.SIGKILL)
     p.wait()
     procs.assert_none_left()

@@ -14,7 +14,7 @@ import pytest
 from golden.digests import digest, key, scenario_files, short
 from hypothesis import given
 from hypothesis import strategies as st
-from test_distributed import cmdline, procs, session_pids, sets, wait_line  # noqa: F401
+from test_distributed import process_of, procs, sets, wait_line  # noqa: F401
 
 from fleet.recording import load as load_recording
 from fleet.runtime import messages as m
@@ -70,11 +70,7 @@ def test_grouped_controllers_in_lockstep_record_what_inprocess_records(path, tmp
 
 
 def host_pid(sid: int, host: str) -> int:
-    for pid in session_pids(sid):
-        line = cmdline(pid) + " "
-        if "fleet.runtime.host_process" in line and f"--host {host} " in line:
-            return pid
-    raise AssertionError(f"no controller host {host}")
+    return process_of(sid, f"fleet host {host}", "fleet.runtime.host_process", "--host", host)
 
 
 def test_a_killed_host_faults_exactly_its_robots_and_the_others_go_on(procs, tmp_path):  # noqa: F811

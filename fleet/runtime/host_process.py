@@ -75,11 +75,11 @@ def main(cfg: HostConfig, bus: Bus | None = None, nodes: Sequence[Any] | None = 
     """Serve the controllers of robots ``cfg.names`` until the run ends; exit codes as
     :func:`fleet.runtime.robot_process.main`. ``bus`` and ``nodes`` are for tests."""
     from fleet.runtime import proc
-    from fleet.scenario import from_dict
+    from fleet.runtime.template import compiled
     from fleet.sim.runner import build_nodes
 
     proc.adopt_parent(cfg.parent_pid)
-    scenario = from_dict(cfg.scenario)
+    scenario = compiled(cfg.scenario)
     names = list(cfg.names)
     if not names or len(names) > 255:
         raise ValueError(f"a host serves 1..255 robots, got {len(names)}")
@@ -127,11 +127,17 @@ def serve(nodes: Sequence[Any], names: Sequence[str], inbox: Any, pub: Any) -> i
             return shutdown_code(data, "controller host")
 
 
-def _run_from_stdin() -> int:
+def _run(text: str) -> int:
+    """The process's work from its configuration's JSON: what ``python -m`` and a child of
+    the template (:mod:`fleet.runtime.template`) both run."""
     from fleet.runtime import proc
 
     proc.stop_on_sigterm()
-    return main(HostConfig.from_json(sys.stdin.read()))
+    return main(HostConfig.from_json(text))
+
+
+def _run_from_stdin() -> int:
+    return _run(sys.stdin.read())
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ KeyboardInterrupt, so a child stops the way Ctrl-C stops it: cleanly, recording 
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import os
 import signal
 import sys
@@ -22,14 +21,21 @@ PARENT_ENV = "FLEET_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
 
 
-def _prctl_pdeathsig(sig: int) -> bool:
+def prctl(option: int, arg: int | bytes) -> bool:
+    """Linux's ``prctl(option, arg)``; False elsewhere or if it fails. The C library is the
+    one this process already has loaded (``ctypes.util.find_library`` would run ``ldconfig``
+    in a subprocess, a tenth of a second at every process start)."""
     if not sys.platform.startswith("linux"):
         return False
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
-        return libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(option, arg, 0, 0, 0) == 0
     except (OSError, AttributeError):
         return False
+
+
+def _prctl_pdeathsig(sig: int) -> bool:
+    return prctl(_PR_SET_PDEATHSIG, int(sig))
 
 
 def adopt_parent(parent_pid: int | None = None, sig: int = signal.SIGTERM) -> None:

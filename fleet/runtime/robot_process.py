@@ -69,10 +69,10 @@ def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
     version, 130 interrupted). ``bus`` and ``node`` (default: a Zenoh session, the scenario's
     controller) are for tests."""
     from fleet.runtime import proc
-    from fleet.scenario import from_dict
+    from fleet.runtime.template import compiled
 
     proc.adopt_parent(cfg.parent_pid)
-    scenario = from_dict(cfg.scenario)
+    scenario = compiled(cfg.scenario)
     scenario.robot(cfg.name)  # KeyError with the known names
     if node is None:
         node = build_node(scenario, cfg.name)
@@ -104,11 +104,17 @@ def _serve(node: Any, inbox: Any, pub: Any, name: str) -> int:
             return shutdown_code(data, f"robot {name}")
 
 
-def _run_from_stdin() -> int:
+def _run(text: str) -> int:
+    """The process's work from its configuration's JSON: what ``python -m`` and a child of
+    the template (:mod:`fleet.runtime.template`) both run."""
     from fleet.runtime import proc
 
     proc.stop_on_sigterm()
-    return main(RobotConfig.from_json(sys.stdin.read()))
+    return main(RobotConfig.from_json(text))
+
+
+def _run_from_stdin() -> int:
+    return _run(sys.stdin.read())
 
 
 if __name__ == "__main__":

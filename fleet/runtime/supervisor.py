@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fleet.runtime import proc
+from fleet.runtime import proc, template
 from fleet.runtime.access import CREDENTIAL_ENV, SECRET_ENV, Credential, host_user, robot_user
 from fleet.runtime.bus import (
     Endpoints,
@@ -41,6 +41,7 @@ from fleet.runtime.bus import (
     run_secret,
 )
 from fleet.runtime.robot_process import RobotConfig
+from fleet.runtime.template import Child, Request, Template
 from fleet.runtime.world_process import EXIT_BUS, WorldConfig, controller_hosts
 from fleet.scenario import Scenario
 from fleet.sim.outcomes import LaunchError
@@ -54,6 +55,8 @@ __all__ = [
     "run_distributed",
     "world_endpoints",
 ]
+
+Process = subprocess.Popen | Child  # a child of the run: started by subprocess or forked
 
 START_TIMEOUT = 60.0  # s for the world process to open its session
 GRACE = 5.0  # s the children get to exit on their own at the end
@@ -79,6 +82,22 @@ def robot_endpoints(scenario: Scenario, world: Endpoints) -> Endpoints:
     z = scenario.zenoh
     connect = tuple(z.connect) or loopback_endpoints(world.listen)
     return Endpoints.of(z, connect=connect)
+
+
+@dataclass
+class _Start:
+    """One process to start: its module, configuration (a ``JsonConfig`` with a
+    ``parent_pid``), label on its command line, Zenoh user (None: the world, which gets the
+    run's secret), name in ``top`` (forked), process group (None: a new one it leads), and
+    whether its standard output is a pipe to us."""
+
+    module: str
+    config: Any
+    label: Sequence[str]
+    user: str | None
+    title: str
+    pgid: int | None
+    stdout: bool = False
 
 
 @dataclass
@@ -136,8 +155,10 @@ class Supervisor:
         self.source = source
         self.overrides = list(overrides)
         self.secret = run_secret(create=True)  # inherited by the children, never on argv
-        self.world: subprocess.Popen | None = None
-        self.robots: dict[str, subprocess.Popen] = {}  # controller processes (robots or hosts)
+        self.world: Process | None = None
+        self.robots: dict[str, Process] = {}  # controller processes (robots or hosts)
+        self._fork = template.available()
+        self._tmpl: Template | None = None
         self.pgid: int | None = None
         self.interrupted = False
         self.failed = False  # a controller failed to start
@@ -157,40 +178,93 @@ class Supervisor:
         env.setdefault("PYTHONUNBUFFERED", "1")
         return env
 
-    def _spawn(self, module: str, config: str, label: Sequence[str], user: str | None = None,
-               **kw: Any) -> subprocess.Popen:
-        # ``label`` only names the process in ps and top; the configuration comes on stdin
-        p = subprocess.Popen([sys.executable, "-m", module, *label], stdin=subprocess.PIPE,
-                             env=self._env(user), close_fds=True, **kw)
-        assert p.stdin is not None
-        p.stdin.write(config.encode())
-        p.stdin.close()
-        return p
+    def _template(self) -> Template | None:
+        """The run's template process (:mod:`fleet.runtime.template`), started and given the
+        scenario on first use; None where processes are started with ``subprocess`` (no
+        ``fork`` here, ``FLEET_FORK=0``, or the template failed to start)."""
+        if self._tmpl is None and self._fork:
+            t = Template()
+            try:
+                env = self._env(None)
+                env.pop(SECRET_ENV, None)  # the secret goes only to the world it forks
+                t.start(env)
+                t.compile(self.scenario.to_dict())
+            except OSError:
+                t.close()
+                self._fork = False
+                return None
+            self._tmpl = t
+        return self._tmpl
 
-    def _start_world(self, endpoints: Endpoints) -> subprocess.Popen:
+    def _spawn(self, starts: Sequence[_Start]) -> list[Process]:
+        """Start each process: forked from the run's template where there is one (in one
+        round trip), else ``python -m module``."""
+        tmpl = self._template()
+        if tmpl is not None and tmpl.proc is not None:
+            reqs = []
+            for st in starts:
+                env = self._env(st.user)
+                # its parent is the template: it dies with the template, which dies with us
+                st.config.parent_pid = tmpl.proc.pid
+                env[proc.PARENT_ENV] = str(tmpl.proc.pid)
+                reqs.append(Request(st.module, st.config.to_json(), env, st.title,
+                                    st.pgid or 0, st.stdout))
+            try:
+                return list(tmpl.fork_all(reqs))
+            except OSError:  # the template is gone: start them the usual way
+                self._fork = False
+        out: list[Process] = []
+        for st in starts:
+            st.config.parent_pid = os.getpid()
+            # ``label`` only names the process in ps and top; the configuration comes on stdin
+            p = subprocess.Popen(
+                [sys.executable, "-m", st.module, *st.label], stdin=subprocess.PIPE,
+                env=self._env(st.user), close_fds=True,
+                process_group=0 if st.pgid is None else st.pgid,
+                stdout=subprocess.PIPE if st.stdout else subprocess.DEVNULL)
+            assert p.stdin is not None
+            p.stdin.write(st.config.to_json().encode())
+            p.stdin.close()
+            out.append(p)
+        return out
+
+    def _start_world(self, endpoints: Endpoints) -> Process:
         cfg = WorldConfig(self.scenario.to_dict(), str(self.out), self.run_id, self.mode,
                           endpoints, self.join_timeout, self.progress, os.getpid())
-        w = self._spawn("fleet.runtime.world_process", cfg.to_json(), ["--run-id", self.run_id],
-                        stdout=subprocess.PIPE, process_group=0)
+        w, = self._spawn([_Start("fleet.runtime.world_process", cfg, ("--run-id", self.run_id),
+                                 None, "fleet world", None, stdout=True)])
         self.world = w
         self.pgid = w.pid
         return w
 
-    def _start_robot(self, name: str, endpoints: Endpoints) -> None:
-        cfg = RobotConfig(self.scenario.to_dict(), name, self.run_id, endpoints,
-                          self.join_timeout, os.getpid())
-        self.robots[name] = self._spawn(
-            "fleet.runtime.robot_process", cfg.to_json(), ["--name", name, "--run-id", self.run_id],
-            robot_user(name), stdout=subprocess.DEVNULL, process_group=self.pgid)
+    def _start_controllers(self, endpoints: Endpoints) -> None:
+        """Every controller process (robots or hosts) but the external ones, in the world's
+        process group."""
+        starts: list[tuple[str, _Start]] = []
+        sc = self.scenario.to_dict()
+        hosts = controller_hosts(self.scenario)
+        if hosts is not None:
+            from fleet.runtime.host_process import HostConfig
 
-    def _start_host(self, host: str, names: list[str], endpoints: Endpoints) -> None:
-        from fleet.runtime.host_process import HostConfig
-
-        cfg = HostConfig(self.scenario.to_dict(), host, names, self.run_id, endpoints,
-                         self.join_timeout, os.getpid())
-        self.robots[host] = self._spawn(
-            "fleet.runtime.host_process", cfg.to_json(), ["--host", host, "--run-id", self.run_id],
-            host_user(host), stdout=subprocess.DEVNULL, process_group=self.pgid)
+            for host, names in hosts.items():
+                cfg: Any = HostConfig(sc, host, names, self.run_id, endpoints,
+                                      self.join_timeout, os.getpid())
+                starts.append((host, _Start(
+                    "fleet.runtime.host_process", cfg, ("--host", host, "--run-id", self.run_id),
+                    host_user(host), f"fleet host {host}", self.pgid)))
+        else:
+            for spec in self.scenario.robots:
+                if spec.name in self.external:
+                    continue
+                name = spec.name
+                cfg = RobotConfig(sc, name, self.run_id, endpoints, self.join_timeout,
+                                  os.getpid())
+                starts.append((name, _Start(
+                    "fleet.runtime.robot_process", cfg,
+                    ("--name", name, "--run-id", self.run_id), robot_user(name),
+                    f"fleet robot {name}", self.pgid)))
+        for (name, _), p in zip(starts, self._spawn([s for _, s in starts])):
+            self.robots[name] = p
 
     def kill_all(self) -> None:
         """SIGKILL the whole group and reap every child (idempotent)."""
@@ -240,17 +314,25 @@ class Supervisor:
         self.reports.extend(out)
         return out
 
+    def close(self) -> None:
+        """Kill every child (:meth:`kill_all`), then end the template (idempotent)."""
+        try:
+            self.kill_all()
+        finally:
+            if self._tmpl is not None:
+                self._tmpl.close()
+
     def run(self) -> RunOutcome:
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-        atexit.register(self.kill_all)
+        atexit.register(self.close)
         try:
             return self._run()
         finally:
             try:
                 self._finish()
             finally:
-                self.kill_all()
-                atexit.unregister(self.kill_all)
+                self.close()
+                atexit.unregister(self.close)
                 for s, h in old.items():
                     signal.signal(s, h)
 
@@ -259,16 +341,12 @@ class Supervisor:
             endpoints = world_endpoints(self.scenario)
             world = self._start_world(endpoints)
             # The controllers start at the same time (their sessions retry connecting until
-            # the world listens): the imports of both overlap.
+            # the world listens): the imports (or the forks) of both overlap.
             r_ep = robot_endpoints(self.scenario, endpoints)
-            hosts = controller_hosts(self.scenario)
-            if hosts is not None:
-                for host, names in hosts.items():
-                    self._start_host(host, names, r_ep)
-            else:
-                for spec in self.scenario.robots:
-                    if spec.name not in self.external:
-                        self._start_robot(spec.name, r_ep)
+            self._start_controllers(r_ep)
+            if self.interrupted:  # a Ctrl-C while the template was starting: nothing to stop
+                self.kill_all()
+                return RunOutcome("interrupted", 130, self.reports)
             sel = selectors.DefaultSelector()
             assert world.stdout is not None
             sel.register(world.stdout, selectors.EVENT_READ)

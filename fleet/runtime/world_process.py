@@ -492,12 +492,12 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
     """Run the world of a distributed run; returns the process exit code (0 finished, 1
     stopped, 2 a robot did not join, 3 no bus, 130 interrupted)."""
     from fleet.runtime import proc
-    from fleet.scenario import from_dict
+    from fleet.runtime.template import compiled
     from fleet.sim.progress import Progress
     from fleet.sim.world import World
 
     proc.adopt_parent(cfg.parent_pid)
-    scenario = from_dict(cfg.scenario)
+    scenario = compiled(cfg.scenario)
     world = World(scenario)
     own_bus = bus is None
     if bus is None:
@@ -584,12 +584,17 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
             bus.close()
 
 
-def _run_from_stdin() -> int:
+def _run(text: str) -> int:
+    """The process's work from its configuration's JSON: what ``python -m`` and a child of
+    the template (:mod:`fleet.runtime.template`) both run."""
     from fleet.runtime import proc
 
     proc.stop_on_sigterm()
-    cfg = WorldConfig.from_json(sys.stdin.read())
-    return main(cfg)
+    return main(WorldConfig.from_json(text))
+
+
+def _run_from_stdin() -> int:
+    return _run(sys.stdin.read())
 
 
 if __name__ == "__main__":

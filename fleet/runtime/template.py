@@ -1,0 +1,444 @@
+"""The run's processes forked from a preloaded template: start-up without an import per process.
+
+A process of a distributed run started as ``python -m fleet.runtime.robot_process`` imports
+fleet, numpy, pydantic and the scenario schema (about half a second of CPU on the development
+machine) and validates the scenario again; 16 controllers do that 16 times, on the same two
+cores as the world. The template is one process that does it once: the supervisor starts it
+(``python -m fleet.runtime.template``, a socket pair to talk over), it imports the modules
+of the run's processes, validates the scenario the supervisor sends it once (plugins loaded,
+setup compiled), and forks the world and every controller process from that state on request.
+
+Fork safety: the template never opens a Zenoh session and starts no thread of its own (numpy's
+BLAS pool is limited to one thread before numpy is imported), so a child forks from a process
+whose only thread is the one that forks; each child opens its own session. Where ``os.fork``
+is missing (or ``FLEET_FORK=0``) the supervisor starts every process with ``subprocess`` as
+before (:func:`available`).
+
+Process hygiene is the same as with ``subprocess``: the supervisor gets every child's pid at
+once, each child puts itself into the process group it is given (the world's, which the
+supervisor kills at the end) and dies with the template (``PR_SET_PDEATHSIG``), the template
+dies with the supervisor, and the template reaps its children and reports their exit status,
+which :class:`Child` turns into a ``subprocess.Popen``-like handle (``poll``, ``wait``,
+``kill``, ``returncode``, ``stdout``). A child's ``comm`` (``top``, ``ps -o comm``) names it
+(``fleet robot r1``, at most 15 bytes), since its command line is the template's.
+
+Wire: each request and report is one JSON line on the socket pair, a request's file
+descriptors (the world's status pipe) sent beside it (``SCM_RIGHTS``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import selectors
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import IO, Any
+
+__all__ = ["Child", "Request", "Template", "available", "compiled", "main"]
+
+FORK_ENV = "FLEET_FORK"  # "0": start every process with subprocess, as before the template
+_FD_ENV = "FLEET_TEMPLATE_FD"
+_MAX_MSG = 1 << 26  # one request's JSON (the scenario of a large fleet) fits
+_PR_SET_NAME = 15
+
+# the modules whose ``_run(text)`` a child runs, imported by the template before any fork
+MODULES = ("fleet.runtime.world_process", "fleet.runtime.robot_process",
+           "fleet.runtime.host_process")
+
+# the scenario the template validated, as (the data it came from, the Scenario): a child's
+# ``compiled(data)`` with equal data returns it without validating again
+_COMPILED: list[tuple[dict[str, Any], Any]] = []
+
+
+def available() -> bool:
+    """Whether runs start their processes from a template here: a platform with ``os.fork``
+    (not macOS, where forking a process that imported system frameworks is unsafe, nor
+    Windows) and ``FLEET_FORK`` not ``0``."""
+    if os.environ.get(FORK_ENV, "1") == "0":
+        return False
+    return hasattr(os, "fork") and sys.platform.startswith("linux")
+
+
+def compiled(data: Mapping[str, Any]) -> Any:
+    """The :class:`fleet.scenario.Scenario` of ``data`` (``Scenario.to_dict()`` output): the one
+    the template validated before this process was forked from it, when ``data`` is the same,
+    else validated here (:func:`fleet.scenario.from_dict`)."""
+    for d, scenario in _COMPILED:
+        if d == data:
+            return scenario
+    from fleet.scenario import from_dict
+
+    return from_dict(data)
+
+
+def _set_comm(title: str) -> None:
+    """Name this process in ``top`` and ``ps -o comm`` (Linux, 15 bytes)."""
+    from fleet.runtime.proc import prctl
+
+    prctl(_PR_SET_NAME, title.encode()[:15])
+
+
+def _send(sock: socket.socket, obj: dict[str, Any], fds: list[int] | None = None) -> None:
+    data = (json.dumps(obj) + "\n").encode()
+    if fds:
+        n = socket.send_fds(sock, [data[:1]], fds)
+        data = data[n:]
+    sock.sendall(data)
+
+
+# ------------------------------------------------------------------------ the supervisor's side
+@dataclass(frozen=True)
+class Request:
+    """What to fork (see :meth:`Template.fork`)."""
+
+    module: str
+    config: str
+    env: Mapping[str, str]
+    title: str
+    pgid: int
+    stdout: bool = False
+
+
+class Child:
+    """A process forked by the template, handled like a ``subprocess.Popen``: ``pid``,
+    ``returncode`` (negative: killed by that signal), ``poll``, ``wait``, ``kill``,
+    ``send_signal``, and ``stdout`` (a binary file) when one was asked for."""
+
+    def __init__(self, template: Template, pid: int, stdout: IO[bytes] | None) -> None:
+        self.template = template
+        self.pid = pid
+        self.stdout = stdout
+        self.returncode: int | None = None
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            self.template.collect(0.0)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        end = None if timeout is None else time.monotonic() + timeout
+        while self.returncode is None:
+            left = None if end is None else end - time.monotonic()
+            if left is not None and left <= 0:
+                raise subprocess.TimeoutExpired(f"pid {self.pid}", timeout or 0.0)
+            self.template.collect(0.5 if left is None else min(left, 0.5))
+        return self.returncode
+
+    def send_signal(self, sig: int) -> None:
+        if self.returncode is None:
+            try:
+                os.kill(self.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
+class Template:
+    """The template process of one run (see the module docstring): :meth:`start` it with the
+    environment its children get, :meth:`compile` the scenario once, then :meth:`fork` the
+    processes; :meth:`close` ends it (its children die with it)."""
+
+    def __init__(self) -> None:
+        self.proc: subprocess.Popen | None = None
+        self.sock: socket.socket | None = None
+        self.children: dict[int, Child] = {}
+        self._buf = b""
+        self._replies: list[dict[str, Any]] = []
+        self._busy = False  # reading the socket (a signal handler must not read it then)
+
+    def start(self, env: Mapping[str, str], **popen: Any) -> None:
+        """Start the template process (``popen``: ``subprocess.Popen`` keywords, e.g. its
+        process group); it imports while the caller goes on."""
+        mine, theirs = socket.socketpair()
+        env = {**env, _FD_ENV: str(theirs.fileno()), "OPENBLAS_NUM_THREADS":
+               env.get("OPENBLAS_NUM_THREADS", "1")}
+        try:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", "fleet.runtime.template"], stdin=subprocess.DEVNULL,
+                env=env, close_fds=True, pass_fds=(theirs.fileno(),), **popen)
+        finally:
+            theirs.close()
+        self.sock = mine
+
+    # the socket's reports: replies to requests, and exits
+    def _read(self, timeout: float | None) -> bool:
+        """Read what the template sent within ``timeout``; False at its end."""
+        assert self.sock is not None
+        sel = selectors.DefaultSelector()
+        try:
+            sel.register(self.sock, selectors.EVENT_READ)
+            if not sel.select(timeout):
+                return True
+        finally:
+            sel.close()
+        try:
+            data = self.sock.recv(1 << 16)
+        except OSError:
+            data = b""
+        if not data:
+            self.sock.close()
+            self.sock = None
+            self._gone()
+            return False
+        self._buf += data
+        *lines, self._buf = self._buf.split(b"\n")
+        for line in lines:
+            msg = json.loads(line)
+            if "exit" in msg:
+                child = self.children.get(msg["exit"])
+                if child is not None:
+                    child.returncode = msg["code"]
+            else:
+                self._replies.append(msg)
+        return True
+
+    def _gone(self) -> None:
+        """The template ended (or is being read already, below us on the stack: a signal
+        handler's call): each child not reported yet that no longer exists is given
+        -SIGKILL (the template ended: its children died with it, by their parent-death
+        signal)."""
+        for child in self.children.values():
+            if child.returncode is None:
+                try:
+                    os.kill(child.pid, 0)
+                except ProcessLookupError:
+                    child.returncode = -signal.SIGKILL
+
+    def collect(self, timeout: float) -> None:
+        """Take in the exits reported within ``timeout`` (s)."""
+        if self.sock is None or self._busy:
+            if self._busy:  # a signal handler's kill_all while we read: do not interleave
+                time.sleep(min(timeout, 0.05))
+            self._gone()
+            return
+        self._busy = True
+        try:
+            self._read(timeout)
+        finally:
+            self._busy = False
+
+    def _requests(self, reqs: list[tuple[dict[str, Any], list[int]]],
+                  timeout: float = 120.0) -> list[dict[str, Any]]:
+        """Send every request (with its descriptors), then take their replies in order: one
+        round trip for all of them."""
+        if self.sock is None:
+            raise OSError("the template process is not running")
+        for obj, fds in reqs:
+            _send(self.sock, obj, fds)
+        end = time.monotonic() + timeout
+        while len(self._replies) < len(reqs):
+            self._busy = True
+            try:
+                ok = self._read(min(0.5, end - time.monotonic()))
+            finally:
+                self._busy = False
+            if time.monotonic() > end or not ok:
+                raise OSError("the template process did not answer"
+                              + (f" (exit code {self.proc.poll()})" if self.proc else ""))
+        replies, self._replies = self._replies[:len(reqs)], self._replies[len(reqs):]
+        for reply in replies:
+            if "error" in reply:
+                raise OSError(f"the template process: {reply['error']}")
+        return replies
+
+    def compile(self, scenario: Mapping[str, Any]) -> None:
+        """Validate ``scenario`` (``Scenario.to_dict()``) in the template once, so the forked
+        processes find it compiled (:func:`compiled`)."""
+        self._requests([({"compile": scenario}, [])])
+
+    def fork(self, module: str, config: str, env: Mapping[str, str], *, title: str,
+             pgid: int, stdout: bool = False) -> Child:
+        """A child running ``module``'s ``_run(config)`` with environment ``env`` in process
+        group ``pgid`` (0: a new one it leads), named ``title``; ``stdout``: a pipe from its
+        standard output (``Child.stdout``), else /dev/null."""
+        return self.fork_all([Request(module, config, env, title, pgid, stdout)])[0]
+
+    def fork_all(self, requests: Sequence[Request]) -> list[Child]:
+        """:meth:`fork` for each request, in one round trip."""
+        reqs: list[tuple[dict[str, Any], list[int]]] = []
+        ends: list[tuple[int | None, int | None]] = []
+        try:
+            for q in requests:
+                r = w = None
+                if q.stdout:
+                    r, w = os.pipe()
+                ends.append((r, w))
+                reqs.append(({"module": q.module, "config": q.config, "env": dict(q.env),
+                              "title": q.title, "pgid": q.pgid, "stdout": q.stdout},
+                             [] if w is None else [w]))
+            replies = self._requests(reqs)
+        except BaseException:
+            for r, _ in ends:
+                if r is not None:
+                    os.close(r)
+            raise
+        finally:
+            for _, w in ends:
+                if w is not None:
+                    os.close(w)
+        out = []
+        for reply, (r, _) in zip(replies, ends):
+            child = Child(self, int(reply["pid"]), os.fdopen(r, "rb") if r is not None else None)
+            self.children[child.pid] = child
+            out.append(child)
+        return out
+
+    def close(self) -> None:
+        """End the template (idempotent); its children die with it."""
+        if self.sock is not None:
+            try:
+                self.sock.close()
+            except OSError:
+                pass
+            self.sock = None
+        if self.proc is not None:
+            if self.proc.poll() is None:
+                try:
+                    self.proc.kill()
+                except ProcessLookupError:
+                    pass
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                pass
+
+
+# --------------------------------------------------------------------------- the template's side
+def _child(req: dict[str, Any], fds: list[int], own: list[Any]) -> None:
+    """In the forked child: its group, descriptors, environment and name, then its module's
+    main; never returns. ``own``: the template's socket, selector and wake-up pipe, closed."""
+    code = 1
+    try:
+        signal.set_wakeup_fd(-1)
+        for o in own:
+            if isinstance(o, int):
+                os.close(o)
+            else:
+                o.close()
+        for s in (signal.SIGCHLD, signal.SIGTERM):
+            signal.signal(s, signal.SIG_DFL)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        os.setpgid(0, int(req["pgid"]))
+        null = os.open(os.devnull, os.O_RDWR)
+        os.dup2(null, 0)
+        os.dup2(fds[0] if req.get("stdout") and fds else null, 1)
+        for fd in (null, *fds):
+            if fd > 2:
+                os.close(fd)
+        sys.stdin = open(0, closefd=False)  # noqa: SIM115 - the process's own descriptors
+        sys.stdout = open(1, "w", buffering=1, closefd=False)  # noqa: SIM115
+        os.environ.clear()
+        os.environ.update(req["env"])
+        _set_comm(str(req["title"]))
+        code = importlib.import_module(req["module"])._run(req["config"])
+    except KeyboardInterrupt:
+        code = 130
+    except BaseException as e:  # noqa: BLE001 - a child must end here, never return to the loop
+        print(f"error: {req.get('title')}: {type(e).__name__}: {e}", file=sys.stderr)
+    finally:
+        from fleet.runtime.proc import exit_now
+
+        exit_now(code)
+
+
+def _warm(scenario: Any) -> None:
+    """Compile ``scenario``'s setup once for every child. (The world and the nodes are built
+    in each child, never here: a plugin's constructor may draw from a global generator, and a
+    child must start from the state a process of its own would have.)"""
+    scenario.setup  # noqa: B018 - a cached property: compiled here once, not in every child
+
+
+def _reap(sock: socket.socket) -> None:
+    while True:
+        try:
+            pid, status = os.waitpid(-1, os.WNOHANG)
+        except ChildProcessError:
+            return
+        if pid == 0:
+            return
+        _send(sock, {"exit": pid, "code": os.waitstatus_to_exitcode(status)})
+
+
+def main() -> int:
+    """The template: import, then serve compile and fork requests until the socket closes."""
+    from fleet.runtime import proc
+
+    sock = socket.socket(fileno=int(os.environ.pop(_FD_ENV)))
+    os.set_inheritable(sock.fileno(), False)
+    proc.adopt_parent()
+    # Ctrl-C in the terminal is the supervisor's to handle; SIGTERM (the supervisor died) ends
+    # the template and, through their parent-death signal, its children
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for m in MODULES:
+        importlib.import_module(m)
+    wake_r, wake_w = os.pipe()
+    os.set_blocking(wake_w, False)
+    os.set_blocking(wake_r, False)
+    signal.set_wakeup_fd(wake_w)
+    signal.signal(signal.SIGCHLD, lambda *_: None)
+    sel = selectors.DefaultSelector()
+    sel.register(sock, selectors.EVENT_READ)
+    sel.register(wake_r, selectors.EVENT_READ)
+    buf = b""
+    fds: list[int] = []
+    while True:
+        for key, _ in sel.select():
+            if key.fileobj == wake_r:
+                try:
+                    os.read(wake_r, 512)
+                except BlockingIOError:
+                    pass
+                _reap(sock)
+                continue
+            data, got, _flags, _addr = socket.recv_fds(sock, 1 << 16, 4)
+            if not data and not got:
+                return 0  # the supervisor closed its end
+            fds.extend(got)
+            buf += data
+            if len(buf) > _MAX_MSG:
+                return 1
+            *lines, buf = buf.split(b"\n")
+            for line in lines:
+                req = json.loads(line)
+                try:
+                    if "compile" in req:
+                        from fleet.scenario import from_dict
+
+                        sc = from_dict(req["compile"])
+                        _warm(sc)
+                        _COMPILED[:] = [(req["compile"], sc)]
+                        _send(sock, {"ok": True})
+                        continue
+                    pid = os.fork()
+                    if pid == 0:
+                        _child(req, fds, [sock, sel, wake_r, wake_w])
+                    try:  # also in the child: the group exists before the next fork joins it
+                        os.setpgid(pid, int(req["pgid"]))
+                    except OSError:
+                        pass
+                    _send(sock, {"pid": pid})
+                except Exception as e:  # noqa: BLE001 - the supervisor reports it
+                    _send(sock, {"error": f"{type(e).__name__}: {e}"})
+                finally:
+                    for fd in fds:
+                        os.close(fd)
+                    fds = []
+        _reap(sock)
+
+
+if __name__ == "__main__":
+    # the imported module's main, not this __main__ copy's: the children look up what it
+    # compiled in fleet.runtime.template
+    from fleet.runtime import template
+    from fleet.runtime.proc import exit_now
+
+    exit_now(template.main())
