@@ -122,7 +122,8 @@ def main() -> int:
         source = (new / script).resolve() if not script.is_absolute() else script
         for tree in trees:
             (tree / "bench").mkdir(exist_ok=True)
-            shutil.copy2(source, tree / "bench" / source.name)
+            if (tree / "bench" / source.name).resolve() != source:  # --new: its own copy
+                shutil.copy2(source, tree / "bench" / source.name)
             if not args.no_build:
                 build_kernel(tree)
         sides = {"old": old, "new": new}
