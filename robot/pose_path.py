@@ -9,6 +9,7 @@ robots, which start at rest, are not asked for an impossible jump.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -195,13 +196,56 @@ def _quadratic(a: float, b: float, d: float) -> list[float]:
     return [q / a] + ([d / q] if q != 0.0 else [])
 
 
-def _clamped_spline(t: Sequence[float] | np.ndarray, P: np.ndarray) -> object:
-    """The clamped cubic spline through ``P`` (n, 3) at times ``t`` (n), at rest at both ends:
-    scipy's ``PPoly`` of the coefficients solved here, in Python floats (the tridiagonal system
-    of the knot slopes, by elimination in index order), the same spline as
-    ``CubicSpline(t, P, bc_type="clamped")`` without LAPACK's banded solve."""
-    from scipy.interpolate import PPoly
+class _Spline:
+    """A piecewise cubic in scipy's ``PPoly`` layout (``c`` (4, n - 1, dims), highest power
+    first, in each segment's local time; knots ``x``), evaluated the way ``PPoly`` evaluates it,
+    in Python floats, to the same bits (``tests/test_pose_path.py`` compares them): the segment
+    by bisection (``x[i] <= t < x[i + 1]``, the last one closed; extrapolated beyond the ends),
+    then the powers of the local time summed from the constant term up, each term
+    ``c * s^k * k!/(k - nu)!``. Without SciPy, whose ``interpolate`` costs half a second to
+    import in every process that builds a waypoint plan."""
 
+    __slots__ = ("c", "x", "_c", "_x")
+
+    def __init__(self, c: np.ndarray, x: np.ndarray) -> None:
+        self.c, self.x = c, x
+        self._x = [float(v) for v in x]
+        # per segment and dimension, the coefficients from the constant term up
+        self._c = [[[float(c[3 - k, i, d]) for k in range(4)] for d in range(c.shape[2])]
+                   for i in range(c.shape[1])]
+
+    def _at(self, t: float, nu: int) -> list[float]:
+        x = self._x
+        i = min(max(bisect.bisect_right(x, t) - 1, 0), len(x) - 2)
+        s = t - x[i]
+        out = []
+        for coef in self._c[i]:
+            res, z = 0.0, 1.0
+            for k in range(4):
+                if k < nu:
+                    continue
+                pre = 1.0
+                for j in range(k, k - nu, -1):
+                    pre *= j
+                res = res + coef[k] * z * pre
+                if k < 3:
+                    z *= s
+            out.append(res)
+        return out
+
+    def __call__(self, t: float | np.ndarray, nu: int = 0) -> np.ndarray:
+        """The value (``nu`` 0) or the ``nu``-th derivative at ``t`` (s; an array of times:
+        one row each)."""
+        if np.ndim(t) == 0:
+            return np.array(self._at(float(t), nu))
+        return np.array([self._at(float(v), nu) for v in np.asarray(t).ravel()])
+
+
+def _clamped_spline(t: Sequence[float] | np.ndarray, P: np.ndarray) -> _Spline:
+    """The clamped cubic spline through ``P`` (n, 3) at times ``t`` (n), at rest at both ends:
+    the coefficients solved here, in Python floats (the tridiagonal system of the knot slopes,
+    by elimination in index order), the same spline as ``CubicSpline(t, P,
+    bc_type="clamped")`` without LAPACK's banded solve."""
     t = [float(x) for x in t]
     n = len(t)
     h = [t[i + 1] - t[i] for i in range(n - 1)]
@@ -229,7 +273,7 @@ def _clamped_spline(t: Sequence[float] | np.ndarray, P: np.ndarray) -> object:
             coef[1, i, k] = (3.0 * delta[i] - 2.0 * m[i] - m[i + 1]) / h[i]
             coef[2, i, k] = m[i]
             coef[3, i, k] = y[i]
-    return PPoly(coef, np.array(t))
+    return _Spline(coef, np.array(t))
 
 
 def _peak_rates(sp) -> tuple[float, float]:

@@ -267,6 +267,28 @@ def test_the_waypoint_spline_is_scipys_clamped_cubic_spline():
             np.testing.assert_allclose(mine(ts, d), ref(ts, d), rtol=1e-10, atol=1e-10)
 
 
+def test_the_waypoint_spline_evaluates_to_scipys_ppoly_bits():
+    """The spline is evaluated without SciPy (whose interpolate module costs half a second to
+    import in each process), to the bits of scipy's own PPoly of the same coefficients: at
+    random times, on the knots, at both ends and beyond them, value and two derivatives."""
+    from scipy.interpolate import PPoly
+
+    from robot.pose_path import _clamped_spline
+
+    rng = np.random.default_rng(11)
+    for n in (2, 3, 5, 12):
+        t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 3.0, n - 1))])
+        P = rng.normal(scale=5.0, size=(n, 3))
+        mine = _clamped_spline(t, P)
+        ref = PPoly(mine.c, mine.x)
+        ts = np.concatenate([rng.uniform(-0.5, t[-1] + 0.5, 400), t, np.nextafter(t, -1.0),
+                             np.nextafter(t, 10.0 * t[-1] + 1.0), [-0.0]])
+        for nu in (0, 1, 2):
+            want = ref(ts, nu)
+            assert mine(ts, nu).tobytes() == want.tobytes(), (n, nu)
+            assert all(mine(x, nu).tobytes() == want[i].tobytes() for i, x in enumerate(ts))
+
+
 @settings(max_examples=500, deadline=None)
 @given(st.lists(st.floats(-10.0, 10.0, allow_nan=False), min_size=2, max_size=4))
 def test_the_real_roots_are_numpys(coefficients):

@@ -28,6 +28,7 @@ descriptors (the world's status pipe) sent beside it (``SCM_RIGHTS``).
 
 from __future__ import annotations
 
+import gc
 import importlib
 import json
 import os
@@ -416,6 +417,9 @@ def main() -> int:
                         sc = from_dict(req["compile"])
                         _warm(sc)
                         _COMPILED[:] = [(req["compile"], sc)]
+                        # what is there now is the children's to share: the collector never
+                        # writes to it in them (copy-on-write pages stay shared)
+                        gc.freeze()
                         _send(sock, {"ok": True})
                         continue
                     pid = os.fork()
