@@ -15,7 +15,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from pathlib import Path
 from typing import Any, Protocol
 
-from fleet.study.worker import run_task, warm
+from fleet.study.worker import WARM_MODULES, run_task, warm
 
 __all__ = ["Executor", "InlineExecutor", "LocalExecutor", "RayExecutor", "make_executor"]
 
@@ -50,9 +50,15 @@ class LocalExecutor:
             raise ValueError(f"--jobs must be >= 1 for worker processes, got {jobs}")
         method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() \
             else "spawn"
+        ctx = multiprocessing.get_context(method)
+        if method == "forkserver":
+            # the fork server imports the simulator once and every worker forks from it (the
+            # workers' warm() then finds it imported): one import for all workers, not one
+            # each on the same cores (takes effect where this process's fork server is not
+            # running yet)
+            ctx.set_forkserver_preload(["__main__", *WARM_MODULES])
         self.jobs = jobs
-        self.pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context(method),
-                                        initializer=warm)
+        self.pool = ProcessPoolExecutor(jobs, mp_context=ctx, initializer=warm)
 
     def run(self, tasks: Sequence[dict[str, Any]]) -> Iterator[dict[str, Any]]:
         todo = list(tasks)[::-1]

@@ -17,16 +17,24 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["RUN_FILES_KEPT", "local_plugins", "run_task", "warm"]
+__all__ = ["RUN_FILES_KEPT", "WARM_MODULES", "local_plugins", "run_task", "warm"]
 
 RUN_FILES_KEPT = ("summary.json", "scenario.yaml")  # what --keep summary leaves of a run
 
 
+# what every run needs: imported once per worker (or once by the fork server the workers are
+# forked from); scipy.spatial is the floor friction's static-limit hull (Qhull), imported at a
+# payload's first world otherwise, inside the first run
+WARM_MODULES = ("fleet.recording.summary", "fleet.runtime.launch", "payload.metrics",
+                "fleet.sim.runner", "scipy.spatial")
+
+
 def warm() -> None:
     """Import what every run needs (called once per worker process)."""
-    import fleet.recording.summary  # noqa: F401
-    import fleet.runtime.launch  # noqa: F401
-    import payload.metrics  # noqa: F401
+    import importlib
+
+    for m in WARM_MODULES:
+        importlib.import_module(m)
 
 
 def _status(summary: dict[str, Any]) -> tuple[str, str]:
