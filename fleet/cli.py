@@ -588,17 +588,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``fleet`` command; returns its exit code (:mod:`fleet.sim.outcomes`: 0 done, 1
     failed, 2 bad input or usage, 4 diverged, 130 interrupted). No traceback for anything a
     user can give: an unexpected error is one line (``FLEET_DEBUG=1`` shows the traceback)."""
-    try:
-        from fleet.scenario import ScenarioError
+    from fleet.runtime import template
 
+    try:
         try:
             args = build_parser().parse_args(argv)
         except SystemExit as e:  # argparse: --help (0) or a usage error (2)
             return int(e.code or 0) if isinstance(e.code, int) else 2
         _select_kernel(args)
+        if args.func is cmd_run and args.mode != "inprocess" and not args.external:
+            # a distributed run (the default mode) forks its processes from a template: start
+            # it now, so that its imports overlap ours and the scenario's loading
+            template.start_early()
+        import fleet.scenario  # noqa: F401 - the long import, where a Ctrl-C is "interrupted"
     except KeyboardInterrupt:  # Ctrl-C while the command starts
+        template.discard_early()
         print("interrupted", file=sys.stderr)
         return 130
+    try:
+        return _dispatch(args)
+    finally:
+        template.discard_early()  # started for a run that turned out in process, or failed
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    from fleet.scenario import ScenarioError
+
     try:
         return int(args.func(args) or 0)
     except ScenarioError as e:

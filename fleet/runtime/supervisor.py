@@ -179,15 +179,17 @@ class Supervisor:
         return env
 
     def _template(self) -> Template | None:
-        """The run's template process (:mod:`fleet.runtime.template`), started and given the
-        scenario on first use; None where processes are started with ``subprocess`` (no
-        ``fork`` here, ``FLEET_FORK=0``, or the template failed to start)."""
+        """The run's template process (:mod:`fleet.runtime.template`; the one ``fleet run``
+        started early, if any), given the scenario on first use; None where processes are
+        started with ``subprocess`` (no ``fork`` here, ``FLEET_FORK=0``, or the template
+        failed)."""
         if self._tmpl is None and self._fork:
-            t = Template()
+            t = template.take_early()
+            if t is None:
+                t = Template()
             try:
-                env = self._env(None)
-                env.pop(SECRET_ENV, None)  # the secret goes only to the world it forks
-                t.start(env)
+                if t.proc is None:
+                    t.start(template.template_env())
                 t.compile(self.scenario.to_dict())
             except OSError:
                 t.close()

@@ -42,7 +42,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import IO, Any
 
-__all__ = ["Child", "Request", "Template", "available", "compiled", "main"]
+__all__ = ["Child", "Request", "Template", "available", "compiled", "discard_early", "main",
+           "start_early", "take_early", "template_env"]
 
 FORK_ENV = "FLEET_FORK"  # "0": start every process with subprocess, as before the template
 _FD_ENV = "FLEET_TEMPLATE_FD"
@@ -65,6 +66,56 @@ def available() -> bool:
     if os.environ.get(FORK_ENV, "1") == "0":
         return False
     return hasattr(os, "fork") and sys.platform.startswith("linux")
+
+
+def template_env() -> dict[str, str]:
+    """The template's environment: this process's, without the run's secret or a credential
+    (each child is given its own environment), with this process as the parent it dies
+    with."""
+    from fleet.runtime.access import CREDENTIAL_ENV, SECRET_ENV
+    from fleet.runtime.proc import PARENT_ENV
+
+    env = dict(os.environ)
+    env.pop(CREDENTIAL_ENV, None)
+    env.pop(SECRET_ENV, None)
+    env[PARENT_ENV] = str(os.getpid())
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+_early: Template | None = None  # started ahead of the run that will take it
+
+
+def start_early() -> None:
+    """Start the template of a run this process is about to supervise now, before the
+    scenario is loaded (``fleet run`` in a distributed mode): its imports overlap ours. The
+    supervisor takes it (:func:`take_early`); :func:`discard_early` ends one left unused."""
+    global _early
+    if _early is None and available():
+        t = Template()
+        try:
+            t.start(template_env())
+        except OSError:
+            return
+        _early = t
+
+
+def take_early() -> Template | None:
+    """The template :func:`start_early` started, if it is still running (then it is the
+    caller's); None otherwise."""
+    global _early
+    t, _early = _early, None
+    if t is not None and (t.proc is None or t.proc.poll() is not None):
+        t.close()
+        return None
+    return t
+
+
+def discard_early() -> None:
+    """End a template started early that no run took (idempotent)."""
+    t = take_early()
+    if t is not None:
+        t.close()
 
 
 def compiled(data: Mapping[str, Any]) -> Any:
@@ -157,15 +208,18 @@ class Template:
         self._busy = False  # reading the socket (a signal handler must not read it then)
 
     def start(self, env: Mapping[str, str], **popen: Any) -> None:
-        """Start the template process (``popen``: ``subprocess.Popen`` keywords, e.g. its
-        process group); it imports while the caller goes on."""
+        """Start the template process (``popen``: more ``subprocess.Popen`` keywords); it
+        imports while the caller goes on."""
         mine, theirs = socket.socketpair()
         env = {**env, _FD_ENV: str(theirs.fileno()), "OPENBLAS_NUM_THREADS":
                env.get("OPENBLAS_NUM_THREADS", "1")}
         try:
+            # a process group of its own: a Ctrl-C in the terminal is the supervisor's to
+            # handle, also while the template is still importing
             self.proc = subprocess.Popen(
                 [sys.executable, "-m", "fleet.runtime.template"], stdin=subprocess.DEVNULL,
-                env=env, close_fds=True, pass_fds=(theirs.fileno(),), **popen)
+                env=env, close_fds=True, pass_fds=(theirs.fileno(),), process_group=0,
+                **popen)
         finally:
             theirs.close()
         self.sock = mine

@@ -1,0 +1,141 @@
+"""The run's processes forked from a preloaded template (``fleet.runtime.template``): the same
+recording as processes started with ``python -m`` (``FLEET_FORK=0``) and as in process, every
+child known to the supervisor and gone with it, the exit status of a child reported, the
+scenario compiled once for the children, and no template left by a command that stops early."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fleet.recording import load as load_recording
+from fleet.runtime import template
+from fleet.runtime.bus import Endpoints, free_tcp_port
+from fleet.runtime.robot_process import RobotConfig
+from fleet.runtime.serving import EXIT_NO_WORLD
+from fleet.scenario import load
+from tests.test_distributed import (
+    comm,
+    procs,  # noqa: F401 - the fixture
+    same_bits,
+    session_pids,
+    sets,
+    wait_line,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+THREE = str(ROOT / "scenarios" / "multi" / "three_lines.yaml")
+
+pytestmark = pytest.mark.skipif(not template.available(), reason="no fork here")
+
+
+def _parent(pid: int) -> int:
+    with open(f"/proc/{pid}/stat") as f:
+        return int(f.read().rsplit(")", 1)[1].split()[1])
+
+
+def test_forked_and_started_processes_record_the_same_bits_as_in_process(procs,  # noqa: F811
+                                                                       tmp_path):
+    runs = {}
+    for label, mode, fork in (("inprocess", "inprocess", "1"), ("forked", "lockstep", "1"),
+                              ("started", "lockstep", "0")):
+        procs.env["FLEET_FORK"] = fork
+        r = procs.run("run", THREE, "--headless", "-q", "--mode", mode, "--out",
+                      str(tmp_path / label), *sets(0.5))
+        assert r.returncode == 0, r.stderr
+        runs[label] = load_recording(tmp_path / label)
+    assert runs["forked"].complete and runs["started"].complete
+    same_bits(runs["forked"], runs["inprocess"])
+    same_bits(runs["started"], runs["inprocess"])
+
+
+def test_the_world_and_controllers_are_the_templates_children_and_die_with_it(procs,  # noqa: F811
+                                                                             tmp_path):
+    p = procs.start("run", THREE, "--headless", "--mode", "lockstep", "--out", str(tmp_path),
+                    *sets(30.0))
+    wait_line(p.stderr, "real time")  # running
+    names = {pid: comm(pid) for pid in session_pids(p.pid)}
+    tmpl = [pid for pid in names if _parent(pid) == p.pid]  # the supervisor's only child
+    assert len(tmpl) == 1, names
+    forked = {names[pid] for pid in names if _parent(pid) == tmpl[0]}
+    assert forked == {"fleet world", "fleet robot r1", "fleet robot r2", "fleet robot r3"}
+    # the world and the controllers share the world's process group, apart from the
+    # supervisor's and the template's (a Ctrl-C in the terminal is the supervisor's alone)
+    world = next(pid for pid, n in names.items() if n == "fleet world")
+    groups = {os.getpgid(pid) for pid, n in names.items() if n.startswith("fleet ")}
+    assert groups == {world} and os.getpgid(tmpl[0]) not in (world, os.getpgid(p.pid))
+    os.kill(tmpl[0], signal.SIGKILL)  # its children get SIGTERM (their parent-death signal)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode != 0
+    procs.assert_none_left()
+    assert load_recording(tmp_path).events[-1]["kind"] == "interrupted"  # the world closed it
+
+
+def test_a_forked_childs_name_parent_and_exit_status_are_reported():
+    sc = load(THREE, ["duration=0.1", "metrics.settle_time=0.05"])
+    t = template.Template()
+    try:
+        t.start(template.template_env())
+        t.compile(sc.to_dict())
+        assert t.proc is not None
+        # no world to join: the controller gives up after its join timeout with its exit code
+        cfg = RobotConfig(sc.to_dict(), "r1", "nobody", Endpoints(
+            connect=(f"tcp/127.0.0.1:{free_tcp_port()}",)), 0.5, t.proc.pid)
+        child = t.fork("fleet.runtime.robot_process", cfg.to_json(), template.template_env(),
+                       title="fleet robot r1", pgid=0)
+        assert _parent(child.pid) == t.proc.pid
+        end = time.monotonic() + 60  # the child names itself once forked: no event to wait on
+        while comm(child.pid) != "fleet robot r1" and time.monotonic() < end:
+            time.sleep(0.01)
+        assert comm(child.pid) == "fleet robot r1"
+        assert child.wait(timeout=120) == EXIT_NO_WORLD
+        assert child.poll() == EXIT_NO_WORLD
+        cfg.join_timeout = 600.0
+        slow = t.fork("fleet.runtime.robot_process", cfg.to_json(), template.template_env(),
+                      title="fleet robot r1", pgid=0)
+        with pytest.raises(subprocess.TimeoutExpired):
+            slow.wait(timeout=0.2)
+        slow.kill()
+        assert slow.wait(timeout=60) == -signal.SIGKILL
+    finally:
+        t.close()
+    assert t.proc is not None and t.proc.poll() is not None
+
+
+def test_compiled_returns_the_templates_scenario_only_for_the_same_data():
+    sc = load(THREE, ["duration=0.1", "metrics.settle_time=0.05"])
+    data = json.loads(json.dumps(sc.to_dict()))
+    template._COMPILED[:] = [(data, sc)]
+    try:
+        assert template.compiled(json.loads(json.dumps(data))) is sc
+        other = dict(data, duration=0.2)
+        got = template.compiled(other)
+        assert got is not sc and got.duration == 0.2
+    finally:
+        template._COMPILED.clear()
+
+
+def test_a_run_whose_scenario_is_refused_leaves_no_template(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(Path(THREE).read_text() + "\nno_such_key: 1\n")
+    p = subprocess.Popen([sys.executable, "-m", "fleet.cli", "run", str(bad), "--headless",
+                          "--out", str(tmp_path / "out")], cwd=ROOT, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert p.returncode == 2 and "no_such_key" in err, err
+    end = time.monotonic() + 20
+    while session_pids(p.pid) and time.monotonic() < end:
+        time.sleep(0.05)  # polling the process table: there is no event for "gone"
+    assert session_pids(p.pid) == []
