@@ -17,7 +17,7 @@ Rounds are interleaved (every round measures each kind once, in an order that ro
 medians over rounds are printed. To compare with an older commit in the same rounds, run it
 through ``before_after.py``, which checks the old commit out beside this one:
 
-    python bench/startup.py [--rounds 3] [--robots 16] [--seconds 3]
+    python bench/startup.py [--rounds 3] [--robots 16] [--seconds 3] [--only inprocess3 ...]
     python bench/before_after.py main --rounds 3 -- bench/startup.py --rounds 1
 """
 
@@ -160,6 +160,8 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--robots", type=int, default=16, help="robots of the memory run")
     ap.add_argument("--seconds", type=float, default=3.0, help="simulated s of the memory run")
+    ap.add_argument("--only", nargs="+", choices=["inprocess3", "lockstep3", "lockstep16",
+                                                   "memory"], help="measure only these")
     args = ap.parse_args()
     load0 = os.getloadavg()
     results: dict[str, list[float]] = {}
@@ -175,7 +177,8 @@ def main() -> int:
                 write_scenario(tmp, 16, tick), "lockstep", tmp),
             "memory": lambda: memory(write_scenario(tmp, args.robots, args.seconds), tmp),
         }
-        names = list(kinds)
+        short = dict(zip(["inprocess3", "lockstep3", "lockstep16", "memory"], kinds))
+        names = [short[k] for k in args.only] if args.only else list(kinds)
         for k in range(args.rounds):
             order = names[k % len(names):] + names[:k % len(names)]
             for name in order:
