@@ -111,7 +111,7 @@ def _is_controller(pid: int) -> bool:
             comm = f.read()
     except OSError:
         return False
-    return b"fleet.runtime.robot_process" in cmd or comm.startswith("fleet robot")
+    return b"fleet.runtime.robot_process" in cmd or comm.startswith("robot ")
 
 
 def _kb(pid: int) -> dict[str, float]:

@@ -139,7 +139,7 @@ def same_bits(a, b) -> None:
 
 def comm(pid: int) -> str:
     """The process's name (``top``): a process forked from the run's template is named so,
-    ``fleet robot r1`` (15 bytes at most), its command line being the template's."""
+    ``robot r1`` (15 bytes at most), its command line being the template's."""
     try:
         with open(f"/proc/{pid}/comm") as f:
             return f.read().strip()
@@ -158,7 +158,7 @@ def process_of(sid: int, title: str, module: str, *args: str) -> int:
 
 
 def robot_pid(sid: int, name: str) -> int:
-    return process_of(sid, f"fleet robot {name}", "fleet.runtime.robot_process", "--name", name)
+    return process_of(sid, f"robot {name}", "fleet.runtime.robot_process", "--name", name)
 
 
 @pytest.fixture(scope="module")

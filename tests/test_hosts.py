@@ -70,7 +70,7 @@ def test_grouped_controllers_in_lockstep_record_what_inprocess_records(path, tmp
 
 
 def host_pid(sid: int, host: str) -> int:
-    return process_of(sid, f"fleet host {host}", "fleet.runtime.host_process", "--host", host)
+    return process_of(sid, f"fleet {host}", "fleet.runtime.host_process", "--host", host)
 
 
 def test_a_killed_host_faults_exactly_its_robots_and_the_others_go_on(procs, tmp_path):  # noqa: F811

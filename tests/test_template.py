@@ -65,7 +65,7 @@ def test_the_world_and_controllers_are_the_templates_children_and_die_with_it(pr
     tmpl = [pid for pid in names if _parent(pid) == p.pid]  # the supervisor's only child
     assert len(tmpl) == 1, names
     forked = {names[pid] for pid in names if _parent(pid) == tmpl[0]}
-    assert forked == {"fleet world", "fleet robot r1", "fleet robot r2", "fleet robot r3"}
+    assert forked == {"fleet world", "robot r1", "robot r2", "robot r3"}
     # the world and the controllers share the world's process group, apart from the
     # supervisor's and the template's (a Ctrl-C in the terminal is the supervisor's alone)
     world = next(pid for pid, n in names.items() if n == "fleet world")
@@ -89,17 +89,17 @@ def test_a_forked_childs_name_parent_and_exit_status_are_reported():
         cfg = RobotConfig(sc.to_dict(), "r1", "nobody", Endpoints(
             connect=(f"tcp/127.0.0.1:{free_tcp_port()}",)), 0.5, t.proc.pid)
         child = t.fork("fleet.runtime.robot_process", cfg.to_json(), template.template_env(),
-                       title="fleet robot r1", pgid=0)
+                       title="robot r1", pgid=0)
         assert _parent(child.pid) == t.proc.pid
         end = time.monotonic() + 60  # the child names itself once forked: no event to wait on
-        while comm(child.pid) != "fleet robot r1" and time.monotonic() < end:
+        while comm(child.pid) != "robot r1" and time.monotonic() < end:
             time.sleep(0.01)
-        assert comm(child.pid) == "fleet robot r1"
+        assert comm(child.pid) == "robot r1"
         assert child.wait(timeout=120) == EXIT_NO_WORLD
         assert child.poll() == EXIT_NO_WORLD
         cfg.join_timeout = 600.0
         slow = t.fork("fleet.runtime.robot_process", cfg.to_json(), template.template_env(),
-                      title="fleet robot r1", pgid=0)
+                      title="robot r1", pgid=0)
         with pytest.raises(subprocess.TimeoutExpired):
             slow.wait(timeout=0.2)
         slow.kill()

@@ -253,7 +253,7 @@ class Supervisor:
                                       self.join_timeout, os.getpid())
                 starts.append((host, _Start(
                     "fleet.runtime.host_process", cfg, ("--host", host, "--run-id", self.run_id),
-                    host_user(host), f"fleet host {host}", self.pgid)))
+                    host_user(host), f"fleet {host}", self.pgid)))
         else:
             for spec in self.scenario.robots:
                 if spec.name in self.external:
@@ -264,7 +264,7 @@ class Supervisor:
                 starts.append((name, _Start(
                     "fleet.runtime.robot_process", cfg,
                     ("--name", name, "--run-id", self.run_id), robot_user(name),
-                    f"fleet robot {name}", self.pgid)))
+                    f"robot {name}", self.pgid)))
         for (name, _), p in zip(starts, self._spawn([s for _, s in starts])):
             self.robots[name] = p
 

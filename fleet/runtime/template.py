@@ -20,7 +20,8 @@ supervisor kills at the end) and dies with the template (``PR_SET_PDEATHSIG``), 
 dies with the supervisor, and the template reaps its children and reports their exit status,
 which :class:`Child` turns into a ``subprocess.Popen``-like handle (``poll``, ``wait``,
 ``kill``, ``returncode``, ``stdout``). A child's ``comm`` (``top``, ``ps -o comm``) names it
-(``fleet robot r1``, at most 15 bytes), since its command line is the template's.
+(``fleet world``, ``robot r1``, ``fleet host1``: at most 15 bytes, so a robot's name of up
+to 9 characters shows whole), since its command line is the template's.
 
 Wire: each request and report is one JSON line on the socket pair, a request's file
 descriptors (the world's status pipe) sent beside it (``SCM_RIGHTS``).
