@@ -115,7 +115,7 @@ def test_parquet_carries_the_units_and_the_scenario_and_export_tells_its_progres
 def test_a_missing_optional_package_names_the_extra(beam, tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow now fails
     monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
-    with pytest.raises(ExportError, match=r"fleet\[export\]"):
+    with pytest.raises(ExportError, match=r"fleet-wmm\[export\]"):
         export(beam, tmp_path, "parquet")
     assert main(["export", str(beam), "--format", "parquet", "--out", str(tmp_path)]) == 2
     assert "pip install 'fleet-wmm[export]'" in capsys.readouterr().err
