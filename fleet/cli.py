@@ -730,6 +730,9 @@ def _dispatch(args: argparse.Namespace) -> int:
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (fleet schema | head): quietly
+        _quiet_stdout()
+        return 1
     except OSError as e:  # a path the user gave (exit 2), or a write that failed (exit 1)
         print(f"error: {_os_error(e)}", file=sys.stderr)
         return 1 if e.errno in _WRITE_ERRORS else 2
@@ -739,9 +742,6 @@ def _dispatch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # the reader went away (fleet schema | head): quietly
-        _quiet_stdout()
-        return 1
     except Exception as e:
         if os.environ.get("FLEET_DEBUG"):
             raise

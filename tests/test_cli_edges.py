@@ -198,3 +198,14 @@ def test_a_disk_that_fills_during_the_run_leaves_the_recording_cut_at_its_last_c
     assert n > 100
     for name in a:
         assert a[name].q[:n].tobytes() == b[name].q[:n].tobytes()
+
+
+def test_a_reader_that_goes_away_is_no_error():
+    """`fleet schema | head -1`: the pipe's reader closes it; the command stops quietly (exit
+    1, nothing on standard error), not 'error: Broken pipe'."""
+    p = subprocess.Popen([sys.executable, "-m", "fleet.cli", "schema"], cwd=ROOT,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert p.stdout.read(1) == b"{"
+    p.stdout.close()  # before the rest of the schema is written
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 1 and err == "", err
