@@ -40,6 +40,7 @@ class ColumnRows:
     _rows_width: int
 
     _layouts: dict[str, list[tuple[str, tuple[int, ...]]]]
+    sink: Any  # a fleet.recording.mcap_file.RowSink, or None
 
     if TYPE_CHECKING:
         def _tap_take(self, t: float, log_ns: int,
@@ -137,14 +138,20 @@ class ColumnRows:
         chunk; returns the log time (ns) of the last row, -1 if none."""
         self._settle()
         last = -1
-        for ch in self._robots.values():
+        sink = self.sink
+        for key, ch in self._robots.items():
             if ch is None or not ch.rows:
                 continue
             data = b"".join(ch.rows)
-            block = encode_block(np.frombuffer(data, dtype=_F64)
-                                 .reshape(len(data) // ch.row_size, ch.row_size // 8))
+            rows = np.frombuffer(data, dtype=_F64).reshape(len(data) // ch.row_size,
+                                                           ch.row_size // 8)
+            block = encode_block(rows)
+            if sink is not None:
+                sink.rows(key, self._layouts[key], rows)
             prefix = _MSG_PREFIX.pack(Opcode.MESSAGE, _MSG_FIXED + len(block), ch.id, 0)
             self._parts.append(prefix + _MSG_TIMES.pack(ch.first_ns, ch.first_ns) + block)
             last = max(last, ch.last_ns)
             ch.rows = []
+        if sink is not None:
+            sink.chunk()
         return last

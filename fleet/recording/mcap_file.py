@@ -61,7 +61,7 @@ from mcap.records import (
     Statistics,
 )
 
-from fleet.recording.column_rows import _TRACK, ColumnRows
+from fleet.recording.column_rows import _ROW_AT, _TRACK, ColumnRows
 from fleet.recording.columns import ENCODING
 from fleet.recording.mcap_records import _MAGIC, write_chunk, write_summary
 from fleet.recording.packing import (
@@ -76,7 +76,7 @@ from fleet.recording.packing import (
     _time_ns,
 )
 
-__all__ = ["Recorder", "Tap", "RECORDING_FILE", "SCENARIO_FILE"]
+__all__ = ["Recorder", "RowSink", "Tap", "RECORDING_FILE", "SCENARIO_FILE"]
 
 RECORDING_FILE = "recording.mcap"
 SCENARIO_FILE = "scenario.yaml"
@@ -89,6 +89,7 @@ FLUSH_EVENT_KINDS = frozenset({"fault", "finished"})  # written to the OS at onc
 # with the times.
 _MSG_TIMES_T = struct.Struct("<QQd")
 _REC_HEAD = struct.Struct("<BQ")
+_CHANNEL_ID = struct.Struct("<H")  # a message record's channel id, after its opcode and length
 _FIELD_NAME = re.compile(r"^[a-zA-Z](?:_?[a-zA-Z0-9]+)*$")  # what Foxglove's ros1msg parser takes
 _F64 = np.dtype(np.float64)
 _LITTLE = sys.byteorder == "little"
@@ -119,6 +120,34 @@ class Tap(Protocol):
     def sample(self, t: float, robots: Mapping[str, Mapping[str, Any]],
                tracks: Mapping[str, Mapping[str, Any]]) -> None:
         """Every robot's and track's fields of the tick at ``t`` (s), as recorded."""
+        ...
+
+
+class RowSink(Protocol):
+    """Something the recorder hands everything it writes of the per-tick channels and the
+    events, as it writes them (e.g. :class:`fleet.recording.live.LiveSummary`, the run's summary
+    computed on the way)."""
+
+    def open(self, robots: Sequence[str], walls: Sequence[str], view_json: str | None) -> None:
+        """Called once, as the recorder opens: the names, and the view as the file holds it."""
+        ...
+
+    def rows(self, key: str, layout: Sequence[tuple[str, tuple[int, ...]]],
+             rows: np.ndarray) -> None:
+        """Channel ``key``'s rows of the chunk being closed (``(n, width)`` float64, ``t`` and
+        the fields of ``layout``, flattened; a track's key is ``track:`` and its name)."""
+        ...
+
+    def chunk(self) -> None:
+        """Every channel's rows of the chunk have been handed over."""
+        ...
+
+    def event(self, data: bytes) -> None:
+        """An event, its JSON as written."""
+        ...
+
+    def close(self, footer: bool) -> None:
+        """The file is closed, with its footer (``footer``) or not."""
         ...
 
 
@@ -153,6 +182,9 @@ class Recorder(ColumnRows):
 
     ``keep_every`` (s of simulation time, 0: every tick) keeps only the first tick on or after
     each of its multiples on the robot and track channels: a smaller file, at that rate.
+
+    ``sink`` (a :class:`RowSink`) is handed every chunk's rows of the per-tick channels as the
+    chunk closes and every event, what the file holds, without reading it back.
     """
 
     def __init__(
@@ -172,6 +204,7 @@ class Recorder(ColumnRows):
         tap: Tap | None = None,
         keep_every: float = 0.0,
         layout: str = "columns",
+        sink: RowSink | None = None,
     ) -> None:
         if not _LITTLE:
             raise RuntimeError("recording needs a little-endian machine (ROS 1 byte order)")
@@ -210,6 +243,7 @@ class Recorder(ColumnRows):
         self._chunk_size = int(chunk_size)
         self._fsync = fsync
         self._closed = False
+        self.sink = sink
 
         scenario_yaml = yaml.safe_dump(_plain(scenario), sort_keys=False, allow_unicode=True)
         (self.out_dir / SCENARIO_FILE).write_text(scenario_yaml, encoding="utf-8")
@@ -275,6 +309,8 @@ class Recorder(ColumnRows):
                 },
             )
             data = _record(meta)
+            if sink is not None:
+                sink.open(robots, walls, meta.metadata.get("view"))
             self._metadata_indexes.append(
                 MetadataIndex(offset=self._file.tell(), length=len(data), name=meta.name)
             )
@@ -463,6 +499,8 @@ class Recorder(ColumnRows):
             self._roll(log_ns)
         prefix = _MSG_PREFIX.pack(Opcode.MESSAGE, _MSG_FIXED + len(payload), self._events_id, 0)
         self._add(prefix + _MSG_TIMES.pack(log_ns, log_ns) + payload)
+        if self.sink is not None:
+            self.sink.event(payload)
         if kind in FLUSH_EVENT_KINDS:
             self.flush()
 
@@ -526,6 +564,8 @@ class Recorder(ColumnRows):
 
     def _finish_chunk(self) -> None:
         last_row_ns = self._blocks() if self.layout == "columns" else -1
+        if self.sink is not None and self.layout == "rows":
+            self._sink_rows()
         written = write_chunk(self._file, self._parts, self._compress, self._compression,
                               last_row_ns)
         if written is None:
@@ -541,6 +581,25 @@ class Recorder(ColumnRows):
         self._parts = []
         self._pos = 0
         self._sync()
+
+    def _sink_rows(self) -> None:
+        """The open chunk's row messages of every per-tick channel, to the sink (``layout=
+        "rows"``; the column layout hands its blocks' rows over as it makes them)."""
+        sink = self.sink
+        assert sink is not None
+        by_id = {ch.id: (key, ch) for key, ch in self._robots.items() if ch is not None}
+        found: dict[int, list[bytes]] = {}
+        for rec in self._parts:
+            if len(rec) > _ROW_AT and rec[0] == Opcode.MESSAGE:
+                (cid,) = _CHANNEL_ID.unpack_from(rec, 9)
+                got = by_id.get(cid)
+                if got is not None and len(rec) == got[1].size:
+                    found.setdefault(cid, []).append(rec[_ROW_AT:])
+        for cid, rows in found.items():
+            key, ch = by_id[cid]
+            flat = np.frombuffer(b"".join(rows), dtype=_F64).reshape(len(rows), -1)
+            sink.rows(key, self._layouts[key], flat)
+        sink.chunk()
 
     def _sync(self) -> None:
         self._file.flush()
@@ -569,6 +628,8 @@ class Recorder(ColumnRows):
             self._sync()
         finally:
             self._file.close()
+        if self.sink is not None:  # not after a failed write: its summary is not the file's
+            self.sink.close(True)
 
     def _write_summary(self) -> None:
         stats = Statistics(

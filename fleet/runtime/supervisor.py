@@ -368,7 +368,6 @@ def run_distributed(scenario: Scenario, out_dir: str | Path, *, mode: str | None
     robots are left to ``fleet robot`` commands started elsewhere); ``mode`` defaults to the
     scenario's ``time.mode`` (lockstep or realtime)."""
     from fleet.recording import RECORDING_FILE, RecordingError
-    from fleet.recording.stream import load_events
     from fleet.recording.summary import SUMMARY_FILE
     from fleet.sim.loop import finish_run
 
@@ -384,7 +383,9 @@ def run_distributed(scenario: Scenario, out_dir: str | Path, *, mode: str | None
     events: list = []
     if (out / SUMMARY_FILE).exists():
         summary = json.loads((out / SUMMARY_FILE).read_text())
-        events = load_events(out)
+        # every event in full (the world's summary is computed as it recorded them): the
+        # recording is not read back
+        events = [dict(e) for e in summary.get("events") or []]
     elif (out / RECORDING_FILE).exists():  # the world died before it wrote the summary
         try:
             summary, rec = finish_run(out, scenario, mode, None, False, {

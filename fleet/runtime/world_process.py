@@ -564,7 +564,8 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
         extra["bad_messages"] = dict(link.bad_by_robot)
         extra.update(loop.step_times())
         extra.update(loop.outcome_fields(outcome))
-        finish_run(out, scenario, cfg.mode, loop.wall_time, outcome == "finished", extra)
+        finish_run(out, scenario, cfg.mode, loop.wall_time, outcome == "finished", extra,
+                   live=rec.sink)
         status({"event": "done", "outcome": outcome})
         return EXIT_CODES[outcome]
     except KeyboardInterrupt:  # before the loop started (the loop handles its own)

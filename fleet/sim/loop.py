@@ -486,18 +486,26 @@ class _HeldRow:
 
 
 def finish_run(out: str | Path, scenario: Scenario, mode: str, wall_time: float | None,
-               complete: bool, extra: Mapping[str, Any] | None = None
+               complete: bool, extra: Mapping[str, Any] | None = None, live: Any = None
                ) -> tuple[dict[str, Any], Any]:
-    """Compute the run's summary from its recording and write ``summary.json``: the metrics
-    plus ``scenario``, ``mode``, ``wall_time_s``, ``real_time_factor`` (simulated seconds per
-    wall second, over the world loop), ``complete`` and ``faults``. The recording is read a
-    time window at a time (:func:`fleet.recording.summary.stream_summary`: the same bits as
-    from the loaded recording), so that memory does not grow with the run's length. Returns the
-    summary and the :class:`fleet.recording.stream.RecordingStream` read (its ``events``,
-    ``complete``, ``lost``, ``problems``)."""
+    """The run's summary, written to ``summary.json``: the metrics plus ``scenario``, ``mode``,
+    ``wall_time_s``, ``real_time_factor`` (simulated seconds per wall second, over the world
+    loop), ``complete`` and ``faults``. ``live`` (the recorder's
+    :class:`fleet.recording.live.LiveSummary`, closed with the file) has the metrics computed
+    as the run was recorded, so nothing is read back; without it (or if the recorder could
+    not close the file) the recording is read a time window at a time
+    (:func:`fleet.recording.summary.stream_summary`). Both give the same bits as the summary
+    of the loaded recording, in memory that does not grow with the run's length. Returns the
+    summary and what it came from (the live summary or the
+    :class:`fleet.recording.stream.RecordingStream` read: its ``events``, ``complete``,
+    ``lost``, ``problems``)."""
     from fleet.recording.summary import stream_summary, write_summary
 
-    summary, stream = stream_summary(out, scenario.metrics.settle_time)
+    stream: Any
+    if live is not None and live.closed:
+        summary, stream = live.result(), live
+    else:
+        summary, stream = stream_summary(out, scenario.metrics.settle_time)
     sim_t = summary.get("duration_s") or 0.0
     summary.update({
         "scenario": scenario.name,

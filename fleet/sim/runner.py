@@ -81,5 +81,6 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
         raise
     complete = outcome == "finished"
     summary, stream = finish_run(out, scenario, "inprocess", loop.wall_time, complete,
-                                 {**loop.step_times(), **loop.outcome_fields(outcome)})
+                                 {**loop.step_times(), **loop.outcome_fields(outcome)},
+                                 live=rec.sink)
     return RunResult(out, summary, complete, stream.events, outcome)

@@ -110,13 +110,20 @@ class World:
         return list(self.coupling.tracks)
 
     def open_recorder(self, out_dir):
-        """The run's recorder, with this world's robots, walls and tracks."""
+        """The run's recorder, with this world's robots, walls and tracks, and the run's
+        summary computed from what it writes (``rec.sink``, a
+        :class:`fleet.recording.live.LiveSummary`: :func:`fleet.sim.loop.finish_run` takes it,
+        so that the end of the run reads nothing back)."""
         from fleet.recording import Recorder
+        from fleet.recording.live import LiveSummary
         from fleet.sim.scene_setup import recorder_options
 
-        return Recorder(out_dir, scenario=self.scenario.to_dict(), robots=self.names,
-                        walls=[w.name for w in self.walls], tracks=self.tracks,
-                        view=self.scenario.setup.view(), **recorder_options(self.scenario))
+        live = LiveSummary(self.scenario.metrics.settle_time)
+        rec = Recorder(out_dir, scenario=self.scenario.to_dict(), robots=self.names,
+                       walls=[w.name for w in self.walls], tracks=self.tracks,
+                       view=self.scenario.setup.view(), sink=live,
+                       **recorder_options(self.scenario))
+        return rec
 
     # ---------------------------------------------------------------------- a tick
     def true_state(self) -> TrueState:
