@@ -227,6 +227,12 @@ class RobotBank:
             return [(r[4], r[5]) for r in rows]
         return [p.axle_midpoint(q) for p, q in zip(self.plants, self.q)]
 
+    def ee_rows(self) -> list[list[float]] | None:
+        """A batched bank's end-effector states and axle midpoints, rows ``[x, y, vx, vy,
+        axle_x, axle_y]`` (m, m/s; the values of :meth:`ee_states` and
+        :meth:`axle_midpoints`); None robot by robot."""
+        return self._ee_rows()
+
     def _ee_rows(self) -> list[list[float]] | None:
         """A batched bank's end-effector states and axle midpoints of the current state, in one
         kernel call (:meth:`robot.kernel.PlantArrays.ee_rows`, the same bits as the plants'

@@ -303,7 +303,8 @@ class WorldLoop:
                     # from the bank through the controllers to the record and the bank again
                     if blink.compute(k, world.t, *world.true_arrays()):
                         blink.keep()
-                        world.record_batch(rec, blink.tau_rows, blink.saturated, blink.ref)
+                        world.record_batch(rec, blink.tau_rows, blink.saturated, blink.ref,
+                                           blink.tau)
                         world.advance_array(blink.tau, checked=True)
                         kept = True
                         self._tail(k)

@@ -20,7 +20,7 @@ fields as they are.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -35,11 +35,15 @@ _NO_REFERENCE = (float("nan"), float("nan"))
 # From this many robots write_batch hands the recorder one array of rows a tick: filling it
 # costs a fixed ~20 numpy calls, more than packing a few robots' dicts (bench/runtime.py, in
 # process: 3 robots 53 us per tick with dicts, 55 with rows; 64 robots 569 against 361).
-ROWS_FROM = 8
+ROWS_FROM = 1
 # where write_batch's reference fields are in robot.kernel.pack_reference's 13 numbers
 _REF_COLUMNS = {"ee_des": (0, 2), "ee_vel_des": (2, 4), "F_des": (6, 8), "axle_des": (8, 10)}
 
 Vec = tuple[float, float]
+# where the bank's end-effector rows (robot.kernel.PlantArrays.ee_rows) have a field
+_EE_COLUMNS = {"ee": (0, 2), "ee_vel": (2, 4), "axle": (4, 6)}
+# the fields that are zero at every tick when nothing can act on an end-effector
+_FORCE_FIELDS = frozenset({"F_meas", "F_dist", "wall_force", "wall_pen"})
 
 
 class RecordLayout:
@@ -51,6 +55,10 @@ class RecordLayout:
         # end) per nonempty field, and the row width with t
         self._plan: list[tuple[str, int, int]] = []
         self._width = 0
+        # the plan's fills a tick and the row every tick starts as (write_batch's rows)
+        self._fills: list[tuple[str, int, int]] = []
+        self._template: np.ndarray | None = None
+        self._no_forces = False
 
     def write(self, rec: Any, truth: TrueState, ee_states: tuple[list[Vec], list[Vec]],
               axles: Sequence[Vec], commands: Mapping[str, Sequence[float]],
@@ -91,12 +99,14 @@ class RecordLayout:
         for track, values in tracks.items():
             rec.track_tick(track, t, values)
 
-    def write_batch(self, rec: Any, truth: TrueState, ee_states: tuple[list[Vec], list[Vec]],
-                    axles: Sequence[Vec], taus: Sequence[Sequence[float]],
+    def write_batch(self, rec: Any, truth: TrueState,
+                    ee_states: Callable[[], tuple[list[Vec], list[Vec]]],
+                    axle_rows: Callable[[], Sequence[Vec]], taus: Sequence[Sequence[float]],
                     saturated: np.ndarray,
                     refs: np.ndarray, coupled: Sequence[Mapping[str, Any]],
                     tracks: Mapping[str, Mapping[str, Any]], q_array: Any = None,
-                    zd_array: Any = None) -> None:
+                    zd_array: Any = None, ee_rows: Any = None, tau_array: Any = None,
+                    no_forces: bool = False) -> None:
         """:meth:`write` of a tick where every robot applies the command its controller
         computed from this tick's reading: torques ``taus`` (n rows of 4, N m), ``saturated``
         (n,),
@@ -109,22 +119,50 @@ class RecordLayout:
         fix its layout) and where it takes rows (:meth:`fleet.recording.Recorder.takes_rows`:
         the column layout), the tick goes as one array of every
         robot's rows instead: the same bits, without a dict and a pack per field and robot.
-        ``q_array``, ``zd_array``: the bank's state as arrays (n, 7), (n, 4), when it has them.
+        ``q_array``, ``zd_array``: the bank's state as arrays (n, 7), (n, 4), when it has them;
+        ``ee_rows`` its end-effector states and axle midpoints (n, 6:
+        :meth:`robot.kernel.PlantArrays.ee_rows`), ``tau_array`` the torques (n, 4), and
+        ``no_forces`` whether nothing can act on any end-effector (no payload, wall or
+        disturbance: every force field is zero), so that the row is filled from arrays.
         """
         t = truth.t
-        ees, vels = ee_states
         width = (rec.takes_rows(t) if self._plan and len(self.names) >= ROWS_FROM
                  and hasattr(rec, "takes_rows") else 0)
         if width == self._width and width:
-            rows = np.empty((len(self.names), width))
+            if no_forces != self._no_forces or self._template is None:
+                self._fills = self._fill_plan(no_forces)
+            assert self._template is not None
+            rows = self._template.copy()
             rows[:, 0] = t
-            for key, a, b in self._plan:
-                rows[:, a:b] = self._column(key, truth, ees, vels, axles, taus, saturated, refs,
-                                            coupled, q_array, zd_array)
+            ee = None if ee_rows is None else np.asarray(ee_rows, dtype=np.float64)
+            ees: list[Vec] = []
+            vels: list[Vec] = []
+            axles: Sequence[Vec] = []
+            if ee is None:  # else from ee
+                ees, vels = ee_states()
+                axles = axle_rows()
+            for key, a, b in self._fills:
+                if key == "ee+ee_vel" and ee is not None:
+                    rows[:, a:b] = ee[:, 0:4]
+                elif key == "ee+ee_vel":
+                    rows[:, a:a + 2] = ees
+                    rows[:, a + 2:b] = vels
+                elif key in _EE_COLUMNS and ee is not None:
+                    c0, c1 = _EE_COLUMNS[key]
+                    rows[:, a:b] = ee[:, c0:c1]
+                elif key == "ee_des+ee_vel_des":
+                    rows[:, a:b] = refs[:, 0:4]
+                elif key == "tau" and tau_array is not None:
+                    rows[:, a:b] = tau_array
+                else:
+                    rows[:, a:b] = self._column(key, truth, ees, vels, axles, taus, saturated,
+                                                refs, coupled, q_array, zd_array)
             rec.robot_rows(t, rows)
             for track, values in tracks.items():
                 rec.track_tick(track, t, values)
             return
+        ees, vels = ee_states()
+        axles = axle_rows()
         ok, sat = STATUS_OK, STATUS_SATURATED
         for i, (name, q, zd, f, tau, s, r) in enumerate(zip(
                 self.names, truth.q, truth.zd, truth.forces, taus,
@@ -164,6 +202,26 @@ class RecordLayout:
                 plan.append((key, at, at + size))
                 at += size
         self._plan, self._width = plan, at
+        self._template = None
+
+    def _fill_plan(self, no_forces: bool) -> list[tuple[str, int, int]]:
+        """What a row takes each tick (:meth:`write_batch`): the plan's fields, those next to
+        each other from one array merged (``ee`` and ``ee_vel``; ``ee_des`` and ``ee_vel_des``),
+        those that cannot change left to the template the row starts as (``cmd_age`` 0; with
+        ``no_forces`` the force fields, zero)."""
+        constant = {"cmd_age"} | (_FORCE_FIELDS if no_forces else set())
+        self._template = np.zeros((len(self.names), self._width))
+        self._no_forces = no_forces
+        fills: list[tuple[str, int, int]] = []
+        for key, a, b in self._plan:
+            if key in constant:
+                continue
+            if fills and (fills[-1][0], key) in (("ee", "ee_vel"), ("ee_des", "ee_vel_des")) \
+                    and fills[-1][2] == a:
+                fills[-1] = (f"{fills[-1][0]}+{key}", fills[-1][1], b)
+            else:
+                fills.append((key, a, b))
+        return fills
 
     def _column(self, key: str, truth: TrueState, ees: list[Vec], vels: list[Vec],
                 axles: Sequence[Vec], taus: Any, saturated: np.ndarray, refs: np.ndarray,

@@ -174,20 +174,28 @@ class World:
                           commands, c.robot_fields(), c.track_fields(truth.t), extra)
 
     def record_batch(self, rec, taus: list[list[float]], saturated: np.ndarray,
-                     refs: np.ndarray) -> None:
+                     refs: np.ndarray, tau_array: np.ndarray | None = None) -> None:
         """:meth:`record` of a tick where every robot applies its controller's command of this
         tick (the loop's batched path): the motor torques ``taus`` (n lists of 4, N m),
         ``saturated``
         (n,) whether a limit clipped them, and the references ``refs`` (n, 13, as
-        :func:`robot.kernel.pack_reference`) they track, robot order. Writes what
-        :meth:`record` writes for the same commands (``cmd_age`` 0, ``cmd_status`` OK or
-        saturated, the references recorded), bit for bit."""
+        :func:`robot.kernel.pack_reference`) they track, robot order (``tau_array``: the
+        torques as an array too, n x 4). Writes what :meth:`record` writes for the same
+        commands (``cmd_age`` 0, ``cmd_status`` OK or saturated, the references recorded), bit
+        for bit."""
         truth = self.true_state()
         c = self.coupling
-        arrays = self.bank.arrays
-        self.layout.write_batch(rec, truth, self.bank.ee_states(), self.bank.axle_midpoints(),
-                                taus, saturated, refs, c.robot_fields(), c.track_fields(truth.t),
-                                *((arrays.q, arrays.z) if arrays is not None else ()))
+        bank = self.bank
+        arrays = bank.arrays
+        no_forces = c.payload is None and not bank.any_env
+        if arrays is not None:
+            self.layout.write_batch(rec, truth, bank.ee_states, bank.axle_midpoints, taus,
+                                    saturated, refs, c.robot_fields(), c.track_fields(truth.t),
+                                    arrays.q, arrays.z, bank.ee_rows(), tau_array, no_forces)
+        else:
+            self.layout.write_batch(rec, truth, bank.ee_states, bank.axle_midpoints, taus,
+                                    saturated, refs, c.robot_fields(), c.track_fields(truth.t),
+                                    None, None, None, tau_array, no_forces)
 
     def advance(self, commands: dict[str, tuple[float, ...]]) -> None:
         """One control period with each robot's motor torques held (zero-order hold).
