@@ -22,6 +22,10 @@ _SCALE = 1126
 _PIECE = 18  # the 53-bit mantissas summed in three 18-bit pieces: exact in float64 bincount
 _MASK = (1 << _PIECE) - 1
 _BATCH = 1 << 30  # values per bincount, so a piece's sum stays below 2**53
+# exponents whose piece sums are folded into one int64 before the Python integer adds them:
+# a piece's sum is below 2**(18 + 30), shifted by at most 7 bits it stays below 2**63
+_FOLD = 8
+_FOLD_SHIFTS = np.arange(_FOLD, dtype=np.int64)
 
 
 class ExactSum:
@@ -54,15 +58,7 @@ class ExactSum:
         mant = np.ldexp(m, 53).astype(np.int64)  # exact: |mant| < 2**53, x = mant * 2**(e-53)
         e0 = int(e.min())
         k = e - e0
-        total = 0
-        # mant = hi * 2**36 + mid * 2**18 + lo (two's complement: hi carries the sign)
-        pieces = ((mant & _MASK, 0), ((mant >> _PIECE) & _MASK, _PIECE), (mant >> 2 * _PIECE,
-                                                                          2 * _PIECE))
-        for piece, shift in pieces:
-            sums = np.bincount(k, weights=piece.astype(np.float64))
-            for i in np.flatnonzero(sums).tolist():
-                total += int(sums[i]) << (e0 + i - 53 + shift + _SCALE)
-        self._total += total
+        self._total += _exact_total(mant, k, e0)
 
     def value(self) -> float:
         if self._nan or (self._pinf and self._ninf):
@@ -75,6 +71,28 @@ class ExactSum:
             return self._total / (1 << _SCALE)  # int / int: correctly rounded
         except OverflowError:
             return math.inf if self._total > 0 else -math.inf
+
+
+def _exact_total(mant: np.ndarray, k: np.ndarray, e0: int) -> int:
+    """The exact sum, in units of 2**-_SCALE, of the integers ``mant * 2**(e0 + k - 53)``
+    (``mant`` int64 below 2**53 in size, ``k`` >= 0 their exponents' offsets).
+
+    Each mantissa is cut in three 18-bit pieces (two's complement: the top one carries the
+    sign), each piece summed per exponent by one float64 bincount (exact: below 2**53), and
+    the sums of :data:`_FOLD` neighbouring exponents folded into one int64 (exact: below
+    2**63) before the Python integers take them: a few arbitrary-precision additions per
+    batch rather than one per exponent."""
+    nb = int(k.max()) + 1
+    nb += -nb % _FOLD
+    total = 0
+    pieces = ((mant & _MASK, 0), ((mant >> _PIECE) & _MASK, _PIECE), (mant >> 2 * _PIECE,
+                                                                      2 * _PIECE))
+    for piece, shift in pieces:
+        sums = np.bincount(k, weights=piece.astype(np.float64), minlength=nb)
+        folded = (sums.astype(np.int64).reshape(-1, _FOLD) << _FOLD_SHIFTS).sum(axis=1)
+        for i in np.flatnonzero(folded).tolist():
+            total += int(folded[i]) << (e0 + _FOLD * i - 53 + shift + _SCALE)
+    return total
 
 
 class Peak:

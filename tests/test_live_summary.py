@@ -131,3 +131,20 @@ def test_a_recorder_that_could_not_close_leaves_the_summary_to_the_file(tmp_path
     assert not sink.closed
     with pytest.raises(RuntimeError, match="still open"):
         sink.result()
+
+
+def test_the_exact_sums_folded_exponents_stay_exact_at_their_limits():
+    """Many values with the largest mantissas, both signs, on exponents that straddle the
+    fold's windows of payload.running._FOLD bins: still math.fsum of them all."""
+    import math
+
+    import numpy as np
+
+    from payload.running import _FOLD, ExactSum
+
+    rng = np.random.default_rng(11)
+    mant = (2.0**53 - 1) * rng.choice([-1.0, 1.0], 200_000)
+    x = np.ldexp(mant, rng.integers(-60, -60 + 3 * _FOLD, len(mant)))
+    s = ExactSum()
+    s.add(x)
+    assert s.value() == math.fsum(x.tolist())
