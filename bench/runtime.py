@@ -16,21 +16,23 @@ median over the rounds, so a burst of load on the machine hits all configuration
 
 Modes: ``inprocess``; ``lockstep`` (one controller process per robot); ``lockstep+delay``;
 ``grouped`` (lockstep with ``time.controllers: grouped``, ``--hosts`` host processes). The
-issue's set (``--issue``): in process 1, 3, 16, 64 robots; lockstep per robot and grouped for
-3 and 16; the README's first command (``scenarios/transport/box_corridor.yaml`` in its default
-mode, lockstep, headless); and the peak memory (max RSS of a child process running it) of a
-120 s in-process run against a 10 s one of the same scenario. Each table row states the machine's
-load average at its rounds.
+issue's set (``--issue``): in process 1, 3, 16, 64 and 256 robots; lockstep per robot and
+grouped for 3 and 16; the README's first command (``scenarios/transport/box_corridor.yaml`` in
+its default mode, lockstep, headless) with the CPU a tick summed over all its processes (the
+children's CPU time of a ``--box-duration`` run less that of a 1 s run, over the ticks between:
+start-up and join cancel); and the peak memory (max RSS of a child process running it) of a
+2 s in-process run of 256 robots against a 0.5 s one. Each table row states the machine's load
+average at its rounds.
 
-``--inprocess`` (with ``--issue``) runs only the in-process rows; ``--baseline REV`` runs them
-for a second checkout too (``git worktree add`` of revision ``REV`` into a temporary folder,
-removed at the end; its robot kernel and column codec built there), each run in
-a fresh process of its checkout, the two checkouts alternating within every round, and prints
-both with their ratio.
+``--baseline REV`` (with ``--issue``) runs the rows for a second checkout too (``git worktree
+add`` of revision ``REV`` into a temporary folder, removed at the end; its robot kernel and
+column codec built there), each run in a fresh process of its checkout, the two checkouts
+alternating within every round, and prints both with their ratio (and each one's box_corridor
+CPU a tick over its processes); ``--inprocess`` keeps only the in-process rows.
 
     python bench/runtime.py [--robots 1 3 6] [--duration 2] [--rounds 3]
     python bench/runtime.py --issue [--rounds 3]
-    python bench/runtime.py --issue --inprocess [--baseline main] [--rounds 5]
+    python bench/runtime.py --issue [--inprocess] --baseline main [--rounds 5]
     python bench/runtime.py --phases 3 64
 
 ``--phases`` times the phases of the in-process batched tick (the loop's own calls, wrapped;
@@ -58,8 +60,12 @@ from fleet.runtime.supervisor import run_distributed  # noqa: E402
 from fleet.scenario import Scenario, from_dict  # noqa: E402
 from fleet.sim.runner import run  # noqa: E402
 
-TARGETS = {("lockstep", 3): 2.0, ("inprocess", 3): 30.0, ("inprocess", 64): 2.0,
-           ("grouped", 16): 2.0, ("box_corridor", 4): 1.0}  # real-time factor (issue 10)
+# real-time factor (issue 24; issue 10's were 30x, 2x, 2x, 2x, 1x)
+TARGETS = {("lockstep", 3): 2.5, ("inprocess", 3): 40.0, ("inprocess", 64): 4.0,
+           ("inprocess", 256): 1.0, ("grouped", 16): 2.5, ("box_corridor", 4): 1.5}
+BOX_CPU_TARGET_US = 600.0  # box_corridor's CPU a tick, summed over its processes (issue 24)
+MEMORY_TARGET = 1.10  # peak RSS of the long run over the short one (issue 24)
+DURATIONS = {1: 2.0, 3: 2.0, 16: 1.0, 64: 0.5, 256: 0.5}  # simulated s of the in-process rows
 BOX = ROOT / "scenarios" / "transport" / "box_corridor.yaml"
 
 _GAINS = {"kv": 10, "kp": 25, "kf": 10, "k2": 5, "xi": 2, "kpv": 4, "kpw": 8, "k5": 0, "k6": 0}
@@ -88,7 +94,16 @@ def fleet_scenario(n: int, duration: float) -> Scenario:
     })
 
 
+def _children_cpu() -> float:
+    """CPU time (s) of this process's waited-for children so far (user + system)."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def measure(sc: Scenario, mode: str, out: Path, hosts: int = 2) -> dict[str, float]:
+    cpu0 = _children_cpu()
     if mode == "inprocess":
         summary = run(sc, out, progress=False).summary
     else:
@@ -112,7 +127,18 @@ def measure(sc: Scenario, mode: str, out: Path, hosts: int = 2) -> dict[str, flo
         "p99_us": summary["step_p99_s"] * 1e6,
         "world_cpu_us": summary["loop_cpu_s"] / summary["ticks"] * 1e6,
         "load": os.getloadavg()[0],
+        # every process of a distributed run, start-up included (see cpu_per_tick_us)
+        "children_cpu_s": _children_cpu() - cpu0,
+        "ticks": summary["ticks"],
     }
+
+
+def cpu_per_tick_us(long: dict[str, float], short: dict[str, float]) -> float:
+    """CPU a tick (us) summed over a distributed run's processes (the world, the controllers,
+    the supervisor): the children's CPU of a long run less that of a short one of the same
+    scenario, over the ticks between, so that the processes' start-up and join cancel."""
+    return ((long["children_cpu_s"] - short["children_cpu_s"])
+            / (long["ticks"] - short["ticks"]) * 1e6)
 
 
 def box_corridor(duration: float | None) -> Scenario:
@@ -135,32 +161,54 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
 
 
-def peak_rss_mb(n: int, duration: float) -> float:
-    """Max RSS (MB) of a fresh process running ``n`` robots in process for ``duration`` s
-    (recording and summary included)."""
+def peak_rss_mb(n: int, duration: float, root: Path = ROOT) -> float:
+    """Max RSS (MB) of a fresh process of the checkout at ``root`` running ``n`` robots in
+    process for ``duration`` s (recording and summary included)."""
     import subprocess
 
-    code = _PEAK.format(root=str(ROOT), bench=str(ROOT / "bench"), n=n, dur=duration)
+    code = _PEAK.format(root=str(root), bench=str(ROOT / "bench"), n=n, dur=duration)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
+                         check=True, cwd=root)
     return int(out.stdout.split()[-1]) / 1024
 
 
 _CHILD = """
-import json, os, sys, tempfile
+import json, os, resource, sys, tempfile
 sys.path.insert(0, {root!r})
 from fleet.scenario import from_dict
-from fleet.sim.runner import run
+sc = from_dict(json.loads({scenario!r}))
 with tempfile.TemporaryDirectory() as d:
-    s = run(from_dict(json.loads({scenario!r})), d, progress=False).summary
+    if sc.time.mode == "inprocess":
+        from fleet.sim.runner import run
+        s = run(sc, d, progress=False).summary
+    else:
+        from fleet.runtime.supervisor import run_distributed
+        res = run_distributed(sc, d, progress=False)
+        if res.exit_code != 0:
+            raise SystemExit(f"the run failed with {{res.exit_code}}")
+        s = res.summary
+r = resource.getrusage(resource.RUSAGE_CHILDREN)
 print(json.dumps({{"wall": s["wall_time_s"], "ticks": s["ticks"], "rtf": s["real_time_factor"],
                   "median": s["step_median_s"], "p99": s["step_p99_s"], "cpu": s["loop_cpu_s"],
-                  "load": os.getloadavg()[0]}}))
+                  "children": r.ru_utime + r.ru_stime, "load": os.getloadavg()[0]}}))
 """
 
 
+def mode_scenario(sc: Scenario, mode: str, hosts: int = 2) -> Scenario:
+    """``sc`` in time mode ``mode`` (``inprocess``, ``lockstep``, ``grouped``: lockstep with
+    ``hosts`` controller hosts)."""
+    d = copy.deepcopy(sc.to_dict())
+    d["time"]["mode"] = "inprocess" if mode == "inprocess" else "lockstep"
+    if mode == "grouped":
+        d["time"]["controllers"] = "grouped"
+        d["time"]["hosts"] = hosts
+    return from_dict(d)
+
+
 def measure_in(root: Path, sc: Scenario) -> dict[str, float]:
-    """:func:`measure` in process, in a fresh process of the checkout at ``root``."""
+    """:func:`measure` of ``sc`` in its time mode, in a fresh process of the checkout at
+    ``root`` (``children_cpu_s``: the CPU of the run's own child processes, start-up
+    included)."""
     import json
     import subprocess
 
@@ -170,7 +218,8 @@ def measure_in(root: Path, sc: Scenario) -> dict[str, float]:
     s = json.loads(out.stdout.strip().splitlines()[-1])
     return {"steps_per_s": s["ticks"] / s["wall"], "rtf": s["rtf"],
             "median_us": s["median"] * 1e6, "p99_us": s["p99"] * 1e6,
-            "world_cpu_us": s["cpu"] / s["ticks"] * 1e6, "load": s["load"]}
+            "world_cpu_us": s["cpu"] / s["ticks"] * 1e6, "load": s["load"],
+            "children_cpu_s": s["children"], "ticks": s["ticks"]}
 
 
 def checkout(rev: str, into: Path) -> Path:
@@ -188,59 +237,88 @@ def checkout(rev: str, into: Path) -> Path:
     return into
 
 
-def inprocess_ab(args: argparse.Namespace) -> int:
-    """The in-process rows of the issue's set for this checkout and ``--baseline``, in fresh
-    processes, alternating within every round; medians and the ratio."""
+def issue_ab(args: argparse.Namespace) -> int:
+    """The issue's rows for this checkout and ``--baseline`` (``--inprocess``: the in-process
+    rows only), each run in a fresh process of its checkout, the checkouts alternating within
+    every round; medians and the ratio of the real-time factors."""
     import shutil
     import subprocess
 
-    dur = {1: 2.0, 3: 2.0, 16: 1.0, 64: 0.5}
-    scen = {n: fleet_scenario(n, dur[n]) for n in dur}
+    configs: list[tuple[str, int]] = [("inprocess", n) for n in DURATIONS]
+    if not args.inprocess:
+        configs += [(m, n) for n in (3, 16) for m in ("lockstep", "grouped")]
+        configs += [("box_corridor", 4)]
+    scen = {c: (box_corridor(args.box_duration) if c[0] == "box_corridor" else
+                mode_scenario(fleet_scenario(c[1], DURATIONS[c[1]]), c[0], args.hosts))
+            for c in configs}
+    short_box = box_corridor(1.0)
     sides = ["after"] + (["before"] if args.baseline else [])
-    results: dict[tuple[str, int], list[dict[str, float]]] = {
-        (side, n): [] for side in sides for n in dur}
+    results: dict[tuple[str, str, int], list[dict[str, float]]] = {
+        (side, *c): [] for side in sides for c in configs}
+    box_cpu: dict[str, list[float]] = {side: [] for side in sides}
+    mem: dict[tuple[str, float], list[float]] = {(side, d): [] for side in sides
+                                                 for d in (0.5, 2.0)}
     tmp = Path(tempfile.mkdtemp(prefix="fleet-bench-"))
     roots = {"after": ROOT}
     try:
         if args.baseline:
             roots["before"] = checkout(args.baseline, tmp / "baseline")
-        configs = [(side, n) for n in dur for side in sides]
+        runs = [(side, c) for c in configs for side in sides]
         for r in range(args.rounds):
-            order = configs[r % len(configs):] + configs[: r % len(configs)]
-            for side, n in order:
-                res = measure_in(roots[side], scen[n])
-                results[(side, n)].append(res)
-                print(f"round {r + 1}/{args.rounds}: {side} {n}: {res['rtf']:.2f}x "
+            order = runs[r % len(runs):] + runs[: r % len(runs)]
+            for side, c in order:
+                res = measure_in(roots[side], scen[c])
+                results[(side, *c)].append(res)
+                if c[0] == "box_corridor":
+                    box_cpu[side].append(cpu_per_tick_us(res, measure_in(roots[side],
+                                                                          short_box)))
+                print(f"round {r + 1}/{args.rounds}: {side} {c[0]} {c[1]}: {res['rtf']:.2f}x "
                       f"(load {res['load']:.1f})", file=sys.stderr)
+            for side in (sides if r < args.memory_rounds else ()):
+                for d in (0.5, 2.0):
+                    mem[(side, d)].append(peak_rss_mb(256, d, roots[side]))
+                    print(f"round {r + 1}: {side} peak RSS, 256 robots, {d:g} s: "
+                          f"{mem[(side, d)][-1]:.0f} MB", file=sys.stderr)
     finally:
         if "before" in roots:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
                             str(roots["before"])], check=False)
         shutil.rmtree(tmp, ignore_errors=True)
 
-    def med(c: tuple[str, int], key: str) -> float:
+    def med(c: tuple[str, str, int], key: str) -> float:
         return statistics.median(x[key] for x in results[c])
 
-    print(f"# fleet in-process benchmark, {datetime.date.today()}, {platform.node()}, "
+    print(f"# fleet benchmark (issue set), {datetime.date.today()}, {platform.node()}, "
           f"{os.cpu_count()} CPUs, Python {platform.python_version()}; median of "
           f"{args.rounds} rounds" + (f"; before = {args.baseline}" if args.baseline else "")
           + "\n")
-    print("| checkout | robots | steps/s | real-time factor | step median (us) | world CPU/step "
-          "(us) | us per robot-tick | load (median) | after / before | target |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
-    for n in dur:
+    print("| mode | robots | checkout | real-time factor | step median (us) | world CPU/step "
+          "(us) | load (median) | after / before | target |")
+    print("|---|---:|---|---:|---:|---:|---:|---:|---|")
+    for mode, n in configs:
         for side in sides:
-            c = (side, n)
+            c = (side, mode, n)
             rtf = med(c, "rtf")
-            ratio = (f"{rtf / med(('before', n), 'rtf'):.2f}"
+            ratio = (f"{rtf / med(('before', mode, n), 'rtf'):.2f}"
                      if side == "after" and args.baseline else "")
-            target = TARGETS.get(("inprocess", n))
+            target = TARGETS.get((mode, n))
             verdict = "" if target is None or side == "before" else (
                 f">= {target:g}x: " + ("met" if rtf >= target else "missed"))
-            print(f"| {side} | {n} | {med(c, 'steps_per_s'):,.0f} | {rtf:.2f}x | "
-                  f"{med(c, 'median_us'):,.0f} | {med(c, 'world_cpu_us'):,.0f} | "
-                  f"{med(c, 'median_us') / n:,.1f} | {med(c, 'load'):.1f} | {ratio} | "
+            print(f"| {mode} | {n} | {side} | {rtf:.2f}x | {med(c, 'median_us'):,.0f} | "
+                  f"{med(c, 'world_cpu_us'):,.0f} | {med(c, 'load'):.1f} | {ratio} | "
                   f"{verdict} |")
+    for side, v in box_cpu.items():
+        if v:
+            cpu = statistics.median(v)
+            print(f"\nbox_corridor, {side}: CPU a tick summed over its processes "
+                  f"({args.box_duration:g} s less 1 s): {cpu:,.0f} us (target <= "
+                  f"{BOX_CPU_TARGET_US:g}: {'met' if cpu <= BOX_CPU_TARGET_US else 'missed'})")
+    for side in sides:
+        if mem[(side, 0.5)]:
+            a, b = statistics.median(mem[(side, 0.5)]), statistics.median(mem[(side, 2.0)])
+            print(f"\npeak RSS, 256 robots in process, {side}: 0.5 s run {a:.0f} MB, 2 s run "
+                  f"{b:.0f} MB (ratio {b / a:.2f}; target <= {MEMORY_TARGET:.2f}: "
+                  f"{'met' if b / a <= MEMORY_TARGET else 'missed'})")
     return 0
 
 
@@ -284,8 +362,7 @@ def phases(robots: list[int]) -> int:
         for v in spans.values():
             v.clear()
         with tempfile.TemporaryDirectory(prefix="fleet-bench-") as d:
-            s = run(fleet_scenario(n, {1: 2.0, 3: 2.0, 16: 1.0}.get(n, 0.5)), d,
-                    progress=False).summary
+            s = run(fleet_scenario(n, DURATIONS.get(n, 0.5)), d, progress=False).summary
         ticks.append(f"{s['step_median_s'] * 1e6:,.0f} (load {os.getloadavg()[0]:.1f})")
         for label, v in spans.items():
             per = statistics.median(v) if v else float("nan")
@@ -301,13 +378,14 @@ def phases(robots: list[int]) -> int:
 
 def issue(args: argparse.Namespace) -> int:
     """The issue's measurements, interleaved rounds, medians (see the module docstring)."""
-    configs: list[tuple[str, int]] = [("inprocess", n) for n in (1, 3, 16, 64)]
+    sizes = (1, 3, 16, 64, 256)
+    configs: list[tuple[str, int]] = [("inprocess", n) for n in sizes]
     configs += [(m, n) for n in (3, 16) for m in ("lockstep", "grouped")]
     configs += [("box_corridor", 4)]
-    dur = {1: 2.0, 3: 2.0, 16: 1.0, 64: 0.5}
-    scen = {n: fleet_scenario(n, dur[n]) for n in (1, 3, 16, 64)}
+    scen = {n: fleet_scenario(n, DURATIONS[n]) for n in sizes}
     results: dict[tuple[str, int], list[dict[str, float]]] = {c: [] for c in configs}
-    mem: dict[float, list[float]] = {10.0: [], 120.0: []}
+    box_cpu: list[float] = []
+    mem: dict[float, list[float]] = {0.5: [], 2.0: []}
     with tempfile.TemporaryDirectory(prefix="fleet-bench-") as tmp:
         for r in range(args.rounds):
             order = configs[r % len(configs):] + configs[: r % len(configs)]
@@ -315,14 +393,17 @@ def issue(args: argparse.Namespace) -> int:
                 out = Path(tmp) / f"{n}-{mode}-{r}"
                 if mode == "box_corridor":
                     res = measure(box_corridor(args.box_duration), "lockstep", out)
+                    short = measure(box_corridor(1.0), "lockstep", Path(tmp) / f"short-{r}")
+                    box_cpu.append(cpu_per_tick_us(res, short))
                 else:
                     res = measure(scen[n], mode, out, hosts=args.hosts)
                 results[(mode, n)].append(res)
                 print(f"round {r + 1}/{args.rounds}: {mode} {n}: {res['rtf']:.2f}x "
                       f"(load {res['load']:.1f})", file=sys.stderr)
             for d in (mem if r < args.memory_rounds else ()):
-                mem[d].append(peak_rss_mb(3, d))
-                print(f"round {r + 1}: peak RSS, {d:g} s: {mem[d][-1]:.0f} MB", file=sys.stderr)
+                mem[d].append(peak_rss_mb(256, d))
+                print(f"round {r + 1}: peak RSS, 256 robots, {d:g} s: {mem[d][-1]:.0f} MB",
+                      file=sys.stderr)
 
     def med(c: tuple[str, int], key: str) -> float:
         return statistics.median(x[key] for x in results[c])
@@ -345,10 +426,16 @@ def issue(args: argparse.Namespace) -> int:
         print(f"| {mode} | {n} | {med(c, 'steps_per_s'):,.0f} | {rtf:.2f}x | "
               f"{med(c, 'median_us'):,.0f} | {med(c, 'world_cpu_us'):,.0f} | "
               f"{med(c, 'load'):.1f} | {ratio} | {verdict} |")
-    if mem[10.0]:
-        a, b = statistics.median(mem[10.0]), statistics.median(mem[120.0])
-        print(f"\npeak RSS, 3 robots in process: 10 s run {a:.0f} MB, 120 s run {b:.0f} MB "
-              f"(ratio {b / a:.2f}; target <= 1.20: {'met' if b / a <= 1.2 else 'missed'})")
+    if box_cpu:
+        cpu = statistics.median(box_cpu)
+        print(f"\nbox_corridor, CPU a tick summed over its processes ({args.box_duration:g} s "
+              f"less 1 s): {cpu:,.0f} us (target <= {BOX_CPU_TARGET_US:g}: "
+              f"{'met' if cpu <= BOX_CPU_TARGET_US else 'missed'})")
+    if mem[0.5]:
+        a, b = statistics.median(mem[0.5]), statistics.median(mem[2.0])
+        print(f"\npeak RSS, 256 robots in process: 0.5 s run {a:.0f} MB, 2 s run {b:.0f} MB "
+              f"(ratio {b / a:.2f}; target <= {MEMORY_TARGET:.2f}: "
+              f"{'met' if b / a <= MEMORY_TARGET else 'missed'})")
     return 0
 
 
@@ -361,24 +448,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--issue", action="store_true", help="the issue's set (module docstring)")
     ap.add_argument("--hosts", type=int, default=2, help="controller hosts of 'grouped'")
-    ap.add_argument("--box-duration", type=float, default=10.0,
+    ap.add_argument("--box-duration", type=float, default=30.0,
                     help="simulated s of the box_corridor run (--issue)")
     ap.add_argument("--memory-rounds", type=int, default=1,
                     help="rounds that also measure the peak memory (--issue)")
     ap.add_argument("--inprocess", action="store_true",
                     help="only the in-process rows (--issue), each in a fresh process")
     ap.add_argument("--baseline", metavar="REV",
-                    help="with --inprocess: also run revision REV (a temporary worktree), "
-                         "interleaved")
+                    help="with --issue: also run revision REV (a temporary worktree), "
+                         "interleaved, each run in a fresh process")
     ap.add_argument("--phases", type=int, nargs="+", metavar="N",
                     help="the phases of the batched in-process tick for N robots")
     args = ap.parse_args(argv)
     if args.phases:
         return phases(args.phases)
-    if args.baseline and not args.inprocess:
-        ap.error("--baseline needs --inprocess")
-    if args.issue and args.inprocess:
-        return inprocess_ab(args)
+    if args.baseline and not args.issue:
+        ap.error("--baseline needs --issue")
+    if args.issue and (args.inprocess or args.baseline):
+        return issue_ab(args)
     if args.issue:
         return issue(args)
 
