@@ -176,7 +176,7 @@ _CHILD = """
 import json, os, resource, sys, tempfile
 sys.path.insert(0, {root!r})
 from fleet.scenario import from_dict
-sc = from_dict(json.loads({scenario!r}))
+sc = from_dict(json.loads(sys.stdin.read()))
 with tempfile.TemporaryDirectory() as d:
     if sc.time.mode == "inprocess":
         from fleet.sim.runner import run
@@ -212,9 +212,9 @@ def measure_in(root: Path, sc: Scenario) -> dict[str, float]:
     import json
     import subprocess
 
-    code = _CHILD.format(root=str(root), scenario=json.dumps(sc.to_dict()))
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, cwd=root)
+    code = _CHILD.format(root=str(root))
+    out = subprocess.run([sys.executable, "-c", code], input=json.dumps(sc.to_dict()),
+                         capture_output=True, text=True, check=True, cwd=root)
     s = json.loads(out.stdout.strip().splitlines()[-1])
     return {"steps_per_s": s["ticks"] / s["wall"], "rtf": s["rtf"],
             "median_us": s["median"] * 1e6, "p99_us": s["p99"] * 1e6,
