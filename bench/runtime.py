@@ -151,24 +151,28 @@ def box_corridor(duration: float | None) -> Scenario:
 
 
 _PEAK = """
-import resource, sys, tempfile
-sys.path.insert(0, {root!r}); sys.path.insert(0, {bench!r})
-from runtime import fleet_scenario
+import json, resource, sys, tempfile
+sys.path.insert(0, {root!r})
+from fleet.scenario import from_dict
 from fleet.sim.runner import run
+sc = from_dict(json.loads(sys.stdin.read()))
 with tempfile.TemporaryDirectory() as d:
-    run(fleet_scenario({n}, {dur}), d, progress=False)
+    run(sc, d, progress=False)
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
 
 
 def peak_rss_mb(n: int, duration: float, root: Path = ROOT) -> float:
     """Max RSS (MB) of a fresh process of the checkout at ``root`` running ``n`` robots in
-    process for ``duration`` s (recording and summary included)."""
+    process for ``duration`` s (recording and summary included); the scenario goes in by
+    standard input, so that the process imports only that checkout."""
+    import json
     import subprocess
 
-    code = _PEAK.format(root=str(root), bench=str(ROOT / "bench"), n=n, dur=duration)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, cwd=root)
+    code = _PEAK.format(root=str(root))
+    out = subprocess.run([sys.executable, "-c", code],
+                         input=json.dumps(fleet_scenario(n, duration).to_dict()),
+                         capture_output=True, text=True, check=True, cwd=root)
     return int(out.stdout.split()[-1]) / 1024
 
 
