@@ -32,9 +32,10 @@ __all__ = ["REFERENCE_FIELDS", "ROWS_FROM", "RecordLayout"]
 
 REFERENCE_FIELDS = ("ee_des", "ee_vel_des", "F_des", "axle_des")
 _NO_REFERENCE = (float("nan"), float("nan"))
-# From this many robots write_batch hands the recorder one array of rows a tick: filling it
-# costs a fixed ~20 numpy calls, more than packing a few robots' dicts (bench/runtime.py, in
-# process: 3 robots 53 us per tick with dicts, 55 with rows; 64 robots 569 against 361).
+# From this many robots write_batch hands the recorder one array of rows a tick. Filled from a
+# template and the bank's and the law's arrays (about ten numpy calls), it costs no more than
+# packing 3 robots' dicts (in process, 6 alternating runs at load 7: 78 against 81 us a tick)
+# and half as much at 64 (bench/runtime.py --phases, the record: 73 against 151 us).
 ROWS_FROM = 1
 # where write_batch's reference fields are in robot.kernel.pack_reference's 13 numbers
 _REF_COLUMNS = {"ee_des": (0, 2), "ee_vel_des": (2, 4), "F_des": (6, 8), "axle_des": (8, 10)}
