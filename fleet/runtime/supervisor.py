@@ -449,7 +449,6 @@ def run_distributed(scenario: Scenario, out_dir: str | Path, *, mode: str | None
     robots are left to ``fleet robot`` commands started elsewhere); ``mode`` defaults to the
     scenario's ``time.mode`` (lockstep or realtime)."""
     from fleet.recording import RECORDING_FILE, RecordingError
-    from fleet.recording.stream import load_events
     from fleet.recording.summary import SUMMARY_FILE
     from fleet.sim.loop import finish_run
 
@@ -465,7 +464,9 @@ def run_distributed(scenario: Scenario, out_dir: str | Path, *, mode: str | None
     events: list = []
     if (out / SUMMARY_FILE).exists():
         summary = json.loads(read_regular(out / SUMMARY_FILE, what="summary"))
-        events = load_events(out)
+        # every event in full (the world's summary is computed as it recorded them): the
+        # recording is not read back
+        events = [dict(e) for e in summary.get("events") or []]
     elif (out / RECORDING_FILE).exists():  # the world died before it wrote the summary
         # the world's own words when it said why (e.g. its recording could not be written)
         said = [r["message"] for r in res.reports
