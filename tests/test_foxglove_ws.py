@@ -202,3 +202,27 @@ def test_the_check_reads_every_value_of_a_header():
     assert refused(Headers([("Host", "[::1]:8765")]), "::1", 8765) is None
     assert "another site" in refused(Headers([("Host", "localhost:1"), ("Origin", "null")]),
                                      "127.0.0.1", 1)
+
+
+def test_a_browser_view_in_the_same_process_leaves_the_bridge_its_own_check(server):
+    """The browser view's guard wraps websockets' server for viser's: a Foxglove server started
+    after a browser view in the same process still lets the Foxglove app's pages in (the
+    browser view's check alone would refuse them)."""
+    from web.server import start_server, stop_server
+
+    view = start_server(0)
+    try:
+        import foxglove.messages as fm
+
+        s = fm.FrameTransforms.get_schema()
+        srv = FoxgloveServer("fleet test", [
+            ChannelSpec("/tf", "protobuf", s.name, s.encoding, bytes(s.data))])
+        try:
+            head = [*KEY.items(), ("Sec-WebSocket-Protocol", "foxglove.websocket.v1"),
+                    ("Host", f"127.0.0.1:{srv.port}")]
+            assert status(srv.port, [*head, ("Origin", "https://app.foxglove.dev")]) == 101
+            assert status(srv.port, [*head, ("Origin", "https://evil.example")]) == 403
+        finally:
+            srv.stop()
+    finally:
+        stop_server(view)

@@ -30,7 +30,8 @@ def allowed(headers: Any, bound_host: str, port: int) -> str | None:
 
 def _guard_websockets() -> None:
     """Wrap viser's ``websockets`` server so that every request passes :func:`allowed`
-    before viser sees it (once per process)."""
+    before viser sees it (once per process; the wrapper is websockets' own ``serve``, so it
+    lets the servers that are not viser's through untouched)."""
     import http
 
     import viser.infra._infra as infra
@@ -43,6 +44,10 @@ def _guard_websockets() -> None:
     inner_serve = serve_mod.serve
 
     def serve(handler: Any, host: Any = None, port: Any = None, **kw: Any) -> Any:
+        if not str(getattr(handler, "__module__", "") or "").startswith("viser"):
+            # another server of this process on websockets (the Foxglove bridge's): its own
+            # check, not the browser view's
+            return inner_serve(handler, host, port, **kw)
         inner = kw.get("process_request")
         bound = str(host or "127.0.0.1")
 
