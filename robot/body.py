@@ -19,7 +19,40 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["BodyParams", "Poses", "poses", "yaw_quaternions"]
+from robot.kind import Part
+from robot.model import N_Q
+
+__all__ = ["BodyParams", "Poses", "poses", "yaw_quaternions", "PARTS", "PALETTE", "BODY_Z",
+           "BODY_H", "BODY_TOP", "ARM_Z", "LINK_W", "LINK_H", "EE_RADIUS", "WHEEL_W"]
+
+# Heights and sizes (m) of the drawn parts: the browser view and the Foxglove scene draw these.
+BODY_Z, BODY_H = 0.085, 0.09  # the base box's centre height and its height
+BODY_TOP = BODY_Z + BODY_H / 2
+ARM_Z = 0.20  # the arm's plane
+LINK_W, LINK_H = 0.05, 0.035  # a link's width and height
+EE_RADIUS = 0.05  # the end-effector's sphere
+WHEEL_W = 0.04  # a wheel's width
+
+PARTS = (
+    Part("base", "box", "base", (None, None, BODY_H), BODY_Z, ("d", "L_a", "b"),
+         "from 0.10 m behind the axle to 0.06 m ahead of the mount, between the wheels "
+         "(2 b - 2 WHEEL_W, at least 0.1 m)"),
+    Part("wheel_right", "cylinder", "wheel_right", (None, None, WHEEL_W), 0.0, ("r",),
+         "diameter 2 r, on the axle, turning by theta_R"),
+    Part("wheel_left", "cylinder", "wheel_left", (None, None, WHEEL_W), 0.0, ("r",),
+         "diameter 2 r, on the axle, turning by theta_L"),
+    Part("link1", "box", "link1", (None, LINK_W, LINK_H), ARM_Z, ("L1",),
+         "from the mount, along theta_1"),
+    Part("link2", "box", "link2", (None, LINK_W, LINK_H), ARM_Z, ("L2",),
+         "from the elbow, along theta_2"),
+    Part("ee", "sphere", "ee", (2 * EE_RADIUS, 2 * EE_RADIUS, 2 * EE_RADIUS), ARM_Z),
+)
+"""The WMM's drawn parts (:class:`robot.kind.Part`), each moving with the frame of its name."""
+
+# The robots' colours (RGB, 0-255), robot after robot: Tableau's ten without its red (wall
+# forces) and grey (wheels); the views continue with golden-angle hues.
+PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75),
+           (227, 119, 194), (188, 189, 34), (23, 190, 207))
 
 
 @dataclass(frozen=True)
@@ -69,7 +102,7 @@ class Poses:
 
 def poses(q: np.ndarray, body: BodyParams) -> Poses:
     """The parts of N robots with joint states ``q`` (N, 7)."""
-    q = np.asarray(q, dtype=float).reshape(-1, 7)
+    q = np.asarray(q, dtype=float).reshape(-1, N_Q)
     c = q[:, :2]
     phi = q[:, 2]
     h = np.column_stack([np.cos(phi), np.sin(phi)])

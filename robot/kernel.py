@@ -31,14 +31,36 @@ from pathlib import Path
 
 import numpy as np
 
+from robot.kind import Field, Layout
+from robot.model import N_Q, N_U, N_Z
+
 __all__ = ["ENV", "mode", "available", "status", "PlantKernel", "ControllerKernel",
            "PlantBatch", "ControllerBatch", "PlantArrays", "ControllerArrays", "step_batch",
            "control_batch", "pack_reference",
-           "REF_SIZE", "OUT_SIZE"]
+           "REFERENCE", "OUTPUT", "REF_SIZE", "OUT_SIZE"]
 
 ENV = "FLEET_KERNEL"
-REF_SIZE = 13  # x_d, xd_d, xdd_d, F_d (2 each), base x, y, phi, v, w
-OUT_SIZE = 9  # tau_m (4), u (2), v_R, v_L, saturated
+REFERENCE = Layout("reference", (
+    Field("x_d", 2, "m", ("x_d", "y_d"), "desired end-effector position"),
+    Field("xd_d", 2, "m/s", ("xd_d", "yd_d"), "desired end-effector velocity"),
+    Field("xdd_d", 2, "m/s^2", ("xdd_d", "ydd_d"), "desired end-effector acceleration"),
+    Field("F_d", 2, "N", ("Fx_d", "Fy_d"), "desired end-effector force"),
+    Field("base_xy", 2, "m", ("base_x", "base_y"), "the base unicycle's position (axle midpoint)"),
+    Field("base_phi", 1, "rad", ("base_phi",), "the base unicycle's heading"),
+    Field("base_v", 1, "m/s", ("base_v",), "the base unicycle's speed"),
+    Field("base_w", 1, "rad/s", ("base_w",), "the base unicycle's turn rate"),
+), groups={"base": ("base_xy", "base_phi", "base_v", "base_w")})
+"""The WMM's packed reference (:func:`pack_reference`; ``ref[]`` of ``csrc/fk_kernel.c``): a
+:class:`robot.controller.Reference`, its base a :class:`robot.trajectory.Unicycle`."""
+OUTPUT = Layout("control output", (
+    Field("tau_m", 4, "N m", ("tau_R", "tau_L", "tau_1", "tau_2"), "motor torques"),
+    Field("u", 2, "m/s^2", ("u_x", "u_y"), "task-space acceleration"),
+    Field("v", 2, "rad/s^2", ("v_R", "v_L"), "null-space wheel accelerations"),
+    Field("saturated", 1, "", ("saturated",), "nonzero if a torque was clipped"),
+))
+"""The compiled law's output row per robot (``out[]`` of ``csrc/fk_kernel.c``)."""
+REF_SIZE = REFERENCE.size
+OUT_SIZE = OUTPUT.size
 _CSRC = Path(__file__).with_name("csrc")
 
 
@@ -132,7 +154,7 @@ class PlantKernel:
             if step1(ptr, t0, dt, *q0, *z0, *tau_m, F_ext[0], F_ext[1], out):
                 return python(t0, q0, z0, tau_m, dt, F_ext)
             o = values()
-            return o[:7], o[7:]
+            return o[:N_Q], o[N_Q:]
 
         step_lists.__doc__ = python.__doc__
         return step_lists
@@ -185,7 +207,7 @@ class ControllerKernel:
         lib.fk_ctrl_init(self.ptr, ffi.new("double[]", [float(x) for x in params]),
                          ffi.new("double[]", [float(x) for x in gains]), int(lim is not None),
                          ffi.new("double[4]", [float(x) for x in lim] if lim else [0.0] * 4))
-        self._out = ffi.new("double[9]")
+        self._out = ffi.new(f"double[{OUT_SIZE}]")
         self._values = memoryview(ffi.buffer(self._out)).cast("d").tolist
         self._control1 = lib.fk_control1
         self._output = output
@@ -253,9 +275,9 @@ class PlantBatch:
         at ``t0`` (the k-th at ``t0 + k dt``) with ``tau_m`` (n, 4, N m) and the end-effector
         force ``F`` (n, 2, N, world frame; zero if None) held; returns the new ``q``, ``z``."""
         n = len(self.plants)
-        q, z, tau_m = _rows(q, n, 7), _rows(z, n, 4), _rows(tau_m, n, 4)
+        q, z, tau_m = _rows(q, n, N_Q), _rows(z, n, N_Z), _rows(tau_m, n, N_U)
         F = np.zeros((n, 2)) if F is None else _rows(F, n, 2)
-        q_out, z_out = np.empty((n, 7)), np.empty((n, 4))
+        q_out, z_out = np.empty((n, N_Q)), np.empty((n, N_Z))
         python = self._py
         if self._c:
             idx = self._idx
@@ -305,7 +327,7 @@ class ControllerBatch:
         robot; zero if None): motor torques ``tau_m`` (n, 4), task accelerations ``u`` (n, 2),
         null-space accelerations ``v`` (n, 4) and ``saturated`` (n,) booleans."""
         n = len(self.controllers)
-        q, z, refs = _rows(q, n, 7), _rows(z, n, 4), _rows(refs, n, REF_SIZE)
+        q, z, refs = _rows(q, n, N_Q), _rows(z, n, N_Z), _rows(refs, n, REF_SIZE)
         F = np.zeros((n, 2)) if F is None else _rows(F, n, 2)
         out = np.zeros((n, OUT_SIZE))
         python = self._py
@@ -325,9 +347,10 @@ class ControllerBatch:
             if sel:
                 out[idx] = oc
         _python_rows(self.controllers, python, t, q, z, refs, F, out)
-        v = np.zeros((n, 4))
-        v[:, :2] = out[:, 6:8]
-        return out[:, :4].copy(), out[:, 4:6].copy(), v, out[:, 8] != 0.0
+        v = np.zeros((n, N_Z))
+        v[:, :2] = out[:, OUTPUT.v]
+        return (out[:, OUTPUT.tau_m].copy(), out[:, OUTPUT.u].copy(), v,
+                out[:, OUTPUT.offset("saturated")] != 0.0)
 
 
 class PlantArrays:
@@ -341,9 +364,9 @@ class PlantArrays:
     def __init__(self, plants: Sequence) -> None:
         self.batch = b = PlantBatch(plants)
         n = len(b.plants)
-        self.q, self.z = np.zeros((n, 7)), np.zeros((n, 4))
-        self.tau, self.F = np.zeros((n, 4)), np.zeros((n, 2))
-        self._qo, self._zo = np.zeros((n, 7)), np.zeros((n, 4))
+        self.q, self.z = np.zeros((n, N_Q)), np.zeros((n, N_Z))
+        self.tau, self.F = np.zeros((n, N_U)), np.zeros((n, 2))
+        self._qo, self._zo = np.zeros((n, N_Q)), np.zeros((n, N_Z))
         self._call = None
         # the end-effector states' C call and its output's reader (robots all compiled)
         self._ee: tuple[Callable[[], int], Callable[[], list]] | None = None
@@ -353,8 +376,8 @@ class PlantArrays:
             # robots with a kernel are stepped from the whole arrays when they are all of
             # them; else from compact copies of their rows (a bank mixing both is rare)
             m = len(b._c)
-            sub = None if whole else (np.zeros((m, 7)), np.zeros((m, 4)), np.zeros((m, 4)),
-                                      np.zeros((m, 2)), np.zeros((m, 7)), np.zeros((m, 4)))
+            sub = None if whole else (np.zeros((m, N_Q)), np.zeros((m, N_Z)), np.zeros((m, N_U)),
+                                      np.zeros((m, 2)), np.zeros((m, N_Q)), np.zeros((m, N_Z)))
             self._sub = sub
             arrays = (self.q, self.z, self.tau, self.F, self._qo, self._zo) if sub is None \
                 else sub
@@ -436,7 +459,7 @@ class ControllerArrays:
     def __init__(self, controllers: Sequence) -> None:
         self.batch = b = ControllerBatch(controllers)
         n = len(b.controllers)
-        self.q, self.z = np.zeros((n, 7)), np.zeros((n, 4))
+        self.q, self.z = np.zeros((n, N_Q)), np.zeros((n, N_Z))
         self.ref, self.F = np.zeros((n, REF_SIZE)), np.zeros((n, 2))
         self.out = np.zeros((n, OUT_SIZE))
         self._call = None
@@ -444,7 +467,7 @@ class ControllerArrays:
             ffi, lib = b._ffi, b._lib
             m = len(b._c)
             whole = m == n
-            csub = None if whole else (np.zeros((m, 7)), np.zeros((m, 4)),
+            csub = None if whole else (np.zeros((m, N_Q)), np.zeros((m, N_Z)),
                                        np.zeros((m, REF_SIZE)), np.zeros((m, 2)),
                                        np.zeros((m, OUT_SIZE)))
             self._sub = csub
@@ -485,8 +508,10 @@ def _python_rows(controllers: Sequence, rows: Sequence[int], t: float, q: np.nda
     for i in rows:
         o = controllers[i]._compute_packed(t, q[i].tolist(), z[i].tolist(), refs[i].tolist(),
                                            (float(F[i, 0]), float(F[i, 1])))
-        out[i, :8] = (*o.tau_m, *o.u, o.v[0], o.v[1])
-        out[i, 8] = float(o.saturated)
+        out[i, OUTPUT.tau_m] = o.tau_m
+        out[i, OUTPUT.u] = o.u
+        out[i, OUTPUT.v] = o.v[:2]
+        out[i, OUTPUT.offset("saturated")] = float(o.saturated)
 
 
 def step_batch(plants: Sequence, t0: float, q, z, tau_m, dt: float, F=None,

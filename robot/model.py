@@ -25,10 +25,11 @@ import numpy as np
 
 from robot.spec import param
 
-__all__ = ["N_Q", "N_X", "N_Z", "WMMParams", "WMM"]
+__all__ = ["N_Q", "N_U", "N_X", "N_Z", "WMMParams", "WMM"]
 
 N_Q = 7  # extended coordinates q (the base pose, the wheel angles and the link angles)
 N_Z = 4  # independent velocities zdot, and as many motors (tau_m = [tau_R, tau_L, tau_1, tau_2])
+N_U = N_Z  # motor torques tau_m, one per independent velocity
 N_X = 2  # the floor plane: an end-effector position, velocity or force, the axle midpoint
 
 
