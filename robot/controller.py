@@ -40,7 +40,7 @@ from robot.spec import param
 from robot.trajectory import Unicycle
 
 __all__ = ["CONTROLLERS", "Controller", "ControllerKind", "ControlOutput", "Gains",
-           "RedundancyController", "RedundancyResolution", "Reference"]
+           "RedundancyController", "RedundancyResolution", "Reference", "unpack_reference"]
 
 Vec = tuple[float, float]
 
@@ -153,10 +153,8 @@ class RedundancyController:
     def _compute_packed(self, t: float, q: Sequence[float], zd: Sequence[float],
                         ref: Sequence[float], F: Vec) -> ControlOutput:
         """:meth:`_compute_python` with the reference as :func:`robot.kernel.pack_reference`
-        packs it (13 numbers)."""
-        r = ref
-        return self._compute_python(t, q, zd, Reference(
-            (r[0], r[1]), (r[2], r[3]), (r[4], r[5]), (r[6], r[7]), Unicycle(*r[8:13])), F)
+        packs it (:data:`robot.kernel.REFERENCE`)."""
+        return self._compute_python(t, q, zd, unpack_reference(ref), F)
 
     def _compute_python(self, t: float, q: Sequence[float], zd: Sequence[float],
                         ref: Reference, F: Vec) -> ControlOutput:
@@ -227,6 +225,17 @@ def _eq16(H: Sequence[float], h: Sequence[float], J: Sequence[float], Jdz: Seque
 
 
 _LAWS = ("compute", "_compute_python", "_compute_packed", "task_law", "null_law", "ee_state")
+
+
+_REF = kernel.REFERENCE
+
+
+def unpack_reference(r: Sequence[float]) -> Reference:
+    """The :class:`Reference` that :func:`robot.kernel.pack_reference` packed as ``r``
+    (laid out as :data:`robot.kernel.REFERENCE`)."""
+    return Reference(tuple(r[_REF.x_d]), tuple(r[_REF.xd_d]),  # type: ignore[arg-type]
+                     tuple(r[_REF.xdd_d]), tuple(r[_REF.F_d]),  # type: ignore[arg-type]
+                     Unicycle(*r[_REF.base]))
 
 
 def own_laws(cls: type) -> bool:

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from robot.comms import ESTIMATE_UNITS
+from robot.kinds.wmm import WMM
 
 __all__ = ["ESTIMATE_UNITS", "LINK_DELIVERED", "LINK_LOST", "LINK_WINDOW", "Frame",
            "PayloadFrame", "RecordingFrames", "SERIES", "TRANSPORT_SERIES", "estimate_series",
@@ -167,7 +168,7 @@ class PayloadFrame:
 class Frame:
     """Every robot's state at simulation time ``t`` (s), robots in scene order.
 
-    ``q`` (N, 7) joint states; ``wrist`` (N, 2) the wrist force measured on each robot (N);
+    ``q`` (N, ``n_q``) joint states; ``wrist`` (N, 2) the wrist force measured on each robot (N);
     ``wall`` (N, W, 2) each wall's contact force on each end-effector; ``ee_des`` and
     ``axle_des`` (N, 2) the references; ``status`` one word per robot ("ok", "fault",
     "stale", "ended"); ``payload`` when the run has one; ``links`` the network's links
@@ -332,7 +333,7 @@ class RecordingFrames:
                 forces=tm.forces[k].copy(),
                 shares=tm.load_share[k].copy(),
             )
-        q = stack("q", (7,))
+        q = stack("q", (WMM.n_q,))
         if q is None:
             raise KeyError("a robot of this recording has no joint states 'q' to draw")
         links = None

@@ -15,6 +15,8 @@ from typing import Any, TypeVar
 import numpy as np
 
 from fleet.runtime.messages import Event, MessageError, Telemetry
+from robot.kinds.wmm import WMM
+from robot.model import N_X
 
 __all__ = ["RUN_OVER", "robot_rows", "start_listening", "subscribe"]
 
@@ -67,12 +69,12 @@ def _decoded(cls: type[_M], fn: Callable[[_M], None]) -> Callable[[str, bytes], 
 
 def robot_rows(msg: Telemetry, index: Mapping[str, int]
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """The joint states ``q`` (n, 7), end-effectors ``ee`` (n, 2; m, world frame) and whether
+    """The joint states ``q`` (n, ``n_q``), end-effectors ``ee`` (n, 2; m, world frame) and whether
     each controller is faulted (n,) of telemetry ``msg``, robot ``index[name]`` in row
     ``index[name]`` (n = ``len(index)``); None unless every robot of ``index`` is in it (another
     scenario on the key, or a partial sample). A robot not in ``index`` is passed over."""
     n = len(index)
-    q, ee = np.zeros((n, 7)), np.zeros((n, 2))
+    q, ee = np.zeros((n, WMM.n_q)), np.zeros((n, N_X))
     seen, faulted = np.zeros(n, bool), np.zeros(n, bool)
     for r in msg.robots:
         i = index.get(r.name)

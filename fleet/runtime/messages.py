@@ -19,7 +19,8 @@ from the dataclass's fields, the hot loops' entry points ``pack(*fields)`` and
 :meth:`encode` and :func:`decode`): every field's place in the struct is computed from the
 declared field sizes, so a field added to a message moves the hot paths with it.
 
-The vector sizes come from the robot (:mod:`robot.model`: ``N_Q``, ``N_Z``, ``N_X``).
+The vector sizes come from the robot's kind (:class:`robot.kinds.wmm.WMM`: ``n_q``, ``n_z``,
+``n_u``; the floor plane's ``N_X`` of :mod:`robot.model`).
 
 Every message carries a tick number: the control tick it belongs to (for run-level messages
 such as :class:`Control`, the newest tick the sender knows of, or 0).
@@ -46,7 +47,10 @@ from dataclasses import dataclass, field
 from typing import Annotated, Any, ClassVar, TypeVar
 
 from fleet.sim.status import CommandStatus
-from robot.model import N_Q, N_X, N_Z
+from robot.kinds.wmm import WMM
+from robot.model import N_X
+
+N_Q, N_Z, N_U = WMM.n_q, WMM.n_z, WMM.n_u  # the one kind a run has yet
 
 __all__ = [
     "BATCH_TAG",
@@ -477,7 +481,7 @@ class Command(_Message):
     (:func:`robot.comms.encode_up`) follow the fixed fields (:func:`split`)."""
 
     tick: int
-    tau: Annotated[tuple[float, ...], Len(N_Z)]
+    tau: Annotated[tuple[float, ...], Len(N_U)]
     x_d: Annotated[tuple[float, ...], Len(N_X)]
     xd_d: Annotated[tuple[float, ...], Len(N_X)]
     F_d: Annotated[tuple[float, ...], Len(N_X)]
@@ -526,12 +530,12 @@ class Shutdown(_Message):
 
 @_nested
 class RobotTelemetry:
-    """One robot in :class:`Telemetry`: joint state ``q`` (7), end-effector position ``ee``
+    """One robot in :class:`Telemetry`: joint state ``q`` (``n_q``), end-effector position ``ee``
     (m), and whether its controller is ``faulted``."""
 
     name: str
-    q: Annotated[tuple[float, ...], Len(7)]
-    ee: Annotated[tuple[float, ...], Len(2)]
+    q: Annotated[tuple[float, ...], Len(N_Q)]
+    ee: Annotated[tuple[float, ...], Len(N_X)]
     faulted: bool
 
 

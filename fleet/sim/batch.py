@@ -36,13 +36,14 @@ from fleet.sim.guard import RUNAWAY
 from fleet.sim.loop import Answer, InProcessLink
 from fleet.sim.node import RobotNode, TransportNode, failure_message
 from fleet.sim.status import CommandStatus
-from robot.controller import RedundancyController, Reference
-from robot.kernel import REF_SIZE, ControllerArrays
-from robot.trajectory import Unicycle
+from robot.controller import RedundancyController, unpack_reference
+from robot.kernel import REF_SIZE, REFERENCE, ControllerArrays
 
 __all__ = ["BatchLink"]
 
 _OK, _SAT = int(CommandStatus.OK), int(CommandStatus.SATURATED)
+# where the 2-vectors a command reports start in the packed reference (the axle's: the base's)
+_X_D, _XD_D, _F_D, _BASE_XY = (REFERENCE.offset(k) for k in ("x_d", "xd_d", "F_d", "base_xy"))
 
 
 class BatchLink(InProcessLink):
@@ -218,8 +219,7 @@ class BatchLink(InProcessLink):
             if name in failed:
                 continue
             r = ref[i]
-            reference = Reference((r[0], r[1]), (r[2], r[3]), (r[4], r[5]), (r[6], r[7]),
-                                  Unicycle(*r[8:13]))
+            reference = unpack_reference(r)
             try:
                 out = self.nodes[name].controller.compute(t, q[i], z[i], reference,
                                                           (F[i][0], F[i][1]))
@@ -228,8 +228,9 @@ class BatchLink(InProcessLink):
                 failed[name] = "error"
                 continue
             status = _SAT if out.saturated else _OK
-            answers[name] = Answer(tick, tuple(out.tau_m), (r[0], r[1]), (r[2], r[3]),
-                                   (r[6], r[7]), (r[8], r[9]), status)
+            x, v, f, p = _X_D, _XD_D, _F_D, _BASE_XY
+            answers[name] = Answer(tick, tuple(out.tau_m), (r[x], r[x + 1]), (r[v], r[v + 1]),
+                                   (r[f], r[f + 1]), (r[p], r[p + 1]), status)
         self._answers, self._faults = answers, failed
 
     def _answer_dicts(self) -> dict[str, Answer]:
@@ -237,7 +238,8 @@ class BatchLink(InProcessLink):
 
     def _answers_of(self, tick: int, tau: np.ndarray, sat: np.ndarray, ref: np.ndarray
                     ) -> dict[str, Answer]:
-        return {name: Answer(tick, tuple(ta), (r[0], r[1]), (r[2], r[3]), (r[6], r[7]),
-                             (r[8], r[9]), _SAT if s else _OK)
+        a, b, c, d = _X_D, _XD_D, _F_D, _BASE_XY
+        return {name: Answer(tick, tuple(ta), (r[a], r[a + 1]), (r[b], r[b + 1]),
+                             (r[c], r[c + 1]), (r[d], r[d + 1]), _SAT if s else _OK)
                 for name, ta, s, r in zip(self.names, tau.tolist(), sat.tolist(),
                                           ref.tolist())}

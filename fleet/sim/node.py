@@ -20,7 +20,7 @@ from pathlib import Path as FilePath
 
 from robot.comms import PayloadReading, decode_down, encode_up
 from robot.controller import Controller, ControlOutput, Reference
-from robot.kernel import pack_reference
+from robot.kernel import REFERENCE, pack_reference
 from robot.plan import TaskPlan
 from robot.registry import is_builtin, user_frame
 from robot.sharing import STRATEGIES, Strategy
@@ -189,9 +189,9 @@ class TransportNode:
             ok = False
         if not ok:
             names = ("x_d", "xd_d", "xdd_d", "F_d", "base")
-            bad = [n for n, part in zip(names, (packed[0:2], packed[2:4], packed[4:6],
-                                                 packed[6:8], packed[8:13]))
-                   if not all(isinstance(x, float) and math.isfinite(x) for x in part)]
+            bad = [n for n in names
+                   if not all(isinstance(x, float) and math.isfinite(x)
+                              for x in packed[REFERENCE.slice(n)])]
             kind = self.strategy.kind
             label = STRATEGIES.plugin(kind) if kind in STRATEGIES else None
             raise StrategyError(f"strategy {kind!r}{f' ({label})' if label else ''} returned a "

@@ -27,6 +27,7 @@ import numpy as np
 
 from fleet.sim.loop import STATUS_OK, STATUS_SATURATED
 from fleet.sim.sensors import TrueState
+from robot.kernel import REFERENCE
 
 __all__ = ["REFERENCE_FIELDS", "ROWS_FROM", "RecordLayout"]
 
@@ -37,8 +38,10 @@ _NO_REFERENCE = (float("nan"), float("nan"))
 # packing 3 robots' dicts (in process, 6 alternating runs at load 7: 78 against 81 us a tick)
 # and half as much at 64 (bench/runtime.py --phases, the record: 73 against 151 us).
 ROWS_FROM = 1
-# where write_batch's reference fields are in robot.kernel.pack_reference's 13 numbers
-_REF_COLUMNS = {"ee_des": (0, 2), "ee_vel_des": (2, 4), "F_des": (6, 8), "axle_des": (8, 10)}
+# where write_batch's reference fields are in robot.kernel.pack_reference's numbers
+_REF_FIELDS = {"ee_des": REFERENCE.x_d, "ee_vel_des": REFERENCE.xd_d, "F_des": REFERENCE.F_d,
+               "axle_des": REFERENCE.base_xy}
+_REF_COLUMNS = {k: (s.start, s.stop) for k, s in _REF_FIELDS.items()}
 
 Vec = tuple[float, float]
 # where the bank's end-effector rows (robot.kernel.PlantArrays.ee_rows) have a field
@@ -165,6 +168,8 @@ class RecordLayout:
         ees, vels = ee_states()
         axles = axle_rows()
         ok, sat = STATUS_OK, STATUS_SATURATED
+        x_d, xd_d, F_d, base = (_REF_FIELDS[k].start for k in ("ee_des", "ee_vel_des", "F_des",
+                                                                "axle_des"))
         for i, (name, q, zd, f, tau, s, r) in enumerate(zip(
                 self.names, truth.q, truth.zd, truth.forces, taus,
                 saturated.tolist(), refs.tolist())):
@@ -173,14 +178,14 @@ class RecordLayout:
                 "zd": zd,
                 "ee": ees[i],
                 "ee_vel": vels[i],
-                "ee_des": (r[0], r[1]),
-                "ee_vel_des": (r[2], r[3]),
+                "ee_des": (r[x_d], r[x_d + 1]),
+                "ee_vel_des": (r[xd_d], r[xd_d + 1]),
                 "axle": axles[i],
-                "axle_des": (r[8], r[9]),
+                "axle_des": (r[base], r[base + 1]),
                 "tau": tau,
                 "F_meas": f.measured,
                 "F_dist": f.unmeasured,
-                "F_des": (r[6], r[7]),
+                "F_des": (r[F_d], r[F_d + 1]),
                 "wall_force": [c for w in f.walls for c in w],
                 "wall_pen": f.penetration,
             }
