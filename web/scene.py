@@ -16,19 +16,26 @@ from typing import Any
 
 import numpy as np
 
-from robot.body import BodyParams, poses, yaw_quaternions
+from robot.body import (
+    ARM_Z,
+    BODY_H,
+    BODY_TOP,
+    BODY_Z,
+    EE_RADIUS,
+    LINK_H,
+    LINK_W,
+    PALETTE,
+    WHEEL_W,
+    BodyParams,
+    poses,
+    yaw_quaternions,
+)
 from web import _meshes
 from web.frame import Frame, PayloadFrame
 
 __all__ = ["FleetScene", "robot_colors", "WALL_FORCE_COLOR"]
 
-# Heights (m) of the drawn parts above the floor.
-BODY_Z, BODY_H = 0.085, 0.09
-BODY_TOP = BODY_Z + BODY_H / 2
-ARM_Z = 0.20
-LINK_W, LINK_H = 0.05, 0.035
-EE_RADIUS = 0.05
-WHEEL_W = 0.04
+# Heights (m) of the drawn parts above the floor: robot.body's.
 MATERIAL = "toon3"
 
 # Lines in pixels: world-thickness lines cost a software renderer about 4x more per segment.
@@ -48,14 +55,11 @@ _PAYLOAD_TRACE_COLOR = (110, 80, 40)
 _LINK_COLORS = {1.0: (40, 170, 60), 2.0: (220, 40, 40)}  # delivered, lost (web.frame)
 _LINK_Z = BODY_TOP + 0.25  # above the robots: the network's links
 _LINK_SIDE = 0.04  # m: each direction of a link to its own side, so both show
-# Tableau's ten without its red (wall forces) and grey (wheels); then golden-angle hues.
-_PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75),
-            (227, 119, 194), (188, 189, 34), (23, 190, 207)]
 
 
 def robot_colors(n: int) -> np.ndarray:
     """``n`` distinct RGB colours (uint8, (n, 3)), the same for the same ``n``."""
-    out = list(_PALETTE[:n])
+    out = list(PALETTE[:n])
     k = 0
     while len(out) < n:
         h = (0.61 + 0.618034 * k) % 1.0

@@ -37,7 +37,18 @@ from typing import Any
 import numpy as np
 
 from fleet.recording import foxglove_pb as pb
-from robot.body import BodyParams, poses
+from robot.body import (
+    ARM_Z,
+    BODY_H,
+    BODY_Z,
+    EE_RADIUS,
+    LINK_H,
+    LINK_W,
+    PALETTE,
+    WHEEL_W,
+    BodyParams,
+    poses,
+)
 
 __all__ = ["SceneEncoder", "SceneSetup", "SceneTap", "Sample", "TOPICS"]
 
@@ -49,15 +60,9 @@ TRACE_EVERY = 1.0  # s of simulation time between trace updates
 TRACE_STEP = 0.2  # s of simulation time between the points of a trace
 TRACE_POINTS = 400  # at most, per trace: older points are thinned out beyond that
 
-# Heights and sizes (m) of the drawn parts, as the browser view draws them.
-BODY_Z, BODY_H = 0.085, 0.09
-ARM_Z = 0.20
-LINK_W, LINK_H = 0.05, 0.035
-EE_D = 0.10
-WHEEL_W = 0.04
+# Heights and sizes (m) of the drawn parts: the robot's (robot.body), and the payload's.
+EE_D = 2 * EE_RADIUS
 PAYLOAD_Z, PAYLOAD_H = 0.20, 0.04
-_PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75),
-            (227, 119, 194), (188, 189, 34), (23, 190, 207)]
 
 _PLOT_SCHEMA = {
     "title": "fleet.Plot",
@@ -76,7 +81,7 @@ _PLOT_SCHEMA = {
 def robot_colors(n: int) -> list[tuple[float, float, float]]:
     """``n`` distinct RGB colours in [0, 1], the browser view's palette first."""
     out: list[tuple[float, float, float]] = [(r / 255, g / 255, b / 255)
-                                             for r, g, b in _PALETTE[:n]]
+                                             for r, g, b in PALETTE[:n]]
     k = 0
     while len(out) < n:
         out.append(colorsys.hsv_to_rgb((0.61 + 0.618034 * k) % 1.0, 0.75, 0.85))
