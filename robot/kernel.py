@@ -206,7 +206,7 @@ class ControllerKernel:
         lim = torque_limits
         lib.fk_ctrl_init(self.ptr, ffi.new("double[]", [float(x) for x in params]),
                          ffi.new("double[]", [float(x) for x in gains]), int(lim is not None),
-                         ffi.new("double[4]", [float(x) for x in lim] if lim else [0.0] * 4))
+                         ffi.new(f"double[{N_U}]", [float(x) for x in lim] if lim else [0.0] * N_U))
         self._out = ffi.new(f"double[{OUT_SIZE}]")
         self._values = memoryview(ffi.buffer(self._out)).cast("d").tolist
         self._control1 = lib.fk_control1

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from robot.comms import ESTIMATE_UNITS
-from robot.kinds.wmm import WMM
+from robot.kinds.wmm import WMMKind
 
 __all__ = ["ESTIMATE_UNITS", "LINK_DELIVERED", "LINK_LOST", "LINK_WINDOW", "Frame",
            "PayloadFrame", "RecordingFrames", "SERIES", "TRANSPORT_SERIES", "estimate_series",
@@ -333,7 +333,7 @@ class RecordingFrames:
                 forces=tm.forces[k].copy(),
                 shares=tm.load_share[k].copy(),
             )
-        q = stack("q", (WMM.n_q,))
+        q = stack("q", (WMMKind.n_q,))
         if q is None:
             raise KeyError("a robot of this recording has no joint states 'q' to draw")
         links = None

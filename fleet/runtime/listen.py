@@ -15,7 +15,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from fleet.runtime.messages import Event, MessageError, Telemetry
-from robot.kinds.wmm import WMM
+from robot.kinds.wmm import WMMKind
 from robot.model import N_X
 
 __all__ = ["RUN_OVER", "robot_rows", "start_listening", "subscribe"]
@@ -74,7 +74,7 @@ def robot_rows(msg: Telemetry, index: Mapping[str, int]
     ``index[name]`` (n = ``len(index)``); None unless every robot of ``index`` is in it (another
     scenario on the key, or a partial sample). A robot not in ``index`` is passed over."""
     n = len(index)
-    q, ee = np.zeros((n, WMM.n_q)), np.zeros((n, N_X))
+    q, ee = np.zeros((n, WMMKind.n_q)), np.zeros((n, N_X))
     seen, faulted = np.zeros(n, bool), np.zeros(n, bool)
     for r in msg.robots:
         i = index.get(r.name)

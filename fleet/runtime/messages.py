@@ -19,7 +19,7 @@ from the dataclass's fields, the hot loops' entry points ``pack(*fields)`` and
 :meth:`encode` and :func:`decode`): every field's place in the struct is computed from the
 declared field sizes, so a field added to a message moves the hot paths with it.
 
-The vector sizes come from the robot's kind (:class:`robot.kinds.wmm.WMM`: ``n_q``, ``n_z``,
+The vector sizes come from the robot's kind (:class:`robot.kinds.wmm.WMMKind`: ``n_q``, ``n_z``,
 ``n_u``; the floor plane's ``N_X`` of :mod:`robot.model`).
 
 Every message carries a tick number: the control tick it belongs to (for run-level messages
@@ -47,10 +47,10 @@ from dataclasses import dataclass, field
 from typing import Annotated, Any, ClassVar, TypeVar
 
 from fleet.sim.status import CommandStatus
-from robot.kinds.wmm import WMM
+from robot.kinds.wmm import WMMKind
 from robot.model import N_X
 
-N_Q, N_Z, N_U = WMM.n_q, WMM.n_z, WMM.n_u  # the one kind a run has yet
+N_Q, N_Z, N_U = WMMKind.n_q, WMMKind.n_z, WMMKind.n_u  # the one kind a run has yet
 
 __all__ = [
     "BATCH_TAG",

@@ -38,6 +38,7 @@ from fleet.sim.node import RobotNode, TransportNode, failure_message
 from fleet.sim.status import CommandStatus
 from robot.controller import RedundancyController, unpack_reference
 from robot.kernel import REF_SIZE, REFERENCE, ControllerArrays
+from robot.kinds.wmm import WMMKind
 
 __all__ = ["BatchLink"]
 
@@ -85,7 +86,7 @@ class BatchLink(InProcessLink):
         self.tau_rows: list[list[float]] = []  # tau as lists, once the law has run
         self.tick = -1  # the tick of the arrays' commands
         self.complete = False  # every robot's command of :attr:`tick` is in the arrays, usable
-        self._kept = (np.zeros((n, 4)), np.zeros(n), np.zeros((n, REF_SIZE)))
+        self._kept = (np.zeros((n, WMMKind.n_u)), np.zeros(n), np.zeros((n, REF_SIZE)))
         self._kept_tick = -1
         self._dicts = True  # whether the answers of the tick are in InProcessLink's dicts
 
@@ -187,8 +188,8 @@ class BatchLink(InProcessLink):
         self._laws(tick, t, flat, failed)
 
     def _laws(self, tick: int, t: float, flat: list[float], failed: dict[str, str]) -> None:
-        """The laws of every robot for the references ``flat`` (robot after robot, 13 each),
-        the robots in ``failed`` faulted already."""
+        """The laws of every robot for the references ``flat`` (robot after robot, ``REF_SIZE``
+        each), the robots in ``failed`` faulted already."""
         self._pack_refs(self._ref_bytes, 0, *flat)  # type: ignore[arg-type]  # n > 0 here
         a = self.arrays
         if not failed:

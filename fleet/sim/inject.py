@@ -25,7 +25,7 @@ import math
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, cast
 
 __all__ = ["Injection", "Injector"]
 
@@ -117,7 +117,7 @@ class Injector:
         for inj in self._now:
             if inj.kind == "motor_failure":
                 tau = list(taus[inj.robot])
-                for m in (range(4) if inj.motor is None else (inj.motor,)):
+                for m in (range(len(tau)) if inj.motor is None else (inj.motor,)):
                     tau[m] = 0.0
-                taus = {**taus, inj.robot: (tau[0], tau[1], tau[2], tau[3])}
+                taus = {**taus, inj.robot: cast(Tau, tuple(tau))}
         return taus

@@ -2,7 +2,7 @@
 
 Per robot and control tick, in this order (m, m/s, N, N m, rad; world frame)::
 
-    q (7), zd (4)            joint state (extended coordinates, independent velocities)
+    q (n_q), zd (n_z)        joint state (extended coordinates, independent velocities)
     ee, ee_vel               end-effector position and velocity
     ee_des, ee_vel_des       desired end-effector position and velocity
     axle, axle_des           axle midpoint and its desired position
@@ -42,6 +42,12 @@ ROWS_FROM = 1
 _REF_FIELDS = {"ee_des": REFERENCE.x_d, "ee_vel_des": REFERENCE.xd_d, "F_des": REFERENCE.F_d,
                "axle_des": REFERENCE.base_xy}
 _REF_COLUMNS = {k: (s.start, s.stop) for k, s in _REF_FIELDS.items()}
+# the pairs of fields next to each other in a row that one array fills at once (the desired
+# end-effector position and velocity only where they are next to each other in the reference)
+_MERGED = (("ee", "ee_vel"),) + ((("ee_des", "ee_vel_des"),)
+                                 if _REF_COLUMNS["ee_des"][1] == _REF_COLUMNS["ee_vel_des"][0]
+                                 else ())
+_EE_DES_VEL = (_REF_COLUMNS["ee_des"][0], _REF_COLUMNS["ee_vel_des"][1])
 
 Vec = tuple[float, float]
 # where the bank's end-effector rows (robot.kernel.PlantArrays.ee_rows) have a field
@@ -155,7 +161,7 @@ class RecordLayout:
                     c0, c1 = _EE_COLUMNS[key]
                     rows[:, a:b] = ee[:, c0:c1]
                 elif key == "ee_des+ee_vel_des":
-                    rows[:, a:b] = refs[:, 0:4]
+                    rows[:, a:b] = refs[:, _EE_DES_VEL[0]:_EE_DES_VEL[1]]
                 elif key == "tau" and tau_array is not None:
                     rows[:, a:b] = tau_array
                 else:
@@ -222,8 +228,7 @@ class RecordLayout:
         for key, a, b in self._plan:
             if key in constant:
                 continue
-            if fills and (fills[-1][0], key) in (("ee", "ee_vel"), ("ee_des", "ee_vel_des")) \
-                    and fills[-1][2] == a:
+            if fills and (fills[-1][0], key) in _MERGED and fills[-1][2] == a:
                 fills[-1] = (f"{fills[-1][0]}+{key}", fills[-1][1], b)
             else:
                 fills.append((key, a, b))

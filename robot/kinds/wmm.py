@@ -20,11 +20,11 @@ from robot.ik import initial_q
 from robot.kind import KINDS, Field, Layout, RobotKind
 from robot.plant import Plant
 
-__all__ = ["WMM"]
+__all__ = ["WMMKind"]
 
 
 @KINDS.register("wmm")
-class WMM(RobotKind):
+class WMMKind(RobotKind):
     """A differential-drive base with a planar two-link arm (:mod:`robot.model`)."""
 
     params_class = model.WMMParams
