@@ -33,6 +33,7 @@ from fleet.runtime.messages import (
 from fleet.scenario.plugins import fingerprint
 from fleet.scenario.tls import join_hint
 from fleet.sim.node import failure_message
+from robot.kinds.wmm import WMMKind
 
 __all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "EXIT_REFUSED", "Answer", "close_handles",
            "join_and_serve", "refuse_protocol", "shutdown_code"]
@@ -161,7 +162,7 @@ def close_handles(handles: list[Any], bus: Any = None) -> None:
 
 
 _NAN2 = (float("nan"), float("nan"))
-_FAILED = ((0.0, 0.0, 0.0, 0.0), _NAN2, _NAN2, _NAN2, _NAN2)  # the fields of an ERROR command
+_FAILED = ((0.0,) * WMMKind.n_u, _NAN2, _NAN2, _NAN2, _NAN2)  # the fields of an ERROR command
 _OK, _SATURATED, _ERROR = (int(CommandStatus.OK), int(CommandStatus.SATURATED),
                            int(CommandStatus.ERROR))
 _unpack, _pack = Sensors.unpack_fields, Command.pack  # the messages' generated codecs

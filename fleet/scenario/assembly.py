@@ -15,6 +15,7 @@ import numpy as np
 from fleet.scenario.setup import AssemblyError, Setup, on_body
 from payload.geometry import convex_overlap
 from robot.controller import Gains
+from robot.kinds.wmm import WMMKind
 from robot.model import WMM, WMMParams
 
 if TYPE_CHECKING:
@@ -27,7 +28,7 @@ def effective_mass(params: WMMParams, q: np.ndarray) -> float:
     """The lightest end-effector effective mass (kg): the smallest eigenvalue of
     ``W = (J H^-1 J^T)^-1`` at ``q``."""
     m = WMM(params)
-    H, _, _ = m.reduced(q, np.zeros(4))
+    H, _, _ = m.reduced(q, np.zeros(WMMKind.n_z))
     J = m.J(q)
     W = np.linalg.inv(J @ np.linalg.solve(H, J.T))
     return float(np.linalg.eigvalsh(W).min())

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot.kernel import PlantArrays
+from robot.kinds.wmm import WMMKind
 from robot.plant import EEForces, Plant, PlantState
 
 __all__ = ["BATCH_FROM", "BankState", "RobotBank"]
@@ -44,7 +45,7 @@ Vec = tuple[float, float]
 Tau = Sequence[float]
 
 _NO_FORCES = EEForces((0.0, 0.0), (0.0, 0.0), (), ())
-_REST = (0.0, 0.0, 0.0, 0.0)
+_REST = (0.0,) * WMMKind.n_u
 
 
 @dataclass(frozen=True)

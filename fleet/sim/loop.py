@@ -37,7 +37,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 from fleet.scenario import Scenario
 from fleet.sim.channel import RowDelay, make_channel
@@ -48,6 +48,7 @@ from fleet.sim.inject import Injector
 from fleet.sim.node import failure_message
 from fleet.sim.status import CommandStatus
 from fleet.sim.timing import StepTimes
+from robot.kinds.wmm import WMMKind
 
 __all__ = [
     "STATUS_FAULT",
@@ -69,7 +70,7 @@ STATUS_NONE = 3.0  # no command yet: zero torque (first period with an actuation
 
 Tau = tuple[float, float, float, float]
 Vec = tuple[float, float]
-ZERO: Tau = (0.0, 0.0, 0.0, 0.0)
+ZERO = cast(Tau, (0.0,) * WMMKind.n_u)
 
 
 @dataclass(slots=True)
