@@ -80,10 +80,13 @@ def test_the_wmm_kinds_labels_are_the_recordings_columns():
     from fleet.recording.export import _LAYOUT
     from fleet.runtime.messages import Command, MessageError, RobotTelemetry, Sensors
 
-    names, units = _LAYOUT["q"]
-    assert tuple(names) == WMMKind.q_labels and tuple(units) == WMMKind.q_units
-    names, unit = _LAYOUT["zd"]
-    assert tuple(names) == WMMKind.z_labels and (unit,) * WMMKind.n_z == WMMKind.z_units
+    # the recording's columns (docs/recording-format.md; robot.model's q and zdot), which the
+    # export now takes from the kind
+    assert WMMKind.q_labels == ("x_c", "y_c", "phi", "theta_R", "theta_L", "theta_1", "theta_2")
+    assert WMMKind.q_units == ("m", "m", "rad", "rad", "rad", "rad", "rad")
+    assert WMMKind.z_labels == ("thetadot_R", "thetadot_L", "thetadot_1", "thetadot_2")
+    assert WMMKind.z_units == ("rad/s",) * 4
+    assert _LAYOUT["q"] == (WMMKind.q_labels, WMMKind.q_units)
     assert tuple(f"theta_{j}" for j in ("R", "L", "1", "2")) == ros2.JOINTS == WMMKind.q_labels[3:]
     assert len(_LAYOUT["tau"][0]) == WMMKind.n_u
     # the messages are sized by the kind: its sizes round-trip, one number more is refused

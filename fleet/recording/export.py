@@ -21,15 +21,15 @@ from typing import Any
 import numpy as np
 
 from robot.comms import ESTIMATE_UNITS
+from robot.kinds.wmm import WMMKind
 
 __all__ = ["ExportError", "FORMATS", "columns", "export", "sample_rows", "to_frame", "unit_of"]
 
 FORMATS = ("csv", "parquet")
 # field -> (component names, one unit for all or one per component)
 _LAYOUT: dict[str, tuple[Sequence[str], Any]] = {
-    "q": (("x_c", "y_c", "phi", "theta_R", "theta_L", "theta_1", "theta_2"),
-          ("m", "m", "rad", "rad", "rad", "rad", "rad")),
-    "zd": (("thetadot_R", "thetadot_L", "thetadot_1", "thetadot_2"), "rad/s"),
+    "q": (WMMKind.q_labels, WMMKind.q_units),  # the robot's kind's labels (the WMM's)
+    "zd": (WMMKind.z_labels, WMMKind.z_units),
     "ee": (("x", "y"), "m"), "ee_des": (("x", "y"), "m"),
     "axle": (("x", "y"), "m"), "axle_des": (("x", "y"), "m"),
     "ee_vel": (("x", "y"), "m/s"), "ee_vel_des": (("x", "y"), "m/s"),
