@@ -227,15 +227,18 @@ def _eq16(H: Sequence[float], h: Sequence[float], J: Sequence[float], Jdz: Seque
 _LAWS = ("compute", "_compute_python", "_compute_packed", "task_law", "null_law", "ee_state")
 
 
-_REF = kernel.REFERENCE
+# where the packed reference's fields start (robot.kernel.REFERENCE; each 2-vector's two
+# numbers and the unicycle's five are consecutive)
+_X_D, _XD_D, _XDD_D, _F_D = (kernel.REFERENCE.offset(k) for k in ("x_d", "xd_d", "xdd_d", "F_d"))
+_BASE = kernel.REFERENCE.base
 
 
 def unpack_reference(r: Sequence[float]) -> Reference:
     """The :class:`Reference` that :func:`robot.kernel.pack_reference` packed as ``r``
     (laid out as :data:`robot.kernel.REFERENCE`)."""
-    return Reference(tuple(r[_REF.x_d]), tuple(r[_REF.xd_d]),  # type: ignore[arg-type]
-                     tuple(r[_REF.xdd_d]), tuple(r[_REF.F_d]),  # type: ignore[arg-type]
-                     Unicycle(*r[_REF.base]))
+    a, b, c, d = _X_D, _XD_D, _XDD_D, _F_D
+    return Reference((r[a], r[a + 1]), (r[b], r[b + 1]), (r[c], r[c + 1]), (r[d], r[d + 1]),
+                     Unicycle(*r[_BASE]))
 
 
 def own_laws(cls: type) -> bool:

@@ -80,16 +80,21 @@ class Layout:
             slices[group] = slice(slices[members[0]].start, slices[members[-1]].stop)
         self._slices = slices
         self.groups = dict(groups or {})
+        for key, sl in slices.items():  # plain attributes: a hot path's lookups cost nothing more
+            if key in self.__dict__ or hasattr(type(self), key):
+                raise ValueError(f"layout {name!r}: field name {key!r} is reserved")
+            self.__dict__[key] = sl
 
     def __getattr__(self, name: str) -> slice:
-        slices = self.__dict__.get("_slices")
-        if slices is None or name not in slices:
-            raise AttributeError(f"layout {self.__dict__.get('name')!r} has no field {name!r}")
-        return slices[name]
+        # only reached for a name that is no field (the fields are instance attributes)
+        raise AttributeError(f"layout {self.__dict__.get('name')!r} has no field {name!r}")
 
     def slice(self, name: str) -> slice:
         """The slice of field or group ``name``."""
-        return getattr(self, name)
+        try:
+            return self._slices[name]
+        except KeyError:
+            raise AttributeError(f"layout {self.name!r} has no field {name!r}") from None
 
     def offset(self, name: str) -> int:
         """The first index of field or group ``name``."""

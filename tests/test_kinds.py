@@ -218,6 +218,8 @@ def test_a_layout_refuses_what_it_cannot_lay_out():
         Field("a", 2, labels=("x",))
     with pytest.raises(ValueError, match="consecutive"):
         Layout("x", (Field("a", 1), Field("b", 1), Field("c", 1)), groups={"g": ("a", "c")})
+    with pytest.raises(ValueError, match="reserved"):
+        Layout("x", (Field("size", 1),))
     with pytest.raises(AttributeError, match="no field 'z'"):
         Layout("x", (Field("a", 1),)).z  # noqa: B018
 
