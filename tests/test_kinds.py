@@ -95,11 +95,12 @@ def test_the_wmm_kinds_labels_are_the_recordings_columns():
     assert Sensors.decode(msg.encode()) == msg
     with pytest.raises(MessageError):
         Sensors(3, 0.003, (0.0,) * (WMMKind.n_q + 1), (0.0,) * WMMKind.n_z, (1.0, 2.0)).encode()
-    cmd_fields = {f.name for f in dataclasses.fields(Command)}
-    assert "tau" in cmd_fields
-    tel = RobotTelemetry("r1", tuple(float(k) for k in range(WMMKind.n_q)), (0.0, 0.0), False)
-    assert len(tel.q) == WMMKind.n_q
-    assert [f.name for f in dataclasses.fields(RobotTelemetry)][:2] == ["name", "q"]
+    two = (0.0, 0.0)
+    cmd = Command(3, tuple(float(k) for k in range(WMMKind.n_u)), two, two, two, two)
+    assert Command.decode(cmd.encode()) == cmd
+    with pytest.raises(MessageError):
+        Command(3, (0.0,) * (WMMKind.n_u + 1), two, two, two, two).encode()
+    assert RobotTelemetry.__dataclass_fields__["q"].type == Sensors.__dataclass_fields__["q"].type
 
 
 def _distinct_reference() -> tuple[Reference, list[float]]:
