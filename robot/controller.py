@@ -40,7 +40,7 @@ from robot.spec import param
 from robot.trajectory import Unicycle
 
 __all__ = ["CONTROLLERS", "Controller", "ControllerKind", "ControlOutput", "Gains",
-           "RedundancyController", "RedundancyResolution", "Reference"]
+           "RedundancyController", "RedundancyResolution", "Reference", "unpack_reference"]
 
 Vec = tuple[float, float]
 
@@ -153,10 +153,8 @@ class RedundancyController:
     def _compute_packed(self, t: float, q: Sequence[float], zd: Sequence[float],
                         ref: Sequence[float], F: Vec) -> ControlOutput:
         """:meth:`_compute_python` with the reference as :func:`robot.kernel.pack_reference`
-        packs it (13 numbers)."""
-        r = ref
-        return self._compute_python(t, q, zd, Reference(
-            (r[0], r[1]), (r[2], r[3]), (r[4], r[5]), (r[6], r[7]), Unicycle(*r[8:13])), F)
+        packs it (:data:`robot.kernel.REFERENCE`)."""
+        return self._compute_python(t, q, zd, unpack_reference(ref), F)
 
     def _compute_python(self, t: float, q: Sequence[float], zd: Sequence[float],
                         ref: Reference, F: Vec) -> ControlOutput:
@@ -227,6 +225,20 @@ def _eq16(H: Sequence[float], h: Sequence[float], J: Sequence[float], Jdz: Seque
 
 
 _LAWS = ("compute", "_compute_python", "_compute_packed", "task_law", "null_law", "ee_state")
+
+
+# where the packed reference's fields start (robot.kernel.REFERENCE; each 2-vector's two
+# numbers and the unicycle's five are consecutive)
+_X_D, _XD_D, _XDD_D, _F_D = (kernel.REFERENCE.offset(k) for k in ("x_d", "xd_d", "xdd_d", "F_d"))
+_BASE = kernel.REFERENCE.base
+
+
+def unpack_reference(r: Sequence[float]) -> Reference:
+    """The :class:`Reference` that :func:`robot.kernel.pack_reference` packed as ``r``
+    (laid out as :data:`robot.kernel.REFERENCE`)."""
+    a, b, c, d = _X_D, _XD_D, _XDD_D, _F_D
+    return Reference((r[a], r[a + 1]), (r[b], r[b + 1]), (r[c], r[c + 1]), (r[d], r[d + 1]),
+                     Unicycle(*r[_BASE]))
 
 
 def own_laws(cls: type) -> bool:
