@@ -56,6 +56,19 @@ def end_processes(folder: str, timeout: float = 60) -> list[int]:
     return left
 
 
+def ray_logs(folder: str, prefix: str, tail: int = 4000) -> str:
+    """The last ``tail`` characters of each log file of a Ray instance in ``folder`` whose
+    name starts with ``prefix`` (a failing test shows what Ray's own processes said)."""
+    said = []
+    for path in sorted(Path(folder).glob(f"**/logs/{prefix}*")):
+        try:
+            text = path.read_text(errors="replace")
+        except OSError as e:
+            text = f"(unreadable: {e})"
+        said.append(f"--- {path.name}\n{text[-tail:]}")
+    return "\n".join(said) or f"(no {prefix}* log in {folder})"
+
+
 def private_ray(monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
     """A private Ray temporary folder (``RAY_TMPDIR``) and no ``RAY_ADDRESS``; at the end no
     process of it is left. A fixture in a test module: ``ray_tmp = pytest.fixture(private_ray,

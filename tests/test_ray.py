@@ -16,6 +16,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -24,7 +25,7 @@ pytest.importorskip("ray", reason="the Ray backend needs ray (pip install 'fleet
 
 from fleet.study import load_sweep, run_sweep  # noqa: E402
 from fleet.study.sweep import metric_columns  # noqa: E402
-from tests.ray_private import private_ray  # noqa: E402
+from tests.ray_private import private_ray, ray_logs  # noqa: E402
 
 ray_tmp = pytest.fixture(private_ray, name="ray_tmp")
 
@@ -144,12 +145,21 @@ def test_fleet_sweep_joins_the_cluster_of_ray_start_named_by_ray_address(ray_tmp
         assert "(30 rows, 0 not ok)" in r.stdout, r.stdout
         # the same cluster through Ray's client (ray[client]), named by --address
         small = small_sweep(tmp_path)
-        r = subprocess.run([sys.executable, "-m", "fleet", "sweep", str(small), "--backend",
-                            "ray", "--address", f"ray://127.0.0.1:{client}", "-q",
-                            "--out", str(tmp_path / "client")],
-                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600,
-                           start_new_session=True)
-        assert r.returncode == 0, r.stderr[-3000:]
+        for attempt in range(2):
+            r = subprocess.run([sys.executable, "-m", "fleet", "sweep", str(small), "--backend",
+                                "ray", "--address", f"ray://127.0.0.1:{client}", "-q",
+                                "--out", str(tmp_path / "client")],
+                               cwd=tmp_path, env=env, capture_output=True, text=True,
+                               timeout=600, start_new_session=True)
+            # Ray's client proxy starts a server process for each client; on a loaded machine
+            # that process has once died before it served (Ray's own start-up, before any of
+            # fleet runs): its log is shown, and the client tried once more.
+            if r.returncode == 0 or "Starting Ray client server failed" not in r.stderr:
+                break
+            said = ray_logs(ray_tmp, "ray_client_server")
+            warnings.warn(f"Ray's client server failed to start (attempt {attempt + 1}):\n"
+                          f"{said}", stacklevel=1)
+        assert r.returncode == 0, r.stderr[-3000:] + ray_logs(ray_tmp, "ray_client_server")
         assert "(4 rows, 0 not ok)" in r.stdout, r.stdout
     finally:
         head.send_signal(signal.SIGTERM)

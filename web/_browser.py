@@ -182,11 +182,16 @@ _PRESERVE_DRAWING = """(() => {
   };
 })();"""
 
-# The viewer's 3-D canvas (the one of most pixels) as window.__fleetCanvas, and every part of
-# the page beside it hidden, so that the canvas takes the whole page.
+# The 3-D canvas: the one three.js marks as its own. The page has another canvas of the same
+# size (viser's selection overlay, no drawing buffer until used) before it, and the plots'
+# canvases: picking the largest by its drawing buffer picked the overlay when the 3-D canvas
+# had not been sized yet (a loaded machine), and then hid the 3-D canvas for good.
+_THREE_CANVAS = "document.querySelector('canvas[data-engine^=\"three.js\"]')"
+
+# The viewer's 3-D canvas as window.__fleetCanvas, and every part of the page beside it hidden,
+# so that the canvas takes the whole page.
 _CANVAS_ONLY = r"""() => {
-  const canvas = [...document.querySelectorAll('canvas')]
-    .sort((a, b) => b.width * b.height - a.width * a.height)[0];
+  const canvas = """ + _THREE_CANVAS + r""";
   window.__fleetCanvas = canvas;
   let bg = 'rgb(255, 255, 255)';  // what shows through the canvas: the nearest background
   for (let a = canvas; a; a = a.parentElement) {
@@ -251,10 +256,8 @@ class Browser:
         # A page screenshot clipped to the canvas: an element screenshot waits for the element
         # to hold still, which a canvas redrawn by a software renderer can take long to do.
         box = self.page.evaluate("""() => {
-          const c = [...document.querySelectorAll('canvas')]
-            .filter(c => c.getClientRects().length)
-            .sort((a, b) => b.width * b.height - a.width * a.height)[0];
-          if (!c) return null;
+          const c = """ + _THREE_CANVAS + """;
+          if (!c || !c.getClientRects().length) return null;
           const r = c.getBoundingClientRect();
           return {x: r.x, y: r.y, width: r.width, height: r.height}; }""")
         assert box is not None, "no canvas on the page"
@@ -267,6 +270,9 @@ class Browser:
         fills the page; its size (px) once it does."""
         page = self.page
         size = page.viewport_size or {"width": 0, "height": 0}
+        page.wait_for_function(f"() => {{ const c = {_THREE_CANVAS}; "
+                               "return c !== null && c.clientWidth > 0; }",
+                               polling="raf", timeout=timeout * 1000)
         page.evaluate(_CANVAS_ONLY)
         page.wait_for_function(
             "([w, h]) => window.__fleetCanvas.clientWidth === w && "
