@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 
 from robot.registry import Registry
 
-__all__ = ["Field", "Layout", "Part", "RobotKind", "KINDS"]
+__all__ = ["Drawing", "Field", "Layout", "Part", "RobotKind", "KINDS"]
 
 
 @dataclass(frozen=True)
@@ -137,6 +137,26 @@ class Part:
     doc: str = ""
 
 
+@dataclass(frozen=True)
+class Drawing:
+    """What a view needs to draw one robot of a kind (its :attr:`RobotKind.parts` sized by its
+    parameters), m, in the base frame (origin the base's centre C, x ahead, y to the left):
+    ``box`` the base box ``(rear, front, width)`` along and across the heading; ``wheels``
+    ``(name, x, y, radius, spin)`` each, ``spin`` the index in ``q`` of its angle (-1: not a
+    coordinate, drawn unturned); ``ref`` where the base's reference point (a scenario's slot,
+    the recording's ``axle``) is along the heading from C; the arm's mount ``L_a`` ahead of C
+    and its links ``L1``, ``L2``; ``qi`` the indices in ``q`` of ``x_c``, ``y_c``, ``phi``,
+    ``theta_1``, ``theta_2`` (absolute link angles)."""
+
+    box: tuple[float, float, float]
+    wheels: tuple[tuple[str, float, float, float, int], ...]
+    ref: float
+    L_a: float
+    L1: float
+    L2: float
+    qi: tuple[int, int, int, int, int]
+
+
 class RobotKind:
     """A robot kind, declared as class attributes and built with its class methods.
 
@@ -176,6 +196,26 @@ class RobotKind:
     def initial_state(cls, *args: Any, **where: Any) -> Any:
         """The coordinates ``q`` (``n_q`` numbers) of a robot at rest, from its parameters and
         where it is placed (keywords of the kind's own)."""
+        raise NotImplementedError
+
+    @classmethod
+    def rest_state(cls, params: Any, base: tuple[float, float, float], ee: tuple[float, float],
+                   elbow: int = 1) -> Any:
+        """``q`` at rest with the base's reference point (the point a base reference, a
+        :class:`robot.trajectory.Unicycle`, steers: a scenario's slot) at the pose ``base``
+        (m, m, rad) and the end-effector at ``ee`` (m): what a scenario's setup places a robot
+        of any kind with."""
+        raise NotImplementedError
+
+    @classmethod
+    def drawing(cls, params: Any = None) -> Drawing:
+        """How to draw a robot of this kind with ``params`` (None: the defaults)."""
+        raise NotImplementedError
+
+    @classmethod
+    def effective_mass(cls, params: Any, q: Any) -> float:
+        """The lightest end-effector effective mass (kg) at ``q``: the smallest eigenvalue of
+        ``W = (J M^-1 J^T)^-1`` (the assembly's stability check of the pins)."""
         raise NotImplementedError
 
     @classmethod

@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_the_built_in_kinds_are_registered_and_an_unknown_one_is_refused():
     assert KINDS["wmm"] is WMMKind and KINDS["omni"] is OmniKind
     assert WMMKind.kind == "wmm" and OmniKind.kind == "omni"
-    assert WMMKind.wired and not OmniKind.wired  # no scenario selects the omni base yet
+    assert WMMKind.wired and OmniKind.wired  # a scenario selects either (robots.*.kind)
     with pytest.raises(UnknownNameError, match="did you mean 'omni'"):
         KINDS["omin"]
 

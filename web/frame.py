@@ -333,7 +333,12 @@ class RecordingFrames:
                 forces=tm.forces[k].copy(),
                 shares=tm.load_share[k].copy(),
             )
-        q = stack("q", (WMMKind.n_q,))
+        q = None
+        if all("q" in tr for tr in tracks):  # each robot's of its kind's size, NaN after it
+            rows = [np.asarray(tr["q"][i], float).reshape(-1) for tr, i in zip(tracks, idx)]
+            q = np.full((len(rows), max([WMMKind.n_q, *(len(r) for r in rows)])), np.nan)
+            for k, r in enumerate(rows):
+                q[k, :len(r)] = r
         if q is None:
             raise KeyError("a robot of this recording has no joint states 'q' to draw")
         links = None

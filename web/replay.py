@@ -28,8 +28,17 @@ SPEEDS = ("0.1", "0.25", "0.5", "1", "2", "5", "10")
 
 
 def _robot_params(scenario: Mapping[str, Any], names: list[str]) -> list[dict[str, Any]]:
+    """Each robot's ``params`` of a resolved scenario, with its ``kind`` where it is not the
+    WMM (what :meth:`robot.body.BodyParams.from_params` draws it by)."""
     by_name = {r.get("name"): r for r in scenario.get("robots", []) or []}
-    return [dict(by_name.get(n, {}).get("params", {}) or {}) for n in names]
+    out = []
+    for n in names:
+        r = by_name.get(n, {})
+        p = dict(r.get("params", {}) or {})
+        if r.get("kind", "wmm") != "wmm":
+            p["kind"] = r["kind"]
+        out.append(p)
+    return out
 
 
 class ReplayViewer(Viewer):

@@ -219,17 +219,22 @@ class FleetScene:
         self._extent = self._compute_extent()
 
         b = self.body
-        d, La, r = b.d, b.L_a, b.r
-        rear, front = -(d + 0.10), La + 0.06
+        box = b.boxes()  # each robot's base box of its kind: rear, front, width about C
+        rear, front = box[:, 0], box[:, 1]
         body_len = front - rear
-        body_w = np.maximum(2 * b.b - 2 * WHEEL_W, 0.1)
+        body_w = box[:, 2]
         self._body_offset = (front + rear) / 2  # along the heading, from C
+        # every wheel of every robot (a WMM's right and left; its kind's), robot after robot
+        wheels = b.wheels()
+        r = np.array([w[3] for ws in wheels for w in ws], float)  # each wheel's radius
+        self._wheel_r = r
+        nw = len(r)
 
         boxes = _Allocator()
         self.s_body = boxes.take(self.colors, np.column_stack(
             [body_len, body_w, np.full(n, BODY_H)]))
-        self.s_spoke = boxes.take(np.tile(_SPOKE_COLOR, (4 * n, 1)), np.column_stack(
-            [np.repeat(1.7 * r, 4), np.full(4 * n, WHEEL_W + 0.004), np.full(4 * n, 0.012)]))
+        self.s_spoke = boxes.take(np.tile(_SPOKE_COLOR, (2 * nw, 1)), np.column_stack(
+            [np.repeat(1.7 * r, 2), np.full(2 * nw, WHEEL_W + 0.004), np.full(2 * nw, 0.012)]))
         link_colors = np.repeat(_lighter(self.colors, 0.25), 2, axis=0)
         lengths = np.column_stack([b.L1, b.L2]).reshape(-1)
         self.s_link = boxes.take(link_colors, np.column_stack(
@@ -252,8 +257,8 @@ class FleetScene:
         self.shafts = cyl_x.batch(self.scene, f"{root}/forces/shafts", _meshes.cylinder(axis=0))
 
         cyl_y = _Allocator()  # wheels, axle along y
-        self.s_wheel = cyl_y.take(np.tile(_WHEEL_COLOR, (2 * n, 1)), np.column_stack(
-            [np.repeat(2 * r, 2), np.full(2 * n, WHEEL_W), np.repeat(2 * r, 2)]))
+        self.s_wheel = cyl_y.take(np.tile(_WHEEL_COLOR, (nw, 1)), np.column_stack(
+            [2 * r, np.full(nw, WHEEL_W), 2 * r]))
         self.wheels = cyl_y.batch(self.scene, f"{root}/robots/wheels", _meshes.cylinder(axis=1))
 
         cyl_z = _Allocator()  # the arm's mount posts
@@ -313,7 +318,7 @@ class FleetScene:
         """Floor points (M, 2) (m) of every robot (body centre, wheels, end-effector) and of
         the payload's outline in ``frame``."""
         p = poses(frame.q, self.body)
-        pts = [p.centre, p.ee, p.wheel_left, p.wheel_right, p.axle]
+        pts = [p.centre, p.ee, p.wheels, p.axle]
         if frame.payload is not None and self._payload is not None:
             pts.append(self._payload.outline_at(frame.payload.pose))
         return np.concatenate([np.asarray(x, float).reshape(-1, 2) for x in pts])
@@ -398,18 +403,24 @@ class FleetScene:
         B.pos[sl, :2] = p.centre + self._body_offset[:, None] * h
         B.pos[sl, 2] = BODY_Z
         B.quat[sl] = q_yaw
-        # Two crossed spokes per wheel: right wheel, left wheel, each at theta and theta + 90 deg.
-        r = self.body.r
-        wheel_xy = np.stack([p.wheel_right, p.wheel_left], axis=1)  # (n, 2, 2)
-        wheel_th = np.column_stack([p.theta_right, p.theta_left])  # (n, 2)
+        # Two crossed spokes per wheel (every wheel of every robot, a WMM's right then left),
+        # each at theta and theta + 90 deg, on the wheel's outside face.
+        r = self._wheel_r
+        assert p.wheels is not None and p.wheel_angle is not None and p.wheel_robot is not None
+        wheel_xy, wheel_th, owner = p.wheels, p.wheel_angle, p.wheel_robot
+        nw = len(r)
+        wheel_phi = phi[owner]
         sl = self.s_spoke.sl
-        spoke_xy = np.repeat(wheel_xy, 2, axis=1).reshape(-1, 2)
-        side = np.tile([-1.0, -1.0, 1.0, 1.0], n)  # outside face of each wheel
-        nrm = np.repeat(np.column_stack([-np.sin(phi), np.cos(phi)]), 4, axis=0)
-        B.pos[sl, :2] = spoke_xy + (side * (0.002))[:, None] * nrm
-        B.pos[sl, 2] = np.repeat(r, 4)
-        spoke_th = np.repeat(wheel_th, 2, axis=1).reshape(-1) + np.tile([0, np.pi / 2], 2 * n)
-        B.quat[sl] = yaw_quaternions(np.repeat(phi, 4), spoke_th)
+        spoke_xy = np.repeat(wheel_xy, 2, axis=0)
+        nrm = np.column_stack([-np.sin(phi), np.cos(phi)])[owner]
+        c = p.centre[owner]
+        side = np.sign(np.einsum("ij,ij->i", wheel_xy - c, nrm))  # which side of the base
+        side[side == 0] = 1.0
+        B.pos[sl, :2] = spoke_xy + (np.repeat(side, 2) * 0.002)[:, None] * np.repeat(nrm, 2,
+                                                                                   axis=0)
+        B.pos[sl, 2] = np.repeat(r, 2)
+        spoke_th = np.repeat(wheel_th, 2) + np.tile([0, np.pi / 2], nw)
+        B.quat[sl] = yaw_quaternions(np.repeat(wheel_phi, 2), spoke_th)
         sl = self.s_link.sl
         mids = np.stack([(p.mount + p.elbow) / 2, (p.elbow + p.ee) / 2], axis=1).reshape(-1, 2)
         B.pos[sl, :2] = mids
@@ -419,9 +430,9 @@ class FleetScene:
 
         W = self.wheels
         sl = self.s_wheel.sl
-        W.pos[sl, :2] = wheel_xy.reshape(-1, 2)
-        W.pos[sl, 2] = np.repeat(r, 2)
-        W.quat[sl] = yaw_quaternions(np.repeat(phi, 2), wheel_th.reshape(-1))
+        W.pos[sl, :2] = wheel_xy
+        W.pos[sl, 2] = r
+        W.quat[sl] = yaw_quaternions(wheel_phi, wheel_th)
         W.send()
 
         P = self.posts

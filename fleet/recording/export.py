@@ -63,9 +63,18 @@ def _need(module: str, what: str) -> Any:
 
 
 
+def kind_layout(kind: Any) -> dict[str, tuple[Sequence[str], Any]]:
+    """The components of a robot's ``q``, ``zd`` and ``tau`` from its kind
+    (:class:`robot.kind.RobotKind`): its labels and units (a torque's label without its
+    ``tau_``)."""
+    return {"q": (kind.q_labels, kind.q_units), "zd": (kind.z_labels, kind.z_units),
+            "tau": (tuple(u.removeprefix("tau_") for u in kind.u_labels), "N m")}
+
+
 def _names(key: str, width: int, walls: Sequence[str], robots: Sequence[str],
-           estimates: Sequence[str] = ()) -> list[tuple[str, str]]:
-    """``(component, unit)`` of each of the ``width`` columns of field ``key``."""
+           estimates: Sequence[str] = (), kind: Any = None) -> list[tuple[str, str]]:
+    """``(component, unit)`` of each of the ``width`` columns of field ``key`` (``kind``: the
+    robot's, None: the WMM's)."""
     if key in ("msg_sent", "msg_lost", "msg_heard") and len(robots) == width:
         return [(r, "-") for r in robots]
     if key == "belief" and len(estimates) == width:
@@ -79,7 +88,8 @@ def _names(key: str, width: int, walls: Sequence[str], robots: Sequence[str],
     if key == "wall_pen":
         owners = walls if len(walls) == width else [str(i) for i in range(width)]
         return [(o, "m") for o in owners]
-    comps, unit = _LAYOUT.get(key, ((), "-"))
+    comps, unit = (kind_layout(kind) if kind is not None and key in ("q", "zd", "tau")
+                   else _LAYOUT).get(key, ((), "-"))
     if len(comps) != width:
         comps = tuple(str(i) for i in range(width)) if width != 1 else ()
     units = unit if isinstance(unit, tuple) and len(unit) == len(comps) else \
@@ -90,7 +100,7 @@ def _names(key: str, width: int, walls: Sequence[str], robots: Sequence[str],
 
 
 def columns(track: Any, walls: Sequence[str] = (), robots: Sequence[str] = (),
-            estimates: Sequence[str] = ()) -> dict[str, np.ndarray]:
+            estimates: Sequence[str] = (), kind: Any = None) -> dict[str, np.ndarray]:
     """The columns of a :class:`fleet.recording.RobotTrack`: ``{"t[s]": t, "q.x_c[m]": ...}``,
     each (n,) float64, in field order; ``walls`` and ``robots`` name the per-wall and per-robot
     components (``wall_force``, ``wall_pen``, ``anchors``; the network's ``msg_sent``,
@@ -101,8 +111,23 @@ def columns(track: Any, walls: Sequence[str] = (), robots: Sequence[str] = (),
     for key in track.keys():
         flat = track[key].reshape(n, -1)
         for j, (comp, unit) in enumerate(_names(key, flat.shape[1], walls, robots,
-                                                estimates)):
+                                                estimates, kind)):
             out[f"{key}.{comp}[{unit}]" if comp else f"{key}[{unit}]"] = flat[:, j]
+    return out
+
+
+def robot_kinds(scenario: Any) -> dict[str, Any]:
+    """Every robot's kind (:class:`robot.kind.RobotKind`) by name, from a recording's resolved
+    scenario (a robot block without ``kind`` is a WMM; an unknown kind: None, its columns
+    numbered)."""
+    import robot.kinds  # noqa: F401 - registers the built-in kinds
+    from robot.kind import KINDS
+
+    out: dict[str, Any] = {}
+    for r in (scenario or {}).get("robots", ()):
+        if isinstance(r, dict) and "name" in r:
+            k = r.get("kind", "wmm")
+            out[r["name"]] = KINDS[k] if k in KINDS else None
     return out
 
 
@@ -179,14 +204,16 @@ def export(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str],
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     estimates = (getattr(rec, "view", None) or {}).get("estimates") or {}
-    streams = [(f"robot_{n}", tr, estimates.get(n, ())) for n, tr in rec.robots.items()]
-    streams += [(name, tr, ()) for name, tr in rec.tracks.items()]
+    kinds = robot_kinds(rec.scenario)
+    streams = [(f"robot_{n}", tr, estimates.get(n, ()), kinds.get(n))
+               for n, tr in rec.robots.items()]
+    streams += [(name, tr, (), None) for name, tr in rec.tracks.items()]
     scenario = yaml.safe_dump(rec.scenario or {}, sort_keys=False)
     written = []
-    for stem, tr, names in streams:
+    for stem, tr, names, kind in streams:
         rows = sample_rows(tr.t, rate)
         cols = {k: v[rows] for k, v in columns(tr, rec.wall_names, rec.robot_names,
-                                                names).items()}
+                                                names, kind).items()}
         path = out / f"{stem}.{fmt}"
         meta = {"fleet.run": Path(run_dir).resolve().name, "fleet.table": stem,
                 "fleet.rate_hz": "every tick" if rate is None else repr(float(rate)),

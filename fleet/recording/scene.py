@@ -10,9 +10,10 @@ Foxglove bridge (``fleet.runtime.foxglove_bridge``) feeds the same encoder from 
 Topics (world frame, metres, N, floor z = 0, z up):
 
 - ``/tf`` (``foxglove.FrameTransforms``): per robot ``<name>/base`` (at the base centre of mass
-  C, yawed by phi), ``<name>/wheel_right`` and ``<name>/wheel_left`` (on the axle, pitched by the
-  wheel angles), ``<name>/link1`` (at the arm mount, yawed by theta_1), ``<name>/link2`` (at the
-  elbow), ``<name>/ee`` (the end-effector); and ``payload`` (the payload frame), all under
+  C, yawed by phi), its wheels (a WMM's ``<name>/wheel_right`` and ``<name>/wheel_left``, on the
+  axle, pitched by the wheel angles; another kind's as its :class:`robot.kind.Drawing` says),
+  ``<name>/link1`` (at the arm mount, yawed by theta_1), ``<name>/link2`` (at the elbow),
+  ``<name>/ee`` (the end-effector); and ``payload`` (the payload frame), all under
   ``world``;
 - ``/scene/robots`` and ``/scene/static`` (``foxglove.SceneUpdate``, once at the start): the
   robots' parts locked to their frames, the payload outline and anchors in the payload frame;
@@ -125,7 +126,8 @@ class SceneSetup:
 
 @dataclass
 class Sample:
-    """The state at time ``t`` (s), robots in setup order: joint states ``q`` (N, 7), wrist
+    """The state at time ``t`` (s), robots in setup order: joint states ``q`` (N, 7; each robot's
+    own size in a fleet of several kinds), wrist
     forces ``force`` (N, 2) (N, on the robot), wall contact forces ``wall_force`` (N, W, 2);
     optionally the errors (N,) (m), the payload ``pose`` ``(x, y, theta)``, the world
     ``anchors`` (N, 2), each pin's load ``shares`` (N,), the ``internal`` force (N) and the
@@ -157,10 +159,14 @@ class SceneEncoder:
         self.n = len(setup.names)
         self.rgb = robot_colors(self.n)
         self.colors = [fm.Color(r=r, g=g, b=b, a=1.0) for r, g, b in self.rgb]
-        self._frames = [(f"{n}/base", f"{n}/wheel_right", f"{n}/wheel_left", f"{n}/link1",
-                         f"{n}/link2", f"{n}/ee") for n in setup.names]
+        # every robot's frames: its base, its wheels (a WMM's right and left; its kind's
+        # Drawing's), its links and end-effector
+        self._wheels = setup.body.wheels()
+        self._frames = [(f"{n}/base", *(f"{n}/{w[0]}" for w in wheels), f"{n}/link1",
+                         f"{n}/link2", f"{n}/ee") for n, wheels in zip(setup.names, self._wheels)]
         self._tf_heads = [pb.transform_head(parent, child) for f in self._frames
-                          for parent, child in zip((WORLD, f[0], f[0], f[0], f[3], f[4]), f)]
+                          for parent, child in zip((WORLD, *(f[0],) * (len(f) - 3), f[-3],
+                                                    f[-2]), f)]
         self._tf_heads.append(pb.transform_head(WORLD, PAYLOAD_FRAME))
         b = setup.body
         self._dims = [tuple(float(v) for v in row) for row in zip(b.d, b.b, b.r, b.L_a, b.L1,
@@ -235,8 +241,11 @@ class SceneEncoder:
         for i, name in enumerate(s.names):
             f = self._frames[i]
             d, La, r = float(b.d[i]), float(b.L_a[i]), float(b.r[i])
-            rear, front = -(d + 0.10), La + 0.06
-            width = max(2 * float(b.b[i]) - 2 * WHEEL_W, 0.1)
+            if b.drawings:  # a fleet of several kinds: each robot's box of its kind
+                rear, front, width = b.drawings[i].box
+            else:
+                rear, front = -(d + 0.10), La + 0.06
+                width = max(2 * float(b.b[i]) - 2 * WHEEL_W, 0.1)
             col = self.colors[i]
             robots.append(self._entity(t, f[0], f"{name}/base", True, cubes=[
                 self._cube((front - rear, width, BODY_H), col, x=(front + rear) / 2, z=BODY_Z),
@@ -245,13 +254,14 @@ class SceneEncoder:
                 pose=self._pose(x=La, z=(BODY_Z + BODY_H / 2 + ARM_Z) / 2),
                 size=fm.Vector3(x=0.06, y=0.06, z=ARM_Z - BODY_Z - BODY_H / 2),
                 bottom_scale=1.0, top_scale=1.0, color=grey)]))
-            for k in (1, 2):
+            for k, wheel in enumerate(self._wheels[i], 1):
+                r = wheel[3]
                 robots.append(self._entity(t, f[k], f"{f[k]}", True, cylinders=[
                     fm.CylinderPrimitive(pose=self._pose(roll=math.pi / 2),
                                          size=fm.Vector3(x=2 * r, y=2 * r, z=WHEEL_W),
                                          bottom_scale=1.0, top_scale=1.0, color=dark)],
                     cubes=[self._cube((1.7 * r, WHEEL_W + 0.004, 0.012), white)]))
-            for k, length in ((3, float(b.L1[i])), (4, float(b.L2[i]))):
+            for k, length in ((len(f) - 3, float(b.L1[i])), (len(f) - 2, float(b.L2[i]))):
                 link_col = self._rgba(tuple(0.75 * c + 0.25 for c in self.rgb[i]))
                 robots.append(self._entity(
                     t, f[k], f[k], True,
@@ -259,7 +269,7 @@ class SceneEncoder:
                     spheres=[fm.SpherePrimitive(pose=self._pose(),
                                                 size=fm.Vector3(x=0.06, y=0.06, z=0.06),
                                                 color=grey)]))
-            robots.append(self._entity(t, f[5], f[5], True, spheres=[fm.SpherePrimitive(
+            robots.append(self._entity(t, f[-1], f[-1], True, spheres=[fm.SpherePrimitive(
                 pose=self._pose(), size=fm.Vector3(x=EE_D, y=EE_D, z=EE_D), color=col)]))
         if s.outline is not None:
             robots.append(self._payload_entity(t))
@@ -325,6 +335,8 @@ class SceneEncoder:
         """``/tf`` at ``sample.t``: every robot's frames and the payload's."""
         sin, cos = math.sin, math.cos
         vals = []
+        if self.setup.body.drawings:
+            return self._mixed_frames(sample)
         # plain floats: with a handful of robots, numpy's per-call overhead costs more
         for (d, bb, r, la, l1, l2), q in zip(self._dims, np.asarray(sample.q, float).tolist()):
             x, y, phi, th_r, th_l, th1, th2 = q
@@ -337,6 +349,27 @@ class SceneEncoder:
                 (l1, 0.0, 0.0, 0.0, 0.0, sin(h2), cos(h2)),
                 (l2, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
             ]
+        if sample.pose is not None:
+            px, py, th = (float(v) for v in sample.pose)
+            vals.append((px, py, 0.0, 0.0, 0.0, sin(th / 2), cos(th / 2)))
+        return pb.frame_transforms(round(sample.t * 1e9), self._tf_heads, vals)
+
+    def _mixed_frames(self, sample: Sample) -> bytes:
+        """:meth:`frames` of a fleet of several kinds: each robot's frames from its
+        :class:`robot.kind.Drawing` (its wheels where its kind has them)."""
+        sin, cos = math.sin, math.cos
+        vals = []
+        for dr, q in zip(self.setup.body.drawings, sample.q):
+            q = [float(v) for v in q]
+            x, y, phi, th1, th2 = (q[i] for i in dr.qi)
+            h1, h2 = 0.5 * (th1 - phi), 0.5 * (th2 - th1)
+            vals.append((x, y, 0.0, 0.0, 0.0, sin(0.5 * phi), cos(0.5 * phi)))
+            for _, wx, wy, wr, spin in dr.wheels:
+                th = q[spin] if spin >= 0 else 0.0
+                vals.append((wx, wy, wr, 0.0, sin(0.5 * th), 0.0, cos(0.5 * th)))
+            vals += [(dr.L_a, 0.0, ARM_Z, 0.0, 0.0, sin(h1), cos(h1)),
+                     (dr.L1, 0.0, 0.0, 0.0, 0.0, sin(h2), cos(h2)),
+                     (dr.L2, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)]
         if sample.pose is not None:
             px, py, th = (float(v) for v in sample.pose)
             vals.append((px, py, 0.0, 0.0, 0.0, sin(th / 2), cos(th / 2)))

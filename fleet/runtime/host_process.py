@@ -35,6 +35,7 @@ from fleet.runtime.messages import (
     MessageError,
     Sensors,
     Shutdown,
+    codec,
     pack_batch,
     unpack_batch,
 )
@@ -93,7 +94,8 @@ def main(cfg: HostConfig, bus: Bus | None = None, nodes: Sequence[Any] | None = 
     host = cfg.host
     return join_and_serve(
         cfg, bus, scenario, names, keys.host_sensors(host), keys.host_command(host),
-        lambda inbox, pub: serve(served, names, inbox, pub),
+        lambda inbox, pub: serve(served, names, inbox, pub,
+                                 [scenario.robot(n).kind for n in names]),
         user=host_user(host), who=f"controller host {host}", me="this host",
         joined=f"controller host {host} ({', '.join(names)})")
 
@@ -102,17 +104,22 @@ SENSORS_SIZE = Sensors._struct.size
 COMMAND_SIZE = Command._struct.size
 
 
-def serve(nodes: Sequence[Any], names: Sequence[str], inbox: Any, pub: Any) -> int:
+def serve(nodes: Sequence[Any], names: Sequence[str], inbox: Any, pub: Any,
+          kinds: Sequence[str] | None = None) -> int:
     """Answer every batch of sensors on ``inbox`` with one batch of the nodes' commands on
-    ``pub`` (robot ``i`` of the host is ``nodes[i]``, ``names[i]``), until a Shutdown."""
+    ``pub`` (robot ``i`` of the host is ``nodes[i]``, ``names[i]``, of kind ``kinds[i]``,
+    default the WMM), until a Shutdown."""
     recv, put = inbox.recv, pub.put
     count = len(nodes)
-    answers = [Answer(node, name) for node, name in zip(nodes, names)]
+    kinds = list(kinds) if kinds is not None else ["wmm"] * count
+    answers = [Answer(node, name, kind) for node, name, kind in zip(nodes, names, kinds)]
+    # each item is checked by its robot's own codec; the batch by the smallest message
+    sensors_size = min([SENSORS_SIZE] + [codec(k).sensors_size for k in kinds])
     while True:
         _key, data = recv()
         if data[0] == BATCH_TAG:
             try:
-                items = unpack_batch(data, SENSORS_SIZE, count)
+                items = unpack_batch(data, sensors_size, count)
             except MessageError as e:  # only the world publishes here: a bug, not an attack
                 print(f"controller host: a malformed sensors batch ignored ({e})",
                       file=sys.stderr)

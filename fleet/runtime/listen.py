@@ -69,18 +69,22 @@ def _decoded(cls: type[_M], fn: Callable[[_M], None]) -> Callable[[str, bytes], 
 
 def robot_rows(msg: Telemetry, index: Mapping[str, int]
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """The joint states ``q`` (n, ``n_q``), end-effectors ``ee`` (n, 2; m, world frame) and whether
-    each controller is faulted (n,) of telemetry ``msg``, robot ``index[name]`` in row
+    """The joint states ``q`` (n, the largest ``n_q``: each robot's own, NaN after it),
+    end-effectors ``ee`` (n, 2; m, world frame) and whether each controller is faulted (n,) of
+    telemetry ``msg``, robot ``index[name]`` in row
     ``index[name]`` (n = ``len(index)``); None unless every robot of ``index`` is in it (another
     scenario on the key, or a partial sample). A robot not in ``index`` is passed over."""
     n = len(index)
-    q, ee = np.zeros((n, WMMKind.n_q)), np.zeros((n, N_X))
+    width = max([WMMKind.n_q, *(len(r.q) for r in msg.robots)])
+    q, ee = np.zeros((n, width)), np.zeros((n, N_X))
     seen, faulted = np.zeros(n, bool), np.zeros(n, bool)
     for r in msg.robots:
         i = index.get(r.name)
         if i is None:
             continue
-        q[i], ee[i], seen[i] = r.q, r.ee, True
+        if len(r.q) < width:  # a robot of a kind with fewer coordinates: NaN after its own
+            q[i, len(r.q):] = np.nan
+        q[i, :len(r.q)], ee[i], seen[i] = r.q, r.ee, True
         if r.faulted:
             faulted[i] = True
     if not seen.all():

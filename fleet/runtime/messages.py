@@ -6,6 +6,8 @@ the tag followed by its fields in declaration order, little-endian:
 - ``int``: int64; ``float``: float64 (IEEE 754, so values round-trip bit for bit); ``bool``: one
   byte; an :class:`enum.IntEnum`: one byte;
 - ``Floats[n]`` (a fixed-length tuple of floats, e.g. a joint state): ``n`` float64;
+- ``tuple[float, ...]`` (a float array of any length, e.g. a robot's ``q`` in telemetry, sized
+  by its kind): uint32 count, then that many float64;
 - ``str``: uint32 byte length, then UTF-8;
 - ``tuple[M, ...]`` of a nested message-like dataclass ``M``: uint32 count, then each ``M``'s
   fields (without a tag);
@@ -19,8 +21,11 @@ from the dataclass's fields, the hot loops' entry points ``pack(*fields)`` and
 :meth:`encode` and :func:`decode`): every field's place in the struct is computed from the
 declared field sizes, so a field added to a message moves the hot paths with it.
 
-The vector sizes come from the robot's kind (:class:`robot.kinds.wmm.WMMKind`: ``n_q``, ``n_z``,
-``n_u``; the floor plane's ``N_X`` of :mod:`robot.model`).
+The vector sizes come from the robot's kind (:class:`robot.kind.RobotKind`: ``n_q``, ``n_z``,
+``n_u``; the floor plane's ``N_X`` of :mod:`robot.model`): :class:`Sensors`, :class:`Command` and
+:class:`RobotTelemetry` are the WMM's, and :func:`codec` gives every kind its own pair, of the
+same tags and fields with its own sizes (the WMM's the classes themselves), which the world and
+each controller pick by the robot's kind (:class:`Ready` says it at the join).
 
 Every message carries a tick number: the control tick it belongs to (for run-level messages
 such as :class:`Control`, the newest tick the sender knows of, or 0).
@@ -72,6 +77,8 @@ __all__ = [
     "Shutdown",
     "Telemetry",
     "Wake",
+    "KindCodec",
+    "codec",
     "decode",
     "fast_codec",
     "message",
@@ -81,7 +88,7 @@ __all__ = [
     "unpack_batch",
 ]
 
-PROTOCOL = 4  # 2: host batches (pack_batch); 3: Ready.plugins; 4: Sensors/Command additions
+PROTOCOL = 5  # 2: host batches; 3: Ready.plugins; 4: Sensors/Command additions; 5: Ready.kind
 """The wire protocol version (see the module docstring); bump it when a message changes."""
 
 
@@ -221,6 +228,22 @@ class _NamedArrays(_Codec):
         return out, pos
 
 
+class _Floats(_Codec):
+    """``tuple[float, ...]``: uint32 count, then that many float64."""
+
+    def write(self, out: list[bytes], value: Any) -> None:
+        arr = tuple(float(x) for x in value)
+        out.append(_U32.pack(len(arr)))
+        out.append(struct.pack(f"<{len(arr)}d", *arr))
+
+    def read(self, buf: memoryview, pos: int) -> tuple[Any, int]:
+        (n,) = _U32.unpack_from(buf, pos)
+        pos += 4
+        if pos + 8 * n > len(buf):
+            raise MessageError("a float array runs past the end of the message")
+        return struct.unpack_from(f"<{n}d", buf, pos), pos + 8 * n
+
+
 class _Nested(_Codec):
     def __init__(self, cls: Any) -> None:
         self.cls = cls  # a dataclass made by _nested (it has _layout)
@@ -265,6 +288,8 @@ def _codec_for(tp: Any) -> _Codec:
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if origin is dict and args[0] is str:
         return _NamedArrays()
+    if origin is tuple and args == (float, ...):
+        return _Floats()
     if origin is tuple and len(args) == 2 and args[1] is ... and dataclasses.is_dataclass(args[0]):
         return _Nested(args[0])
     raise TypeError(f"no wire codec for field type {tp!r}")
@@ -500,8 +525,9 @@ class Ready(_Message):
     scenario it was built from (see :func:`fleet.runtime.bus.robot_digest`), so a controller
     started with another file is refused; ``plugins`` the plugins it loaded, by name and source
     hash (:func:`fleet.scenario.plugins.fingerprint`), so one started with another version of a
-    plugin file is refused too. ``tick`` and ``protocol`` stay first in every version (see
-    :func:`protocol_of`)."""
+    plugin file is refused too; ``kind`` its robot's kind (:data:`robot.kind.KINDS`), whose
+    codec its sensors and commands use (:func:`codec`). ``tick`` and ``protocol`` stay first in
+    every version (see :func:`protocol_of`)."""
 
     tick: int
     protocol: int
@@ -510,6 +536,7 @@ class Ready(_Message):
     host: str
     digest: str
     plugins: str = ""
+    kind: str = "wmm"
 
 
 REFUSED = "refused: "
@@ -530,11 +557,11 @@ class Shutdown(_Message):
 
 @_nested
 class RobotTelemetry:
-    """One robot in :class:`Telemetry`: joint state ``q`` (``n_q``), end-effector position ``ee``
-    (m), and whether its controller is ``faulted``."""
+    """One robot in :class:`Telemetry`: joint state ``q`` (its kind's ``n_q``), end-effector
+    position ``ee`` (m), and whether its controller is ``faulted``."""
 
     name: str
-    q: Annotated[tuple[float, ...], Len(N_Q)]
+    q: tuple[float, ...]
     ee: Annotated[tuple[float, ...], Len(N_X)]
     faulted: bool
 
@@ -667,3 +694,75 @@ def split(data: bytes | memoryview, size: int) -> tuple[bytes | memoryview, byte
     if len(data) <= size:
         return data, b""
     return data[:size], bytes(data[size:])
+
+
+# ------------------------------------------------------------------------- codecs per kind
+@dataclass(frozen=True)
+class KindCodec:
+    """The :class:`Sensors` and :class:`Command` of robots of one kind: ``sensors`` and
+    ``command`` are message classes with the WMM's tags and fields, sized by the kind (each
+    with its ``pack``, ``unpack_fields`` and ``_struct``); ``failed`` the fields of an ERROR
+    command after its tick (zero torques, NaN references)."""
+
+    kind: str
+    sensors: Any
+    command: Any
+    failed: tuple[Any, ...]
+
+    @property
+    def sensors_size(self) -> int:
+        return int(self.sensors._struct.size)
+
+    @property
+    def command_size(self) -> int:
+        return int(self.command._struct.size)
+
+
+_CODECS: dict[str, KindCodec] = {}
+
+
+def _kind_message(base: type, kind: Any, sizes: dict[str, int]) -> type:
+    """``base`` (a fixed-size message) with the vector fields ``sizes`` resized: a message class
+    of the same tag and field order, not registered in :data:`MESSAGES` (its receiver knows the
+    sender's kind and decodes it with this class's ``unpack_fields``)."""
+    hints = typing.get_type_hints(base, include_extras=True)
+    fields = []
+    for f in dataclasses.fields(base):
+        t = Floats[sizes[f.name]] if f.name in sizes else hints[f.name]
+        fields.append((f.name, t) if f.default is dataclasses.MISSING
+                      else (f.name, t, field(default=f.default)))
+    cls = dataclasses.make_dataclass(f"{base.__name__}_{kind.kind}", fields, bases=(_Message,),
+                                     frozen=True)
+    tag = base.TAG  # type: ignore[attr-defined]
+    layout = _Layout(cls)
+    cls.TAG = tag  # type: ignore[attr-defined]
+    cls._layout = layout  # type: ignore[attr-defined]
+    cls._struct = struct.Struct("<B" + layout.struct.format[1:])  # type: ignore[attr-defined,union-attr]
+    pack, unpack = fast_codec(cls, tag)
+    cls.pack = staticmethod(pack)  # type: ignore[attr-defined]
+    cls.unpack_fields = staticmethod(unpack)  # type: ignore[attr-defined]
+    return cls
+
+
+def codec(kind: Any) -> KindCodec:
+    """The codec of robots of ``kind`` (a :class:`robot.kind.RobotKind` or its registered
+    name): the WMM's is :class:`Sensors` and :class:`Command` themselves (their bytes
+    unchanged); another kind's is made once from them with its ``n_q``, ``n_z``, ``n_u``."""
+    if isinstance(kind, str):
+        from robot.kind import KINDS
+
+        kind = KINDS[kind]
+    got = _CODECS.get(kind.kind)
+    if got is not None:
+        return got
+    nan2 = (float("nan"), float("nan"))
+    sensors: Any
+    command: Any
+    if kind is WMMKind:
+        sensors, command = Sensors, Command
+    else:
+        sensors = _kind_message(Sensors, kind, {"q": kind.n_q, "zd": kind.n_z})
+        command = _kind_message(Command, kind, {"tau": kind.n_u})
+    got = _CODECS[kind.kind] = KindCodec(kind.kind, sensors, command,
+                                         ((0.0,) * kind.n_u, nan2, nan2, nan2, nan2))
+    return got

@@ -80,18 +80,18 @@ def main(cfg: RobotConfig, bus: Bus | None = None, node: Any = None) -> int:
     keys = Keys(cfg.run_id)
     return join_and_serve(
         cfg, bus, scenario, [name], keys.sensors(name), keys.command(name),
-        lambda inbox, pub: _serve(node, inbox, pub, name),
+        lambda inbox, pub: _serve(node, inbox, pub, name, scenario.robot(name).kind),
         user=robot_user(name), who=f"robot {name}", me="this controller",
         joined=f"robot {name}",
         no_world_hint=" (or FLEET_SECRET / FLEET_CREDENTIAL is not the run's)")
 
 
-def _serve(node: Any, inbox: Any, pub: Any, name: str) -> int:
+def _serve(node: Any, inbox: Any, pub: Any, name: str, kind: str = "wmm") -> int:
     """Answer every Sensors on ``inbox`` with ``node``'s Command on ``pub`` until a Shutdown;
-    the codecs are the messages' generated ones."""
+    the codecs are the messages' generated ones, of the robot's ``kind``."""
     recv, put = inbox.recv, pub.put
     s_tag = Sensors.TAG
-    answer = Answer(node, name)
+    answer = Answer(node, name, kind)
     while True:
         _key, data = recv()
         if not data:

@@ -27,6 +27,7 @@ from fleet.runtime.messages import (
     Ready,
     Sensors,
     Shutdown,
+    codec,
     protocol_of,
     split,
 )
@@ -86,7 +87,8 @@ def join_and_serve(cfg: JoinConfig, bus: Bus | None, scenario: Any, names: Seque
         loaded = fingerprint(scenario.plugins)
         for name in names:
             ready = Ready(0, PROTOCOL, name, os.getpid(), socket.gethostname(),
-                          robot_digest(scenario, name), loaded).encode()
+                          robot_digest(scenario, name), loaded,
+                          scenario.robot(name).kind).encode()
 
             def on_query(payload: bytes, ready: bytes = ready) -> bytes:
                 theirs = protocol_of(payload)
@@ -161,8 +163,7 @@ def close_handles(handles: list[Any], bus: Any = None) -> None:
         bus.close()
 
 
-_NAN2 = (float("nan"), float("nan"))
-_FAILED = ((0.0,) * WMMKind.n_u, _NAN2, _NAN2, _NAN2, _NAN2)  # the fields of an ERROR command
+_FAILED = codec(WMMKind).failed  # the fields of an ERROR command (the WMM's)
 _OK, _SATURATED, _ERROR = (int(CommandStatus.OK), int(CommandStatus.SATURATED),
                            int(CommandStatus.ERROR))
 _unpack, _pack = Sensors.unpack_fields, Command.pack  # the messages' generated codecs
@@ -174,35 +175,43 @@ class Answer:
     message's bytes, the Command's bytes with the same tick (None for a malformed message,
     said on standard error). After the node raises once (one line on standard error, see
     :func:`fleet.sim.node.failure_message`), every answer is an ERROR command for the rest of
-    the run."""
+    the run. ``kind``: the robot's kind, whose codec (:func:`fleet.runtime.messages.codec`)
+    its messages use (default the WMM's)."""
 
-    __slots__ = ("failed", "name", "node")
+    __slots__ = ("_failed", "_pack", "_size", "_unpack", "failed", "name", "node")
 
-    def __init__(self, node: Any, name: str) -> None:
+    def __init__(self, node: Any, name: str, kind: str = "wmm") -> None:
         self.node, self.name, self.failed = node, name, False
+        if kind == "wmm":
+            self._unpack, self._pack, self._size, self._failed = (_unpack, _pack,
+                                                                  _SENSORS_SIZE, _FAILED)
+        else:
+            c = codec(kind)
+            self._unpack, self._pack = c.sensors.unpack_fields, c.command.pack
+            self._size, self._failed = c.sensors_size, c.failed
 
     def __call__(self, data: bytes | memoryview) -> bytes | None:
-        pack = _pack
+        pack, unpack, size = self._pack, self._unpack, self._size
         try:
-            if len(data) == _SENSORS_SIZE:
-                tick, t, q, zd, F = _unpack(data)
+            if len(data) == size:
+                tick, t, q, zd, F = unpack(data)
                 extra = b""
             else:
-                head, extra = split(data, _SENSORS_SIZE)
-                tick, t, q, zd, F = _unpack(head)
+                head, extra = split(data, size)
+                tick, t, q, zd, F = unpack(head)
         except MessageError as e:  # only the world publishes here: a bug, not an attack
             print(f"controller {self.name}: a malformed sensors message ignored ({e})",
                   file=sys.stderr)
             return None
         if self.failed:
-            return pack(tick, *_FAILED, _ERROR)
+            return pack(tick, *self._failed, _ERROR)
         try:
             out = self.node.command(t, q, zd, F, extra) if extra else \
                 self.node.command(t, q, zd, F)
         except Exception as e:
             print(failure_message(self.name, tick, t, e), file=sys.stderr)
             self.failed = True
-            return pack(tick, *_FAILED, _ERROR)
+            return pack(tick, *self._failed, _ERROR)
         msg = pack(tick, out.tau_m, out.x_d, out.xd_d, out.F_d, out.axle_d,
                    _SATURATED if out.saturated else _OK)
         return msg + out.extra if out.extra else msg

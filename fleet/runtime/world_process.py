@@ -51,6 +51,7 @@ from fleet.runtime.messages import (
     Sensors,
     Shutdown,
     Wake,
+    codec,
     pack_batch,
     protocol_of,
     split,
@@ -116,10 +117,18 @@ class BusLink:
     """The world's side of the bus protocol (see the module docstring)."""
 
     def __init__(self, bus: Bus, keys: Keys, names: list[str], *, mode: str, deadline: float,
-                 period: float, hosts: Mapping[str, Sequence[str]] | None = None) -> None:
+                 period: float, hosts: Mapping[str, Sequence[str]] | None = None,
+                 kinds: Mapping[str, str] | None = None) -> None:
         if mode not in ("lockstep", "realtime"):
             raise ValueError(f"unknown distributed mode {mode!r}; known: lockstep, realtime")
         self.bus, self.keys, self.names = bus, keys, list(names)
+        # every robot's kind, whose codec its messages use (fleet.runtime.messages.codec);
+        # ``_codecs`` only when some robot is not a WMM (the WMM's are the module's own)
+        self.kinds = {n: (kinds or {}).get(n, "wmm") for n in self.names}
+        self._codecs = ({n: codec(k) for n, k in self.kinds.items()}
+                        if any(k != "wmm" for k in self.kinds.values()) else None)
+        self._batch_size = min([_COMMAND_SIZE] + [c.command_size for c in
+                                                  (self._codecs or {}).values()])
         self.mode, self.deadline, self.period = mode, deadline, period
         # ``hosts`` (controller host -> its robots, time.controllers: grouped): one batch each
         # way per host and tick; else one message each way per robot
@@ -228,6 +237,11 @@ class BusLink:
                         f"started with other plugins: "
                         f"{fingerprint_difference(plugins, ready.plugins)}; give it the same "
                         "plugin files as the world's", refused=name)
+                if ready.kind != self.kinds[name]:
+                    raise JoinError(
+                        f"robot {name}'s controller (pid {ready.pid} on {ready.host}) runs a "
+                        f"{ready.kind} robot, this world's {name} is a {self.kinds[name]}; "
+                        "start it from the same file and --set overrides", refused=name)
                 if ready.digest != digests[name]:
                     raise JoinError(
                         f"robot {name}'s controller (pid {ready.pid} on {ready.host}) was "
@@ -270,10 +284,12 @@ class BusLink:
         if self.clock is not None:
             self.clock.sleep_until(tick)
         pack = _pack_sensors
+        codecs = self._codecs
         if self.hosts is not None:
             on = set(active)
             for host, members in self.hosts.items():
-                items = [(i, pack(tick, r.t, r.q, r.zd, r.F) + r.extra)
+                items = [(i, (pack if codecs is None else codecs[name].sensors.pack)(
+                    tick, r.t, r.q, r.zd, r.F) + r.extra)
                          for i, name in enumerate(members) if name in on
                          for r in (readings[name],)]
                 if items:
@@ -282,6 +298,8 @@ class BusLink:
         pubs = self.pubs
         for name in active:
             r = readings[name]
+            if codecs is not None:
+                pack = codecs[name].sensors.pack
             msg = pack(tick, r.t, r.q, r.zd, r.F)
             pubs[name].put(msg + r.extra if r.extra else msg)
 
@@ -300,7 +318,8 @@ class BusLink:
             return []
         members = self.hosts[host]
         try:
-            return [(members[i], m) for i, m in unpack_batch(data, _COMMAND_SIZE, len(members))]
+            return [(members[i], m)
+                    for i, m in unpack_batch(data, self._batch_size, len(members))]
         except MessageError:
             self.bad_messages += 1
             return []
@@ -325,6 +344,7 @@ class BusLink:
         recv, by_key, unpack = self.inbox.recv, self.by_key, _unpack_command
         size = _COMMAND_SIZE
         grouped = self.hosts is not None
+        codecs = self._codecs
         try:
             while pending:
                 key, data = recv()
@@ -333,7 +353,12 @@ class BusLink:
                     name = by_key.get(key, "")  # "": not a robot of this run
                     if name in pending:
                         try:
-                            v = unpack(data) if len(data) == size else _answer_fields(data)
+                            if codecs is not None:
+                                c = codecs[name]
+                                v = _answer_fields(data, c.command.unpack_fields,
+                                                   c.command_size)
+                            else:
+                                v = unpack(data) if len(data) == size else _answer_fields(data)
                         except MessageError:
                             self._bad(name, faults, pending)
                             continue
@@ -348,7 +373,7 @@ class BusLink:
                     for who, msg in got:
                         if who is not None and who in pending:
                             try:
-                                v = _answer_fields(msg)
+                                v = self._fields(who, msg)
                             except MessageError:
                                 self._bad(who, faults, pending)
                                 continue
@@ -374,6 +399,13 @@ class BusLink:
         finally:
             self._waiting = None
         return answers, faults
+
+    def _fields(self, name: str, data: bytes | memoryview) -> tuple[Any, ...]:
+        """Robot ``name``'s Command ``data`` as an Answer's fields, by its kind's codec."""
+        if self._codecs is None:
+            return _answer_fields(data)
+        c = self._codecs[name]
+        return _answer_fields(data, c.command.unpack_fields, c.command_size)
 
     def _bad(self, name: str, faults: dict[str, str], pending: set[str] | None = None) -> None:
         """A malformed message on robot ``name``'s command key: counted, never applied, and a
@@ -411,7 +443,7 @@ class BusLink:
                 if who is None:
                     continue
                 try:
-                    v = _answer_fields(msg)
+                    v = self._fields(who, msg)
                 except MessageError:
                     self._bad(who, faults)
                     continue
@@ -467,11 +499,13 @@ _unpack_command = Command.unpack_fields
 _COMMAND_SIZE = Command._struct.size
 
 
-def _answer_fields(data: bytes | memoryview) -> tuple[Any, ...]:
+def _answer_fields(data: bytes | memoryview, unpack: Callable[[Any], tuple] = _unpack_command,
+                   size: int = _COMMAND_SIZE) -> tuple[Any, ...]:
     """An :class:`fleet.sim.loop.Answer`'s fields from a Command's bytes, what the robot's
-    exchange added included (:func:`fleet.runtime.messages.split`)."""
-    head, extra = split(data, _COMMAND_SIZE)
-    return (*_unpack_command(head), extra) if extra else _unpack_command(head)
+    exchange added included (:func:`fleet.runtime.messages.split`); ``unpack`` and ``size``:
+    the codec of the robot's kind (default the WMM's)."""
+    head, extra = split(data, size)
+    return (*unpack(head), extra) if extra else unpack(head)
 
 
 # ---------------------------------------------------------------------------------- main
@@ -515,7 +549,8 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
     try:
         link = BusLink(bus, keys, world.names, mode=cfg.mode,
                        deadline=scenario.time.deadline, period=world.control_period,
-                       hosts=controller_hosts(scenario))
+                       hosts=controller_hosts(scenario),
+                       kinds={r.name: r.kind for r in scenario.robots})
         token = bus.declare_token(keys.world_alive)
         status({"event": "listening", "endpoints": list(cfg.endpoints.listen),
                 "run_id": cfg.run_id})

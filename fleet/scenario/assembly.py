@@ -16,7 +16,7 @@ from fleet.scenario.setup import AssemblyError, Setup, on_body
 from payload.geometry import convex_overlap
 from robot.controller import Gains
 from robot.kinds.wmm import WMMKind
-from robot.model import WMM, WMMParams
+from robot.model import WMMParams
 
 if TYPE_CHECKING:
     from fleet.scenario.schema import Scenario
@@ -27,11 +27,7 @@ __all__ = ["AssemblyError", "check_assembly", "effective_mass", "stability_margi
 def effective_mass(params: WMMParams, q: np.ndarray) -> float:
     """The lightest end-effector effective mass (kg): the smallest eigenvalue of
     ``W = (J H^-1 J^T)^-1`` at ``q``."""
-    m = WMM(params)
-    H, _, _ = m.reduced(q, np.zeros(WMMKind.n_z))
-    J = m.J(q)
-    W = np.linalg.inv(J @ np.linalg.solve(H, J.T))
-    return float(np.linalg.eigvalsh(W).min())
+    return WMMKind.effective_mass(params, q)
 
 
 def stability_margin(gains: Gains, m: float, damping: float, period: float) -> float:
@@ -68,7 +64,7 @@ def check_assembly(sc: Scenario, setup: Setup) -> None:
     ctrl = sc.time.control_period
     h = sc.time.physics_dt
     for i, r in enumerate(robots):
-        m = effective_mass(r.params, np.array(r.q0))
+        m = r.robot_kind.effective_mass(r.params, np.array(r.q0))
         g = r.gains
         pin = r.pin
         assert pin is not None

@@ -232,8 +232,11 @@ def _apply(node: Any, path: tuple[Segment, ...], value: Any, here: tuple[Segment
     if not isinstance(node, dict):
         raise ValueError(f"{where} is not a mapping, so it has no key {part!r}")
     if not rest:
-        if part == "kind" and node.get("kind", value) != value:
-            node.clear()  # another kind: its block anew, as extends replaces it
+        # another kind: its block anew, as extends replaces it (not a robot's kind: the robot
+        # keeps its name, slot and strategy, as extends merges robots by name)
+        if part == "kind" and node.get("kind", value) != value and not (
+                len(here) == 2 and here[0] == "robots"):
+            node.clear()
         node[part] = value
         done.append(here + (part,))
         return

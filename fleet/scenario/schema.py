@@ -58,6 +58,7 @@ from pydantic import (
     model_validator,
 )
 
+import robot.kinds  # noqa: F401 - registers every built-in robot kind
 import robot.strategies  # noqa: F401 - registers every force-sharing strategy
 from fleet.scenario.base import (
     Float,
@@ -87,6 +88,7 @@ from payload.shape import SHAPES, Shape
 from payload.world import Friction, PayloadBody, PinJoint
 from robot.controller import CONTROLLERS, ControllerKind, Gains
 from robot.footprint import Footprint
+from robot.kind import KINDS
 from robot.model import WMMParams
 from robot.plan import TaskPlan
 from robot.plant import DISTURBANCES, Disturbance, Wall
@@ -326,10 +328,24 @@ _SLOT_SCHEMA = {"anyOf": [
     {"const": "auto"}, {"type": "null"}]}
 
 
+DEFAULT_KIND = "wmm"  # a robot block without kind: the paper's WMM
+
+
+def _kind_enum(schema: dict[str, Any]) -> None:
+    """The JSON Schema of a robot's ``kind``: the kinds registered when it is made (a
+    plugin's included)."""
+    schema["enum"] = list(KINDS.names())
+
+
 class RobotSpec(_Spec):
     """One wheeled mobile manipulator: its plant, controller, task and start."""
 
     name: Name = Field(description="Unique robot name.")
+    kind: str = Field(DEFAULT_KIND, description="The robot's kind (robot.kind.KINDS: wmm, the "
+                      "paper's differential-drive WMM; omni, a Mecanum base with the same arm; "
+                      "a plugin's). params, controller.model and torque_limits are the WMM's: "
+                      "another kind runs on its own kind's defaults.",
+                      json_schema_extra=lambda s: _kind_enum(s))
     params: PlantParams = Field(
         default_factory=PlantParams,
         description="The simulated plant: WMMParams fields ({} = the defaults).",
@@ -399,8 +415,20 @@ class RobotSpec(_Spec):
         ax, ay = self.task.build().base.sample(0.0)[0]
         return (ax + (p.d + p.L_a) * math.cos(phi), ay + (p.d + p.L_a) * math.sin(phi))
 
+    @field_validator("kind")
+    @classmethod
+    def _known_kind(cls, v: str) -> str:
+        if v not in KINDS:
+            raise ValueError(KINDS.unknown_message(v))
+        if not KINDS[v].wired:
+            raise ValueError(f"robot kind {v!r} cannot run in a scenario yet (its wiring is "
+                             "not done: docs/robot-kinds.md)")
+        return v
+
     @model_validator(mode="after")
     def _check(self) -> RobotSpec:
+        if self.kind != DEFAULT_KIND:
+            self._check_kind()
         try:
             _wmm_params(self.controller.model.changes(), self.plant_params())
         except ValueError as e:
@@ -408,6 +436,26 @@ class RobotSpec(_Spec):
         if self.task is not None:
             self._check_reach()
         return self
+
+    def _check_kind(self) -> None:
+        """A robot of another kind than the WMM: the WMM's own keys left at their defaults
+        (they would mean nothing to it), a transport's slot given (the placement searches with
+        the WMM's geometry)."""
+        given = self.model_fields_set
+        for key in ("params",):
+            if key in given and self.params.to_wmm() != WMMParams():
+                raise _PathError((key,), f"the WMM's parameters, not a {self.kind} robot's "
+                                 f"(a {self.kind} robot runs on its kind's defaults: leave "
+                                 "params out)")
+        if self.controller.model.changes():
+            raise _PathError(("controller", "model"), f"the WMM's parameters, not a "
+                             f"{self.kind} robot's: leave controller.model out")
+        if self.controller.torque_limits is not None:
+            raise _PathError(("controller", "torque_limits"), f"the WMM's four motors; a "
+                             f"{self.kind} robot has {KINDS[self.kind].n_u}: leave it out")
+        if self.task is not None:
+            raise _PathError(("task",), f"a {self.kind} robot runs in a transport only (a "
+                             "payload, its slot given)")
 
     def _check_reach(self) -> None:
         lo, hi = self.plant_params().reach
@@ -533,6 +581,12 @@ class Scenario(_Spec):
                 f"must be <= duration ({self.duration!r} s), got {self.time.physics_dt!r}",
             )
         check_limits(self)
+        if self.faults.policy == "brake":
+            for r in self.robots:
+                if r.kind != DEFAULT_KIND:
+                    raise _PathError(("faults", "policy"), f"brake acts on the WMM's motors; "
+                                     f"robot {r.name} is of kind {r.kind} (zero_torque or "
+                                     "hold_last)")
         _check_comms(self)
         _check_transport(self)
         return self
@@ -569,6 +623,9 @@ class Scenario(_Spec):
         meaning is relative to ``params``. A transport's ``slot: auto`` is written as the slot
         the setup placed, so that the resolved scenario reloads to the same setup."""
         out = self.model_dump(mode="json")
+        for data in out["robots"]:  # the default kind is not written: resolved files unchanged
+            if data.get("kind") == DEFAULT_KIND:
+                del data["kind"]
         if self.payload is not None:
             for r, data in zip(self.setup.robots, out["robots"], strict=True):
                 if data["slot"] is None:

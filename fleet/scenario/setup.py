@@ -29,7 +29,7 @@ from robot.controller import Controller, ControllerKind, Gains, RedundancyResolu
 from robot.floor import SupportError
 from robot.footprint import Footprint
 from robot.ik import UnreachableError, initial_q
-from robot.model import WMMParams
+from robot.kind import KINDS, RobotKind
 from robot.plan import TaskPlan
 from robot.plant import Disturbance, Plant, Wall
 from robot.pose_path import PosePath
@@ -67,12 +67,14 @@ class RobotSetup:
     (``model``), the gains its controller runs with (after its strategy's changes), its start
     ``q0`` (7), and either its own ``task`` or, in a transport, its ``strategy`` (unbound) and
     what it knows (``context``), its true ``pin`` (with the true anchor); ``law``: its
-    controller kind, which makes its controller."""
+    controller kind, which makes its controller. ``kind``: its robot kind
+    (:data:`robot.kind.KINDS`); a robot of another kind than the WMM has its kind's
+    parameters, plant and controller (``law`` and the WMM's keys do not apply to it)."""
 
     index: int
     name: str
-    params: WMMParams
-    model: WMMParams
+    params: Any  # WMMParams for the WMM, its kind's params_class otherwise
+    model: Any
     gains: Gains
     torque_limits: tuple[float, float, float, float] | None
     q0: tuple[float, ...]
@@ -84,14 +86,24 @@ class RobotSetup:
     context: SharingContext | None = None
     pin: PinJoint | None = None
     law: ControllerKind = RedundancyResolution()
+    kind: str = "wmm"
+
+    @property
+    def robot_kind(self) -> type[RobotKind]:
+        """This robot's :class:`robot.kind.RobotKind`."""
+        return KINDS[self.kind]
 
     def plant(self, walls: Sequence[Wall]) -> Plant:
-        """A fresh simulated plant of this robot."""
+        """A fresh simulated plant of this robot (of its kind's)."""
+        if self.kind != "wmm":
+            return self.robot_kind.plant(self.params, walls, self.disturbances)
         return Plant(self.params, walls, self.disturbances)
 
     def controller(self) -> Controller:
         """A fresh controller of the robot's controller kind (``law``) with its model, gains
-        and limits."""
+        and limits; a robot of another kind than the WMM gets its kind's controller."""
+        if self.kind != "wmm":
+            return self.robot_kind.controller(self.model, self.gains, self.torque_limits)
         return self.law.make(self.model, self.gains, self.torque_limits)
 
     def strategy_for(self) -> Strategy:
@@ -238,7 +250,10 @@ def _robot_slot_start(r: RobotSpec, i: int, pose: tuple[float, float, float],
     anchor = on_body(pose, r.anchor)
     elbow = 1 if r.initial.elbow == "positive" else -1
     try:
-        q = initial_q(r.plant_params(), axle, phi, anchor, elbow)
+        if r.kind != "wmm":  # its kind's reference point (the WMM's axle midpoint) on the slot
+            q = KINDS[r.kind].rest_state(_params(r), (axle[0], axle[1], phi), anchor, elbow)
+        else:
+            q = initial_q(r.plant_params(), axle, phi, anchor, elbow)
     except UnreachableError as e:
         raise AssemblyError(("robots", i, "anchor"), f"out of reach from slot {tuple(slot)}: "
                             f"{e}") from None
@@ -260,6 +275,9 @@ def _slots(sc: Scenario, plan: PosePath, pose0: tuple[float, float, float],
     for i, r in enumerate(sc.robots):
         if slots[i] is not None:
             continue
+        if r.kind != "wmm":
+            raise AssemblyError(("robots", i, "slot"), f"a {r.kind} robot's slot must be "
+                                "given (slot: auto places a WMM)")
         pl = r.placement.build()
         heading = pl.heading
         if heading is None:
@@ -276,6 +294,12 @@ def _slots(sc: Scenario, plan: PosePath, pose0: tuple[float, float, float],
             raise AssemblyError(path, str(e)) from None
         q0[i] = _robot_slot_start(r, i, pose0, slots[i])
     return slots, q0
+
+
+def _params(r: RobotSpec) -> Any:
+    """Robot ``r``'s parameters: the WMM's from its block, another kind's its defaults (its
+    controller's model the same)."""
+    return r.plant_params() if r.kind == "wmm" else KINDS[r.kind].params_class()
 
 
 def _belief(sc: Scenario, i: int, body: PayloadBody, friction: Friction) -> PayloadBelief:
@@ -371,13 +395,14 @@ def compile_setup(sc: Scenario) -> Setup:
             strategy.bind(ctx)
         except Exception as e:
             raise AssemblyError(("robots", i, "strategy"), _failure(strategy, e)) from None
+        wmm = r.kind == "wmm"
         robots.append(RobotSetup(
-            index=i, name=r.name, params=r.plant_params(), model=r.model_params(),
-            gains=gains,
+            index=i, name=r.name, params=r.plant_params() if wmm else _params(r),
+            model=r.model_params() if wmm else _params(r), gains=gains,
             torque_limits=r.controller.torque_limits, q0=q0[i],
             footprint=r.footprint.build(), disturbances=tuple(d.build() for d in r.disturbances),
             sensors=tuple(n.build() for n in r.sensors), strategy=strategy, context=ctx,
             pin=replace(r.pin.build(), anchor=tuple(r.anchor)),  # type: ignore[arg-type]
-            law=r.controller.build()))
+            law=r.controller.build(), kind=r.kind))
     return Setup(tuple(robots), walls, obstacles, sc.duration, plan=plan, payload=body,
                  friction=friction, belief=belief, pose0=pose0, graph=graph)

@@ -30,12 +30,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from robot.kernel import PlantArrays
 from robot.kinds.wmm import WMMKind
-from robot.plant import EEForces, Plant, PlantState
+from robot.plant import EEForces, PlantState
 
 __all__ = ["BATCH_FROM", "BankState", "RobotBank"]
 
@@ -58,8 +59,9 @@ class BankState:
 
 def _kicked(zds: Sequence[Sequence[float]], rates: Sequence[Sequence[float]], h: float
             ) -> list[list[float]]:
-    """Every robot's ``zd + h * rate`` (new lists)."""
+    """Every robot's ``zd + h * rate`` (new lists; the WMM's four rates unrolled)."""
     return [[z[0] + h * d[0], z[1] + h * d[1], z[2] + h * d[2], z[3] + h * d[3]]
+            if len(z) == 4 else [a + h * b for a, b in zip(z, d)]
             for z, d in zip(zds, rates)]
 
 
@@ -69,19 +71,30 @@ class RobotBank:
     ``q0``: every robot's initial extended coordinates; ``zd0``: its initial independent
     velocities (default: at rest); ``batch``: the state in arrays, all robots stepped in one
     kernel call, or in lists, robot by robot through :meth:`Plant.step_lists` (same bits);
-    None: batched from :data:`BATCH_FROM` robots on.
+    None: batched from :data:`BATCH_FROM` robots on. ``kinds``: every robot's kind
+    (:data:`robot.kind.KINDS`; default: all the WMM). The compiled batch is the WMM's: a bank
+    with a robot of another kind runs robot by robot whatever ``batch`` says, each plant its
+    own kind's (the same methods).
     """
 
-    def __init__(self, plants: Sequence[Plant], q0: Sequence[Sequence[float]],
+    def __init__(self, plants: Sequence[Any], q0: Sequence[Sequence[float]],
                  zd0: Sequence[Sequence[float]] | None = None, *,
-                 batch: bool | None = None) -> None:
+                 batch: bool | None = None, kinds: Sequence[Any] | None = None) -> None:
         if len(q0) != len(plants) or (zd0 is not None and len(zd0) != len(plants)):
             raise ValueError(f"{len(plants)} plants need as many initial states, got "
                              f"{len(q0)} q and {len(zd0) if zd0 is not None else '-'} zd")
         self.plants = list(plants)
+        self.kinds = list(kinds) if kinds is not None else [WMMKind] * len(self.plants)
+        if len(self.kinds) != len(self.plants):
+            raise ValueError(f"{len(self.plants)} plants need as many kinds, got "
+                             f"{len(self.kinds)}")
+        self.mixed = any(k is not WMMKind for k in self.kinds)
+        # every robot's rates at rest and zero torques, sized by its kind
+        self._rest = [_REST if k is WMMKind else (0.0,) * k.n_z for k in self.kinds]
+        self.zero_taus = [(0.0,) * k.n_u for k in self.kinds]
         q = [[float(x) for x in q] for q in q0]
         zd = ([[float(x) for x in z] for z in zd0] if zd0 is not None
-              else [list(_REST) for _ in plants])
+              else [list(r) for r in self._rest])
         self._env = [bool(p.walls or p.disturbances) for p in self.plants]
         self.any_env = any(self._env)
         # bound methods of the hot loops, looked up once (step_lists is looked up at every
@@ -90,7 +103,7 @@ class RobotBank:
         self._kick = [p.kick for p in self.plants]
         if batch is None:
             batch = len(self.plants) >= BATCH_FROM
-        self.batched = bool(batch and self.plants)
+        self.batched = bool(batch and self.plants and not self.mixed)
         self._q: list[list[float]] | None = q
         self._zd: list[list[float]] | None = zd
         self._ee: list[list[float]] | None = None  # a batched bank's ee_rows of this state
@@ -195,7 +208,8 @@ class RobotBank:
         """Every robot's ``H^-1 J^T F`` (rate of ``zd``) under the end-effector force
         ``forces[i]`` (N) at its configuration: :meth:`Plant.kick` from rest over 1 s, exactly
         the rate it would add, so :meth:`kick` by ``h`` is :meth:`Plant.kick`'s by ``h``."""
-        return [kick(q, _REST, f, 1.0) for kick, q, f in zip(self._kick, self.q, forces)]
+        return [kick(q, rest, f, 1.0)
+                for kick, q, f, rest in zip(self._kick, self.q, forces, self._rest)]
 
     def kick(self, rates: Sequence[Sequence[float]], h: float) -> None:
         """``zd += h * rate`` for every robot (the configuration held)."""

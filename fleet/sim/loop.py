@@ -173,6 +173,9 @@ class WorldLoop:
         f = scenario.faults
         self.policy, self.on_fault, self.brake_gain = f.policy, f.on_fault, f.brake_gain
         self.params = {spec.name: spec.plant_params() for spec in scenario.robots}
+        # every robot's zero torques, sized by its kind (ZERO: the WMM's)
+        self.zeros = {name: ZERO if len(z) == len(ZERO) else cast(Tau, z)
+                      for name, z in zip(world.names, world.bank.zero_taus)}
         self.faulted: dict[str, str] = {}
         self.active = list(world.names)
         self.last: dict[str, Answer] = {}  # the newest good command of every robot
@@ -220,13 +223,17 @@ class WorldLoop:
             a = answers.get(name)
             if name in self.faulted:
                 last = self.last.get(name)
-                tau = policy_torques(self.policy, last.tau if last else ZERO,
-                                     readings[name].zd, self.params[name], self.brake_gain)
+                zero = self.zeros[name]
+                if zero is not ZERO:  # another kind than the WMM: no motor rates of its own
+                    tau = last.tau if (last and self.policy == "hold_last") else zero
+                else:
+                    tau = policy_torques(self.policy, last.tau if last else ZERO,
+                                         readings[name].zd, self.params[name], self.brake_gain)
                 age = (tick - last.tick) * period if (last and self.policy == "hold_last") \
                     else math.nan
                 status = STATUS_FAULT
             elif a is None:
-                tau, age, status = ZERO, math.nan, STATUS_NONE
+                tau, age, status = self.zeros[name], math.nan, STATUS_NONE
             else:
                 tau, age = a.tau, (tick - a.tick) * period
                 status = STATUS_SATURATED if a.status == CommandStatus.SATURATED else STATUS_OK

@@ -57,8 +57,9 @@ def build_parts(scenario: Scenario, *, batch: bool | None = None) -> WorldParts:
         # nothing coupled: a batch pays from one robot on (steps in one call); a payload: the
         # coupling's fused steps (fleet.sim.coupling) work on the batch's arrays
         batch = True
+    # a fleet with a robot of another kind than the WMM runs robot by robot (RobotBank)
     bank = RobotBank([r.plant(walls) for r in setup.robots], [r.q0 for r in setup.robots],
-                     batch=batch)
+                     batch=batch, kinds=[r.robot_kind for r in setup.robots])
     coupling: NoCoupling | PinCoupling
     collisions: NoCollisions | Collisions
     if setup.transport:

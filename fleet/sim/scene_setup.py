@@ -25,7 +25,8 @@ def scene_setup(sc: Scenario, rate: float | None = None) -> SceneSetup:
     transport = setup.transport
     return SceneSetup(
         names=tuple(setup.names),
-        body=BodyParams.from_params([asdict(r.params) for r in setup.robots]),
+        body=BodyParams.from_params([asdict(r.params) for r in setup.robots],
+                                    [r.robot_kind for r in setup.robots]),
         rate=float(sc.recording.scene_rate if rate is None else rate),
         outline=np.asarray(view["payload"]["outline"], float) if transport else None,
         outlines=tuple(np.asarray(p, float) for p in view["payload"]["outlines"])

@@ -17,7 +17,7 @@ import numpy as np
 from robot import body, kernel, model
 from robot.controller import Gains, RedundancyController
 from robot.ik import initial_q
-from robot.kind import KINDS, Field, Layout, RobotKind
+from robot.kind import KINDS, Drawing, Field, Layout, RobotKind
 from robot.plant import Plant
 
 __all__ = ["WMMKind"]
@@ -63,3 +63,33 @@ class WMMKind(RobotKind):
         ``phi`` (rad) and the end-effector at ``ee`` (m): :func:`robot.ik.initial_q`."""
         p = params if params is not None else model.WMMParams()
         return initial_q(p, axle, phi, ee, elbow)
+
+    @classmethod
+    def rest_state(cls, params: Any, base: tuple[float, float, float], ee: tuple[float, float],
+                   elbow: int = 1) -> np.ndarray:
+        """The base's reference point is the axle midpoint: :meth:`initial_state`."""
+        return cls.initial_state(params, axle=(base[0], base[1]), phi=base[2], ee=ee,
+                                 elbow=elbow)
+
+    @classmethod
+    def effective_mass(cls, params: Any, q: Any) -> float:
+        """From the reduced inertia ``H`` and the Jacobian ``J`` (:mod:`robot.model`)."""
+        m = model.WMM(params)
+        H, _, _ = m.reduced(q, np.zeros(cls.n_z))
+        J = m.J(q)
+        W = np.linalg.inv(J @ np.linalg.solve(H, J.T))
+        return float(np.linalg.eigvalsh(W).min())
+
+    @classmethod
+    def drawing(cls, params: Any = None) -> Drawing:
+        """The base box of :data:`robot.body.PARTS` (0.10 m behind the axle to 0.06 m ahead of
+        the mount, between the wheels), the wheels on the axle ``d`` behind C turning by
+        ``theta_R``, ``theta_L``, the axle midpoint the reference point."""
+        p = params if params is not None else model.WMMParams()
+        d, b, r, la = float(p.d), float(p.b), float(p.r), float(p.L_a)
+        i = cls.q_labels.index
+        return Drawing(box=(-(d + 0.10), la + 0.06, max(2 * b - 2 * body.WHEEL_W, 0.1)),
+                       wheels=(("wheel_right", -d, -b, r, i("theta_R")),
+                               ("wheel_left", -d, b, r, i("theta_L"))),
+                       ref=-d, L_a=la, L1=float(p.L1), L2=float(p.L2),
+                       qi=(i("x_c"), i("y_c"), i("phi"), i("theta_1"), i("theta_2")))

@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 
 from robot.body import ARM_Z, BODY_H, BODY_Z, EE_RADIUS, LINK_H, LINK_W, WHEEL_W
-from robot.kind import KINDS, Field, Layout, Part, RobotKind
+from robot.controller import Gains
+from robot.kind import KINDS, Drawing, Field, Layout, Part, RobotKind
 from robot.kinds.omni import model
 from robot.kinds.omni.controller import OmniController, OmniGains
 from robot.kinds.omni.plant import OmniPlant
@@ -61,7 +62,7 @@ class OmniKind(RobotKind):
         Part("link2", "box", "link2", (None, LINK_W, LINK_H), ARM_Z, ("L2",)),
         Part("ee", "sphere", "ee", (2 * EE_RADIUS,) * 3, ARM_Z),
     )
-    wired = False
+    wired = True
 
     @classmethod
     def plant(cls, params: Any = None, walls: Sequence[Any] = (),
@@ -69,8 +70,13 @@ class OmniKind(RobotKind):
         return OmniPlant(params, walls, disturbances)
 
     @classmethod
-    def controller(cls, params: Any = None, gains: OmniGains | None = None,
+    def controller(cls, params: Any = None, gains: Any = None,
                    torque_limits: Sequence[float] | None = None) -> OmniController:
+        """``gains``: :class:`OmniGains`, or a scenario's :class:`robot.controller.Gains` (after
+        its strategy's changes), whose task-space impedance ``kv``, ``kp``, ``kf`` it takes
+        (the same keys and meaning), the base's gains their defaults."""
+        if isinstance(gains, Gains):
+            gains = OmniGains(kv=gains.kv, kp=gains.kp, kf=gains.kf)
         return OmniController(params, gains, torque_limits)
 
     @classmethod
@@ -80,3 +86,34 @@ class OmniKind(RobotKind):
         end-effector at ``ee`` (m): :func:`robot.kinds.omni.model.initial_q`."""
         p = params if params is not None else model.OmniParams()
         return model.initial_q(p, base, ee, elbow)
+
+    @classmethod
+    def rest_state(cls, params: Any, base: tuple[float, float, float], ee: tuple[float, float],
+                   elbow: int = 1) -> np.ndarray:
+        """The base's reference point is its centre C: :meth:`initial_state`."""
+        return cls.initial_state(params, base=base, ee=ee, elbow=elbow)
+
+    @classmethod
+    def effective_mass(cls, params: Any, q: Any) -> float:
+        """From the mass matrix ``M`` and the Jacobian ``Jq`` (:class:`model.Omni`)."""
+        m = model.Omni(params if params is not None else model.OmniParams())
+        q = np.asarray(q, float)
+        M, J = m.M(q), m.Jq(q)
+        W = np.linalg.inv(J @ np.linalg.solve(M, J.T))
+        return float(np.linalg.eigvalsh(W).min())
+
+    @classmethod
+    def drawing(cls, params: Any = None) -> Drawing:
+        """The base box ``length`` long (the footprint's) and between the wheels, centred on
+        C; four wheels at ``(+-a, +-b)`` (their angles are no coordinates: drawn unturned);
+        C the reference point."""
+        p = params if params is not None else model.OmniParams()
+        a, b, r = float(p.a), float(p.b), float(p.r)
+        i = cls.q_labels.index
+        return Drawing(box=(-0.5 * float(p.length), 0.5 * float(p.length),
+                            max(2 * b - 2 * WHEEL_W, 0.1)),
+                       wheels=tuple((f"wheel_{w}", x * a, y * b, r, -1)
+                                    for w, x, y in (("fl", 1, 1), ("fr", 1, -1),
+                                                    ("rl", -1, 1), ("rr", -1, -1))),
+                       ref=0.0, L_a=float(p.L_a), L1=float(p.L1), L2=float(p.L2),
+                       qi=(i("x_c"), i("y_c"), i("phi"), i("theta_1"), i("theta_2")))

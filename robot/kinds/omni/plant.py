@@ -20,7 +20,7 @@ import numpy as np
 
 from robot.kinds.omni import _terms
 from robot.kinds.omni.model import N_M, N_Q, PARAMS, OmniParams
-from robot.plant import Disturbance, Wall
+from robot.plant import Disturbance, EEForces, Wall
 
 __all__ = ["OmniPlant", "OmniState"]
 
@@ -69,6 +69,30 @@ class OmniPlant:
             fx += dx
             fy += dy
         return fx, fy
+
+    def ee_forces(self, state: OmniState) -> EEForces:
+        """The end-effector forces at ``state``, split into what the robot measures and not
+        (:meth:`robot.plant.Plant.ee_forces`)."""
+        ee, v = self.ee_state(state.q.tolist(), state.zd.tolist())
+        mx = my = ux = uy = 0.0
+        walls, pens = [], []
+        for w in self.walls:
+            wx, wy, pen = w.force(ee[0], ee[1], v[0], v[1])
+            walls.append((wx, wy))
+            pens.append(pen)
+            if w.measured:
+                mx, my = mx + wx, my + wy
+            else:
+                ux, uy = ux + wx, uy + wy
+        for d in self.disturbances:
+            dx, dy = d.at(state.t, ee, v)
+            ux, uy = ux + dx, uy + dy
+        return EEForces((mx, my), (ux, uy), tuple(walls), tuple(pens))
+
+    def axle_midpoint(self, q: Sequence[float]) -> Vec:
+        """The base's reference point (what a base reference steers, the recording's
+        ``axle``): its centre C, ``q[0:2]`` (m)."""
+        return (float(q[0]), float(q[1]))
 
     def ee_state(self, q: Sequence[float], zd: Sequence[float]) -> tuple[Vec, Vec]:
         """End-effector position (m) and velocity ``J qdot`` (m/s), world frame."""

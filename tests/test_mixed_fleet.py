@@ -1,0 +1,242 @@
+"""Mixed fleets (issue 27, step 4): two WMMs and one omnidirectional robot (``kind: omni``)
+carry one box (``scenarios/transport/mixed_team.yaml``). In process it reaches its goal with
+small errors; lockstep over Zenoh, one process per robot or every robot in one host, records
+the same bits; every built-in strategy runs the team (they see the end-effector, not the kind);
+the recording reads back with each robot's own sizes and labels and draws the omni base with
+its four wheels; a robot kind that is not registered is a clear error of the scenario."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fleet.recording import differences
+from fleet.recording import load as load_recording
+from fleet.recording.export import columns, robot_kinds
+from fleet.recording.scene import Sample, SceneEncoder
+from fleet.runtime import messages as m
+from fleet.runtime.serving import Answer
+from fleet.runtime.supervisor import run_distributed
+from fleet.scenario import ScenarioError, load, loads
+from fleet.sim.runner import run
+from fleet.sim.scene_setup import scene_setup
+from robot.body import BodyParams, poses
+from robot.kind import KINDS
+from robot.sharing import STRATEGIES
+
+ROOT = Path(__file__).resolve().parents[1]
+MIXED = str(ROOT / "scenarios" / "transport" / "mixed_team.yaml")
+SHORT = ["duration=1.0", "metrics.settle_time=0.5", "time.deadline=30"]
+
+# every built-in strategy on the mixed team, with the settings its kind needs
+STRATEGY_SETS = {
+    "adaptive": ["robots.*.strategy={kind: adaptive}"],
+    "amplify": ["payload.friction={mu: 0.0, viscous: 60.0}",
+                "robots.front.strategy={kind: amplify, role: leader}",
+                "robots.omni.strategy={kind: amplify, role: leader}",
+                "robots.rear.strategy={kind: amplify, role: follower, law: viscous, "
+                "gain: 10.0}"],
+    "equal_share": ["robots.*.strategy={kind: equal_share}"],
+    "estimate": ["comms={graph: all}", "robots.*.strategy={kind: estimate}"],
+    "leader_follower": ["robots.front.strategy={kind: leader_follower, role: leader}",
+                        "robots.rear.strategy={kind: leader_follower, role: follower, "
+                        "mass: 2.0, damping: 2.0}",
+                        "robots.omni.strategy={kind: leader_follower, role: follower, "
+                        "mass: 2.0, damping: 2.0}"],
+    "motion": ["robots.*.strategy={kind: motion}"],
+    "squeeze": ["robots.*.strategy={kind: squeeze}"],
+}
+
+
+@pytest.fixture(scope="module")
+def inproc(tmp_path_factory):
+    """The mixed team in process, 3 s: its scenario and recording."""
+    d = tmp_path_factory.mktemp("mixed")
+    sc = load(MIXED, ["duration=3.0", "metrics.settle_time=1.5"])
+    res = run(sc, d, progress=False)
+    assert res.outcome == "finished" and res.summary["faults"] == []
+    return sc, load_recording(d)
+
+
+def _pin_gaps(rec) -> dict[str, float]:
+    """Every robot's largest distance (m) between its end-effector and its anchor."""
+    pay = rec.tracks["payload"]
+    anchors = pay.anchors.reshape(len(pay), -1, 2)
+    return {n: float(np.hypot(*(rec.robots[n].ee - anchors[:, i]).T).max())
+            for i, n in enumerate(rec.robot_names)}
+
+
+def test_the_mixed_team_carries_its_box_to_the_plan_in_process(inproc):
+    sc, rec = inproc
+    assert [r.kind for r in sc.robots] == ["wmm", "wmm", "omni"]
+    pay = rec.tracks["payload"]
+    # the box follows its planned pose (0.9 m along x in 3 s), held at every anchor
+    err = np.hypot(*(pay.pose[:, :2] - pay.pose_des[:, :2]).T)
+    assert err.max() < 1e-3 and pay.pose[-1, 0] > 0.6
+    assert np.abs(pay.pose[:, 2] - pay.pose_des[:, 2]).max() < 1e-3
+    assert max(_pin_gaps(rec).values()) < 5e-3
+    for n in rec.robot_names:
+        tr = rec.robots[n]
+        assert np.hypot(*(tr.ee - tr.ee_des).T).max() < 1e-3  # the impedance task
+        assert np.hypot(*(tr.axle - tr.axle_des).T)[-1] < 0.05  # the base on its slot
+    # each robot carries about a third of the load, the omni robot too
+    F = {n: np.hypot(*rec.robots[n].F_pin[-1]) for n in rec.robot_names}
+    total = sum(F.values())
+    assert all(0.25 < f / total < 0.42 for f in F.values()), F
+
+
+def test_a_recording_of_a_mixed_fleet_reads_back_with_each_robot_s_kind(inproc):
+    sc, rec = inproc
+    for n, kind in (("rear", KINDS["wmm"]), ("omni", KINDS["omni"])):
+        tr = rec.robots[n]
+        assert tr.q.shape[1:] == (kind.n_q,) and tr.zd.shape[1:] == (kind.n_z,)
+        assert tr.tau.shape[1:] == (kind.n_u,)
+    kinds = robot_kinds(rec.scenario)
+    assert kinds == {"rear": KINDS["wmm"], "front": KINDS["wmm"], "omni": KINDS["omni"]}
+    cols = columns(rec.robots["omni"], kind=kinds["omni"])
+    assert "q.theta_2[rad]" in cols and "zd.x_cdot[m/s]" in cols and "tau.rr[N m]" in cols
+    assert "q.theta_R[rad]" in columns(rec.robots["rear"], kind=kinds["rear"])
+    # the resolved scenario names the kind only where it is not the default, and reloads
+    robots = rec.scenario["robots"]
+    assert [r.get("kind") for r in robots] == [None, None, "omni"]
+    assert "kind" not in load(ROOT / "scenarios/transport/beam_tow.yaml").to_dict()["robots"][0]
+
+
+def test_the_views_draw_each_robot_from_its_kind(inproc):
+    sc, rec = inproc
+    setup = scene_setup(sc)
+    enc = SceneEncoder(setup)
+    assert enc._frames[0] == ("rear/base", "rear/wheel_right", "rear/wheel_left",
+                              "rear/link1", "rear/link2", "rear/ee")
+    assert enc._frames[2][1:5] == ("omni/wheel_fl", "omni/wheel_fr", "omni/wheel_rl",
+                                   "omni/wheel_rr")
+    static = dict(enc.static())["/scene/robots"]
+    assert b"omni/wheel_rr" in static and b"rear/wheel_left" in static
+    # the drawing's end-effector and base reference point are the plant's, for every kind
+    k = len(rec.robots["omni"]) // 2
+    rows = [rec.robots[n].q[k] for n in rec.robot_names]
+    for body in (setup.body, BodyParams.from_params(
+            [dict(r.get("params") or {}, **({"kind": r["kind"]} if "kind" in r else {}))
+             for r in rec.scenario["robots"]])):
+        p = poses(rows, body)
+        for i, n in enumerate(rec.robot_names):
+            np.testing.assert_allclose(p.ee[i], rec.robots[n].ee[k], atol=1e-12)
+            np.testing.assert_allclose(p.axle[i], rec.robots[n].axle[k], atol=1e-12)
+        omni = p.wheels[p.wheel_robot == 2]
+        a, b = KINDS["omni"].params_class().a, KINDS["omni"].params_class().b
+        assert omni.shape == (4, 2)
+        np.testing.assert_allclose(np.hypot(*(omni - p.centre[2]).T), np.hypot(a, b))
+    # /tf: a transform for every frame of every robot (the omni's four wheels), none short
+    tf = enc.frames(Sample(t=0.0, q=rows, force=np.zeros((3, 2))))
+    assert tf.count(b"omni/wheel_") == 4 and tf.count(b"rear/wheel_") == 2
+
+
+def test_each_kind_has_its_codec_and_the_join_says_the_kind():
+    omni, wmm = m.codec("omni"), m.codec("wmm")
+    assert wmm.sensors is m.Sensors and wmm.command is m.Command  # the WMM's bytes unchanged
+    assert omni.sensors_size == wmm.sensors_size - 8 * (7 + 4 - 5 - 5)
+    assert omni.command_size == wmm.command_size + 8 * 2
+    data = omni.sensors.pack(3, 0.5, (1.0, 2.0, 3.0, 4.0, 5.0), (0.1,) * 5, (0.0, -1.0))
+    assert omni.sensors.unpack_fields(data) == (3, 0.5, (1.0, 2.0, 3.0, 4.0, 5.0),
+                                                (0.1,) * 5, (0.0, -1.0))
+
+    class Node:  # answers with the omni's six torques
+        def command(self, t, q, zd, F, extra=b""):
+            from fleet.sim.node import NodeOutput
+
+            assert len(q) == 5 and len(zd) == 5
+            return NodeOutput((1.0, 2.0, 3.0, 4.0, 5.0, 6.0), False, (0.0, 0.0), (0.0, 0.0),
+                              (0.0, 0.0), (0.0, 0.0))
+
+    out = Answer(Node(), "omni", "omni")(data)
+    assert out is not None and omni.command.unpack_fields(out)[1] == (1.0, 2.0, 3.0, 4.0,
+                                                                      5.0, 6.0)
+    assert Answer(Node(), "omni", "wmm")(data) is None  # a WMM's codec refuses it
+    ready = m.Ready(0, m.PROTOCOL, "omni", 1, "h", "d", "", "omni")
+    assert m.Ready.decode(ready.encode()).kind == "omni"
+    tel = m.Telemetry(1, 0.1, 1.0, False, (m.RobotTelemetry("a", (0.0,) * 7, (0.0, 0.0), False),
+                                           m.RobotTelemetry("b", (1.0,) * 5, (1.0, 1.0), True)))
+    assert m.Telemetry.decode(tel.encode()) == tel
+
+
+@pytest.mark.parametrize("hosts", [None, 1])
+def test_lockstep_of_the_mixed_team_equals_in_process_bit_for_bit(tmp_path, hosts):
+    """One process per robot, or all three robots (two kinds) in one controller host."""
+    more = [] if hosts is None else ["time.controllers=grouped", f"time.hosts={hosts}"]
+    sc = load(MIXED, SHORT + more)
+    res = run_distributed(sc, tmp_path / "lockstep", mode="lockstep", progress=False)
+    assert res.exit_code == 0 and res.summary["faults"] == []
+    ref = run(sc, tmp_path / "inproc", progress=False)
+    assert ref.summary["faults"] == []
+    a, b = load_recording(tmp_path / "lockstep"), load_recording(tmp_path / "inproc")
+    assert not differences(a, b)
+    assert len(a.robots["omni"]) == 1000 and a.robots["omni"].tau.shape[1] == 6
+
+
+def test_every_built_in_strategy_has_its_mixed_team_settings():
+    assert sorted(STRATEGY_SETS) == sorted(STRATEGIES.names())
+
+
+@pytest.mark.parametrize("strategy", sorted(STRATEGY_SETS))
+def test_every_strategy_carries_the_box_with_the_mixed_team(tmp_path, strategy):
+    sc = load(MIXED, ["duration=1.5", "metrics.settle_time=0.5", *STRATEGY_SETS[strategy]])
+    res = run(sc, tmp_path, progress=False)
+    assert res.outcome == "finished" and res.summary["faults"] == []
+    rec = load_recording(tmp_path)
+    pay = rec.tracks["payload"]
+    assert np.isfinite(pay.pose).all()
+    # held: every end-effector stays at its anchor, and the box near its plan (followers
+    # that know no plan lag it)
+    assert max(_pin_gaps(rec).values()) < 0.01
+    err = np.hypot(*(pay.pose[:, :2] - pay.pose_des[:, :2]).T).max()
+    assert err < (0.1 if strategy in ("leader_follower", "amplify") else 2e-3), err
+    assert pay.pose[-1, 0] > 0.15  # it moved with the plan (0.26 m in 1.5 s)
+
+
+def test_an_unknown_robot_kind_is_an_error_of_the_file_naming_the_known_kinds(tmp_path):
+    text = Path(MIXED).read_text().replace("kind: omni", "kind: tank")
+    with pytest.raises(ScenarioError) as e:
+        loads(text, source="team.yaml")
+    msg = str(e.value)
+    assert "team.yaml:" in msg and "robots[2].kind" in msg
+    assert "unknown robot kind 'tank'" in msg and "omni, wmm" in msg
+    with pytest.raises(ScenarioError, match="did you mean 'omni'"):
+        loads(text.replace("kind: tank", "kind: omnii"), source="team.yaml")
+    # before any process starts: fleet run refuses the file in lockstep too
+    bad = tmp_path / "team.yaml"
+    bad.write_text(text)
+    r = subprocess.run([sys.executable, "-m", "fleet.cli", "run", str(bad), "--headless", "-q",
+                        "--mode", "lockstep", "--out", str(tmp_path / "out")], cwd=ROOT,
+                       capture_output=True, text=True, timeout=120, start_new_session=True)
+    assert r.returncode != 0 and "robots[2].kind: unknown robot kind 'tank'" in r.stderr
+    assert not (tmp_path / "out" / "recording.mcap").exists()
+
+
+def test_a_robot_of_another_kind_refuses_the_wmm_s_own_keys():
+    for override, key in (("robots.omni.params={m_c: 30.0}", "robots[2].params"),
+                          ("robots.omni.controller.torque_limits=[1, 1, 1, 1]",
+                           "robots[2].controller.torque_limits"),
+                          ("robots.omni.slot=auto", "robots[2].slot"),
+                          ("faults.policy=brake", "faults.policy")):
+        with pytest.raises(ScenarioError) as e:
+            load(MIXED, [override])
+        assert key in str(e.value), (override, str(e.value))
+    # an override of a robot's kind keeps the rest of its block (slot, anchor, strategy)
+    sc = load(MIXED, ["robots.omni.kind=wmm"])
+    assert sc.robot("omni").kind == "wmm" and sc.robot("omni").slot == (-0.1, 0.75, 0.0)
+
+
+def test_a_kind_that_is_not_wired_is_refused_by_the_scenario():
+    from robot.kind import RobotKind
+
+    KINDS.register("unwired")(type("Unwired", (RobotKind,), {"wired": False}))
+    try:
+        with pytest.raises(ScenarioError, match="robot kind 'unwired' cannot run in a "
+                                                "scenario yet"):
+            load(MIXED, ["robots.omni.kind=unwired"])
+    finally:
+        KINDS.unregister("unwired")
