@@ -37,6 +37,8 @@ def _strategy(tp: typing.Any) -> st.SearchStrategy:
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if origin is dict:
         return st.dictionaries(text, st.lists(any_float, max_size=5).map(tuple), max_size=3)
+    if origin is tuple and args == (float, ...):  # a float array of any length (a kind's q)
+        return st.lists(any_float, max_size=9).map(tuple)
     if origin is tuple and args[1] is ...:
         return st.lists(_instances(args[0]), max_size=3).map(tuple)
     raise AssertionError(f"no strategy for {tp!r}: add one with the new field type")

@@ -240,3 +240,31 @@ def test_a_kind_that_is_not_wired_is_refused_by_the_scenario():
             load(MIXED, ["robots.omni.kind=unwired"])
     finally:
         KINDS.unregister("unwired")
+
+
+def test_the_browser_view_replays_a_mixed_recording_with_the_omni_s_four_wheels(inproc):
+    from web.replay import ReplayViewer
+    from web.server import start_server, stop_server
+
+    _, rec = inproc
+    server = start_server(0)
+    try:
+        v = ReplayViewer(server, rec)
+        v.seek(1.5)
+        assert v.draw_once(force=True)
+        scene = v.scene
+        assert len(scene._wheel_r) == 2 + 2 + 4  # two WMMs' wheels and the omni's four
+        k = int(np.searchsorted(rec.robots["omni"].t, 1.5, side="right")) - 1
+        # the end-effector spheres and the omni's wheels where the recording puts them
+        ee = scene.spheres.pos[scene.s_ee.sl, :2]
+        np.testing.assert_allclose(ee, np.stack([rec.robots[n].ee[k] for n in rec.robot_names]),
+                                   atol=1e-6)
+        wheels = scene.wheels.pos[scene.s_wheel.sl, :2][4:]
+        x, y, phi = rec.robots["omni"].q[k, :3]
+        p = KINDS["omni"].params_class()
+        c, s = np.cos(phi), np.sin(phi)
+        want = [(x + c * dx - s * dy, y + s * dx + c * dy)
+                for dx, dy in ((p.a, p.b), (p.a, -p.b), (-p.a, p.b), (-p.a, -p.b))]
+        np.testing.assert_allclose(wheels, want, atol=1e-6)
+    finally:
+        stop_server(server)

@@ -341,10 +341,11 @@ class RobotSpec(_Spec):
     """One wheeled mobile manipulator: its plant, controller, task and start."""
 
     name: Name = Field(description="Unique robot name.")
-    kind: str = Field(DEFAULT_KIND, description="The robot's kind (robot.kind.KINDS: wmm, the "
-                      "paper's differential-drive WMM; omni, a Mecanum base with the same arm; "
-                      "a plugin's). params, controller.model and torque_limits are the WMM's: "
-                      "another kind runs on its own kind's defaults.",
+    kind: str = Field(DEFAULT_KIND, description="The robot's kind, one registered in "
+                      "robot.kind.KINDS (wmm: the paper's differential-drive WMM; the others "
+                      "docs/robot-kinds.md lists, and a plugin's). params, controller.model and "
+                      "torque_limits are the WMM's: another kind runs on its kind's defaults, "
+                      "on a slot given (the pose of its base's reference point).",
                       json_schema_extra=lambda s: _kind_enum(s))
     params: PlantParams = Field(
         default_factory=PlantParams,

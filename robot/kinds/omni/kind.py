@@ -1,8 +1,8 @@
 """The omnidirectional mobile manipulator as a robot kind (:class:`robot.kind.RobotKind`).
 
-Declared and registered so that what is generic can be checked against it (its sizes differ
-from the WMM's in every count: 5 coordinates, 5 rates, 6 motors, a 9-number base pose in its
-reference); no scenario can select it yet (``wired`` is False: ``docs/robot-kinds.md``).
+Its sizes differ from the WMM's in every count (5 coordinates, 5 rates, 6 motors, a 9-number
+base pose in its reference), so what is generic is checked against it; a scenario names it on
+a robot (``kind: omni``), beside WMMs in one fleet (``docs/robot-kinds.md``).
 """
 
 from __future__ import annotations
