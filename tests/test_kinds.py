@@ -100,7 +100,12 @@ def test_the_wmm_kinds_labels_are_the_recordings_columns():
     assert Command.decode(cmd.encode()) == cmd
     with pytest.raises(MessageError):
         Command(3, (0.0,) * (WMMKind.n_u + 1), two, two, two, two).encode()
-    assert RobotTelemetry.__dataclass_fields__["q"].type == Sensors.__dataclass_fields__["q"].type
+    # telemetry carries every robot's q at its own kind's size (a mixed fleet's)
+    from fleet.runtime.messages import Telemetry
+
+    robots = tuple(RobotTelemetry(k.kind, tuple(float(j) for j in range(k.n_q)), two, False)
+                   for _, k in KINDS.items())
+    assert Telemetry.decode(Telemetry(1, 0.1, 1.0, False, robots).encode()).robots == robots
 
 
 def _distinct_reference() -> tuple[Reference, list[float]]:

@@ -174,8 +174,8 @@ class WorldLoop:
         self.policy, self.on_fault, self.brake_gain = f.policy, f.on_fault, f.brake_gain
         self.params = {spec.name: spec.plant_params() for spec in scenario.robots}
         # every robot's zero torques, sized by its kind (ZERO: the WMM's)
-        self.zeros = {name: ZERO if len(z) == len(ZERO) else cast(Tau, z)
-                      for name, z in zip(world.names, world.bank.zero_taus)}
+        self.zeros = {name: ZERO if k is WMMKind else cast(Tau, z)
+                      for name, z, k in zip(world.names, world.bank.zero_taus, world.bank.kinds)}
         self.faulted: dict[str, str] = {}
         self.active = list(world.names)
         self.last: dict[str, Answer] = {}  # the newest good command of every robot
