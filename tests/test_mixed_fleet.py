@@ -268,3 +268,41 @@ def test_the_browser_view_replays_a_mixed_recording_with_the_omni_s_four_wheels(
         np.testing.assert_allclose(wheels, want, atol=1e-6)
     finally:
         stop_server(server)
+
+
+def test_the_world_refuses_a_controller_of_another_kind_at_the_join(tmp_path):
+    """The world's omni robot, a controller built as a WMM (``Ready.kind``): refused, named."""
+    import threading
+
+    from fleet.runtime.bus import MemoryBus, MemoryNetwork
+    from fleet.runtime.robot_process import RobotConfig
+    from fleet.runtime.robot_process import main as robot_main
+    from fleet.runtime.world_process import EXIT_JOIN, WorldConfig
+    from fleet.runtime.world_process import main as world_main
+
+    sc = load(MIXED, SHORT)
+    other = load(MIXED, [*SHORT, "robots.omni.kind=wmm"])
+    net = MemoryNetwork()
+    codes: dict[str, int] = {}
+    threads = []
+    for spec in sc.robots:
+        cfg = RobotConfig((other if spec.name == "omni" else sc).to_dict(), spec.name, "kinds",
+                          join_timeout=10)
+        bus = MemoryBus(net)
+        threads.append(threading.Thread(
+            target=lambda cfg=cfg, bus=bus, n=spec.name: codes.__setitem__(
+                n, robot_main(cfg, bus)), daemon=True))
+    for th in threads:
+        th.start()
+    statuses: list[dict] = []
+    rc = world_main(WorldConfig(sc.to_dict(), str(tmp_path / "out"), "kinds", mode="lockstep",
+                                join_timeout=10, progress=False), MemoryBus(net),
+                    status=statuses.append)
+    for th in threads:
+        th.join(10)
+        assert not th.is_alive()
+    assert rc == EXIT_JOIN
+    (error,) = [s for s in statuses if s["event"] == "error"]
+    assert "robot omni's controller" in error["message"]
+    assert "runs a robot of kind wmm, this world's omni is of kind omni" in error["message"]
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())

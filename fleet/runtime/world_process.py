@@ -240,8 +240,9 @@ class BusLink:
                 if ready.kind != self.kinds[name]:
                     raise JoinError(
                         f"robot {name}'s controller (pid {ready.pid} on {ready.host}) runs a "
-                        f"{ready.kind} robot, this world's {name} is a {self.kinds[name]}; "
-                        "start it from the same file and --set overrides", refused=name)
+                        f"robot of kind {ready.kind}, this world's {name} is of kind "
+                        f"{self.kinds[name]}; start it from the same file and --set overrides",
+                        refused=name)
                 if ready.digest != digests[name]:
                     raise JoinError(
                         f"robot {name}'s controller (pid {ready.pid} on {ready.host}) was "
