@@ -179,6 +179,8 @@ class RobotKind:
     sensed: ClassVar[Layout]
     parts: ClassVar[tuple[Part, ...]]
     wired: ClassVar[bool] = False  # whether a scenario can run this kind yet
+    # the joints a ROS 2 JointState names: (label, its index in q, in zd, in tau)
+    joints: ClassVar[tuple[tuple[str, int, int, int], ...]] = ()
 
     @classmethod
     def plant(cls, *args: Any, **options: Any) -> Any:

@@ -54,12 +54,12 @@ STRATEGY_SETS = {
 
 @pytest.fixture(scope="module")
 def inproc(tmp_path_factory):
-    """The mixed team in process, 3 s: its scenario and recording."""
+    """The mixed team in process, 3 s: its scenario, recording and run folder."""
     d = tmp_path_factory.mktemp("mixed")
     sc = load(MIXED, ["duration=3.0", "metrics.settle_time=1.5"])
     res = run(sc, d, progress=False)
     assert res.outcome == "finished" and res.summary["faults"] == []
-    return sc, load_recording(d)
+    return sc, load_recording(d), d
 
 
 def _pin_gaps(rec) -> dict[str, float]:
@@ -71,7 +71,7 @@ def _pin_gaps(rec) -> dict[str, float]:
 
 
 def test_the_mixed_team_carries_its_box_to_the_plan_in_process(inproc):
-    sc, rec = inproc
+    sc, rec, _ = inproc
     assert [r.kind for r in sc.robots] == ["wmm", "wmm", "omni"]
     pay = rec.tracks["payload"]
     # the box follows its planned pose (0.9 m along x in 3 s), held at every anchor
@@ -90,7 +90,7 @@ def test_the_mixed_team_carries_its_box_to_the_plan_in_process(inproc):
 
 
 def test_a_recording_of_a_mixed_fleet_reads_back_with_each_robot_s_kind(inproc):
-    sc, rec = inproc
+    sc, rec, _ = inproc
     for n, kind in (("rear", KINDS["wmm"]), ("omni", KINDS["omni"])):
         tr = rec.robots[n]
         assert tr.q.shape[1:] == (kind.n_q,) and tr.zd.shape[1:] == (kind.n_z,)
@@ -107,7 +107,7 @@ def test_a_recording_of_a_mixed_fleet_reads_back_with_each_robot_s_kind(inproc):
 
 
 def test_the_views_draw_each_robot_from_its_kind(inproc):
-    sc, rec = inproc
+    sc, rec, _ = inproc
     setup = scene_setup(sc)
     enc = SceneEncoder(setup)
     assert enc._frames[0] == ("rear/base", "rear/wheel_right", "rear/wheel_left",
@@ -246,7 +246,7 @@ def test_the_browser_view_replays_a_mixed_recording_with_the_omni_s_four_wheels(
     from web.replay import ReplayViewer
     from web.server import start_server, stop_server
 
-    _, rec = inproc
+    _, rec, _ = inproc
     server = start_server(0)
     try:
         v = ReplayViewer(server, rec)
@@ -306,3 +306,35 @@ def test_the_world_refuses_a_controller_of_another_kind_at_the_join(tmp_path):
     assert "robot omni's controller" in error["message"]
     assert "runs a robot of kind wmm, this world's omni is of kind omni" in error["message"]
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_the_ros2_export_names_each_robot_s_own_joints(inproc, tmp_path):
+    pytest.importorskip("rosbags")
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from fleet.recording.ros2 import export as export_ros2
+
+    _, rec, run_dir = inproc
+    path = export_ros2(run_dir, tmp_path)
+    got: dict[str, list] = {}
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+        for conn, _, raw in r.messages():
+            if conn.topic.endswith("joint_states"):
+                got.setdefault(conn.topic, []).append(r.deserialize(raw, conn.msgtype))
+    omni, rear = got["/robot/omni/joint_states"][7], got["/robot/rear/joint_states"][7]
+    assert list(omni.name) == ["theta_1", "theta_2"]
+    assert list(rear.name) == ["theta_R", "theta_L", "theta_1", "theta_2"]
+    tr = rec.robots["omni"]
+    k = int(np.searchsorted(tr.t, omni.header.stamp.sec + omni.header.stamp.nanosec * 1e-9
+                            - 1e-9))
+    np.testing.assert_array_equal(omni.position, tr.q[k, 3:5])
+    np.testing.assert_array_equal(omni.velocity, tr.zd[k, 3:5])
+    np.testing.assert_array_equal(omni.effort, tr.tau[k, 4:6])  # the arm's motors
+    from fleet.recording.ros2 import JOINTS
+
+    assert tuple(j[0] for j in KINDS["wmm"].joints) == JOINTS  # the WMM's, as before
+    for _, kind in KINDS.items():
+        for label, iq, iz, iu in kind.joints:
+            assert kind.q_labels[iq] == label and iz < kind.n_z and iu < kind.n_u
+

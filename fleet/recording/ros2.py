@@ -121,9 +121,13 @@ class Encoder:
     topic's type.
     """
 
-    def __init__(self, robots: Sequence[str]) -> None:
+    def __init__(self, robots: Sequence[str],
+                 joints: Mapping[str, Sequence[tuple[str, int, int, int]]] | None = None
+                 ) -> None:
         ts = typestore()
         self.robots = tuple(robots)
+        # a robot of another kind than the WMM: its kind's joints (robot.kind.RobotKind.joints)
+        self.joints = {n: tuple(j) for n, j in (joints or {}).items()}
         self._ts = ts
         t = ts.types
         self._time, self._header = t["builtin_interfaces/msg/Time"], t["std_msgs/msg/Header"]
@@ -182,10 +186,21 @@ class Encoder:
             force=self._v(fx, fy), torque=self._v(0.0, 0.0, mz))), WRENCH)
 
     def joint_state(self, ns: int, q: np.ndarray, zd: np.ndarray | None = None,
-                    tau: np.ndarray | None = None) -> bytes:
+                    tau: np.ndarray | None = None,
+                    joints: Sequence[tuple[str, int, int, int]] | None = None) -> bytes:
         """A ``JointState`` of ``q[3:]`` (rad) and, if given, the rates ``zd`` (rad/s) and the
-        torques ``tau`` (N m); the frame is empty, as for joint states."""
+        torques ``tau`` (N m); the frame is empty, as for joint states. ``joints``: a robot of
+        another kind's (label, index in ``q``, ``zd``, ``tau``) each (None: the WMM's)."""
         empty = np.empty(0, dtype=np.float64)
+        if joints is not None:
+            msg = self._js(
+                header=self._head(ns, ""), name=[j[0] for j in joints],
+                position=np.array([q[j[1]] for j in joints], dtype=np.float64),
+                velocity=empty if zd is None else np.array([zd[j[2]] for j in joints],
+                                                           dtype=np.float64),
+                effort=empty if tau is None else np.array([tau[j[3]] for j in joints],
+                                                          dtype=np.float64))
+            return self._cdr(msg, JOINT_STATE)
         msg = self._js(
             header=self._head(ns, ""), name=list(JOINTS),
             position=np.array(q[3:], dtype=np.float64),
@@ -236,7 +251,8 @@ class Encoder:
         ``F_meas``, ``F_pin``, ``ee_des``; those missing are left out)."""
         at = f"/robot/{name}/"
         out = [(at + "joint_states", self.joint_state(ns, fields["q"], fields.get("zd"),
-                                                      fields.get("tau")))]
+                                                      fields.get("tau"),
+                                                      self.joints.get(name)))]
         for key, topic in (("F_meas", "wrist_wrench"), ("F_pin", "pin_wrench")):
             if key in fields:
                 f = fields[key]
@@ -384,8 +400,8 @@ def _ticks_fast(rec: Any, enc: Encoder) -> Iterator[tuple[int, list[tuple[str, b
     if any(k not in tr.keys() for _, tr in robots for k in _ROBOT_KEYS) or (
             payload is not None and any(k not in payload.keys() for k in _PAYLOAD_KEYS)):
         return None
-    if any(tr.q.shape[1] != 3 + len(JOINTS) or tr.zd.shape[1] != len(JOINTS)
-           or tr.tau.shape[1] != len(JOINTS) for _, tr in robots):
+    if enc.joints or any(tr.q.shape[1] != 3 + len(JOINTS) or tr.zd.shape[1] != len(JOINTS)
+                         or tr.tau.shape[1] != len(JOINTS) for _, tr in robots):
         return None
     t = robots[0][1].t
     n = len(t)
@@ -490,7 +506,10 @@ def export(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str] | No
 
     enc = Encoder(())  # fails early, before the recording is read, without rosbags
     rec = load(run_dir)
-    enc = Encoder(rec.robot_names)
+    from fleet.recording.export import robot_kinds
+
+    enc = Encoder(rec.robot_names, {n: k.joints for n, k in robot_kinds(rec.scenario).items()
+                                    if k is not None and k.kind != "wmm"})
     out = Path(out_dir) if out_dir is not None else Path(run_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / FILE

@@ -137,7 +137,8 @@ class Ros2Publisher:
         self.names = tuple(self.setup.names)
         self._index = {n: i for i, n in enumerate(self.names)}
         self.plan = Plan(scenario)
-        self.encoder = Encoder(self.names)
+        self.encoder = Encoder(self.names, {r.name: r.robot_kind.joints for r in
+                                            scenario.setup.robots if r.kind != "wmm"})
         self._ts = typestore()
         self._clock = self._ts.types[CLOCK]
         self._time = self._ts.types["builtin_interfaces/msg/Time"]
@@ -172,7 +173,8 @@ class Ros2Publisher:
         out: list[tuple[str, bytes]] = []
         for i, name in enumerate(self.names):
             at = f"/robot/{name}/"
-            out.append((at + "joint_states", enc.joint_state(ns, q[i])))
+            out.append((at + "joint_states", enc.joint_state(ns, q[i],
+                                                             joints=enc.joints.get(name))))
             if f"pin.{name}" in extra:
                 f = extra[f"pin.{name}"]
                 out.append((at + "pin_wrench", enc.wrench(ns, f[0], f[1])))

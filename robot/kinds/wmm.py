@@ -44,6 +44,9 @@ class WMMKind(RobotKind):
     ))
     parts = body.PARTS
     wired = True
+    # the wheels, then the arm: q[3:], zd and tau in the same order
+    joints = (("theta_R", 3, 0, 0), ("theta_L", 4, 1, 1), ("theta_1", 5, 2, 2),
+              ("theta_2", 6, 3, 3))
 
     @classmethod
     def plant(cls, params: Any = None, walls: Sequence[Any] = (),

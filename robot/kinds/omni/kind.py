@@ -63,6 +63,8 @@ class OmniKind(RobotKind):
         Part("ee", "sphere", "ee", (2 * EE_RADIUS,) * 3, ARM_Z),
     )
     wired = True
+    # the arm's joints (the wheels' angles are no coordinates); its motors 4, 5
+    joints = (("theta_1", 3, 3, 4), ("theta_2", 4, 4, 5))
 
     @classmethod
     def plant(cls, params: Any = None, walls: Sequence[Any] = (),
