@@ -39,12 +39,25 @@ from fleet.sim.status import CommandStatus
 from robot.controller import RedundancyController, unpack_reference
 from robot.kernel import REF_SIZE, REFERENCE, ControllerArrays
 from robot.kinds.wmm import WMMKind
+from robot.ref_batch import ReferenceBatch
 
 __all__ = ["BatchLink"]
 
 _OK, _SAT = int(CommandStatus.OK), int(CommandStatus.SATURATED)
 # where the 2-vectors a command reports start in the packed reference (the axle's: the base's)
 _X_D, _XD_D, _F_D, _BASE_XY = (REFERENCE.offset(k) for k in ("x_d", "xd_d", "F_d", "base_xy"))
+
+
+def _source(node: Any) -> Any:
+    """What computes a node's reference, for :class:`robot.ref_batch.ReferenceBatch`: a
+    :class:`RobotNode`'s plan, a :class:`TransportNode`'s strategy (not a plugin's, whose
+    references the node checks), None otherwise (the node's own
+    :meth:`~TransportNode.packed_reference`)."""
+    if type(node) is RobotNode:
+        return node.plan
+    if type(node) is TransportNode and not node.checked:
+        return node.strategy
+    return None
 
 
 class BatchLink(InProcessLink):
@@ -73,8 +86,15 @@ class BatchLink(InProcessLink):
         order = [nodes[n] for n in self.names]
         self.arrays = ControllerArrays([node.controller for node in order])
         self._packers = [node.packed_reference for node in order]
+        # the built-in plans and strategies in array form, all robots at once; the others
+        # (a plugin's, a stateful one's) robot by robot
+        self._refs: ReferenceBatch | None = ReferenceBatch(
+            [_source(node) for node in order]) if order else None
+        if self._refs is not None and not self._refs.batched:
+            self._refs = None
+        generic = range(len(order)) if self._refs is None else self._refs.generic
         # a node whose reference reads the state (a strategy) gets it as lists
-        self._needs_state = any(not hasattr(node, "plan") for node in order)
+        self._needs_state = any(not hasattr(order[i], "plan") for i in generic)
         n = len(self.names)
         # the references written into their array by one struct call (numpy's conversion of
         # a list costs several times more); the buffer is the array's own
@@ -166,6 +186,14 @@ class BatchLink(InProcessLink):
     def _compute(self, tick: int, t: float, qs: Sequence[Any] | None,
                  zs: Sequence[Any] | None, Fs: Sequence[Any] | None) -> None:
         self.tick = tick
+        refs = self._refs
+        if refs is not None:
+            try:
+                refs.fill(t, self.ref)
+            except Exception:  # robot by robot below, each failure its robot's
+                pass
+            else:
+                return self._generic(tick, t, qs, zs, Fs, refs.generic)
         flat: list[float] = []
         failed: dict[str, str] = {}
         if qs is None:  # plans only (no state): all at once, robot by robot if one raises
@@ -187,10 +215,33 @@ class BatchLink(InProcessLink):
             flat.extend(row)
         self._laws(tick, t, flat, failed)
 
-    def _laws(self, tick: int, t: float, flat: list[float], failed: dict[str, str]) -> None:
+    def _generic(self, tick: int, t: float, qs: Sequence[Any] | None,
+                 zs: Sequence[Any] | None, Fs: Sequence[Any] | None, rows: Sequence[int]
+                 ) -> None:
+        """The references of robots ``rows`` (those without an array form) one by one into
+        the reference array, which holds the others' already; then the laws."""
+        failed: dict[str, str] = {}
+        ref = self.ref
+        for i in rows:
+            try:
+                row = self._packers[i](t, qs[i], zs[i], Fs[i]) if qs is not None \
+                    and zs is not None and Fs is not None else \
+                    self._packers[i](t, None, None, None)
+                ref[i] = row
+            except Exception as e:  # a failing controller is a fault of its robot
+                name = self.names[i]
+                print(failure_message(name, tick, t, e), file=sys.stderr)
+                failed[name] = "error"
+                ref[i] = np.nan
+        self._laws(tick, t, None, failed)
+
+    def _laws(self, tick: int, t: float, flat: list[float] | None,
+              failed: dict[str, str]) -> None:
         """The laws of every robot for the references ``flat`` (robot after robot, ``REF_SIZE``
-        each), the robots in ``failed`` faulted already."""
-        self._pack_refs(self._ref_bytes, 0, *flat)  # type: ignore[arg-type]  # n > 0 here
+        each; None: in the reference array already), the robots in ``failed`` faulted
+        already."""
+        if flat is not None:
+            self._pack_refs(self._ref_bytes, 0, *flat)  # type: ignore[arg-type]  # n > 0 here
         a = self.arrays
         if not failed:
             try:
