@@ -233,6 +233,23 @@ class _Spline:
             out.append(res)
         return out
 
+    def pva(self, t: float) -> tuple[list[float], list[float], list[float]]:
+        """``_at(t, 0)``, ``_at(t, 1)``, ``_at(t, 2)`` in one pass, the same operations: the
+        terms of each sum in the same order from the same ``0.0``, the local time's powers
+        as :meth:`_at` makes them (``s``, ``s * s``, ``s * s * s``), the factors ``k!/(k -
+        nu)!`` of the derivatives (products by 1.0 are exact and left out)."""
+        x = self._x
+        i = min(max(bisect.bisect_right(x, t) - 1, 0), len(x) - 2)
+        s = t - x[i]
+        s2 = s * s
+        s3 = s2 * s
+        p, v, a = [], [], []
+        for c0, c1, c2, c3 in self._c[i]:
+            p.append(0.0 + c0 + c1 * s + c2 * s2 + c3 * s3)
+            v.append(0.0 + c1 + c2 * s * 2.0 + c3 * s2 * 3.0)
+            a.append(0.0 + c2 * 2.0 + c3 * s * 6.0)
+        return p, v, a
+
     def __call__(self, t: float | np.ndarray, nu: int = 0) -> np.ndarray:
         """The value (``nu`` 0) or the ``nu``-th derivative at ``t`` (s; an array of times:
         one row each)."""
@@ -360,9 +377,8 @@ class WaypointsPose(PosePath):
         sp = self._spline
         if t < 0.0:  # at rest on the first pose until the plan starts
             return tuple(map(float, sp(0.0))), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # type: ignore[operator, return-value]
-        p, v, a = sp(t), sp(t, 1), sp(t, 2)  # type: ignore[operator]
-        return (tuple(map(float, p)), tuple(map(float, v)),  # type: ignore[return-value]
-                tuple(map(float, a)))
+        p, v, a = sp.pva(t)  # type: ignore[attr-defined]
+        return tuple(p), tuple(v), tuple(a)  # type: ignore[return-value]
 
 
 def make_pose_path(kind: str, **params: object) -> PosePath:

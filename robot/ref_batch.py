@@ -246,7 +246,6 @@ class _StrategyGroup:
         # robot by robot over lists (fewer robots than ARRAYS_FROM): per robot its anchor,
         # slot, belief (-1: no share), share rows and squeeze (None: none)
         self.lists = m < arrays_from
-        self.rows_list = list(range(m)) if isinstance(rows, slice) else rows.tolist()
         self.items: list[tuple[Any, ...]] = []
         for j, st in enumerate(strategies):
             ctx = st.ctx
@@ -348,7 +347,7 @@ class _StrategyGroup:
                     v = -v
                 row += (X + rx, Y + ry, phi, v, (vx * ay - vy * ax) / v2)
             out.append(row)
-        ref[self.rows_list] = out
+        ref[self.rows] = out
 
     def _forces(self, t: float, sample: Any, c: float, s: float, ref: np.ndarray) -> None:
         """``F_d`` (columns 6, 7): zero, or :meth:`EqualShare.desired_force` (and

@@ -289,6 +289,25 @@ def test_the_waypoint_spline_evaluates_to_scipys_ppoly_bits():
             assert all(mine(x, nu).tobytes() == want[i].tobytes() for i, x in enumerate(ts))
 
 
+def test_the_waypoint_splines_one_pass_is_its_three_evaluations():
+    """``pva`` (the value and both derivatives in one pass, what a waypoint plan's sample
+    uses) gives the bits of the three evaluations one by one, signed zeros included."""
+    from robot.pose_path import _clamped_spline
+
+    rng = np.random.default_rng(5)
+    for n in (2, 3, 6):
+        t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 3.0, n - 1))])
+        P = rng.normal(scale=3.0, size=(n, 3))
+        P[1 % n, 2] = 0.0
+        sp = _clamped_spline(t, P)
+        ts = np.concatenate([rng.uniform(-0.5, t[-1] + 0.5, 300), t, np.nextafter(t, -1.0),
+                             [-0.0, 0.0]])
+        for x in ts.tolist():
+            got = sp.pva(x)
+            for nu in (0, 1, 2):
+                assert np.array(got[nu]).tobytes() == sp(x, nu).tobytes(), (n, x, nu)
+
+
 @settings(max_examples=500, deadline=None)
 @given(st.lists(st.floats(-10.0, 10.0, allow_nan=False), min_size=2, max_size=4))
 def test_the_real_roots_are_numpys(coefficients):
