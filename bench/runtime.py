@@ -72,12 +72,15 @@ _GAINS = {"kv": 10, "kp": 25, "kf": 10, "k2": 5, "xi": 2, "kpv": 4, "kpw": 8, "k
 
 
 def fleet_scenario(n: int, duration: float) -> Scenario:
-    """``n`` robots on parallel lines, 1 ms control period and physics step."""
+    """``n`` robots on parallel lines, 1 ms control period and physics step; the sine of
+    robot ``i`` is the ``i % 16``-th robot's (beyond 16 robots the amplitude would turn
+    negative and the wavenumber grow until the run diverges: 256 robots stopped at tick 70)."""
     robots = []
-    for i in range(n):
-        y = 2.0 * i
+    for i0 in range(n):
+        y = 2.0 * i0
+        i = i0 % 16
         robots.append({
-            "name": f"r{i + 1}",
+            "name": f"r{i0 + 1}",
             "controller": {"gains": dict(_GAINS)},
             "task": {
                 "ee": {"kind": "sine", "start": [0.0, y], "speed": 1.0,

@@ -2,10 +2,11 @@
 all robots' laws, the commands left in arrays.
 
 :class:`BatchLink` is the :class:`fleet.sim.loop.InProcessLink` of a run whose controllers all
-live in this process. Per tick it asks each robot's node for its reference (its own plan or
-strategy, a stateful one stepping on as in :meth:`~fleet.sim.node.TransportNode.command`),
-packs them into one array, and computes every robot's law in one
-:class:`robot.kernel.ControllerArrays` call; the motor torques, the saturation flags and the
+live in this process. Per tick it computes every robot's reference into one array: the
+built-in plans and strategies together in array form (:class:`robot.ref_batch.ReferenceBatch`),
+the others (a plugin's, a stateful one, which steps on as in
+:meth:`~fleet.sim.node.TransportNode.command`) from each robot's node; then it computes every
+robot's law in one :class:`robot.kernel.ControllerArrays` call; the motor torques, the saturation flags and the
 references stay in arrays (:attr:`BatchLink.tau`, :attr:`BatchLink.saturated`,
 :attr:`BatchLink.ref`), which the loop's batched tick records and applies directly
 (:meth:`fleet.sim.world.World.record_batch`, :meth:`~fleet.sim.world.World.advance_array`).
