@@ -224,12 +224,14 @@ class _StrategyGroup:
         # the robots that feed forward a share of the wrench, and those that squeeze too
         shared = [i for i, s in enumerate(strategies) if type(s) in (equal, squeeze)]
         self.shared = _where(shared, m) if shared else None
-        # the beliefs, each distinct one once (equal beliefs give the same wrench bits)
+        # the beliefs, each distinct one once: beliefs of the same fields to the bit (their
+        # reprs; == would take -0.0 for 0.0) give the same wrench bits
         beliefs: list[Any] = []
         self.bidx: list[int] = []
         for i in shared:
             b = strategies[i].ctx.belief
-            k = next((j for j, u in enumerate(beliefs) if u is b or u == b), -1)
+            k = next((j for j, u in enumerate(beliefs)
+                      if u is b or (type(u) is type(b) and repr(u) == repr(b))), -1)
             if k < 0:
                 k = len(beliefs)
                 beliefs.append(b)
@@ -389,10 +391,13 @@ class ReferenceBatch:
     :class:`Strategy` (or anything else). The robots without an array form, or with a plan
     kind fewer than ``plans_from`` robots share (their own calls are cheaper), are
     :attr:`generic`: :meth:`fill` leaves their rows to the caller. A group of strategies over
-    one plan runs over arrays from ``arrays_from`` robots on, over lists below."""
+    one plan runs over arrays from ``arrays_from`` robots on, over lists below (None: the
+    module's :data:`PLANS_FROM`, :data:`ARRAYS_FROM`)."""
 
-    def __init__(self, sources: Sequence[Any], *, plans_from: int = PLANS_FROM,
-                 arrays_from: int = ARRAYS_FROM) -> None:
+    def __init__(self, sources: Sequence[Any], *, plans_from: int | None = None,
+                 arrays_from: int | None = None) -> None:
+        plans_from = PLANS_FROM if plans_from is None else plans_from
+        arrays_from = ARRAYS_FROM if arrays_from is None else arrays_from
         n = len(sources)
         self.n = n
         ok = [batchable(s) for s in sources]

@@ -232,13 +232,67 @@ def test_the_batch_link_picks_the_array_form_and_the_robots_left():
     assert link._needs_state  # the follower reads its end-effector
 
 
-def test_a_mixed_transport_records_the_same_bits_batched(tmp_path):
+@pytest.mark.parametrize("form", list(FORMS))
+def test_a_mixed_transport_records_the_same_bits_batched(tmp_path, monkeypatch, form):
+    import robot.ref_batch as rb
     from fleet.recording import load as load_recording
     from fleet.sim.runner import run
     from tests.golden.digests import digest
+    monkeypatch.setattr(rb, "ARRAYS_FROM", FORMS[form]["arrays_from"])
     sc, _ = _fleet_nodes()
     run(sc, tmp_path / "b", progress=False, batched=True)
     run(sc, tmp_path / "g", progress=False, batched=False)
     got, want = digest(load_recording(tmp_path / "b")), digest(load_recording(tmp_path / "g"))
     assert got == want
 
+
+
+def test_beliefs_equal_but_for_a_signed_zero_are_kept_apart():
+    plan = PLANS[1]
+    b0 = PayloadBelief(mass=12.0, inertia=1.5, com=(0.0, 0.0))
+    b1 = PayloadBelief(mass=12.0, inertia=1.5, com=(-0.0, 0.0))
+    b2 = PayloadBelief(mass=12.0, inertia=1.5, com=(0.0, 0.0))
+    assert b0 == b1
+    strategies = [EqualShare().bind(SharingContext(i, plan, b, ANCHORS, SLOTS[i]))
+                  for i, b in enumerate((b0, b1, b2))]
+    batch = ReferenceBatch(strategies)
+    assert batch.groups[0].beliefs == [b0, b1]  # type: ignore[union-attr]
+    assert batch.groups[0].bidx == [0, 1, 0]  # type: ignore[union-attr]
+
+
+@pytest.mark.parametrize("plans_from", [1, 2])
+def test_a_fleet_of_task_plans_records_the_same_bits_batched(tmp_path, monkeypatch,
+                                                             plans_from):
+    """Twelve robots, every end-effector path kind over line and hold bases, sampled
+    together in the run's batch (or, with 2, the kinds one robot alone has robot by robot in
+    it): the recording robot by robot's."""
+    import robot.ref_batch as rb
+    from fleet.recording import load as load_recording
+    from fleet.scenario import from_dict
+    from fleet.sim.runner import build_nodes, run
+    from tests.golden.digests import digest
+    gains = {"kv": 10, "kp": 25, "kf": 10, "k2": 5, "xi": 2, "kpv": 4, "kpw": 8, "k5": 0,
+             "k6": 0}
+    robots = []
+    for i in range(12):
+        y = 2.0 * i
+        ee = [{"kind": "sine", "start": [0.0, y], "speed": 0.5 + 0.05 * i, "amplitude": 0.2,
+               "wavenumber": 1.0 + 0.1 * i},
+              {"kind": "line", "start": [0.0, y], "velocity": [0.4, 0.01 * i]},
+              {"kind": "circle", "center": [0.0, y + 0.3], "radius": 0.3,
+               "angular_velocity": 0.5, "phase": -1.5707963267948966},
+              {"kind": "hold", "point": [0.6, y]}][i % 4]
+        base = ({"kind": "line", "start": [0.0, y], "velocity": [0.4, 0.0]} if i % 3 else
+                {"kind": "hold", "point": [0.0, y], "heading": 0.0})
+        robots.append({"name": f"r{i + 1}", "controller": {"gains": gains},
+                       "task": {"ee": ee, "base": base}})
+    monkeypatch.setattr(rb, "PLANS_FROM", plans_from)
+    sc = from_dict({"name": "plans", "duration": 0.3, "metrics": {"settle_time": 0.1},
+                    "time": {"physics_dt": 0.001, "control_period": 0.001}, "robots": robots})
+    nodes = build_nodes(sc)
+    link = BatchLink(nodes, list(nodes))
+    assert link._refs is not None
+    assert len(link._refs.generic) == 4 if plans_from == 2 else link._refs.generic == []
+    run(sc, tmp_path / "b", progress=False, batched=True)
+    run(sc, tmp_path / "g", progress=False, batched=False)
+    assert digest(load_recording(tmp_path / "b")) == digest(load_recording(tmp_path / "g"))

@@ -6,10 +6,11 @@ live in this process. Per tick it computes every robot's reference into one arra
 built-in plans and strategies together in array form (:class:`robot.ref_batch.ReferenceBatch`),
 the others (a plugin's, a stateful one, which steps on as in
 :meth:`~fleet.sim.node.TransportNode.command`) from each robot's node; then it computes every
-robot's law in one :class:`robot.kernel.ControllerArrays` call; the motor torques, the saturation flags and the
-references stay in arrays (:attr:`BatchLink.tau`, :attr:`BatchLink.saturated`,
-:attr:`BatchLink.ref`), which the loop's batched tick records and applies directly
-(:meth:`fleet.sim.world.World.record_batch`, :meth:`~fleet.sim.world.World.advance_array`).
+robot's law in one :class:`robot.kernel.ControllerArrays` call; the motor torques, the
+saturation flags and the references stay in arrays (:attr:`BatchLink.tau`,
+:attr:`BatchLink.saturated`, :attr:`BatchLink.ref`), which the loop's batched tick records and
+applies directly (:meth:`fleet.sim.world.World.record_batch`,
+:meth:`~fleet.sim.world.World.advance_array`).
 Robot for robot the commands are those of :meth:`node.command
 <fleet.sim.node.RobotNode.command>`, bit for bit: the same reference numbers into the same law
 (the kernel's batch equals its single calls).
