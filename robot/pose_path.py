@@ -378,7 +378,7 @@ class WaypointsPose(PosePath):
         if t < 0.0:  # at rest on the first pose until the plan starts
             return tuple(map(float, sp(0.0))), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # type: ignore[operator, return-value]
         p, v, a = sp.pva(t)  # type: ignore[attr-defined]
-        return tuple(p), tuple(v), tuple(a)  # type: ignore[return-value]
+        return tuple(p), tuple(v), tuple(a)
 
 
 def make_pose_path(kind: str, **params: object) -> PosePath:
