@@ -137,13 +137,14 @@ class _Paths:
             return self.sx + self.vx * t, self.sy + self.vy * t, self.vx, self.vy, zero, zero
         if kind is Sine:
             arg = (self.ks * t + self.ph).tolist()
-            sn = np.array([_sin(a) for a in arg])
-            cs = np.array([_cos(a) for a in arg])
+            m = len(arg)
+            sn = np.fromiter(map(_sin, arg), float, m)
+            cs = np.fromiter(map(_cos, arg), float, m)
             return (self.sx + self.s * t, self.sy + self.A * sn, self.s, self.aks * cs, zero,
                     self.cay * sn)
         a = (self.w * t + self.ph).tolist()
-        c = np.array([_cos(v) for v in a])
-        s = np.array([_sin(v) for v in a])
+        c = np.fromiter(map(_cos, a), float, len(a))
+        s = np.fromiter(map(_sin, a), float, len(a))
         return (self.cx + self.R * c, self.cy + self.R * s, self.nrw * s, self.rw * c,
                 self.nrww * c, self.nrww * s)
 
@@ -196,7 +197,7 @@ def _unicycle(vx: np.ndarray, vy: np.ndarray, ax: np.ndarray, ay: np.ndarray,
     v2 = vx * vx + vy * vy
     still = v2 < 1e-18
     safe = np.where(still, 1.0, v2)
-    phi = np.array([_atan2(b, a) for a, b in zip(vx.tolist(), vy.tolist())])
+    phi = np.fromiter(map(_atan2, vy.tolist(), vx.tolist()), float, len(vx))
     phi = np.where(still, heading0, phi)
     v = np.where(still, 0.0, np.sqrt(safe))
     w = np.where(still, 0.0, (vx * ay - vy * ax) / safe)
