@@ -217,7 +217,9 @@ def test_an_unknown_robot_kind_is_an_error_of_the_file_naming_the_known_kinds(tm
 
 
 def test_a_robot_of_another_kind_refuses_the_wmm_s_own_keys():
-    for override, key in (("robots.omni.params={m_c: 30.0}", "robots[2].params"),
+    for override, key in (("robots.omni.controller.model={m_c: 30.0}",
+                           "robots[2].controller.model"),
+                          ("robots.omni.params={d: 0.1}", "robots[2].params.d"),
                           ("robots.omni.controller.torque_limits=[1, 1, 1, 1]",
                            "robots[2].controller.torque_limits"),
                           ("robots.omni.slot=auto", "robots[2].slot"),

@@ -139,7 +139,7 @@ class LiveViewer(Viewer):
         names = self.plan.names
         self._index = {n: i for i, n in enumerate(names)}
         data = scenario.to_dict()
-        params = [asdict(r.plant_params()) | ({} if r.kind == "wmm" else {"kind": r.kind})
+        params = [asdict(r.kind_params()) | ({} if r.kind == "wmm" else {"kind": r.kind})
                   for r in scenario.robots]
         self.body = BodyParams.from_params(params)
         env = data.get("environment") or {}

@@ -24,7 +24,14 @@ from fleet.scenario import compose, plugins, tls
 from fleet.scenario.base import Issue, PathError, ScenarioError, format_path
 from fleet.scenario.limits import MAX_MAGNITUDE, find_huge
 from fleet.scenario.models import KindUnion
-from fleet.scenario.schema import Scenario
+from fleet.scenario.schema import (
+    PlantParams,
+    RobotSpec,
+    Scenario,
+    kind_params_model,
+    params_models,
+    params_tag,
+)
 from fleet.scenario.yaml_io import MAX_BYTES, MAX_DEPTH, safe_yaml
 from fleet.scenario.yaml_io import Lines as _Lines
 from fleet.scenario.yaml_io import parse_yaml as _parse_yaml
@@ -98,10 +105,17 @@ def json_schema() -> dict[str, Any]:
         raise ScenarioError("the fleet.plugins entry points", [Issue("", str(e))]) from None
 
     group, _ = compose.file_schema_models()
-    refs, defs = models_json_schema([(Scenario, "validation"), (group, "validation")],
+    kinds = params_models()
+    refs, defs = models_json_schema([(Scenario, "validation"), (group, "validation"),
+                                     *((m, "validation") for m in kinds)],
                                     ref_template="#/$defs/{model}")
     schema = dict(defs["$defs"].pop(Scenario.__name__))
     schema["$defs"] = defs["$defs"]
+    # a robot's params: those of one of the kinds (which one, its kind says: load checks)
+    params = schema["$defs"][RobotSpec.__name__]["properties"]["params"]
+    params.pop("$ref", None)
+    params.pop("allOf", None)
+    params["anyOf"] = [refs[(m, "validation")] for m in kinds]
     robots = schema["properties"]["robots"]
     robots["items"] = {"anyOf": [robots["items"], refs[(group, "validation")]]}
     robots["description"] += " An item with a formation block is a group of robots."
@@ -580,6 +594,9 @@ def _step(tp: Any, part: str | int) -> tuple[Any, bool]:
             return tp.model_fields[part].annotation, False
         if part == _kind_of(tp):
             return tp, True
+        tag = params_tag("")
+        if tp is PlantParams and isinstance(part, str) and part.startswith(tag):
+            return kind_params_model(part.removeprefix(tag)), True  # another kind's params
         return None, False
     args = get_args(tp)
     if get_origin(tp) is tuple and isinstance(part, int):

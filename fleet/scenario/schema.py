@@ -19,7 +19,7 @@ Layout (SI units, world frame; see :func:`fleet.scenario.json_schema` for the fu
     telemetry: {rate: 30.0}   # Hz of wall time
     robots:
       - name: r1
-        params: {}             # the simulated plant: robot.model.WMMParams fields
+        params: {}             # the simulated plant: its kind's parameters (WMMParams)
         controller: {kind: redundancy_resolution, gains: {...}, model: {}, torque_limits: null}
         task: {ee: {kind: sine, ...}, base: {kind: line, ...}, force: [0.0, 0.0]}
         initial: {phi: null, elbow: positive}
@@ -40,17 +40,20 @@ import dataclasses
 import math
 import re
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Annotated, Any, Literal, TypeAlias
+from typing import TYPE_CHECKING, Annotated, Any, Literal, TypeAlias, cast
 
 from annotated_types import Ge
 from pydantic import (
     ConfigDict,
     Field,
     PrivateAttr,
+    SerializeAsAny,
     SerializerFunctionWrapHandler,
     Strict,
     StringConstraints,
+    ValidationError,
     ValidationInfo,
+    ValidatorFunctionWrapHandler,
     WithJsonSchema,
     create_model,
     field_validator,
@@ -70,7 +73,7 @@ from fleet.scenario.base import (
     Spec,
     Vec2,
 )
-from fleet.scenario.models import spec_model, tagged_union
+from fleet.scenario.models import _prefixed, spec_model, tagged_union
 from fleet.scenario.placement import Placement
 from fleet.scenario.settings import (
     ChannelSpec,
@@ -331,6 +334,27 @@ _SLOT_SCHEMA = {"anyOf": [
 DEFAULT_KIND = "wmm"  # a robot block without kind: the paper's WMM
 
 
+def kind_params_model(kind: str) -> type[Spec]:
+    """The model of the ``params`` block of a robot of ``kind``: :data:`PlantParams` for the
+    WMM, else the strict model of its kind's ``params_class``
+    (:func:`fleet.scenario.models.spec_model`: its fields' docs and defaults, unknown keys
+    refused, its ``__post_init__`` checks naming the key), named as that class."""
+    if kind == DEFAULT_KIND:
+        return cast(type[Spec], PlantParams)
+    return spec_model(KINDS[kind].params_class)
+
+
+def params_tag(kind: str) -> str:
+    """The tag in front of the error locations of a ``kind`` robot's ``params`` (no key can
+    be it): what the loader's messages step into that kind's model with."""
+    return f"kind={kind}"
+
+
+def params_models() -> tuple[type[Spec], ...]:
+    """The ``params`` model of every wired robot kind registered now (the JSON Schema's)."""
+    return tuple(kind_params_model(k) for k, cls in KINDS.items() if cls.wired)
+
+
 def _kind_enum(schema: dict[str, Any]) -> None:
     """The JSON Schema of a robot's ``kind``: the kinds registered when it is made (a
     plugin's included)."""
@@ -343,13 +367,15 @@ class RobotSpec(_Spec):
     name: Name = Field(description="Unique robot name.")
     kind: str = Field(DEFAULT_KIND, description="The robot's kind, one registered in "
                       "robot.kind.KINDS (wmm: the paper's differential-drive WMM; the others "
-                      "docs/robot-kinds.md lists, and a plugin's). params, controller.model and "
-                      "torque_limits are the WMM's: another kind runs on its kind's defaults, "
-                      "on a slot given (the pose of its base's reference point).",
+                      "docs/robot-kinds.md lists, and a plugin's). params are its kind's "
+                      "parameters; controller.model and torque_limits are the WMM's: another "
+                      "kind's controller believes its plant's params, on a slot given (the "
+                      "pose of its base's reference point).",
                       json_schema_extra=lambda s: _kind_enum(s))
-    params: PlantParams = Field(
-        default_factory=PlantParams,
-        description="The simulated plant: WMMParams fields ({} = the defaults).",
+    params: SerializeAsAny[PlantParams] = Field(
+        default_factory=PlantParams, validate_default=True,  # the default: the kind's
+        description="The simulated plant: the parameters of the robot's kind (WMMParams fields "
+        "for the WMM, OmniParams for an omni robot, ...; {} = the kind's defaults).",
     )
     controller: ControllerSpec = Field(
         default_factory=_default_controller, description="The robot's controller."
@@ -393,9 +419,37 @@ class RobotSpec(_Spec):
             raise ValueError(f"expected [x, y, heading] or auto, got the string {v!r}")
         return v
 
+    @field_validator("params", mode="wrap")
+    @classmethod
+    def _kind_params(cls, v: Any, handler: ValidatorFunctionWrapHandler,
+                     info: ValidationInfo) -> Any:
+        # validated against the robot's kind's parameters (kind is validated before params)
+        kind = info.data.get("kind", DEFAULT_KIND)
+        if kind == DEFAULT_KIND:
+            return handler(v)
+        model = kind_params_model(kind)
+        if isinstance(v, model):
+            return v
+        if isinstance(v, _PlantParamsBase) and v == PlantParams():
+            v = {}  # the field's default: the kind's defaults
+        try:
+            return model.model_validate(v)
+        except ValidationError as e:  # tagged, so that the error names the kind's keys
+            raise _prefixed(e, params_tag(kind)) from None
+
     def plant_params(self) -> WMMParams:
-        """Parameters of the simulated plant."""
+        """Parameters of the simulated plant (a WMM's; :meth:`kind_params`: any kind's)."""
+        if self.kind != DEFAULT_KIND:
+            raise TypeError(f"robot {self.name} is of kind {self.kind}: its parameters are "
+                            "kind_params()")
         return self.params.to_wmm()
+
+    def kind_params(self) -> Any:
+        """Parameters of the simulated plant, an instance of the robot kind's
+        ``params_class`` (WMMParams for the WMM)."""
+        if self.kind == DEFAULT_KIND:
+            return self.params.to_wmm()
+        return self.params.build()  # type: ignore[attr-defined]
 
     def model_params(self) -> WMMParams:
         """The controller's model: the plant's parameters with ``controller.model`` on top."""
@@ -430,6 +484,7 @@ class RobotSpec(_Spec):
     def _check(self) -> RobotSpec:
         if self.kind != DEFAULT_KIND:
             self._check_kind()
+            return self
         try:
             _wmm_params(self.controller.model.changes(), self.plant_params())
         except ValueError as e:
@@ -441,13 +496,7 @@ class RobotSpec(_Spec):
     def _check_kind(self) -> None:
         """A robot of another kind than the WMM: the WMM's own keys left at their defaults
         (they would mean nothing to it), a transport's slot given (the placement searches with
-        the WMM's geometry)."""
-        given = self.model_fields_set
-        for key in ("params",):
-            if key in given and self.params.to_wmm() != WMMParams():
-                raise _PathError((key,), f"the WMM's parameters, not a {self.kind} robot's "
-                                 f"(a {self.kind} robot runs on its kind's defaults: leave "
-                                 "params out)")
+        the WMM's geometry). Its params are its kind's (:meth:`_kind_params`)."""
         if self.controller.model.changes():
             raise _PathError(("controller", "model"), f"the WMM's parameters, not a "
                              f"{self.kind} robot's: leave controller.model out")

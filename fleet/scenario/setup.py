@@ -297,9 +297,9 @@ def _slots(sc: Scenario, plan: PosePath, pose0: tuple[float, float, float],
 
 
 def _params(r: RobotSpec) -> Any:
-    """Robot ``r``'s parameters: the WMM's from its block, another kind's its defaults (its
-    controller's model the same)."""
-    return r.plant_params() if r.kind == "wmm" else KINDS[r.kind].params_class()
+    """Robot ``r``'s parameters from its block, an instance of its kind's ``params_class``
+    (another kind than the WMM: its controller's model the same)."""
+    return r.kind_params()
 
 
 def _belief(sc: Scenario, i: int, body: PayloadBody, friction: Friction) -> PayloadBelief:

@@ -172,7 +172,7 @@ class WorldLoop:
         self.period = world.control_period
         f = scenario.faults
         self.policy, self.on_fault, self.brake_gain = f.policy, f.on_fault, f.brake_gain
-        self.params = {spec.name: spec.plant_params() for spec in scenario.robots}
+        self.params = {spec.name: spec.kind_params() for spec in scenario.robots}
         # every robot's zero torques, sized by its kind (ZERO: the WMM's)
         self.zeros = {name: ZERO if k is WMMKind else cast(Tau, z)
                       for name, z, k in zip(world.names, world.bank.zero_taus, world.bank.kinds)}
