@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,7 @@ from fleet.runtime import messages as m
 from fleet.runtime.serving import Answer
 from fleet.runtime.supervisor import run_distributed
 from fleet.scenario import ScenarioError, load, loads
-from fleet.sim.runner import run
+from fleet.sim.runner import build_nodes, run
 from fleet.sim.scene_setup import scene_setup
 from robot.body import BodyParams, poses
 from robot.kind import KINDS
@@ -340,3 +341,61 @@ def test_the_ros2_export_names_each_robot_s_own_joints(inproc, tmp_path):
         for label, iq, iz, iu in kind.joints:
             assert kind.q_labels[iq] == label and iz < kind.n_z and iu < kind.n_u
 
+
+
+# ------------------------------------------------------------------ the WMMs of a mixed fleet
+# each case's settings and how many ticks the WMMs' laws are one batch (of 1000)
+MIXED_RUNS = {
+    "plain": ([], 1000),
+    "omni_params": (["robots.omni.params={m_c: 35.0, L1: 0.6}"], 1000),
+    # from the crash on, one WMM of two asked: its node alone
+    "crash": (["faults={policy: hold_last, inject: [{robot: front, t: 0.5, kind: crash}]}"],
+              500),
+    # nodes that talk are called one by one, the WMMs' too
+    "estimate": (["comms={graph: all}", "robots.*.strategy={kind: estimate}"], 0),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MIXED_RUNS))
+def test_a_mixed_fleet_batches_its_wmms_with_the_general_path_s_bits(tmp_path, monkeypatch,
+                                                                     case):
+    """The WMMs of the mixed team stepped in one kernel call (``RobotBank.group``) and their
+    laws in one batch (``KindsLink``), the omni robot on its own, record what every robot on
+    its own records (the bank robot by robot, the nodes one by one), bit for bit: with the
+    omni's own params, a WMM crashing (the batch asked for one robot of two), and a strategy
+    that talks (its nodes one by one)."""
+    import fleet.sim.world as world_module
+    from fleet.sim.batch import BatchLink, KindsLink
+    from fleet.sim.parts import build_parts
+    from robot.kernel import PlantArrays
+
+    counts = {"plants": 0, "laws": 0}
+    step, laws = PlantArrays.step, BatchLink._laws
+
+    def counted_step(self, *args):
+        counts["plants"] += 1
+        return step(self, *args)
+
+    def counted_laws(self, *args):
+        counts["laws"] += 1
+        return laws(self, *args)
+
+    monkeypatch.setattr(PlantArrays, "step", counted_step)
+    monkeypatch.setattr(BatchLink, "_laws", counted_laws)
+    sets, batch_ticks = MIXED_RUNS[case]
+    sc = load(MIXED, ["duration=1.0", "metrics.settle_time=0.5", *sets])
+    assert KindsLink.takes(build_nodes(sc)) == (batch_ticks > 0)
+    monkeypatch.setattr(world_module, "build_parts", partial(build_parts, batch=True))
+    res = run(sc, tmp_path / "batched", progress=False, batched=True)
+    assert res.complete or case == "crash"
+    assert counts["plants"] >= 1000  # every physics step of the two WMMs in one call
+    assert counts["laws"] == batch_ticks
+    monkeypatch.setattr(world_module, "build_parts", partial(build_parts, batch=False))
+    counts.update(plants=0, laws=0)
+    ref = run(sc, tmp_path / "general", progress=False, batched=False)
+    assert counts == {"plants": 0, "laws": 0}
+    a, b = load_recording(tmp_path / "batched"), load_recording(tmp_path / "general")
+    assert not differences(a, b)
+    assert a.events == b.events and res.summary["faults"] == ref.summary["faults"]
+    if case == "crash":
+        assert [f["robot"] for f in res.summary["faults"]] == ["front"]

@@ -73,8 +73,10 @@ class RobotBank:
     kernel call, or in lists, robot by robot through :meth:`Plant.step_lists` (same bits);
     None: batched from :data:`BATCH_FROM` robots on. ``kinds``: every robot's kind
     (:data:`robot.kind.KINDS`; default: all the WMM). The compiled batch is the WMM's: a bank
-    with a robot of another kind runs robot by robot whatever ``batch`` says, each plant its
-    own kind's (the same methods).
+    with a robot of another kind keeps its state in lists, each plant its own kind's (the
+    same methods); batched, its WMMs are stepped together in one kernel call
+    (:attr:`group`, a :class:`robot.kernel.PlantArrays` of the WMMs' plants, the same bits
+    as their ``step_lists``), the other kinds' robots robot by robot.
     """
 
     def __init__(self, plants: Sequence[Any], q0: Sequence[Sequence[float]],
@@ -112,6 +114,13 @@ class RobotBank:
             self.arrays = PlantArrays(self.plants)
             self.arrays.q[:] = q
             self.arrays.z[:] = zd
+        # a mixed bank, batched: its WMMs in one kernel call (their rows ``_wmm``), the others
+        # (``_others``) robot by robot; its state stays in lists
+        self._wmm = [i for i, k in enumerate(self.kinds) if k is WMMKind]
+        self._others = [i for i, k in enumerate(self.kinds) if k is not WMMKind]
+        self.group: PlantArrays | None = None
+        if batch and self.mixed and self._wmm:
+            self.group = PlantArrays([self.plants[i] for i in self._wmm])
 
     def __len__(self) -> int:
         return len(self.plants)
@@ -183,6 +192,21 @@ class RobotBank:
             self._q = self._zd = self._ee = None
             return
         q, zd = list(self.q), list(self.zd)
+        g = self.group
+        if g is not None:  # a mixed bank: its WMMs in one kernel call, the others one by one
+            wmm, others, plants = self._wmm, self._others, self.plants
+            g.q[:] = [q[i] for i in wmm]
+            g.z[:] = [zd[i] for i in wmm]
+            g.tau[:] = [taus[i] for i in wmm]
+            g.step(t0, h, steps)
+            for i, qi, zi in zip(wmm, g.q.tolist(), g.z.tolist(), strict=True):
+                q[i], zd[i] = qi, zi
+            for k in range(steps):
+                t = t0 + k * h
+                for i in others:
+                    q[i], zd[i] = plants[i].step_lists(t, q[i], zd[i], taus[i], h)
+            self._q, self._zd = q, zd
+            return
         for k in range(steps):
             t = t0 + k * h
             for i, (plant, tau) in enumerate(zip(self.plants, taus)):

@@ -43,7 +43,7 @@ from robot.kernel import REF_SIZE, REFERENCE, ControllerArrays
 from robot.kinds.wmm import WMMKind
 from robot.ref_batch import ReferenceBatch
 
-__all__ = ["BatchLink"]
+__all__ = ["BatchLink", "KindsLink"]
 
 _OK, _SAT = int(CommandStatus.OK), int(CommandStatus.SATURATED)
 # where the 2-vectors a command reports start in the packed reference (the axle's: the base's)
@@ -297,3 +297,39 @@ class BatchLink(InProcessLink):
                              (r[c], r[c + 1]), (r[d], r[d + 1]), _SAT if s else _OK)
                 for name, ta, s, r in zip(self.names, tau.tolist(), sat.tolist(),
                                           ref.tolist())}
+
+
+class KindsLink(InProcessLink):
+    """The nodes of a fleet of several kinds: those a :class:`BatchLink` takes (the WMMs with
+    the paper's controller) as one batch, the others one by one, as
+    :class:`~fleet.sim.loop.InProcessLink` calls them; the answers and faults in the order of
+    the robots asked (the general path's), so robot for robot and tick for tick the same bits
+    as the general path. The loop runs its general tick (no :attr:`batched`): the batch's
+    ``send`` and ``gather``, which fall back to one by one where :class:`BatchLink`'s do."""
+
+    @staticmethod
+    def takes(nodes: Mapping[str, Any]) -> bool:
+        """Whether some node is one a batch takes and some is not (else a :class:`BatchLink`
+        or an :class:`~fleet.sim.loop.InProcessLink` for all)."""
+        some = [BatchLink.takes({n: node}) for n, node in nodes.items()]
+        return any(some) and not all(some)
+
+    def __init__(self, nodes: Mapping[str, Any], names: Sequence[str]) -> None:
+        super().__init__(nodes)
+        batched = [n for n in names if BatchLink.takes({n: nodes[n]})]
+        self._in_batch = set(batched)
+        self.batch = BatchLink({n: nodes[n] for n in batched}, batched)
+        self.rest = InProcessLink({n: node for n, node in nodes.items()
+                                   if n not in self._in_batch})
+
+    def send(self, tick: int, readings: Mapping[str, Any], active: list[str]) -> None:
+        mine = self._in_batch
+        self.batch.send(tick, readings, [n for n in active if n in mine])
+        self.rest.send(tick, readings, [n for n in active if n not in mine])
+
+    def gather(self, tick: int, active: list[str]) -> tuple[dict[str, Answer], dict[str, str]]:
+        a, fa = self.batch.gather(tick, [n for n in active if n in self._in_batch])
+        b, fb = self.rest.gather(tick, [n for n in active if n not in self._in_batch])
+        answers = {n: x for n in active if (x := a.get(n) or b.get(n)) is not None}
+        faults = {n: f for n in active if (f := fa.get(n) or fb.get(n)) is not None}
+        return answers, faults

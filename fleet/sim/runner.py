@@ -13,7 +13,7 @@ from pathlib import Path
 
 from fleet.recording import RECORDING_FILE, RecordingError, write_error
 from fleet.scenario import Scenario
-from fleet.sim.batch import BatchLink
+from fleet.sim.batch import BatchLink, KindsLink
 from fleet.sim.loop import InProcessLink, Monitor, WorldLoop, finish_run
 from fleet.sim.node import RobotNode, TransportNode
 from fleet.sim.progress import RunProgress
@@ -59,9 +59,10 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
     recording and summary are written up to that point and ``complete`` is False).
     ``monitor_for(world)``, if given, makes the run's :class:`fleet.sim.loop.Monitor` (telemetry,
     events, pause/resume/stop: the live view's link). ``batched``: the controllers as one batch
-    (:class:`fleet.sim.batch.BatchLink`, the loop's batched tick, when it takes the nodes) or
-    called one by one (:class:`fleet.sim.loop.InProcessLink`, the general path); the same
-    bits."""
+    (:class:`fleet.sim.batch.BatchLink`, the loop's batched tick, when it takes the nodes; in
+    a fleet of several kinds :class:`fleet.sim.batch.KindsLink`, the WMMs as one batch and the
+    others one by one) or called one by one (:class:`fleet.sim.loop.InProcessLink`, the
+    general path); the same bits."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     world = World(scenario)
@@ -71,6 +72,7 @@ def run(scenario: Scenario, out_dir: str | Path, progress: bool = True,
         with world.open_recorder(out) as rec:
             monitor = monitor_for(world) if monitor_for is not None else None
             link = (BatchLink(nodes, world.names) if batched and BatchLink.takes(nodes)
+                    else KindsLink(nodes, world.names) if batched and KindsLink.takes(nodes)
                     else InProcessLink(nodes))
             loop = WorldLoop(world, rec, link, scenario, progress=bar,
                              monitor=monitor)
