@@ -3,7 +3,8 @@ carry one box (``scenarios/transport/mixed_team.yaml``). In process it reaches i
 small errors; lockstep over Zenoh, one process per robot or every robot in one host, records
 the same bits; every built-in strategy runs the team (they see the end-effector, not the kind);
 the recording reads back with each robot's own sizes and labels and draws the omni base with
-its four wheels; a robot kind that is not registered is a clear error of the scenario."""
+its four wheels; a robot kind that is not registered is a clear error of the scenario; its WMMs
+stepped and their laws computed as one batch record the general path's bits."""
 
 from __future__ import annotations
 
@@ -360,10 +361,12 @@ MIXED_RUNS = {
 def test_a_mixed_fleet_batches_its_wmms_with_the_general_path_s_bits(tmp_path, monkeypatch,
                                                                      case):
     """The WMMs of the mixed team stepped in one kernel call (``RobotBank.group``) and their
-    laws in one batch (``KindsLink``), the omni robot on its own, record what every robot on
+    laws in one batch (``KindsLink``; both forced from two WMMs), the omni robot on its own,
+    record what every robot on
     its own records (the bank robot by robot, the nodes one by one), bit for bit: with the
     omni's own params, a WMM crashing (the batch asked for one robot of two), and a strategy
     that talks (its nodes one by one)."""
+    import fleet.sim.bank as bank_module
     import fleet.sim.world as world_module
     from fleet.sim.batch import BatchLink, KindsLink
     from fleet.sim.parts import build_parts
@@ -380,6 +383,10 @@ def test_a_mixed_fleet_batches_its_wmms_with_the_general_path_s_bits(tmp_path, m
         counts["laws"] += 1
         return laws(self, *args)
 
+    # a batch of the team's two WMMs costs more than it saves: by default only from 16
+    assert not KindsLink.takes(build_nodes(load(MIXED)))
+    monkeypatch.setattr(bank_module, "GROUP_FROM", 2)
+    monkeypatch.setattr(KindsLink, "FROM", 2)
     monkeypatch.setattr(PlantArrays, "step", counted_step)
     monkeypatch.setattr(BatchLink, "_laws", counted_laws)
     sets, batch_ticks = MIXED_RUNS[case]

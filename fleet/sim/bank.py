@@ -41,6 +41,10 @@ from robot.plant import EEForces, PlantState
 __all__ = ["BATCH_FROM", "BankState", "RobotBank"]
 
 BATCH_FROM = 16  # robots from which a bank is batched by default
+# WMMs of a mixed bank from which a batched bank steps them in one kernel call (RobotBank.group:
+# their rows copied in and out every advance; the WMM's own step is compiled already, so two
+# cost more as a group, and 16 beside an omni robot about the same)
+GROUP_FROM = BATCH_FROM
 
 Vec = tuple[float, float]
 Tau = Sequence[float]
@@ -74,9 +78,9 @@ class RobotBank:
     None: batched from :data:`BATCH_FROM` robots on. ``kinds``: every robot's kind
     (:data:`robot.kind.KINDS`; default: all the WMM). The compiled batch is the WMM's: a bank
     with a robot of another kind keeps its state in lists, each plant its own kind's (the
-    same methods); batched, its WMMs are stepped together in one kernel call
-    (:attr:`group`, a :class:`robot.kernel.PlantArrays` of the WMMs' plants, the same bits
-    as their ``step_lists``), the other kinds' robots robot by robot.
+    same methods); batched, its WMMs, :data:`GROUP_FROM` or more, are stepped together in
+    one kernel call (:attr:`group`, a :class:`robot.kernel.PlantArrays` of the WMMs' plants,
+    the same bits as their ``step_lists``), the other kinds' robots robot by robot.
     """
 
     def __init__(self, plants: Sequence[Any], q0: Sequence[Sequence[float]],
@@ -119,7 +123,7 @@ class RobotBank:
         self._wmm = [i for i, k in enumerate(self.kinds) if k is WMMKind]
         self._others = [i for i, k in enumerate(self.kinds) if k is not WMMKind]
         self.group: PlantArrays | None = None
-        if batch and self.mixed and self._wmm:
+        if batch and self.mixed and len(self._wmm) >= GROUP_FROM:
             self.group = PlantArrays([self.plants[i] for i in self._wmm])
 
     def __len__(self) -> int:

@@ -30,10 +30,11 @@ import struct
 import sys
 from collections.abc import Mapping, Sequence
 from itertools import chain
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
+from fleet.sim.bank import BATCH_FROM
 from fleet.sim.guard import RUNAWAY
 from fleet.sim.loop import Answer, InProcessLink
 from fleet.sim.node import RobotNode, TransportNode, failure_message
@@ -307,12 +308,16 @@ class KindsLink(InProcessLink):
     as the general path. The loop runs its general tick (no :attr:`batched`): the batch's
     ``send`` and ``gather``, which fall back to one by one where :class:`BatchLink`'s do."""
 
-    @staticmethod
-    def takes(nodes: Mapping[str, Any]) -> bool:
-        """Whether some node is one a batch takes and some is not (else a :class:`BatchLink`
-        or an :class:`~fleet.sim.loop.InProcessLink` for all)."""
+    # nodes a batch takes from which they are one (the general tick's batch costs more than
+    # it saves for the mixed team's two WMMs; with 16 beside an omni robot it saves)
+    FROM: ClassVar[int] = BATCH_FROM
+
+    @classmethod
+    def takes(cls, nodes: Mapping[str, Any]) -> bool:
+        """Whether :attr:`FROM` nodes or more are ones a batch takes and some are not (else a
+        :class:`BatchLink` or an :class:`~fleet.sim.loop.InProcessLink` for all)."""
         some = [BatchLink.takes({n: node}) for n, node in nodes.items()]
-        return any(some) and not all(some)
+        return sum(some) >= cls.FROM and not all(some)
 
     def __init__(self, nodes: Mapping[str, Any], names: Sequence[str]) -> None:
         super().__init__(nodes)
