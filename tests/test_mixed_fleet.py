@@ -406,3 +406,23 @@ def test_a_mixed_fleet_batches_its_wmms_with_the_general_path_s_bits(tmp_path, m
     assert a.events == b.events and res.summary["faults"] == ref.summary["faults"]
     if case == "crash":
         assert [f["robot"] for f in res.summary["faults"]] == ["front"]
+
+
+def test_a_mixed_fleet_batches_its_wmms_by_default_from_16():
+    from fleet.sim.bank import GROUP_FROM, RobotBank
+    from fleet.sim.batch import KindsLink
+
+    assert GROUP_FROM == KindsLink.FROM == 16
+    sc = load(MIXED)
+    nodes = build_nodes(sc)
+    setup = sc.setup.robots
+    for n, grouped in ((15, False), (16, True)):
+        fleet = {f"w{i}": nodes["rear"] for i in range(n)} | {"omni": nodes["omni"]}
+        assert KindsLink.takes(fleet) == grouped
+        wmm, omni = setup[0], setup[2]
+        bank = RobotBank([wmm.plant(()) for _ in range(n)] + [omni.plant(())],
+                         [wmm.q0] * n + [omni.q0], batch=True,
+                         kinds=[wmm.robot_kind] * n + [omni.robot_kind])
+        assert (bank.group is not None) == grouped and bank.arrays is None
+    # a fleet of one kind: a BatchLink for all, or every node on its own
+    assert not KindsLink.takes({f"w{i}": nodes["rear"] for i in range(20)})
