@@ -182,3 +182,16 @@ def test_fleet_schema_documents_each_kind_s_params():
         assert re.search(r"\(.+\)\.$", props[f.name]["description"]), f.name
         assert props[f.name]["default"] == getattr(OmniParams(), f.name)
     assert defs["OmniParams"]["additionalProperties"] is False
+
+
+def test_a_recording_resolved_before_an_omni_had_its_own_params_still_loads():
+    """Its omni robot's params were written as the WMM's defaults: they load as the kind's
+    defaults (any other WMM key on an omni robot stays an error)."""
+    data = load(MIXED).to_dict()
+    wmm_defaults = data["robots"][0]["params"]
+    data["robots"][2]["params"] = dict(wmm_defaults)
+    sc = from_dict(data)
+    assert sc.robot("omni").kind_params() == OmniParams()
+    data["robots"][2]["params"] = {**wmm_defaults, "m_c": 30.0}
+    with pytest.raises(ScenarioError, match=r"robots\[2\]\.params\.d: unknown key"):
+        from_dict(data)

@@ -344,6 +344,9 @@ def kind_params_model(kind: str) -> type[Spec]:
     return spec_model(KINDS[kind].params_class)
 
 
+_OLD_RESOLVED = PlantParams().model_dump(mode="json")  # the WMM's defaults, written in full
+
+
 def params_tag(kind: str) -> str:
     """The tag in front of the error locations of a ``kind`` robot's ``params`` (no key can
     be it): what the loader's messages step into that kind's model with."""
@@ -430,8 +433,11 @@ class RobotSpec(_Spec):
         model = kind_params_model(kind)
         if isinstance(v, model):
             return v
-        if isinstance(v, _PlantParamsBase) and v == PlantParams():
-            v = {}  # the field's default: the kind's defaults
+        if (isinstance(v, _PlantParamsBase) and v == PlantParams()) or (
+                isinstance(v, Mapping) and dict(v) == _OLD_RESOLVED):
+            # the field's default, or what a resolved scenario (a recording's) wrote for a
+            # robot of another kind before its params were its kind's: the kind's defaults
+            v = {}
         try:
             return model.model_validate(v)
         except ValidationError as e:  # tagged, so that the error names the kind's keys
