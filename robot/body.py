@@ -13,6 +13,7 @@ Frames and units: world frame, metres, radians, the floor is z = 0 and z points 
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -78,8 +79,9 @@ class BodyParams:
         missing keys take :class:`robot.model.WMMParams` defaults. ``kinds``: each robot's
         :class:`robot.kind.RobotKind` (None: each mapping's ``kind``, registered in
         :data:`robot.kind.KINDS`, else the WMM); a robot of another kind is drawn
-        from its kind's :meth:`~robot.kind.RobotKind.drawing` of its defaults (what it runs
-        on)."""
+        from its kind's :meth:`~robot.kind.RobotKind.drawing` of its mapping's parameters
+        (its ``params_class`` fields; a mapping with other keys, the WMM's defaults an old
+        resolved scenario wrote for it, is drawn with its kind's defaults)."""
         from robot.model import WMMParams
 
         default = WMMParams()
@@ -98,7 +100,9 @@ class BodyParams:
                 drawings.append(k.drawing(WMMParams().with_(**{
                     key: float(v) for key, v in p.items() if hasattr(default, key)})))
                 continue
-            dr = k.drawing()
+            names = {f.name for f in dataclasses.fields(k.params_class)}
+            own = {key: float(v) for key, v in p.items() if key in names}
+            dr = k.drawing(None if set(p) - names - {"kind"} else k.params_class(**own))
             drawings.append(dr)
             cols["d"][i], cols["L_a"][i] = -dr.ref, dr.L_a
             cols["L1"][i], cols["L2"][i] = dr.L1, dr.L2

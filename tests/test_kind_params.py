@@ -22,6 +22,9 @@ from fleet.recording import load as load_recording
 from fleet.runtime.supervisor import run_distributed
 from fleet.scenario import ScenarioError, from_dict, json_schema, load, loads
 from fleet.sim.runner import run
+from fleet.sim.scene_setup import scene_setup
+from robot.body import BodyParams, poses
+from robot.kind import KINDS
 from robot.kinds.omni.model import OmniParams
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -195,3 +198,22 @@ def test_a_recording_resolved_before_an_omni_had_its_own_params_still_loads():
     data["robots"][2]["params"] = {**wmm_defaults, "m_c": 30.0}
     with pytest.raises(ScenarioError, match=r"robots\[2\]\.params\.d: unknown key"):
         from_dict(data)
+
+
+def test_the_views_draw_the_omni_with_its_own_params(runs):
+    """The drawing's end-effector is the plant's with the longer arm, from the setup and from
+    the recording's resolved scenario; the mapping an old recording wrote (the WMM's defaults)
+    is drawn with the kind's defaults."""
+    rec = runs["heavy"]
+    k = len(rec.robots["omni"]) // 2
+    rows = [rec.robots[n].q[k] for n in rec.robot_names]
+    sc = load(MIXED, [HEAVY])
+    i = rec.robot_names.index("omni")
+    for body in (scene_setup(sc).body, BodyParams.from_params(
+            [dict(r["params"], **({"kind": r["kind"]} if "kind" in r else {}))
+             for r in rec.scenario["robots"]])):
+        assert body.drawings[i].L1 == 0.6 and body.drawings[i].L_a == 0.15
+        np.testing.assert_allclose(poses(rows, body).ee[i], rec.robots["omni"].ee[k],
+                                   atol=1e-12)
+    old = BodyParams.from_params([dict(rec.scenario["robots"][0]["params"], kind="omni")])
+    assert old.drawings[0] == KINDS["omni"].drawing()
