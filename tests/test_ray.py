@@ -145,7 +145,7 @@ def test_fleet_sweep_joins_the_cluster_of_ray_start_named_by_ray_address(ray_tmp
         assert "(30 rows, 0 not ok)" in r.stdout, r.stdout
         # the same cluster through Ray's client (ray[client]), named by --address
         small = small_sweep(tmp_path)
-        for attempt in range(2):
+        for attempt in range(3):
             r = subprocess.run([sys.executable, "-m", "fleet", "sweep", str(small), "--backend",
                                 "ray", "--address", f"ray://127.0.0.1:{client}", "-q",
                                 "--out", str(tmp_path / "client")],
@@ -153,7 +153,8 @@ def test_fleet_sweep_joins_the_cluster_of_ray_start_named_by_ray_address(ray_tmp
                                timeout=600, start_new_session=True)
             # Ray's client proxy starts a server process for each client; on a loaded machine
             # that process has once died before it served (Ray's own start-up, before any of
-            # fleet runs): its log is shown, and the client tried once more.
+            # fleet runs; seen in the whole suite, not alone): its log is shown, and the client
+            # tries again, up to three times.
             if r.returncode == 0 or "Starting Ray client server failed" not in r.stderr:
                 break
             said = ray_logs(ray_tmp, "ray_client_server")

@@ -5,7 +5,7 @@ name: mixed-team
 description: >
   A 1.6 m x 0.4 m, 12 kg box on a floor with friction (mu 0.1), held by two WMMs at the rear
   and front of its -y side and by one omnidirectional (Mecanum) robot at the middle of its +y
-  side, carried 1.8 m along x at 0.3 m/s (1 s smooth start). equal_share for every robot; the
+  side, carried 1.65 m along x at 0.3 m/s (1 s smooth start). equal_share for every robot; the
   omni robot's slot is the pose of its base's centre, a WMM's that of its axle midpoint.
 duration: 6.0
 metrics: {settle_time: 2.0}
