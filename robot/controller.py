@@ -40,13 +40,35 @@ from robot.spec import param
 from robot.trajectory import Unicycle
 
 __all__ = ["CONTROLLERS", "Controller", "ControllerKind", "ControlOutput", "Gains",
-           "RedundancyController", "RedundancyResolution", "Reference", "unpack_reference"]
+           "RedundancyController", "RedundancyResolution", "Reference", "TaskGains", "task_law",
+           "unpack_reference"]
 
 Vec = tuple[float, float]
 
 
 @dataclass(frozen=True)
-class Gains:
+class TaskGains:
+    """The task-space impedance gains of Eq. 18, which every robot kind's controller has:
+    ``kv`` (1/s), ``kp`` (1/s^2), ``kf`` (m/(N s^2))."""
+
+    kv: float = param(10.0, ge=0, doc="Task-space velocity gain k_v (1/s), Eq. 18.")
+    kp: float = param(25.0, ge=0, doc="Task-space position gain k_p (1/s^2), Eq. 18.")
+    kf: float = param(10.0, ge=0, doc="Task-space force gain k_f (m/(N s^2)), Eq. 18.")
+
+
+def task_law(g: TaskGains, x: Vec, xd: Vec, ref: Reference, F: Vec) -> Vec:
+    """Eq. 18 with ``F_E = -F``, the task-space acceleration ``u = xdd_d + kv edot + kp e + kf
+    (F_d + F)`` of the end-effector at ``x`` moving at ``xd``, feeling ``F`` (N)."""
+    return (
+        ref.xdd_d[0] + g.kv * (ref.xd_d[0] - xd[0]) + g.kp * (ref.x_d[0] - x[0])
+        + g.kf * (ref.F_d[0] + F[0]),
+        ref.xdd_d[1] + g.kv * (ref.xd_d[1] - xd[1]) + g.kp * (ref.x_d[1] - x[1])
+        + g.kf * (ref.F_d[1] + F[1]),
+    )
+
+
+@dataclass(frozen=True)
+class Gains(TaskGains):
     """Controller gains (Table 3 of the paper; the defaults are its Fig. 6 row).
 
     ``kv`` (1/s), ``kp`` (1/s^2), ``kf`` (m/(N s^2)): task-space impedance (Eq. 18);
@@ -55,9 +77,6 @@ class Gains:
     (Eq. 22).
     """
 
-    kv: float = param(10.0, ge=0, doc="Task-space velocity gain k_v (1/s), Eq. 18.")
-    kp: float = param(25.0, ge=0, doc="Task-space position gain k_p (1/s^2), Eq. 18.")
-    kf: float = param(10.0, ge=0, doc="Task-space force gain k_f (m/(N s^2)), Eq. 18.")
     k2: float = param(5.0, gt=0, doc="Unicycle tracking gain (the paper's b, 1/m^2), Eq. 21.")
     xi: float = param(2.0, gt=0, doc="Unicycle tracking damping ratio (1), Eq. 21.")
     kpv: float = param(4.0, gt=0, doc="Wheel-rate loop forward-speed gain (1/s), Eq. 23.")
@@ -121,14 +140,8 @@ class RedundancyController:
         return self.dyn.ee_state(q, zd)
 
     def task_law(self, x: Vec, xd: Vec, ref: Reference, F: Vec) -> Vec:
-        """Eq. 18 with ``F_E = -F``: ``u = xdd_d + kv edot + kp e + kf (F_d + F)``."""
-        g = self.gains
-        return (
-            ref.xdd_d[0] + g.kv * (ref.xd_d[0] - xd[0]) + g.kp * (ref.x_d[0] - x[0])
-            + g.kf * (ref.F_d[0] + F[0]),
-            ref.xdd_d[1] + g.kv * (ref.xd_d[1] - xd[1]) + g.kp * (ref.x_d[1] - x[1])
-            + g.kf * (ref.F_d[1] + F[1]),
-        )
+        """Eq. 18 with ``F_E = -F`` (:func:`task_law`)."""
+        return task_law(self.gains, x, xd, ref, F)
 
     def null_law(self, t: float, q: Sequence[float], zd: Sequence[float], base: Unicycle
                  ) -> tuple[float, float, float, float]:

@@ -31,6 +31,8 @@ from robot.spec import SpecError, param
 
 __all__ = [
     "PlantState",
+    "env_force",
+    "split_ee_forces",
     "Plant",
     "Wall",
     "Disturbance",
@@ -212,6 +214,42 @@ class EEForces:
     penetration: tuple[float, ...] = field(default=())
 
 
+def env_force(walls: Sequence[Wall], disturbances: Sequence[Disturbance], t: float, ee: Vec,
+              ee_vel: Vec) -> Vec:
+    """The walls' and disturbances' force (N, world frame, on the end-effector at ``ee``
+    moving at ``ee_vel``, at time ``t``); any robot kind's plant steps with it."""
+    fx = fy = 0.0
+    for w in walls:
+        wx, wy, _ = w.force(ee[0], ee[1], ee_vel[0], ee_vel[1])
+        fx += wx
+        fy += wy
+    for d in disturbances:
+        dx, dy = d.at(t, ee, ee_vel)
+        fx += dx
+        fy += dy
+    return fx, fy
+
+
+def split_ee_forces(walls: Sequence[Wall], disturbances: Sequence[Disturbance], t: float,
+                    ee: Vec, ee_vel: Vec) -> EEForces:
+    """The forces of :func:`env_force` split into what the robot measures and not, with each
+    wall's force and penetration."""
+    mx = my = ux = uy = 0.0
+    forces, pens = [], []
+    for w in walls:
+        wx, wy, pen = w.force(ee[0], ee[1], ee_vel[0], ee_vel[1])
+        forces.append((wx, wy))
+        pens.append(pen)
+        if w.measured:
+            mx, my = mx + wx, my + wy
+        else:
+            ux, uy = ux + wx, uy + wy
+    for d in disturbances:
+        dx, dy = d.at(t, ee, ee_vel)
+        ux, uy = ux + dx, uy + dy
+    return EEForces((mx, my), (ux, uy), tuple(forces), tuple(pens))
+
+
 class Plant:
     """One simulated WMM with its true parameters, walls and disturbances."""
 
@@ -262,35 +300,12 @@ class Plant:
 
     # ------------------------------------------------------------------ forces
     def _ee_force(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
-        fx = fy = 0.0
-        for w in self.walls:
-            wx, wy, _ = w.force(ee[0], ee[1], ee_vel[0], ee_vel[1])
-            fx += wx
-            fy += wy
-        for d in self.disturbances:
-            dx, dy = d.at(t, ee, ee_vel)
-            fx += dx
-            fy += dy
-        return fx, fy
+        return env_force(self.walls, self.disturbances, t, ee, ee_vel)
 
     def ee_forces(self, state: PlantState) -> EEForces:
         """The end-effector forces at ``state``, split into what the robot measures and not."""
         tm = self.dyn.terms(state.q.tolist(), state.zd.tolist())
-        ee, v = tm.ee, tm.ee_vel
-        mx = my = ux = uy = 0.0
-        walls, pens = [], []
-        for w in self.walls:
-            wx, wy, pen = w.force(ee[0], ee[1], v[0], v[1])
-            walls.append((wx, wy))
-            pens.append(pen)
-            if w.measured:
-                mx, my = mx + wx, my + wy
-            else:
-                ux, uy = ux + wx, uy + wy
-        for d in self.disturbances:
-            dx, dy = d.at(state.t, ee, v)
-            ux, uy = ux + dx, uy + dy
-        return EEForces((mx, my), (ux, uy), tuple(walls), tuple(pens))
+        return split_ee_forces(self.walls, self.disturbances, state.t, tm.ee, tm.ee_vel)
 
     # ------------------------------------------------------------------ dynamics
     def _env_force(self, t: float, x: float, y: float, c: float, s: float, t1: float, t2: float,

@@ -10,8 +10,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +24,7 @@ from fleet.sim.scene_setup import scene_setup
 from robot.body import BodyParams, poses
 from robot.kind import KINDS
 from robot.kinds.omni.model import OmniParams
+from tests.test_mixed_fleet import refused_before_any_process
 
 ROOT = Path(__file__).resolve().parents[1]
 MIXED = str(ROOT / "scenarios" / "transport" / "mixed_team.yaml")
@@ -165,13 +164,7 @@ def test_a_bad_omni_param_is_an_error_of_the_file_naming_the_key_and_the_known_k
     with pytest.raises(ScenarioError, match=r"robots\[2\]\.params\.m_c: must be > 0"):
         load(MIXED, ["robots.omni.params.m_c=-1.0"])
     # before any process starts: fleet run refuses the file in lockstep
-    bad = tmp_path / "team.yaml"
-    bad.write_text(text)
-    r = subprocess.run([sys.executable, "-m", "fleet.cli", "run", str(bad), "--headless", "-q",
-                        "--mode", "lockstep", "--out", str(tmp_path / "out")], cwd=ROOT,
-                       capture_output=True, text=True, timeout=120, start_new_session=True)
-    assert r.returncode != 0 and "robots[2].params.mass: unknown key" in r.stderr
-    assert not (tmp_path / "out" / "recording.mcap").exists()
+    refused_before_any_process(tmp_path, text, "robots[2].params.mass: unknown key")
 
 
 def test_fleet_schema_documents_each_kind_s_params():

@@ -209,12 +209,18 @@ def test_an_unknown_robot_kind_is_an_error_of_the_file_naming_the_known_kinds(tm
     with pytest.raises(ScenarioError, match="did you mean 'omni'"):
         loads(text.replace("kind: tank", "kind: omnii"), source="team.yaml")
     # before any process starts: fleet run refuses the file in lockstep too
+    refused_before_any_process(tmp_path, text, "robots[2].kind: unknown robot kind 'tank'")
+
+
+def refused_before_any_process(tmp_path: Path, text: str, said: str) -> None:
+    """``fleet run`` of the scenario ``text`` in lockstep exits with an error that says
+    ``said``, and no run started (no recording)."""
     bad = tmp_path / "team.yaml"
     bad.write_text(text)
     r = subprocess.run([sys.executable, "-m", "fleet.cli", "run", str(bad), "--headless", "-q",
                         "--mode", "lockstep", "--out", str(tmp_path / "out")], cwd=ROOT,
                        capture_output=True, text=True, timeout=120, start_new_session=True)
-    assert r.returncode != 0 and "robots[2].kind: unknown robot kind 'tank'" in r.stderr
+    assert r.returncode != 0 and said in r.stderr, r.stderr
     assert not (tmp_path / "out" / "recording.mcap").exists()
 
 

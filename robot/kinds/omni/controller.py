@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from robot.base_tracking import wrap_angle
-from robot.controller import Reference
+from robot.controller import Reference, TaskGains, task_law
 from robot.kinds.omni import _terms
 from robot.kinds.omni.model import N_M, N_Z, PARAMS, OmniParams
 from robot.spec import param
@@ -42,14 +42,11 @@ Vec = tuple[float, float]
 
 
 @dataclass(frozen=True)
-class OmniGains:
+class OmniGains(TaskGains):
     """Controller gains: the WMM's task-space impedance (Eq. 18, the same keys and defaults) and
     the base's pose tracking in the null space (critically damped by default: ``k_v^2 = 4
     k_p``)."""
 
-    kv: float = param(10.0, ge=0, doc="Task-space velocity gain k_v (1/s), Eq. 18.")
-    kp: float = param(25.0, ge=0, doc="Task-space position gain k_p (1/s^2), Eq. 18.")
-    kf: float = param(10.0, ge=0, doc="Task-space force gain k_f (m/(N s^2)), Eq. 18.")
     kbp: float = param(4.0, ge=0, doc="Base position gain (1/s^2), null space.")
     kbv: float = param(4.0, ge=0, doc="Base velocity gain (1/s), null space.")
     khp: float = param(4.0, ge=0, doc="Base heading gain (1/s^2), null space.")
@@ -113,14 +110,8 @@ class OmniController:
         return (q[0] + ex, q[1] + ey), (vx, vy)
 
     def task_law(self, x: Vec, xd: Vec, ref: Reference, F: Vec) -> Vec:
-        """Eq. 18 with ``F_E = -F``: ``u = xdd_d + kv edot + kp e + kf (F_d + F)``."""
-        g = self.gains
-        return (
-            ref.xdd_d[0] + g.kv * (ref.xd_d[0] - xd[0]) + g.kp * (ref.x_d[0] - x[0])
-            + g.kf * (ref.F_d[0] + F[0]),
-            ref.xdd_d[1] + g.kv * (ref.xd_d[1] - xd[1]) + g.kp * (ref.x_d[1] - x[1])
-            + g.kf * (ref.F_d[1] + F[1]),
-        )
+        """Eq. 18 with ``F_E = -F`` (:func:`robot.controller.task_law`)."""
+        return task_law(self.gains, x, xd, ref, F)
 
     def null_law(self, q: Sequence[float], zd: Sequence[float], base: BasePose | Unicycle
                  ) -> tuple[float, ...]:

@@ -20,7 +20,7 @@ import numpy as np
 
 from robot.kinds.omni import _terms
 from robot.kinds.omni.model import N_M, N_Q, PARAMS, OmniParams
-from robot.plant import Disturbance, EEForces, Wall
+from robot.plant import Disturbance, EEForces, Wall, env_force, split_ee_forces
 
 __all__ = ["OmniPlant", "OmniState"]
 
@@ -59,35 +59,13 @@ class OmniPlant:
     # ------------------------------------------------------------------ forces
     def env_force(self, t: float, ee: Vec, ee_vel: Vec) -> Vec:
         """The walls' and disturbances' force (N, world frame, on the end-effector)."""
-        fx = fy = 0.0
-        for w in self.walls:
-            wx, wy, _ = w.force(ee[0], ee[1], ee_vel[0], ee_vel[1])
-            fx += wx
-            fy += wy
-        for d in self.disturbances:
-            dx, dy = d.at(t, ee, ee_vel)
-            fx += dx
-            fy += dy
-        return fx, fy
+        return env_force(self.walls, self.disturbances, t, ee, ee_vel)
 
     def ee_forces(self, state: OmniState) -> EEForces:
         """The end-effector forces at ``state``, split into what the robot measures and not
         (:meth:`robot.plant.Plant.ee_forces`)."""
         ee, v = self.ee_state(state.q.tolist(), state.zd.tolist())
-        mx = my = ux = uy = 0.0
-        walls, pens = [], []
-        for w in self.walls:
-            wx, wy, pen = w.force(ee[0], ee[1], v[0], v[1])
-            walls.append((wx, wy))
-            pens.append(pen)
-            if w.measured:
-                mx, my = mx + wx, my + wy
-            else:
-                ux, uy = ux + wx, uy + wy
-        for d in self.disturbances:
-            dx, dy = d.at(state.t, ee, v)
-            ux, uy = ux + dx, uy + dy
-        return EEForces((mx, my), (ux, uy), tuple(walls), tuple(pens))
+        return split_ee_forces(self.walls, self.disturbances, state.t, ee, v)
 
     def axle_midpoint(self, q: Sequence[float]) -> Vec:
         """The base's reference point (what a base reference steers, the recording's
