@@ -21,6 +21,7 @@ __all__ = ["Appender", "write_chunk", "write_summary"]
 
 _MAGIC = b"\x89MCAP0\r\n"
 _CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompressed size, crc
+_INDEX_HEAD = struct.Struct("<BQHI")  # opcode, length, channel id, entries' length
 
 
 class Sink(Protocol):
@@ -118,21 +119,29 @@ def write_chunk(file: Sink, parts: list[bytes], compress: Callable[[bytes], byte
     file.write(head)
     file.write(compressed)
     index_start = chunk_offset + 9 + body_len
+    # Every channel's message index at once: the messages sorted by channel (stably: in
+    # their order within a channel), each channel's entries a slice of one array, the records
+    # joined into one write.
+    order = np.argsort(channel_ids, kind="stable")
+    ids, firsts, sizes = np.unique(channel_ids[order], return_index=True, return_counts=True)
+    entries = np.empty((len(order), 2), dtype="<u8")
+    entries[:, 0] = times[order]
+    entries[:, 1] = offsets[order]
+    body = memoryview(entries.tobytes())
+    records: list[bytes | memoryview] = []
     index_offsets: dict[int, int] = {}
     counts: dict[int, int] = {}
     pos = index_start
-    for channel_id in np.unique(channel_ids).tolist():
-        mine = channel_ids == channel_id
-        entries = np.empty((int(mine.sum()), 2), dtype="<u8")
-        entries[:, 0] = times[mine]
-        entries[:, 1] = offsets[mine]
-        body = entries.tobytes()
-        rec = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + len(body), channel_id, len(body))
-        file.write(rec)
-        file.write(body)
+    pack = _INDEX_HEAD.pack
+    for channel_id, first, size in zip(ids.tolist(), firsts.tolist(), sizes.tolist(),
+                                       strict=True):
+        nbytes = 16 * size
+        records.append(pack(Opcode.MESSAGE_INDEX, 6 + nbytes, channel_id, nbytes))
+        records.append(body[16 * first : 16 * first + nbytes])
         index_offsets[channel_id] = pos
-        pos += len(rec) + len(body)
-        counts[channel_id] = len(entries)
+        pos += _INDEX_HEAD.size + nbytes
+        counts[channel_id] = size
+    file.write(b"".join(records))
     index = ChunkIndex(
         message_start_time=start,
         message_end_time=end,
