@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from mcap.opcode import Opcode
 
-from fleet.recording.columns import encode_block
+from fleet.recording.columns import encode_block_after
 from fleet.recording.packing import _F64_1, _MSG_FIXED, _MSG_PREFIX, _MSG_TIMES, _RobotChannel
 
 __all__ = ["ColumnRows"]
@@ -21,6 +21,7 @@ __all__ = ["ColumnRows"]
 _TRACK = "track:"  # key prefix of non-robot streams in the recorder's channel table
 _ROW_AT = 9 + _MSG_FIXED  # where a row message's data (its row) starts in its record
 _F64 = np.dtype(np.float64)
+_PREFIX_SIZE = _MSG_PREFIX.size  # then the log and publish times, then the data
 
 
 class ColumnRows:
@@ -139,17 +140,21 @@ class ColumnRows:
         self._settle()
         last = -1
         sink = self.sink
+        parts = self._parts
+        pack_prefix, pack_times = _MSG_PREFIX.pack_into, _MSG_TIMES.pack_into
         for key, ch in self._robots.items():
             if ch is None or not ch.rows:
                 continue
             data = b"".join(ch.rows)
             rows = np.frombuffer(data, dtype=_F64).reshape(len(data) // ch.row_size,
                                                            ch.row_size // 8)
-            block = encode_block(rows)
+            # the record's header written in front of the block, in the block's buffer
+            rec = encode_block_after(rows, _ROW_AT)
             if sink is not None:
                 sink.rows(key, self._layouts[key], rows)
-            prefix = _MSG_PREFIX.pack(Opcode.MESSAGE, _MSG_FIXED + len(block), ch.id, 0)
-            self._parts.append(prefix + _MSG_TIMES.pack(ch.first_ns, ch.first_ns) + block)
+            pack_prefix(rec, 0, Opcode.MESSAGE, len(rec) - 9, ch.id, 0)
+            pack_times(rec, _PREFIX_SIZE, ch.first_ns, ch.first_ns)
+            parts.append(rec)
             last = max(last, ch.last_ns)
             ch.rows = []
         if sink is not None:

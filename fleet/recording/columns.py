@@ -34,7 +34,8 @@ from typing import Any
 import numpy as np
 
 __all__ = ["ENCODING", "MAX_ORDER", "SCHEMA", "SCHEMA_ENCODING", "SCHEMA_NAME", "decode_blocks",
-           "decode_blocks_py", "encode_block", "encode_block_py", "compiled"]
+           "decode_blocks_py", "encode_block", "encode_block_after", "encode_block_py",
+           "compiled"]
 
 ENCODING = "fleet.columns/1"  # the channels' MCAP message encoding
 # The channels' MCAP schema record: the specification's name and version (its text:
@@ -105,18 +106,25 @@ def _predict(h1: np.ndarray, h2: np.ndarray, h3: np.ndarray, h4: np.ndarray,
 def encode_block(rows: np.ndarray) -> bytes:
     """The block of ``rows`` (``(n, width)`` float64, one row per tick): compiled when built
     (and ``FLEET_KERNEL`` is not ``python``), else :func:`encode_block_py`; the same bytes."""
+    return bytes(encode_block_after(rows, 0))
+
+
+def encode_block_after(rows: np.ndarray, reserve: int) -> bytearray:
+    """:func:`encode_block` of ``rows`` after ``reserve`` bytes left for the caller (a
+    record's header, zeros until it writes them): the record in one buffer, with no copy of
+    the block."""
     a = np.ascontiguousarray(rows, dtype=_F64)
     n, width = a.shape
     lib = _compiled()
     if lib is None:
-        return encode_block_py(a)
-    out = bytearray(_HEAD.size + width + 8 * n * width)
-    _HEAD.pack_into(out, 0, _MAGIC, n, width)
+        return bytearray(reserve) + encode_block_py(a)
+    out = bytearray(reserve + _HEAD.size + width + 8 * n * width)
+    at = reserve + _HEAD.size
+    _HEAD.pack_into(out, reserve, _MAGIC, n, width)
     ffi, c = lib.ffi, lib.lib
     buf = ffi.from_buffer("uint8_t[]", out)
-    c.fc_encode(ffi.from_buffer("double[]", a), n, width, buf + _HEAD.size,
-                buf + _HEAD.size + width)
-    return bytes(out)
+    c.fc_encode(ffi.from_buffer("double[]", a), n, width, buf + at, buf + at + width)
+    return out
 
 
 def encode_block_py(rows: np.ndarray) -> bytes:
