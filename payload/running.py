@@ -11,10 +11,13 @@ and rounds once, when asked, so its value is that of ``math.fsum`` over all the 
 from __future__ import annotations
 
 import math
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 
-__all__ = ["ExactSum", "Peak", "RmsMax", "Mean"]
+__all__ = ["ExactSum", "Peak", "RmsMax", "Mean", "batched"]
 
 # Every finite float64 is an integer times 2**-_SCALE: frexp gives the smallest subnormal,
 # 2**-1074, as 0.5 * 2**-1073, whose 53-bit integer mantissa 2**52 is at 2**-1126.
@@ -26,6 +29,55 @@ _BATCH = 1 << 30  # values per bincount, so a piece's sum stays below 2**53
 # a piece's sum is below 2**(18 + 30), shifted by at most 7 bits it stays below 2**63
 _FOLD = 8
 _FOLD_SHIFTS = np.arange(_FOLD, dtype=np.int64)
+# the adds that wait for the end of a batched() block, per thread (None: outside one)
+_DEFERRED = threading.local()
+
+
+@contextmanager
+def batched() -> Iterator[None]:
+    """Within the block, :meth:`ExactSum.add` keeps its values (not copied: unchanged until
+    the block ends), and at its end every sum's values are added at once, in a few numpy
+    calls for all of them rather than per add: the same totals (every sum is exact). A
+    :meth:`ExactSum.value` within the block adds what waits first. Nested blocks end with the
+    outermost."""
+    if getattr(_DEFERRED, "adds", None) is not None:
+        yield
+        return
+    _DEFERRED.adds = []
+    try:
+        yield
+    finally:
+        _flush()
+        _DEFERRED.adds = None
+
+
+def _flush() -> None:
+    """Add the values that wait in this thread's batched() block to their sums."""
+    adds: list[tuple[ExactSum, np.ndarray]] | None = getattr(_DEFERRED, "adds", None)
+    if not adds:
+        return
+    _DEFERRED.adds = []
+    sums = [s for s, _ in adds]
+    lens = np.fromiter((len(x) for _, x in adds), dtype=np.int64, count=len(adds))
+    x = np.concatenate([x for _, x in adds])
+    group = np.repeat(np.arange(len(adds)), lens)
+    finite = np.isfinite(x)
+    if not finite.all():
+        bad, where = x[~finite], group[~finite]
+        for g in np.unique(where[np.isnan(bad)]).tolist():
+            sums[g]._nan = True
+        for g in np.unique(where[bad == np.inf]).tolist():
+            sums[g]._pinf = True
+        for g in np.unique(where[bad == -np.inf]).tolist():
+            sums[g]._ninf = True
+        x, group = x[finite], group[finite]
+    for at in range(0, len(x), _BATCH):
+        xs, gs = x[at:at + _BATCH], group[at:at + _BATCH]
+        m, e = np.frexp(xs)
+        mant = np.ldexp(m, 53).astype(np.int64)
+        e0 = int(e.min())
+        for g, total in _exact_totals(mant, e - e0, e0, gs, len(sums)):
+            sums[g]._total += total
 
 
 class ExactSum:
@@ -41,6 +93,11 @@ class ExactSum:
 
     def add(self, x: np.ndarray) -> None:
         x = np.asarray(x, dtype=np.float64).reshape(-1)
+        adds = getattr(_DEFERRED, "adds", None)
+        if adds is not None:  # in a batched() block: added at its end
+            if len(x):
+                adds.append((self, x))
+            return
         finite = np.isfinite(x)
         if not finite.all():
             bad = x[~finite]
@@ -61,6 +118,7 @@ class ExactSum:
         self._total += _exact_total(mant, k, e0)
 
     def value(self) -> float:
+        _flush()
         if self._nan or (self._pinf and self._ninf):
             return math.nan
         if self._pinf:
@@ -93,6 +151,27 @@ def _exact_total(mant: np.ndarray, k: np.ndarray, e0: int) -> int:
         for i in np.flatnonzero(folded).tolist():
             total += int(folded[i]) << (e0 + _FOLD * i - 53 + shift + _SCALE)
     return total
+
+
+def _exact_totals(mant: np.ndarray, k: np.ndarray, e0: int, group: np.ndarray, n: int
+                  ) -> Iterator[tuple[int, int]]:
+    """:func:`_exact_total` of each of ``n`` groups of the values (``group`` their group):
+    ``(group, total)`` for the groups with a nonzero total, by the same pieces, bincounts
+    (one for all the groups, a row of exponents each) and folds."""
+    nb = int(k.max()) + 1
+    nb += -nb % _FOLD
+    at = group * nb + k
+    totals = [0] * n
+    pieces = ((mant & _MASK, 0), ((mant >> _PIECE) & _MASK, _PIECE), (mant >> 2 * _PIECE,
+                                                                      2 * _PIECE))
+    for piece, shift in pieces:
+        sums = np.bincount(at, weights=piece.astype(np.float64), minlength=n * nb)
+        folded = (sums.astype(np.int64).reshape(n, -1, _FOLD) << _FOLD_SHIFTS).sum(axis=2)
+        gs, fs = np.nonzero(folded)
+        base = e0 - 53 + shift + _SCALE
+        for g, i, v in zip(gs.tolist(), fs.tolist(), folded[gs, fs].tolist(), strict=True):
+            totals[g] += v << (base + _FOLD * i)
+    return ((g, t) for g, t in enumerate(totals) if t)
 
 
 class Peak:

@@ -21,7 +21,7 @@ import numpy as np
 
 from fleet.recording.reader import Recording, RobotTrack
 from fleet.recording.stream import DEFAULT_WINDOW, RecordingStream
-from payload.running import ExactSum, Peak, RmsMax
+from payload.running import ExactSum, Peak, RmsMax, batched
 
 __all__ = ["SummaryStats", "compute_summary", "fault_reports", "stream_summary", "write_summary",
            "SUMMARY_FILE"]
@@ -298,6 +298,10 @@ class SummaryStats:
         self.view: dict[str, Any] | None = None
 
     def add(self, rec: Recording) -> None:
+        with batched():  # every robot's exact sums of the part at once
+            self._add(rec)
+
+    def _add(self, rec: Recording) -> None:
         if self.walls is None:
             self.walls = _WallStats(list(rec.wall_names))
         for name, track in rec.robots.items():

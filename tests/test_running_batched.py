@@ -1,0 +1,53 @@
+"""payload.running.batched: the exact sums added together at the end of the block are the
+sums added one by one, bit for bit (NaN, infinities, subnormals, empty adds included)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from payload.running import ExactSum, RmsMax, batched
+
+
+def _arrays(seed: int) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    out = [rng.normal(size=n) * 10.0 ** rng.integers(-300, 300) for n in (0, 1, 7, 100)]
+    out.append(np.array([5e-324, -5e-324, 1e-310, 0.0, -0.0]))
+    out.append(np.array([1.0, np.inf, 2.0]))
+    out.append(np.array([-np.inf, 3.0]))
+    out.append(np.array([np.nan, 1.0]))
+    out.append(rng.normal(size=1000))
+    return out
+
+
+def test_batched_sums_are_the_sums_one_by_one() -> None:
+    for seed in range(5):
+        arrays = _arrays(seed)
+        one = [ExactSum() for _ in arrays]
+        together = [ExactSum() for _ in arrays]
+        for s, x in zip(one, arrays, strict=True):
+            s.add(x)
+            s.add(x[::-1] * 0.5)
+        with batched():
+            with batched():  # nested: the outer block adds
+                for s, x in zip(together, arrays, strict=True):
+                    s.add(x)
+            for s, x in zip(together, arrays, strict=True):
+                s.add(x[::-1] * 0.5)
+        for a, b in zip(one, together, strict=True):
+            va, vb = a.value(), b.value()
+            assert (math.isnan(va) and math.isnan(vb)) or va == vb, (va, vb)
+            assert math.copysign(1.0, va) == math.copysign(1.0, vb)
+
+
+def test_value_within_a_block_adds_what_waits() -> None:
+    r, s = RmsMax(), RmsMax()
+    x = np.linspace(-3.0, 5.0, 17)
+    r.add(x)
+    with batched():
+        s.add(x)
+        assert s.rms() == r.rms()
+        s.add(x)
+    r.add(x)
+    assert s.rms() == r.rms() and s.max() == r.max()
