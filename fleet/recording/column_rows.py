@@ -29,7 +29,7 @@ class ColumnRows:
 
     robot_names: tuple[str, ...]
     _robots: dict[str, _RobotChannel | None]
-    _parts: list[bytes]
+    _parts: list[bytes | bytearray]
     _pos: int
     _deadline: float
     _chunk_deadline: int

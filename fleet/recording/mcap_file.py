@@ -258,7 +258,7 @@ class Recorder(ColumnRows):
         (self.out_dir / SCENARIO_FILE).write_text(scenario_yaml, encoding="utf-8")
 
         # The open chunk: record bytes, their total length, and the time that closes it.
-        self._parts: list[bytes] = []
+        self._parts: list[bytes | bytearray] = []
         self._pos = 0
         # The first message opens the chunk and sets the real deadline; ``_deadline`` is the
         # earlier of the chunk's and the tap's, so that the hot path tests one number.
@@ -604,7 +604,7 @@ class Recorder(ColumnRows):
         sink = self.sink
         assert sink is not None
         by_id = {ch.id: (key, ch) for key, ch in self._robots.items() if ch is not None}
-        found: dict[int, list[bytes]] = {}
+        found: dict[int, list[bytes | bytearray]] = {}
         for rec in self._parts:
             if len(rec) > _ROW_AT and rec[0] == Opcode.MESSAGE:
                 (cid,) = _CHANNEL_ID.unpack_from(rec, 9)

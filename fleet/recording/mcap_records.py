@@ -86,8 +86,9 @@ class Appender:
             os.close(fd)
 
 
-def write_chunk(file: Sink, parts: list[bytes], compress: Callable[[bytes], bytes] | None,
-                compression: str, end_at_least: int = -1
+def write_chunk(file: Sink, parts: list[bytes | bytearray],
+                compress: Callable[[bytes], bytes] | None, compression: str,
+                end_at_least: int = -1
                 ) -> tuple[ChunkIndex, dict[int, int]] | None:
     """Write the records ``parts`` as one chunk and its message indexes at the file's position;
     returns the chunk's index and its message count per channel id, or None (nothing written)
