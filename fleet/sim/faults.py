@@ -14,7 +14,7 @@ from robot.registry import Registry
 
 __all__ = ["POLICIES", "FaultPolicy", "motor_rates", "policy_torques"]
 
-Tau = tuple[float, float, float, float]
+Tau = tuple[float, ...]  # one torque a motor (N m), as many as the robot's kind has
 FaultPolicy = Callable[[Tau, Sequence[float], WMMParams, float], Tau]
 """``policy(last_tau, zd, params, gain) -> tau_m``: the last command received (N m), the
 robot's velocities ``zd`` (rad/s), its plant parameters and the brake gain (N m s/rad)."""

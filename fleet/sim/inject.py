@@ -30,7 +30,7 @@ from typing import Any, cast
 __all__ = ["Injection", "Injector"]
 
 _MOTORS = {"R": 0, "L": 1, "1": 2, "2": 3}
-Tau = tuple[float, float, float, float]
+Tau = tuple[float, ...]  # one torque a motor (N m), as many as the robot's kind has
 
 
 @dataclass(frozen=True)

@@ -68,9 +68,9 @@ STATUS_SATURATED = 1.0  # the controller's command, clipped by its torque limits
 STATUS_FAULT = 2.0  # the fault policy's torques (the controller failed)
 STATUS_NONE = 3.0  # no command yet: zero torque (first period with an actuation delay)
 
-Tau = tuple[float, float, float, float]
+Tau = tuple[float, ...]  # one torque a motor (N m), as many as the robot's kind has
 Vec = tuple[float, float]
-ZERO = cast(Tau, (0.0,) * WMMKind.n_u)
+ZERO: Tau = (0.0,) * WMMKind.n_u
 
 
 @dataclass(slots=True)
