@@ -710,7 +710,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             # a distributed run (the default mode) forks its processes from a template: start
             # it now, so that its imports overlap ours and the scenario's loading
             template.start_early()
-        import fleet.scenario  # noqa: F401 - the long import, where a Ctrl-C is "interrupted"
+        try:
+            import fleet.scenario  # noqa: F401 - the long import, where a Ctrl-C is "interrupted"
+        except Exception as e:
+            # pydantic-core turns a Ctrl-C that lands while it builds a model's schema into a
+            # SchemaError that names the KeyboardInterrupt: that is an interrupt too
+            if type(e).__name__ == "SchemaError" and "KeyboardInterrupt" in str(e):
+                raise KeyboardInterrupt from e
+            raise
     except KeyboardInterrupt:  # Ctrl-C while the command starts
         template.discard_early()
         print("interrupted", file=sys.stderr)

@@ -56,6 +56,37 @@ def test_ctrl_c_at_any_moment_is_a_clean_exit_130(tmp_path, mode, after):
     assert session_pids(p.pid) == []
 
 
+def test_a_ctrl_c_that_pydantic_wraps_while_it_builds_the_schema_is_an_interrupt(
+        monkeypatch, capsys):
+    """A Ctrl-C that lands while pydantic-core builds a model's serializer comes out of the
+    import as its SchemaError naming the KeyboardInterrupt (seen once in the test above, exit
+    1 with a traceback): the command says ``interrupted``, exit 130. Any other error of the
+    import is not taken for one."""
+    import builtins
+
+    from fleet.cli import main
+
+    class SchemaError(Exception):  # pydantic_core's, by name (it cannot be made from Python)
+        pass
+
+    real = builtins.__import__
+    said = {"message": ""}
+
+    def importing(name, *args, **kwargs):
+        if name == "fleet.scenario":
+            raise SchemaError(said["message"])
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", importing)
+    said["message"] = ("Error building `model` serializer:\n  SchemaError: Error building "
+                       "`literal` serializer:\n  KeyboardInterrupt: ")
+    assert main(["check", TEST1, "-q"]) == 130
+    assert capsys.readouterr().err == "interrupted\n"
+    said["message"] = "Error building `model` serializer: something else"
+    with pytest.raises(SchemaError, match="something else"):
+        main(["check", TEST1, "-q"])
+
+
 def test_the_suite_starts_its_children_with_sigint_at_its_default():
     """Whatever disposition the test runner inherited (tests/conftest.py): a child started
     plainly has SIGINT neither ignored nor blocked (/proc/PID/status, bit 2 of SigIgn and
