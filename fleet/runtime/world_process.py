@@ -37,6 +37,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from fleet.recording import RECORDING_FILE, write_error
 from fleet.runtime.access import WORLD, Roster
 from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digest
@@ -60,7 +62,10 @@ from fleet.runtime.messages import (
 from fleet.runtime.world_monitor import BusMonitor, RealtimeClock
 from fleet.scenario.plugins import fingerprint, fingerprint_difference
 from fleet.scenario.tls import join_hint
+from fleet.sim.guard import RUNAWAY
 from fleet.sim.loop import Answer, WorldLoop, finish_run
+from fleet.sim.status import CommandStatus
+from robot.kernel import REF_SIZE
 
 __all__ = ["BusLink", "BusMonitor", "JoinError", "RealtimeClock", "WorldConfig",
            "controller_hosts", "main"]
@@ -111,6 +116,29 @@ def controller_hosts(scenario: Any) -> dict[str, list[str]] | None:
 # ---------------------------------------------------------------------------------- link
 _CMD = Command.TAG
 _WAKE = Wake.TAG
+_OK, _SAT = int(CommandStatus.OK), int(CommandStatus.SATURATED)
+_ZERO_FORCES = [(0.0, 0.0)]
+# where a command's x_d, xd_d, F_d and axle_d go in a reference row (robot.kernel.pack_reference)
+_REF_AT = [0, 1, 2, 3, 6, 7, 8, 9]
+
+
+class _CommandArrays:
+    """The batched tick's commands of ``n`` robots: torques, references, saturation flags,
+    and a copy kept of the newest regular tick's (for a later tick that is not)."""
+
+    def __init__(self, n: int) -> None:
+        self.tau = np.zeros((n, 4))
+        self.ref = np.full((n, REF_SIZE), np.nan)
+        self.sat = np.zeros(n)
+        self.kept = (np.zeros((n, 4)), np.full((n, REF_SIZE), np.nan), np.zeros(n))
+        self.kept_tick = -1
+
+    def keep(self, tick: int) -> None:
+        tau, ref, sat = self.kept
+        tau[:] = self.tau
+        ref[:] = self.ref
+        sat[:] = self.sat
+        self.kept_tick = tick
 
 
 class BusLink:
@@ -163,6 +191,13 @@ class BusLink:
         self._woken = -1
         self._closed = threading.Event()
         self.clock: RealtimeClock | None = None
+        # the batched tick's commands (compute), and what it gathered of a tick that was not
+        # regular, for gather
+        self._arrays: _CommandArrays | None = None
+        self._held: tuple[dict[str, Answer], dict[str, str]] | None = None
+        self._index = {n: i for i, n in enumerate(self.names)}
+        self.tau_rows: list[list[float]] = []
+        self.tick = -1
         self._watch = bus.watch_tokens(keys.alive_all, self._on_token)
         self._watchdog: threading.Thread | None = None
         if mode == "lockstep":
@@ -280,6 +315,107 @@ class BusLink:
                 self.bad_messages += 1
         return None
 
+    # -- the batched tick (lockstep) -----------------------------------------------------
+    @property
+    def batched(self) -> bool:
+        """Whether the loop's batched tick may call :meth:`compute` (lockstep: every robot is
+        asked every tick and waited for; realtime applies the newest command instead), with
+        every robot a WMM (the bank's arrays and the commands' layout are the WMM's)."""
+        return self.mode == "lockstep" and self._codecs is None
+
+    def compute(self, tick: int, t: float, q: Any, zd: Any, F: Any) -> bool:
+        """Every robot's command for the noiseless reading of ``tick`` (time ``t``, s): its
+        sensors packed from the true ``q`` (n, 7), ``zd`` (n, 4) and wrist forces ``F`` (n
+        pairs, N; None: all zero), published, the commands gathered as lockstep gathers them.
+        Returns whether the tick is regular: every robot answered this tick, none with an
+        error, nothing besides the command (no estimates, no message), every torque within
+        the guard's bound; then :attr:`tau` (n, 4), :attr:`saturated`, :attr:`ref` (n, 13:
+        ``x_d``, ``xd_d``, ``F_d`` and the axle at their places in
+        :func:`robot.kernel.pack_reference`) and :attr:`tau_rows` hold the commands, for the
+        loop's batched record and step. Else :meth:`gather` has the answers and faults, as
+        :meth:`send` and :meth:`gather` would have made them (the same messages)."""
+        names = self.names
+        n = len(names)
+        arrays = self._arrays
+        if arrays is None:
+            arrays = self._arrays = _CommandArrays(n)
+        qs = q.tolist() if isinstance(q, np.ndarray) else q
+        zs = zd.tolist() if isinstance(zd, np.ndarray) else zd
+        Fs = F if F is not None else _ZERO_FORCES * n
+        pack = _pack_sensors
+        if self.hosts is not None:
+            at = self._index
+            for host, members in self.hosts.items():
+                self._host_pubs[host].put(pack_batch(
+                    [(j, pack(tick, t, qs[i], zs[i], Fs[i]))
+                     for j, i in enumerate(at[m] for m in members)]))
+        else:
+            pubs = self.pubs
+            for i, name in enumerate(names):
+                pubs[name].put(pack(tick, t, qs[i], zs[i], Fs[i]))
+        answers, faults = self._gather_lockstep(tick, names)
+        self._held = (answers, faults)
+        if faults or len(answers) != n:
+            return False
+        # plain Python until three assignments: a numpy call costs more here than in a
+        # microbenchmark (the process wakes from waiting for the commands with cold caches)
+        taus, refs, sats = [], [], []
+        bound = RUNAWAY
+        for name in names:
+            a = answers[name]
+            if a.extra or a.status not in (_OK, _SAT):
+                return False
+            t0, t1, t2, t3 = a.tau
+            # beyond the guard's bound, or not finite (NaN fails every comparison): the
+            # general way
+            if not (-bound <= t0 <= bound and -bound <= t1 <= bound and -bound <= t2 <= bound
+                    and -bound <= t3 <= bound):
+                return False
+            taus.append([t0, t1, t2, t3])
+            refs.append((*a.x_d, *a.xd_d, *a.F_d, *a.axle_d))
+            sats.append(a.status == _SAT)
+        arrays.tau[:] = taus
+        arrays.ref[:, _REF_AT] = refs
+        arrays.sat[:] = sats
+        self.tau_rows = taus
+        self.tick = tick
+        self._held = None
+        return True
+
+    @property
+    def tau(self) -> np.ndarray:
+        """The motor torques of the batched tick (n, 4, N m)."""
+        assert self._arrays is not None
+        return self._arrays.tau
+
+    @property
+    def ref(self) -> np.ndarray:
+        """The references of the batched tick (n, 13; see :meth:`compute`)."""
+        assert self._arrays is not None
+        return self._arrays.ref
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Whether a torque limit clipped robot ``i``'s command of the batched tick (n,)."""
+        assert self._arrays is not None
+        return self._arrays.sat != 0.0
+
+    def keep(self) -> None:
+        """Keep the batched tick's commands for :meth:`kept_answers`."""
+        assert self._arrays is not None
+        self._arrays.keep(self.tick)
+
+    def kept_answers(self) -> dict[str, Answer]:
+        """The commands :meth:`keep` kept, as the answers they came as (empty if none)."""
+        a = self._arrays
+        if a is None or a.kept_tick < 0:
+            return {}
+        tau, ref, sat = a.kept
+        return {name: Answer(a.kept_tick, (ta[0], ta[1], ta[2], ta[3]), (r[0], r[1]), (r[2], r[3]),
+                             (r[6], r[7]), (r[8], r[9]), _SAT if s else _OK)
+                for name, ta, r, s in zip(self.names, tau.tolist(), ref.tolist(),
+                                          sat.tolist())}
+
     # -- the tick protocol ----------------------------------------------------------
     def send(self, tick: int, readings: Mapping[str, Any], active: list[str]) -> None:
         if self.clock is not None:
@@ -326,6 +462,9 @@ class BusLink:
             return []
 
     def gather(self, tick: int, active: list[str]) -> tuple[dict[str, Answer], dict[str, str]]:
+        held, self._held = self._held, None
+        if held is not None:  # gathered already by compute(): a tick that was not regular
+            return held
         if self.mode == "lockstep":
             return self._gather_lockstep(tick, active)
         return self._gather_realtime(tick, active)
