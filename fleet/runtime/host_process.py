@@ -40,6 +40,7 @@ from fleet.runtime.messages import (
     unpack_batch,
 )
 from fleet.runtime.serving import Answer, join_and_serve, shutdown_code
+from fleet.sim.status import CommandStatus
 
 __all__ = ["HostConfig", "host_groups", "host_name", "main"]
 
@@ -102,17 +103,28 @@ def main(cfg: HostConfig, bus: Bus | None = None, nodes: Sequence[Any] | None = 
 
 SENSORS_SIZE = Sensors._struct.size
 COMMAND_SIZE = Command._struct.size
+_unpack_sensors, _pack_command = Sensors.unpack_fields, Command.pack
+_FAILED = codec("wmm").failed  # the fields of an ERROR command (the WMM's)
+_ERROR = int(CommandStatus.ERROR)
+# a host of this many robots or more computes a regular tick as one batch (HostBatch): at 8
+# robots a host, 16 robots on 2 hosts, the run's CPU over all processes fell about 65 us a
+# tick; with 1 or 2 robots a host the batch cost more than robot by robot (grouped 3 on 2
+# hosts slower), as the in-process reference batch does below 8 (robot.ref_batch)
+BATCH_FROM = 8
 
 
 def serve(nodes: Sequence[Any], names: Sequence[str], inbox: Any, pub: Any,
           kinds: Sequence[str] | None = None) -> int:
     """Answer every batch of sensors on ``inbox`` with one batch of the nodes' commands on
     ``pub`` (robot ``i`` of the host is ``nodes[i]``, ``names[i]``, of kind ``kinds[i]``,
-    default the WMM), until a Shutdown."""
+    default the WMM), until a Shutdown. A tick where every robot of the host is asked with
+    plain sensors of one time is computed as one batch (:class:`HostBatch`) where the nodes
+    allow it; any other robot by robot."""
     recv, put = inbox.recv, pub.put
     count = len(nodes)
     kinds = list(kinds) if kinds is not None else ["wmm"] * count
     answers = [Answer(node, name, kind) for node, name, kind in zip(nodes, names, kinds)]
+    batch = HostBatch.of(nodes, names, kinds, answers)
     # each item is checked by its robot's own codec; the batch by the smallest message
     sensors_size = min([SENSORS_SIZE] + [codec(k).sensors_size for k in kinds])
     while True:
@@ -124,14 +136,84 @@ def serve(nodes: Sequence[Any], names: Sequence[str], inbox: Any, pub: Any,
                 print(f"controller host: a malformed sensors batch ignored ({e})",
                       file=sys.stderr)
                 continue
-            out = []
-            for i, msg in items:
-                answer = answers[i](msg)
-                if answer is not None:
-                    out.append((i, answer))
+            out = batch(items) if batch is not None else None
+            if out is None:  # not a regular tick: each robot's own answer
+                out = []
+                for i, msg in items:
+                    answer = answers[i](msg)
+                    if answer is not None:
+                        out.append((i, answer))
             put(pack_batch(out))
         elif data[0] == Shutdown.TAG:
             return shutdown_code(data, "controller host")
+
+
+class HostBatch:
+    """A host's robots computed as one batch (:class:`fleet.sim.batch.BatchLink`: the
+    references in array form where built in, the compiled law for all at once), answering
+    what each robot's :class:`~fleet.runtime.serving.Answer` would, bit for bit: the same
+    commands, an ERROR command (and that robot failed for the rest of the run) for a robot
+    whose controller raised, with the same line on standard error."""
+
+    def __init__(self, link: Any, answers: Sequence[Any]) -> None:
+        self.link, self.answers = link, list(answers)
+        self.names = list(link.names)
+
+    @classmethod
+    def of(cls, nodes: Sequence[Any], names: Sequence[str], kinds: Sequence[str],
+           answers: Sequence[Any], least: int | None = None) -> HostBatch | None:
+        """The batch of a host of at least ``least`` robots (default :data:`BATCH_FROM`),
+        all WMMs with nodes the batch computes as their own ``command`` would
+        (:meth:`BatchLink.takes`), else None."""
+        from fleet.sim.batch import BatchLink
+
+        least = BATCH_FROM if least is None else least
+        if not nodes or len(nodes) < least or any(k != "wmm" for k in kinds):
+            return None
+        by_name = dict(zip(names, nodes))
+        if not BatchLink.takes(by_name):
+            return None
+        return cls(BatchLink(by_name, names), answers)
+
+    def __call__(self, items: Sequence[tuple[int, bytes]]) -> list[tuple[int, bytes]] | None:
+        """The commands of ``items`` (``(index, Sensors)`` pairs), or None if the tick is not
+        one for the batch (not every robot asked in order, a message with more than the
+        sensors, of another tick or time, malformed, a robot failed before): nothing is
+        computed then."""
+        answers = self.answers
+        n = len(answers)
+        if len(items) != n:
+            return None
+        size, unpack = SENSORS_SIZE, _unpack_sensors
+        qs, zs, Fs = [], [], []
+        tick = t = None
+        try:
+            for j, (i, msg) in enumerate(items):
+                if i != j or len(msg) != size or answers[i].failed:
+                    return None
+                k, tk, q, zd, F = unpack(msg)
+                if tick is None:
+                    tick, t = k, tk
+                elif k != tick or tk != t:
+                    return None
+                qs.append(q)
+                zs.append(zd)
+                Fs.append(F)
+        except MessageError:  # each robot's own answer says so
+            return None
+        assert tick is not None and t is not None
+        link = self.link
+        link.compute(tick, t, qs, zs, Fs)
+        done, faults = link.gather(tick, self.names)
+        pack, out = _pack_command, []
+        for i, name in enumerate(self.names):
+            a = done.get(name)
+            if a is None:  # its controller raised (said on standard error): ERROR from now
+                answers[i].failed = True
+                out.append((i, pack(tick, *_FAILED, _ERROR)))
+            else:
+                out.append((i, pack(tick, a.tau, a.x_d, a.xd_d, a.F_d, a.axle_d, a.status)))
+        return out
 
 
 def _run(text: str) -> int:

@@ -42,6 +42,7 @@ import numpy as np
 from fleet.recording import RECORDING_FILE, write_error
 from fleet.runtime.access import WORLD, Roster
 from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digest
+from fleet.runtime.host_wire import HostWire
 from fleet.runtime.messages import (
     BATCH_TAG,
     PROTOCOL,
@@ -196,6 +197,14 @@ class BusLink:
         self._arrays: _CommandArrays | None = None
         self._held: tuple[dict[str, Answer], dict[str, str]] | None = None
         self._index = {n: i for i, n in enumerate(self.names)}
+        # grouped, every robot a WMM: each host's batches as arrays (the batched tick)
+        self._wires: dict[str, HostWire] | None = None
+        if self.hosts is not None and self._codecs is None:
+            at = self._index
+            self._wires = {keys.host_command(h): HostWire([at[n] for n in rs])
+                           for h, rs in self.hosts.items() if rs}
+            self._wire_pubs = [(self._host_pubs[h], self._wires[keys.host_command(h)])
+                               for h, rs in self.hosts.items() if rs]
         self.tau_rows: list[list[float]] = []
         self.tick = -1
         self._watch = bus.watch_tokens(keys.alive_all, self._on_token)
@@ -339,20 +348,15 @@ class BusLink:
         arrays = self._arrays
         if arrays is None:
             arrays = self._arrays = _CommandArrays(n)
+        if self._wires is not None:
+            return self._compute_grouped(tick, t, q, zd, F, arrays)
         qs = q.tolist() if isinstance(q, np.ndarray) else q
         zs = zd.tolist() if isinstance(zd, np.ndarray) else zd
         Fs = F if F is not None else _ZERO_FORCES * n
         pack = _pack_sensors
-        if self.hosts is not None:
-            at = self._index
-            for host, members in self.hosts.items():
-                self._host_pubs[host].put(pack_batch(
-                    [(j, pack(tick, t, qs[i], zs[i], Fs[i]))
-                     for j, i in enumerate(at[m] for m in members)]))
-        else:
-            pubs = self.pubs
-            for i, name in enumerate(names):
-                pubs[name].put(pack(tick, t, qs[i], zs[i], Fs[i]))
+        pubs = self.pubs
+        for i, name in enumerate(names):
+            pubs[name].put(pack(tick, t, qs[i], zs[i], Fs[i]))
         answers, faults = self._gather_lockstep(tick, names)
         self._held = (answers, faults)
         if faults or len(answers) != n:
@@ -380,6 +384,46 @@ class BusLink:
         self.tau_rows = taus
         self.tick = tick
         self._held = None
+        return True
+
+    def _compute_grouped(self, tick: int, t: float, q: Any, zd: Any, F: Any,
+                         arrays: _CommandArrays) -> bool:
+        """:meth:`compute` with controller hosts: each host's sensors batch filled from the
+        arrays, its commands batch read into them (:class:`HostWire`); the first message that
+        is not a host's regular answer of this tick (a wake-up, a fault, an error, a late or
+        stray message) hands the tick, with every message received so far, to the general
+        gather."""
+        q = np.asarray(q, dtype=np.float64)
+        zd = np.asarray(zd, dtype=np.float64)
+        Fa = None if F is None else np.asarray(F, dtype=np.float64)
+        for pub, wire in self._wire_pubs:
+            pub.put(wire.sensors(tick, t, q, zd, Fa))
+        names = self.names
+        due = time.monotonic() + self.deadline
+        if self.dead:  # a robot is gone: its fault, the general way
+            self._held = self._gather_lockstep(tick, names, due=due)
+            return False
+        wires = self._wires
+        assert wires is not None
+        pending = set(wires)
+        seen: list[tuple[str, bytes]] = []
+        tau, ref, sat = arrays.tau, arrays.ref, arrays.sat
+        recv = self.inbox.recv
+        self._waiting = (tick, due)
+        try:
+            while pending:
+                key, data = recv()
+                seen.append((key, data))
+                host = wires.get(key)
+                if host is None or key not in pending or not host.commands(data, tick, tau,
+                                                                           ref, sat):
+                    self._held = self._gather_lockstep(tick, names, seen, due)
+                    return False
+                pending.discard(key)
+        finally:
+            self._waiting = None
+        self.tau_rows = tau.tolist()
+        self.tick = tick
         return True
 
     @property
@@ -469,8 +513,12 @@ class BusLink:
             return self._gather_lockstep(tick, active)
         return self._gather_realtime(tick, active)
 
-    def _gather_lockstep(self, tick: int, active: list[str]
+    def _gather_lockstep(self, tick: int, active: list[str],
+                         seen: Sequence[tuple[str, bytes]] = (), due: float | None = None
                          ) -> tuple[dict[str, Answer], dict[str, str]]:
+        """Every active robot's answer to ``tick``, or its fault; ``seen``: messages received
+        for the tick already (the batched tick's, taken first), ``due``: the deadline's time
+        (``time.monotonic``; default the deadline from now)."""
         answers: dict[str, Answer] = {}
         faults: dict[str, str] = {}
         dead = self.dead
@@ -479,9 +527,17 @@ class BusLink:
             if name in dead:
                 faults[name] = dead[name]
                 pending.discard(name)
-        due = time.monotonic() + self.deadline
+        if due is None:
+            due = time.monotonic() + self.deadline
         self._waiting = (tick, due)
-        recv, by_key, unpack = self.inbox.recv, self.by_key, _unpack_command
+        by_key, unpack = self.by_key, _unpack_command
+        recv = self.inbox.recv
+        if seen:
+            first = list(seen)
+            first.reverse()
+
+            def recv() -> tuple[str, bytes]:
+                return first.pop() if first else self.inbox.recv()
         size = _COMMAND_SIZE
         grouped = self.hosts is not None
         codecs = self._codecs
