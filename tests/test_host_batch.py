@@ -183,10 +183,11 @@ def test_two_hosts_of_eight_batched_record_what_in_process_records(tmp_path):
     BATCH_FROM) on every tick, the recording the same bits as in process."""
     import tempfile
 
+    from golden.digests import digest
+
     from fleet.recording import load as load_recording
     from fleet.runtime.supervisor import run_distributed
     from fleet.sim.runner import run
-    from golden.digests import digest
 
     assert BATCH_FROM <= 8
     sc = sixteen(0.3)

@@ -29,6 +29,8 @@ Telemetry goes out at ``telemetry.rate`` Hz of wall time, events as they happen,
 from __future__ import annotations
 
 import json
+import math
+import struct
 import sys
 import threading
 import time
@@ -133,6 +135,18 @@ class _CommandArrays:
         self.sat = np.zeros(n)
         self.kept = (np.zeros((n, 4)), np.full((n, REF_SIZE), np.nan), np.zeros(n))
         self.kept_tick = -1
+
+        # the arrays' buffers, written by one struct call each (put)
+        self._put = [(struct.Struct(f"<{k * n}d").pack_into, memoryview(a.data).cast("B"))
+                     for k, a in ((4, self.tau), (REF_SIZE, self.ref), (1, self.sat))]
+
+    def put(self, taus: list[list[float]], ref: list[float], sats: list[float]) -> None:
+        """The commands of a regular tick: ``taus`` (n lists of 4), ``ref`` (n rows of
+        ``REF_SIZE``, flat), ``sats`` (n, 1.0 where saturated)."""
+        (pt, bt), (pr, br), (ps, bs) = self._put
+        pt(bt, 0, *[x for t in taus for x in t])
+        pr(br, 0, *ref)
+        ps(bs, 0, *sats)
 
     def keep(self, tick: int) -> None:
         tau, ref, sat = self.kept
@@ -361,13 +375,15 @@ class BusLink:
         self._held = (answers, faults)
         if faults or len(answers) != n:
             return False
-        # plain Python until three assignments: a numpy call costs more here than in a
-        # microbenchmark (the process wakes from waiting for the commands with cold caches)
-        taus, refs, sats = [], [], []
-        bound = RUNAWAY
+        # plain Python, then three struct calls into the arrays' buffers: a numpy call (or
+        # numpy's conversion of a list) costs several times its microbenchmark here, where the
+        # process wakes from waiting for the commands with cold caches
+        taus, ref, sats = [], [], []
+        bound, nan = RUNAWAY, math.nan
         for name in names:
             a = answers[name]
-            if a.extra or a.status not in (_OK, _SAT):
+            status = a.status
+            if a.extra or status not in (_OK, _SAT):
                 return False
             t0, t1, t2, t3 = a.tau
             # beyond the guard's bound, or not finite (NaN fails every comparison): the
@@ -376,11 +392,11 @@ class BusLink:
                     and -bound <= t3 <= bound):
                 return False
             taus.append([t0, t1, t2, t3])
-            refs.append((*a.x_d, *a.xd_d, *a.F_d, *a.axle_d))
-            sats.append(a.status == _SAT)
-        arrays.tau[:] = taus
-        arrays.ref[:, _REF_AT] = refs
-        arrays.sat[:] = sats
+            (x0, x1), (v0, v1), (f0, f1), (p0, p1) = a.x_d, a.xd_d, a.F_d, a.axle_d
+            # a row of pack_reference's layout, NaN where a command carries nothing
+            ref += (x0, x1, v0, v1, nan, nan, f0, f1, p0, p1, nan, nan, nan)
+            sats.append(1.0 if status == _SAT else 0.0)
+        arrays.put(taus, ref, sats)
         self.tau_rows = taus
         self.tick = tick
         self._held = None
