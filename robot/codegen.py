@@ -21,8 +21,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-PARAMS = ("b", "d", "r", "L_a", "L1", "L2", "Lcm1", "Lcm2", "m_c", "I_c", "m_w", "I_w",
-          "m1", "m2", "I1", "I2", "c_R", "c_L", "c1", "c2")
+from robot._params import PARAMS  # the order the generated code takes them in
 
 TARGET = Path(__file__).with_name("_terms.py")
 

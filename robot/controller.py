@@ -30,8 +30,8 @@ from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
 from robot import kernel
+from robot._params import PARAMS
 from robot.base_tracking import unicycle_setpoints, wheel_rate_loop
-from robot.codegen import PARAMS
 from robot.dynamics import FastDynamics, cholesky4, solve4
 from robot.kernel import ControllerKernel
 from robot.model import WMMParams

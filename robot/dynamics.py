@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 from robot import _terms
-from robot.codegen import PARAMS
+from robot._params import PARAMS
 from robot.model import WMMParams
 
 __all__ = ["Terms", "FastDynamics", "cholesky4", "solve4"]

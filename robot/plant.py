@@ -22,7 +22,7 @@ from typing import Literal
 import numpy as np
 
 from robot import kernel
-from robot.codegen import PARAMS
+from robot._params import PARAMS
 from robot.dynamics import FastDynamics
 from robot.kernel import PlantKernel
 from robot.model import WMMParams
