@@ -167,7 +167,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides.append(f"time.mode={args.mode}")
     overrides += _zenoh_overrides(args)
     scenario = load(args.file, overrides)
-    from fleet.runtime.bus import run_secret
+    from fleet.runtime.access import run_secret  # not the bus: an in-process run needs no Zenoh
 
     run_secret(create=True)  # before any process of the run starts: they all inherit it
     if args.external and scenario.time.mode == "inprocess":
@@ -698,8 +698,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``fleet`` command; returns its exit code (:mod:`fleet.sim.outcomes`: 0 done, 1
     failed, 2 bad input or usage, 4 diverged, 130 interrupted). No traceback for anything a
     user can give: an unexpected error is one line (``FLEET_DEBUG=1`` shows the traceback)."""
-    from fleet.runtime import template
-
     try:
         try:
             args = build_parser().parse_args(argv)
@@ -709,6 +707,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.func is cmd_run and args.mode != "inprocess" and not args.external:
             # a distributed run (the default mode) forks its processes from a template: start
             # it now, so that its imports overlap ours and the scenario's loading
+            from fleet.runtime import template
+
             template.start_early()
         try:
             import fleet.scenario  # noqa: F401 - the long import, where a Ctrl-C is "interrupted"
@@ -719,13 +719,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise KeyboardInterrupt from e
             raise
     except KeyboardInterrupt:  # Ctrl-C while the command starts
-        template.discard_early()
+        _discard_early()
         print("interrupted", file=sys.stderr)
         return 130
     try:
         return _dispatch(args)
     finally:
-        template.discard_early()  # started for a run that turned out in process, or failed
+        _discard_early()  # started for a run that turned out in process, or failed
+
+
+def _discard_early() -> None:
+    """End the template a distributed run started early and no run took. Only a process that
+    imported :mod:`fleet.runtime.template` can have started one: an in-process run, or any
+    other command, never imports it (its sockets and subprocess machinery: 10 ms)."""
+    template = sys.modules.get("fleet.runtime.template")
+    if template is not None:
+        template.discard_early()
 
 
 def _dispatch(args: argparse.Namespace) -> int:

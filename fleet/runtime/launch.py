@@ -10,12 +10,12 @@ The supervisor is imported on the call: an in-process run does not import the pr
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fleet.runtime.view_process import monitor
 from fleet.scenario import Scenario
 from fleet.sim.outcomes import LaunchError, exit_code
 from fleet.sim.runner import run
@@ -75,3 +75,15 @@ def run_scenario(scenario: Scenario, out_dir: str | Path, *, progress: bool = Tr
                            overrides=overrides)
     return LaunchResult(dist.out_dir, dist.summary, dist.outcome, dist.exit_code,
                         dist.complete, dist.events, dist.run_id)
+
+
+def monitor(listened: bool, scenario: Scenario, run_id: str | None
+            ) -> contextlib.AbstractContextManager[Any]:
+    """:func:`fleet.runtime.view_process.monitor` (the in-process run's bus session for its
+    listeners), imported only for a run that has a listener: a run without one imports none of
+    the viewer's and the bus's code."""
+    if not listened:
+        return contextlib.nullcontext(None)
+    from fleet.runtime.view_process import monitor as bus_monitor
+
+    return bus_monitor(listened, scenario, run_id)

@@ -14,9 +14,7 @@ import keyword
 import os
 import re
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
-from string import Template
 
 __all__ = ["KINDS", "NAME", "TemplateError", "Written", "class_name", "new_strategy",
            "render_strategy"]
@@ -71,6 +69,9 @@ def _check_name(name: str) -> None:
 
 
 def _text(template: str, name: str) -> str:
+    from importlib import resources  # here: the parser of every command imports KINDS
+    from string import Template
+
     source = resources.files(__name__).joinpath(template).read_text(encoding="utf-8")
     return Template(source).substitute(name=name, class_name=class_name(name))
 
