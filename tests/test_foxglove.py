@@ -356,3 +356,11 @@ def test_the_layout_in_docs_shows_the_scene_topics_and_plots_the_demo_robots():
             node["second"])
 
     assert sorted(leaves(layout["layout"])) == sorted(panels)
+
+
+def test_the_varint_table_is_every_small_number_written_the_protobuf_way():
+    from fleet.recording import foxglove_pb as pb
+
+    assert len(pb._SMALL) == 1 << 14
+    assert all(pb._SMALL[i] == pb._varint_of(i) for i in range(1 << 14))
+    assert pb._varint(16384) == pb._varint_of(16384) == b"\x80\x80\x01"

@@ -34,7 +34,18 @@ def _varint_of(n: int) -> bytes:
             return bytes(out)
 
 
-_SMALL = [_varint_of(i) for i in range(1 << 14)]  # every length and key a scene needs
+def _small() -> list[bytes]:
+    """``_varint_of(i)`` of every ``i < 2**14`` (every length and key a scene needs): one byte
+    below 128, then two (the low 7 bits with the continuation bit, then the high 7), built
+    from two interleaved byte strings instead of 16384 calls (1-2 ms at import, not 9)."""
+    two = bytearray(2 * 127 * 128)
+    two[0::2] = bytes(range(0x80, 0x100)) * 127
+    two[1::2] = b"".join(bytes((hi,)) * 128 for hi in range(1, 128))
+    pairs = bytes(two)
+    return [bytes((i,)) for i in range(128)] + [pairs[k:k + 2] for k in range(0, len(pairs), 2)]
+
+
+_SMALL = _small()
 
 
 def _varint(n: int) -> bytes:
