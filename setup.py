@@ -8,6 +8,7 @@ them and the Python runs instead (the generated Python kernel, the numpy codec),
 the same bits."""
 
 import sys
+from pathlib import Path
 
 from setuptools import setup
 from setuptools.command.build_ext import build_ext
@@ -23,6 +24,26 @@ class OptionalBuildExt(build_ext):
             super().run()
         except Exception as e:  # noqa: BLE001 - any compiler failure leaves the Python path
             self._notice(e, "extensions")
+        if self.inplace:
+            self._compile_sources()
+
+    @classmethod
+    def _compile_sources(cls):
+        """An editable install (``pip install -e .``, the extensions built in place) imports
+        the packages from this tree, where nothing has compiled them: bytecode for them here,
+        as pip writes it for the files of a regular install. Without it a process whose
+        environment sets ``PYTHONDONTWRITEBYTECODE`` compiles fleet's 1 MB of source at every
+        start (about 0.2-0.3 s of a run's start-up on the development machine); Python
+        checks the bytecode against its source's time stamp and size, so a file edited later
+        is compiled anew, never taken stale."""
+        import compileall
+
+        root = Path(__file__).resolve().parent
+        for package in ("fleet", "robot", "payload", "web"):
+            try:
+                compileall.compile_dir(str(root / package), quiet=2)
+            except Exception as e:  # noqa: BLE001 - bytecode only saves time
+                print(f"fleet: no bytecode written for {package}/ ({e})", file=sys.stderr)
 
     def build_extension(self, ext):
         try:
