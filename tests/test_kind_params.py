@@ -17,14 +17,13 @@ import pytest
 
 from fleet.recording import differences
 from fleet.recording import load as load_recording
-from fleet.runtime.supervisor import run_distributed
 from fleet.scenario import ScenarioError, from_dict, json_schema, load, loads
 from fleet.sim.runner import run
 from fleet.sim.scene_setup import scene_setup
 from robot.body import BodyParams, poses
 from robot.kind import KINDS
 from robot.kinds.omni.model import OmniParams
-from tests.test_mixed_fleet import refused_before_any_process
+from tests.test_mixed_fleet import lockstep_equals_in_process, refused_before_any_process
 
 ROOT = Path(__file__).resolve().parents[1]
 MIXED = str(ROOT / "scenarios" / "transport" / "mixed_team.yaml")
@@ -132,13 +131,7 @@ def test_a_heavier_omni_base_needs_its_extra_mass_times_its_acceleration(runs):
 
 
 def test_lockstep_with_the_omni_s_params_equals_in_process_bit_for_bit(tmp_path):
-    sc = load(MIXED, [*SHORT, HEAVY])
-    res = run_distributed(sc, tmp_path / "lockstep", mode="lockstep", progress=False)
-    assert res.exit_code == 0 and res.summary["faults"] == []
-    ref = run(sc, tmp_path / "inproc", progress=False)
-    assert ref.summary["faults"] == []
-    a, b = load_recording(tmp_path / "lockstep"), load_recording(tmp_path / "inproc")
-    assert not differences(a, b)
+    a = lockstep_equals_in_process(load(MIXED, [*SHORT, HEAVY]), tmp_path)
     # and it is not the default robot's run
     plain = run(load(MIXED, SHORT), tmp_path / "plain", progress=False)
     assert plain.summary["faults"] == []

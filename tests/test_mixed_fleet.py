@@ -12,6 +12,7 @@ import subprocess
 import sys
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -165,17 +166,23 @@ def test_each_kind_has_its_codec_and_the_join_says_the_kind():
     assert m.Telemetry.decode(tel.encode()) == tel
 
 
-@pytest.mark.parametrize("hosts", [None, 1])
-def test_lockstep_of_the_mixed_team_equals_in_process_bit_for_bit(tmp_path, hosts):
-    """One process per robot, or all three robots (two kinds) in one controller host."""
-    more = [] if hosts is None else ["time.controllers=grouped", f"time.hosts={hosts}"]
-    sc = load(MIXED, SHORT + more)
+def lockstep_equals_in_process(sc: Any, tmp_path: Path) -> Any:
+    """Run ``sc`` in lockstep (over Zenoh) and in process, neither with a fault, and check
+    the two recordings are the same bit for bit; returns the lockstep one."""
     res = run_distributed(sc, tmp_path / "lockstep", mode="lockstep", progress=False)
     assert res.exit_code == 0 and res.summary["faults"] == []
     ref = run(sc, tmp_path / "inproc", progress=False)
     assert ref.summary["faults"] == []
     a, b = load_recording(tmp_path / "lockstep"), load_recording(tmp_path / "inproc")
     assert not differences(a, b)
+    return a
+
+
+@pytest.mark.parametrize("hosts", [None, 1])
+def test_lockstep_of_the_mixed_team_equals_in_process_bit_for_bit(tmp_path, hosts):
+    """One process per robot, or all three robots (two kinds) in one controller host."""
+    more = [] if hosts is None else ["time.controllers=grouped", f"time.hosts={hosts}"]
+    a = lockstep_equals_in_process(load(MIXED, SHORT + more), tmp_path)
     assert len(a.robots["omni"]) == 1000 and a.robots["omni"].tau.shape[1] == 6
 
 
