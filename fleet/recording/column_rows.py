@@ -105,19 +105,31 @@ class ColumnRows:
         self._mats.append(rows)
         self._pos += rows.nbytes
         if log_ns >= self._tap_due:  # the tap's tick: every robot's fields, from its row
-            self._tap_take(float(t), log_ns, {name: self._row_fields(name, row)
-                                              for name, row in zip(self.robot_names, rows)})
+            self._tap_take(float(t), log_ns, self._rows_fields(rows))
 
-    def _row_fields(self, name: str, row: np.ndarray) -> dict[str, Any]:
-        """The fields of robot ``name``'s record that ``row`` holds (``t`` first, then each
-        field's values in its channel's layout), as Python floats and lists."""
-        fields: dict[str, Any] = {}
-        at = 1
-        for key, shape in self._layouts[name]:
-            size = math.prod(shape)
-            fields[key] = row[at:at + size].reshape(shape).tolist()
-            at += size
-        return fields
+    def _rows_fields(self, rows: np.ndarray) -> dict[str, dict[str, Any]]:
+        """Every robot's fields of its record from ``rows`` (robot order; ``t`` first, then each
+        field's values in its channel's layout), as Python floats and lists: each field cut
+        from the rows of all robots of one layout at once, one ``tolist`` a field rather than
+        one a field and robot (at 256 robots about 10 ms a tap's tick less)."""
+        names = self.robot_names
+        groups: dict[tuple[tuple[str, tuple[int, ...]], ...], list[int]] = {}
+        for i, name in enumerate(names):
+            groups.setdefault(tuple(self._layouts[name]), []).append(i)
+        per: dict[str, dict[str, Any]] = {}
+        for layout, idx in groups.items():
+            m = len(idx)
+            sub = rows if m == len(names) else rows[idx]
+            keys, cols = [], []
+            at = 1
+            for key, shape in layout:
+                size = math.prod(shape)
+                keys.append(key)
+                cols.append(sub[:, at:at + size].reshape((m, *shape)).tolist())
+                at += size
+            for j, i in enumerate(idx):
+                per[names[i]] = {k: c[j] for k, c in zip(keys, cols)}
+        return {name: per[name] for name in names}
 
     def _settle(self) -> None:
         """Hand the rows kept by :meth:`robot_rows` to their channels."""
