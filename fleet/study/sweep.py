@@ -142,6 +142,27 @@ def write_parquet(path: Path, cols: Sequence[str], rows: Sequence[dict[str, Any]
     return True
 
 
+def _import_in_background(names: Sequence[str]) -> None:
+    """Import modules ``names`` (those installed) in a thread of their own: the results'
+    Parquet needs pandas, whose import (about 0.4 s on the development machine, more than
+    the rest of a short sweep's own overhead) then happens while the runs go, in a process
+    that only waits for them, rather than after the last run."""
+    import importlib
+    import importlib.util
+    import threading
+
+    def load() -> None:
+        for name in names:
+            try:
+                if importlib.util.find_spec(name) is None:
+                    return
+                importlib.import_module(name)
+            except Exception:  # noqa: BLE001 - the writer imports (or misses) it again
+                return
+
+    threading.Thread(target=load, name="fleet-sweep-import", daemon=True).start()
+
+
 def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "local",
               address: str | None = None, keep: str = "summary", retry_failed: bool = False,
               progress: bool = True) -> list[dict[str, Any]]:
@@ -186,6 +207,8 @@ def run_sweep(sweep: Sweep, out: str | Path, *, jobs: int = 1, backend: str = "l
              for i, r in enumerate(todo)]
     last_parquet = time.perf_counter()
     executor = make_executor(backend, jobs, address, sweep.plugin_sources) if tasks else None
+    if tasks:
+        _import_in_background(("pandas", "pyarrow"))
     # from here: the executor's start-up (a Ray cluster's) is neither a run nor the runs' time
     bar = SweepProgress(sweep.name, len(sweep.runs), len(done), enabled=progress)
     try:
