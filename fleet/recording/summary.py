@@ -120,6 +120,94 @@ class _RobotStats:
         return out
 
 
+# A part's robots whose tracks are alike (_alike) from this many on are summarised together
+# (_add_alike): below it the stacking costs more than the per-robot numpy calls it saves
+ALIKE_FROM = 8
+# the fields _add_alike leaves to each robot's own add (a part with any is not alike)
+_OWN_FIELDS = {"belief", "msg_sent", "msg_lost", "msg_heard",
+               *(field for field, _ in _LOSSES)}
+
+
+def _alike(tracks: list[RobotTrack]) -> bool:
+    """Whether ``tracks`` (one part's, every robot's) have the same ticks and the same fields
+    of the same shapes, none of them one each robot keeps on its own (:data:`_OWN_FIELDS`):
+    what the batched tick records."""
+    first = tracks[0]
+    if not len(first) or _OWN_FIELDS.intersection(first.fields):
+        return False
+    t, shapes = first.t, {k: v.shape for k, v in first.fields.items()}
+    for tr in tracks[1:]:
+        f = tr.fields
+        if f.keys() != shapes.keys() or any(f[k].shape != sh for k, sh in shapes.items()):
+            return False
+        if tr.t is not t and not np.array_equal(tr.t, t):
+            return False
+    return True
+
+
+def _peaks(peaks: list[Peak], values: np.ndarray) -> None:
+    """``Peak.add`` of robot ``i``'s values ``values[i]`` (robots, n, *shape) for every
+    robot at once: the same maxima (the largest value, NaN if any is)."""
+    m = np.max(values, axis=1)
+    if any(p.value is None for p in peaks):
+        for p, v in zip(peaks, m):
+            p.value = v if p.value is None else np.maximum(p.value, v)
+        return
+    merged = np.maximum(np.stack([np.asarray(p.value) for p in peaks]), m)
+    for p, v in zip(peaks, merged):
+        p.value = v
+
+
+def _add_alike(stats: list[_RobotStats], tracks: list[RobotTrack], settle_time: float) -> None:
+    """:meth:`_RobotStats.add` of ``tracks[i]`` to ``stats[i]`` for tracks that are
+    :func:`_alike`, each field stacked over the robots once: the same values, bit for bit
+    (every norm, square and maximum is the same elementwise operation on the same numbers,
+    and the exact sums do not depend on how the values are grouped)."""
+    first = tracks[0]
+    n = len(first)
+    t = first.t
+    settled = t >= settle_time
+    for st in stats:
+        st.ticks += n
+    for label, actual, desired in _ERRORS:
+        if actual not in first or desired not in first:
+            continue
+        want = np.stack([tr[desired] for tr in tracks])
+        has = np.all(np.isfinite(want), axis=tuple(range(2, want.ndim)))
+        if not has.all():  # some tick without a reference: each robot its own ticks
+            for st, tr in zip(stats, tracks):
+                norms, ticks = _error_norms(tr, actual, desired)  # type: ignore[misc]
+                if label == "ee" and ticks.any():
+                    st.tracked_until = float(tr.t[ticks][-1])
+                st.errors[label, False].add(norms)
+                st.errors[label, True].add(norms[settled[ticks]])
+            continue
+        d = np.stack([tr[actual] for tr in tracks]) - want
+        norms = np.sqrt(np.sum(d * d, axis=tuple(range(2, d.ndim))))  # (robots, n)
+        whole = [st.errors[label, False] for st in stats]
+        late = [st.errors[label, True] for st in stats]
+        _rms_max(whole, norms)
+        _rms_max(late, norms[:, settled])
+        if label == "ee":
+            for st in stats:
+                st.tracked_until = float(t[-1])
+    if "tau" in first:
+        _peaks([st.tau for st in stats], np.abs(np.stack([tr.tau for tr in tracks])))
+    if "F_meas" in first:
+        F = np.stack([tr.F_meas for tr in tracks])
+        _peaks([st.force for st in stats], np.sqrt(np.sum(F * F, axis=tuple(range(2, F.ndim)))))
+
+
+def _rms_max(sums: list[RmsMax], x: np.ndarray) -> None:
+    """``RmsMax.add(x[i])`` of every robot ``i`` at once (``x``: robots x values)."""
+    sq = x * x
+    for s, row in zip(sums, sq):
+        s.n += len(row)
+        s._sq.add(row)
+    if x.shape[1]:
+        _peaks([s._max for s in sums], x)
+
+
 def _links(order: list[str], stats: Mapping[str, _RobotStats]) -> list[dict[str, Any]]:
     """Per link (sender, receiver) with traffic: messages sent, delivered and lost."""
     n = len(order)
@@ -304,11 +392,23 @@ class SummaryStats:
     def _add(self, rec: Recording) -> None:
         if self.walls is None:
             self.walls = _WallStats(list(rec.wall_names))
-        for name, track in rec.robots.items():
-            self.robots.setdefault(name, _RobotStats()).add(track, self.settle_time)
-            if len(track):
+        names = list(rec.robots)
+        for name in names:
+            self.robots.setdefault(name, _RobotStats())
+        tracks = [rec.robots[n] for n in names]
+        if len(tracks) >= ALIKE_FROM and _alike(tracks):
+            _add_alike([self.robots[n] for n in names], tracks, self.settle_time)
+            for name, track in zip(names, tracks):
                 self.walls.add(track)
-            self._count(f"robot:{name}", track)
+                self.tick_counts[f"robot:{name}"] = (self.tick_counts.get(f"robot:{name}", 0)
+                                                     + len(track))
+            self.last_t = max(self.last_t, float(np.max(tracks[0].t)))
+        else:
+            for name, track in zip(names, tracks):
+                self.robots[name].add(track, self.settle_time)
+                if len(track):
+                    self.walls.add(track)
+                self._count(f"robot:{name}", track)
         for name, track in rec.tracks.items():
             self._count(f"track:{name}", track)
         if "payload" in rec.tracks and len(rec.tracks["payload"]):
