@@ -273,7 +273,7 @@ def _run(args: argparse.Namespace, scenario, out: Path, view, bridge) -> int:
 
 def cmd_robot(args: argparse.Namespace) -> int:
     from fleet.runtime.bus import Endpoints, loopback_endpoints
-    from fleet.runtime.robot_process import RobotConfig
+    from fleet.runtime.robot_process import ControllerSetup, RobotConfig
     from fleet.runtime.robot_process import main as robot_main
     from fleet.scenario import load
 
@@ -289,9 +289,9 @@ def cmd_robot(args: argparse.Namespace) -> int:
         print("error: where is the world? give --connect ENDPOINT (fleet run --external "
               "prints it) or zenoh.listen/connect in the scenario", file=sys.stderr)
         return 2
-    cfg = RobotConfig(scenario.to_dict(), args.name, args.run_id,
-                      Endpoints.of(z, connect=connect),
-                      join_timeout=args.join_timeout, verbose=not args.quiet)
+    cfg = RobotConfig(None, args.name, args.run_id, Endpoints.of(z, connect=connect),
+                      join_timeout=args.join_timeout, verbose=not args.quiet,
+                      setup=ControllerSetup.of(scenario, args.name).to_dict())
     from fleet.runtime import proc
 
     proc.stop_on_sigterm()

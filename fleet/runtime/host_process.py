@@ -39,7 +39,8 @@ from fleet.runtime.messages import (
     pack_batch,
     unpack_batch,
 )
-from fleet.runtime.serving import Answer, join_and_serve, shutdown_code
+from fleet.runtime.serving import Answer, join_and_serve, joining, shutdown_code
+from fleet.scenario.plugins import fingerprint
 
 __all__ = ["HostConfig", "host_groups", "host_name", "main"]
 
@@ -93,7 +94,8 @@ def main(cfg: HostConfig, bus: Bus | None = None, nodes: Sequence[Any] | None = 
     keys = Keys(cfg.run_id)
     host = cfg.host
     return join_and_serve(
-        cfg, bus, scenario, names, keys.host_sensors(host), keys.host_command(host),
+        cfg, bus, joining(scenario, names), fingerprint(scenario.plugins),
+        keys.host_sensors(host), keys.host_command(host),
         lambda inbox, pub: serve(served, names, inbox, pub,
                                  [scenario.robot(n).kind for n in names]),
         user=host_user(host), who=f"controller host {host}", me="this host",

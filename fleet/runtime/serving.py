@@ -15,6 +15,7 @@ import os
 import socket
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
@@ -31,17 +32,32 @@ from fleet.runtime.messages import (
     protocol_of,
     split,
 )
-from fleet.scenario.plugins import fingerprint
 from fleet.scenario.tls import join_hint
 from fleet.sim.node import failure_message
 from robot.kinds.wmm import WMMKind
 
-__all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "EXIT_REFUSED", "Answer", "close_handles",
-           "join_and_serve", "refuse_protocol", "shutdown_code"]
+__all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "EXIT_REFUSED", "Answer", "Joining",
+           "close_handles", "join_and_serve", "joining", "refuse_protocol", "shutdown_code"]
 
 EXIT_NO_WORLD = 2
 EXIT_REFUSED = 2  # the world refused this controller (another scenario, other plugins)
 EXIT_PROTOCOL = 3  # the world speaks another wire protocol version
+
+
+@dataclass(frozen=True)
+class Joining:
+    """What a controller's ready reply says of one robot it serves, which the world checks:
+    its name, the digest of what its commands depend on (:func:`fleet.runtime.bus.robot_digest`
+    of the scenario it was built from) and its robot kind."""
+
+    name: str
+    digest: str
+    kind: str
+
+
+def joining(scenario: Any, names: Sequence[str]) -> list[Joining]:
+    """:class:`Joining` of robots ``names`` of the validated ``scenario``."""
+    return [Joining(n, robot_digest(scenario, n), scenario.robot(n).kind) for n in names]
 
 
 class JoinConfig(Protocol):
@@ -53,10 +69,11 @@ class JoinConfig(Protocol):
     verbose: bool
 
 
-def join_and_serve(cfg: JoinConfig, bus: Bus | None, scenario: Any, names: Sequence[str],
+def join_and_serve(cfg: JoinConfig, bus: Bus | None, robots: Sequence[Joining], loaded: str,
                    sensors_key: str, command_key: str, serve: Callable[[Any, Any], int], *,
                    user: str, who: str, me: str, joined: str, no_world_hint: str = "") -> int:
-    """Join run ``cfg.run_id`` for robots ``names`` of ``scenario``, listening on
+    """Join run ``cfg.run_id`` for ``robots``, with the plugins ``loaded``
+    (:func:`fleet.scenario.plugins.fingerprint`), listening on
     ``sensors_key`` and answering on ``command_key``, then return ``serve(inbox, publisher)``
     (the run ended: 0), or an exit code: :data:`EXIT_NO_WORLD` (no world within
     ``cfg.join_timeout`` s), :data:`EXIT_PROTOCOL` (the world speaks another protocol
@@ -84,11 +101,9 @@ def join_and_serve(cfg: JoinConfig, bus: Bus | None, scenario: Any, names: Seque
             except Exception:  # this process is closing its session already
                 pass
 
-        loaded = fingerprint(scenario.plugins)
-        for name in names:
-            ready = Ready(0, PROTOCOL, name, os.getpid(), socket.gethostname(),
-                          robot_digest(scenario, name), loaded,
-                          scenario.robot(name).kind).encode()
+        for r in robots:
+            ready = Ready(0, PROTOCOL, r.name, os.getpid(), socket.gethostname(), r.digest,
+                          loaded, r.kind).encode()
 
             def on_query(payload: bytes, ready: bytes = ready) -> bytes:
                 theirs = protocol_of(payload)
@@ -97,7 +112,7 @@ def join_and_serve(cfg: JoinConfig, bus: Bus | None, scenario: Any, names: Seque
                     stop("protocol")  # the world refuses us too (it reads our version)
                 return ready
 
-            handles.append(bus.queryable(keys.ready(name), on_query))
+            handles.append(bus.queryable(keys.ready(r.name), on_query))
         seen_world: list[bool] = []
 
         def on_world(key: str, alive: bool) -> None:
@@ -113,8 +128,8 @@ def join_and_serve(cfg: JoinConfig, bus: Bus | None, scenario: Any, names: Seque
                   f"{join_hint(cfg.endpoints.connect)}",
                   file=sys.stderr)
             return EXIT_NO_WORLD
-        for name in names:
-            handles.append(bus.declare_token(keys.alive(name)))
+        for r in robots:
+            handles.append(bus.declare_token(keys.alive(r.name)))
         if cfg.verbose:
             print(f"{joined}: joined run {cfg.run_id}", file=sys.stderr)
         code = serve(inbox, pub)

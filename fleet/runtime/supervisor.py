@@ -40,7 +40,7 @@ from fleet.runtime.bus import (
     private_socket,
     run_secret,
 )
-from fleet.runtime.robot_process import RobotConfig
+from fleet.runtime.robot_process import ControllerSetup, RobotConfig
 from fleet.runtime.template import Child, Request, Template
 from fleet.runtime.world_process import EXIT_BUS, WorldConfig, controller_hosts
 from fleet.scenario import Scenario
@@ -260,8 +260,10 @@ class Supervisor:
                 if spec.name in self.external:
                     continue
                 name = spec.name
-                cfg = RobotConfig(sc, name, self.run_id, endpoints, self.join_timeout,
-                                  os.getpid())
+                # compiled here, so that the controller needs no scenario schema
+                cfg = RobotConfig(None, name, self.run_id, endpoints, self.join_timeout,
+                                  os.getpid(),
+                                  setup=ControllerSetup.of(self.scenario, name).to_dict())
                 starts.append((name, _Start(
                     "fleet.runtime.robot_process", cfg,
                     ("--name", name, "--run-id", self.run_id), robot_user(name),

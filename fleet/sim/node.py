@@ -17,16 +17,21 @@ import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path as FilePath
+from typing import TYPE_CHECKING, Any
 
 from robot.comms import PayloadReading, decode_down, encode_up
-from robot.controller import Controller, ControlOutput, Reference
+from robot.controller import Controller, ControllerKind, ControlOutput, Gains, Reference
 from robot.kernel import REFERENCE, pack_reference
 from robot.plan import TaskPlan
 from robot.registry import is_builtin, user_frame
 from robot.sharing import STRATEGIES, Strategy
 from robot.trajectory import Path
 
-__all__ = ["NodeOutput", "RobotNode", "StrategyError", "TransportNode", "failure_message"]
+if TYPE_CHECKING:
+    from fleet.scenario.setup import RobotSetup
+
+__all__ = ["NodeOutput", "NodeSetup", "RobotNode", "StrategyError", "TransportNode",
+           "failure_message"]
 
 Vec = tuple[float, float]
 
@@ -197,3 +202,52 @@ class TransportNode:
             raise StrategyError(f"strategy {kind!r}{f' ({label})' if label else ''} returned a "
                                 f"reference that is not finite at t = {t:.6g} s "
                                 f"({', '.join(bad)})")
+
+
+@dataclass(frozen=True)
+class NodeSetup:
+    """What one robot's controller node is built from, and nothing else of the scenario: its
+    robot ``kind``, the controller's ``model`` of it, ``gains``, ``torque_limits`` and
+    controller kind ``law``, and its own ``task`` or, in a transport, its ``strategy``
+    (unbound) with what it knows (``context``) and whether it ``relays`` the payload
+    measurement. Plain objects of ``robot`` (a plugin's strategy included), so it pickles: the
+    supervisor compiles it from the validated scenario and a controller process builds its
+    node from it without the scenario schema (:mod:`fleet.runtime.robot_process`). The
+    in-process runner builds its nodes through it too: one way to build a node."""
+
+    name: str
+    kind: str
+    model: Any
+    gains: Gains
+    torque_limits: tuple[float, float, float, float] | None
+    law: ControllerKind
+    task: TaskPlan | None = None
+    strategy: Strategy | None = None
+    context: Any = None  # robot.sharing.SharingContext, in a transport
+    relays: bool = False
+
+    @classmethod
+    def of(cls, r: RobotSetup, relays: bool = False) -> NodeSetup:
+        """Robot ``r``'s (of a compiled setup) node setup."""
+        return cls(r.name, r.kind, r.model, r.gains, r.torque_limits, r.law, r.task,
+                   r.strategy, r.context, relays)
+
+    def controller(self) -> Controller:
+        """A fresh controller, as :meth:`fleet.scenario.setup.RobotSetup.controller` makes it:
+        its kind's for a robot of another kind than the WMM, else of its controller kind."""
+        if self.kind != "wmm":
+            from robot.kind import KINDS
+
+            return KINDS[self.kind].controller(self.model, self.gains, self.torque_limits)
+        return self.law.make(self.model, self.gains, self.torque_limits)
+
+    def build(self) -> RobotNode | TransportNode:
+        """A fresh node: its controller, then (a transport) its strategy bound to what it
+        knows (a new one each call: it may keep state)."""
+        controller = self.controller()
+        if self.strategy is not None:
+            assert self.context is not None
+            return TransportNode(self.name, controller, self.strategy.bind(self.context),
+                                 relays=self.relays)
+        assert self.task is not None, "neither a task nor a strategy"
+        return RobotNode(self.name, controller, self.task)

@@ -15,11 +15,11 @@ from fleet.recording import RECORDING_FILE, RecordingError, write_error
 from fleet.scenario import Scenario
 from fleet.sim.batch import BatchLink, KindsLink
 from fleet.sim.loop import InProcessLink, Monitor, WorldLoop, finish_run
-from fleet.sim.node import RobotNode, TransportNode
+from fleet.sim.node import NodeSetup, RobotNode, TransportNode
 from fleet.sim.progress import RunProgress
 from fleet.sim.world import World
 
-__all__ = ["RunResult", "build_nodes", "run"]
+__all__ = ["RunResult", "build_nodes", "node_setup", "run"]
 
 
 @dataclass
@@ -33,22 +33,26 @@ class RunResult:
     outcome: str = ""  # finished, stopped, interrupted, diverged (fleet.sim.outcomes)
 
 
+def node_setup(scenario: Scenario, name: str) -> NodeSetup:
+    """What robot ``name``'s controller node is built from (:class:`fleet.sim.node.NodeSetup`),
+    of the scenario's compiled setup; KeyError for a robot it does not have."""
+    for r in scenario.setup.robots:
+        if r.name == name:
+            sensing = scenario.payload.sensors if scenario.payload is not None else None
+            return NodeSetup.of(r, relays=sensing is not None and sensing.to == r.name)
+    raise KeyError(name)
+
+
 def build_nodes(scenario: Scenario, names: Sequence[str] | None = None
                 ) -> dict[str, RobotNode | TransportNode]:
     """One controller node per robot (of ``names`` only, if given), each with its own belief
     of its parameters."""
     setup = scenario.setup
     nodes: dict[str, RobotNode | TransportNode] = {}
-    sensing = scenario.payload.sensors if scenario.payload is not None else None
     for r in setup.robots:
         if names is not None and r.name not in names:
             continue
-        if setup.transport:
-            nodes[r.name] = TransportNode(r.name, r.controller(), r.strategy_for(),
-                                          relays=sensing is not None and sensing.to == r.name)
-        else:
-            assert r.task is not None
-            nodes[r.name] = RobotNode(r.name, r.controller(), r.task)
+        nodes[r.name] = node_setup(scenario, r.name).build()
     return nodes
 
 
