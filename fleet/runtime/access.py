@@ -26,8 +26,6 @@ it accepted.
 from __future__ import annotations
 
 import contextlib
-import hashlib
-import hmac
 import os
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -89,6 +87,11 @@ def host_user(host: str) -> str:
 
 def password(secret: str, user: str) -> str:
     """The password of ``user`` in the run of ``secret`` (64 hex digits)."""
+    # imported here: a controller process, given its credential, never hashes (hashlib loads
+    # OpenSSL's libcrypto, 2 MB of its memory)
+    import hashlib
+    import hmac
+
     return hmac.new(secret.encode(), f"fleet-zenoh-user:{user}".encode(),
                     hashlib.sha256).hexdigest()
 

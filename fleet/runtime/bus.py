@@ -33,7 +33,6 @@ Payloads are bytes (the codecs are in :mod:`fleet.runtime.messages`); the bus do
 
 from __future__ import annotations
 
-import hashlib
 import json
 import queue
 import re
@@ -137,6 +136,8 @@ def robot_digest(scenario: Any, name: str) -> str:
         data["anchors"] = [r["anchor_belief"] if r.get("anchor_belief") is not None
                            else r["anchor"] for r in d["robots"]]
     text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    import hashlib  # here: not in a controller process (see fleet.runtime.access.password)
+
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

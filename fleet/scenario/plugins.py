@@ -26,7 +26,6 @@ with another version of a plugin file is refused, naming the file.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import importlib
 import importlib.metadata
 import importlib.util
@@ -121,12 +120,18 @@ def _read_source(path: Path) -> bytes:
     return data
 
 
+def _sha256(data: bytes) -> str:
+    import hashlib  # here: a controller process without plugin files never hashes
+
+    return hashlib.sha256(data).hexdigest()
+
+
 def load_file(path: Path) -> Plugin:
     """The plugin of the Python file ``path`` (absolute), executed now unless this content was
     loaded before."""
     path = Path(os.path.abspath(path))
     source = _read_source(path)
-    sha = hashlib.sha256(source).hexdigest()
+    sha = _sha256(source)
     key = str(path)
     old = _files.get(key)
     if old is not None and old.sha256 == sha:
@@ -187,7 +192,7 @@ def load_module(name: str) -> Plugin:
 def _with_source(plugin: Plugin) -> Plugin:
     """``plugin`` (of a module) with its module's source file and that file's SHA-256."""
     file = _module_file(plugin.module)
-    sha = hashlib.sha256(_read_source(Path(file))).hexdigest() if file and Path(
+    sha = _sha256(_read_source(Path(file))) if file and Path(
         file).is_file() else ""
     return dataclasses.replace(plugin, file=file, sha256=sha)
 
