@@ -277,8 +277,9 @@ def test_a_killed_supervisor_takes_its_children_with_it(procs, tmp_path):
     p = procs.start("run", THREE, "--headless", "--mode", "lockstep", "--out", str(tmp_path),
                     *sets(10.0))
     wait_line(p.stderr, "real time")
-    # supervisor, the template the others are forked from, world, three controllers
-    assert len(session_pids(p.pid)) == 6
+    # supervisor, the template, the world and the controller template it forks, and the
+    # three controllers the controller template forks
+    assert len(session_pids(p.pid)) == 7
     os.kill(p.pid, signal.SIGKILL)
     p.wait()
     procs.assert_none_left()

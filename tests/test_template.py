@@ -64,18 +64,105 @@ def test_the_world_and_controllers_are_the_templates_children_and_die_with_it(pr
     names = {pid: comm(pid) for pid in session_pids(p.pid)}
     tmpl = [pid for pid in names if _parent(pid) == p.pid]  # the supervisor's only child
     assert len(tmpl) == 1, names
+    # the template forks the world and the controller template, which forks the controllers
     forked = {names[pid] for pid in names if _parent(pid) == tmpl[0]}
-    assert forked == {"fleet world", "robot r1", "robot r2", "robot r3"}
+    assert forked == {"fleet world", template.LEAN_TITLE}, names
+    lean = next(pid for pid in names if names[pid] == template.LEAN_TITLE)
+    robots = {names[pid] for pid in names if _parent(pid) == lean}
+    assert robots == {"robot r1", "robot r2", "robot r3"}, names
     # the world and the controllers share the world's process group, apart from the
-    # supervisor's and the template's (a Ctrl-C in the terminal is the supervisor's alone)
+    # supervisor's and the templates' (a Ctrl-C in the terminal is the supervisor's alone)
     world = next(pid for pid, n in names.items() if n == "fleet world")
-    groups = {os.getpgid(pid) for pid, n in names.items() if n.startswith("fleet ")}
+    groups = {os.getpgid(pid) for pid, n in names.items()
+              if n == "fleet world" or n.startswith("robot ")}
     assert groups == {world} and os.getpgid(tmpl[0]) not in (world, os.getpgid(p.pid))
+    assert os.getpgid(lean) == os.getpgid(tmpl[0])
     os.kill(tmpl[0], signal.SIGKILL)  # its children get SIGTERM (their parent-death signal)
     _, err = p.communicate(timeout=120)
     assert p.returncode != 0
     procs.assert_none_left()
     assert load_recording(tmp_path).events[-1]["kind"] == "interrupted"  # the world closed it
+
+
+def _maps(pid: int) -> str:
+    with open(f"/proc/{pid}/maps") as f:
+        return f.read()
+
+
+def _wait_joining(pid: int, timeout: float = 60.0) -> None:
+    """Until process ``pid`` has opened its Zenoh session (its runtime's event descriptors:
+    it has built its node and is waiting for the world); polled, there is no event for it."""
+    end = time.monotonic() + timeout
+
+    def session() -> bool:
+        fds = f"/proc/{pid}/fd"
+        links = []
+        for fd in os.listdir(fds):
+            try:
+                links.append(os.readlink(f"{fds}/{fd}"))
+            except FileNotFoundError:  # closed meanwhile
+                pass
+        return any(link == "anon_inode:[eventfd]" or link.endswith(".zenoh") for link in links)
+
+    while not session():
+        assert time.monotonic() < end, "the controller never opened its session"
+        time.sleep(0.02)
+
+
+@pytest.mark.parametrize("fork", ["1", "0"])
+def test_a_controller_process_has_no_pydantic_and_no_schema(fork, tmp_path):
+    """A controller builds its node from the setup the supervisor compiled: neither pydantic
+    (its compiled core is a shared library, seen in the process's memory map) nor the scenario
+    schema is loaded in it, forked from the controller template or started with ``python -m``;
+    the world, which validates the scenario, has pydantic (the check sees it where it is)."""
+    from fleet.runtime.robot_process import ControllerSetup
+
+    sc = load(THREE, ["duration=0.1", "metrics.settle_time=0.05"])
+    cfg = RobotConfig(None, "r1", "nobody", Endpoints(
+        connect=(f"tcp/127.0.0.1:{free_tcp_port()}",)), 600.0,
+        setup=ControllerSetup.of(sc, "r1").to_dict())
+    env = template.template_env()
+    if fork == "1":
+        t = template.Template()
+        try:
+            t.start(env)
+            t.compile(sc.to_dict())
+            assert t.proc is not None and t.lean_pid is not None
+            cfg.parent_pid = t.parent_of("fleet.runtime.robot_process")
+            assert cfg.parent_pid == t.lean_pid != t.proc.pid
+            child = t.fork("fleet.runtime.robot_process", cfg.to_json(), env, title="robot r1",
+                           pgid=0)
+            assert _parent(child.pid) == t.lean_pid
+            _wait_joining(child.pid)
+            mine = _maps(child.pid)
+            theirs = _maps(t.proc.pid)  # the template validated the scenario: it has pydantic
+            child.kill()
+            assert child.wait(timeout=60) == -signal.SIGKILL
+        finally:
+            t.close()
+    else:
+        cfg.parent_pid = os.getpid()
+        p = subprocess.Popen([sys.executable, "-m", "fleet.runtime.robot_process"], cwd=ROOT,
+                             stdin=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                             env={**env, "PYTHONPATH": str(ROOT)}, start_new_session=True)
+        try:
+            assert p.stdin is not None
+            p.stdin.write(cfg.to_json().encode())
+            p.stdin.close()
+            _wait_joining(p.pid)
+            mine = _maps(p.pid)
+        finally:
+            p.kill()
+            p.wait(timeout=60)
+        probe = subprocess.run([sys.executable, "-c", "import fleet.scenario.schema, sys; "
+                                "print(open(f'/proc/{__import__(\"os\").getpid()}/maps')"
+                                ".read())"], cwd=ROOT, capture_output=True, text=True,
+                               env={**env, "PYTHONPATH": str(ROOT)}, check=True)
+        theirs = probe.stdout
+    assert "pydantic_core" in theirs
+    assert "pydantic_core" not in mine
+    assert "zenoh.abi3" in mine, mine
+    assert "_kernel_c" in mine, mine  # the same process, past its imports
 
 
 def test_a_forked_childs_name_parent_and_exit_status_are_reported():
@@ -87,10 +174,12 @@ def test_a_forked_childs_name_parent_and_exit_status_are_reported():
         assert t.proc is not None
         # no world to join: the controller gives up after its join timeout with its exit code
         cfg = RobotConfig(sc.to_dict(), "r1", "nobody", Endpoints(
-            connect=(f"tcp/127.0.0.1:{free_tcp_port()}",)), 0.5, t.proc.pid)
+            connect=(f"tcp/127.0.0.1:{free_tcp_port()}",)), 0.5,
+            t.parent_of("fleet.runtime.robot_process"))
         child = t.fork("fleet.runtime.robot_process", cfg.to_json(), template.template_env(),
                        title="robot r1", pgid=0)
-        assert _parent(child.pid) == t.proc.pid
+        # forked by the controller template, the template's child
+        assert _parent(child.pid) == t.lean_pid and _parent(t.lean_pid) == t.proc.pid
         end = time.monotonic() + 60  # the child names itself once forked: no event to wait on
         while comm(child.pid) != "robot r1" and time.monotonic() < end:
             time.sleep(0.01)
@@ -139,3 +228,31 @@ def test_a_run_whose_scenario_is_refused_leaves_no_template(tmp_path):
     while session_pids(p.pid) and time.monotonic() < end:
         time.sleep(0.05)  # polling the process table: there is no event for "gone"
     assert session_pids(p.pid) == []
+
+
+def test_a_controllers_fork_is_refused_once_the_controller_template_is_gone():
+    """The supervisor named the controller template as a controller's parent: with that one
+    gone, the template refuses the fork (the supervisor then starts the process with
+    ``subprocess``) rather than fork it from itself with another parent; the world's still
+    forks."""
+    sc = load(THREE, ["duration=0.1", "metrics.settle_time=0.05"])
+    t = template.Template()
+    try:
+        t.start(template.template_env())
+        t.compile(sc.to_dict())
+        assert t.lean_pid is not None
+        os.kill(t.lean_pid, signal.SIGKILL)
+        cfg = RobotConfig(sc.to_dict(), "r1", "nobody", Endpoints(
+            connect=(f"tcp/127.0.0.1:{free_tcp_port()}",)), 0.5, t.lean_pid)
+        end = time.monotonic() + 60
+        with pytest.raises(OSError, match="controller template"):
+            while time.monotonic() < end:  # until the template has seen it go (no event here)
+                t.fork("fleet.runtime.robot_process", cfg.to_json(), template.template_env(),
+                       title="robot r1", pgid=0).kill()
+                time.sleep(0.05)
+        other = t.fork("fleet.runtime.host_process", "{}", template.template_env(),
+                       title="fleet h", pgid=0)
+        assert _parent(other.pid) == t.proc.pid  # type: ignore[union-attr]
+        other.wait(timeout=60)
+    finally:
+        t.close()

@@ -34,6 +34,18 @@ def prctl(option: int, arg: int | bytes) -> bool:
         return False
 
 
+def trim_heap() -> bool:
+    """Give the C heap's free pages back to the system (glibc's ``malloc_trim(0)``): a
+    process about to be forked many times passes on less memory. False where there is no
+    such call."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        return bool(ctypes.CDLL(None).malloc_trim(0))
+    except (OSError, AttributeError):
+        return False
+
+
 def _prctl_pdeathsig(sig: int) -> bool:
     return prctl(_PR_SET_PDEATHSIG, int(sig))
 

@@ -207,9 +207,11 @@ class Supervisor:
             reqs = []
             for st in starts:
                 env = self._env(st.user)
-                # its parent is the template: it dies with the template, which dies with us
-                st.config.parent_pid = tmpl.proc.pid
-                env[proc.PARENT_ENV] = str(tmpl.proc.pid)
+                # its parent is the template (or the controller template, the template's
+                # child): it dies with it, which dies with us
+                parent = tmpl.parent_of(st.module)
+                st.config.parent_pid = parent
+                env[proc.PARENT_ENV] = str(parent)
                 reqs.append(Request(st.module, st.config.to_json(), env, st.title,
                                     st.pgid or 0, st.stdout))
             try:

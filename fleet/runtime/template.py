@@ -8,6 +8,16 @@ cores as the world. The template is one process that does it once: the superviso
 of the run's processes, validates the scenario the supervisor sends it once (plugins loaded,
 setup compiled), and forks the world and every controller process from that state on request.
 
+The controllers are forked from a **controller template**: after importing the controllers'
+modules (:data:`LEAN_MODULES`) and before the rest (pydantic, the scenario schema, the world),
+the template forks a child (``fleet ctl tmpl``) that serves their fork requests, passed on to
+it over a socket pair of its own, and reports their exits, passed back. A forked process
+carries every page of its parent, so a controller forked from the template itself would carry
+pydantic and the schema's models (about 19 MB of its VmRSS) without ever using them: it builds
+its node from the setup the supervisor compiled for it
+(:class:`fleet.runtime.robot_process.ControllerSetup`). ``FLEET_LEAN_TEMPLATE=0`` has the
+template fork the controllers itself.
+
 Fork safety: the template never opens a Zenoh session and starts no thread of its own (numpy's
 BLAS pool is limited to one thread before numpy is imported), so a child forks from a process
 whose only thread is the one that forks; each child opens its own session. Where ``os.fork``
@@ -16,8 +26,10 @@ before (:func:`available`).
 
 Process hygiene is the same as with ``subprocess``: the supervisor gets every child's pid at
 once, each child puts itself into the process group it is given (the world's, which the
-supervisor kills at the end) and dies with the template (``PR_SET_PDEATHSIG``), the template
-dies with the supervisor, and the template reaps its children and reports their exit status,
+supervisor kills at the end) and dies with the template that forked it (``PR_SET_PDEATHSIG``;
+:meth:`Template.parent_of` names it), the controller template dies with the template, the
+template dies with the supervisor, and each template reaps its children and reports their exit
+status (the controller template's through the template),
 which :class:`Child` turns into a ``subprocess.Popen``-like handle (``poll``, ``wait``,
 ``kill``, ``returncode``, ``stdout``). A child's ``comm`` (``top``, ``ps -o comm``) names it
 (``fleet world``, ``robot r1``, ``fleet host1``: at most 15 bytes, so a robot's name of up
@@ -54,6 +66,11 @@ _PR_SET_NAME = 15
 # the modules whose ``_run(text)`` a child runs, imported by the template before any fork
 MODULES = ("fleet.runtime.world_process", "fleet.runtime.robot_process",
            "fleet.runtime.host_process")
+# those of them that the controller template forks (imported before the fork: no pydantic,
+# no scenario schema, no world)
+LEAN_MODULES = ("fleet.runtime.robot_process",)
+LEAN_ENV = "FLEET_LEAN_TEMPLATE"  # "0": the template forks the controllers itself
+LEAN_TITLE = "fleet ctl tmpl"
 
 # the scenario the template validated, as (the data it came from, the Scenario): a child's
 # ``compiled(data)`` with equal data returns it without validating again
@@ -207,6 +224,8 @@ class Template:
         self._buf = b""
         self._replies: list[dict[str, Any]] = []
         self._busy = False  # reading the socket (a signal handler must not read it then)
+        self.lean_pid: int | None = None  # the controller template's (known once compiled)
+        self.lean_modules: tuple[str, ...] = ()
 
     def start(self, env: Mapping[str, str], **popen: Any) -> None:
         """Start the template process (``popen``: more ``subprocess.Popen`` keywords); it
@@ -308,8 +327,20 @@ class Template:
 
     def compile(self, scenario: Mapping[str, Any]) -> None:
         """Validate ``scenario`` (``Scenario.to_dict()``) in the template once, so the forked
-        processes find it compiled (:func:`compiled`)."""
-        self._requests([({"compile": scenario}, [])])
+        processes find it compiled (:func:`compiled`); the reply names the controller
+        template (:meth:`parent_of`)."""
+        reply, = self._requests([({"compile": scenario}, [])])
+        lean = reply.get("lean")
+        self.lean_pid = None if lean is None else int(lean)
+        self.lean_modules = tuple(reply.get("lean_modules", ())) if lean is not None else ()
+
+    def parent_of(self, module: str) -> int:
+        """The pid of the process that forks (and so is the parent of) a child running
+        ``module``: the controller template for its modules, else the template."""
+        if module in self.lean_modules and self.lean_pid is not None:
+            return self.lean_pid
+        assert self.proc is not None, "not started"
+        return self.proc.pid
 
     def fork(self, module: str, config: str, env: Mapping[str, str], *, title: str,
              pgid: int, stdout: bool = False) -> Child:
@@ -424,8 +455,120 @@ def _reap(sock: socket.socket) -> None:
         _send(sock, {"exit": pid, "code": os.waitstatus_to_exitcode(status)})
 
 
+class _Lean:
+    """The template's end of the controller template (see the module docstring): the child it
+    forked after importing :data:`LEAN_MODULES` and before the rest, which forks the
+    controller processes. Its replies are read here in order; the exits of its children it
+    reports are passed on to the supervisor as they come."""
+
+    def __init__(self, pid: int, sock: socket.socket, up: socket.socket) -> None:
+        self.pid, self.sock, self.up = pid, sock, up
+        self.gone = False  # it ended: its modules' requests are refused (the supervisor then
+        # starts those processes with subprocess: their parent would not be the one it named)
+        self._buf = b""
+        self._replies: list[dict[str, Any]] = []
+
+    def read(self, timeout: float | None = 0.0) -> bool:
+        """Take in what it sent within ``timeout``; False once it is gone."""
+        sel = selectors.DefaultSelector()
+        try:
+            sel.register(self.sock, selectors.EVENT_READ)
+            if not sel.select(timeout):
+                return True
+        finally:
+            sel.close()
+        try:
+            data = self.sock.recv(1 << 16)
+        except OSError:
+            data = b""
+        if not data:
+            return False
+        self._buf += data
+        *lines, self._buf = self._buf.split(b"\n")
+        for line in lines:
+            msg = json.loads(line)
+            if "exit" in msg:
+                _send(self.up, msg)
+            else:
+                self._replies.append(msg)
+        return True
+
+    def fork(self, req: dict[str, Any], fds: list[int], timeout: float = 60.0
+             ) -> dict[str, Any]:
+        """Have it fork ``req`` (with ``fds``); its reply (OSError: it is gone or silent)."""
+        try:
+            if self.gone:
+                raise OSError
+            _send(self.sock, req, fds)
+        except OSError:
+            self.gone = True
+            raise OSError("the controller template ended") from None
+        end = time.monotonic() + timeout
+        while not self._replies:
+            left = end - time.monotonic()
+            if left <= 0 or not self.read(min(left, 0.5)):
+                self.gone = True
+                raise OSError("the controller template did not answer")
+        return self._replies.pop(0)
+
+
+def _warm_lean() -> None:
+    """What every controller process does first, done once in the controller template: the
+    compiled kernel's check against its sources (a working tree's) and the installed packages'
+    plugins (their entry points), as the template does them before it forks the world. A
+    failure is left for each child to report."""
+    from fleet.scenario.plugins import PluginError, entry_point_plugins
+    from robot import kernel
+
+    kernel.available()
+    try:
+        entry_point_plugins()
+    except PluginError:
+        pass
+
+
+def _start_lean(sock: socket.socket) -> _Lean | None:
+    """Fork the controller template (:data:`LEAN_MODULES` imported, nothing else of the run):
+    it serves fork requests on a socket pair of its own and dies with this process (its
+    children with it). None if the fork fails: then this process forks the controllers."""
+    mine, theirs = socket.socketpair()
+    try:
+        pid = os.fork()
+    except OSError:
+        mine.close()
+        theirs.close()
+        return None
+    if pid == 0:
+        code = 1
+        try:
+            from fleet.runtime import proc
+
+            sock.close()
+            mine.close()
+            parent = os.getppid()
+            proc.adopt_parent(parent)  # SIGTERM when the template goes
+            _set_comm(LEAN_TITLE)
+            _warm_lean()
+            # the imported modules are its children's to share (copy on write): the garbage of
+            # the imports collected and the heap's free pages given back first, so that no
+            # child inherits them
+            gc.collect()
+            gc.freeze()
+            proc.trim_heap()
+            code = _serve(theirs, None)
+        except BaseException:  # noqa: BLE001 - never back into the template's code
+            code = 1
+        finally:
+            from fleet.runtime.proc import exit_now
+
+            exit_now(code)
+    theirs.close()
+    return _Lean(pid, mine, sock)
+
+
 def main() -> int:
-    """The template: import, then serve compile and fork requests until the socket closes."""
+    """The template: import (forking the controller template between the controllers'
+    modules and the rest), then serve compile and fork requests until the socket closes."""
     from fleet.runtime import proc
 
     sock = socket.socket(fileno=int(os.environ.pop(_FD_ENV)))
@@ -434,8 +577,23 @@ def main() -> int:
     # Ctrl-C in the terminal is the supervisor's to handle; SIGTERM (the supervisor died) ends
     # the template and, through their parent-death signal, its children
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    lean = None
+    if os.environ.get(LEAN_ENV, "1") != "0":
+        for m in LEAN_MODULES:
+            importlib.import_module(m)
+        lean = _start_lean(sock)
     for m in MODULES:
         importlib.import_module(m)
+    try:
+        return _serve(sock, lean)
+    finally:
+        if lean is not None:
+            lean.sock.close()
+
+
+def _serve(sock: socket.socket, lean: _Lean | None) -> int:
+    """Serve the requests on ``sock`` until it closes: compile (the template), fork (the
+    controllers' through ``lean``, if there is one), and report the exits of the children."""
     wake_r, wake_w = os.pipe()
     os.set_blocking(wake_w, False)
     os.set_blocking(wake_r, False)
@@ -444,6 +602,9 @@ def main() -> int:
     sel = selectors.DefaultSelector()
     sel.register(sock, selectors.EVENT_READ)
     sel.register(wake_r, selectors.EVENT_READ)
+    if lean is not None:
+        sel.register(lean.sock, selectors.EVENT_READ)
+    own: list[Any] = [sock, sel, wake_r, wake_w, *([lean.sock] if lean is not None else [])]
     buf = b""
     fds: list[int] = []
     while True:
@@ -454,6 +615,12 @@ def main() -> int:
                 except BlockingIOError:
                     pass
                 _reap(sock)
+                continue
+            if lean is not None and key.fileobj == lean.sock:
+                if not lean.read():  # it ended
+                    lean.gone = True
+                if lean.gone:
+                    sel.unregister(lean.sock)
                 continue
             data, got, _flags, _addr = socket.recv_fds(sock, 1 << 16, 4)
             if not data and not got:
@@ -475,11 +642,15 @@ def main() -> int:
                         # what is there now is the children's to share: the collector never
                         # writes to it in them (copy-on-write pages stay shared)
                         gc.freeze()
-                        _send(sock, {"ok": True})
+                        _send(sock, {"ok": True, "lean": None if lean is None else lean.pid,
+                                     "lean_modules": list(LEAN_MODULES)})
+                        continue
+                    if lean is not None and req.get("module") in LEAN_MODULES:
+                        _send(sock, lean.fork(req, fds))
                         continue
                     pid = os.fork()
                     if pid == 0:
-                        _child(req, fds, [sock, sel, wake_r, wake_w])
+                        _child(req, fds, own)
                     try:  # also in the child: the group exists before the next fork joins it
                         os.setpgid(pid, int(req["pgid"]))
                     except OSError:
