@@ -71,6 +71,7 @@ __all__ = [
     "loopback_endpoints",
     "private_socket",
     "robot_digest",
+    "robot_digests",
     "run_secret",
 ]
 
@@ -126,19 +127,28 @@ def robot_digest(scenario: Any, name: str) -> str:
     settings and, in a transport, what it knows of the others (the payload, the plan, every
     robot's believed anchor). The world refuses a controller whose digest differs (another
     scenario file)."""
-    spec = scenario.robot(name).model_dump(mode="json")
-    t = scenario.time
-    data = {"robot": spec, "physics_dt": t.physics_dt, "control_period": t.control_period,
-            "duration": scenario.duration}
-    if scenario.payload is not None:
-        d = scenario.to_dict()
-        data["payload"], data["plan"] = d["payload"], d["plan"]
-        data["anchors"] = [r["anchor_belief"] if r.get("anchor_belief") is not None
-                           else r["anchor"] for r in d["robots"]]
-    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return robot_digests(scenario, [name])[name]
+
+
+def robot_digests(scenario: Any, names: Sequence[str]) -> dict[str, str]:
+    """:func:`robot_digest` of each robot of ``names``, the scenario's shared part made once
+    (a transport's resolved scenario, not once per robot)."""
     import hashlib  # here: not in a controller process (see fleet.runtime.access.password)
 
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    t = scenario.time
+    shared: dict[str, Any] = {"physics_dt": t.physics_dt, "control_period": t.control_period,
+                              "duration": scenario.duration}
+    if scenario.payload is not None:
+        d = scenario.to_dict()
+        shared["payload"], shared["plan"] = d["payload"], d["plan"]
+        shared["anchors"] = [r["anchor_belief"] if r.get("anchor_belief") is not None
+                             else r["anchor"] for r in d["robots"]]
+    out = {}
+    for name in names:
+        data = {"robot": scenario.robot(name).model_dump(mode="json"), **shared}
+        text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+        out[name] = hashlib.sha256(text.encode()).hexdigest()[:16]
+    return out
 
 
 def key_matches(expr: str, key: str) -> bool:

@@ -66,15 +66,16 @@ class ControllerSetup:
     node: bytes
 
     @classmethod
-    def of(cls, scenario: Any, name: str) -> ControllerSetup:
+    def of(cls, scenario: Any, name: str, digest: str | None = None) -> ControllerSetup:
         """Robot ``name``'s of the validated :class:`fleet.scenario.Scenario` ``scenario``
-        (KeyError with the known names if it has none)."""
+        (KeyError with the known names if it has none); ``digest``: its
+        :func:`fleet.runtime.bus.robot_digest`, if made already."""
         from fleet.sim.runner import node_setup
 
         spec = scenario.robot(name)
         node = pickle.dumps(node_setup(scenario, name), protocol=pickle.HIGHEST_PROTOCOL)
-        return cls(name, spec.kind, robot_digest(scenario, name), tuple(scenario.plugins),
-                   node)
+        return cls(name, spec.kind, digest if digest is not None else
+                   robot_digest(scenario, name), tuple(scenario.plugins), node)
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "kind": self.kind, "digest": self.digest,

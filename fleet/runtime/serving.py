@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digest
+from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digests
 from fleet.runtime.messages import (
     PROTOCOL,
     REFUSED,
@@ -57,7 +57,8 @@ class Joining:
 
 def joining(scenario: Any, names: Sequence[str]) -> list[Joining]:
     """:class:`Joining` of robots ``names`` of the validated ``scenario``."""
-    return [Joining(n, robot_digest(scenario, n), scenario.robot(n).kind) for n in names]
+    digests = robot_digests(scenario, names)
+    return [Joining(n, digests[n], scenario.robot(n).kind) for n in names]
 
 
 class JoinConfig(Protocol):

@@ -38,6 +38,7 @@ from fleet.runtime.bus import (
     Endpoints,
     loopback_endpoints,
     private_socket,
+    robot_digests,
     run_secret,
 )
 from fleet.runtime.robot_process import ControllerSetup, RobotConfig
@@ -258,6 +259,7 @@ class Supervisor:
                     "fleet.runtime.host_process", cfg, ("--host", host, "--run-id", self.run_id),
                     host_user(host), f"fleet {host}", self.pgid)))
         else:
+            digests = robot_digests(self.scenario, [r.name for r in self.scenario.robots])
             for spec in self.scenario.robots:
                 if spec.name in self.external:
                     continue
@@ -265,7 +267,8 @@ class Supervisor:
                 # compiled here, so that the controller needs no scenario schema
                 cfg = RobotConfig(None, name, self.run_id, endpoints, self.join_timeout,
                                   os.getpid(),
-                                  setup=ControllerSetup.of(self.scenario, name).to_dict())
+                                  setup=ControllerSetup.of(self.scenario, name,
+                                                           digests[name]).to_dict())
                 starts.append((name, _Start(
                     "fleet.runtime.robot_process", cfg,
                     ("--name", name, "--run-id", self.run_id), robot_user(name),

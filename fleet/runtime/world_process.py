@@ -39,7 +39,7 @@ from typing import Any
 
 from fleet.recording import RECORDING_FILE, write_error
 from fleet.runtime.access import WORLD, Roster
-from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digest
+from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digests
 from fleet.runtime.messages import (
     BATCH_TAG,
     PROTOCOL,
@@ -555,7 +555,7 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
         token = bus.declare_token(keys.world_alive)
         status({"event": "listening", "endpoints": list(cfg.endpoints.listen),
                 "run_id": cfg.run_id})
-        digests = {n: robot_digest(scenario, n) for n in world.names}
+        digests = robot_digests(scenario, world.names)
         try:
             link.join(cfg.join_timeout, digests, on_join=lambda n, r: status(
                 {"event": "joined", "robot": n, "pid": r.pid, "host": r.host}),
