@@ -256,3 +256,27 @@ def test_a_controllers_fork_is_refused_once_the_controller_template_is_gone():
         other.wait(timeout=60)
     finally:
         t.close()
+
+
+def test_a_setup_naming_a_kind_no_plugin_here_has_is_a_clear_error():
+    """A controller's setup names its plugin strategy's class by the plugin's module (a file's
+    content hash in its name): where that plugin is not loaded (its file changed since the
+    supervisor validated the scenario), building the node says so instead of a traceback."""
+    import pickle
+    import types
+
+    from fleet.runtime.robot_process import ControllerSetup
+
+    mod = types.ModuleType("fleet_plugin_gone_000000000000")
+    exec("class Gone:\n    pass\n", mod.__dict__)
+    mod.Gone.__module__ = mod.__name__
+    sys.modules[mod.__name__] = mod
+    try:
+        data = pickle.dumps(mod.Gone())
+    finally:
+        del sys.modules[mod.__name__]
+    setup = ControllerSetup("r1", "wmm", "0" * 16, (), data)
+    assert ControllerSetup.from_dict(setup.to_dict()) == setup
+    with pytest.raises(RuntimeError, match="robot r1's setup names a kind that the plugins "
+                       "loaded here do not have"):
+        setup.build_node()

@@ -99,8 +99,14 @@ class ControllerSetup:
     def build_node(self) -> Any:
         """The robot's controller node (its plugins loaded first), as the in-process runner
         builds it."""
-        self.loaded()
-        setup = pickle.loads(self.node)  # from our own parent (see the class)
+        loaded = self.loaded()
+        try:
+            setup = pickle.loads(self.node)  # from our own parent (see the class)
+        except (AttributeError, ImportError) as e:  # a class the loaded plugins do not have
+            raise RuntimeError(
+                f"robot {self.name}'s setup names a kind that the plugins loaded here do not "
+                f"have ({type(e).__name__}: {e}); did a plugin file change since the scenario "
+                f"was validated? (loaded: {loaded or 'none'})") from None
         return setup.build()
 
 
