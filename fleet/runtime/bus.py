@@ -33,7 +33,6 @@ Payloads are bytes (the codecs are in :mod:`fleet.runtime.messages`); the bus do
 
 from __future__ import annotations
 
-import hashlib
 import json
 import queue
 import re
@@ -72,6 +71,7 @@ __all__ = [
     "loopback_endpoints",
     "private_socket",
     "robot_digest",
+    "robot_digests",
     "run_secret",
 ]
 
@@ -127,17 +127,28 @@ def robot_digest(scenario: Any, name: str) -> str:
     settings and, in a transport, what it knows of the others (the payload, the plan, every
     robot's believed anchor). The world refuses a controller whose digest differs (another
     scenario file)."""
-    spec = scenario.robot(name).model_dump(mode="json")
+    return robot_digests(scenario, [name])[name]
+
+
+def robot_digests(scenario: Any, names: Sequence[str]) -> dict[str, str]:
+    """:func:`robot_digest` of each robot of ``names``, the scenario's shared part made once
+    (a transport's resolved scenario, not once per robot)."""
+    import hashlib  # here: not in a controller process (see fleet.runtime.access.password)
+
     t = scenario.time
-    data = {"robot": spec, "physics_dt": t.physics_dt, "control_period": t.control_period,
-            "duration": scenario.duration}
+    shared: dict[str, Any] = {"physics_dt": t.physics_dt, "control_period": t.control_period,
+                              "duration": scenario.duration}
     if scenario.payload is not None:
         d = scenario.to_dict()
-        data["payload"], data["plan"] = d["payload"], d["plan"]
-        data["anchors"] = [r["anchor_belief"] if r.get("anchor_belief") is not None
-                           else r["anchor"] for r in d["robots"]]
-    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+        shared["payload"], shared["plan"] = d["payload"], d["plan"]
+        shared["anchors"] = [r["anchor_belief"] if r.get("anchor_belief") is not None
+                             else r["anchor"] for r in d["robots"]]
+    out = {}
+    for name in names:
+        data = {"robot": scenario.robot(name).model_dump(mode="json"), **shared}
+        text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+        out[name] = hashlib.sha256(text.encode()).hexdigest()[:16]
+    return out
 
 
 def key_matches(expr: str, key: str) -> bool:

@@ -38,9 +38,10 @@ from fleet.runtime.bus import (
     Endpoints,
     loopback_endpoints,
     private_socket,
+    robot_digests,
     run_secret,
 )
-from fleet.runtime.robot_process import RobotConfig
+from fleet.runtime.robot_process import ControllerSetup, RobotConfig
 from fleet.runtime.template import Child, Request, Template
 from fleet.runtime.world_process import EXIT_BUS, WorldConfig, controller_hosts
 from fleet.scenario import Scenario
@@ -207,9 +208,11 @@ class Supervisor:
             reqs = []
             for st in starts:
                 env = self._env(st.user)
-                # its parent is the template: it dies with the template, which dies with us
-                st.config.parent_pid = tmpl.proc.pid
-                env[proc.PARENT_ENV] = str(tmpl.proc.pid)
+                # its parent is the template (or the controller template, the template's
+                # child): it dies with it, which dies with us
+                parent = tmpl.parent_of(st.module)
+                st.config.parent_pid = parent
+                env[proc.PARENT_ENV] = str(parent)
                 reqs.append(Request(st.module, st.config.to_json(), env, st.title,
                                     st.pgid or 0, st.stdout))
             try:
@@ -256,12 +259,16 @@ class Supervisor:
                     "fleet.runtime.host_process", cfg, ("--host", host, "--run-id", self.run_id),
                     host_user(host), f"fleet {host}", self.pgid)))
         else:
+            digests = robot_digests(self.scenario, [r.name for r in self.scenario.robots])
             for spec in self.scenario.robots:
                 if spec.name in self.external:
                     continue
                 name = spec.name
-                cfg = RobotConfig(sc, name, self.run_id, endpoints, self.join_timeout,
-                                  os.getpid())
+                # compiled here, so that the controller needs no scenario schema
+                cfg = RobotConfig(None, name, self.run_id, endpoints, self.join_timeout,
+                                  os.getpid(),
+                                  setup=ControllerSetup.of(self.scenario, name,
+                                                           digests[name]).to_dict())
                 starts.append((name, _Start(
                     "fleet.runtime.robot_process", cfg,
                     ("--name", name, "--run-id", self.run_id), robot_user(name),

@@ -43,7 +43,7 @@ import numpy as np
 
 from fleet.recording import RECORDING_FILE, write_error
 from fleet.runtime.access import WORLD, Roster
-from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digest
+from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, ZenohBus, robot_digests
 from fleet.runtime.host_wire import HostWire
 from fleet.runtime.messages import (
     BATCH_TAG,
@@ -378,7 +378,9 @@ class BusLink:
         # plain Python, then three struct calls into the arrays' buffers: a numpy call (or
         # numpy's conversion of a list) costs several times its microbenchmark here, where the
         # process wakes from waiting for the commands with cold caches
-        taus, ref, sats = [], [], []
+        taus: list[list[float]] = []
+        ref: list[float] = []
+        sats: list[float] = []
         bound, nan = RUNAWAY, math.nan
         for name in names:
             a = answers[name]
@@ -766,7 +768,7 @@ def main(cfg: WorldConfig, bus: Bus | None = None,
         token = bus.declare_token(keys.world_alive)
         status({"event": "listening", "endpoints": list(cfg.endpoints.listen),
                 "run_id": cfg.run_id})
-        digests = {n: robot_digest(scenario, n) for n in world.names}
+        digests = robot_digests(scenario, world.names)
         try:
             link.join(cfg.join_timeout, digests, on_join=lambda n, r: status(
                 {"event": "joined", "robot": n, "pid": r.pid, "host": r.host}),
