@@ -47,8 +47,10 @@ def batched() -> Iterator[None]:
     try:
         yield
     finally:
-        _flush()
-        _DEFERRED.adds = None
+        try:
+            _flush()
+        finally:  # whatever the flush raised, this thread's sums add at once again
+            _DEFERRED.adds = None
 
 
 def _flush() -> None:

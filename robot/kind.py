@@ -221,6 +221,19 @@ class RobotKind:
         raise NotImplementedError
 
     @classmethod
+    def motor_index(cls, motor: str) -> int:
+        """Where motor ``motor`` (``tau_<motor>`` in :attr:`u_labels`: ``R``, ``L``, ``1``,
+        ``2`` of a WMM) is in the kind's torques; ValueError naming its motors if it has none
+        of that name."""
+        labels = list(cls.u_labels)
+        try:
+            return labels.index(f"tau_{motor}")
+        except ValueError:
+            names = ", ".join(x.removeprefix("tau_") for x in labels)
+            raise ValueError(f"a robot of kind {cls.kind} has no motor {motor}; its motors: "
+                             f"{names}") from None
+
+    @classmethod
     def check(cls) -> None:
         """Raise ValueError if the declarations disagree with each other."""
         for what, labels, n in (("q_labels", cls.q_labels, cls.n_q),

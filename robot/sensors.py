@@ -105,8 +105,10 @@ class WristNoise(Noise):
 @SENSOR_NOISE.register("joint_encoders")
 @dataclass(frozen=True)
 class JointEncoders(Noise):
-    """The joint encoders of the drive wheels and the arm (``theta_R, theta_L, theta_1,
-    theta_2``, rad): white Gaussian noise of standard deviation ``std`` on each, then the
+    """The joint encoders after the base pose (rad): a WMM's drive wheels and arm
+    (``theta_R, theta_L, theta_1, theta_2``), an omni robot's arm (``theta_1, theta_2``; its
+    wheels' angles are not coordinates): white Gaussian noise of standard deviation ``std`` on
+    each (one draw a joint), then the
     encoder's ``resolution`` (the angle is rounded to the nearest multiple; 0: continuous). The
     base pose and the joint rates are left as they are."""
 
@@ -116,9 +118,9 @@ class JointEncoders(Noise):
     part: ClassVar[str] = "q"
 
     def apply(self, value: Values, t: float, rng: np.random.Generator) -> Values:
-        joints = value[3:7]
+        joints = value[3:7]  # the arm's (and a WMM's wheels') angles after the base pose
         if self.std > 0:
-            n = rng.standard_normal(4)
+            n = rng.standard_normal(len(joints))
             joints = tuple(v + self.std * float(e) for v, e in zip(joints, n))
         res = self.resolution
         if res > 0:

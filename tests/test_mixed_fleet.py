@@ -439,3 +439,46 @@ def test_a_mixed_fleet_batches_its_wmms_by_default_from_16():
         assert (bank.group is not None) == grouped and bank.arrays is None
     # a fleet of one kind: a BatchLink for all, or every node on its own
     assert not KindsLink.takes({f"w{i}": nodes["rear"] for i in range(20)})
+
+
+def test_a_motor_failure_names_a_motor_of_the_robot_s_kind(tmp_path):
+    """The omni robot's arm motor 1 is its fifth torque (after four wheels): the injection
+    silences that one; a WMM's wheel motor R is not the omni's, refused at load naming its
+    motors."""
+    fail = "faults.inject=[{robot: omni, kind: motor_failure, t: 0.2, duration: 0.2, motor: '1'}]"
+    sc = load(MIXED, ["duration=0.6", "metrics.settle_time=0.3", fail])
+    assert run(sc, tmp_path, progress=False).complete
+    rec = load_recording(tmp_path)
+    omni = rec.robots["omni"]
+    on = (omni.t >= 0.2 - 1e-9) & (omni.t < 0.4 - 1e-9)
+    assert KINDS["omni"].u_labels[4] == "tau_1"
+    assert (omni.tau[on, 4] == 0.0).all() and np.abs(omni.tau[~on, 4]).max() > 0
+    assert (np.abs(omni.tau[on][:, :4]) > 0).any()  # the wheels still drive
+    (ev,) = [e for e in rec.events if e["kind"] == "injected"]
+    assert ev["motor"] == "1"
+    with pytest.raises(ScenarioError, match=r"faults\.inject\[0\]\.motor: robot omni: a robot "
+                       r"of kind omni has no motor R; its motors: fl, fr, rl, rr, 1, 2"):
+        load(MIXED, [fail.replace("'1'", "R")])
+
+
+def test_a_mistyped_kind_is_one_error_not_one_per_param():
+    text = Path(MIXED).read_text().replace("    kind: omni\n",
+                                           "    kind: omin\n    params: {a: 0.25}\n")
+    with pytest.raises(ScenarioError) as e:
+        loads(text, source="team.yaml")
+    msg = str(e.value)
+    assert "kind" in msg and "omin" in msg
+    assert "params.a" not in msg and "unknown key" not in msg
+
+
+def test_the_omni_s_joint_encoders_draw_one_noise_value_a_joint():
+    from robot.sensors import JointEncoders
+
+    q = (1.0, 2.0, 0.3, 0.4, -0.5)  # an omni robot's: the base pose and its two arm angles
+    enc = JointEncoders(std=0.01)
+    got = enc.apply(q, 0.0, np.random.default_rng(4))
+    n = np.random.default_rng(4).standard_normal(2)
+    assert got == (1.0, 2.0, 0.3, 0.4 + 0.01 * float(n[0]), -0.5 + 0.01 * float(n[1]))
+    rng = np.random.default_rng(4)
+    enc.apply(q, 0.0, rng)
+    assert rng.standard_normal() == np.random.default_rng(4).standard_normal(3)[2]

@@ -296,3 +296,39 @@ def test_a_fleet_of_task_plans_records_the_same_bits_batched(tmp_path, monkeypat
     run(sc, tmp_path / "b", progress=False, batched=True)
     run(sc, tmp_path / "g", progress=False, batched=False)
     assert digest(load_recording(tmp_path / "b")) == digest(load_recording(tmp_path / "g"))
+
+
+def test_a_belief_raising_in_the_batch_faults_as_robot_by_robot(tmp_path, monkeypatch, capfd):
+    """The payload belief's wrench raising from t = 0.1 s on: the batch's array form fails,
+    the robots go one by one with their state (not without it), so each robot faults with
+    the belief's own error, as the general path has it, and the recordings are the same."""
+    from fleet.recording import load as load_recording
+    from fleet.scenario import load
+    from fleet.sim.runner import run
+    from robot.sharing import PayloadBelief
+    from tests.golden.digests import digest
+
+    wrench = PayloadBelief.wrench
+
+    def raising(self, plan, t):
+        if t >= 0.1:
+            raise ValueError("the belief's own error")
+        return wrench(self, plan, t)
+
+    monkeypatch.setattr(PayloadBelief, "wrench", raising)
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    sc = load(root / "scenarios" / "transport" / "beam_line.yaml",
+              ["duration=0.3", "metrics.settle_time=0.1"])
+    run(sc, tmp_path / "b", progress=False, batched=True)
+    batched_err = capfd.readouterr().err
+    run(sc, tmp_path / "g", progress=False, batched=False)
+    general_err = capfd.readouterr().err
+    a, b = load_recording(tmp_path / "b"), load_recording(tmp_path / "g")
+    faults = [e for e in a.events if e["kind"] == "fault"]
+    assert faults and all(e["reason"] == "error" for e in faults)
+    assert faults == [e for e in b.events if e["kind"] == "fault"]
+    assert digest(a) == digest(b)
+    assert "the belief's own error" in batched_err and "NoneType" not in batched_err
+    assert batched_err.count("failed at tick") == general_err.count("failed at tick") > 0

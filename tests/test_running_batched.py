@@ -51,3 +51,23 @@ def test_value_within_a_block_adds_what_waits() -> None:
         s.add(x)
     r.add(x)
     assert s.rms() == r.rms() and s.max() == r.max()
+
+
+def test_a_flush_that_raises_leaves_the_thread_adding_at_once(monkeypatch) -> None:
+    import payload.running as running
+
+    def boom() -> None:
+        raise MemoryError("flush")
+
+    s = ExactSum()
+    monkeypatch.setattr(running, "_flush", boom)
+    try:
+        with batched():
+            s.add(np.array([1.0]))
+    except MemoryError:
+        pass
+    monkeypatch.undo()
+    later = ExactSum()
+    later.add(np.array([0.5, 0.25]))  # not deferred: the block is over
+    assert getattr(running._DEFERRED, "adds", None) is None
+    assert later._total != 0 and later.value() == 0.75

@@ -74,6 +74,15 @@ def check_limits(sc: Scenario) -> None:
                             f"must be < duration ({sc.duration!r} s), got {f.t!r}")
         if f.motor is not None and f.kind != "motor_failure":
             raise PathError(("faults", "inject", i, "motor"), "only for kind motor_failure")
+        if f.motor is not None:  # a motor of the robot's kind
+            from robot.kind import KINDS
+
+            kind = next(r.kind for r in sc.robots if r.name == f.robot)
+            try:
+                KINDS[kind].motor_index(f.motor)
+            except (ValueError, KeyError) as e:
+                raise PathError(("faults", "inject", i, "motor"),
+                                f"robot {f.robot}: {e}") from None
 
 
 def _check_payload(p: Any) -> None:

@@ -426,8 +426,11 @@ class RobotSpec(_Spec):
     @classmethod
     def _kind_params(cls, v: Any, handler: ValidatorFunctionWrapHandler,
                      info: ValidationInfo) -> Any:
-        # validated against the robot's kind's parameters (kind is validated before params)
-        kind = info.data.get("kind", DEFAULT_KIND)
+        # validated against the robot's kind's parameters (kind is validated before params);
+        # a kind that failed is its own error, and its params are not checked as another's
+        if "kind" not in info.data:
+            return v
+        kind = info.data["kind"]
         if kind == DEFAULT_KIND:
             return handler(v)
         model = kind_params_model(kind)

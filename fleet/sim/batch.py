@@ -194,7 +194,10 @@ class BatchLink(InProcessLink):
             try:
                 refs.fill(t, self.ref)
             except Exception:  # robot by robot below, each failure its robot's
-                pass
+                if qs is None:  # a strategy reads the state: as lists, as the general path has
+                    a = self.arrays
+                    qs, zs = a.q.tolist(), a.z.tolist()
+                    Fs = [(f[0], f[1]) for f in a.F.tolist()]
             else:
                 return self._generic(tick, t, qs, zs, Fs, refs.generic)
         flat: list[float] = []

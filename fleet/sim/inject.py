@@ -12,8 +12,9 @@ controllers never know; in ``lockstep`` the recording still equals ``inprocess``
 - ``sensor_stuck``: every reading of the robot (``q``, ``zd``, ``F``) stays at its value at the
   start (its time stamp goes on);
 - ``sensor_dropout``: the wrist force sensor reads zero;
-- ``motor_failure``: the motor (``R``, ``L``, ``1``, ``2``; all four if none is named)
-  delivers no torque, whatever is commanded; the recorded ``tau`` is what acts.
+- ``motor_failure``: the motor (``R``, ``L``, ``1``, ``2``: the kind's motor ``tau_<name>``;
+  every motor of the robot if none is named) delivers no torque, whatever is commanded; the
+  recorded ``tau`` is what acts.
 
 Each injection is an ``injected`` event in the recording when it starts (robot, ``fault``: its
 kind, tick, duration, motor) and an ``injected_end`` event when it ends.
@@ -29,7 +30,6 @@ from typing import Any, cast
 
 __all__ = ["Injection", "Injector"]
 
-_MOTORS = {"R": 0, "L": 1, "1": 2, "2": 3}
 Tau = tuple[float, ...]  # one torque a motor (N m), as many as the robot's kind has
 
 
@@ -41,21 +41,29 @@ class Injection:
     kind: str
     start: int
     end: int
-    motor: int | None
+    motor: int | None  # where the failed motor's torque is (None: every motor)
     duration: float | None
+    motor_name: str | None = None  # as the scenario names it
 
 
 class Injector:
     """The injections of a run, for a loop of control period ``period`` (s) and ``n_ticks``."""
 
-    def __init__(self, entries: Sequence[Any], period: float, n_ticks: int) -> None:
+    def __init__(self, entries: Sequence[Any], period: float, n_ticks: int,
+                 kinds: Mapping[str, Any] | None = None) -> None:
+        """``kinds``: each robot's :class:`robot.kind.RobotKind` (default the WMM), whose
+        motors a ``motor_failure`` names."""
+        from robot.kinds.wmm import WMMKind
+
         out = []
         for e in entries:
             start = math.ceil(e.t / period - 1e-9)
             end = n_ticks if e.duration is None or e.kind == "crash" else \
                 start + max(1, round(e.duration / period))
+            kind = (kinds or {}).get(e.robot, WMMKind)
             out.append(Injection(e.robot, e.kind, start, end,
-                                 None if e.motor is None else _MOTORS[e.motor], e.duration))
+                                 None if e.motor is None else kind.motor_index(e.motor),
+                                 e.duration, e.motor))
         self.items = out
         self._stuck: dict[str, Any] = {}
         self._now: list[Injection] = []
@@ -67,7 +75,7 @@ class Injector:
         """Tick ``k`` starts: announce the injections that start or end, fault the crashes."""
         for inj in self.items:
             if inj.start == k:
-                motor = None if inj.motor is None else "RL12"[inj.motor]
+                motor = inj.motor_name
                 loop.event(k, "injected", robot=inj.robot, fault=inj.kind, tick=k,
                            duration=inj.duration, motor=motor)
                 if inj.kind == "crash":

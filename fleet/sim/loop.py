@@ -181,7 +181,8 @@ class WorldLoop:
         self.last: dict[str, Answer] = {}  # the newest good command of every robot
         self.stop_reason: str | None = None
         self.diverged: DivergenceError | None = None
-        self.inject = Injector(f.inject, self.period, world.n_ticks)
+        self.inject = Injector(f.inject, self.period, world.n_ticks,
+                               dict(zip(world.names, world.bank.kinds)))
         self.wall_time = 0.0
         self.cpu_time = 0.0  # CPU time (s) of this process over the loop, all its threads
         # wall time (s) of every tick, for the step-time statistics, in a bounded histogram
