@@ -28,6 +28,8 @@ _BATCH = 1 << 30  # values per bincount, so a piece's sum stays below 2**53
 # exponents whose piece sums are folded into one int64 before the Python integer adds them:
 # a piece's sum is below 2**(18 + 30), shifted by at most 7 bits it stays below 2**63
 _FOLD = 8
+_BINS = 1 << 20  # a batched flush's table of sums (groups x exponents) at most, in bins
+_VALUES = 1 << 18  # and its values at once (more only for one sum's values)
 _FOLD_SHIFTS = np.arange(_FOLD, dtype=np.int64)
 # the adds that wait for the end of a batched() block, per thread (None: outside one)
 _DEFERRED = threading.local()
@@ -73,13 +75,37 @@ def _flush() -> None:
         for g in np.unique(where[bad == -np.inf]).tolist():
             sums[g]._ninf = True
         x, group = x[finite], group[finite]
-    for at in range(0, len(x), _BATCH):
-        xs, gs = x[at:at + _BATCH], group[at:at + _BATCH]
-        m, e = np.frexp(xs)
-        mant = np.ldexp(m, 53).astype(np.int64)
-        e0 = int(e.min())
-        for g, total in _exact_totals(mant, e - e0, e0, gs, len(sums)):
-            sums[g]._total += total
+    if not len(x):
+        return
+    e = np.frexp(x)[1]
+    # the groups (consecutive: the values were concatenated sum after sum) in runs whose
+    # table of sums (groups x exponents) stays under _BINS and whose values under _VALUES:
+    # one wide exponent range (a subnormal among normal values) widens its run's table only,
+    # and the temporaries stay bounded whatever the part's size
+    starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]])
+    lo = np.minimum.reduceat(e, starts).tolist()
+    hi = np.maximum.reduceat(e, starts).tolist()
+    del e
+    at = starts.tolist()
+    ends = [*at[1:], len(x)]
+    first = 0
+    while first < len(lo):
+        e_lo, e_hi, last = lo[first], hi[first], first + 1
+        while last < len(lo) and ends[last] - at[first] <= _VALUES and (
+                (last - first + 1) * (max(e_hi, hi[last]) - min(e_lo, lo[last]) + _FOLD)
+                <= _BINS):
+            e_lo, e_hi = min(e_lo, lo[last]), max(e_hi, hi[last])
+            last += 1
+        a, b = at[first], ends[last - 1]
+        g0 = int(group[a])
+        for c in range(a, b, _BATCH):
+            d = min(b, c + _BATCH)
+            m, ee = np.frexp(x[c:d])
+            mant = np.ldexp(m, 53).astype(np.int64)
+            gs = group[c:d] - g0
+            for g, total in _exact_totals(mant, ee - e_lo, e_lo, gs, int(gs[-1]) + 1):
+                sums[g0 + g]._total += total
+        first = last
 
 
 class ExactSum:

@@ -71,3 +71,33 @@ def test_a_flush_that_raises_leaves_the_thread_adding_at_once(monkeypatch) -> No
     later.add(np.array([0.5, 0.25]))  # not deferred: the block is over
     assert getattr(running._DEFERRED, "adds", None) is None
     assert later._total != 0 and later.value() == 0.75
+
+
+def test_a_flush_in_runs_of_sums_under_the_table_bound_gives_the_same_totals(monkeypatch):
+    """Many sums, one with a subnormal (a wide exponent range): the flush cuts the sums into
+    runs whose tables and values stay under their bounds (here made small too, so there are
+    many runs), and every total is the one added on its own."""
+    import payload.running as running
+
+    rng = np.random.default_rng(11)
+    values = [rng.standard_normal(int(rng.integers(0, 40))) * 10.0 ** rng.integers(-5, 5)
+              for _ in range(300)]
+    values[17] = np.r_[values[17], 5e-324, -2.5e-310, 1e300]
+    values[40] = np.r_[values[40], np.nan]
+    values[41] = np.r_[values[41], np.inf]
+    alone = []
+    for v in values:
+        s = ExactSum()
+        s.add(v)
+        alone.append(s.value())
+    for bins, values_at_once in ((1 << 20, 1 << 18), (4096, 1 << 18), (64, 1 << 18),
+                                 (1 << 20, 50), (1 << 20, 1)):
+        monkeypatch.setattr(running, "_BINS", bins)
+        monkeypatch.setattr(running, "_VALUES", values_at_once)
+        sums = [ExactSum() for _ in values]
+        with batched():
+            for s, v in zip(sums, values):
+                s.add(v)
+        got = [s.value() for s in sums]
+        assert [repr(x) for x in got] == [repr(x) for x in alone], bins
+        assert math.isnan(got[40]) and got[41] == math.inf
