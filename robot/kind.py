@@ -221,6 +221,13 @@ class RobotKind:
         raise NotImplementedError
 
     @classmethod
+    def footprint_size(cls, params: Any) -> tuple[float, float] | None:
+        """The base's outline for collision checks, ``(length, width)`` (m) along and across
+        the heading, from the kind's ``params``; None: the footprint key's default (the
+        WMM's)."""
+        return None
+
+    @classmethod
     def motor_index(cls, motor: str) -> int:
         """Where motor ``motor`` (``tau_<motor>`` in :attr:`u_labels`: ``R``, ``L``, ``1``,
         ``2`` of a WMM) is in the kind's torques; ValueError naming its motors if it has none

@@ -24,7 +24,7 @@ from fleet.recording.scene import Sample, SceneEncoder
 from fleet.runtime import messages as m
 from fleet.runtime.serving import Answer
 from fleet.runtime.supervisor import run_distributed
-from fleet.scenario import ScenarioError, load, loads
+from fleet.scenario import ScenarioError, from_dict, load, loads
 from fleet.sim.runner import build_nodes, run
 from fleet.sim.scene_setup import scene_setup
 from robot.body import BodyParams, poses
@@ -482,3 +482,20 @@ def test_the_omni_s_joint_encoders_draw_one_noise_value_a_joint():
     rng = np.random.default_rng(4)
     enc.apply(q, 0.0, rng)
     assert rng.standard_normal() == np.random.default_rng(4).standard_normal(3)[2]
+
+
+def test_the_omni_s_collision_outline_is_its_params_unless_given():
+    """Its footprint is the box it is drawn with (its params' length and width), written into
+    the resolved scenario so that it reloads the same; a footprint given stays as given, and
+    the WMMs keep theirs."""
+    sc = load(MIXED, ["robots.omni.params={length: 0.9, a: 0.3, width: 0.7}"])
+    omni = next(r for r in sc.setup.robots if r.name == "omni")
+    assert (omni.footprint.length, omni.footprint.width) == (0.9, 0.7)
+    assert KINDS["omni"].drawing(sc.robot("omni").kind_params()).box[:2] == (-0.45, 0.45)
+    again = from_dict(sc.to_dict())
+    assert again.robot("omni").footprint == sc.robot("omni").footprint and again == sc
+    given = load(MIXED, ["robots.omni.footprint={length: 0.6, width: 0.55}"])
+    assert (given.robot("omni").footprint.length, given.robot("omni").footprint.width) == \
+        (0.6, 0.55)
+    wmm = next(r for r in sc.robots if r.kind == "wmm")
+    assert (wmm.footprint.length, wmm.footprint.width) == (0.5, 0.44)

@@ -55,7 +55,7 @@ from fleet.sim.status import CommandStatus
 from robot.kinds.wmm import WMMKind
 from robot.model import N_X
 
-N_Q, N_Z, N_U = WMMKind.n_q, WMMKind.n_z, WMMKind.n_u  # the one kind a run has yet
+N_Q, N_Z, N_U = WMMKind.n_q, WMMKind.n_z, WMMKind.n_u  # the WMM's (another kind: codec())
 
 __all__ = [
     "BATCH_TAG",

@@ -123,6 +123,10 @@ _OK, _SAT = int(CommandStatus.OK), int(CommandStatus.SATURATED)
 _ZERO_FORCES = [(0.0, 0.0)]
 # where a command's x_d, xd_d, F_d and axle_d go in a reference row (robot.kernel.pack_reference)
 _REF_AT = [0, 1, 2, 3, 6, 7, 8, 9]
+# controller hosts of this many robots or more (every one of them) exchange their batches with
+# the world as arrays (HostWire): grouped 16 robots on 2 hosts gained, 3 robots on 2 hosts (2
+# and 1 a host) lost a quarter of their rate to its numpy calls (bench/runtime.py --issue)
+WIRE_FROM = 8
 
 
 class _CommandArrays:
@@ -213,7 +217,8 @@ class BusLink:
         self._index = {n: i for i, n in enumerate(self.names)}
         # grouped, every robot a WMM: each host's batches as arrays (the batched tick)
         self._wires: dict[str, HostWire] | None = None
-        if self.hosts is not None and self._codecs is None:
+        if (self.hosts is not None and self._codecs is None
+                and min((len(rs) for rs in self.hosts.values() if rs), default=0) >= WIRE_FROM):
             at = self._index
             self._wires = {keys.host_command(h): HostWire([at[n] for n in rs])
                            for h, rs in self.hosts.items() if rs}
@@ -368,9 +373,17 @@ class BusLink:
         zs = zd.tolist() if isinstance(zd, np.ndarray) else zd
         Fs = F if F is not None else _ZERO_FORCES * n
         pack = _pack_sensors
-        pubs = self.pubs
-        for i, name in enumerate(names):
-            pubs[name].put(pack(tick, t, qs[i], zs[i], Fs[i]))
+        if self.hosts is not None:  # hosts of few robots: each one's message packed alone
+            at = self._index
+            for host, members in self.hosts.items():
+                if members:
+                    self._host_pubs[host].put(pack_batch(
+                        [(j, pack(tick, t, qs[i], zs[i], Fs[i]))
+                         for j, i in enumerate(at[m] for m in members)]))
+        else:
+            pubs = self.pubs
+            for i, name in enumerate(names):
+                pubs[name].put(pack(tick, t, qs[i], zs[i], Fs[i]))
         answers, faults = self._gather_lockstep(tick, names)
         self._held = (answers, faults)
         if faults or len(answers) != n:

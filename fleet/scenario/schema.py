@@ -403,7 +403,9 @@ class RobotSpec(_Spec):
     strategy: StrategySpec = Field(default_factory=_EQUAL_SHARE,
                                    description="With a payload: the force-sharing strategy.")
     footprint: FootprintSpec = Field(default_factory=FootprintSpec,
-                                     description="The base outline for collision checks.")
+                                     description="The base outline for collision checks "
+                                     "(another kind than the WMM: its params' outline unless "
+                                     "given).")
     initial: InitialSpec = Field(default_factory=InitialSpec, description="Initial configuration.")
     disturbances: tuple[DisturbanceSpec, ...] = Field(
         (), description="Unmeasured forces on the end-effector."
@@ -493,6 +495,7 @@ class RobotSpec(_Spec):
     def _check(self) -> RobotSpec:
         if self.kind != DEFAULT_KIND:
             self._check_kind()
+            self._kind_footprint()
             return self
         try:
             _wmm_params(self.controller.model.changes(), self.plant_params())
@@ -501,6 +504,17 @@ class RobotSpec(_Spec):
         if self.task is not None:
             self._check_reach()
         return self
+
+    def _kind_footprint(self) -> None:
+        """A robot of another kind with no footprint of its own: its kind's outline from its
+        params (:meth:`robot.kind.RobotKind.footprint_size`), the one it is drawn with, so
+        that it collides as it looks; written into the resolved scenario like any key."""
+        if "footprint" in self.model_fields_set:
+            return
+        size = KINDS[self.kind].footprint_size(self.kind_params())
+        if size is not None:  # (the model is frozen: set as its validation's own result)
+            object.__setattr__(self, "footprint", FootprintSpec(length=size[0], width=size[1]))
+            self.__pydantic_fields_set__.add("footprint")
 
     def _check_kind(self) -> None:
         """A robot of another kind than the WMM: the WMM's own keys left at their defaults

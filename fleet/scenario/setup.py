@@ -251,7 +251,7 @@ def _robot_slot_start(r: RobotSpec, i: int, pose: tuple[float, float, float],
     elbow = 1 if r.initial.elbow == "positive" else -1
     try:
         if r.kind != "wmm":  # its kind's reference point (the WMM's axle midpoint) on the slot
-            q = KINDS[r.kind].rest_state(_params(r), (axle[0], axle[1], phi), anchor, elbow)
+            q = KINDS[r.kind].rest_state(r.kind_params(), (axle[0], axle[1], phi), anchor, elbow)
         else:
             q = initial_q(r.plant_params(), axle, phi, anchor, elbow)
     except UnreachableError as e:
@@ -294,12 +294,6 @@ def _slots(sc: Scenario, plan: PosePath, pose0: tuple[float, float, float],
             raise AssemblyError(path, str(e)) from None
         q0[i] = _robot_slot_start(r, i, pose0, slots[i])
     return slots, q0
-
-
-def _params(r: RobotSpec) -> Any:
-    """Robot ``r``'s parameters from its block, an instance of its kind's ``params_class``
-    (another kind than the WMM: its controller's model the same)."""
-    return r.kind_params()
 
 
 def _belief(sc: Scenario, i: int, body: PayloadBody, friction: Friction) -> PayloadBelief:
@@ -397,8 +391,8 @@ def compile_setup(sc: Scenario) -> Setup:
             raise AssemblyError(("robots", i, "strategy"), _failure(strategy, e)) from None
         wmm = r.kind == "wmm"
         robots.append(RobotSetup(
-            index=i, name=r.name, params=r.plant_params() if wmm else _params(r),
-            model=r.model_params() if wmm else _params(r), gains=gains,
+            index=i, name=r.name, params=r.plant_params() if wmm else r.kind_params(),
+            model=r.model_params() if wmm else r.kind_params(), gains=gains,
             torque_limits=r.controller.torque_limits, q0=q0[i],
             footprint=r.footprint.build(), disturbances=tuple(d.build() for d in r.disturbances),
             sensors=tuple(n.build() for n in r.sensors), strategy=strategy, context=ctx,

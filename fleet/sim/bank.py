@@ -50,7 +50,7 @@ Vec = tuple[float, float]
 Tau = Sequence[float]
 
 _NO_FORCES = EEForces((0.0, 0.0), (0.0, 0.0), (), ())
-_REST = (0.0,) * WMMKind.n_u
+_REST = (0.0,) * WMMKind.n_z  # the rates at rest
 
 
 @dataclass(frozen=True)

@@ -105,6 +105,11 @@ class OmniKind(RobotKind):
         return float(np.linalg.eigvalsh(W).min())
 
     @classmethod
+    def footprint_size(cls, params: Any) -> tuple[float, float] | None:
+        """The params' ``length`` and ``width``: the base's outline, centred on C."""
+        return float(params.length), float(params.width)
+
+    @classmethod
     def drawing(cls, params: Any = None) -> Drawing:
         """The base box ``length`` long (the footprint's) and between the wheels, centred on
         C; four wheels at ``(+-a, +-b)`` (their angles are no coordinates: drawn unturned);
