@@ -193,9 +193,11 @@ def main(run_dir: str | os.PathLike[str], port: int | None = None) -> int:
 
 
 def serve(viewer: Viewer, what: str) -> int:
-    """Say where ``viewer`` is served, then serve until Ctrl-C."""
-    print(f"{what} at {url(viewer.server)} (Ctrl-C to stop)", flush=True)
+    """Say where ``viewer`` is served, then serve until Ctrl-C (a Ctrl-C from the moment the
+    address is said is a clean stop: a client that reads it, opens the page and stops the
+    viewer can do all that before this thread gets the interpreter back from the server's)."""
     try:
+        print(f"{what} at {url(viewer.server)} (Ctrl-C to stop)", flush=True)
         while True:
             time.sleep(3600)
     except KeyboardInterrupt:

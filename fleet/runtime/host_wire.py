@@ -26,14 +26,17 @@ import numpy as np
 from fleet.runtime.messages import _ITEM, BATCH_TAG, Command, Sensors
 from fleet.sim.guard import RUNAWAY
 from fleet.sim.status import CommandStatus
+from robot.kernel import REFERENCE
+from robot.kinds.wmm import WMMKind
 
 __all__ = ["COMMAND_ITEM", "SENSORS_ITEM", "HostWire"]
 
 # one batch item: its index among the host's robots, the message's length, the message
 _HEAD = [("index", "u1"), ("length", "<u4")]
+_NQ, _NZ, _NU = WMMKind.n_q, WMMKind.n_z, WMMKind.n_u
 SENSORS_ITEM = np.dtype(_HEAD + [("tag", "u1"), ("tick", "<i8"), ("t", "<f8"),
-                                 ("q", "<f8", (7,)), ("zd", "<f8", (4,)), ("F", "<f8", (2,))])
-COMMAND_ITEM = np.dtype(_HEAD + [("tag", "u1"), ("tick", "<i8"), ("tau", "<f8", (4,)),
+                                 ("q", "<f8", (_NQ,)), ("zd", "<f8", (_NZ,)), ("F", "<f8", (2,))])
+COMMAND_ITEM = np.dtype(_HEAD + [("tag", "u1"), ("tick", "<i8"), ("tau", "<f8", (_NU,)),
                                  ("x_d", "<f8", (2,)), ("xd_d", "<f8", (2,)),
                                  ("F_d", "<f8", (2,)), ("axle_d", "<f8", (2,)),
                                  ("status", "u1")])
@@ -45,6 +48,9 @@ if (SENSORS_ITEM.itemsize != _ITEM.size + _SENSORS_SIZE
 _HEADER = _ITEM.size + 1 + 8  # index, length, tag, tick: the bytes a regular item fixes
 _STATUS = COMMAND_ITEM.itemsize - 1  # the status byte's place in an item: its last
 _TICK = struct.Struct("<q")
+# where a command's fields go in a reference row (robot.kernel.pack_reference's layout)
+_REF_SLOTS = [(key, REFERENCE.offset(name)) for key, name in
+              (("x_d", "x_d"), ("xd_d", "xd_d"), ("F_d", "F_d"), ("axle_d", "base_xy"))]
 _MAX_OK = max(int(CommandStatus.OK), int(CommandStatus.SATURATED))
 if {int(CommandStatus.OK), int(CommandStatus.SATURATED)} != {0, 1}:  # pragma: no cover
     raise ImportError("the host wire takes statuses 0 and 1 as the regular ones")
@@ -114,10 +120,8 @@ class HostWire:
         r = self.rows
         tau[r] = torques
         block = ref[r]
-        block[:, 0:2] = c["x_d"]
-        block[:, 2:4] = c["xd_d"]
-        block[:, 6:8] = c["F_d"]
-        block[:, 8:10] = c["axle_d"]
+        for key, at in _REF_SLOTS:
+            block[:, at:at + 2] = c[key]
         ref[r] = block
         sat[r] = raw[:, _STATUS]
         return True

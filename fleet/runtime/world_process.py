@@ -68,7 +68,7 @@ from fleet.scenario.tls import join_hint
 from fleet.sim.guard import RUNAWAY
 from fleet.sim.loop import Answer, WorldLoop, finish_run
 from fleet.sim.status import CommandStatus
-from robot.kernel import REF_SIZE
+from robot.kernel import REF_SIZE, REFERENCE
 
 __all__ = ["BusLink", "BusMonitor", "JoinError", "RealtimeClock", "WorldConfig",
            "controller_hosts", "main"]
@@ -122,7 +122,13 @@ _WAKE = Wake.TAG
 _OK, _SAT = int(CommandStatus.OK), int(CommandStatus.SATURATED)
 _ZERO_FORCES = [(0.0, 0.0)]
 # where a command's x_d, xd_d, F_d and axle_d go in a reference row (robot.kernel.pack_reference)
-_REF_AT = [0, 1, 2, 3, 6, 7, 8, 9]
+_X_D, _XD_D, _F_D, _BASE_XY = (REFERENCE.offset(k) for k in ("x_d", "xd_d", "F_d", "base_xy"))
+_REF_AT = [o + i for o in (_X_D, _XD_D, _F_D, _BASE_XY) for i in (0, 1)]
+# the batched tick writes a command's reference row as one literal in this layout (its hot
+# loop): the row's slots checked against the reference's layout once, here
+if [i for i, x in enumerate(("x", "x", "v", "v", "", "", "f", "f", "p", "p", "", "", ""))
+        if x] != _REF_AT or REF_SIZE != 13:  # pragma: no cover - a changed reference layout
+    raise ImportError("the batched lockstep tick's reference row is not robot.kernel.REFERENCE")
 # controller hosts of this many robots or more (every one of them) exchange their batches with
 # the world as arrays (HostWire): grouped 16 robots on 2 hosts gained, 3 robots on 2 hosts (2
 # and 1 a host) lost a quarter of their rate to its numpy calls (bench/runtime.py --issue)
@@ -486,8 +492,10 @@ class BusLink:
         if a is None or a.kept_tick < 0:
             return {}
         tau, ref, sat = a.kept
-        return {name: Answer(a.kept_tick, (ta[0], ta[1], ta[2], ta[3]), (r[0], r[1]), (r[2], r[3]),
-                             (r[6], r[7]), (r[8], r[9]), _SAT if s else _OK)
+        x, v, f, p = _X_D, _XD_D, _F_D, _BASE_XY
+        return {name: Answer(a.kept_tick, (ta[0], ta[1], ta[2], ta[3]), (r[x], r[x + 1]),
+                             (r[v], r[v + 1]), (r[f], r[f + 1]), (r[p], r[p + 1]),
+                             _SAT if s else _OK)
                 for name, ta, r, s in zip(self.names, tau.tolist(), ref.tolist(),
                                           sat.tolist())}
 
