@@ -115,3 +115,19 @@ def test_a_transport_controller_s_digest_covers_what_it_knows_of_the_others():
     for change in ("robots.1.anchor_belief=[0.69, 0.0]", "payload.mass=11.0",
                    "plan.velocity=[0.25, 0.0]"):
         assert robot_digest(load(beam, [change]), "left") != base, change
+
+
+def test_a_robots_digest_is_the_same_of_the_loaded_and_the_reloaded_scenario():
+    """The supervisor (and ``fleet robot``) digest the scenario they loaded, the world the one
+    it reloads from its resolved form: a transport's slots, unset in the file, are written in
+    that form, and the digests must still agree (they did not: every controller of a lockstep
+    beam_three run was refused)."""
+    from pathlib import Path
+
+    from fleet.runtime.bus import robot_digests
+    from fleet.scenario import from_dict, load
+
+    beam = Path(__file__).resolve().parents[1] / "scenarios" / "transport" / "beam_three.yaml"
+    sc = load(beam)
+    names = [r.name for r in sc.robots]
+    assert robot_digests(sc, names) == robot_digests(from_dict(sc.to_dict()), names)

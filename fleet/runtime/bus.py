@@ -138,14 +138,22 @@ def robot_digests(scenario: Any, names: Sequence[str]) -> dict[str, str]:
     t = scenario.time
     shared: dict[str, Any] = {"physics_dt": t.physics_dt, "control_period": t.control_period,
                               "duration": scenario.duration}
+    # the resolved entries (what the scenario reloads as), not the models' own dumps: a loaded
+    # scenario's robot of a transport has its slot unset (None) where the same scenario
+    # reloaded from its resolved form has it written, so the world (given the resolved form)
+    # and a controller compiled from the loaded scenario would differ
+    d = scenario.to_dict()
+    entries = {r["name"]: r for r in d["robots"]}
     if scenario.payload is not None:
-        d = scenario.to_dict()
         shared["payload"], shared["plan"] = d["payload"], d["plan"]
         shared["anchors"] = [r["anchor_belief"] if r.get("anchor_belief") is not None
                              else r["anchor"] for r in d["robots"]]
     out = {}
     for name in names:
-        data = {"robot": scenario.robot(name).model_dump(mode="json"), **shared}
+        entry = entries.get(name)
+        if entry is None:
+            scenario.robot(name)  # KeyError with the known names
+        data = {"robot": entry, **shared}
         text = json.dumps(data, sort_keys=True, separators=(",", ":"))
         out[name] = hashlib.sha256(text.encode()).hexdigest()[:16]
     return out
