@@ -37,9 +37,8 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, cast
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
-from fleet.scenario import Scenario
 from fleet.sim.channel import RowDelay, make_channel
 from fleet.sim.exchange import make_exchange
 from fleet.sim.faults import policy_torques
@@ -49,6 +48,9 @@ from fleet.sim.node import failure_message
 from fleet.sim.status import CommandStatus
 from fleet.sim.timing import StepTimes
 from robot.kinds.wmm import WMMKind
+
+if TYPE_CHECKING:  # the schema (pydantic) is not the batch's to import (controller hosts)
+    from fleet.scenario import Scenario
 
 __all__ = [
     "STATUS_FAULT",
