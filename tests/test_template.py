@@ -56,10 +56,12 @@ def test_forked_and_started_processes_record_the_same_bits_as_in_process(procs, 
     same_bits(runs["started"], runs["inprocess"])
 
 
+@pytest.mark.parametrize("grouped", [False, True])
 def test_the_world_and_controllers_are_the_templates_children_and_die_with_it(procs,  # noqa: F811
-                                                                             tmp_path):
+                                                                             tmp_path, grouped):
+    more = ("time.controllers=grouped", "time.hosts=2") if grouped else ()
     p = procs.start("run", THREE, "--headless", "--mode", "lockstep", "--out", str(tmp_path),
-                    *sets(30.0))
+                    *sets(30.0, *more))
     wait_line(p.stderr, "real time")  # running
     names = {pid: comm(pid) for pid in session_pids(p.pid)}
     tmpl = [pid for pid in names if _parent(pid) == p.pid]  # the supervisor's only child
@@ -69,12 +71,12 @@ def test_the_world_and_controllers_are_the_templates_children_and_die_with_it(pr
     assert forked == {"fleet world", template.LEAN_TITLE}, names
     lean = next(pid for pid in names if names[pid] == template.LEAN_TITLE)
     robots = {names[pid] for pid in names if _parent(pid) == lean}
-    assert robots == {"robot r1", "robot r2", "robot r3"}, names
+    want = {"fleet host0", "fleet host1"} if grouped else {"robot r1", "robot r2", "robot r3"}
+    assert robots == want, names
     # the world and the controllers share the world's process group, apart from the
     # supervisor's and the templates' (a Ctrl-C in the terminal is the supervisor's alone)
     world = next(pid for pid, n in names.items() if n == "fleet world")
-    groups = {os.getpgid(pid) for pid, n in names.items()
-              if n == "fleet world" or n.startswith("robot ")}
+    groups = {os.getpgid(pid) for pid, n in names.items() if n == "fleet world" or n in want}
     assert groups == {world} and os.getpgid(tmpl[0]) not in (world, os.getpgid(p.pid))
     assert os.getpgid(lean) == os.getpgid(tmpl[0])
     os.kill(tmpl[0], signal.SIGKILL)  # its children get SIGTERM (their parent-death signal)
@@ -110,17 +112,27 @@ def _wait_joining(pid: int, timeout: float = 60.0) -> None:
 
 
 @pytest.mark.parametrize("fork", ["1", "0"])
-def test_a_controller_process_has_no_pydantic_and_no_schema(fork, tmp_path):
-    """A controller builds its node from the setup the supervisor compiled: neither pydantic
-    (its compiled core is a shared library, seen in the process's memory map) nor the scenario
-    schema is loaded in it, forked from the controller template or started with ``python -m``;
-    the world, which validates the scenario, has pydantic (the check sees it where it is)."""
+@pytest.mark.parametrize("kind", ["robot", "host"])
+def test_a_controller_process_has_no_pydantic_and_no_schema(kind, fork, tmp_path):
+    """A controller builds its node from the setup the supervisor compiled, a controller host
+    its robots' nodes: neither pydantic (its compiled core is a shared library, seen in the
+    process's memory map) nor the scenario schema is loaded in it, forked from the controller
+    template or started with ``python -m``; the world, which validates the scenario, has
+    pydantic (the check sees it where it is)."""
+    from fleet.runtime.host_process import HostConfig, HostSetup
     from fleet.runtime.robot_process import ControllerSetup
 
     sc = load(THREE, ["duration=0.1", "metrics.settle_time=0.05"])
-    cfg = RobotConfig(None, "r1", "nobody", Endpoints(
-        connect=(f"tcp/127.0.0.1:{free_tcp_port()}",)), 600.0,
-        setup=ControllerSetup.of(sc, "r1").to_dict())
+    where = Endpoints(connect=(f"tcp/127.0.0.1:{free_tcp_port()}",))
+    cfg: RobotConfig | HostConfig
+    if kind == "robot":
+        module, title = "fleet.runtime.robot_process", "robot r1"
+        cfg = RobotConfig(None, "r1", "nobody", where, 600.0,
+                          setup=ControllerSetup.of(sc, "r1").to_dict())
+    else:
+        module, title = "fleet.runtime.host_process", "fleet host0"
+        cfg = HostConfig(None, "host0", ["r1", "r2"], "nobody", where, 600.0,
+                         setup=HostSetup.of(sc, ["r1", "r2"]).to_dict())
     env = template.template_env()
     if fork == "1":
         t = template.Template()
@@ -128,10 +140,9 @@ def test_a_controller_process_has_no_pydantic_and_no_schema(fork, tmp_path):
             t.start(env)
             t.compile(sc.to_dict())
             assert t.proc is not None and t.lean_pid is not None
-            cfg.parent_pid = t.parent_of("fleet.runtime.robot_process")
+            cfg.parent_pid = t.parent_of(module)
             assert cfg.parent_pid == t.lean_pid != t.proc.pid
-            child = t.fork("fleet.runtime.robot_process", cfg.to_json(), env, title="robot r1",
-                           pgid=0)
+            child = t.fork(module, cfg.to_json(), env, title=title, pgid=0)
             assert _parent(child.pid) == t.lean_pid
             _wait_joining(child.pid)
             mine = _maps(child.pid)
@@ -142,7 +153,7 @@ def test_a_controller_process_has_no_pydantic_and_no_schema(fork, tmp_path):
             t.close()
     else:
         cfg.parent_pid = os.getpid()
-        p = subprocess.Popen([sys.executable, "-m", "fleet.runtime.robot_process"], cwd=ROOT,
+        p = subprocess.Popen([sys.executable, "-m", module], cwd=ROOT,
                              stdin=subprocess.PIPE, stderr=subprocess.DEVNULL,
                              env={**env, "PYTHONPATH": str(ROOT)}, start_new_session=True)
         try:
@@ -250,8 +261,8 @@ def test_a_controllers_fork_is_refused_once_the_controller_template_is_gone():
                 t.fork("fleet.runtime.robot_process", cfg.to_json(), template.template_env(),
                        title="robot r1", pgid=0).kill()
                 time.sleep(0.05)
-        other = t.fork("fleet.runtime.host_process", "{}", template.template_env(),
-                       title="fleet h", pgid=0)
+        other = t.fork("fleet.runtime.world_process", "{}", template.template_env(),
+                       title="fleet world", pgid=0)
         assert _parent(other.pid) == t.proc.pid  # type: ignore[union-attr]
         other.wait(timeout=60)
     finally:

@@ -16,19 +16,27 @@ the recording is the same bit for bit in every arrangement. The join is per robo
 that dies takes all its robots' tokens with it, and the world faults exactly those robots
 under the scenario's policy. A controller that raises answers ERROR for its robot only.
 
+A host builds its nodes from its :class:`HostSetup` (its robots' compiled node setups, what
+their joins say, the scenario's plugins), which the supervisor compiled from the scenario it
+validated: like a controller process (:mod:`fleet.runtime.robot_process`), a host imports
+neither pydantic nor the scenario schema, and is forked from the controller template
+(:mod:`fleet.runtime.template`). Given the resolved scenario instead, it validates that here.
+
 :func:`main` takes a :class:`HostConfig` (``python -m fleet.runtime.host_process`` reads it as
 JSON from standard input).
 """
 
 from __future__ import annotations
 
+import base64
+import pickle
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from fleet.runtime.access import host_user
-from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys
+from fleet.runtime.bus import Bus, Endpoints, JsonConfig, Keys, robot_digests
 from fleet.runtime.messages import (
     BATCH_TAG,
     Command,
@@ -39,11 +47,11 @@ from fleet.runtime.messages import (
     pack_batch,
     unpack_batch,
 )
-from fleet.runtime.serving import Answer, join_and_serve, joining, shutdown_code
-from fleet.scenario.plugins import fingerprint
+from fleet.runtime.robot_process import unpickle_setup
+from fleet.runtime.serving import Answer, Joining, join_and_serve, shutdown_code
 from fleet.sim.status import CommandStatus
 
-__all__ = ["HostConfig", "host_groups", "host_name", "main"]
+__all__ = ["HostConfig", "HostSetup", "host_groups", "host_name", "main"]
 
 
 def host_groups(names: Sequence[str], hosts: int) -> list[list[str]]:
@@ -59,12 +67,79 @@ def host_name(index: int) -> str:
     return f"host{index}"
 
 
+@dataclass(frozen=True)
+class HostSetup:
+    """What a controller host needs of a validated scenario for its robots, compiled by the
+    process that validated it, as :class:`fleet.runtime.robot_process.ControllerSetup` is for
+    one robot: what each robot's join says (``robots``: :class:`Joining`, the scenario digest
+    and kind the world checks, in the host's order), the scenario's ``plugins`` (loaded here
+    before the nodes are built, and fingerprinted for the join), and the robots'
+    :class:`fleet.sim.node.NodeSetup` list, pickled at once (``nodes``): what they share in
+    the scenario (a transport's plan) they share here as in the in-process runner's nodes,
+    which the batch groups by (:class:`robot.ref_batch.ReferenceBatch`). The pickle comes
+    from the process that starts this one, never from the network."""
+
+    robots: tuple[Joining, ...]
+    plugins: tuple[str, ...]
+    nodes: bytes
+
+    @classmethod
+    def of(cls, scenario: Any, names: Sequence[str],
+           digests: Mapping[str, str] | None = None) -> HostSetup:
+        """Robots ``names``' of the validated :class:`fleet.scenario.Scenario` ``scenario``
+        (KeyError with the known names for a robot it has not); ``digests``: their
+        :func:`fleet.runtime.bus.robot_digest`, if made already."""
+        from fleet.sim.runner import node_setup
+
+        specs = [scenario.robot(n) for n in names]  # KeyError with the known names
+        if digests is None:
+            digests = robot_digests(scenario, names)
+        nodes = pickle.dumps([node_setup(scenario, n) for n in names],
+                             protocol=pickle.HIGHEST_PROTOCOL)
+        return cls(tuple(Joining(s.name, digests[s.name], s.kind) for s in specs),
+                   tuple(scenario.plugins), nodes)
+
+    @property
+    def names(self) -> list[str]:
+        return [r.name for r in self.robots]
+
+    @property
+    def kinds(self) -> list[str]:
+        return [r.kind for r in self.robots]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"robots": [[r.name, r.digest, r.kind] for r in self.robots],
+                "plugins": list(self.plugins), "nodes": base64.b64encode(self.nodes).decode()}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> HostSetup:
+        return cls(tuple(Joining(str(n), str(g), str(k)) for n, g, k in d["robots"]),
+                   tuple(map(str, d["plugins"])), base64.b64decode(d["nodes"]))
+
+    def loaded(self) -> str:
+        """Load the scenario's plugins (and the entry points') here; their fingerprint."""
+        from fleet.scenario.plugins import fingerprint
+
+        return fingerprint(self.plugins)
+
+    def build_nodes(self, loaded: str) -> list[Any]:
+        """The robots' controller nodes in the host's order, as the in-process runner builds
+        them, with the plugins ``loaded`` (:meth:`loaded`)."""
+        setups = unpickle_setup(self.nodes, f"controller host ({', '.join(self.names)})'s",
+                                loaded)
+        if [s.name for s in setups] != self.names:
+            raise ValueError("a host's node setups are not those of its robots")
+        return [s.build() for s in setups]
+
+
 @dataclass
 class HostConfig(JsonConfig):
-    """The resolved scenario (``Scenario.to_dict()``), the host's name and its robots' names
-    (scenario order), the run id, where to connect, and how long (s) to wait for the world."""
+    """The host's name and its robots' names (scenario order), the run id, where to connect,
+    how long (s) to wait for the world, and what it builds its controllers from: ``setup``
+    (:meth:`HostSetup.to_dict`, compiled by whoever validated the scenario), else
+    ``scenario`` (``Scenario.to_dict()``, the resolved scenario, validated in this process)."""
 
-    scenario: dict[str, Any]
+    scenario: dict[str, Any] | None
     host: str
     names: list[str]
     run_id: str
@@ -72,33 +147,45 @@ class HostConfig(JsonConfig):
     join_timeout: float = 30.0
     parent_pid: int | None = None
     verbose: bool = False
+    setup: dict[str, Any] | None = None
+
+    def host_setup(self) -> HostSetup:
+        """The host's :class:`HostSetup`: the one given (it must be of robots ``names``),
+        else compiled from the scenario (validated here unless this process was forked from
+        the template that validated it); KeyError for a robot the scenario does not have."""
+        names = list(self.names)
+        if not names or len(names) > 255:
+            raise ValueError(f"a host serves 1..255 robots, got {len(names)}")
+        if self.setup is not None:
+            got = HostSetup.from_dict(self.setup)
+            if got.names != names:
+                raise ValueError(f"the setup of robots {got.names} given to host {self.host} "
+                                 f"of robots {names}")
+            return got
+        if self.scenario is None:
+            raise ValueError("a host's configuration needs its setup or the scenario")
+        from fleet.runtime.template import compiled
+
+        return HostSetup.of(compiled(self.scenario), names)
 
 
 def main(cfg: HostConfig, bus: Bus | None = None, nodes: Sequence[Any] | None = None) -> int:
     """Serve the controllers of robots ``cfg.names`` until the run ends; exit codes as
     :func:`fleet.runtime.robot_process.main`. ``bus`` and ``nodes`` are for tests."""
     from fleet.runtime import proc
-    from fleet.runtime.template import compiled
-    from fleet.sim.runner import build_nodes
 
     proc.adopt_parent(cfg.parent_pid)
-    scenario = compiled(cfg.scenario)
-    names = list(cfg.names)
-    if not names or len(names) > 255:
-        raise ValueError(f"a host serves 1..255 robots, got {len(names)}")
-    for name in names:
-        scenario.robot(name)  # KeyError with the known names
+    setup = cfg.host_setup()  # KeyError with the known names
+    loaded = setup.loaded()
     if nodes is None:
-        built = build_nodes(scenario, names)
-        nodes = [built[n] for n in names]
+        nodes = setup.build_nodes(loaded)
     served = nodes
+    names, kinds = setup.names, setup.kinds
     keys = Keys(cfg.run_id)
     host = cfg.host
     return join_and_serve(
-        cfg, bus, joining(scenario, names), fingerprint(scenario.plugins),
-        keys.host_sensors(host), keys.host_command(host),
-        lambda inbox, pub: serve(served, names, inbox, pub,
-                                 [scenario.robot(n).kind for n in names]),
+        cfg, bus, setup.robots, loaded, keys.host_sensors(host), keys.host_command(host),
+        lambda inbox, pub: serve(served, names, inbox, pub, kinds),
         user=host_user(host), who=f"controller host {host}", me="this host",
         joined=f"controller host {host} ({', '.join(names)})")
 

@@ -46,7 +46,8 @@ from fleet.runtime.serving import (
     shutdown_code,
 )
 
-__all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "ControllerSetup", "RobotConfig", "main"]
+__all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "ControllerSetup", "RobotConfig", "main",
+           "unpickle_setup"]
 
 
 @dataclass(frozen=True)
@@ -99,15 +100,20 @@ class ControllerSetup:
     def build_node(self) -> Any:
         """The robot's controller node (its plugins loaded first), as the in-process runner
         builds it."""
-        loaded = self.loaded()
-        try:
-            setup = pickle.loads(self.node)  # from our own parent (see the class)
-        except (AttributeError, ImportError) as e:  # a class the loaded plugins do not have
-            raise RuntimeError(
-                f"robot {self.name}'s setup names a kind that the plugins loaded here do not "
-                f"have ({type(e).__name__}: {e}); did a plugin file change since the scenario "
-                f"was validated? (loaded: {loaded or 'none'})") from None
-        return setup.build()
+        return unpickle_setup(self.node, f"robot {self.name}'s", self.loaded()).build()
+
+
+def unpickle_setup(data: bytes, whose: str, loaded: str) -> Any:
+    """The node setup(s) pickled in ``data`` (``whose``: "robot r1's", for the error), the
+    plugins ``loaded`` (their fingerprint) first: RuntimeError saying so if it names a class
+    that they do not have."""
+    try:
+        return pickle.loads(data)  # from our own parent (see ControllerSetup)
+    except (AttributeError, ImportError) as e:  # a class the loaded plugins do not have
+        raise RuntimeError(
+            f"{whose} setup names a kind that the plugins loaded here do not "
+            f"have ({type(e).__name__}: {e}); did a plugin file change since the scenario "
+            f"was validated? (loaded: {loaded or 'none'})") from None
 
 
 @dataclass

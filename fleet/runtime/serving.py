@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus, robot_digests
+from fleet.runtime.bus import Bus, Endpoints, Keys, ZenohBus
 from fleet.runtime.messages import (
     PROTOCOL,
     REFUSED,
@@ -37,7 +37,7 @@ from fleet.sim.node import failure_message
 from robot.kinds.wmm import WMMKind
 
 __all__ = ["EXIT_NO_WORLD", "EXIT_PROTOCOL", "EXIT_REFUSED", "Answer", "Joining",
-           "close_handles", "join_and_serve", "joining", "refuse_protocol", "shutdown_code"]
+           "close_handles", "join_and_serve", "refuse_protocol", "shutdown_code"]
 
 EXIT_NO_WORLD = 2
 EXIT_REFUSED = 2  # the world refused this controller (another scenario, other plugins)
@@ -53,12 +53,6 @@ class Joining:
     name: str
     digest: str
     kind: str
-
-
-def joining(scenario: Any, names: Sequence[str]) -> list[Joining]:
-    """:class:`Joining` of robots ``names`` of the validated ``scenario``."""
-    digests = robot_digests(scenario, names)
-    return [Joining(n, digests[n], scenario.robot(n).kind) for n in names]
 
 
 class JoinConfig(Protocol):

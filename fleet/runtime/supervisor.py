@@ -247,19 +247,21 @@ class Supervisor:
         """Every controller process (robots or hosts) but the external ones, in the world's
         process group."""
         starts: list[tuple[str, _Start]] = []
-        sc = self.scenario.to_dict()
         hosts = controller_hosts(self.scenario)
+        digests = robot_digests(self.scenario, [r.name for r in self.scenario.robots])
         if hosts is not None:
-            from fleet.runtime.host_process import HostConfig
+            from fleet.runtime.host_process import HostConfig, HostSetup
 
             for host, names in hosts.items():
-                cfg: Any = HostConfig(sc, host, names, self.run_id, endpoints,
-                                      self.join_timeout, os.getpid())
+                # compiled here, so that the host needs no scenario schema
+                cfg: Any = HostConfig(None, host, names, self.run_id, endpoints,
+                                      self.join_timeout, os.getpid(),
+                                      setup=HostSetup.of(self.scenario, names,
+                                                         digests).to_dict())
                 starts.append((host, _Start(
                     "fleet.runtime.host_process", cfg, ("--host", host, "--run-id", self.run_id),
                     host_user(host), f"fleet {host}", self.pgid)))
         else:
-            digests = robot_digests(self.scenario, [r.name for r in self.scenario.robots])
             for spec in self.scenario.robots:
                 if spec.name in self.external:
                     continue

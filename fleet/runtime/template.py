@@ -15,7 +15,8 @@ it over a socket pair of its own, and reports their exits, passed back. A forked
 carries every page of its parent, so a controller forked from the template itself would carry
 pydantic and the schema's models (about 19 MB of its VmRSS) without ever using them: it builds
 its node from the setup the supervisor compiled for it
-(:class:`fleet.runtime.robot_process.ControllerSetup`). ``FLEET_LEAN_TEMPLATE=0`` has the
+(:class:`fleet.runtime.robot_process.ControllerSetup`; a controller host its robots' nodes from
+:class:`fleet.runtime.host_process.HostSetup`). ``FLEET_LEAN_TEMPLATE=0`` has the
 template fork the controllers itself.
 
 Fork safety: the template never opens a Zenoh session and starts no thread of its own (numpy's
@@ -68,7 +69,7 @@ MODULES = ("fleet.runtime.world_process", "fleet.runtime.robot_process",
            "fleet.runtime.host_process")
 # those of them that the controller template forks (imported before the fork: no pydantic,
 # no scenario schema, no world)
-LEAN_MODULES = ("fleet.runtime.robot_process",)
+LEAN_MODULES = ("fleet.runtime.robot_process", "fleet.runtime.host_process")
 LEAN_ENV = "FLEET_LEAN_TEMPLATE"  # "0": the template forks the controllers itself
 LEAN_TITLE = "fleet ctl tmpl"
 
