@@ -63,6 +63,7 @@ FORK_ENV = "FLEET_FORK"  # "0": start every process with subprocess, as before t
 _FD_ENV = "FLEET_TEMPLATE_FD"
 _MAX_MSG = 1 << 26  # one request's JSON (the scenario of a large fleet) fits
 _PR_SET_NAME = 15
+_CLOSE_WAIT = 2.0  # s a closed template is given to reap the controller template and exit
 
 # the modules whose ``_run(text)`` a child runs, imported by the template before any fork
 MODULES = ("fleet.runtime.world_process", "fleet.runtime.robot_process",
@@ -381,7 +382,10 @@ class Template:
         return out
 
     def close(self) -> None:
-        """End the template (idempotent); its children die with it."""
+        """End the template (idempotent); its children die with it. Its socket closed, it
+        exits by itself once it has reaped the controller template (so that their CPU time is
+        counted in this process's children's, ``getrusage``); killed if it has not within
+        :data:`_CLOSE_WAIT` s."""
         if self.sock is not None:
             try:
                 self.sock.close()
@@ -389,6 +393,10 @@ class Template:
                 pass
             self.sock = None
         if self.proc is not None:
+            try:
+                self.proc.wait(timeout=_CLOSE_WAIT)
+            except subprocess.TimeoutExpired:
+                pass
             if self.proc.poll() is None:
                 try:
                     self.proc.kill()
@@ -589,7 +597,22 @@ def main() -> int:
         return _serve(sock, lean)
     finally:
         if lean is not None:
-            lean.sock.close()
+            lean.sock.close()  # it ends (its socket closed): reaped here, its CPU time ours
+            _wait_for(lean.pid)
+
+
+def _wait_for(pid: int) -> None:
+    """Reap child ``pid``, killed if it has not ended within :data:`_CLOSE_WAIT` s."""
+    end = time.monotonic() + _CLOSE_WAIT
+    try:
+        while os.waitpid(pid, os.WNOHANG)[0] == 0:
+            if time.monotonic() > end:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                return
+            time.sleep(0.005)
+    except (ChildProcessError, ProcessLookupError):  # reaped already
+        pass
 
 
 def _serve(sock: socket.socket, lean: _Lean | None) -> int:
