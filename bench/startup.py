@@ -11,7 +11,9 @@ parallel lines, 1 ms control period) written to a YAML file:
   from ``/proc`` while it runs (every 50 ms, the largest value of each process): per controller
   process (the median over them) ``VmRSS``, its anonymous and file-backed parts, and its
   proportional share (``Pss``: shared pages split between the processes that share them, what
-  the process costs the machine); the run's total ``Pss``, all its processes.
+  the process costs the machine); the run's total ``Pss``, all its processes. With
+  ``--hosts H`` the memory run is grouped (``time.controllers: grouped``, ``H`` controller
+  hosts) and its controller processes are the hosts.
 
 Rounds are interleaved (every round measures each kind once, in an order that rotates); the
 medians over rounds are printed. To compare with an older commit in the same rounds, run it
@@ -52,9 +54,11 @@ def write_scenario(where: Path, n: int, duration: float) -> Path:
     return path
 
 
-def command(file: Path, mode: str, out: Path) -> list[str]:
+def command(file: Path, mode: str, out: Path, hosts: int = 0) -> list[str]:
+    grouped = ["--set", "time.controllers=grouped", "--set", f"time.hosts={hosts}"] \
+        if hosts else []
     return [sys.executable, "-m", "fleet.cli", "run", str(file), "--headless", "-q", "--mode",
-            mode, "--out", str(out), "--set", "time.deadline=60"]
+            mode, "--out", str(out), "--set", "time.deadline=60", *grouped]
 
 
 def _finish(p: subprocess.Popen, timeout: float = 300.0) -> None:
@@ -111,7 +115,8 @@ def _is_controller(pid: int) -> bool:
             comm = f.read()
     except OSError:
         return False
-    return b"fleet.runtime.robot_process" in cmd or comm.startswith("robot ")
+    return (b"fleet.runtime.robot_process" in cmd or b"fleet.runtime.host_process" in cmd
+            or comm.startswith(("robot ", "fleet host")))
 
 
 def _kb(pid: int) -> dict[str, float]:
@@ -129,9 +134,9 @@ def _kb(pid: int) -> dict[str, float]:
     return got
 
 
-def memory(file: Path, tmp: Path) -> dict[str, float]:
+def memory(file: Path, tmp: Path, hosts: int = 0) -> dict[str, float]:
     out = Path(tempfile.mkdtemp(dir=tmp))
-    p = subprocess.Popen(command(file, "lockstep", out), cwd=ROOT, stdout=subprocess.DEVNULL,
+    p = subprocess.Popen(command(file, "lockstep", out, hosts), cwd=ROOT, stdout=subprocess.DEVNULL,
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
     per: dict[int, dict[str, float]] = {}
     total = 0.0
@@ -160,6 +165,8 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--robots", type=int, default=16, help="robots of the memory run")
     ap.add_argument("--seconds", type=float, default=3.0, help="simulated s of the memory run")
+    ap.add_argument("--hosts", type=int, default=0, help="the memory run grouped on this many "
+                    "controller hosts (0: one controller process per robot)")
     ap.add_argument("--only", nargs="+", choices=["inprocess3", "lockstep3", "lockstep16",
                                                    "memory"], help="measure only these")
     args = ap.parse_args()
@@ -175,7 +182,8 @@ def main() -> int:
                 write_scenario(tmp, 3, tick), "lockstep", tmp),
             "first tick, lockstep, 16 robots": lambda: first_tick(
                 write_scenario(tmp, 16, tick), "lockstep", tmp),
-            "memory": lambda: memory(write_scenario(tmp, args.robots, args.seconds), tmp),
+            "memory": lambda: memory(write_scenario(tmp, args.robots, args.seconds), tmp,
+                                     args.hosts),
         }
         short = dict(zip(["inprocess3", "lockstep3", "lockstep16", "memory"], kinds))
         names = [short[k] for k in args.only] if args.only else list(kinds)
@@ -185,8 +193,9 @@ def main() -> int:
                 got = kinds[name]()
                 if isinstance(got, dict):
                     for key, v in got.items():
-                        results.setdefault(f"memory, lockstep {args.robots} robots: {key}",
-                                           []).append(v)
+                        how = f", {args.hosts} hosts" if args.hosts else ""
+                        results.setdefault(f"memory, lockstep {args.robots} robots{how}: "
+                                           f"{key}", []).append(v)
                 else:
                     results.setdefault(name, []).append(got)
                 print(f"round {k + 1}: {name}: {got}", file=sys.stderr)
