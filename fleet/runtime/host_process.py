@@ -49,7 +49,6 @@ from fleet.runtime.messages import (
 )
 from fleet.runtime.robot_process import unpickle_setup
 from fleet.runtime.serving import Answer, Joining, join_and_serve, shutdown_code
-from fleet.sim.status import CommandStatus
 
 __all__ = ["HostConfig", "HostSetup", "host_groups", "host_name", "main"]
 
@@ -193,8 +192,6 @@ def main(cfg: HostConfig, bus: Bus | None = None, nodes: Sequence[Any] | None = 
 SENSORS_SIZE = Sensors._struct.size
 COMMAND_SIZE = Command._struct.size
 _unpack_sensors, _pack_command = Sensors.unpack_fields, Command.pack
-_FAILED = codec("wmm").failed  # the fields of an ERROR command (the WMM's)
-_ERROR = int(CommandStatus.ERROR)
 # a host of this many robots or more computes a regular tick as one batch (HostBatch): at 8
 # robots a host, 16 robots on 2 hosts, the run's CPU over all processes fell about 65 us a
 # tick; with 1 or 2 robots a host the batch cost more than robot by robot (grouped 3 on 2
@@ -299,7 +296,7 @@ class HostBatch:
             a = done.get(name)
             if a is None:  # its controller raised (said on standard error): ERROR from now
                 answers[i].failed = True
-                out.append((i, pack(tick, *_FAILED, _ERROR)))
+                out.append((i, answers[i].error(tick)))
             else:
                 out.append((i, pack(tick, a.tau, a.x_d, a.xd_d, a.F_d, a.axle_d, a.status)))
         return out

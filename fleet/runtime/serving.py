@@ -200,6 +200,10 @@ class Answer:
             self._unpack, self._pack = c.sensors.unpack_fields, c.command.pack
             self._size, self._failed = c.sensors_size, c.failed
 
+    def error(self, tick: int) -> bytes:
+        """The ERROR command of ``tick``, what this robot answers once its node has raised."""
+        return self._pack(tick, *self._failed, _ERROR)
+
     def __call__(self, data: bytes | memoryview) -> bytes | None:
         pack, unpack, size = self._pack, self._unpack, self._size
         try:
@@ -214,14 +218,14 @@ class Answer:
                   file=sys.stderr)
             return None
         if self.failed:
-            return pack(tick, *self._failed, _ERROR)
+            return self.error(tick)
         try:
             out = self.node.command(t, q, zd, F, extra) if extra else \
                 self.node.command(t, q, zd, F)
         except Exception as e:
             print(failure_message(self.name, tick, t, e), file=sys.stderr)
             self.failed = True
-            return pack(tick, *self._failed, _ERROR)
+            return self.error(tick)
         msg = pack(tick, out.tau_m, out.x_d, out.xd_d, out.F_d, out.axle_d,
                    _SATURATED if out.saturated else _OK)
         return msg + out.extra if out.extra else msg
